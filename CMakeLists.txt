@@ -1,0 +1,121 @@
+cmake_minimum_required(VERSION 3.16)
+project(toa_imu_localization CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+# ---------------------------------------------------------------------------------------------------------------
+# Dependencies (all from Debian's packages: scripts/install_deps)
+find_package(catkin REQUIRED COMPONENTS
+  roscpp rosbag std_msgs sensor_msgs nav_msgs geometry_msgs visualization_msgs diagnostic_msgs tf2 tf2_ros
+  message_generation)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(mrpt-poses REQUIRED)
+find_package(mrpt-math REQUIRED)
+find_package(mrpt-bayes REQUIRED)
+find_package(mrpt-random REQUIRED)
+find_package(GTest REQUIRED)
+find_package(Threads REQUIRED)
+# SuiteSparse 5.x ships no CMake config: find CHOLMOD by hand.
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
+find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig REQUIRED)
+find_path(FFTW3_INCLUDE_DIR fftw3.h REQUIRED)
+find_library(FFTW3_LIBRARY fftw3 REQUIRED)
+
+add_message_files(FILES ToaRange.msg ToaRangeArray.msg)
+generate_messages(DEPENDENCIES std_msgs)
+catkin_package(
+  INCLUDE_DIRS include
+  LIBRARIES til_common til_backend til_radio til_eval til_baseline til_pipeline
+  CATKIN_DEPENDS roscpp std_msgs sensor_msgs nav_msgs geometry_msgs visualization_msgs diagnostic_msgs tf2 tf2_ros
+                 message_runtime)
+
+# ---------------------------------------------------------------------------------------------------------------
+# ROS-free core libraries: one per folder of src/, sources picked up by glob so that adding a file needs no edit
+# here. None of them links or includes ROS (test/unit/test_no_ros_in_core.cpp checks the includes).
+function(til_core_library name dir)
+  cmake_parse_arguments(arg "" "" "LIBS;INCLUDES" ${ARGN})
+  file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${dir}/*.cpp)
+  if(srcs)
+    add_library(${name} STATIC ${srcs})
+    set(scope PUBLIC)
+    set_target_properties(${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  else()
+    add_library(${name} INTERFACE)
+    set(scope INTERFACE)
+  endif()
+  target_include_directories(${name} ${scope} ${CMAKE_CURRENT_SOURCE_DIR}/include ${arg_INCLUDES})
+  target_link_libraries(${name} ${scope} ${arg_LIBS})
+endfunction()
+
+til_core_library(til_common common LIBS Eigen3::Eigen)
+til_core_library(til_backend backend LIBS til_common ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY}
+                 INCLUDES ${CHOLMOD_INCLUDE_DIR})
+til_core_library(til_radio radio LIBS til_common mrpt::poses mrpt::math ${FFTW3_LIBRARY} INCLUDES ${FFTW3_INCLUDE_DIR})
+til_core_library(til_eval eval LIBS til_common)
+til_core_library(til_baseline baseline LIBS til_backend mrpt::bayes mrpt::random mrpt::poses)
+til_core_library(til_pipeline pipeline LIBS til_backend til_radio til_eval til_baseline)
+set(TIL_CORE_LIBS til_pipeline til_baseline til_eval til_radio til_backend til_common Threads::Threads)
+
+# Where tests and benchmarks find the real EuRoC V1_01 files (never copied into the repository).
+if(DEFINED ENV{TIL_EUROC_DIR})
+  set(TIL_EUROC_DIR $ENV{TIL_EUROC_DIR})
+else()
+  get_filename_component(TIL_EUROC_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../shared/data/euroc_V1_01_easy ABSOLUTE)
+endif()
+
+# ---------------------------------------------------------------------------------------------------------------
+# Offline tools: every tools/*.cpp is an executable of the same name.
+file(GLOB tool_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/*.cpp)
+foreach(src ${tool_srcs})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} ${TIL_CORE_LIBS})
+  target_compile_definitions(${name} PRIVATE TIL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+                                             TIL_EUROC_DIR="${TIL_EUROC_DIR}")
+endforeach()
+
+# ---------------------------------------------------------------------------------------------------------------
+# ROS layer: a library of thin node classes plus tiny mains in src/nodes/.
+file(GLOB_RECURSE ros_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/*.cpp)
+if(ros_srcs)
+  add_library(til_ros STATIC ${ros_srcs})
+  target_include_directories(til_ros PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${catkin_INCLUDE_DIRS})
+  target_link_libraries(til_ros PUBLIC ${TIL_CORE_LIBS} ${catkin_LIBRARIES})
+  add_dependencies(til_ros ${PROJECT_NAME}_generate_messages_cpp)
+  file(GLOB node_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/nodes/*_main.cpp)
+  foreach(src ${node_srcs})
+    get_filename_component(stem ${src} NAME_WE)
+    string(REGEX REPLACE "_main$" "" name ${stem})
+    add_executable(${name} ${src})
+    target_link_libraries(${name} til_ros)
+  endforeach()
+endif()
+
+# ---------------------------------------------------------------------------------------------------------------
+# Tests: every test/unit/test_*.cpp is one gtest binary, registered with ctest (no roscore needed).
+enable_testing()
+file(GLOB helper_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/helpers/*.cpp)
+file(GLOB unit_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/unit/test_*.cpp)
+foreach(src ${unit_srcs})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src} ${helper_srcs})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/test)
+  target_link_libraries(${name} ${TIL_CORE_LIBS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE TIL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+                                             TIL_EUROC_DIR="${TIL_EUROC_DIR}"
+                                             TIL_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+  add_test(NAME ${name} COMMAND ${name})
+endforeach()
+# Script-level tests (tools end to end, ROS interface tests): test/scripts/*.sh, run from the source tree.
+file(GLOB script_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/scripts/test_*.sh)
+foreach(t ${script_tests})
+  get_filename_component(name ${t} NAME_WE)
+  add_test(NAME ${name} COMMAND bash ${t})
+  set_tests_properties(${name} PROPERTIES ENVIRONMENT "TIL_BUILD_DIR=${CMAKE_CURRENT_BINARY_DIR};TIL_EUROC_DIR=${TIL_EUROC_DIR}")
+endforeach()

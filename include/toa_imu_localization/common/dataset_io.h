@@ -1,0 +1,53 @@
+/// @file dataset_io.h
+/// @brief Readers and writers for the EuRoC ASL layout and TUM trajectories (no ROS).
+///
+/// Supported inputs (see ../shared/data/euroc_V1_01_easy/SOURCE.md for the flat layout):
+///  - an official EuRoC folder: DIR/mav0/imu0/data.csv and DIR/mav0/state_groundtruth_estimate0/data.csv
+///    (or DIR itself being the mav0 folder);
+///  - the flat layout: DIR/imu0.csv plus DIR/groundtruth_ns.csv (ASL, ns) or DIR/groundtruth.csv (TUM, seconds).
+/// Every reader throws DatasetError naming the file and the 1-based line of a malformed line.
+#pragma once
+
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "toa_imu_localization/common/types.h"
+
+namespace til {
+
+/// Error raised by the dataset readers; what() names the file (and line where relevant).
+class DatasetError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// An IMU + ground-truth recording.
+struct Dataset {
+  std::string imu_path;           ///< file the IMU came from
+  std::string groundtruth_path;   ///< file the ground truth came from
+  std::vector<ImuSample> imu;     ///< in file order (not filtered: the estimator rejects bad samples itself)
+  Trajectory groundtruth;         ///< in file order
+};
+
+/// Read an EuRoC ASL IMU CSV (`#timestamp [ns],w_x,w_y,w_z,a_x,a_y,a_z`, header lines start with '#').
+std::vector<ImuSample> readEurocImuCsv(const std::string& path);
+/// Read an EuRoC ASL ground-truth CSV (`#timestamp [ns],p_x,p_y,p_z,q_w,q_x,q_y,q_z[,...]`, extra columns ignored).
+Trajectory readEurocGroundTruthCsv(const std::string& path);
+/// Read a TUM trajectory (`t[s] tx ty tz qx qy qz qw`, space separated, '#' comments).
+Trajectory readTum(const std::string& path);
+/// Locate and read IMU and ground truth in any supported layout (see the file comment).
+Dataset loadDataset(const std::string& dir);
+
+/// Write an EuRoC ASL IMU CSV with ns stamps (the exact inverse of readEurocImuCsv to the printed precision).
+void writeEurocImuCsv(const std::string& path, const std::vector<ImuSample>& imu);
+/// Write an EuRoC ASL ground-truth CSV with ns stamps.
+void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj);
+/// Write a TUM trajectory (seconds with 9 decimals, positions and quaternions with 9 decimals).
+void writeTum(const std::string& path, const Trajectory& traj);
+
+/// Write a dataset as an official-style EuRoC folder: DIR/mav0/imu0/data.csv and
+/// DIR/mav0/state_groundtruth_estimate0/data.csv (creates the folders).
+void writeEurocFolder(const std::string& dir, const Dataset& ds);
+
+}  // namespace til

@@ -1,0 +1,73 @@
+/// @file types.h
+/// @brief Plain value types shared by every core library (no ROS). Units: SI; frames named in the field names.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <vector>
+
+namespace til {
+
+using Vec3 = Eigen::Vector3d;
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+using Vec9 = Eigen::Matrix<double, 9, 1>;
+using Mat3 = Eigen::Matrix3d;
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+using Mat9 = Eigen::Matrix<double, 9, 9>;
+using Quat = Eigen::Quaterniond;
+using VecX = Eigen::VectorXd;
+using MatX = Eigen::MatrixXd;
+
+/// One IMU sample in the body (= IMU) frame.
+struct ImuSample {
+  double t_s = 0.0;            ///< stamp [s]
+  Vec3 gyro_radps = Vec3::Zero();  ///< angular rate of body w.r.t. world, in body [rad/s]
+  Vec3 acc_mps2 = Vec3::Zero();    ///< specific force in body [m/s^2]
+};
+
+/// A rigid pose world <- body: p_world = R_world_body * p_body + p_body_in_world.
+struct Pose3 {
+  Mat3 R_world_body = Mat3::Identity();
+  Vec3 p_body_in_world = Vec3::Zero();
+};
+
+/// A time-stamped pose of the body in the world (map) frame.
+struct StampedPose {
+  double t_s = 0.0;
+  Quat q_world_body = Quat::Identity();  ///< Hamilton, rotates body vectors into the world frame
+  Vec3 p_body_in_world = Vec3::Zero();
+};
+using Trajectory = std::vector<StampedPose>;
+
+/// A base station (radio anchor) in the world frame.
+struct BaseStation {
+  int id = 0;                        ///< 1-based id (the paper's BS1..BS5)
+  Vec3 p_in_world = Vec3::Zero();    ///< antenna position [m]
+};
+
+/// One range measurement to a base station.
+struct RangeMeasurement {
+  double t_s = 0.0;           ///< epoch time [s]
+  int bs_id = 0;              ///< base station id
+  double range_m = 0.0;       ///< measured range [m]
+  double sigma_m = 0.0;       ///< 1-sigma of the range [m]
+  double true_range_m = 0.0;  ///< true distance (NaN if unknown) [m]
+  bool detected = true;       ///< false if the detector found no peak (range_m is then NaN)
+  double quality = 1.0;       ///< detection quality: peak / threshold [-]
+};
+
+/// The paper's five base stations in the Vicon frame (PAPER_FACTS.md, item 2). "K BSs" means ids 1..K.
+inline std::vector<BaseStation> paperBaseStations(int K = 5) {
+  const Vec3 p[5] = {{-10, -7, 2}, {7, 13, 3}, {25, -35, 4}, {-6, 9, 5}, {-4, -14, 6}};
+  std::vector<BaseStation> out;
+  for (int k = 0; k < K && k < 5; ++k) out.push_back({k + 1, p[k]});
+  return out;
+}
+
+/// Standard gravity used throughout [m/s^2]; the world frame has z up, so g_world = (0, 0, -kGravity).
+constexpr double kGravity = 9.81;
+/// Speed of light in vacuum [m/s].
+constexpr double kSpeedOfLight = 299792458.0;
+
+}  // namespace til

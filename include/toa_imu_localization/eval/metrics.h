@@ -1,0 +1,72 @@
+/// @file metrics.h
+/// @brief Trajectory association and error metrics (no ROS). Positions in metres, rotations in degrees.
+///
+/// ATE follows Sturm et al. (TUM RGB-D benchmark, IROS 2012): RMSE of position differences after association;
+/// unaligned by default (the reference paper's choice), optionally after a least-squares SE(3) alignment (Umeyama
+/// 1991, without scale). RPE over a delta follows the same paper.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "toa_imu_localization/common/types.h"
+
+namespace til {
+namespace eval {
+
+/// How estimated poses are paired with ground truth.
+enum class Association {
+  kNearest,      ///< the temporally closest ground-truth pose within max_dt_s (the paper's choice)
+  kInterpolate,  ///< ground truth interpolated at the estimate's stamp (linear position, slerp rotation)
+};
+
+struct AssociationOptions {
+  Association method = Association::kNearest;
+  double max_dt_s = 0.02;  ///< pairs further apart in time are dropped [s]
+};
+
+/// A pair of poses at (nearly) the same time.
+struct PosePair {
+  double t_s = 0.0;
+  StampedPose est;
+  StampedPose gt;
+};
+
+/// Pair each estimate with ground truth. Both inputs must be sorted by time with no duplicated stamps
+/// (throws std::invalid_argument naming which input is not). Throws if no pair can be formed.
+std::vector<PosePair> associate(const Trajectory& est, const Trajectory& gt, const AssociationOptions& opt = {});
+
+/// Position error statistics.
+struct PositionErrors {
+  size_t count = 0;
+  double ate_rmse_m = 0.0;        ///< sqrt(mean ||p_est - p_gt||^2)
+  Vec3 rmse_xyz_m = Vec3::Zero(); ///< per-axis RMSE E_x, E_y, E_z
+  double mean_m = 0.0, median_m = 0.0, max_m = 0.0;
+};
+
+/// Rotation error statistics (rotation error R_gt^T R_est).
+struct RotationErrors {
+  double rmse_deg = 0.0;
+  double rmse_roll_pitch_deg = 0.0;  ///< tilt part (angle between the body z axes)
+  double rmse_yaw_deg = 0.0;         ///< heading part (yaw of the error rotation, world z axis)
+  double max_deg = 0.0;
+};
+
+/// Relative pose error over a fixed delta.
+struct RelativeErrors {
+  size_t count = 0;
+  double rmse_trans_m = 0.0;
+  double rmse_rot_deg = 0.0;
+};
+
+PositionErrors positionErrors(const std::vector<PosePair>& pairs);
+RotationErrors rotationErrors(const std::vector<PosePair>& pairs);
+/// RPE between pair i and pair i + delta_pairs (delta_pairs = 1: consecutive evaluated poses).
+RelativeErrors relativeErrorsByCount(const std::vector<PosePair>& pairs, int delta_pairs);
+/// RPE between pair i and the first pair at least delta_s later.
+RelativeErrors relativeErrorsByTime(const std::vector<PosePair>& pairs, double delta_s);
+/// Least-squares rigid alignment of estimate onto ground truth (Umeyama, no scale); returns the aligned pairs.
+std::vector<PosePair> alignSE3(const std::vector<PosePair>& pairs);
+
+}  // namespace eval
+}  // namespace til

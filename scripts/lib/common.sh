@@ -1,0 +1,34 @@
+# Shared shell helpers for scripts/*: sourced, not run.
+# The ROS Python modules live in Debian's interpreter: put /usr/bin first so that catkin, rostest and roslaunch
+# never pick up another python3 from PATH.
+export PATH="/usr/bin:/bin:/usr/sbin:/sbin:${PATH}"
+export PYENV_VERSION=system
+TIL_ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
+TIL_BUILD_DIR=${TIL_BUILD_DIR:-$TIL_ROOT/build}
+export TIL_ROOT TIL_BUILD_DIR
+
+# til_build [targets...]: configure (once) and build the package out of the source tree, installing missing
+# Debian packages first.
+til_build() {
+  if ! command -v catkin_make >/dev/null 2>&1 || [ ! -f /usr/include/suitesparse/cholmod.h ]; then
+    "$TIL_ROOT/scripts/install_deps" --no-venv >&2
+  fi
+  if [ ! -f "$TIL_BUILD_DIR/CMakeCache.txt" ]; then
+    cmake -S "$TIL_ROOT" -B "$TIL_BUILD_DIR" -DCMAKE_BUILD_TYPE=Release \
+      -DCATKIN_DEVEL_PREFIX="$TIL_BUILD_DIR/devel" -DCATKIN_ENABLE_TESTING=OFF >"$TIL_BUILD_DIR.configure.log" 2>&1 \
+      || { cat "$TIL_BUILD_DIR.configure.log" >&2; return 1; }
+  fi
+  local jobs; jobs=$(nproc 2>/dev/null || echo 2)
+  if [ $# -gt 0 ]; then
+    cmake --build "$TIL_BUILD_DIR" -j"$jobs" --target "$@" >&2
+  else
+    cmake --build "$TIL_BUILD_DIR" -j"$jobs" >&2
+  fi
+}
+
+# til_tool NAME ARGS...: build the offline tool NAME on demand and run it.
+til_tool() {
+  local name=$1; shift
+  til_build "$name" >/dev/null 2>"$TIL_BUILD_DIR.build.log" || { cat "$TIL_BUILD_DIR.build.log" >&2; return 1; }
+  "$TIL_BUILD_DIR/devel/lib/toa_imu_localization/$name" "$@"
+}

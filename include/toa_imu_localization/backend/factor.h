@@ -1,0 +1,59 @@
+/// @file factor.h
+/// @brief The factor contract shared by all factors and solvers.
+///
+/// A factor connects keys and defines a residual r(x) with a square-root information matrix W (W^T W = Sigma^-1).
+/// evaluate() returns the unwhitened residual and, only when asked, its Jacobians with respect to each key's
+/// tangent (see values.h). linearize() whitens both and applies the robust kernel (IRLS) so that the solvers see
+/// the Gaussian factor || A dx + b ||^2 with A = sqrt(w) W J, b = sqrt(w) W r.
+/// Model: GTSAM's NoiseModelFactor (borglab/gtsam, gtsam/nonlinear/NonlinearFactor.h), written anew.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "toa_imu_localization/backend/robust_kernel.h"
+#include "toa_imu_localization/backend/values.h"
+
+namespace til {
+namespace backend {
+
+class Factor {
+ public:
+  Factor(std::vector<Key> keys, MatX sqrt_information)
+      : keys_(std::move(keys)), sqrt_info_(std::move(sqrt_information)) {}
+  virtual ~Factor() = default;
+
+  const std::vector<Key>& keys() const { return keys_; }
+  int residualDim() const { return int(sqrt_info_.rows()); }
+  /// Upper-triangular W with W^T W = Sigma^-1.
+  const MatX& sqrtInformation() const { return sqrt_info_; }
+
+  /// Unwhitened residual r(x) (size residualDim()). If J != nullptr, (*J)[i] = dr / d(tangent of keys()[i]),
+  /// residualDim() x dim(keys()[i]); the vector is resized by the factor.
+  virtual VecX evaluate(const Values& x, std::vector<MatX>* J) const = 0;
+
+  /// Whitened, robustly reweighted residual and Jacobians; returns the factor's cost rho(||W r||).
+  double linearize(const Values& x, VecX& b, std::vector<MatX>& A) const;
+  /// Cost rho(||W r(x)||) (= 1/2 ||W r||^2 without a robust kernel).
+  double error(const Values& x) const;
+
+  void setRobustKernel(const RobustKernel& k) { kernel_ = k; }
+  const RobustKernel& robustKernel() const { return kernel_; }
+
+ protected:
+  std::vector<Key> keys_;
+  MatX sqrt_info_;
+  RobustKernel kernel_;
+};
+
+using FactorPtr = std::shared_ptr<const Factor>;
+using FactorList = std::vector<FactorPtr>;
+
+/// W from a covariance: Sigma = L L^T (Cholesky) gives W = L^-1 (lower triangular; any W with W^T W = Sigma^-1
+/// serves). Throws std::invalid_argument if Sigma is not positive definite.
+MatX sqrtInformationFromCovariance(const MatX& Sigma);
+/// W = diag(1 / sigma_i).
+MatX sqrtInformationFromSigmas(const VecX& sigmas);
+
+}  // namespace backend
+}  // namespace til

@@ -1,0 +1,143 @@
+/// @file incremental_smoother.h
+/// @brief Incremental full smoother: every variable is kept, yet an update costs what the new information
+///        touches, not the length of the trajectory.
+///
+/// Design (the ideas of iSAM2, Kaess et al., IJRR 2012, on a multifrontal Cholesky of the normal equations):
+///  - Variables live in elimination groups: each update's new variables form one group, appended to the
+///    ordering; "root" variables (base stations, anything long-lived) form one group that is always eliminated
+///    last. Each factor is eliminated with its earliest group.
+///  - Eliminating a group builds a dense frontal matrix from its factors' linearisations and its children's
+///    cached update matrices (Schur complements), factorises the frontal block (L), and caches its own update
+///    matrix for its parent (the earliest group of its separator). This is a supernodal multifrontal Cholesky
+///    with one supernode per group; the elimination tree of a time-ordered chain with root variables last is a
+///    path whose top is the newest node.
+///  - update() re-eliminates only the groups whose factors changed (new factors, relinearised variables) and
+///    their ancestors; every other group's factorisation is reused untouched. New nodes cost O(1) groups.
+///  - Fluid relinearisation: a variable is relinearised when its solution delta exceeds relinearize_threshold
+///    (max-norm of its tangent); its factors' groups and their ancestors are then re-eliminated.
+///  - Partial back-substitution ("wildfire"): the solution is recomputed top-down for re-eliminated groups, and
+///    propagates into older groups only while it changes by more than wildfire_threshold.
+///  - Ill-conditioned frontal blocks (unobservable directions, first seconds, tight covariances) do not throw:
+///    the block is retried with growing diagonal damping and the update reports status kDamped.
+#pragma once
+
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "toa_imu_localization/backend/factor.h"
+
+namespace til {
+namespace backend {
+
+struct SmootherParams {
+  double relinearize_threshold = 0.01;  ///< max |delta| (rad or m, per tangent component) before relinearising
+  int relinearize_skip = 1;             ///< check for relinearisation every this many updates
+  double wildfire_threshold = 1e-5;     ///< back-substitution stops where the delta changes less than this
+  double damping_initial = 1e-9;        ///< first relative diagonal damping tried on a non-PD frontal block
+  int damping_max_tries = 12;           ///< damping grows x100 per try
+  std::vector<std::string> validate() const;
+};
+
+enum class UpdateStatus {
+  kOk,      ///< every frontal block factorised as is
+  kDamped,  ///< at least one frontal block needed diagonal damping (near-singular information)
+  kFailed,  ///< a block could not be factorised even with damping; the previous solution is kept for it
+};
+const char* toString(UpdateStatus s);
+
+struct UpdateResult {
+  UpdateStatus status = UpdateStatus::kOk;
+  std::string message;               ///< why the status is not kOk
+  size_t new_factors = 0;
+  size_t new_variables = 0;
+  size_t relinearized_variables = 0;
+  size_t reeliminated_groups = 0;
+  size_t backsubstituted_groups = 0;
+  size_t damped_groups = 0;
+  double time_ms = 0.0;              ///< wall time of the update [ms]
+};
+
+class IncrementalSmoother {
+ public:
+  explicit IncrementalSmoother(const SmootherParams& params = {});
+
+  /// Add factors and the initial guesses of new variables, then re-solve incrementally. Keys listed in
+  /// root_keys (new ones) join the root group, eliminated last. Throws std::invalid_argument (and changes
+  /// nothing) if a factor uses a key that is neither known nor in new_values, or a new key already exists.
+  UpdateResult update(const FactorList& new_factors, const Values& new_values,
+                      const std::vector<Key>& root_keys = {});
+
+  /// Current estimate: linearisation point (+) delta.
+  Values estimate() const;
+  Variable estimate(Key k) const;
+  bool exists(Key k) const { return var_index_.count(k) != 0; }
+  /// Recompute the whole delta by a full back-substitution (no wildfire cut-off): O(number of groups).
+  void backsubstituteAll();
+
+  /// Marginal covariance of one variable in its tangent (Gaussian approximation at the current linearisation).
+  MatX marginalCovariance(Key k) const;
+  /// Joint marginal covariance of several variables (blocks in the given key order).
+  MatX jointMarginalCovariance(const std::vector<Key>& keys) const;
+
+  const Values& linearizationPoint() const { return lin_; }
+  FactorList factors() const;
+  size_t numVariables() const { return vars_.size(); }
+  size_t numFactors() const { return factors_.size(); }
+  size_t numGroups() const { return groups_.size(); }
+  const SmootherParams& params() const { return params_; }
+
+ private:
+  struct Var {
+    Key key = 0;
+    int dim = 0;
+    int group = -1;
+    int slot = 0;  // index inside the group's variable list
+    VecX delta;
+    std::vector<int> factors;
+    bool candidate = false;  // delta changed since the last relinearisation check
+  };
+  struct Group {
+    std::vector<int> vars;
+    int dim = 0;
+    long pos = 0;  // ordering position; the root group has the largest
+    std::vector<int> factors;
+    std::vector<int> sep;  // separator variables, in elimination order
+    int sep_dim = 0;
+    int parent = -1;
+    std::vector<int> children;
+    MatX L;   // dim x dim, lower Cholesky factor of the frontal block
+    MatX Kt;  // dim x sep_dim: L^-1 F_gS
+    VecX y;   // dim: L^-1 rhs_g
+    MatX U;   // sep_dim x sep_dim update matrix for the parent
+    VecX u;   // sep_dim
+    bool eliminated = false;
+  };
+  struct FactorRec {
+    FactorPtr f;
+    std::vector<int> vars;
+    int group = -1;  // earliest group
+  };
+
+  bool before(int var_a, int var_b) const;
+  void eliminate(int g, UpdateResult& res);
+  void solveGroup(int g, double* max_change);
+  void assignFactorGroup(int fi);
+  MatX jointCovarianceOfVars(const std::vector<int>& vars) const;
+
+  SmootherParams params_;
+  Values lin_;
+  std::unordered_map<Key, int> var_index_;
+  std::vector<Var> vars_;
+  std::vector<Group> groups_;  // groups_[0] is the root group
+  std::vector<FactorRec> factors_;
+  std::vector<int> candidates_;
+  long next_pos_ = 0;
+  size_t update_count_ = 0;
+  // Scratch (per elimination).
+  std::vector<int> loc_, mark_;
+  int stamp_ = 0;
+};
+
+}  // namespace backend
+}  // namespace til

@@ -1,0 +1,79 @@
+/// @file values.h
+/// @brief Variables of the factor graph, their keys, and their manifold retraction.
+///
+/// Tangent conventions (used by every factor Jacobian and by the solvers):
+///  - Pose (R_world_body, p_body_in_world), dim 6, tangent [dtheta (body frame), dp (world frame)]:
+///      R <- R * Exp(dtheta),   p <- p + dp.
+///  - Vec3 (velocity in world [m/s], base station position in world [m]), dim 3: x <- x + dx.
+///  - Bias (gyro [rad/s], accel [m/s^2]) as a 6-vector [b_g; b_a], dim 6: b <- b + db.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "toa_imu_localization/common/types.h"
+
+namespace til {
+namespace backend {
+
+/// A variable key: a character tag in the top byte and an index (like GTSAM's Symbol).
+using Key = std::uint64_t;
+inline constexpr Key symbol(char tag, std::uint64_t index) { return (Key(std::uint8_t(tag)) << 56) | index; }
+inline constexpr char symbolTag(Key k) { return char(k >> 56); }
+inline constexpr std::uint64_t symbolIndex(Key k) { return k & ((Key(1) << 56) - 1); }
+inline constexpr Key X(std::uint64_t i) { return symbol('x', i); }  ///< pose of node i
+inline constexpr Key V(std::uint64_t i) { return symbol('v', i); }  ///< velocity of node i
+inline constexpr Key B(std::uint64_t i) { return symbol('b', i); }  ///< IMU bias of node i
+inline constexpr Key L(std::uint64_t id) { return symbol('l', id); }  ///< base station position (by BS id)
+std::string keyToString(Key k);
+
+enum class VarKind : std::uint8_t { kPose, kVec3, kBias };
+
+/// One variable value. Pose uses R and x.head<3>() (= p); Vec3 uses x.head<3>(); Bias uses all of x.
+struct Variable {
+  VarKind kind = VarKind::kVec3;
+  Mat3 R = Mat3::Identity();
+  Vec6 x = Vec6::Zero();
+
+  static Variable pose(const Mat3& R_world_body, const Vec3& p_body_in_world);
+  static Variable vec3(const Vec3& v);
+  static Variable bias(const Vec3& b_gyro, const Vec3& b_acc);
+
+  int dim() const { return kind == VarKind::kVec3 ? 3 : 6; }
+  /// x <- x (+) delta (see the file comment for each kind).
+  void retract(const double* delta);
+  /// The tangent vector d with other = this (+) d.
+  VecX localCoordinates(const Variable& other) const;
+};
+
+/// A set of variable values by key.
+class Values {
+ public:
+  bool exists(Key k) const { return map_.count(k) != 0; }
+  /// Insert a new variable; throws std::invalid_argument if the key exists.
+  void insert(Key k, const Variable& v);
+  /// Insert or overwrite.
+  void set(Key k, const Variable& v) { map_[k] = v; }
+  /// Throws std::out_of_range naming the key when absent.
+  const Variable& at(Key k) const;
+  Variable& at(Key k);
+
+  Pose3 pose(Key k) const;
+  Vec3 vec3(Key k) const;
+  Vec6 bias(Key k) const;
+
+  size_t size() const { return map_.size(); }
+  std::vector<Key> keys() const;
+  /// Add all of other's variables (overwriting equal keys).
+  void merge(const Values& other);
+  auto begin() const { return map_.begin(); }
+  auto end() const { return map_.end(); }
+
+ private:
+  std::unordered_map<Key, Variable> map_;
+};
+
+}  // namespace backend
+}  // namespace til

@@ -1,0 +1,457 @@
+#include "toa_imu_localization/backend/incremental_smoother.h"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <chrono>
+#include <climits>
+#include <cmath>
+#include <queue>
+#include <set>
+#include <stdexcept>
+
+namespace til {
+namespace backend {
+
+std::vector<std::string> SmootherParams::validate() const {
+  std::vector<std::string> p;
+  if (!(relinearize_threshold > 0.0)) p.push_back("relinearize_threshold must be > 0");
+  if (relinearize_skip < 1) p.push_back("relinearize_skip must be >= 1");
+  if (!(wildfire_threshold >= 0.0)) p.push_back("wildfire_threshold must be >= 0");
+  if (!(damping_initial > 0.0)) p.push_back("damping_initial must be > 0");
+  if (damping_max_tries < 1) p.push_back("damping_max_tries must be >= 1");
+  return p;
+}
+
+const char* toString(UpdateStatus s) {
+  switch (s) {
+    case UpdateStatus::kOk: return "ok";
+    case UpdateStatus::kDamped: return "damped";
+    case UpdateStatus::kFailed: return "failed";
+  }
+  return "?";
+}
+
+IncrementalSmoother::IncrementalSmoother(const SmootherParams& params) : params_(params) {
+  const auto problems = params_.validate();
+  if (!problems.empty()) {
+    std::string msg = "SmootherParams:";
+    for (const auto& s : problems) msg += " " + s + ";";
+    throw std::invalid_argument(msg);
+  }
+  groups_.emplace_back();
+  groups_[0].pos = LONG_MAX;  // the root group is eliminated last
+}
+
+bool IncrementalSmoother::before(int a, int b) const {
+  const Var& va = vars_[a];
+  const Var& vb = vars_[b];
+  const long pa = groups_[va.group].pos, pb = groups_[vb.group].pos;
+  return pa != pb ? pa < pb : va.slot < vb.slot;
+}
+
+void IncrementalSmoother::assignFactorGroup(int fi) {
+  FactorRec& fr = factors_[fi];
+  int g = vars_[fr.vars[0]].group;
+  for (int v : fr.vars)
+    if (groups_[vars_[v].group].pos < groups_[g].pos) g = vars_[v].group;
+  fr.group = g;
+  groups_[g].factors.push_back(fi);
+}
+
+UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Values& new_values,
+                                         const std::vector<Key>& root_keys) {
+  const auto t0 = std::chrono::steady_clock::now();
+  UpdateResult res;
+
+  // ---- Validate before changing anything.
+  for (const auto& kv : new_values)
+    if (exists(kv.first)) throw std::invalid_argument("IncrementalSmoother::update: variable " + keyToString(kv.first) + " exists already");
+  for (Key k : root_keys)
+    if (!new_values.exists(k)) throw std::invalid_argument("IncrementalSmoother::update: root key " + keyToString(k) + " is not a new variable");
+  for (const auto& f : new_factors) {
+    if (!f) throw std::invalid_argument("IncrementalSmoother::update: null factor");
+    for (Key k : f->keys())
+      if (!exists(k) && !new_values.exists(k))
+        throw std::invalid_argument("IncrementalSmoother::update: factor uses unknown variable " + keyToString(k));
+  }
+  ++update_count_;
+
+  std::vector<char> dirty(groups_.size() + 1, 0);
+  auto markDirty = [&](int g) {
+    if (g >= int(dirty.size())) dirty.resize(g + 1, 0);
+    dirty[g] = 1;
+  };
+
+  // ---- Fluid relinearisation of variables whose delta moved beyond the threshold.
+  if (update_count_ % size_t(params_.relinearize_skip) == 0) {
+    for (int v : candidates_) {
+      Var& var = vars_[v];
+      var.candidate = false;
+      if (var.delta.size() && var.delta.lpNorm<Eigen::Infinity>() >= params_.relinearize_threshold) {
+        lin_.at(var.key).retract(var.delta.data());
+        var.delta.setZero();
+        ++res.relinearized_variables;
+        for (int fi : var.factors) markDirty(factors_[fi].group);
+      }
+    }
+    candidates_.erase(std::remove_if(candidates_.begin(), candidates_.end(), [&](int v) { return !vars_[v].candidate; }),
+                      candidates_.end());
+  }
+
+  // ---- New variables: root keys join group 0, the others form one new group at the end of the ordering.
+  std::vector<Key> new_keys = new_values.keys();
+  std::sort(new_keys.begin(), new_keys.end());
+  std::set<Key> roots(root_keys.begin(), root_keys.end());
+  int new_group = -1;
+  for (Key k : new_keys) {
+    const bool is_root = roots.count(k) != 0;
+    int g = 0;
+    if (!is_root) {
+      if (new_group < 0) {
+        new_group = int(groups_.size());
+        groups_.emplace_back();
+        groups_.back().pos = next_pos_++;
+      }
+      g = new_group;
+    }
+    Var var;
+    var.key = k;
+    var.dim = new_values.at(k).dim();
+    var.group = g;
+    var.slot = int(groups_[g].vars.size());
+    var.delta = VecX::Zero(var.dim);
+    const int vi = int(vars_.size());
+    vars_.push_back(var);
+    var_index_[k] = vi;
+    groups_[g].vars.push_back(vi);
+    groups_[g].dim += var.dim;
+    lin_.insert(k, new_values.at(k));
+    markDirty(g);
+    ++res.new_variables;
+  }
+
+  // ---- New factors.
+  for (const auto& f : new_factors) {
+    FactorRec fr;
+    fr.f = f;
+    for (Key k : f->keys()) fr.vars.push_back(var_index_.at(k));
+    const int fi = int(factors_.size());
+    factors_.push_back(fr);
+    for (int v : fr.vars) vars_[v].factors.push_back(fi);
+    assignFactorGroup(fi);
+    markDirty(factors_[fi].group);
+    ++res.new_factors;
+  }
+
+  // ---- Re-eliminate dirty groups and all their ancestors, in elimination order.
+  loc_.resize(vars_.size(), -1);
+  mark_.resize(vars_.size(), 0);
+  using Item = std::pair<long, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> heap;
+  std::vector<char> queued(groups_.size(), 0), affected(groups_.size(), 0);
+  auto push = [&](int g) {
+    if (g < 0 || queued[g]) return;
+    queued[g] = 1;
+    heap.push({groups_[g].pos, g});
+  };
+  for (int g = 0; g < int(dirty.size()) && g < int(groups_.size()); ++g) {
+    if (!dirty[g]) continue;
+    for (int a = g; a >= 0 && !queued[a]; a = groups_[a].parent) push(a);  // old ancestors
+  }
+  std::vector<int> order;
+  while (!heap.empty()) {
+    const int g = heap.top().second;
+    heap.pop();
+    if (groups_[g].dim == 0) continue;
+    eliminate(g, res);
+    affected[g] = 1;
+    order.push_back(g);
+    ++res.reeliminated_groups;
+    push(groups_[g].parent);  // new ancestors
+  }
+
+  // ---- Back-substitution: re-eliminated groups top-down, then wildfire into the untouched subtrees.
+  std::vector<int> stack;
+  for (auto it = order.rbegin(); it != order.rend(); ++it) {
+    double change = 0.0;
+    solveGroup(*it, &change);
+    ++res.backsubstituted_groups;
+    if (change > params_.wildfire_threshold)
+      for (int c : groups_[*it].children)
+        if (!affected[c]) stack.push_back(c);
+  }
+  while (!stack.empty()) {
+    const int g = stack.back();
+    stack.pop_back();
+    double change = 0.0;
+    solveGroup(g, &change);
+    ++res.backsubstituted_groups;
+    if (change > params_.wildfire_threshold)
+      for (int c : groups_[g].children) stack.push_back(c);
+  }
+
+  if (res.status == UpdateStatus::kOk && res.damped_groups > 0) res.status = UpdateStatus::kDamped;
+  res.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return res;
+}
+
+void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
+  Group& G = groups_[g];
+  // Separator: variables of this group's factors and of the children's separators, minus the frontal ones.
+  ++stamp_;
+  for (int v : G.vars) mark_[v] = stamp_;
+  std::vector<int> sep;
+  auto add = [&](int v) {
+    if (mark_[v] != stamp_) {
+      mark_[v] = stamp_;
+      sep.push_back(v);
+    }
+  };
+  for (int fi : G.factors)
+    for (int v : factors_[fi].vars) add(v);
+  for (int c : G.children)
+    for (int v : groups_[c].sep) add(v);
+  std::sort(sep.begin(), sep.end(), [&](int a, int b) { return before(a, b); });
+
+  // Local layout of the frontal matrix [frontal vars | separator vars].
+  int n = 0;
+  for (int v : G.vars) {
+    loc_[v] = n;
+    n += vars_[v].dim;
+  }
+  const int d = n;
+  for (int v : sep) {
+    loc_[v] = n;
+    n += vars_[v].dim;
+  }
+  const int s = n - d;
+  MatX F = MatX::Zero(n, n);
+  VecX rhs = VecX::Zero(n);
+
+  VecX b;
+  std::vector<MatX> A;
+  for (int fi : G.factors) {
+    const FactorRec& fr = factors_[fi];
+    fr.f->linearize(lin_, b, A);
+    // The linearisation is at lin_; the right-hand side is for the delta relative to lin_.
+    for (size_t i = 0; i < fr.vars.size(); ++i) {
+      const int oi = loc_[fr.vars[i]];
+      rhs.segment(oi, A[i].cols()).noalias() -= A[i].transpose() * b;
+      for (size_t j = 0; j < fr.vars.size(); ++j) {
+        const int oj = loc_[fr.vars[j]];
+        F.block(oi, oj, A[i].cols(), A[j].cols()).noalias() += A[i].transpose() * A[j];
+      }
+    }
+  }
+  for (int c : G.children) {
+    const Group& C = groups_[c];
+    // Scatter the child's update matrix (its separator variables are all in this frontal matrix).
+    std::vector<std::pair<int, int>> map;  // (child offset, local offset) per variable
+    int oc = 0;
+    for (int v : C.sep) {
+      map.push_back({oc, loc_[v]});
+      oc += vars_[v].dim;
+    }
+    for (size_t i = 0; i < C.sep.size(); ++i) {
+      const int di = vars_[C.sep[i]].dim;
+      rhs.segment(map[i].second, di) += C.u.segment(map[i].first, di);
+      for (size_t j = 0; j < C.sep.size(); ++j) {
+        const int dj = vars_[C.sep[j]].dim;
+        F.block(map[i].second, map[j].second, di, dj) += C.U.block(map[i].first, map[j].first, di, dj);
+      }
+    }
+  }
+
+  // Partial Cholesky of the frontal block, damped if it is not numerically positive definite.
+  Eigen::LLT<MatX> llt(F.topLeftCorner(d, d));
+  if (llt.info() != Eigen::Success || !llt.matrixLLT().allFinite()) {
+    const double scale = std::max(1e-300, F.topLeftCorner(d, d).diagonal().cwiseAbs().maxCoeff());
+    double lambda = params_.damping_initial;
+    bool ok = false;
+    for (int t = 0; t < params_.damping_max_tries && !ok; ++t, lambda *= 100.0) {
+      MatX Fd = F.topLeftCorner(d, d);
+      Fd.diagonal().array() += lambda * scale;
+      llt.compute(Fd);
+      ok = llt.info() == Eigen::Success && llt.matrixLLT().allFinite();
+    }
+    ++res.damped_groups;
+    if (!ok) {
+      res.status = UpdateStatus::kFailed;
+      res.message = "frontal block of group " + std::to_string(g) + " not factorisable even with damping";
+      llt.compute(MatX::Identity(d, d) * scale);
+    } else if (res.message.empty()) {
+      res.message = "damped a near-singular frontal block (group " + std::to_string(g) + ")";
+    }
+  }
+  G.L = llt.matrixL();
+  G.y = rhs.head(d);
+  llt.matrixL().solveInPlace(G.y);
+  G.Kt = F.topRightCorner(d, s);
+  llt.matrixL().solveInPlace(G.Kt);
+  G.U = F.bottomRightCorner(s, s);
+  G.U.noalias() -= G.Kt.transpose() * G.Kt;
+  G.u = rhs.tail(s);
+  G.u.noalias() -= G.Kt.transpose() * G.y;
+
+  // Re-link in the elimination tree.
+  const int new_parent = sep.empty() ? -1 : vars_[sep.front()].group;
+  if (G.parent != new_parent) {
+    if (G.parent >= 0) {
+      auto& ch = groups_[G.parent].children;
+      ch.erase(std::remove(ch.begin(), ch.end(), g), ch.end());
+    }
+    if (new_parent >= 0) groups_[new_parent].children.push_back(g);
+    G.parent = new_parent;
+  }
+  G.sep = std::move(sep);
+  G.sep_dim = s;
+  G.eliminated = true;
+}
+
+void IncrementalSmoother::solveGroup(int g, double* max_change) {
+  const Group& G = groups_[g];
+  if (!G.eliminated) return;
+  VecX rhs = G.y;
+  if (G.sep_dim > 0) {
+    VecX ds(G.sep_dim);
+    int o = 0;
+    for (int v : G.sep) {
+      ds.segment(o, vars_[v].dim) = vars_[v].delta;
+      o += vars_[v].dim;
+    }
+    rhs.noalias() -= G.Kt * ds;
+  }
+  G.L.triangularView<Eigen::Lower>().transpose().solveInPlace(rhs);
+  double change = 0.0;
+  int o = 0;
+  for (int v : G.vars) {
+    Var& var = vars_[v];
+    const VecX nd = rhs.segment(o, var.dim);
+    const double c = (nd - var.delta).lpNorm<Eigen::Infinity>();
+    change = std::max(change, c);
+    if (c > 0.0) {
+      var.delta = nd;
+      if (!var.candidate) {
+        var.candidate = true;
+        candidates_.push_back(v);
+      }
+    }
+    o += var.dim;
+  }
+  *max_change = change;
+}
+
+void IncrementalSmoother::backsubstituteAll() {
+  std::vector<int> idx(groups_.size());
+  for (size_t i = 0; i < idx.size(); ++i) idx[i] = int(i);
+  std::sort(idx.begin(), idx.end(), [&](int a, int b) { return groups_[a].pos > groups_[b].pos; });
+  double c;
+  for (int g : idx) solveGroup(g, &c);
+}
+
+Values IncrementalSmoother::estimate() const {
+  Values out = lin_;
+  for (const Var& v : vars_) out.at(v.key).retract(v.delta.data());
+  return out;
+}
+
+Variable IncrementalSmoother::estimate(Key k) const {
+  const Var& v = vars_.at(var_index_.at(k));
+  Variable x = lin_.at(k);
+  x.retract(v.delta.data());
+  return x;
+}
+
+FactorList IncrementalSmoother::factors() const {
+  FactorList out;
+  out.reserve(factors_.size());
+  for (const auto& f : factors_) out.push_back(f.f);
+  return out;
+}
+
+// Joint covariance of a set of variables from the factorisation. For group g with conditional
+// L^T d_g = y - Kt d_S, d_g = -A d_S + e with A = L^-T Kt and Cov(e) = (L L^T)^-1, so
+//   Cov(g) = A Cov(S) A^T + (L L^T)^-1,  Cov(g, W) = -A Cov(S, W) for any W above g.
+// The recursion walks from the earliest requested group towards the root.
+MatX IncrementalSmoother::jointCovarianceOfVars(const std::vector<int>& req) const {
+  if (req.empty()) return MatX();
+  // Earliest group among the requested variables.
+  int g = vars_[req[0]].group;
+  for (int v : req)
+    if (groups_[vars_[v].group].pos < groups_[g].pos) g = vars_[v].group;
+  const Group& G = groups_[g];
+  if (!G.eliminated) throw std::logic_error("jointMarginalCovariance: variable not eliminated yet");
+  // Remaining set W = requested variables outside g, plus g's separator.
+  std::vector<int> W;
+  std::set<int> inW;
+  for (int v : req)
+    if (vars_[v].group != g && inW.insert(v).second) W.push_back(v);
+  for (int v : G.sep)
+    if (inW.insert(v).second) W.push_back(v);
+  MatX covW = jointCovarianceOfVars(W);
+  // Offsets in W.
+  std::unordered_map<int, int> offW;
+  int o = 0;
+  for (int v : W) {
+    offW[v] = o;
+    o += vars_[v].dim;
+  }
+  const int nW = o;
+  // Selection of the separator rows in W.
+  MatX A = MatX::Zero(G.dim, nW);
+  if (G.sep_dim > 0) {
+    MatX At = MatX::Zero(G.dim, nW);
+    int os = 0;
+    for (int v : G.sep) {
+      At.middleCols(offW[v], vars_[v].dim) = G.Kt.middleCols(os, vars_[v].dim);
+      os += vars_[v].dim;
+    }
+    A = G.L.triangularView<Eigen::Lower>().transpose().solve(At);
+  }
+  MatX Linv = MatX::Identity(G.dim, G.dim);
+  G.L.triangularView<Eigen::Lower>().solveInPlace(Linv);
+  const MatX covG = A * covW * A.transpose() + Linv.transpose() * Linv;
+  const MatX covGW = -A * covW;
+  // Assemble the full joint over [g vars, W], then pick the requested variables in order.
+  const int nG = G.dim;
+  MatX full(nG + nW, nG + nW);
+  full.topLeftCorner(nG, nG) = covG;
+  full.topRightCorner(nG, nW) = covGW;
+  full.bottomLeftCorner(nW, nG) = covGW.transpose();
+  full.bottomRightCorner(nW, nW) = covW;
+  std::unordered_map<int, int> offFull;
+  int og = 0;
+  for (int v : G.vars) {
+    offFull[v] = og;
+    og += vars_[v].dim;
+  }
+  for (int v : W) offFull[v] = nG + offW[v];
+  int n = 0;
+  for (int v : req) n += vars_[v].dim;
+  MatX out(n, n);
+  int oi = 0;
+  for (int vi : req) {
+    int oj = 0;
+    for (int vj : req) {
+      out.block(oi, oj, vars_[vi].dim, vars_[vj].dim) = full.block(offFull[vi], offFull[vj], vars_[vi].dim, vars_[vj].dim);
+      oj += vars_[vj].dim;
+    }
+    oi += vars_[vi].dim;
+  }
+  return out;
+}
+
+MatX IncrementalSmoother::jointMarginalCovariance(const std::vector<Key>& keys) const {
+  std::vector<int> req;
+  for (Key k : keys) {
+    auto it = var_index_.find(k);
+    if (it == var_index_.end()) throw std::out_of_range("jointMarginalCovariance: no variable " + keyToString(k));
+    req.push_back(it->second);
+  }
+  return jointCovarianceOfVars(req);
+}
+
+MatX IncrementalSmoother::marginalCovariance(Key k) const { return jointMarginalCovariance({k}); }
+
+}  // namespace backend
+}  // namespace til

@@ -1,0 +1,135 @@
+/// @file estimator.h
+/// @brief The TOA + IMU estimator: turns an IMU stream and range measurements into the paper's factor graph
+///        (nodes at a fixed rate, IMU preintegration and bias random walk between them, range factors to base
+///        stations held as variables with tight priors) and runs the incremental smoother. ROS-free: the
+///        estimator node, the offline runner, the tests and the benchmarks all drive this class.
+///
+/// Input contract: IMU samples in time order (a sample is held constant until the next one); ranges carry their
+/// epoch time and are attached to the node at that time (within range_time_tolerance_s). Bad inputs are dropped
+/// and counted by reason (rejected()); the caller decides how to log (RejectCounter::add's rate limit).
+#pragma once
+
+#include <deque>
+#include <functional>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "toa_imu_localization/backend/incremental_smoother.h"
+#include "toa_imu_localization/backend/preintegration.h"
+#include "toa_imu_localization/backend/robust_kernel.h"
+#include "toa_imu_localization/common/reject_counter.h"
+#include "toa_imu_localization/common/types.h"
+
+namespace til {
+namespace pipeline {
+
+struct EstimatorParams {
+  backend::ImuNoiseParams imu;          ///< noise densities (EuRoC ADIS16448 defaults), gravity
+  backend::SmootherParams smoother;     ///< relinearisation and back-substitution thresholds
+  double node_rate_hz = 10.0;           ///< graph nodes per second (the paper: 10 Hz, twice the TOA rate)
+  double prior_rot_sigma_rad = 0.01;    ///< prior on the first node's attitude [rad]
+  double prior_pos_sigma_m = 0.01;      ///< prior on the first node's position [m]
+  double prior_vel_sigma_mps = 0.01;    ///< prior on the first node's velocity [m/s]
+  double prior_bias_gyro_sigma = 0.1;   ///< prior on the initial gyro bias [rad/s]
+  double prior_bias_acc_sigma = 0.1;    ///< prior on the initial accel bias [m/s^2]
+  double bs_prior_sigma_m = 0.001;      ///< prior on each base station position [m] (the paper: "small")
+  double range_time_tolerance_s = 0.0026;  ///< max |t_range - t_node| to attach a range to a node [s]
+  double range_sigma_floor_m = 0.01;    ///< ranges with a smaller (or missing) sigma get this one [m]
+  double max_range_m = 1000.0;          ///< ranges beyond this are rejected as implausible [m]
+  double max_imu_gap_s = 0.1;           ///< an IMU gap longer than this is counted (and bridged) [s]
+  std::string range_robust_kernel = "none";  ///< none | huber | cauchy
+  double range_robust_threshold = 3.0;  ///< kernel threshold in sigmas
+  Vec3 lever_arm_body_m = Vec3::Zero(); ///< body-to-antenna offset [m]
+  std::vector<BaseStation> base_stations = paperBaseStations(5);
+  /// Every problem found (empty when valid).
+  std::vector<std::string> validate() const;
+};
+
+/// A navigation state estimate.
+struct NavState {
+  double t_s = 0.0;
+  Pose3 pose;
+  Vec3 v_world = Vec3::Zero();
+  Vec6 bias = Vec6::Zero();  ///< [b_g; b_a]
+};
+
+/// What one graph update did.
+struct NodeUpdate {
+  size_t node = 0;
+  double t_s = 0.0;
+  size_t num_ranges = 0;
+  backend::UpdateResult result;
+  double time_ms = 0.0;  ///< graph construction + update + reading the newest estimate [ms]
+  NavState newest;       ///< estimate of the new node right after the update (the online estimate)
+};
+
+/// One IMU interval as integrated (for problem dumps and cross-checks).
+struct ImuInterval {
+  double dt_s;
+  Vec3 gyro, acc;
+};
+
+class Estimator {
+ public:
+  explicit Estimator(const EstimatorParams& params);
+
+  /// Start at t0 with the given state as prior mean (the paper: the first ground-truth pose and velocity).
+  void initialize(const NavState& x0);
+  bool initialized() const { return initialized_; }
+
+  /// Feed one IMU sample. Returns the graph updates it triggered (zero or more nodes).
+  std::vector<NodeUpdate> addImu(const ImuSample& s);
+  /// Feed one range. Returns false (and counts the reason) if it was rejected.
+  bool addRange(const RangeMeasurement& r);
+
+  /// Smoothed estimate of every node so far.
+  std::vector<NavState> smoothed() const;
+  /// The newest node's estimate propagated with the IMU samples received since (IMU-rate odometry).
+  std::optional<NavState> propagated() const;
+  /// Marginal covariance of the newest node's pose, 6x6 in the tangent [dtheta, dp] (empty before init).
+  MatX newestPoseCovariance() const;
+
+  const RejectCounter& rejected() const { return rejected_; }
+  /// Called with a message when a rejection should be logged (rate-limited by RejectCounter).
+  void setWarningHandler(std::function<void(const std::string&)> h) { warn_ = std::move(h); }
+  const backend::IncrementalSmoother& smoother() const { return smoother_; }
+  const EstimatorParams& params() const { return params_; }
+  size_t numNodes() const { return node_times_.size(); }
+  const std::vector<double>& nodeTimes() const { return node_times_; }
+  /// IMU intervals integrated between node i and i+1 (kept only when recordIntervals(true)).
+  void recordIntervals(bool on) { record_ = on; }
+  const std::vector<std::vector<ImuInterval>>& intervals() const { return intervals_; }
+  /// Ranges attached, as (node index, measurement).
+  const std::vector<std::pair<size_t, RangeMeasurement>>& attachedRanges() const { return attached_; }
+
+ private:
+  void reject(const std::string& reason, const std::string& detail);
+  void integrateSpan(const ImuSample& s, double t_from, double t_to);
+  NodeUpdate createNode(double t);
+  backend::FactorList takeRangeFactorsFor(size_t node, double t);
+
+  EstimatorParams params_;
+  backend::IncrementalSmoother smoother_;
+  backend::RobustKernel kernel_;
+  std::map<int, Vec3> bs_by_id_;
+  bool initialized_ = false;
+  double t0_ = 0.0;
+  double cursor_ = 0.0;  // time up to which pim_ has integrated
+  std::vector<double> node_times_;
+  std::optional<ImuSample> last_imu_;
+  backend::Preintegration pim_;
+  NavState newest_;
+  std::deque<RangeMeasurement> pending_;        // ranges for nodes not created yet
+  backend::FactorList late_factors_;             // ranges for existing nodes, added with the next update
+  std::vector<std::pair<size_t, RangeMeasurement>> attached_;
+  bool record_ = false;
+  std::vector<std::vector<ImuInterval>> intervals_;
+  std::vector<ImuInterval> current_interval_;
+  RejectCounter rejected_;
+  std::function<void(const std::string&)> warn_;
+};
+
+}  // namespace pipeline
+}  // namespace til

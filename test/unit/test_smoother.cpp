@@ -1,0 +1,237 @@
+// The incremental smoother against the batch Levenberg-Marquardt optimum on the same graph, its marginal
+// covariances against a dense inverse, its behaviour on ill-conditioned graphs, and its per-update structure.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+
+#include "helpers/sim_flight.h"
+#include "toa_imu_localization/backend/batch_solver.h"
+#include "toa_imu_localization/common/so3.h"
+#include "toa_imu_localization/pipeline/estimator.h"
+
+using namespace til;
+using namespace til::backend;
+using til::pipeline::Estimator;
+using til::pipeline::EstimatorParams;
+using til::pipeline::NavState;
+using til::pipeline::NodeUpdate;
+
+namespace {
+
+struct FlightRun {
+  std::unique_ptr<Estimator> est;
+  std::vector<NodeUpdate> updates;
+};
+
+FlightRun runFlight(double duration, int num_bs, double sigma, EstimatorParams p = {}, double noise_scale = 1.0) {
+  const auto flight = til::testing::simulateFlight(duration, noise_scale, Vec3(0.002, -0.003, 0.001), Vec3(0.05, -0.03, 0.02), 11);
+  p.base_stations = paperBaseStations(num_bs);
+  const auto ranges = til::testing::simulateRanges(duration, 5.0, p.base_stations, sigma, 12);
+  FlightRun run;
+  run.est = std::make_unique<Estimator>(p);
+  NavState x0;
+  x0.t_s = 0.0;
+  x0.pose = til::testing::simPose(0.0);
+  x0.v_world = til::testing::simVelocity(0.0);
+  run.est->initialize(x0);
+  size_t ri = 0;
+  for (const auto& s : flight.imu) {
+    while (ri < ranges.size() && ranges[ri].t_s <= s.t_s) run.est->addRange(ranges[ri++]);
+    for (auto& u : run.est->addImu(s)) run.updates.push_back(u);
+  }
+  return run;
+}
+
+struct Diff {
+  double pos_rms_m = 0, rot_rms_deg = 0;
+};
+Diff compare(const Values& a, const Values& b, size_t nodes) {
+  Diff d;
+  for (size_t i = 0; i < nodes; ++i) {
+    d.pos_rms_m += (a.pose(X(i)).p_body_in_world - b.pose(X(i)).p_body_in_world).squaredNorm();
+    const double ang = so3::Log(a.pose(X(i)).R_world_body.transpose() * b.pose(X(i)).R_world_body).norm() * 180 / M_PI;
+    d.rot_rms_deg += ang * ang;
+  }
+  d.pos_rms_m = std::sqrt(d.pos_rms_m / nodes);
+  d.rot_rms_deg = std::sqrt(d.rot_rms_deg / nodes);
+  return d;
+}
+
+}  // namespace
+
+TEST(IncrementalSmoother, MatchesConvergedBatchOptimum) {
+  FlightRun run = runFlight(40.0, 5, 0.18);
+  const auto& sm = run.est->smoother();
+  const Values inc = sm.estimate();
+  Values batch = inc;
+  const BatchResult br = optimizeBatch(sm.factors(), batch);
+  ASSERT_TRUE(br.converged) << br.status;
+  const Diff d = compare(inc, batch, run.est->numNodes());
+  // The targets of the estimation-core issue: 1 mm RMS position and 0.01 deg RMS rotation to the optimum.
+  EXPECT_LT(d.pos_rms_m, 1e-3);
+  EXPECT_LT(d.rot_rms_deg, 1e-2);
+  // And the incremental solution is (nearly) as good as the optimum in cost: within 0.1 % of it.
+  EXPECT_LT(totalError(sm.factors(), inc), br.final_error * 1.001 + 1e-9);
+  // The estimate is close to the truth too (5 BSs at 0.18 m: tens of cm at worst over a 40 s flight).
+  double worst = 0;
+  for (size_t i = 0; i < run.est->numNodes(); ++i)
+    worst = std::max(worst, (inc.pose(X(i)).p_body_in_world - til::testing::simPose(0.1 * i).p_body_in_world).norm());
+  EXPECT_LT(worst, 0.5);
+}
+
+TEST(IncrementalSmoother, BatchFromPredictionReachesTheSameOptimum) {
+  // Batch LM from the raw IMU prediction (not from the incremental result) lands on the same minimum.
+  FlightRun run = runFlight(15.0, 4, 0.18);
+  const auto& sm = run.est->smoother();
+  Values from_lin = sm.linearizationPoint();
+  const BatchResult br = optimizeBatch(sm.factors(), from_lin);
+  ASSERT_TRUE(br.converged);
+  EXPECT_LT(br.final_error, br.initial_error);
+  const Diff d = compare(sm.estimate(), from_lin, run.est->numNodes());
+  EXPECT_LT(d.pos_rms_m, 1e-3);
+  EXPECT_LT(d.rot_rms_deg, 1e-2);
+}
+
+TEST(IncrementalSmoother, MarginalCovarianceMatchesDenseInverse) {
+  FlightRun run = runFlight(3.0, 5, 0.18);
+  const auto& sm = run.est->smoother();
+  const Values x = sm.linearizationPoint();
+  // Dense information matrix at the linearisation point, variables in key order.
+  std::vector<Key> keys = x.keys();
+  std::sort(keys.begin(), keys.end());
+  std::map<Key, int> off;
+  int n = 0;
+  for (Key k : keys) {
+    off[k] = n;
+    n += x.at(k).dim();
+  }
+  MatX H = MatX::Zero(n, n);
+  VecX b;
+  std::vector<MatX> A;
+  for (const auto& f : sm.factors()) {
+    f->linearize(x, b, A);
+    for (size_t i = 0; i < f->keys().size(); ++i)
+      for (size_t j = 0; j < f->keys().size(); ++j)
+        H.block(off[f->keys()[i]], off[f->keys()[j]], A[i].cols(), A[j].cols()) += A[i].transpose() * A[j];
+  }
+  const MatX Sigma = H.inverse();
+  const size_t last = run.est->numNodes() - 1;
+  for (Key k : {X(last), X(3), V(10), B(0), L(3)}) {
+    const MatX C = sm.marginalCovariance(k);
+    const MatX Cd = Sigma.block(off[k], off[k], C.rows(), C.cols());
+    // Both come from the same information matrix; double precision on a condition number ~1e10 leaves ~1e-6.
+    EXPECT_LT((C - Cd).cwiseAbs().maxCoeff(), 1e-5 * Cd.cwiseAbs().maxCoeff()) << keyToString(k);
+  }
+  const MatX J = sm.jointMarginalCovariance({X(last), L(1)});
+  EXPECT_LT((J.topRightCorner(6, 3) - Sigma.block(off[X(last)], off[L(1)], 6, 3)).cwiseAbs().maxCoeff(),
+            1e-5 * Sigma.block(off[X(last)], off[X(last)], 6, 6).cwiseAbs().maxCoeff());
+}
+
+TEST(IncrementalSmoother, UpdateTouchesAConstantNumberOfGroups) {
+  // Structural check of "cost does not grow with the trajectory": the number of groups re-eliminated per update
+  // is the same at the end of a 60 s flight as at its start (median), and small.
+  FlightRun run = runFlight(60.0, 5, 0.18);
+  auto median_groups = [&](size_t from, size_t to) {
+    std::vector<size_t> g;
+    for (size_t i = from; i < to; ++i) g.push_back(run.updates[i].result.reeliminated_groups);
+    std::nth_element(g.begin(), g.begin() + g.size() / 2, g.end());
+    return g[g.size() / 2];
+  };
+  const size_t n = run.updates.size();
+  ASSERT_GT(n, 500u);
+  const size_t first = median_groups(50, 50 + n / 10), last = median_groups(n - n / 10, n);
+  EXPECT_LE(last, first);
+  EXPECT_LE(last, 4u);
+}
+
+TEST(IncrementalSmoother, SurvivesTwoBaseStationsAndATightIntegrationCovariance) {
+  // 2 BSs leave directions unobservable from ranges; a 1e-8 integration sigma makes the IMU factors nearly rigid
+  // (GTSAM's Cholesky iSAM2 throws IndeterminantLinearSystemException on such input).
+  EstimatorParams p;
+  p.imu.integration_sigma = 1e-8;
+  FlightRun run = runFlight(20.0, 2, 0.7, p);
+  ASSERT_FALSE(run.updates.empty());
+  size_t failed = 0;
+  for (const auto& u : run.updates) failed += u.result.status == UpdateStatus::kFailed;
+  EXPECT_EQ(failed, 0u);
+  for (const auto& s : run.est->smoothed()) {
+    ASSERT_TRUE(s.pose.p_body_in_world.allFinite());
+    ASSERT_TRUE(s.pose.R_world_body.allFinite());
+  }
+  // Still a usable trajectory: the IMU and the two ranges keep it within a few metres of the truth.
+  const auto sm = run.est->smoothed();
+  EXPECT_LT((sm.back().pose.p_body_in_world - til::testing::simPose(sm.back().t_s).p_body_in_world).norm(), 3.0);
+}
+
+TEST(IncrementalSmoother, DampsASingularFrontalBlockInsteadOfThrowing) {
+  // A velocity variable with no factor at all: its information block is exactly zero.
+  IncrementalSmoother sm;
+  Values v;
+  v.insert(V(0), Variable::vec3(Vec3(1, 2, 3)));
+  UpdateResult r;
+  ASSERT_NO_THROW(r = sm.update({}, v));
+  EXPECT_EQ(r.status, UpdateStatus::kDamped);
+  EXPECT_GT(r.damped_groups, 0u);
+  EXPECT_TRUE(sm.estimate(V(0)).x.allFinite());
+  EXPECT_THROW(sm.update({}, v), std::invalid_argument);  // the key exists already
+}
+
+TEST(Estimator, RejectsAndCountsBadInputs) {
+  EstimatorParams p;
+  p.base_stations = paperBaseStations(3);
+  Estimator est(p);
+  RangeMeasurement r;
+  r.t_s = 0.0;
+  r.bs_id = 1;
+  r.range_m = 5.0;
+  r.sigma_m = 0.2;
+  EXPECT_FALSE(est.addRange(r));  // before any IMU sample
+  EXPECT_EQ(est.rejected().count("range_before_imu"), 1u);
+  ImuSample s;
+  s.t_s = 0.0;
+  s.acc_mps2 = Vec3(0, 0, kGravity);
+  est.addImu(s);
+  NavState x0;
+  est.initialize(x0);
+  s.t_s = 0.005;
+  est.addImu(s);
+  est.addImu(s);  // duplicated stamp
+  s.t_s = 0.004;
+  est.addImu(s);  // out of order
+  s.t_s = 0.010;
+  s.gyro_radps.x() = NAN;
+  est.addImu(s);  // NaN
+  EXPECT_EQ(est.rejected().count("imu_not_increasing"), 2u);
+  EXPECT_EQ(est.rejected().count("imu_nonfinite"), 1u);
+  r.t_s = 0.1;
+  RangeMeasurement bad = r;
+  bad.bs_id = 9;
+  EXPECT_FALSE(est.addRange(bad));
+  bad = r;
+  bad.range_m = NAN;
+  EXPECT_FALSE(est.addRange(bad));
+  bad = r;
+  bad.range_m = -1.0;
+  EXPECT_FALSE(est.addRange(bad));
+  bad = r;
+  bad.t_s = 0.15;  // halfway between nodes
+  EXPECT_FALSE(est.addRange(bad));
+  EXPECT_TRUE(est.addRange(r));
+  EXPECT_EQ(est.rejected().count("range_unknown_bs"), 1u);
+  EXPECT_EQ(est.rejected().count("range_nonfinite"), 1u);
+  EXPECT_EQ(est.rejected().count("range_negative"), 1u);
+  EXPECT_EQ(est.rejected().count("range_off_node_grid"), 1u);
+  // A gap: counted, bridged, and the graph goes on.
+  s.gyro_radps.setZero();
+  s.t_s = 0.5;
+  const auto ups = est.addImu(s);
+  EXPECT_EQ(est.rejected().count("imu_gap"), 1u);
+  EXPECT_EQ(ups.size(), 5u);  // nodes at 0.1 ... 0.5
+  EXPECT_EQ(ups[0].num_ranges, 1u);
+  EXPECT_THROW(EstimatorParams{}.validate().empty() ? throw std::invalid_argument("ok") : void(), std::invalid_argument);
+  EstimatorParams badp;
+  badp.node_rate_hz = -1;
+  badp.bs_prior_sigma_m = 0;
+  EXPECT_GE(badp.validate().size(), 2u);
+  EXPECT_THROW(Estimator{badp}, std::invalid_argument);
+}

@@ -22,6 +22,26 @@ class DatasetError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// True IMU biases at one stamp (synthetic data, or the bias columns of an official ground-truth file).
+struct ImuBiasSample {
+  double t_s = 0.0;                ///< stamp [s]
+  Vec3 gyro_radps = Vec3::Zero();  ///< gyro bias in body [rad/s]
+  Vec3 acc_mps2 = Vec3::Zero();    ///< accelerometer bias in body [m/s^2]
+};
+
+/// The two trajectory file formats the readers understand.
+enum class TrajectoryFormat {
+  kEurocAsl,  ///< comma separated, int64 ns stamp, p xyz, q wxyz (extra columns ignored)
+  kTum,       ///< blank separated, stamp in s, p xyz, q xyzw
+};
+
+/// Where loadDataset() finds the files of a dataset folder.
+struct DatasetPaths {
+  std::string imu_path;
+  std::string groundtruth_path;
+  TrajectoryFormat groundtruth_format = TrajectoryFormat::kEurocAsl;
+};
+
 /// An IMU + ground-truth recording.
 struct Dataset {
   std::string imu_path;           ///< file the IMU came from
@@ -38,11 +58,31 @@ Trajectory readEurocGroundTruthCsv(const std::string& path);
 Trajectory readTum(const std::string& path);
 /// Locate and read IMU and ground truth in any supported layout (see the file comment).
 Dataset loadDataset(const std::string& dir);
+/// Locate the files loadDataset() would read (throws DatasetError naming dir if none is found).
+DatasetPaths findDataset(const std::string& dir);
+/// Tell TUM from EuRoC ASL by the first data line (commas => ASL). Throws DatasetError if there is no data line.
+TrajectoryFormat detectTrajectoryFormat(const std::string& path);
+/// Read a trajectory in either format (detectTrajectoryFormat()).
+Trajectory readTrajectory(const std::string& path);
+/// Read a bias CSV written by writeImuBiasCsv().
+std::vector<ImuBiasSample> readImuBiasCsv(const std::string& path);
 
+/// int64 ns -> s, rounding once (whole seconds are exact in a double).
+double nsToSeconds(int64_t ns);
+/// s -> nearest int64 ns (inverse of nsToSeconds for every stamp nsToSeconds produced).
+int64_t secondsToNs(double t_s);
+
+/// Writers create missing parent folders and throw DatasetError naming the path if it cannot be written. Values are
+/// printed as the shortest text that reads back to the same double (always >= 9 significant digits of information).
 /// Write an EuRoC ASL IMU CSV with ns stamps (the exact inverse of readEurocImuCsv to the printed precision).
 void writeEurocImuCsv(const std::string& path, const std::vector<ImuSample>& imu);
 /// Write an EuRoC ASL ground-truth CSV with ns stamps.
 void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj);
+/// Same, with the official file's velocity and bias columns (17 columns); both vectors have one row per pose.
+void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj, const std::vector<Vec3>& v_world,
+                              const std::vector<ImuBiasSample>& biases);
+/// Write true IMU biases: `#timestamp [ns],b_w_x,b_w_y,b_w_z,b_a_x,b_a_y,b_a_z`.
+void writeImuBiasCsv(const std::string& path, const std::vector<ImuBiasSample>& biases);
 /// Write a TUM trajectory (seconds with 9 decimals, positions and quaternions with 9 decimals).
 void writeTum(const std::string& path, const Trajectory& traj);
 

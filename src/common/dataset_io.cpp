@@ -1,0 +1,363 @@
+/// @file dataset_io.cpp
+/// @brief EuRoC ASL and TUM readers/writers. Stamps in ASL files are parsed as int64 nanoseconds first (a double
+/// cannot hold 1.4e18 ns exactly) and only then turned into seconds, split into whole and fractional seconds so that
+/// the conversion rounds once.
+#include "toa_imu_localization/common/dataset_io.h"
+
+#include <array>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace til {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr int64_t kNsPerS = 1000000000LL;
+
+std::string where(const std::string& path, size_t line) { return path + ":" + std::to_string(line) + ": "; }
+
+std::ifstream openForRead(const std::string& path) {
+  if (fs::is_directory(path)) throw DatasetError(path + ": is a directory, expected a file");
+  std::ifstream in(path);
+  if (!in) throw DatasetError(path + ": cannot open for reading");
+  return in;
+}
+
+std::ofstream openForWrite(const std::string& path) {
+  std::ofstream out(path, std::ios::trunc);
+  if (!out) throw DatasetError(path + ": cannot open for writing");
+  return out;
+}
+
+std::string_view trim(std::string_view s) {
+  const char* ws = " \t\r\n";
+  const size_t b = s.find_first_not_of(ws);
+  if (b == std::string_view::npos) return {};
+  const size_t e = s.find_last_not_of(ws);
+  return s.substr(b, e - b + 1);
+}
+
+/// Split on commas (ASL) or on runs of blanks (TUM); empty fields between commas are kept so they get reported.
+std::vector<std::string_view> splitFields(std::string_view line, bool comma) {
+  std::vector<std::string_view> out;
+  if (comma) {
+    size_t start = 0;
+    while (true) {
+      const size_t pos = line.find(',', start);
+      out.push_back(trim(line.substr(start, pos == std::string_view::npos ? std::string_view::npos : pos - start)));
+      if (pos == std::string_view::npos) break;
+      start = pos + 1;
+    }
+  } else {
+    size_t i = 0;
+    while (i < line.size()) {
+      while (i < line.size() && (line[i] == ' ' || line[i] == '\t' || line[i] == ',' || line[i] == '\r')) ++i;
+      if (i >= line.size()) break;
+      size_t j = i;
+      while (j < line.size() && line[j] != ' ' && line[j] != '\t' && line[j] != ',' && line[j] != '\r') ++j;
+      out.push_back(line.substr(i, j - i));
+      i = j;
+    }
+  }
+  return out;
+}
+
+int64_t parseNs(std::string_view f, const std::string& path, size_t line) {
+  int64_t v = 0;
+  const auto r = std::from_chars(f.data(), f.data() + f.size(), v);
+  if (f.empty() || r.ec != std::errc() || r.ptr != f.data() + f.size())
+    throw DatasetError(where(path, line) + "timestamp '" + std::string(f) + "' is not an integer number of ns");
+  return v;
+}
+
+double parseDouble(std::string_view f, const std::string& path, size_t line, const char* what) {
+  // strtod needs a terminated string; fields are short.
+  const std::string s(f);
+  char* end = nullptr;
+  const double v = s.empty() ? 0.0 : std::strtod(s.c_str(), &end);
+  if (s.empty() || end != s.c_str() + s.size() || !std::isfinite(v))
+    throw DatasetError(where(path, line) + what + " '" + s + "' is not a finite number");
+  return v;
+}
+
+Quat makeUnitQuat(double w, double x, double y, double z, const std::string& path, size_t line) {
+  Quat q(w, x, y, z);
+  const double n = q.norm();
+  // Files store 6 decimals, so |q| is 1 to ~1e-6; anything far off is a wrong column, not rounding.
+  if (!(n > 0.5 && n < 1.5))
+    throw DatasetError(where(path, line) + "quaternion norm " + std::to_string(n) + " is not close to 1");
+  q.coeffs() /= n;
+  return q;
+}
+
+/// Calls fn(fields, line_number) for every data line; '#' lines and blank lines are skipped.
+template <typename Fn>
+void forEachDataLine(const std::string& path, bool comma, Fn fn) {
+  std::ifstream in = openForRead(path);
+  std::string line;
+  size_t n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    const std::string_view t = trim(line);
+    if (t.empty() || t.front() == '#') continue;
+    if (n == 1 && std::isalpha(static_cast<unsigned char>(t.front()))) continue;  // header without '#'
+    fn(splitFields(t, comma), n);
+  }
+}
+
+void requireFields(const std::vector<std::string_view>& f, size_t min, size_t max, const std::string& path,
+                   size_t line) {
+  if (f.size() < min || f.size() > max) {
+    const std::string expect = min == max ? std::to_string(min) : std::to_string(min) + " or more";
+    throw DatasetError(where(path, line) + "expected " + expect + " fields, found " + std::to_string(f.size()));
+  }
+}
+
+/// Shortest decimal text that reads back to exactly the same double (more than 9 significant digits when needed).
+std::string fmtExact(double v) {
+  std::array<char, 64> buf{};
+  const auto r = std::to_chars(buf.data(), buf.data() + buf.size(), v);
+  return std::string(buf.data(), r.ptr);
+}
+
+std::string fmtFixed9(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "%.9f", v);
+  return buf;
+}
+
+void ensureParent(const std::string& path) {
+  const fs::path p = fs::path(path).parent_path();
+  if (!p.empty()) {
+    std::error_code ec;
+    fs::create_directories(p, ec);
+    if (ec) throw DatasetError(p.string() + ": cannot create directory: " + ec.message());
+  }
+}
+
+void finish(std::ofstream& out, const std::string& path) {
+  out.flush();
+  if (!out) throw DatasetError(path + ": write failed");
+}
+
+}  // namespace
+
+double nsToSeconds(int64_t ns) {
+  // Whole seconds are exact in a double; the fraction then rounds once.
+  int64_t s = ns / kNsPerS, r = ns % kNsPerS;
+  if (r < 0) {
+    r += kNsPerS;
+    s -= 1;
+  }
+  return static_cast<double>(s) + static_cast<double>(r) * 1e-9;
+}
+
+int64_t secondsToNs(double t_s) {
+  const double whole = std::floor(t_s);
+  const double frac = t_s - whole;  // exact (Sterbenz)
+  return static_cast<int64_t>(whole) * kNsPerS + static_cast<int64_t>(std::llround(frac * 1e9));
+}
+
+std::vector<ImuSample> readEurocImuCsv(const std::string& path) {
+  std::vector<ImuSample> out;
+  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    requireFields(f, 7, 7, path, line);
+    ImuSample s;
+    s.t_s = nsToSeconds(parseNs(f[0], path, line));
+    for (int i = 0; i < 3; ++i) s.gyro_radps[i] = parseDouble(f[1 + i], path, line, "gyro value");
+    for (int i = 0; i < 3; ++i) s.acc_mps2[i] = parseDouble(f[4 + i], path, line, "accel value");
+    out.push_back(s);
+  });
+  return out;
+}
+
+Trajectory readEurocGroundTruthCsv(const std::string& path) {
+  Trajectory out;
+  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    requireFields(f, 8, 1000, path, line);
+    StampedPose p;
+    p.t_s = nsToSeconds(parseNs(f[0], path, line));
+    for (int i = 0; i < 3; ++i) p.p_body_in_world[i] = parseDouble(f[1 + i], path, line, "position");
+    double q[4];
+    for (int i = 0; i < 4; ++i) q[i] = parseDouble(f[4 + i], path, line, "quaternion");
+    for (size_t i = 8; i < f.size(); ++i) parseDouble(f[i], path, line, "value");  // extra columns must be numbers
+    p.q_world_body = makeUnitQuat(q[0], q[1], q[2], q[3], path, line);
+    out.push_back(p);
+  });
+  return out;
+}
+
+Trajectory readTum(const std::string& path) {
+  Trajectory out;
+  forEachDataLine(path, false, [&](const std::vector<std::string_view>& f, size_t line) {
+    requireFields(f, 8, 8, path, line);
+    StampedPose p;
+    p.t_s = parseDouble(f[0], path, line, "timestamp");
+    for (int i = 0; i < 3; ++i) p.p_body_in_world[i] = parseDouble(f[1 + i], path, line, "position");
+    double q[4];  // x y z w
+    for (int i = 0; i < 4; ++i) q[i] = parseDouble(f[4 + i], path, line, "quaternion");
+    p.q_world_body = makeUnitQuat(q[3], q[0], q[1], q[2], path, line);
+    out.push_back(p);
+  });
+  return out;
+}
+
+TrajectoryFormat detectTrajectoryFormat(const std::string& path) {
+  std::ifstream in = openForRead(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    const std::string_view t = trim(line);
+    if (t.empty() || t.front() == '#' || std::isalpha(static_cast<unsigned char>(t.front()))) continue;
+    if (t.find(',') != std::string_view::npos) return TrajectoryFormat::kEurocAsl;
+    return TrajectoryFormat::kTum;
+  }
+  throw DatasetError(path + ": no data lines, cannot tell TUM from EuRoC ASL");
+}
+
+Trajectory readTrajectory(const std::string& path) {
+  return detectTrajectoryFormat(path) == TrajectoryFormat::kEurocAsl ? readEurocGroundTruthCsv(path) : readTum(path);
+}
+
+DatasetPaths findDataset(const std::string& dir) {
+  if (!fs::is_directory(dir)) throw DatasetError(dir + ": not a directory");
+  const fs::path d(dir);
+  DatasetPaths p;
+  for (const fs::path& mav0 : {d / "mav0", d}) {
+    const fs::path imu = mav0 / "imu0" / "data.csv";
+    const fs::path gt = mav0 / "state_groundtruth_estimate0" / "data.csv";
+    if (fs::is_regular_file(imu) && fs::is_regular_file(gt)) {
+      p.imu_path = imu.string();
+      p.groundtruth_path = gt.string();
+      p.groundtruth_format = TrajectoryFormat::kEurocAsl;
+      return p;
+    }
+  }
+  if (fs::is_regular_file(d / "imu0.csv")) {
+    p.imu_path = (d / "imu0.csv").string();
+    if (fs::is_regular_file(d / "groundtruth_ns.csv")) {
+      p.groundtruth_path = (d / "groundtruth_ns.csv").string();
+      p.groundtruth_format = TrajectoryFormat::kEurocAsl;
+      return p;
+    }
+    if (fs::is_regular_file(d / "groundtruth.csv")) {
+      p.groundtruth_path = (d / "groundtruth.csv").string();
+      p.groundtruth_format = TrajectoryFormat::kTum;
+      return p;
+    }
+  }
+  throw DatasetError(dir +
+                     ": no dataset found (expected mav0/imu0/data.csv + mav0/state_groundtruth_estimate0/data.csv, "
+                     "or imu0.csv + groundtruth_ns.csv / groundtruth.csv)");
+}
+
+Dataset loadDataset(const std::string& dir) {
+  const DatasetPaths p = findDataset(dir);
+  Dataset ds;
+  ds.imu_path = p.imu_path;
+  ds.groundtruth_path = p.groundtruth_path;
+  ds.imu = readEurocImuCsv(p.imu_path);
+  ds.groundtruth = p.groundtruth_format == TrajectoryFormat::kEurocAsl ? readEurocGroundTruthCsv(p.groundtruth_path)
+                                                                       : readTum(p.groundtruth_path);
+  return ds;
+}
+
+void writeEurocImuCsv(const std::string& path, const std::vector<ImuSample>& imu) {
+  ensureParent(path);
+  std::ofstream out = openForWrite(path);
+  out << "#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],"
+         "a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]\n";
+  for (const ImuSample& s : imu) {
+    out << secondsToNs(s.t_s);
+    for (int i = 0; i < 3; ++i) out << ',' << fmtExact(s.gyro_radps[i]);
+    for (int i = 0; i < 3; ++i) out << ',' << fmtExact(s.acc_mps2[i]);
+    out << '\n';
+  }
+  finish(out, path);
+}
+
+void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj) {
+  writeEurocGroundTruthCsv(path, traj, {}, {});
+}
+
+void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj, const std::vector<Vec3>& v_world,
+                              const std::vector<ImuBiasSample>& biases) {
+  const bool full = !v_world.empty() || !biases.empty();
+  if (full && (v_world.size() != traj.size() || biases.size() != traj.size()))
+    throw DatasetError(path + ": velocity/bias columns must have one row per pose (" + std::to_string(traj.size()) +
+                       "), got " + std::to_string(v_world.size()) + " and " + std::to_string(biases.size()));
+  ensureParent(path);
+  std::ofstream out = openForWrite(path);
+  out << "#timestamp [ns],p_RS_R_x [m],p_RS_R_y [m],p_RS_R_z [m],q_RS_w [],q_RS_x [],q_RS_y [],q_RS_z []";
+  if (full)
+    out << ",v_RS_R_x [m s^-1],v_RS_R_y [m s^-1],v_RS_R_z [m s^-1],b_w_RS_S_x [rad s^-1],b_w_RS_S_y [rad s^-1],"
+           "b_w_RS_S_z [rad s^-1],b_a_RS_S_x [m s^-2],b_a_RS_S_y [m s^-2],b_a_RS_S_z [m s^-2]";
+  out << '\n';
+  for (size_t k = 0; k < traj.size(); ++k) {
+    const StampedPose& p = traj[k];
+    out << secondsToNs(p.t_s);
+    for (int i = 0; i < 3; ++i) out << ',' << fmtExact(p.p_body_in_world[i]);
+    const Quat& q = p.q_world_body;
+    out << ',' << fmtExact(q.w()) << ',' << fmtExact(q.x()) << ',' << fmtExact(q.y()) << ',' << fmtExact(q.z());
+    if (full) {
+      for (int i = 0; i < 3; ++i) out << ',' << fmtExact(v_world[k][i]);
+      for (int i = 0; i < 3; ++i) out << ',' << fmtExact(biases[k].gyro_radps[i]);
+      for (int i = 0; i < 3; ++i) out << ',' << fmtExact(biases[k].acc_mps2[i]);
+    }
+    out << '\n';
+  }
+  finish(out, path);
+}
+
+void writeTum(const std::string& path, const Trajectory& traj) {
+  ensureParent(path);
+  std::ofstream out = openForWrite(path);
+  out << "# timestamp(s) tx ty tz qx qy qz qw\n";
+  for (const StampedPose& p : traj) {
+    const Quat& q = p.q_world_body;
+    out << fmtFixed9(p.t_s) << ' ' << fmtFixed9(p.p_body_in_world.x()) << ' ' << fmtFixed9(p.p_body_in_world.y())
+        << ' ' << fmtFixed9(p.p_body_in_world.z()) << ' ' << fmtFixed9(q.x()) << ' ' << fmtFixed9(q.y()) << ' '
+        << fmtFixed9(q.z()) << ' ' << fmtFixed9(q.w()) << '\n';
+  }
+  finish(out, path);
+}
+
+void writeImuBiasCsv(const std::string& path, const std::vector<ImuBiasSample>& biases) {
+  ensureParent(path);
+  std::ofstream out = openForWrite(path);
+  out << "#timestamp [ns],b_w_RS_S_x [rad s^-1],b_w_RS_S_y [rad s^-1],b_w_RS_S_z [rad s^-1],"
+         "b_a_RS_S_x [m s^-2],b_a_RS_S_y [m s^-2],b_a_RS_S_z [m s^-2]\n";
+  for (const ImuBiasSample& b : biases) {
+    out << secondsToNs(b.t_s);
+    for (int i = 0; i < 3; ++i) out << ',' << fmtExact(b.gyro_radps[i]);
+    for (int i = 0; i < 3; ++i) out << ',' << fmtExact(b.acc_mps2[i]);
+    out << '\n';
+  }
+  finish(out, path);
+}
+
+std::vector<ImuBiasSample> readImuBiasCsv(const std::string& path) {
+  std::vector<ImuBiasSample> out;
+  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    requireFields(f, 7, 7, path, line);
+    ImuBiasSample b;
+    b.t_s = nsToSeconds(parseNs(f[0], path, line));
+    for (int i = 0; i < 3; ++i) b.gyro_radps[i] = parseDouble(f[1 + i], path, line, "gyro bias");
+    for (int i = 0; i < 3; ++i) b.acc_mps2[i] = parseDouble(f[4 + i], path, line, "accel bias");
+    out.push_back(b);
+  });
+  return out;
+}
+
+void writeEurocFolder(const std::string& dir, const Dataset& ds) {
+  const fs::path mav0 = fs::path(dir) / "mav0";
+  writeEurocImuCsv((mav0 / "imu0" / "data.csv").string(), ds.imu);
+  writeEurocGroundTruthCsv((mav0 / "state_groundtruth_estimate0" / "data.csv").string(), ds.groundtruth);
+}
+
+}  // namespace til

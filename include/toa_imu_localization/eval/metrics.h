@@ -17,7 +17,8 @@ namespace eval {
 /// How estimated poses are paired with ground truth.
 enum class Association {
   kNearest,      ///< the temporally closest ground-truth pose within max_dt_s (the paper's choice)
-  kInterpolate,  ///< ground truth interpolated at the estimate's stamp (linear position, slerp rotation)
+  kInterpolate,  ///< ground truth interpolated at the estimate's stamp (linear position, slerp rotation); both
+                 ///< bracketing ground-truth samples must lie within max_dt_s (no extrapolation, no gap bridging)
 };
 
 struct AssociationOptions {
@@ -52,21 +53,39 @@ struct RotationErrors {
   double max_deg = 0.0;
 };
 
-/// Relative pose error over a fixed delta.
+/// Relative pose error over a fixed delta (Sturm et al. 2012, the definition evo uses):
+/// E_ij = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j) with Q = ground truth and P = estimate (SE(3) poses world <- body);
+/// trans = ||translation(E_ij)|| (evo `-r trans_part`), rot = |angle(E_ij)| (evo `-r angle_deg`); RMSE over all
+/// pairs (i, j). Invariant to any rigid transform applied to the whole estimate, so alignment does not change it.
+/// With no pair (trajectory shorter than the delta) count is 0 and both RMSEs are NaN.
 struct RelativeErrors {
   size_t count = 0;
   double rmse_trans_m = 0.0;
   double rmse_rot_deg = 0.0;
 };
 
+/// Throws std::invalid_argument on an empty input. Median of an even count is the mean of the two middle values.
 PositionErrors positionErrors(const std::vector<PosePair>& pairs);
+/// Angle = |Log(R_gt^T R_est)|; tilt = angle between the body z axes; yaw = wrapped difference of ZYX yaws.
 RotationErrors rotationErrors(const std::vector<PosePair>& pairs);
-/// RPE between pair i and pair i + delta_pairs (delta_pairs = 1: consecutive evaluated poses).
+/// RPE between pair i and pair i + delta_pairs for every i (delta_pairs = 1: consecutive evaluated poses, identical
+/// to `evo_rpe -d 1 -u f`; for delta_pairs > 1 all overlapping pairs are used, like evo's --all_pairs).
 RelativeErrors relativeErrorsByCount(const std::vector<PosePair>& pairs, int delta_pairs);
 /// RPE between pair i and the first pair at least delta_s later.
 RelativeErrors relativeErrorsByTime(const std::vector<PosePair>& pairs, double delta_s);
 /// Least-squares rigid alignment of estimate onto ground truth (Umeyama, no scale); returns the aligned pairs.
 std::vector<PosePair> alignSE3(const std::vector<PosePair>& pairs);
+
+/// A rigid transform gt <- est: p_gt = R_gt_est p_est + t_gt_est.
+struct RigidTransform {
+  Mat3 R_gt_est = Mat3::Identity();
+  Vec3 t_gt_est = Vec3::Zero();
+};
+/// The transform alignSE3() applies: argmin_{R,t} sum ||p_gt - (R p_est + t)||^2 (Umeyama 1991, scale fixed to 1).
+/// Throws std::invalid_argument for fewer than 3 pairs.
+RigidTransform umeyamaAlignment(const std::vector<PosePair>& pairs);
+/// Apply T to every estimated pose (position and attitude); ground truth is unchanged.
+std::vector<PosePair> applyTransform(const std::vector<PosePair>& pairs, const RigidTransform& T);
 
 }  // namespace eval
 }  // namespace til

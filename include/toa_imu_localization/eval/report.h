@@ -1,0 +1,39 @@
+/// @file report.h
+/// @brief One call that runs association, optional alignment and every metric, and its JSON form (no ROS).
+/// The JSON keys are the interface of scripts/evaluate (see docs/evaluation.md).
+#pragma once
+
+#include <string>
+
+#include "toa_imu_localization/eval/metrics.h"
+
+namespace til {
+namespace eval {
+
+struct EvaluationOptions {
+  AssociationOptions association;
+  bool align = false;         ///< Umeyama SE(3) alignment before ATE / rotation errors (RPE is invariant to it)
+  double rpe_delta_s = 1.0;   ///< the time delta of the second RPE [s]
+};
+
+struct EvaluationReport {
+  EvaluationOptions options;
+  size_t count = 0;                     ///< associated pairs
+  PositionErrors position;
+  RotationErrors rotation;
+  RelativeErrors rpe_consecutive;       ///< consecutive evaluated poses
+  RelativeErrors rpe_delta;             ///< over options.rpe_delta_s
+  RigidTransform alignment;             ///< identity unless options.align
+};
+
+/// Associate est with gt, align if asked, compute all metrics. Throws std::invalid_argument like associate().
+EvaluationReport evaluateTrajectory(const Trajectory& est, const Trajectory& gt, const EvaluationOptions& opt = {});
+
+/// JSON object with keys ate_m, rmse_xyz_m [3], mean_m, median_m, max_m, rot_rmse_deg, rot_rmse_roll_pitch_deg,
+/// rot_rmse_yaw_deg, rot_max_deg, rpe_consecutive {trans_m, rot_deg, count}, rpe_1s {...} (named after
+/// rpe_delta_s: rpe_1s for 1 s, rpe_2.5s for 2.5 s), count, aligned, association, max_dt_s. Numbers are printed
+/// with 17 significant digits; NaN (an RPE without pairs) is written as null.
+std::string toJson(const EvaluationReport& r);
+
+}  // namespace eval
+}  // namespace til

@@ -1,0 +1,105 @@
+// evaluate: compare an estimated trajectory with ground truth (ATE, per-axis RMSE, rotation errors, RPE) and print
+// the metrics as JSON (optionally also written to a file). Inputs may be TUM or EuRoC ASL files (detected by
+// content); the ground truth may also be a dataset folder (any layout loadDataset() understands).
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/eval/report.h"
+
+namespace {
+
+const char* kUsage =
+    "Usage: evaluate --gt FILE --est FILE [--align] [--assoc nearest|interpolate] [--max-dt S] [--out FILE.json]\n"
+    "Print trajectory error metrics as JSON (keys: ate_m, rmse_xyz_m, mean_m, median_m, max_m, rot_rmse_deg,\n"
+    "rot_rmse_roll_pitch_deg, rot_rmse_yaw_deg, rpe_consecutive, rpe_1s, count, aligned). Files are TUM\n"
+    "(t[s] x y z qx qy qz qw) or EuRoC ASL (t[ns],x,y,z,qw,qx,qy,qz,...), detected by content.\n"
+    "  --gt FILE|DIR   ground truth (a dataset folder works too)\n"
+    "  --est FILE      estimate\n"
+    "  --align         Umeyama SE(3) alignment (no scale) before ATE and rotation errors (default: unaligned)\n"
+    "  --assoc M       nearest (default) or interpolate (linear position, slerp rotation)\n"
+    "  --max-dt S      largest time difference of an associated pair [s] (default 0.02)\n"
+    "  --out FILE      also write the JSON to FILE\n";
+
+[[noreturn]] void usageError(const std::string& msg) {
+  std::fprintf(stderr, "evaluate: %s\n%s", msg.c_str(), kUsage);
+  std::exit(2);
+}
+
+til::Trajectory readGroundTruth(const std::string& path) {
+  if (std::filesystem::is_directory(path)) return til::loadDataset(path).groundtruth;
+  return til::readTrajectory(path);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string gt_path, est_path, out_path;
+  til::eval::EvaluationOptions opt;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    const auto value = [&]() -> std::string {
+      if (i + 1 >= argc) usageError(a + " needs a value");
+      return argv[++i];
+    };
+    if (a == "-h" || a == "--help") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    } else if (a == "--gt") {
+      gt_path = value();
+    } else if (a == "--est") {
+      est_path = value();
+    } else if (a == "--out") {
+      out_path = value();
+    } else if (a == "--align") {
+      opt.align = true;
+    } else if (a == "--assoc") {
+      const std::string m = value();
+      if (m == "nearest") opt.association.method = til::eval::Association::kNearest;
+      else if (m == "interpolate") opt.association.method = til::eval::Association::kInterpolate;
+      else usageError("--assoc must be nearest or interpolate, got '" + m + "'");
+    } else if (a == "--max-dt") {
+      const std::string v = value();
+      char* end = nullptr;
+      opt.association.max_dt_s = std::strtod(v.c_str(), &end);
+      if (v.empty() || *end != '\0' || !(opt.association.max_dt_s >= 0.0) || !std::isfinite(opt.association.max_dt_s))
+        usageError("--max-dt expects a non-negative number of seconds, got '" + v + "'");
+    } else {
+      usageError("unknown option '" + a + "'");
+    }
+  }
+  if (gt_path.empty() || est_path.empty()) usageError("--gt and --est are required");
+
+  til::Trajectory gt, est;
+  try {
+    gt = readGroundTruth(gt_path);
+    est = til::readTrajectory(est_path);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "evaluate: %s\n", e.what());
+    return 1;
+  }
+  std::string json;
+  try {
+    json = til::eval::toJson(til::eval::evaluateTrajectory(est, gt, opt));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "evaluate: %s (estimate: %s, ground truth: %s)\n", e.what(), est_path.c_str(),
+                 gt_path.c_str());
+    return 1;
+  }
+  std::fputs(json.c_str(), stdout);
+  if (!out_path.empty()) {
+    std::ofstream out(out_path, std::ios::trunc);
+    out << json;
+    out.flush();
+    if (!out) {
+      std::fprintf(stderr, "evaluate: cannot write the output file %s\n", out_path.c_str());
+      return 1;
+    }
+  }
+  return 0;
+}

@@ -146,6 +146,15 @@ void finish(std::ofstream& out, const std::string& path) {
   if (!out) throw DatasetError(path + ": write failed");
 }
 
+void checkStamps(const std::string& path, const std::vector<int64_t>& stamps_ns, size_t rows) {
+  if (!stamps_ns.empty() && stamps_ns.size() != rows)
+    throw DatasetError(path + ": " + std::to_string(stamps_ns.size()) + " ns stamps for " + std::to_string(rows) +
+                       " rows");
+}
+
+void writeGroundTruth(const std::string& path, const Trajectory& traj, const std::vector<int64_t>& stamps_ns,
+                      const std::vector<Vec3>& v_world, const std::vector<ImuBiasSample>& biases);
+
 }  // namespace
 
 double nsToSeconds(int64_t ns) {
@@ -164,12 +173,17 @@ int64_t secondsToNs(double t_s) {
   return static_cast<int64_t>(whole) * kNsPerS + static_cast<int64_t>(std::llround(frac * 1e9));
 }
 
-std::vector<ImuSample> readEurocImuCsv(const std::string& path) {
+std::vector<ImuSample> readEurocImuCsv(const std::string& path) { return readEurocImuCsv(path, nullptr); }
+
+std::vector<ImuSample> readEurocImuCsv(const std::string& path, std::vector<int64_t>* stamps_ns) {
   std::vector<ImuSample> out;
+  if (stamps_ns) stamps_ns->clear();
   forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
     requireFields(f, 7, 7, path, line);
     ImuSample s;
-    s.t_s = nsToSeconds(parseNs(f[0], path, line));
+    const int64_t ns = parseNs(f[0], path, line);
+    if (stamps_ns) stamps_ns->push_back(ns);
+    s.t_s = nsToSeconds(ns);
     for (int i = 0; i < 3; ++i) s.gyro_radps[i] = parseDouble(f[1 + i], path, line, "gyro value");
     for (int i = 0; i < 3; ++i) s.acc_mps2[i] = parseDouble(f[4 + i], path, line, "accel value");
     out.push_back(s);
@@ -177,12 +191,17 @@ std::vector<ImuSample> readEurocImuCsv(const std::string& path) {
   return out;
 }
 
-Trajectory readEurocGroundTruthCsv(const std::string& path) {
+Trajectory readEurocGroundTruthCsv(const std::string& path) { return readEurocGroundTruthCsv(path, nullptr); }
+
+Trajectory readEurocGroundTruthCsv(const std::string& path, std::vector<int64_t>* stamps_ns) {
   Trajectory out;
+  if (stamps_ns) stamps_ns->clear();
   forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
     requireFields(f, 8, 1000, path, line);
     StampedPose p;
-    p.t_s = nsToSeconds(parseNs(f[0], path, line));
+    const int64_t ns = parseNs(f[0], path, line);
+    if (stamps_ns) stamps_ns->push_back(ns);
+    p.t_s = nsToSeconds(ns);
     for (int i = 0; i < 3; ++i) p.p_body_in_world[i] = parseDouble(f[1 + i], path, line, "position");
     double q[4];
     for (int i = 0; i < 4; ++i) q[i] = parseDouble(f[4 + i], path, line, "quaternion");
@@ -261,19 +280,28 @@ Dataset loadDataset(const std::string& dir) {
   Dataset ds;
   ds.imu_path = p.imu_path;
   ds.groundtruth_path = p.groundtruth_path;
-  ds.imu = readEurocImuCsv(p.imu_path);
-  ds.groundtruth = p.groundtruth_format == TrajectoryFormat::kEurocAsl ? readEurocGroundTruthCsv(p.groundtruth_path)
-                                                                       : readTum(p.groundtruth_path);
+  ds.imu = readEurocImuCsv(p.imu_path, &ds.imu_stamps_ns);
+  if (p.groundtruth_format == TrajectoryFormat::kEurocAsl) {
+    ds.groundtruth = readEurocGroundTruthCsv(p.groundtruth_path, &ds.groundtruth_stamps_ns);
+  } else {
+    ds.groundtruth = readTum(p.groundtruth_path);
+    for (const StampedPose& q : ds.groundtruth) ds.groundtruth_stamps_ns.push_back(secondsToNs(q.t_s));
+  }
   return ds;
 }
 
-void writeEurocImuCsv(const std::string& path, const std::vector<ImuSample>& imu) {
+void writeEurocImuCsv(const std::string& path, const std::vector<ImuSample>& imu) { writeEurocImuCsv(path, imu, {}); }
+
+void writeEurocImuCsv(const std::string& path, const std::vector<ImuSample>& imu,
+                      const std::vector<int64_t>& stamps_ns) {
+  checkStamps(path, stamps_ns, imu.size());
   ensureParent(path);
   std::ofstream out = openForWrite(path);
   out << "#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],"
          "a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]\n";
-  for (const ImuSample& s : imu) {
-    out << secondsToNs(s.t_s);
+  for (size_t k = 0; k < imu.size(); ++k) {
+    const ImuSample& s = imu[k];
+    out << (stamps_ns.empty() ? secondsToNs(s.t_s) : stamps_ns[k]);
     for (int i = 0; i < 3; ++i) out << ',' << fmtExact(s.gyro_radps[i]);
     for (int i = 0; i < 3; ++i) out << ',' << fmtExact(s.acc_mps2[i]);
     out << '\n';
@@ -282,11 +310,22 @@ void writeEurocImuCsv(const std::string& path, const std::vector<ImuSample>& imu
 }
 
 void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj) {
-  writeEurocGroundTruthCsv(path, traj, {}, {});
+  writeGroundTruth(path, traj, {}, {}, {});
+}
+
+void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj, const std::vector<int64_t>& stamps_ns) {
+  writeGroundTruth(path, traj, stamps_ns, {}, {});
 }
 
 void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj, const std::vector<Vec3>& v_world,
-                              const std::vector<ImuBiasSample>& biases) {
+                              const std::vector<ImuBiasSample>& biases, const std::vector<int64_t>& stamps_ns) {
+  writeGroundTruth(path, traj, stamps_ns, v_world, biases);
+}
+
+namespace {
+void writeGroundTruth(const std::string& path, const Trajectory& traj, const std::vector<int64_t>& stamps_ns,
+                      const std::vector<Vec3>& v_world, const std::vector<ImuBiasSample>& biases) {
+  checkStamps(path, stamps_ns, traj.size());
   const bool full = !v_world.empty() || !biases.empty();
   if (full && (v_world.size() != traj.size() || biases.size() != traj.size()))
     throw DatasetError(path + ": velocity/bias columns must have one row per pose (" + std::to_string(traj.size()) +
@@ -300,7 +339,7 @@ void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj, c
   out << '\n';
   for (size_t k = 0; k < traj.size(); ++k) {
     const StampedPose& p = traj[k];
-    out << secondsToNs(p.t_s);
+    out << (stamps_ns.empty() ? secondsToNs(p.t_s) : stamps_ns[k]);
     for (int i = 0; i < 3; ++i) out << ',' << fmtExact(p.p_body_in_world[i]);
     const Quat& q = p.q_world_body;
     out << ',' << fmtExact(q.w()) << ',' << fmtExact(q.x()) << ',' << fmtExact(q.y()) << ',' << fmtExact(q.z());
@@ -313,6 +352,7 @@ void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj, c
   }
   finish(out, path);
 }
+}  // namespace
 
 void writeTum(const std::string& path, const Trajectory& traj) {
   ensureParent(path);
@@ -327,13 +367,16 @@ void writeTum(const std::string& path, const Trajectory& traj) {
   finish(out, path);
 }
 
-void writeImuBiasCsv(const std::string& path, const std::vector<ImuBiasSample>& biases) {
+void writeImuBiasCsv(const std::string& path, const std::vector<ImuBiasSample>& biases,
+                     const std::vector<int64_t>& stamps_ns) {
+  checkStamps(path, stamps_ns, biases.size());
   ensureParent(path);
   std::ofstream out = openForWrite(path);
   out << "#timestamp [ns],b_w_RS_S_x [rad s^-1],b_w_RS_S_y [rad s^-1],b_w_RS_S_z [rad s^-1],"
          "b_a_RS_S_x [m s^-2],b_a_RS_S_y [m s^-2],b_a_RS_S_z [m s^-2]\n";
-  for (const ImuBiasSample& b : biases) {
-    out << secondsToNs(b.t_s);
+  for (size_t k = 0; k < biases.size(); ++k) {
+    const ImuBiasSample& b = biases[k];
+    out << (stamps_ns.empty() ? secondsToNs(b.t_s) : stamps_ns[k]);
     for (int i = 0; i < 3; ++i) out << ',' << fmtExact(b.gyro_radps[i]);
     for (int i = 0; i < 3; ++i) out << ',' << fmtExact(b.acc_mps2[i]);
     out << '\n';
@@ -356,8 +399,18 @@ std::vector<ImuBiasSample> readImuBiasCsv(const std::string& path) {
 
 void writeEurocFolder(const std::string& dir, const Dataset& ds) {
   const fs::path mav0 = fs::path(dir) / "mav0";
-  writeEurocImuCsv((mav0 / "imu0" / "data.csv").string(), ds.imu);
-  writeEurocGroundTruthCsv((mav0 / "state_groundtruth_estimate0" / "data.csv").string(), ds.groundtruth);
+  // Exact stamps are used only if they belong to these samples (same count, within 1 us of t_s).
+  const auto usable = [](const std::vector<int64_t>& ns, const auto& rows) {
+    if (ns.size() != rows.size()) return false;
+    for (size_t k = 0; k < ns.size(); ++k)
+      if (std::llabs(ns[k] - secondsToNs(rows[k].t_s)) > 1000) return false;
+    return true;
+  };
+  writeEurocImuCsv((mav0 / "imu0" / "data.csv").string(), ds.imu,
+                   usable(ds.imu_stamps_ns, ds.imu) ? ds.imu_stamps_ns : std::vector<int64_t>{});
+  writeEurocGroundTruthCsv((mav0 / "state_groundtruth_estimate0" / "data.csv").string(), ds.groundtruth,
+                           usable(ds.groundtruth_stamps_ns, ds.groundtruth) ? ds.groundtruth_stamps_ns
+                                                                            : std::vector<int64_t>{});
 }
 
 }  // namespace til

@@ -160,6 +160,8 @@ SyntheticFlight generateFlight(const FlightOptions& opt) {
     const double t_rel = static_cast<double>(rel_ns) * 1e-9;
     const double t_abs = nsToSeconds(opt.start_ns + rel_ns);
     const FlightState st = traj.evaluate(t_rel);
+    out.dataset.imu_stamps_ns.push_back(opt.start_ns + rel_ns);
+    out.dataset.groundtruth_stamps_ns.push_back(opt.start_ns + rel_ns);
 
     StampedPose pose;
     pose.t_s = t_abs;
@@ -194,10 +196,11 @@ void writeFlight(const std::string& dir, const SyntheticFlight& flight) {
   namespace fs = std::filesystem;
   const fs::path root(dir);
   const fs::path mav0 = root / "mav0";
-  writeEurocImuCsv((mav0 / "imu0" / "data.csv").string(), flight.dataset.imu);
-  writeImuBiasCsv((mav0 / "imu0" / "true_biases.csv").string(), flight.biases);
+  const std::vector<int64_t>& ns = flight.dataset.imu_stamps_ns;
+  writeEurocImuCsv((mav0 / "imu0" / "data.csv").string(), flight.dataset.imu, ns);
+  writeImuBiasCsv((mav0 / "imu0" / "true_biases.csv").string(), flight.biases, ns);
   writeEurocGroundTruthCsv((mav0 / "state_groundtruth_estimate0" / "data.csv").string(), flight.dataset.groundtruth,
-                           flight.v_world, flight.biases);
+                           flight.v_world, flight.biases, ns);
   writeTum((root / "groundtruth_tum.txt").string(), flight.dataset.groundtruth);
 
   const FlightOptions& o = flight.options;

@@ -48,12 +48,19 @@ struct Dataset {
   std::string groundtruth_path;   ///< file the ground truth came from
   std::vector<ImuSample> imu;     ///< in file order (not filtered: the estimator rejects bad samples itself)
   Trajectory groundtruth;         ///< in file order
+  /// Exact int64 stamps as read (a double holds a 1.4e18 ns EuRoC stamp only to ~240 ns). loadDataset() fills them;
+  /// writeEurocFolder() prefers them over t_s when they have one entry per sample. May be left empty.
+  std::vector<int64_t> imu_stamps_ns;
+  std::vector<int64_t> groundtruth_stamps_ns;
 };
 
 /// Read an EuRoC ASL IMU CSV (`#timestamp [ns],w_x,w_y,w_z,a_x,a_y,a_z`, header lines start with '#').
 std::vector<ImuSample> readEurocImuCsv(const std::string& path);
 /// Read an EuRoC ASL ground-truth CSV (`#timestamp [ns],p_x,p_y,p_z,q_w,q_x,q_y,q_z[,...]`, extra columns ignored).
 Trajectory readEurocGroundTruthCsv(const std::string& path);
+/// Same, also returning the exact ns stamps (one per sample) when stamps_ns is not null.
+std::vector<ImuSample> readEurocImuCsv(const std::string& path, std::vector<int64_t>* stamps_ns);
+Trajectory readEurocGroundTruthCsv(const std::string& path, std::vector<int64_t>* stamps_ns);
 /// Read a TUM trajectory (`t[s] tx ty tz qx qy qz qw`, space separated, '#' comments).
 Trajectory readTum(const std::string& path);
 /// Locate and read IMU and ground truth in any supported layout (see the file comment).
@@ -79,10 +86,15 @@ void writeEurocImuCsv(const std::string& path, const std::vector<ImuSample>& imu
 /// Write an EuRoC ASL ground-truth CSV with ns stamps.
 void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj);
 /// Same, with the official file's velocity and bias columns (17 columns); both vectors have one row per pose.
+/// stamps_ns as in the overloads below (empty: from t_s).
 void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj, const std::vector<Vec3>& v_world,
-                              const std::vector<ImuBiasSample>& biases);
+                              const std::vector<ImuBiasSample>& biases, const std::vector<int64_t>& stamps_ns = {});
+/// Writers taking stamps_ns print those exact stamps (one per row) instead of secondsToNs(t_s).
+void writeEurocImuCsv(const std::string& path, const std::vector<ImuSample>& imu, const std::vector<int64_t>& stamps_ns);
+void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj, const std::vector<int64_t>& stamps_ns);
 /// Write true IMU biases: `#timestamp [ns],b_w_x,b_w_y,b_w_z,b_a_x,b_a_y,b_a_z`.
-void writeImuBiasCsv(const std::string& path, const std::vector<ImuBiasSample>& biases);
+void writeImuBiasCsv(const std::string& path, const std::vector<ImuBiasSample>& biases,
+                     const std::vector<int64_t>& stamps_ns = {});
 /// Write a TUM trajectory (seconds with 9 decimals, positions and quaternions with 9 decimals).
 void writeTum(const std::string& path, const Trajectory& traj);
 

@@ -97,16 +97,18 @@ FlightState FlightTrajectory::evaluate(double t) const {
   const double nf = f.norm();
   const Vec3 z = f / nf;
   const Vec3 z_d = (f_d - z * z.dot(f_d)) / nf;  // d/dt (f/|f|)
-  // Heading: body x lies in the plane spanned by z and x_c = (cos psi, sin psi, 0), so the ZYX yaw equals psi.
-  const Vec3 xc(std::cos(psi), std::sin(psi), 0.0);
-  const Vec3 xc_d = psi_d * Vec3(-std::sin(psi), std::cos(psi), 0.0);
-  const Vec3 u = z.cross(xc);
-  const Vec3 u_d = z_d.cross(xc) + z.cross(xc_d);
+  // Heading: body x is kept in the vertical plane through x_c = (cos psi, sin psi, 0), i.e. perpendicular to
+  // y_c = (-sin psi, cos psi, 0): then the horizontal projection of body x is along x_c and the ZYX yaw is psi
+  // exactly (the ZYX variant of Mellinger & Kumar, ICRA 2011, eqs. 6-7).
+  const Vec3 yc(-std::sin(psi), std::cos(psi), 0.0);
+  const Vec3 yc_d = psi_d * Vec3(-std::cos(psi), -std::sin(psi), 0.0);
+  const Vec3 u = yc.cross(z);
+  const Vec3 u_d = yc_d.cross(z) + yc.cross(z_d);
   const double nu = u.norm();
-  const Vec3 y = u / nu;
-  const Vec3 y_d = (u_d - y * y.dot(u_d)) / nu;
-  const Vec3 x = y.cross(z);
-  const Vec3 x_d = y_d.cross(z) + y.cross(z_d);
+  const Vec3 x = u / nu;
+  const Vec3 x_d = (u_d - x * x.dot(u_d)) / nu;
+  const Vec3 y = z.cross(x);
+  const Vec3 y_d = z_d.cross(x) + z.cross(x_d);
 
   FlightState st;
   st.p_world = p;

@@ -4,7 +4,8 @@
 /// Position: per axis a centre plus three sinusoids (a Lissajous-like curve with random, incommensurate
 /// frequencies), bounded by construction inside an 8 x 8 x 3 m room (x, y in [-3.5, 3.5] m, z in [0.5, 2.5] m).
 /// Attitude: the body z axis is aligned with the thrust direction f = a_world - g_world (a multirotor can only
-/// push along its z axis); the heading (ZYX yaw) is a separate sum of sinusoids.
+/// push along its z axis); the heading (ZYX yaw, exactly) is a separate sum of sinusoids; body x stays in the
+/// vertical plane of the heading.
 /// IMU (body = IMU frame): gyro = body angular rate w_body = vee(R^T dR/dt); accel = R^T (a_world - g_world) with
 /// g_world = (0, 0, -kGravity). Both come from closed-form derivatives (up to jerk) of the sinusoids, so the IMU
 /// is consistent with the ground truth to rounding error. Optional ADIS16448-like white noise (discrete std =

@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# The evaluate and make_synthetic command lines: help, JSON keys, EuRoC/TUM detection, and errors that name the file.
+set -euo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
+build=${TIL_BUILD_DIR:-$root/build}
+tools=$build/devel/lib/toa_imu_localization
+euroc=${TIL_EUROC_DIR:-$root/../shared/data/euroc_V1_01_easy}
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+fail() { echo "test_evaluate_cli: FAIL: $*" >&2; exit 1; }
+expect_error() {  # expect_error NEEDLE CMD...: CMD must fail and its stderr must contain NEEDLE
+  local needle=$1; shift
+  if "$@" >"$tmp/out" 2>"$tmp/err"; then fail "succeeded: $*"; fi
+  grep -qF -- "$needle" "$tmp/err" || fail "stderr of '$*' lacks '$needle': $(cat "$tmp/err")"
+}
+
+"$tools/evaluate" --help | grep -q -- "--assoc" || fail "evaluate --help"
+"$tools/make_synthetic" --help | grep -q -- "--no-noise" || fail "make_synthetic --help"
+expect_error "--out DIR is required" "$tools/make_synthetic"
+expect_error "unknown option" "$tools/evaluate" --bogus
+expect_error "--assoc must be" "$tools/evaluate" --gt a --est b --assoc cubic
+
+# EuRoC ASL ground truth against the TUM copy of the same poses (the .csv holds TUM text): zero error.
+"$tools/evaluate" --gt "$euroc/groundtruth_ns.csv" --est "$euroc/groundtruth.csv" --out "$tmp/m.json" >/dev/null
+for k in ate_m rmse_xyz_m mean_m median_m max_m rot_rmse_deg rot_rmse_roll_pitch_deg rot_rmse_yaw_deg \
+         rpe_consecutive rpe_1s count aligned; do
+  grep -q "\"$k\"" "$tmp/m.json" || fail "key $k missing from the JSON"
+done
+grep -q '"ate_m": 0,' "$tmp/m.json" || fail "identical poses should give ate_m 0: $(head -3 "$tmp/m.json")"
+grep -q '"count": 28712' "$tmp/m.json" || fail "expected 28712 pairs"
+# A dataset folder works as --gt.
+"$tools/evaluate" --gt "$euroc" --est "$euroc/groundtruth.csv" --assoc interpolate >/dev/null || fail "--gt DIR"
+
+# Errors name the file (and line).
+printf '1.0 0 0 0 0 0 0 1\n2.0 0 0 0 0 0 1\n' >"$tmp/bad.txt"
+expect_error "$tmp/bad.txt:2:" "$tools/evaluate" --gt "$euroc/groundtruth.csv" --est "$tmp/bad.txt"
+expect_error "$tmp/missing.txt" "$tools/evaluate" --gt "$tmp/missing.txt" --est "$euroc/groundtruth.csv"
+printf '5.0 0 0 0 0 0 0 1\n4.0 0 0 0 0 0 0 1\n' >"$tmp/unsorted.txt"
+expect_error "not sorted" "$tools/evaluate" --gt "$euroc/groundtruth.csv" --est "$tmp/unsorted.txt"
+expect_error "$tmp/unsorted.txt" "$tools/evaluate" --gt "$euroc/groundtruth.csv" --est "$tmp/unsorted.txt"
+printf '5.0 0 0 0 0 0 0 1\n6.0 0 0 0 0 0 0 1\n' >"$tmp/early.txt"
+expect_error "do not overlap" "$tools/evaluate" --gt "$euroc/groundtruth.csv" --est "$tmp/early.txt"
+expect_error "$tmp/nodir/m.json" "$tools/evaluate" --gt "$euroc/groundtruth_ns.csv" --est "$euroc/groundtruth.csv" \
+  --out "$tmp/nodir/m.json"
+echo "test_evaluate_cli: ok"

@@ -20,6 +20,8 @@ til_build() {
   fi
   local jobs; jobs=$(nproc 2>/dev/null || echo 2)
   if [ $# -gt 0 ]; then
+    # Re-check the source globs first: a tool or test added since the last configure is otherwise an unknown target.
+    cmake --build "$TIL_BUILD_DIR" --target cmake_check_build_system >&2
     cmake --build "$TIL_BUILD_DIR" -j"$jobs" --target "$@" >&2
   else
     cmake --build "$TIL_BUILD_DIR" -j"$jobs" >&2

@@ -13,10 +13,11 @@ til_build() {
   if ! command -v catkin_make >/dev/null 2>&1 || [ ! -f /usr/include/suitesparse/cholmod.h ]; then
     "$TIL_ROOT/scripts/install_deps" --no-venv >&2
   fi
+  mkdir -p "$TIL_BUILD_DIR"
   if [ ! -f "$TIL_BUILD_DIR/CMakeCache.txt" ]; then
     cmake -S "$TIL_ROOT" -B "$TIL_BUILD_DIR" -DCMAKE_BUILD_TYPE=Release \
-      -DCATKIN_DEVEL_PREFIX="$TIL_BUILD_DIR/devel" -DCATKIN_ENABLE_TESTING=OFF >"$TIL_BUILD_DIR.configure.log" 2>&1 \
-      || { cat "$TIL_BUILD_DIR.configure.log" >&2; return 1; }
+      -DCATKIN_DEVEL_PREFIX="$TIL_BUILD_DIR/devel" -DCATKIN_ENABLE_TESTING=OFF >"$TIL_BUILD_DIR/configure.log" 2>&1 \
+      || { cat "$TIL_BUILD_DIR/configure.log" >&2; return 1; }
   fi
   local jobs; jobs=$(nproc 2>/dev/null || echo 2)
   if [ $# -gt 0 ]; then
@@ -31,6 +32,7 @@ til_build() {
 # til_tool NAME ARGS...: build the offline tool NAME on demand and run it.
 til_tool() {
   local name=$1; shift
-  til_build "$name" >/dev/null 2>"$TIL_BUILD_DIR.build.log" || { cat "$TIL_BUILD_DIR.build.log" >&2; return 1; }
+  mkdir -p "$TIL_BUILD_DIR"
+  til_build "$name" >/dev/null 2>"$TIL_BUILD_DIR/build.log" || { cat "$TIL_BUILD_DIR/build.log" >&2; return 1; }
   "$TIL_BUILD_DIR/devel/lib/toa_imu_localization/$name" "$@"
 }

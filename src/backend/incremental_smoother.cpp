@@ -349,6 +349,27 @@ void IncrementalSmoother::backsubstituteAll() {
   for (int g : idx) solveGroup(g, &c);
 }
 
+int IncrementalSmoother::refine(int max_iterations, double threshold) {
+  const SmootherParams saved = params_;
+  params_.relinearize_threshold = threshold;
+  params_.relinearize_skip = 1;
+  int it = 0;
+  for (; it < max_iterations; ++it) {
+    backsubstituteAll();
+    // Every variable is a candidate for relinearisation in a refinement step.
+    for (size_t v = 0; v < vars_.size(); ++v)
+      if (!vars_[v].candidate) {
+        vars_[v].candidate = true;
+        candidates_.push_back(int(v));
+      }
+    const UpdateResult r = update({}, Values());
+    if (r.relinearized_variables == 0) break;
+  }
+  backsubstituteAll();
+  params_ = saved;
+  return it;
+}
+
 Values IncrementalSmoother::estimate() const {
   Values out = lin_;
   for (const Var& v : vars_) out.at(v.key).retract(v.delta.data());

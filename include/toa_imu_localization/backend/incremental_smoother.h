@@ -31,9 +31,10 @@ namespace til {
 namespace backend {
 
 struct SmootherParams {
-  double relinearize_threshold = 0.01;  ///< max |delta| (rad or m, per tangent component) before relinearising
+  double relinearize_threshold = 0.1;   ///< max |delta| (rad or m, per tangent component) before relinearising
   int relinearize_skip = 1;             ///< check for relinearisation every this many updates
-  double wildfire_threshold = 1e-5;     ///< back-substitution stops where the delta changes less than this
+  double wildfire_threshold = 1e-3;     ///< back-substitution stops where the delta changes less than this
+                                        ///< (iSAM2's default); backsubstituteAll() gives the exact solution
   double damping_initial = 1e-9;        ///< first relative diagonal damping tried on a non-PD frontal block
   int damping_max_tries = 12;           ///< damping grows x100 per try
   std::vector<std::string> validate() const;
@@ -74,6 +75,10 @@ class IncrementalSmoother {
   bool exists(Key k) const { return var_index_.count(k) != 0; }
   /// Recompute the whole delta by a full back-substitution (no wildfire cut-off): O(number of groups).
   void backsubstituteAll();
+  /// Gauss-Newton refinement with the smoother's own machinery: relinearise every variable whose delta exceeds
+  /// threshold, re-eliminate what that touches, back-substitute fully; repeat up to max_iterations times or
+  /// until nothing moves. Used once at the end of a run for the final MAP estimate. Returns the iterations run.
+  int refine(int max_iterations = 10, double threshold = 1e-5);
 
   /// Marginal covariance of one variable in its tangent (Gaussian approximation at the current linearisation).
   MatX marginalCovariance(Key k) const;

@@ -84,6 +84,9 @@ class Estimator {
   /// Feed one range. Returns false (and counts the reason) if it was rejected.
   bool addRange(const RangeMeasurement& r);
 
+  /// Exact solution of the current linear system for every node (a full back-substitution, O(nodes)); call
+  /// before reading smoothed() when the final MAP estimate matters more than the update time.
+  void solveFull() { smoother_.backsubstituteAll(); }
   /// Smoothed estimate of every node so far.
   std::vector<NavState> smoothed() const;
   /// The newest node's estimate propagated with the IMU samples received since (IMU-rate odometry).
@@ -95,6 +98,7 @@ class Estimator {
   /// Called with a message when a rejection should be logged (rate-limited by RejectCounter).
   void setWarningHandler(std::function<void(const std::string&)> h) { warn_ = std::move(h); }
   const backend::IncrementalSmoother& smoother() const { return smoother_; }
+  backend::IncrementalSmoother& smoother() { return smoother_; }
   const EstimatorParams& params() const { return params_; }
   size_t numNodes() const { return node_times_.size(); }
   const std::vector<double>& nodeTimes() const { return node_times_; }

@@ -1,0 +1,70 @@
+/// @file offline_run.h
+/// @brief The offline pipeline: a recorded (or synthetic) flight -> ranges -> estimator -> trajectories and
+///        metrics. Shared by scripts/offline_run, the experiment tools and the tests.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/pipeline/estimator.h"
+
+namespace til {
+namespace pipeline {
+
+/// Produces range measurements at the given epochs from the ground truth (positions interpolated at the epoch).
+/// The trajectory is the ground truth; velocities are by differencing it, as the reference paper does.
+using RangeSource = std::function<std::vector<RangeMeasurement>(const Trajectory& groundtruth,
+                                                               const std::vector<double>& epochs_s,
+                                                               const std::vector<BaseStation>& stations)>;
+
+/// True distance + N(0, sigma^2), one seeded stream per base station (std::mt19937_64 seeded with
+/// seed * 1000003 + bs_id), so that adding a station leaves the others' noise unchanged.
+RangeSource gaussianRangeSource(double sigma_m, std::uint64_t seed);
+
+/// Ground-truth position at t by linear interpolation; false if t is outside the trajectory or the bracketing
+/// samples are more than max_gap_s apart.
+bool interpolatePosition(const Trajectory& gt, double t, Vec3* p, double max_gap_s = 0.05);
+
+struct OfflineOptions {
+  int num_bs = 5;                 ///< use the paper's BS1..BSK
+  double range_rate_hz = 5.0;     ///< TOA epochs per second (the paper: 5 Hz)
+  double duration_s = 0.0;        ///< stop after this much flight (0: the whole recording)
+  bool batch_check = false;       ///< also run batch LM on the final graph and compare
+  bool record_problem = false;    ///< keep the IMU intervals for a problem dump
+  int refine_iterations = 10;     ///< final Gauss-Newton refinement of the whole graph (0: none)
+  EstimatorParams estimator;      ///< base_stations is overwritten from num_bs
+};
+
+struct OfflineResult {
+  Trajectory smoothed, online;    ///< smoothed: every node after the last update; online: newest node per update
+  std::vector<NavState> smoothed_states;
+  std::vector<double> update_ms;  ///< per node update (graph construction + update + newest estimate read)
+  std::vector<std::string> update_status;
+  std::vector<size_t> update_groups;  ///< groups re-eliminated per update
+  std::vector<size_t> update_relinearized;  ///< variables relinearised per update
+  std::vector<RangeMeasurement> ranges;  ///< every range generated (also those the estimator rejected)
+  std::map<std::string, size_t> rejected;
+  size_t damped_updates = 0, failed_updates = 0;
+  size_t num_nodes = 0, num_range_factors = 0;
+  NavState initial;
+  int refine_iterations = 0;
+  double refine_ms = 0.0;
+  // Batch comparison (batch_check).
+  bool batch_ran = false;
+  double batch_pos_rms_diff_m = 0.0, batch_rot_rms_diff_deg = 0.0;
+  Trajectory batch;
+  std::string batch_status;
+};
+
+/// Run the whole pipeline on a dataset. Warnings (rate-limited) go to warn.
+OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,
+                         const std::function<void(const std::string&)>& warn = {},
+                         const std::function<void(const Estimator&)>& after = {});
+
+/// Write the estimator's exact problem (docs/problem_format.md) to dir (created).
+void writeProblem(const std::string& dir, const Estimator& est, const OfflineOptions& opt, const NavState& x0);
+
+}  // namespace pipeline
+}  // namespace til

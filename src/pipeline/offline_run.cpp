@@ -1,0 +1,232 @@
+#include "toa_imu_localization/pipeline/offline_run.h"
+
+#include <Eigen/QR>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <random>
+#include <stdexcept>
+
+#include "toa_imu_localization/backend/batch_solver.h"
+#include "toa_imu_localization/common/so3.h"
+
+namespace til {
+namespace pipeline {
+
+namespace fs = std::filesystem;
+
+bool interpolatePosition(const Trajectory& gt, double t, Vec3* p, double max_gap_s) {
+  if (gt.empty() || t < gt.front().t_s || t > gt.back().t_s) return false;
+  auto it = std::lower_bound(gt.begin(), gt.end(), t, [](const StampedPose& s, double tt) { return s.t_s < tt; });
+  if (it == gt.begin()) {
+    *p = it->p_body_in_world;
+    return true;
+  }
+  const StampedPose& b = *it;
+  const StampedPose& a = *(it - 1);
+  if (b.t_s - a.t_s > max_gap_s) return false;
+  const double w = (t - a.t_s) / (b.t_s - a.t_s);
+  *p = (1.0 - w) * a.p_body_in_world + w * b.p_body_in_world;
+  return true;
+}
+
+RangeSource gaussianRangeSource(double sigma_m, std::uint64_t seed) {
+  if (!(sigma_m > 0.0)) throw std::invalid_argument("range sigma must be positive");
+  return [sigma_m, seed](const Trajectory& gt, const std::vector<double>& epochs, const std::vector<BaseStation>& bss) {
+    std::vector<std::mt19937_64> rng;
+    for (const auto& bs : bss) rng.emplace_back(seed * 1000003ULL + std::uint64_t(bs.id));
+    std::normal_distribution<double> N01(0.0, 1.0);
+    std::vector<RangeMeasurement> out;
+    for (double t : epochs) {
+      Vec3 p;
+      if (!interpolatePosition(gt, t, &p)) continue;
+      for (size_t k = 0; k < bss.size(); ++k) {
+        RangeMeasurement r;
+        r.t_s = t;
+        r.bs_id = bss[k].id;
+        r.true_range_m = (p - bss[k].p_in_world).norm();
+        r.range_m = r.true_range_m + sigma_m * N01(rng[k]);
+        r.sigma_m = sigma_m;
+        out.push_back(r);
+      }
+    }
+    return out;
+  };
+}
+
+namespace {
+
+// Velocity at t0 from a least-squares quadratic fit of the ground-truth positions over [t0, t0 + 0.2 s]
+// (differencing the ground truth, as the paper, with the Vicon jitter averaged out).
+Vec3 initialVelocity(const Trajectory& gt, double t0) {
+  std::vector<std::pair<double, Vec3>> pts;
+  for (const auto& s : gt)
+    if (s.t_s >= t0 - 1e-9 && s.t_s <= t0 + 0.2) pts.push_back({s.t_s - t0, s.p_body_in_world});
+  if (pts.size() < 3) return Vec3::Zero();
+  Eigen::MatrixXd A(pts.size(), 3);
+  Eigen::MatrixXd B(pts.size(), 3);
+  for (size_t i = 0; i < pts.size(); ++i) {
+    A.row(i) << 1.0, pts[i].first, pts[i].first * pts[i].first;
+    B.row(i) = pts[i].second.transpose();
+  }
+  const Eigen::MatrixXd c = A.colPivHouseholderQr().solve(B);
+  return c.row(1).transpose();
+}
+
+StampedPose toStamped(const NavState& s) {
+  StampedPose p;
+  p.t_s = s.t_s;
+  p.q_world_body = Quat(s.pose.R_world_body).normalized();
+  p.p_body_in_world = s.pose.p_body_in_world;
+  return p;
+}
+
+}  // namespace
+
+OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,
+                         const std::function<void(const std::string&)>& warn,
+                         const std::function<void(const Estimator&)>& after) {
+  if (data.groundtruth.size() < 3) throw std::invalid_argument("the dataset has no usable ground truth");
+  if (data.imu.size() < 2) throw std::invalid_argument("the dataset has no usable IMU stream");
+  if (opt.num_bs < 1 || opt.num_bs > 5) throw std::invalid_argument("num_bs must be in 1..5 (the paper's BSs)");
+  OfflineResult res;
+  EstimatorParams ep = opt.estimator;
+  ep.base_stations = paperBaseStations(opt.num_bs);
+  Estimator est(ep);
+  if (warn) est.setWarningHandler(warn);
+  est.recordIntervals(opt.record_problem);
+
+  const Trajectory& gt = data.groundtruth;
+  const double t0 = gt.front().t_s;
+  double t_end = std::min(gt.back().t_s, data.imu.back().t_s);
+  if (opt.duration_s > 0.0) t_end = std::min(t_end, t0 + opt.duration_s);
+
+  std::vector<double> epochs;
+  for (int k = 0;; ++k) {
+    const double t = t0 + k / opt.range_rate_hz;
+    if (t > t_end) break;
+    epochs.push_back(t);
+  }
+  res.ranges = source(gt, epochs, ep.base_stations);
+
+  NavState x0;
+  x0.t_s = t0;
+  x0.pose = Pose3{gt.front().q_world_body.normalized().toRotationMatrix(), gt.front().p_body_in_world};
+  x0.v_world = initialVelocity(gt, t0);
+  res.initial = x0;
+
+  size_t ri = 0;
+  for (const auto& s : data.imu) {
+    // The first sample past the end still closes the last interval; nothing after it is used.
+    const bool last = s.t_s > t_end + 1e-9;
+    if (last && !est.initialized()) break;
+    if (!est.initialized() && s.t_s >= t0) est.initialize(x0);
+    while (est.initialized() && ri < res.ranges.size() && res.ranges[ri].t_s <= s.t_s) est.addRange(res.ranges[ri++]);
+    for (auto& u : est.addImu(s)) {
+      res.update_ms.push_back(u.time_ms);
+      res.update_status.push_back(backend::toString(u.result.status));
+      res.update_groups.push_back(u.result.reeliminated_groups);
+      res.update_relinearized.push_back(u.result.relinearized_variables);
+      res.damped_updates += u.result.status == backend::UpdateStatus::kDamped;
+      res.failed_updates += u.result.status == backend::UpdateStatus::kFailed;
+      res.online.push_back(toStamped(u.newest));
+    }
+    if (last) break;
+  }
+  if (!est.initialized()) throw std::invalid_argument("the IMU stream never reaches the ground truth's start");
+  {
+    // The final MAP estimate: Gauss-Newton refinement of the whole graph with the smoother's own factorisation
+    // (the per-update relinearisation and wildfire thresholds trade exactness for speed while running).
+    const auto t = std::chrono::steady_clock::now();
+    res.refine_iterations = est.smoother().refine(opt.refine_iterations);
+    res.refine_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+  }
+  res.smoothed_states = est.smoothed();
+  for (const auto& s : res.smoothed_states) res.smoothed.push_back(toStamped(s));
+  res.rejected = est.rejected().counts();
+  res.num_nodes = est.numNodes();
+  res.num_range_factors = est.attachedRanges().size();
+
+  if (opt.batch_check) {
+    const auto& sm = est.smoother();
+    backend::Values v = sm.estimate();
+    const auto br = backend::optimizeBatch(sm.factors(), v);
+    res.batch_ran = true;
+    res.batch_status = br.status;
+    double dp = 0, dr = 0;
+    for (size_t i = 0; i < res.num_nodes; ++i) {
+      const Pose3 a = v.pose(backend::X(i));
+      const auto& b = res.smoothed_states[i].pose;
+      dp += (a.p_body_in_world - b.p_body_in_world).squaredNorm();
+      const double ang = so3::Log(a.R_world_body.transpose() * b.R_world_body).norm() * 180.0 / M_PI;
+      dr += ang * ang;
+      NavState s = res.smoothed_states[i];
+      s.pose = a;
+      res.batch.push_back(toStamped(s));
+    }
+    res.batch_pos_rms_diff_m = std::sqrt(dp / res.num_nodes);
+    res.batch_rot_rms_diff_deg = std::sqrt(dr / res.num_nodes);
+  }
+  if (after) after(est);
+  return res;
+}
+
+void writeProblem(const std::string& dir, const Estimator& est, const OfflineOptions& opt, const NavState& x0) {
+  fs::create_directories(dir);
+  const auto& p = est.params();
+  auto open = [&](const std::string& name) {
+    std::ofstream f(dir + "/" + name);
+    if (!f) throw std::runtime_error("cannot write " + dir + "/" + name);
+    f << std::setprecision(17);
+    return f;
+  };
+  {
+    std::ofstream f = open("problem.json");
+    const Quat q(x0.pose.R_world_body);
+    f << "{\n  \"gravity_mps2\": " << -p.imu.gravity_world.z() << ",\n";
+    f << "  \"imu\": {\"gyro_noise_density\": " << p.imu.gyro_noise_density
+      << ", \"acc_noise_density\": " << p.imu.acc_noise_density << ", \"gyro_random_walk\": " << p.imu.gyro_random_walk
+      << ", \"acc_random_walk\": " << p.imu.acc_random_walk << ", \"integration_sigma\": " << p.imu.integration_sigma
+      << "},\n  \"base_stations\": [";
+    for (size_t i = 0; i < p.base_stations.size(); ++i) {
+      const auto& b = p.base_stations[i];
+      f << (i ? ", " : "") << "{\"id\": " << b.id << ", \"p\": [" << b.p_in_world.x() << ", " << b.p_in_world.y()
+        << ", " << b.p_in_world.z() << "]}";
+    }
+    f << "],\n  \"bs_prior_sigma_m\": " << p.bs_prior_sigma_m << ",\n";
+    f << "  \"initial\": {\"t_s\": " << x0.t_s << ", \"q_wxyz\": [" << q.w() << ", " << q.x() << ", " << q.y() << ", "
+      << q.z() << "], \"p\": [" << x0.pose.p_body_in_world.x() << ", " << x0.pose.p_body_in_world.y() << ", "
+      << x0.pose.p_body_in_world.z() << "], \"v\": [" << x0.v_world.x() << ", " << x0.v_world.y() << ", "
+      << x0.v_world.z() << "], \"bias_gyro\": [" << x0.bias[0] << ", " << x0.bias[1] << ", " << x0.bias[2]
+      << "], \"bias_acc\": [" << x0.bias[3] << ", " << x0.bias[4] << ", " << x0.bias[5] << "]},\n";
+    f << "  \"prior_sigmas\": {\"rot_rad\": " << p.prior_rot_sigma_rad << ", \"pos_m\": " << p.prior_pos_sigma_m
+      << ", \"vel_mps\": " << p.prior_vel_sigma_mps << ", \"bias_gyro\": " << p.prior_bias_gyro_sigma
+      << ", \"bias_acc\": " << p.prior_bias_acc_sigma << "},\n";
+    f << "  \"solver\": {\"relinearize_threshold\": 0.1, \"relinearize_skip\": 1}\n}\n";
+  }
+  {
+    std::ofstream f = open("nodes.csv");
+    f << "index,t_s\n";
+    for (size_t i = 0; i < est.nodeTimes().size(); ++i) f << i << "," << est.nodeTimes()[i] << "\n";
+  }
+  {
+    std::ofstream f = open("imu_intervals.csv");
+    f << "interval,dt_s,wx,wy,wz,ax,ay,az\n";
+    const auto& iv = est.intervals();
+    for (size_t i = 0; i < iv.size(); ++i)
+      for (const auto& s : iv[i])
+        f << i << "," << s.dt_s << "," << s.gyro.x() << "," << s.gyro.y() << "," << s.gyro.z() << "," << s.acc.x()
+          << "," << s.acc.y() << "," << s.acc.z() << "\n";
+  }
+  {
+    std::ofstream f = open("ranges.csv");
+    f << "node,bs_id,range_m,sigma_m\n";
+    for (const auto& nr : est.attachedRanges())
+      f << nr.first << "," << nr.second.bs_id << "," << nr.second.range_m << "," << nr.second.sigma_m << "\n";
+  }
+  (void)opt;
+}
+
+}  // namespace pipeline
+}  // namespace til

@@ -1,0 +1,174 @@
+// Tapped-delay multipath channel: TR 38.901 §7.5 steps 5-6 (cluster delays and powers), §7.6.3 (spatial
+// consistency, here by random fields over the receiver position); see channel.h for the full model.
+#include "toa_imu_localization/radio/channel.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "toa_imu_localization/radio/rng.h"
+
+namespace til::radio {
+
+std::vector<std::string> ChannelParams::validate() const {
+  std::vector<std::string> p;
+  auto finite = [&](double v, const char* name) {
+    if (!std::isfinite(v)) p.push_back(std::string(name) + " is not finite");
+  };
+  finite(ds_mu_a, "ds_mu_a"); finite(ds_mu_b, "ds_mu_b"); finite(ds_mu_c, "ds_mu_c");
+  finite(ds_sigma_a, "ds_sigma_a"); finite(ds_sigma_b, "ds_sigma_b");
+  finite(kf_mu_a, "kf_mu_a"); finite(kf_mu_b, "kf_mu_b"); finite(kf_mu_c, "kf_mu_c");
+  finite(kf_sigma_a, "kf_sigma_a"); finite(kf_sigma_b, "kf_sigma_b");
+  if (!(carrier_ghz > 0.0 && carrier_ghz < 300.0)) p.push_back("carrier_ghz = " + std::to_string(carrier_ghz) + ": must be in (0, 300) GHz");
+  if (!(ds_freq_offset_ghz >= 0.0)) p.push_back("ds_freq_offset_ghz must be >= 0");
+  if (carrier_ghz > 0 && !(ds_sigma_a + ds_sigma_b * std::log10(carrier_ghz) >= 0.0))
+    p.push_back("ds_sigma_a/ds_sigma_b give a negative log10(DS) std at this carrier");
+  if (carrier_ghz > 0 && !(kf_sigma_a + kf_sigma_b * std::log10(carrier_ghz) >= 0.0))
+    p.push_back("kf_sigma_a/kf_sigma_b give a negative K-factor std at this carrier");
+  if (!(rho_ds_kf >= -1.0 && rho_ds_kf <= 1.0)) p.push_back("rho_ds_kf must be in [-1, 1]");
+  if (num_clusters < (los_is_first_path ? 2 : 1) || num_clusters > 100) p.push_back("num_clusters = " + std::to_string(num_clusters) + ": must be in 1..100 (2..100 with los_is_first_path)");
+  if (num_subpaths < 1 || num_subpaths > 100) p.push_back("num_subpaths = " + std::to_string(num_subpaths) + ": must be in 1..100");
+  if (!(r_tau > 1.0)) p.push_back("r_tau must be > 1");
+  if (!(zeta_db >= 0.0)) p.push_back("zeta_db must be >= 0 dB");
+  if (!(ds_decorrelation_m > 0.0)) p.push_back("ds_decorrelation_m must be > 0 m");
+  if (!(kf_decorrelation_m > 0.0)) p.push_back("kf_decorrelation_m must be > 0 m");
+  if (!(max_excess_delay_ns > 0.0)) p.push_back("max_excess_delay_ns must be > 0 ns");
+  return p;
+}
+
+MultipathChannel::MultipathChannel(const ChannelParams& params, const PrsConfig& prs, const Vec3& p_bs_in_world,
+                                   int bs_id, std::uint64_t seed)
+    : p_(params), prs_(prs), p_bs_(p_bs_in_world), h_bs_m_(std::max(p_bs_in_world.z(), 0.1)),
+      lsp_seed_(streamSeed(seed, bs_id, Stream::kChannelLspField)) {
+  RandomStream rs(streamSeed(seed, bs_id, Stream::kChannelClusters));
+  const int n = p_.num_clusters, m = p_.num_subpaths;
+  neg_log_u_.resize(n);
+  shadow_.resize(n);
+  for (int i = 0; i < n; ++i) neg_log_u_[i] = -std::log(rs.uniformPositive());
+  for (int i = 0; i < n; ++i) shadow_[i] = std::pow(10.0, -p_.zeta_db * rs.normal() / 10.0);
+  // Sort clusters by delay, keeping each cluster's shadowing with it.
+  std::vector<int> order(n);
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return neg_log_u_[a] < neg_log_u_[b]; });
+  std::vector<double> u2(n), s2(n);
+  for (int i = 0; i < n; ++i) u2[i] = neg_log_u_[order[i]], s2[i] = shadow_[order[i]];
+  neg_log_u_ = u2;
+  shadow_ = s2;
+  sub_dir_.resize(n * m);
+  sub_phase_.resize(n * m);
+  for (int i = 0; i < n * m; ++i) {
+    const double z = 2.0 * rs.uniform() - 1.0, az = 2.0 * M_PI * rs.uniform();
+    const double r = std::sqrt(std::max(0.0, 1.0 - z * z));
+    sub_dir_[i] = Vec3(r * std::cos(az), r * std::sin(az), z);
+    sub_phase_[i] = 2.0 * M_PI * rs.uniform();
+  }
+}
+
+double MultipathChannel::field(const Vec3& p, double spacing_m, std::uint64_t which) const {
+  // Trilinear blend of i.i.d. N(0,1) node values, renormalised so that the field has unit variance everywhere.
+  const Vec3 q = p / spacing_m;
+  const double fx = std::floor(q.x()), fy = std::floor(q.y()), fz = std::floor(q.z());
+  const double wx = q.x() - fx, wy = q.y() - fy, wz = q.z() - fz;
+  double sum = 0.0, w2 = 0.0;
+  for (int c = 0; c < 8; ++c) {
+    const int dx = c & 1, dy = (c >> 1) & 1, dz = (c >> 2) & 1;
+    const double w = (dx ? wx : 1 - wx) * (dy ? wy : 1 - wy) * (dz ? wz : 1 - wz);
+    const auto ix = static_cast<std::int64_t>(fx) + dx, iy = static_cast<std::int64_t>(fy) + dy,
+               iz = static_cast<std::int64_t>(fz) + dz;
+    const std::uint64_t key = (static_cast<std::uint64_t>(ix & 0x1FFFFF)) |
+                              (static_cast<std::uint64_t>(iy & 0x1FFFFF) << 21) |
+                              (static_cast<std::uint64_t>(iz & 0x1FFFFF) << 42) | (which << 63);
+    sum += w * hashedNormal(lsp_seed_, key);
+    w2 += w * w;
+  }
+  return sum / std::sqrt(w2);
+}
+
+void MultipathChannel::largeScaleAt(const Vec3& p, double& ds_s, double& k_db) const {
+  const double lf = std::log10(p_.carrier_ghz), lh = std::log10(h_bs_m_);
+  const double mu_ds = p_.ds_mu_a + p_.ds_mu_b * std::log10(p_.carrier_ghz + p_.ds_freq_offset_ghz) + p_.ds_mu_c * lh;
+  const double sd_ds = p_.ds_sigma_a + p_.ds_sigma_b * lf;
+  const double mu_k = p_.kf_mu_a + p_.kf_mu_b * lf + p_.kf_mu_c * lh;
+  const double sd_k = p_.kf_sigma_a + p_.kf_sigma_b * lf;
+  const double g_ds = field(p, p_.ds_decorrelation_m, 0);
+  const double g_k = p_.rho_ds_kf * g_ds + std::sqrt(1.0 - p_.rho_ds_kf * p_.rho_ds_kf) * field(p, p_.kf_decorrelation_m, 1);
+  ds_s = std::pow(10.0, mu_ds + sd_ds * g_ds);
+  k_db = mu_k + sd_k * g_k;
+}
+
+std::vector<ChannelPath> MultipathChannel::paths(const Vec3& p, const Vec3& v) const {
+  const int L = prs_.comb_size;  // symbols combined by the receiver (one comb cycle)
+  const double lambda = p_.wavelengthM(), ts = prs_.symbolDurationS();
+  std::vector<ChannelPath> out;
+  const double d = (p - p_bs_).norm();
+  double k_lin = 1e300;  // LOS only
+  double ds = 0.0, k_db = 0.0;
+  if (p_.multipath) {
+    largeScaleAt(p, ds, k_db);
+    k_lin = std::pow(10.0, k_db / 10.0);
+  }
+  ChannelPath los;
+  los.delay_s = d / til::kSpeedOfLight;
+  const double a_los = p_.multipath ? std::sqrt(k_lin / (k_lin + 1.0)) : 1.0;
+  for (int l = 0; l < L; ++l) {
+    const double dl = (p + v * (l * ts) - p_bs_).norm();
+    los.gain_per_symbol.push_back(std::polar(a_los, -2.0 * M_PI * dl / lambda));
+  }
+  out.push_back(std::move(los));
+  if (!p_.multipath) return out;
+
+  const int n = p_.num_clusters, m = p_.num_subpaths;
+  // TR 38.901 eq. 7.5-3: LOS delay scaling; fitted for moderate K, so K is clamped to [-10, 20] dB here.
+  const double kc = std::clamp(k_db, -10.0, 20.0);
+  const double c_tau = 0.7705 - 0.0433 * kc + 0.0002 * kc * kc + 0.000017 * kc * kc * kc;
+  std::vector<double> tau(n), pw(n);
+  double psum = 0.0;
+  const int first = p_.los_is_first_path ? 1 : 0;
+  for (int i = 0; i < first; ++i) pw[i] = 0.0;
+  for (int i = first; i < n; ++i) {
+    const double t_unscaled = p_.r_tau * ds * (neg_log_u_[i] - neg_log_u_[0]);
+    tau[i] = t_unscaled / c_tau;
+    pw[i] = (tau[i] <= p_.max_excess_delay_ns * 1e-9)
+                ? std::exp(-t_unscaled * (p_.r_tau - 1.0) / (p_.r_tau * ds)) * shadow_[i]
+                : 0.0;
+    psum += pw[i];
+  }
+  if (!(psum > 0.0)) return out;  // every NLOS cluster beyond the cap (or none): LOS only
+  for (int i = first; i < n; ++i) {
+    if (pw[i] <= 0.0) continue;
+    ChannelPath cp;
+    cp.delay_s = los.delay_s + tau[i];
+    const double a = std::sqrt(pw[i] / psum / (k_lin + 1.0) / m);
+    cp.gain_per_symbol.assign(L, cd(0.0, 0.0));
+    for (int j = 0; j < m; ++j) {
+      const Vec3& u = sub_dir_[i * m + j];
+      const double ph0 = sub_phase_[i * m + j] - 2.0 * M_PI * u.dot(p) / lambda;
+      const double dph = -2.0 * M_PI * u.dot(v) * ts / lambda;
+      for (int l = 0; l < L; ++l) cp.gain_per_symbol[l] += std::polar(a, ph0 + dph * l);
+    }
+    out.push_back(std::move(cp));
+  }
+  return out;
+}
+
+void MultipathChannel::frequencyResponse(const PrsGrid& grid, const std::vector<ChannelPath>& paths,
+                                         std::vector<cd>& H) const {
+  const int num_sc = grid.num_subcarriers, K = prs_.comb_size;
+  const double scs = prs_.scs_khz * 1e3;
+  H.assign(num_sc, cd(0.0, 0.0));
+  for (const auto& path : paths) {
+    const double w = -2.0 * M_PI * path.delay_s * scs;  // phase per subcarrier step
+    const cd step = std::polar(1.0, w * K);
+    for (int l = 0; l < static_cast<int>(grid.subcarriers_of_symbol.size()); ++l) {
+      const auto& ks = grid.subcarriers_of_symbol[l];
+      if (ks.empty()) continue;
+      cd ph = std::polar(1.0, w * (ks.front() - num_sc / 2)) * path.gain_per_symbol[l];
+      for (int k : ks) {  // ks is the arithmetic progression k0, k0 + K, ...
+        H[k] += ph;
+        ph *= step;
+      }
+    }
+  }
+}
+
+}  // namespace til::radio

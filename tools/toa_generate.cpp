@@ -1,0 +1,221 @@
+// toa_generate: ground-truth trajectory -> simulated 5G NR TOA ranges (CSV) + per-BS error statistics compared
+// with the paper's Table II (stdout and FILE.stats.json); optionally one epoch's correlation profile (Fig. 2).
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "groundtruth_reader.h"
+#include "toa_imu_localization/radio/toa_generator.h"
+
+using namespace til;
+using namespace til::radio;
+
+namespace {
+
+const char* kUsage = R"(Usage: toa_generate --data DIR --scenario NAME [options]
+Simulate 5G NR DL-PRS TOA ranges from a ground-truth trajectory and compare the error with the paper's Table II.
+  --data DIR|FILE      ground truth: EuRoC ASL folder (groundtruth_ns.csv or mav0/...) or a TUM file
+  --scenario NAME      quadriga_industrial_los | 3gpp_38901_indoor_los | mmmagic_indoor_los (config/scenarios/NAME.yaml)
+  --scenario-file F    use this scenario YAML instead of --scenario
+  --bs-file F          base-station YAML [config/base_stations.yaml]
+  --num-bs K           use BS1..BSK [5]
+  --mode paper|refined detector mode [paper]
+  --seed N             run seed [1]; --seeds N1,N2,... runs several seeds (CSV gets a seed column, stats pool them)
+  --snr-db X           override the scenario's SNR per resource element [dB]
+  --no-multipath       single LOS tap (prints the Cramer-Rao bound next to the measured std)
+  --out FILE.csv       measurements CSV (and FILE.stats.json) [no CSV]
+  --dump-profile T     write the correlation profile of the epoch nearest to T seconds after the start
+  --profile-bs ID      BS of the profile dump [1]
+  --profile-out F      profile CSV [profile.csv]
+  --help               this text
+CSV columns: seed,t_s,bs_id,range_m,true_range_m,error_m,sigma_m,detected,first_is_strongest,peak_index,quality
+)";
+
+struct Args {
+  std::string data, scenario, scenario_file, bs_file, out, profile_out = "profile.csv";
+  int num_bs = 5, profile_bs = 1;
+  std::string mode = "paper";
+  std::vector<std::uint64_t> seeds{1};
+  double snr_db = NAN, dump_t = NAN;
+  bool no_multipath = false, snr_set = false;
+};
+
+// Table II of the paper (PAPER_FACTS.md): mean and std per BS.
+const std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> kTable2 = {
+    {"quadriga_industrial_los", {{0.128, -0.044, 0.005, -0.080, -0.022}, {0.568, 0.810, 0.763, 0.872, 0.717}}},
+    {"3gpp_38901_indoor_los", {{-0.024, -0.021, -0.059, 0.040, -0.059}, {0.344, 0.368, 0.351, 0.394, 0.369}}},
+    {"mmmagic_indoor_los", {{0.0021, 0.0103, -0.007, 0.0032, -0.0104}, {0.1845, 0.1709, 0.1728, 0.1592, 0.1763}}}};
+
+Args parse(int argc, char** argv) {
+  Args a;
+  auto need = [&](int& i) -> std::string {
+    if (i + 1 >= argc) throw ConfigError(std::string(argv[i]) + ": missing value");
+    return argv[++i];
+  };
+  for (int i = 1; i < argc; ++i) {
+    const std::string s = argv[i];
+    if (s == "--help" || s == "-h") { std::cout << kUsage; std::exit(0); }
+    else if (s == "--data") a.data = need(i);
+    else if (s == "--scenario") a.scenario = need(i);
+    else if (s == "--scenario-file") a.scenario_file = need(i);
+    else if (s == "--bs-file") a.bs_file = need(i);
+    else if (s == "--num-bs") a.num_bs = std::stoi(need(i));
+    else if (s == "--mode") a.mode = need(i);
+    else if (s == "--seed") a.seeds = {std::stoull(need(i))};
+    else if (s == "--seeds") {
+      a.seeds.clear();
+      std::stringstream ss(need(i));
+      std::string t;
+      while (std::getline(ss, t, ',')) a.seeds.push_back(std::stoull(t));
+    }
+    else if (s == "--snr-db") a.snr_db = std::stod(need(i)), a.snr_set = true;
+    else if (s == "--no-multipath") a.no_multipath = true;
+    else if (s == "--out") a.out = need(i);
+    else if (s == "--dump-profile") a.dump_t = std::stod(need(i));
+    else if (s == "--profile-bs") a.profile_bs = std::stoi(need(i));
+    else if (s == "--profile-out") a.profile_out = need(i);
+    else throw ConfigError("unknown option '" + s + "' (see --help)");
+  }
+  if (a.data.empty()) throw ConfigError("--data: required (see --help)");
+  if (a.scenario.empty() && a.scenario_file.empty()) throw ConfigError("--scenario: required (see --help)");
+  if (a.seeds.empty()) throw ConfigError("--seeds: empty list");
+  return a;
+}
+
+struct Acc {
+  double s = 0, s2 = 0;
+  long n = 0, missed = 0;
+  void add(double e) { s += e, s2 += e * e, ++n; }
+  double mean() const { return n ? s / n : NAN; }
+  double std() const { return n > 1 ? std::sqrt(std::max(0.0, (s2 - s * s / n) / (n - 1))) : NAN; }
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    const Args a = parse(argc, argv);
+    const std::string src = TIL_SOURCE_DIR;
+    ToaGeneratorConfig cfg;
+    cfg.scenario = a.scenario_file.empty() ? loadScenario(src + "/config/scenarios", a.scenario) : loadScenarioFile(a.scenario_file);
+    if (a.no_multipath) cfg.scenario.channel.multipath = false;
+    if (a.snr_set) cfg.scenario.snr_db = a.snr_db;  // NaN is passed on and rejected by validate()
+    cfg.mode = parseDetectionMode(a.mode);
+    auto bss = loadBaseStations(a.bs_file.empty() ? src + "/config/base_stations.yaml" : a.bs_file);
+    if (a.num_bs < 1 || a.num_bs > static_cast<int>(bss.size()))
+      throw ConfigError("--num-bs = " + std::to_string(a.num_bs) + ": must be in 1.." + std::to_string(bss.size()));
+    bss.resize(a.num_bs);
+    cfg.base_stations = bss;
+    std::string gt_path;
+    const Trajectory gt = tools::readGroundTruth(a.data, &gt_path);
+    const auto track = sampleTrajectory(gt, cfg.epoch_rate_hz, cfg.antenna_in_body);
+
+    std::ofstream csv;
+    if (!a.out.empty()) {
+      csv.open(a.out);
+      if (!csv) throw ConfigError("--out " + a.out + ": cannot write");
+      csv << "seed,t_s,bs_id,range_m,true_range_m,error_m,sigma_m,detected,first_is_strongest,peak_index,quality\n";
+    }
+    std::map<int, Acc> acc;
+    std::map<int, std::vector<double>> per_seed_std;
+    double elapsed = 0.0, crlb = 0.0;
+    for (std::uint64_t seed : a.seeds) {
+      cfg.seed = seed;
+      ToaGenerator gen(cfg);  // validates everything (throws listing all problems)
+      throwIfProblems("receiver track incompatible with the configuration", gen.checkTrack(track));
+      crlb = gen.crlbRangeStdM();
+      std::map<int, Acc> seed_acc;
+      const auto t0 = std::chrono::steady_clock::now();
+      char buf[256];
+      for (const auto& s : track) {
+        for (size_t b = 0; b < cfg.base_stations.size(); ++b) {
+          const auto d = gen.generateOne(b, s.t_s, s.p_rx_in_world, s.v_rx_in_world);
+          const auto& m = d.meas;
+          if (m.detected) acc[m.bs_id].add(m.range_m - m.true_range_m), seed_acc[m.bs_id].add(m.range_m - m.true_range_m);
+          else ++acc[m.bs_id].missed;
+          if (csv.is_open()) {
+            std::snprintf(buf, sizeof buf, "%llu,%.6f,%d,%.6f,%.6f,%.6f,%.6f,%d,%d,%d,%.4f\n",
+                          static_cast<unsigned long long>(seed), s.t_s, m.bs_id, m.range_m, m.true_range_m,
+                          m.range_m - m.true_range_m, m.sigma_m, m.detected ? 1 : 0,
+                          d.detection.first_is_strongest ? 1 : 0, d.detection.peak_index, m.quality);
+            csv << buf;
+          }
+        }
+      }
+      elapsed += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      for (auto& kv : seed_acc) per_seed_std[kv.first].push_back(kv.second.std());
+
+      if (!std::isnan(a.dump_t) && seed == a.seeds.front()) {
+        const ReceiverState* best = &track.front();
+        for (const auto& s : track)
+          if (std::abs(s.t_s - track.front().t_s - a.dump_t) < std::abs(best->t_s - track.front().t_s - a.dump_t)) best = &s;
+        size_t bi = cfg.base_stations.size();
+        for (size_t b = 0; b < cfg.base_stations.size(); ++b)
+          if (cfg.base_stations[b].bs.id == a.profile_bs) bi = b;
+        if (bi == cfg.base_stations.size()) throw ConfigError("--profile-bs " + std::to_string(a.profile_bs) + ": not among the BSs used");
+        const auto d = gen.generateOne(bi, best->t_s, best->p_rx_in_world, best->v_rx_in_world, true);
+        std::ofstream pf(a.profile_out);
+        if (!pf) throw ConfigError("--profile-out " + a.profile_out + ": cannot write");
+        const double dx = cfg.scenario.prs.sampleSpacingM();
+        pf << "# t_s=" << best->t_s << " bs_id=" << a.profile_bs << " true_range_m=" << d.meas.true_range_m
+           << " detected_range_m=" << d.meas.range_m << " threshold=" << d.detection.threshold << "\n";
+        pf << "delay_m,magnitude,threshold,detected_peak_m,true_delay_m\n";
+        for (int i = 0; i <= 2 * cfg.scenario.prs.cpSamples() && i < cfg.scenario.prs.fft_size; ++i)
+          pf << i * dx << "," << std::abs(d.profile[i]) << "," << d.detection.threshold << "," << d.meas.range_m << ","
+             << d.meas.true_range_m << "\n";
+        std::cerr << "toa_generate: wrote profile of BS" << a.profile_bs << " at t = " << best->t_s << " s to " << a.profile_out << "\n";
+      }
+    }
+
+    // Report.
+    const auto t2 = kTable2.find(cfg.scenario.name);
+    std::printf("toa_generate: scenario %s, mode %s, %s, SNR %.1f dB/RE, %zu epochs x %d BSs x %zu seeds (%s), %.2f s\n",
+                cfg.scenario.name.c_str(), toString(cfg.mode), cfg.scenario.channel.multipath ? "multipath" : "LOS only",
+                cfg.scenario.snr_db, track.size(), a.num_bs, a.seeds.size(), gt_path.c_str(), elapsed);
+    std::printf("%-6s %10s %10s %14s %10s %10s %8s\n", "BS", "mean[m]", "std[m]", "std/seed min-max", "paper_mean", "paper_std", "missed");
+    for (const auto& kv : acc) {
+      const int id = kv.first;
+      double lo = 1e9, hi = 0;
+      for (double s : per_seed_std[id]) lo = std::min(lo, s), hi = std::max(hi, s);
+      const bool have = t2 != kTable2.end() && id >= 1 && id <= 5;
+      std::printf("TOA#%-2d %10.4f %10.4f %6.3f-%-7.3f %10s %10s %8ld\n", id, kv.second.mean(), kv.second.std(), lo, hi,
+                  have ? std::to_string(t2->second.first[id - 1]).substr(0, 7).c_str() : "-",
+                  have ? std::to_string(t2->second.second[id - 1]).substr(0, 6).c_str() : "-", kv.second.missed);
+    }
+    const double dx = cfg.scenario.prs.sampleSpacingM();
+    std::printf("sample spacing %.4f m (sample/sqrt(12) = %.4f m); CRLB (LOS, %.1f dB/RE, %d REs) = %.5f m\n", dx,
+                dx / std::sqrt(12.0), cfg.scenario.snr_db, cfg.scenario.prs.numSubcarriers(), crlb);
+    if (!a.out.empty()) {
+      const std::string jpath = (a.out.size() > 4 && a.out.substr(a.out.size() - 4) == ".csv" ? a.out.substr(0, a.out.size() - 4) : a.out) + ".stats.json";
+      std::ofstream js(jpath);
+      js << "{\n  \"scenario\": \"" << cfg.scenario.name << "\",\n  \"mode\": \"" << toString(cfg.mode)
+         << "\",\n  \"multipath\": " << (cfg.scenario.channel.multipath ? "true" : "false") << ",\n  \"snr_db\": "
+         << cfg.scenario.snr_db << ",\n  \"seeds\": [";
+      for (size_t i = 0; i < a.seeds.size(); ++i) js << (i ? ", " : "") << a.seeds[i];
+      js << "],\n  \"epochs\": " << track.size() << ",\n  \"sample_spacing_m\": " << dx << ",\n";
+      if (!cfg.scenario.channel.multipath) js << "  \"crlb_std_m\": " << crlb << ",\n";
+      js << "  \"per_bs\": [\n";
+      size_t i = 0;
+      for (const auto& kv : acc) {
+        const int id = kv.first;
+        const bool have = t2 != kTable2.end() && id >= 1 && id <= 5;
+        js << "    {\"bs_id\": " << id << ", \"mean_m\": " << kv.second.mean() << ", \"std_m\": " << kv.second.std()
+           << ", \"n\": " << kv.second.n << ", \"missed\": " << kv.second.missed;
+        if (have) js << ", \"paper_mean_m\": " << t2->second.first[id - 1] << ", \"paper_std_m\": " << t2->second.second[id - 1];
+        js << "}" << (++i < acc.size() ? "," : "") << "\n";
+      }
+      js << "  ]\n}\n";
+      std::fprintf(stderr, "toa_generate: wrote %s and %s\n", a.out.c_str(), jpath.c_str());
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "toa_generate: error: " << e.what() << "\n";
+    return 2;
+  }
+}

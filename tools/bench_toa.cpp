@@ -1,0 +1,106 @@
+// bench_toa: speed of the TOA signal layer (single thread) and the FFT comparison that chose the FFT.
+#include <fftw3.h>
+#include <mrpt/math/CVectorDynamic.h>
+#include <mrpt/math/fourier.h>
+
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <string>
+#include <unsupported/Eigen/FFT>
+#include <vector>
+
+#include "groundtruth_reader.h"
+#include "toa_imu_localization/radio/toa_generator.h"
+
+using namespace til;
+using namespace til::radio;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+const char* kUsage = R"(Usage: bench_toa [--data DIR] [--scenario NAME] [--repeat N] [--no-fft]
+Times the TOA generation of all 5 paper BSs over the ground truth at 5 Hz (single thread), in paper and refined
+mode, best of N repeats [3]; then times one complex FFT of size 4096 with FFTW (ESTIMATE and MEASURE plans),
+Eigen's FFT (kissfft backend) and MRPT's fft_real (real input only).
+  --data DIR       ground truth [TIL_EUROC_DIR = ../shared/data/euroc_V1_01_easy]
+  --scenario NAME  scenario [mmmagic_indoor_los] (the 400 MHz case of the speed target)
+)";
+
+template <typename F>
+double bestOf(int repeat, F&& f) {
+  double best = 1e300;
+  for (int r = 0; r < repeat; ++r) {
+    const auto t0 = Clock::now();
+    f();
+    best = std::min(best, std::chrono::duration<double>(Clock::now() - t0).count());
+  }
+  return best;
+}
+
+void benchFft() {
+  const int n = 4096, reps = 2000;
+  std::vector<std::complex<double>> in(n), out(n);
+  for (int i = 0; i < n; ++i) in[i] = std::complex<double>(std::sin(0.1 * i), std::cos(0.37 * i));
+  for (unsigned flags : {FFTW_ESTIMATE, FFTW_MEASURE}) {
+    std::vector<std::complex<double>> a(in);
+    fftw_plan p = fftw_plan_dft_1d(n, reinterpret_cast<fftw_complex*>(a.data()), reinterpret_cast<fftw_complex*>(out.data()),
+                                   FFTW_BACKWARD, flags);
+    const double t = bestOf(3, [&] { for (int r = 0; r < reps; ++r) fftw_execute(p); }) / reps;
+    std::printf("  FFTW3 %-8s complex 4096: %7.2f us\n", flags == FFTW_ESTIMATE ? "ESTIMATE" : "MEASURE", t * 1e6);
+    fftw_destroy_plan(p);
+  }
+  Eigen::FFT<double> efft;
+  std::vector<std::complex<double>> eo(n);
+  efft.inv(eo, in);
+  const double te = bestOf(3, [&] { for (int r = 0; r < reps; ++r) efft.inv(eo, in); }) / reps;
+  std::printf("  Eigen::FFT (kissfft) complex 4096: %7.2f us\n", te * 1e6);
+  mrpt::math::CVectorFloat re(n), ore, oim, omag;
+  for (int i = 0; i < n; ++i) re[i] = static_cast<float>(in[i].real());
+  const double tm = bestOf(3, [&] { for (int r = 0; r < reps / 4; ++r) mrpt::math::fft_real(re, ore, oim, omag); }) / (reps / 4);
+  std::printf("  MRPT fft_real (float, REAL input) 4096: %7.2f us (a complex FFT would need two)\n", tm * 1e6);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string data = TIL_EUROC_DIR, scenario = "mmmagic_indoor_los";
+  int repeat = 3;
+  bool fft = true;
+  for (int i = 1; i < argc; ++i) {
+    const std::string s = argv[i];
+    auto need = [&]() -> std::string {
+      if (i + 1 >= argc) { std::cerr << "bench_toa: " << s << " needs a value\n"; std::exit(2); }
+      return argv[++i];
+    };
+    if (s == "--help" || s == "-h") { std::cout << kUsage; return 0; }
+    else if (s == "--data") data = need();
+    else if (s == "--scenario") scenario = need();
+    else if (s == "--repeat") repeat = std::stoi(need());
+    else if (s == "--no-fft") fft = false;
+    else { std::cerr << "bench_toa: unknown option '" << s << "' (see --help)\n"; return 2; }
+  }
+  try {
+    const Trajectory gt = tools::readGroundTruth(data);
+    ToaGeneratorConfig cfg;
+    cfg.scenario = loadScenario(std::string(TIL_SOURCE_DIR) + "/config/scenarios", scenario);
+    const auto track = sampleTrajectory(gt, cfg.epoch_rate_hz);
+    std::printf("bench_toa: %s, %zu epochs x %zu BSs (%.1f s of ground truth), single thread, best of %d\n",
+                scenario.c_str(), track.size(), cfg.base_stations.size(), gt.back().t_s - gt.front().t_s, repeat);
+    for (DetectionMode m : {DetectionMode::kPaper, DetectionMode::kRefined}) {
+      cfg.mode = m;
+      size_t count = 0;
+      const double t = bestOf(repeat, [&] {
+        ToaGenerator g(cfg);
+        count = g.generateSeries(gt).size();
+      });
+      std::printf("  %-7s mode: %6.3f s for %zu ranges (%.1f us per range)  [target <= 2 s]\n", toString(m), t, count,
+                  1e6 * t / count);
+    }
+    if (fft) benchFft();
+  } catch (const std::exception& e) {
+    std::cerr << "bench_toa: error: " << e.what() << "\n";
+    return 2;
+  }
+  return 0;
+}

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <iomanip>
 #include <iostream>
 #include <map>
 #include <sstream>
@@ -163,6 +164,7 @@ int main(int argc, char** argv) {
         std::ofstream pf(a.profile_out);
         if (!pf) throw ConfigError("--profile-out " + a.profile_out + ": cannot write");
         const double dx = cfg.scenario.prs.sampleSpacingM();
+        pf.precision(12);
         pf << "# t_s=" << best->t_s << " bs_id=" << a.profile_bs << " true_range_m=" << d.meas.true_range_m
            << " detected_range_m=" << d.meas.range_m << " threshold=" << d.detection.threshold << "\n";
         pf << "delay_m,magnitude,threshold,detected_peak_m,true_delay_m\n";

@@ -43,4 +43,4 @@ threshold_rel_peak_db: -13.0   # threshold relative to the strongest peak, ampli
 threshold_above_noise_db: 13.0 # threshold relative to the profile's noise rms, amplitude [dB] [13]
 refine_iterations: 6           # Newton steps of the refined mode [-] [6]
 spectral_window: none          # taper of the detection profile: none, hamming, blackman [-] [none]
-multipath_sigma_m: 0.0         # multipath term of the per-measurement sigma [m] [0]
+multipath_sigma_m: 0.80        # multipath term of the per-measurement sigma [m] [0]

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# End-to-end check of tools/toa_generate: --help, bad input named in the error, CSV + stats.json written,
+# same seed -> identical CSV. Runs the built binary directly (TIL_BUILD_DIR set by ctest).
+set -euo pipefail
+bin="${TIL_BUILD_DIR:?}/devel/lib/toa_imu_localization/toa_generate"
+data="${TIL_EUROC_DIR:?}"
+tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+"$bin" --help | grep -q -- "--scenario" || fail "--help"
+if "$bin" --data "$data" --scenario nope 2>"$tmp/err"; then fail "unknown scenario accepted"; fi
+grep -q "scenario = 'nope'" "$tmp/err" || fail "unknown scenario not named: $(cat "$tmp/err")"
+if "$bin" --data "$data" --scenario mmmagic_indoor_los --snr-db nan 2>"$tmp/err"; then fail "NaN SNR accepted"; fi
+grep -q "snr_db" "$tmp/err" || fail "NaN SNR not named: $(cat "$tmp/err")"
+[ -f "$data/groundtruth_ns.csv" ] || { echo "SKIP: no V1_01 at $data"; exit 0; }
+head -2001 "$data/groundtruth_ns.csv" > "$tmp/gt.csv"   # 10 s of ground truth keeps the test fast
+mkdir "$tmp/d"; cp "$tmp/gt.csv" "$tmp/d/groundtruth_ns.csv"
+for i in 1 2; do
+  "$bin" --data "$tmp/d" --scenario 3gpp_38901_indoor_los --num-bs 3 --mode refined --seed 4 --out "$tmp/r$i.csv" >"$tmp/out$i"
+done
+cmp -s "$tmp/r1.csv" "$tmp/r2.csv" || fail "same seed, different CSV"
+rows=$(( $(wc -l < "$tmp/r1.csv") - 1 ))   # ~10 s at 5 Hz: 50 or 51 epochs, 3 BSs each
+{ [ $((rows % 3)) -eq 0 ] && [ "$rows" -ge 150 ] && [ "$rows" -le 153 ]; } || fail "expected 3 BSs x 50-51 epochs, got $rows rows"
+grep -q '"per_bs"' "$tmp/r1.stats.json" || fail "stats.json"
+grep -q "TOA#3" "$tmp/out1" || fail "table not printed"
+"$bin" --data "$tmp/d" --scenario mmmagic_indoor_los --mode refined --no-multipath --out "$tmp/l.csv" >/dev/null
+grep -q crlb_std_m "$tmp/l.stats.json" || fail "CRLB missing with --no-multipath"
+echo "PASS"

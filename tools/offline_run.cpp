@@ -36,6 +36,9 @@ Options:
   --num-bs K          base stations BS1..BSK of the paper, 1..5 (default 5)
   --range-sigma S     Gaussian range noise [m] (default 0.18)
   --seed N            seed of the range noise (and of the synthetic flight) (default 1)
+  --scenario NAME     5G NR TOA ranges from the signal layer instead of Gaussian noise: quadriga_industrial_los,
+                      3gpp_38901_indoor_los or mmmagic_indoor_los (config/scenarios/NAME.yaml)
+  --mode paper|refined  TOA detector with --scenario (default paper)
   --duration S        use only the first S seconds of the flight (default: all)
   --relin-threshold X relinearisation threshold of the smoother (default 0.1)
   --integration-sigma X  IMU integration uncertainty density (default 1e-4)
@@ -45,7 +48,7 @@ Options:
 )";
 
 struct Args {
-  std::string data, out;
+  std::string data, out, scenario, mode = "paper";
   int num_bs = 5;
   double sigma = 0.18;
   unsigned long long seed = 1;
@@ -91,6 +94,10 @@ Args parse(int argc, char** argv) {
       const double s = toDouble(f, val());
       if (s < 0 || s != std::floor(s)) usageError("--seed must be a non-negative integer");
       a.seed = (unsigned long long)s;
+    } else if (f == "--scenario") a.scenario = val();
+    else if (f == "--mode") {
+      a.mode = val();
+      if (a.mode != "paper" && a.mode != "refined") usageError("--mode must be paper or refined");
     } else if (f == "--duration") a.duration = toDouble(f, val());
     else if (f == "--relin-threshold") a.relin = toDouble(f, val());
     else if (f == "--integration-sigma") a.integration_sigma = toDouble(f, val());
@@ -162,7 +169,11 @@ int main(int argc, char** argv) {
     if (!a.quiet)
       std::cerr << "offline_run: " << data_desc << ", " << a.num_bs << " BSs, range sigma " << a.sigma << " m, seed "
                 << a.seed << "\n";
-    const auto res = pipeline::runOffline(data, opt, pipeline::gaussianRangeSource(a.sigma, a.seed), warn,
+    const pipeline::RangeSource source =
+        a.scenario.empty() ? pipeline::gaussianRangeSource(a.sigma, a.seed)
+                           : pipeline::toaRangeSource(std::string(TIL_SOURCE_DIR) + "/config/scenarios", a.scenario,
+                                                      a.mode, a.seed);
+    const auto res = pipeline::runOffline(data, opt, source, warn,
                                           [&](const pipeline::Estimator& est) {
                                             pipeline::writeProblem(a.out + "/problem", est, opt, est.smoothed().front());
                                           });
@@ -178,6 +189,8 @@ int main(int argc, char** argv) {
     js << std::setprecision(9) << "{\n";
     js << "  \"data\": \"" << data_desc << "\",\n  \"num_bs\": " << a.num_bs << ",\n  \"range_sigma_m\": " << a.sigma
        << ",\n  \"seed\": " << a.seed << ",\n";
+    js << "  \"range_source\": \"" << (a.scenario.empty() ? std::string("gaussian") : a.scenario + "/" + a.mode)
+       << "\",\n";
     js << "  \"num_nodes\": " << res.num_nodes << ",\n  \"num_range_factors\": " << res.num_range_factors << ",\n";
     js << "  \"ate_smoothed_m\": " << es.ate_rmse_m << ",\n  \"ate_online_m\": " << eo.ate_rmse_m << ",\n";
     js << "  \"rmse_xyz_smoothed_m\": " << vec3json(es.rmse_xyz_m) << ",\n  \"rmse_xyz_online_m\": "

@@ -10,6 +10,7 @@
 
 #include "toa_imu_localization/backend/batch_solver.h"
 #include "toa_imu_localization/common/so3.h"
+#include "toa_imu_localization/radio/toa_generator.h"
 
 namespace til {
 namespace pipeline {
@@ -51,6 +52,26 @@ RangeSource gaussianRangeSource(double sigma_m, std::uint64_t seed) {
         out.push_back(r);
       }
     }
+    return out;
+  };
+}
+
+RangeSource toaRangeSource(const std::string& scenario_dir, const std::string& scenario, const std::string& mode,
+                           std::uint64_t seed) {
+  // Load and validate now, so that a bad scenario or mode fails before any run starts.
+  radio::ToaGeneratorConfig base;
+  base.scenario = radio::loadScenario(scenario_dir, scenario);
+  base.mode = radio::parseDetectionMode(mode);
+  base.seed = seed;
+  return [base](const Trajectory& gt, const std::vector<double>& epochs, const std::vector<BaseStation>& bss) {
+    radio::ToaGeneratorConfig cfg = base;
+    cfg.base_stations = radio::paperRadioBaseStations(int(bss.size()));
+    if (!epochs.empty() && epochs.size() > 1) cfg.epoch_rate_hz = 1.0 / (epochs[1] - epochs[0]);
+    radio::ToaGenerator gen(cfg);
+    std::vector<RangeMeasurement> out;
+    const double t_last = epochs.empty() ? -1e300 : epochs.back() + 1e-6;
+    for (auto& r : gen.generateSeries(gt))
+      if (r.t_s <= t_last) out.push_back(r);
     return out;
   };
 }

@@ -23,6 +23,11 @@ using RangeSource = std::function<std::vector<RangeMeasurement>(const Trajectory
 /// seed * 1000003 + bs_id), so that adding a station leaves the others' noise unchanged.
 RangeSource gaussianRangeSource(double sigma_m, std::uint64_t seed);
 
+/// 5G NR TOA ranges from the radio layer (radio/toa_generator.h): PRS, multipath channel of the scenario, noise,
+/// correlation and first-peak detection; each measurement carries the detector's sigma.
+RangeSource toaRangeSource(const std::string& scenario_dir, const std::string& scenario, const std::string& mode,
+                           std::uint64_t seed);
+
 /// Ground-truth position at t by linear interpolation; false if t is outside the trajectory or the bracketing
 /// samples are more than max_gap_s apart.
 bool interpolatePosition(const Trajectory& gt, double t, Vec3* p, double max_gap_s = 0.05);

@@ -91,7 +91,10 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
         lin_.at(var.key).retract(var.delta.data());
         var.delta.setZero();
         ++res.relinearized_variables;
-        for (int fi : var.factors) markDirty(factors_[fi].group);
+        for (int fi : var.factors) {
+          markDirty(factors_[fi].group);
+          factors_[fi].lin_valid = false;
+        }
       }
     }
     candidates_.erase(std::remove_if(candidates_.begin(), candidates_.end(), [&](int v) { return !vars_[v].candidate; }),
@@ -225,27 +228,36 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
     n += vars_[v].dim;
   }
   const int s = n - d;
-  MatX F = MatX::Zero(n, n);
-  VecX rhs = VecX::Zero(n);
-
-  VecX b;
-  std::vector<MatX> A;
+  // F = sum_f A_f^T A_f over the group's factors, block by block and lower blocks only (only lower triangles
+  // of F and of the children's update matrices are kept valid). The blocks are small (3..9 x 3..6): coefficient-
+  // based (lazy) products avoid the blocking overhead of the general matrix product.
+  F_.setZero(n, n);
+  rhs_.setZero(n);
+  MatX& F = F_;
+  VecX& rhs = rhs_;
   for (int fi : G.factors) {
-    const FactorRec& fr = factors_[fi];
-    fr.f->linearize(lin_, b, A);
+    FactorRec& fr = factors_[fi];
+    if (!fr.lin_valid) {
+      fr.f->linearize(lin_, fr.b, fr.A);
+      fr.lin_valid = true;
+    }
+    const std::vector<MatX>& A = fr.A;
     // The linearisation is at lin_; the right-hand side is for the delta relative to lin_.
     for (size_t i = 0; i < fr.vars.size(); ++i) {
       const int oi = loc_[fr.vars[i]];
-      rhs.segment(oi, A[i].cols()).noalias() -= A[i].transpose() * b;
+      rhs.segment(oi, A[i].cols()).noalias() -= A[i].transpose().lazyProduct(fr.b);
       for (size_t j = 0; j < fr.vars.size(); ++j) {
         const int oj = loc_[fr.vars[j]];
-        F.block(oi, oj, A[i].cols(), A[j].cols()).noalias() += A[i].transpose() * A[j];
+        if (oi < oj) continue;
+        F.block(oi, oj, A[i].cols(), A[j].cols()).noalias() += A[i].transpose().lazyProduct(A[j]);
       }
     }
   }
+
   for (int c : G.children) {
     const Group& C = groups_[c];
-    // Scatter the child's update matrix (its separator variables are all in this frontal matrix).
+    // Scatter the child's update matrix (its separator variables are all in this frontal matrix, in the same
+    // relative order, so its lower triangle lands in F's lower triangle).
     std::vector<std::pair<int, int>> map;  // (child offset, local offset) per variable
     int oc = 0;
     for (int v : C.sep) {
@@ -255,7 +267,7 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
     for (size_t i = 0; i < C.sep.size(); ++i) {
       const int di = vars_[C.sep[i]].dim;
       rhs.segment(map[i].second, di) += C.u.segment(map[i].first, di);
-      for (size_t j = 0; j < C.sep.size(); ++j) {
+      for (size_t j = 0; j <= i; ++j) {
         const int dj = vars_[C.sep[j]].dim;
         F.block(map[i].second, map[j].second, di, dj) += C.U.block(map[i].first, map[j].first, di, dj);
       }
@@ -263,7 +275,7 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
   }
 
   // Partial Cholesky of the frontal block, damped if it is not numerically positive definite.
-  Eigen::LLT<MatX> llt(F.topLeftCorner(d, d));
+  Eigen::LLT<MatX, Eigen::Lower> llt(F.topLeftCorner(d, d));
   if (llt.info() != Eigen::Success || !llt.matrixLLT().allFinite()) {
     const double scale = std::max(1e-300, F.topLeftCorner(d, d).diagonal().cwiseAbs().maxCoeff());
     double lambda = params_.damping_initial;
@@ -286,10 +298,10 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
   G.L = llt.matrixL();
   G.y = rhs.head(d);
   llt.matrixL().solveInPlace(G.y);
-  G.Kt = F.topRightCorner(d, s);
+  G.Kt = F.bottomLeftCorner(s, d).transpose();
   llt.matrixL().solveInPlace(G.Kt);
   G.U = F.bottomRightCorner(s, s);
-  G.U.noalias() -= G.Kt.transpose() * G.Kt;
+  if (s > 0 && d > 0) G.U.selfadjointView<Eigen::Lower>().rankUpdate(G.Kt.transpose(), -1.0);
   G.u = rhs.tail(s);
   G.u.noalias() -= G.Kt.transpose() * G.y;
 

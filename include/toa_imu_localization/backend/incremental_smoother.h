@@ -114,7 +114,7 @@ class IncrementalSmoother {
     MatX L;   // dim x dim, lower Cholesky factor of the frontal block
     MatX Kt;  // dim x sep_dim: L^-1 F_gS
     VecX y;   // dim: L^-1 rhs_g
-    MatX U;   // sep_dim x sep_dim update matrix for the parent
+    MatX U;   // sep_dim x sep_dim update matrix for the parent (lower triangle valid)
     VecX u;   // sep_dim
     bool eliminated = false;
   };
@@ -122,6 +122,11 @@ class IncrementalSmoother {
     FactorPtr f;
     std::vector<int> vars;
     int group = -1;  // earliest group
+    // Cached linearisation at lin_ (valid until one of the factor's variables is relinearised): re-eliminating
+    // a group then costs the dense algebra only.
+    bool lin_valid = false;
+    VecX b;
+    std::vector<MatX> A;
   };
 
   bool before(int var_a, int var_b) const;
@@ -141,6 +146,8 @@ class IncrementalSmoother {
   size_t update_count_ = 0;
   // Scratch (per elimination).
   std::vector<int> loc_, mark_;
+  MatX F_;
+  VecX rhs_;
   int stamp_ = 0;
 };
 

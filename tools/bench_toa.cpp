@@ -10,7 +10,7 @@
 #include <unsupported/Eigen/FFT>
 #include <vector>
 
-#include "groundtruth_reader.h"
+#include "toa_imu_localization/common/dataset_io.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 
 using namespace til;
@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
     else { std::cerr << "bench_toa: unknown option '" << s << "' (see --help)\n"; return 2; }
   }
   try {
-    const Trajectory gt = tools::readGroundTruth(data);
+    const Trajectory gt = loadGroundTruth(data);
     ToaGeneratorConfig cfg;
     cfg.scenario = loadScenario(std::string(TIL_SOURCE_DIR) + "/config/scenarios", scenario);
     const auto track = sampleTrajectory(gt, cfg.epoch_rate_hz);

@@ -31,11 +31,6 @@ const char* kUsage =
   std::exit(2);
 }
 
-til::Trajectory readGroundTruth(const std::string& path) {
-  if (std::filesystem::is_directory(path)) return til::loadDataset(path).groundtruth;
-  return til::readTrajectory(path);
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -77,7 +72,7 @@ int main(int argc, char** argv) {
 
   til::Trajectory gt, est;
   try {
-    gt = readGroundTruth(gt_path);
+    gt = til::loadGroundTruth(gt_path);
     est = til::readTrajectory(est_path);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "evaluate: %s\n", e.what());

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "groundtruth_reader.h"
+#include "toa_imu_localization/common/dataset_io.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 
 using namespace til;
@@ -114,7 +114,7 @@ int main(int argc, char** argv) {
     bss.resize(a.num_bs);
     cfg.base_stations = bss;
     std::string gt_path;
-    const Trajectory gt = tools::readGroundTruth(a.data, &gt_path);
+    const Trajectory gt = loadGroundTruth(a.data, &gt_path);
     const auto track = sampleTrajectory(gt, cfg.epoch_rate_hz, cfg.antenna_in_body);
 
     std::ofstream csv;

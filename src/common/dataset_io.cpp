@@ -275,6 +275,12 @@ DatasetPaths findDataset(const std::string& dir) {
                      "or imu0.csv + groundtruth_ns.csv / groundtruth.csv)");
 }
 
+Trajectory loadGroundTruth(const std::string& dir_or_file, std::string* used_path) {
+  const std::string path = fs::is_directory(dir_or_file) ? findDataset(dir_or_file).groundtruth_path : dir_or_file;
+  if (used_path) *used_path = path;
+  return readTrajectory(path);
+}
+
 Dataset loadDataset(const std::string& dir) {
   const DatasetPaths p = findDataset(dir);
   Dataset ds;

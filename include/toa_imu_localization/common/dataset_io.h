@@ -71,6 +71,9 @@ DatasetPaths findDataset(const std::string& dir);
 TrajectoryFormat detectTrajectoryFormat(const std::string& path);
 /// Read a trajectory in either format (detectTrajectoryFormat()).
 Trajectory readTrajectory(const std::string& path);
+/// Ground truth from a dataset folder (any layout loadDataset accepts) or from a trajectory file (TUM or ASL);
+/// used_path receives the file read.
+Trajectory loadGroundTruth(const std::string& dir_or_file, std::string* used_path = nullptr);
 /// Read a bias CSV written by writeImuBiasCsv().
 std::vector<ImuBiasSample> readImuBiasCsv(const std::string& path);
 

@@ -276,7 +276,19 @@ DatasetPaths findDataset(const std::string& dir) {
 }
 
 Trajectory loadGroundTruth(const std::string& dir_or_file, std::string* used_path) {
-  const std::string path = fs::is_directory(dir_or_file) ? findDataset(dir_or_file).groundtruth_path : dir_or_file;
+  std::string path = dir_or_file;
+  if (fs::is_directory(dir_or_file)) {
+    // The same places loadDataset looks, without requiring an IMU file beside the ground truth.
+    const fs::path d(dir_or_file);
+    path.clear();
+    for (const fs::path& c : {d / "mav0/state_groundtruth_estimate0/data.csv", d / "state_groundtruth_estimate0/data.csv",
+                              d / "groundtruth_ns.csv", d / "groundtruth.csv"})
+      if (fs::is_regular_file(c)) {
+        path = c.string();
+        break;
+      }
+    if (path.empty()) throw DatasetError(dir_or_file + ": no ground-truth file found (mav0/state_groundtruth_estimate0/data.csv, groundtruth_ns.csv or groundtruth.csv)");
+  }
   if (used_path) *used_path = path;
   return readTrajectory(path);
 }

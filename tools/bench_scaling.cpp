@@ -93,6 +93,10 @@ int main(int argc, char** argv) {
         rl(res.update_relinearized.end() - tenth, res.update_relinearized.end());
     std::printf("groups re-eliminated per update: first 10%% median %.0f p95 %.0f max %.0f; last 10%% median %.0f p95 %.0f max %.0f\n",
                 median(gf), pct(gf, 0.95), pct(gf, 1.0), median(gl), pct(gl, 0.95), pct(gl, 1.0));
+    std::vector<double> bf(res.update_backsubstituted.begin(), res.update_backsubstituted.begin() + tenth),
+        bl(res.update_backsubstituted.end() - tenth, res.update_backsubstituted.end());
+    std::printf("groups back-substituted per update: first 10%% median %.0f p95 %.0f max %.0f; last 10%% median %.0f p95 %.0f max %.0f\n",
+                median(bf), pct(bf, 0.95), pct(bf, 1.0), median(bl), pct(bl, 0.95), pct(bl, 1.0));
     std::printf("variables relinearised per update: first 10%% p95 %.0f max %.0f; last 10%% p95 %.0f max %.0f\n",
                 pct(rf, 0.95), pct(rf, 1.0), pct(rl, 0.95), pct(rl, 1.0));
   }

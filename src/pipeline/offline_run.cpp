@@ -149,6 +149,7 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
       res.update_status.push_back(backend::toString(u.result.status));
       res.update_groups.push_back(u.result.reeliminated_groups);
       res.update_relinearized.push_back(u.result.relinearized_variables);
+      res.update_backsubstituted.push_back(u.result.backsubstituted_groups);
       res.damped_updates += u.result.status == backend::UpdateStatus::kDamped;
       res.failed_updates += u.result.status == backend::UpdateStatus::kFailed;
       res.online.push_back(toStamped(u.newest));

@@ -49,6 +49,7 @@ struct OfflineResult {
   std::vector<std::string> update_status;
   std::vector<size_t> update_groups;  ///< groups re-eliminated per update
   std::vector<size_t> update_relinearized;  ///< variables relinearised per update
+  std::vector<size_t> update_backsubstituted;  ///< groups whose solution was recomputed per update
   std::vector<RangeMeasurement> ranges;  ///< every range generated (also those the estimator rejected)
   std::map<std::string, size_t> rejected;
   size_t damped_updates = 0, failed_updates = 0;

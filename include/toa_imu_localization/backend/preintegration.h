@@ -16,17 +16,16 @@
 /// the in-interval terms of the exact recursion; they serve the first-order bias correction (Forster eq. (44)).
 #pragma once
 
+#include <string>
+#include <vector>
+
 #include "toa_imu_localization/common/types.h"
 
 namespace til {
 namespace backend {
 
-/// IMU noise model (continuous-time densities, as in a Kalibr / EuRoC sensor.yaml).
-struct ImuNoiseParams {
-  double gyro_noise_density = 1.6968e-4;  ///< [rad/s/sqrt(Hz)]
-  double acc_noise_density = 2.0e-3;      ///< [m/s^2/sqrt(Hz)]
-  double gyro_random_walk = 1.9393e-5;    ///< [rad/s^2/sqrt(Hz)]
-  double acc_random_walk = 3.0e-3;        ///< [m/s^3/sqrt(Hz)]
+/// IMU noise model: the sensor's densities (ImuNoiseDensities) plus the integration uncertainty and gravity.
+struct ImuNoiseParams : ImuNoiseDensities {
   double integration_sigma = 1e-4;        ///< integration uncertainty density [m/s/sqrt(Hz)] (0 allowed)
   Vec3 gravity_world = Vec3(0.0, 0.0, -kGravity);  ///< [m/s^2]
   /// Every problem found (empty when valid).

@@ -24,13 +24,8 @@
 namespace til {
 namespace synthetic {
 
-/// Continuous-time IMU noise densities; defaults: EuRoC ADIS16448 imu0/sensor.yaml.
-struct ImuNoiseParams {
-  double gyro_noise_density = 1.6968e-4;  ///< [rad/s/sqrt(Hz)]
-  double gyro_random_walk = 1.9393e-5;    ///< [rad/s^2/sqrt(Hz)]
-  double acc_noise_density = 2.0e-3;      ///< [m/s^2/sqrt(Hz)]
-  double acc_random_walk = 3.0e-3;        ///< [m/s^3/sqrt(Hz)]
-};
+/// The flight's IMU noise densities (EuRoC ADIS16448 defaults).
+using ImuNoiseParams = ImuNoiseDensities;
 
 struct FlightOptions {
   double duration_s = 90.0;           ///< flight length [s]; the last sample is at <= duration_s

@@ -65,6 +65,15 @@ inline std::vector<BaseStation> paperBaseStations(int K = 5) {
   return out;
 }
 
+/// Continuous-time IMU noise densities (Kalibr / EuRoC sensor.yaml convention); defaults: EuRoC's ADIS16448
+/// (imu0/sensor.yaml). Discrete white-noise std = density / sqrt(dt); bias random-walk step std = walk * sqrt(dt).
+struct ImuNoiseDensities {
+  double gyro_noise_density = 1.6968e-4;  ///< [rad/s/sqrt(Hz)]
+  double acc_noise_density = 2.0e-3;      ///< [m/s^2/sqrt(Hz)]
+  double gyro_random_walk = 1.9393e-5;    ///< [rad/s^2/sqrt(Hz)]
+  double acc_random_walk = 3.0e-3;        ///< [m/s^3/sqrt(Hz)]
+};
+
 /// Standard gravity used throughout [m/s^2]; the world frame has z up, so g_world = (0, 0, -kGravity).
 constexpr double kGravity = 9.81;
 /// Speed of light in vacuum [m/s].

@@ -12,6 +12,9 @@ import os
 import subprocess
 import sys
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from dataset_paths import find_groundtruth  # noqa: E402
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -34,13 +37,7 @@ def main():
     subprocess.run(cmd, check=True)
     ours = json.load(open(os.path.join(ours_dir, "metrics.json")))
     # Ground truth for GTSAM's ATE: the same association (nearest within 20 ms) on the dataset's ground truth.
-    gt_file = None
-    for cand in ("mav0/state_groundtruth_estimate0/data.csv", "state_groundtruth_estimate0/data.csv",
-                 "groundtruth_ns.csv", "groundtruth.csv", "data/mav0/state_groundtruth_estimate0/data.csv"):
-        p = os.path.join(a.data, cand)
-        if os.path.exists(p):
-            gt_file = p
-            break
+    gt_file = find_groundtruth(a.data)
     py = os.path.join(ROOT, ".venv", "bin", "python")
     if not os.path.exists(py):
         sys.exit("bench_vs_gtsam: the project's Python environment is missing: run scripts/install_deps")

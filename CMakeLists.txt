@@ -28,7 +28,7 @@ find_path(FFTW3_INCLUDE_DIR fftw3.h REQUIRED)
 find_library(FFTW3_LIBRARY fftw3 REQUIRED)
 
 add_message_files(FILES ToaRange.msg ToaRangeArray.msg)
-generate_messages(DEPENDENCIES std_msgs)
+generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 catkin_package(
   INCLUDE_DIRS include
   LIBRARIES til_common til_backend til_radio til_eval til_baseline til_pipeline
@@ -88,6 +88,7 @@ if(ros_srcs)
   target_include_directories(til_ros PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${catkin_INCLUDE_DIRS})
   target_link_libraries(til_ros PUBLIC ${TIL_CORE_LIBS} ${catkin_LIBRARIES})
   add_dependencies(til_ros ${PROJECT_NAME}_generate_messages_cpp)
+  target_compile_definitions(til_ros PRIVATE TIL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   file(GLOB node_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/nodes/*_main.cpp)
   foreach(src ${node_srcs})
     get_filename_component(stem ${src} NAME_WE)

@@ -1,0 +1,40 @@
+/// @file run_report.h
+/// @brief What a live (ROS) run leaves behind for the evaluation tools, ROS-free: TUM trajectories of the smoothed
+///        and online estimates and of the ground truth received, per-update timings and a metrics.json with the
+///        same key names as scripts/offline_run (ate_smoothed_m, ate_online_m, rmse_xyz_*_m, timing_ms).
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "toa_imu_localization/common/types.h"
+
+namespace til {
+namespace pipeline {
+
+struct RunRecord {
+  Trajectory smoothed;                  ///< every node after the final refinement
+  Trajectory online;                    ///< newest node right after each update
+  Trajectory groundtruth;               ///< body poses received (may be empty)
+  std::vector<double> update_ms;        ///< per node update
+  std::map<std::string, size_t> rejected;
+  std::map<std::string, double> extra;  ///< further numbers written under "run" (message counts, drops, ...)
+};
+
+struct RunSummary {
+  bool has_ate = false;
+  double ate_smoothed_m = 0.0, ate_online_m = 0.0;
+  Vec3 rmse_xyz_smoothed_m = Vec3::Zero(), rmse_xyz_online_m = Vec3::Zero();
+  size_t pairs_smoothed = 0, pairs_online = 0;
+  double timing_mean_ms = 0, timing_median_ms = 0, timing_p95_ms = 0, timing_max_ms = 0;
+};
+
+/// ATE (unaligned, nearest ground truth within 20 ms: the paper's protocol) and timing statistics.
+RunSummary summarize(const RunRecord& rec);
+/// Writes DIR/smoothed_tum.txt, online_tum.txt, groundtruth_tum.txt (if any), timing.json, metrics.json
+/// (creates DIR). Throws DatasetError naming the path on a write failure.
+RunSummary writeRunReport(const std::string& dir, const RunRecord& rec);
+
+}  // namespace pipeline
+}  // namespace til

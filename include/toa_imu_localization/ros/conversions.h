@@ -1,0 +1,39 @@
+/// @file conversions.h
+/// @brief Message <-> core struct conversions (no logic beyond unit-free copying and frame bookkeeping).
+#pragma once
+
+#include <geometry_msgs/PoseStamped.h>
+#include <geometry_msgs/TransformStamped.h>
+#include <nav_msgs/Odometry.h>
+#include <sensor_msgs/Imu.h>
+
+#include <vector>
+
+#include "toa_imu_localization/ToaRangeArray.h"
+#include "toa_imu_localization/common/types.h"
+#include "toa_imu_localization/pipeline/estimator.h"
+
+namespace til {
+namespace ros_layer {
+
+ImuSample fromMsg(const sensor_msgs::Imu& m);
+sensor_msgs::Imu toImuMsg(const ImuSample& s, const std::string& frame_id);
+StampedPose fromMsg(const geometry_msgs::TransformStamped& m);
+StampedPose fromMsg(const geometry_msgs::PoseStamped& m);
+StampedPose fromMsg(const nav_msgs::Odometry& m);
+geometry_msgs::TransformStamped toTransformMsg(const StampedPose& p, const std::string& frame, const std::string& child);
+geometry_msgs::Pose toPoseMsg(const Pose3& p);
+
+/// One ToaRange per measurement; truth fields (true range, error) only if with_truth, NaN otherwise.
+toa_imu_localization::ToaRange toMsg(const RangeMeasurement& r, const Vec3& bs_position, bool with_truth);
+/// Ranges of an array, all stamped with the array's header.stamp.
+std::vector<RangeMeasurement> fromMsg(const toa_imu_localization::ToaRangeArray& m);
+
+/// Pose covariance in the estimator's tangent [dtheta_body, dp_world] (6x6) -> ROS's row-major 6x6 in
+/// [x y z rot_x rot_y rot_z] about the fixed map axes.
+void toRosPoseCovariance(const MatX& cov_tangent, const Mat3& R_world_body, boost::array<double, 36>* out);
+/// The 3x3 position block of the tangent covariance (world frame).
+Mat3 positionCovariance(const MatX& cov_tangent);
+
+}  // namespace ros_layer
+}  // namespace til

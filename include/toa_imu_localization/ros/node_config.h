@@ -1,0 +1,85 @@
+/// @file node_config.h
+/// @brief Parameter structs of the two nodes, read from the private namespace with every problem listed.
+///        Key names, units and defaults are those of config/estimator.yaml and config/toa_generator.yaml.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "toa_imu_localization/pipeline/estimator.h"
+#include "toa_imu_localization/radio/toa_generator.h"
+#include "toa_imu_localization/ros/ground_truth_input.h"
+#include "toa_imu_localization/ros/param_reader.h"
+
+namespace til {
+namespace ros_layer {
+
+/// Base-station selection shared by both nodes (the same file, so that both see the same positions).
+struct BaseStationSelection {
+  std::string base_stations_file;  ///< config/base_stations.yaml of the package by default
+  int num_bs = 5;                  ///< BS1..BSK (ignored when bs_ids is set)
+  std::vector<int> bs_ids;         ///< explicit list of ids, e.g. [1, 2, 4]
+  void read(ParamReader& r);
+  /// The selected stations (problems go to r).
+  std::vector<radio::RadioBaseStation> load(ParamReader& r) const;
+};
+
+struct ToaGeneratorNodeConfig {
+  radio::ToaGeneratorConfig generator;  ///< scenario, mode, BSs, seed, rate, antenna offset
+  std::string scenario_dir;
+  std::string scenario = "mmmagic_indoor_los";
+  std::string mode = "paper";
+  int seed = 1;
+  BaseStationSelection bss;
+  GroundTruthInputConfig gt;
+  std::string frame_id = "map";
+  std::string toa_topic = "/toa";
+  std::string truth_topic = "/toa_truth";
+  double max_gt_gap_s = 0.05;         ///< an epoch whose bracketing ground-truth poses are further apart is skipped
+  double reset_on_time_jump_s = 1.0;  ///< a ground-truth stamp this far back restarts the epoch grid
+  double missing_topic_warn_s = 5.0;
+  /// Reads every key; returns the problems (empty: ready).
+  std::vector<std::string> read(ParamReader& r);
+};
+
+struct EstimatorNodeConfig {
+  pipeline::EstimatorParams estimator;
+  BaseStationSelection bss;
+  GroundTruthInputConfig gt;
+  bool use_ground_truth = true;       ///< subscribe to ground truth (initial state, GT path, ATE at shutdown)
+  std::string imu_topic = "/imu0";
+  std::string toa_topic = "/toa";
+  std::string map_frame = "map";
+  std::string base_frame = "base_link";
+  std::string odometry_topic = "odometry";
+  std::string path_topic = "path";
+  std::string gt_path_topic = "ground_truth_path";
+  std::string markers_topic = "markers";
+  std::string status_topic = "estimator_status";
+  bool publish_tf = true;
+  double path_rate_hz = 2.0;
+  std::string init_mode = "ground_truth";  ///< ground_truth | config | static_imu
+  std::vector<double> initial_position_m{0, 0, 0};
+  std::vector<double> initial_rpy_rad{0, 0, 0};
+  std::vector<double> initial_velocity_mps{0, 0, 0};
+  std::vector<double> initial_gyro_bias_radps{0, 0, 0};
+  std::vector<double> initial_acc_bias_mps2{0, 0, 0};
+  double static_window_s = 1.0;
+  double toa_rate_hz = 5.0;           ///< expected TOA rate (for holding IMU until the epoch's TOA arrived)
+  double toa_wait_s = 0.05;           ///< hold each IMU sample at most this long (IMU time) for its TOA [s]
+  int imu_queue_size = 2000;
+  int toa_queue_size = 200;
+  double reset_on_time_jump_s = 1.0;
+  double missing_topic_warn_s = 5.0;
+  double exit_when_idle_s = 0.0;      ///< > 0: finish and shut down after this much wall time without IMU
+  std::string output_dir;             ///< "": write nothing at shutdown
+  int final_refine_iterations = 10;
+  double covariance_sigma_scale = 3.0;  ///< ellipsoid = this many sigmas
+  std::vector<std::string> read(ParamReader& r);
+};
+
+/// The package's source directory (compiled in) for default config paths.
+std::string packageSourceDir();
+
+}  // namespace ros_layer
+}  // namespace til

@@ -1,0 +1,31 @@
+<!-- Both nodes on a EuRoC-style bag (official V1_01_easy.bag or scripts/euroc_to_bag output), played with the
+     bag clock. headless:=true runs without RViz and exits when the bag ends, writing the outputs to output_dir. -->
+<launch>
+  <arg name="bag"/>
+  <arg name="scenario" default="mmmagic_indoor_los"/>
+  <arg name="num_bs" default="5"/>
+  <arg name="mode" default="paper"/>
+  <arg name="seed" default="1"/>
+  <arg name="rate" default="1.0"/>
+  <arg name="headless" default="false"/>
+  <arg name="output_dir" default=""/>
+  <arg name="play_delay_s" default="2.0"/>
+  <param name="use_sim_time" value="true"/>
+  <include file="$(find toa_imu_localization)/launch/toa_generator.launch">
+    <arg name="scenario" value="$(arg scenario)"/>
+    <arg name="num_bs" value="$(arg num_bs)"/>
+    <arg name="mode" value="$(arg mode)"/>
+    <arg name="seed" value="$(arg seed)"/>
+  </include>
+  <include file="$(find toa_imu_localization)/launch/estimator.launch">
+    <arg name="num_bs" value="$(arg num_bs)"/>
+    <arg name="output_dir" value="$(arg output_dir)"/>
+    <!-- headless: the estimator ends the launch once the bag is over (after writing its outputs) -->
+    <arg name="exit_when_idle_s" value="3.0" if="$(arg headless)"/>
+    <arg name="required" value="true" if="$(arg headless)"/>
+  </include>
+  <node pkg="rosbag" type="play" name="player" output="screen"
+        args="--clock --quiet -d $(arg play_delay_s) -r $(arg rate) $(arg bag)"/>
+  <node unless="$(arg headless)" pkg="rviz" type="rviz" name="rviz"
+        args="-d $(find toa_imu_localization)/rviz/toa_imu_localization.rviz"/>
+</launch>

@@ -1,0 +1,77 @@
+#include "toa_imu_localization/ros/ground_truth_input.h"
+
+#include <geometry_msgs/PoseStamped.h>
+#include <geometry_msgs/TransformStamped.h>
+#include <nav_msgs/Odometry.h>
+
+#include <stdexcept>
+
+#include "toa_imu_localization/pipeline/ground_truth_buffer.h"
+#include "toa_imu_localization/ros/conversions.h"
+
+namespace til {
+namespace ros_layer {
+
+std::vector<double> eurocViconTBS() {
+  return {0.33638, -0.01749, 0.94156, 0.06901, -0.02078, -0.99972, -0.01114, -0.02781,
+          0.94150, -0.01582, -0.33665, -0.12395, 0.0, 0.0, 0.0, 1.0};
+}
+
+void GroundTruthInputConfig::read(ParamReader& r) {
+  r.get("ground_truth_topic", &topic);
+  r.get("ground_truth_type", &type);
+  r.get("ground_truth_is_marker", &is_marker);
+  r.getFixed("vicon_T_BS", &T_BS, 16);
+  if (type != "transform" && type != "pose" && type != "odometry")
+    r.problem("ground_truth_type: '" + type + "' is not one of transform, pose, odometry");
+  if (!pipeline::poseFromRowMajor4x4(T_BS)) r.problem("vicon_T_BS: not a rigid 4x4 transform (row-major, last row 0 0 0 1)");
+  if (topic.empty()) r.problem("ground_truth_topic: must not be empty");
+}
+
+GroundTruthInput::GroundTruthInput(ros::NodeHandle& nh, const GroundTruthInputConfig& cfg, Callback cb)
+    : cfg_(cfg), cb_(std::move(cb)) {
+  const auto T = pipeline::poseFromRowMajor4x4(cfg_.T_BS);
+  if (!T) throw std::invalid_argument("vicon_T_BS is not a rigid transform");
+  T_BS_ = *T;
+  const uint32_t q = 1000;
+  if (cfg_.type == "transform")
+    sub_ = nh.subscribe<geometry_msgs::TransformStamped>(cfg_.topic, q, [this](const geometry_msgs::TransformStampedConstPtr& m) { deliver(fromMsg(*m)); });
+  else if (cfg_.type == "pose")
+    sub_ = nh.subscribe<geometry_msgs::PoseStamped>(cfg_.topic, q, [this](const geometry_msgs::PoseStampedConstPtr& m) { deliver(fromMsg(*m)); });
+  else if (cfg_.type == "odometry")
+    sub_ = nh.subscribe<nav_msgs::Odometry>(cfg_.topic, q, [this](const nav_msgs::OdometryConstPtr& m) { deliver(fromMsg(*m)); });
+  else
+    throw std::invalid_argument("unknown ground_truth_type " + cfg_.type);
+}
+
+void GroundTruthInput::deliver(const StampedPose& p) {
+  if (!cfg_.is_marker || p.q_world_body.norm() < 1e-6) return cb_(p);  // a zero quaternion is rejected downstream
+  StampedPose m = p;
+  m.q_world_body.normalize();
+  cb_(pipeline::bodyFromMarker(m, T_BS_));
+}
+
+void TopicWatch::received() {
+  ++count_;
+  last_ = ros::WallTime::now();
+  if (silent_) {
+    ROS_INFO("%s: receiving again after %.1f s of silence", topic_.c_str(), (last_ - last_warn_).toSec());
+    silent_ = false;
+  }
+}
+
+void TopicWatch::check() {
+  const ros::WallTime now = ros::WallTime::now();
+  const ros::WallTime ref = count_ ? last_ : start_;
+  if ((now - ref).toSec() < warn_after_s_) return;
+  if (silent_ && (now - last_warn_).toSec() < 10.0 * warn_after_s_) return;
+  if (count_ == 0)
+    ROS_WARN("no message on %s for %.1f s since start (still waiting)", topic_.c_str(), (now - ref).toSec());
+  else
+    ROS_WARN("no message on %s for %.1f s (%zu received so far; still waiting)", topic_.c_str(), (now - ref).toSec(), count_);
+  silent_ = true;
+  last_warn_ = now;
+}
+
+}  // namespace ros_layer
+}  // namespace til

@@ -1,0 +1,130 @@
+#include "toa_imu_localization/ros/param_reader.h"
+
+#include <cmath>
+#include <sstream>
+
+namespace til {
+namespace ros_layer {
+
+namespace {
+const char* typeName(XmlRpc::XmlRpcValue::Type t) {
+  switch (t) {
+    case XmlRpc::XmlRpcValue::TypeBoolean: return "bool";
+    case XmlRpc::XmlRpcValue::TypeInt: return "int";
+    case XmlRpc::XmlRpcValue::TypeDouble: return "double";
+    case XmlRpc::XmlRpcValue::TypeString: return "string";
+    case XmlRpc::XmlRpcValue::TypeArray: return "list";
+    case XmlRpc::XmlRpcValue::TypeStruct: return "dict";
+    default: return "other";
+  }
+}
+bool asDouble(XmlRpc::XmlRpcValue& v, double* d) {
+  if (v.getType() == XmlRpc::XmlRpcValue::TypeDouble) return *d = double(v), true;
+  if (v.getType() == XmlRpc::XmlRpcValue::TypeInt) return *d = int(v), true;
+  return false;
+}
+}  // namespace
+
+bool ParamReader::fetch(const std::string& key, XmlRpc::XmlRpcValue* v) {
+  asked_.insert(key);
+  if (!nh_.hasParam(key)) return false;
+  return nh_.getParam(key, *v);
+}
+
+void ParamReader::get(const std::string& key, double* out) {
+  XmlRpc::XmlRpcValue v;
+  if (!fetch(key, &v)) return;
+  double d;
+  if (!asDouble(v, &d)) return problem(key + ": expected a number, got a " + typeName(v.getType()));
+  if (!std::isfinite(d)) return problem(key + ": must be finite");
+  *out = d;
+}
+
+void ParamReader::get(const std::string& key, int* out) {
+  XmlRpc::XmlRpcValue v;
+  if (!fetch(key, &v)) return;
+  if (v.getType() != XmlRpc::XmlRpcValue::TypeInt)
+    return problem(key + ": expected an integer, got a " + typeName(v.getType()));
+  *out = int(v);
+}
+
+void ParamReader::get(const std::string& key, bool* out) {
+  XmlRpc::XmlRpcValue v;
+  if (!fetch(key, &v)) return;
+  if (v.getType() != XmlRpc::XmlRpcValue::TypeBoolean)
+    return problem(key + ": expected true/false, got a " + typeName(v.getType()));
+  *out = bool(v);
+}
+
+void ParamReader::get(const std::string& key, std::string* out) {
+  XmlRpc::XmlRpcValue v;
+  if (!fetch(key, &v)) return;
+  if (v.getType() != XmlRpc::XmlRpcValue::TypeString)
+    return problem(key + ": expected a string, got a " + typeName(v.getType()));
+  *out = std::string(v);
+}
+
+void ParamReader::get(const std::string& key, std::vector<double>* out) {
+  XmlRpc::XmlRpcValue v;
+  if (!fetch(key, &v)) return;
+  if (v.getType() != XmlRpc::XmlRpcValue::TypeArray)
+    return problem(key + ": expected a list of numbers, got a " + typeName(v.getType()));
+  std::vector<double> r;
+  for (int i = 0; i < v.size(); ++i) {
+    double d;
+    if (!asDouble(v[i], &d) || !std::isfinite(d))
+      return problem(key + ": element " + std::to_string(i) + " is not a finite number");
+    r.push_back(d);
+  }
+  *out = r;
+}
+
+void ParamReader::get(const std::string& key, std::vector<int>* out) {
+  XmlRpc::XmlRpcValue v;
+  if (!fetch(key, &v)) return;
+  if (v.getType() != XmlRpc::XmlRpcValue::TypeArray)
+    return problem(key + ": expected a list of integers, got a " + typeName(v.getType()));
+  std::vector<int> r;
+  for (int i = 0; i < v.size(); ++i) {
+    if (v[i].getType() != XmlRpc::XmlRpcValue::TypeInt)
+      return problem(key + ": element " + std::to_string(i) + " is not an integer");
+    r.push_back(int(v[i]));
+  }
+  *out = r;
+}
+
+void ParamReader::getFixed(const std::string& key, std::vector<double>* out, size_t n) {
+  std::vector<double> r = *out;
+  const size_t before = problems_.size();
+  get(key, &r);
+  if (problems_.size() != before) return;
+  if (r.size() != n) return problem(key + ": expected " + std::to_string(n) + " numbers, got " + std::to_string(r.size()));
+  *out = r;
+}
+
+void ParamReader::checkUnknown() {
+  std::vector<std::string> names;
+  nh_.getParamNames(names);
+  const std::string ns = nh_.getNamespace() == "/" ? "/" : nh_.getNamespace() + "/";
+  std::set<std::string> seen;
+  for (const auto& n : names) {
+    if (n.compare(0, ns.size(), ns) != 0) continue;
+    std::string rest = n.substr(ns.size());
+    // Nested dictionaries: only the top-level key matters.
+    const auto slash = rest.find('/');
+    if (slash != std::string::npos) rest = rest.substr(0, slash);
+    if (rest.empty() || seen.count(rest) || asked_.count(rest)) continue;
+    seen.insert(rest);
+    problem(rest + ": unknown parameter (misspelt?)");
+  }
+}
+
+std::string ParamReader::report() const {
+  std::ostringstream os;
+  os << problems_.size() << " bad parameter(s) under " << nh_.getNamespace() << ":";
+  for (const auto& p : problems_) os << "\n  - " << p;
+  return os.str();
+}
+
+}  // namespace ros_layer
+}  // namespace til

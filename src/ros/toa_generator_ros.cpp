@@ -1,0 +1,90 @@
+#include "toa_imu_localization/ros/toa_generator_ros.h"
+
+#include <stdexcept>
+
+#include "toa_imu_localization/ToaRangeArray.h"
+#include "toa_imu_localization/ros/conversions.h"
+
+namespace til {
+namespace ros_layer {
+
+ToaGeneratorRos::ToaGeneratorRos(ros::NodeHandle& nh, ros::NodeHandle& pnh) {
+  ParamReader r(pnh);
+  if (!cfg_.read(r).empty()) throw std::invalid_argument(r.report());
+  gen_ = std::make_unique<radio::ToaGenerator>(cfg_.generator);
+  toa_pub_ = nh.advertise<toa_imu_localization::ToaRangeArray>(cfg_.toa_topic, 100);
+  truth_pub_ = nh.advertise<toa_imu_localization::ToaRangeArray>(cfg_.truth_topic, 100);
+  gt_in_ = std::make_unique<GroundTruthInput>(nh, cfg_.gt, [this](const StampedPose& p) { onGroundTruth(p); });
+  watch_ = std::make_unique<TopicWatch>(cfg_.gt.topic, cfg_.missing_topic_warn_s);
+  watch_timer_ = nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { watch_->check(); });
+  ROS_INFO("toa_generator: scenario %s, mode %s, %zu BSs, seed %d, %.1f Hz, ground truth %s (%s%s)",
+           cfg_.scenario.c_str(), cfg_.mode.c_str(), cfg_.generator.base_stations.size(), cfg_.seed,
+           cfg_.generator.epoch_rate_hz, cfg_.gt.topic.c_str(), cfg_.gt.type.c_str(),
+           cfg_.gt.is_marker ? ", Vicon marker: T_BS applied" : ", body pose");
+}
+
+void ToaGeneratorRos::warn(const std::string& reason, const std::string& what) {
+  if (rejected_.add(reason))
+    ROS_WARN("toa_generator: %s (%s, %zu so far)", what.c_str(), reason.c_str(), rejected_.count(reason));
+}
+
+void ToaGeneratorRos::restartGrid(const std::string& why) {
+  ROS_WARN("toa_generator: %s: restarting the epoch grid", why.c_str());
+  gt_.clear();
+  have_first_ = false;
+}
+
+void ToaGeneratorRos::onGroundTruth(const StampedPose& body) {
+  watch_->received();
+  if (!gt_.empty() && body.t_s < gt_.back().t_s - cfg_.reset_on_time_jump_s)
+    restartGrid("ground-truth time jumped back by " + std::to_string(gt_.back().t_s - body.t_s) + " s");
+  if (!gt_.add(body)) {
+    const bool finite = std::isfinite(body.t_s) && body.p_body_in_world.allFinite() && body.q_world_body.coeffs().allFinite();
+    if (!finite || body.q_world_body.norm() < 1e-6) warn("gt_invalid", "ground-truth pose with NaN/Inf or zero quaternion dropped");
+    else warn("gt_not_increasing", "ground-truth stamp " + std::to_string(body.t_s) + " not after the previous one: dropped");
+    return;
+  }
+  if (!have_first_) {
+    have_first_ = true;
+    t_first_ = body.t_s;
+    next_k_ = 0;
+  }
+  // The epoch stamps of pipeline::toaRangeSource: it hands generateSeries the rate 1 / (epoch[1] - epoch[0]) with
+  // epoch[k] = t_first + k / rate_hz, so use that same double. The noise streams are seeded from the bits of the
+  // stamp, so this is what makes the ranges identical to the offline runner's on the same ground truth.
+  const double rate = 1.0 / ((t_first_ + 1.0 / cfg_.generator.epoch_rate_hz) - t_first_);
+  for (;;) {
+    const double t = t_first_ + static_cast<double>(next_k_) / rate;  // the same expression as sampleTrajectory
+    if (!(gt_.back().t_s > t)) break;  // wait for the pose after the epoch
+    const auto st = gt_.receiverAt(t, cfg_.generator.antenna_in_body, cfg_.max_gt_gap_s);
+    ++next_k_;
+    if (!st) {
+      warn("gt_gap", "no ground truth bracketing the epoch at t=" + std::to_string(t) + " within max_gt_gap_s: epoch skipped");
+      continue;
+    }
+    std::vector<RangeMeasurement> rs;
+    try {
+      rs = gen_->generateEpoch(t, st->p_rx_in_world, st->v_rx_in_world);
+    } catch (const std::exception& e) {
+      warn("geometry", std::string("epoch skipped: ") + e.what());
+      continue;
+    }
+    toa_imu_localization::ToaRangeArray toa, truth;
+    toa.header.stamp.fromSec(t);
+    toa.header.frame_id = cfg_.frame_id;
+    toa.header.seq = seq_++;
+    truth.header = toa.header;
+    const auto& bss = gen_->config().base_stations;
+    for (size_t i = 0; i < rs.size(); ++i) {
+      toa.ranges.push_back(toMsg(rs[i], bss[i].bs.p_in_world, false));
+      truth.ranges.push_back(toMsg(rs[i], bss[i].bs.p_in_world, true));
+    }
+    toa_pub_.publish(toa);
+    truth_pub_.publish(truth);
+    ++epochs_;
+  }
+  gt_.pruneBefore(t_first_ + static_cast<double>(next_k_) / rate - 1.0);
+}
+
+}  // namespace ros_layer
+}  // namespace til

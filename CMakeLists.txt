@@ -96,6 +96,24 @@ if(ros_srcs)
     add_executable(${name} ${src})
     target_link_libraries(${name} til_ros)
   endforeach()
+  # ROS interface tests: every test/ros/*.test is a rostest (own master on a random port) run by ctest through
+  # test/ros/run_rostest.sh; every test/ros/test_*.cpp is a gtest node those launch files start (built into the
+  # devel space so that rostest finds it by package and type).
+  file(GLOB ros_test_node_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/test_*.cpp)
+  foreach(src ${ros_test_node_srcs})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(${name} ${src})
+    target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/test)
+    target_link_libraries(${name} til_ros GTest::gtest)
+    target_compile_definitions(${name} PRIVATE TIL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+  endforeach()
+  file(GLOB ros_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/*.test)
+  foreach(t ${ros_tests})
+    get_filename_component(name ${t} NAME_WE)
+    add_test(NAME rostest_${name} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/run_rostest.sh ${t})
+    set_tests_properties(rostest_${name} PROPERTIES TIMEOUT 180
+      ENVIRONMENT "TIL_BUILD_DIR=${CMAKE_CURRENT_BINARY_DIR};TIL_EUROC_DIR=${TIL_EUROC_DIR}")
+  endforeach()
 endif()
 
 # ---------------------------------------------------------------------------------------------------------------

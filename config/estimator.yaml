@@ -65,3 +65,4 @@ missing_topic_warn_s: 5.0      # warn when an input is silent this long (wall ti
 exit_when_idle_s: 0.0          # > 0: write outputs and exit after this long without IMU (wall time) [s] [0: off]
 output_dir: ""                 # at shutdown write smoothed_tum.txt, online_tum.txt, metrics.json, timing.json here [path]
 final_refine_iterations: 10    # Gauss-Newton refinement of the whole graph at shutdown [-] [10]
+write_problem: false           # also write output_dir/problem/ (the exact graph, docs/problem_format.md) [bool] [false]

@@ -31,7 +31,8 @@ BagWriteStats writeEurocBag(const Dataset& data, const std::string& out, const B
   if (!T) throw std::runtime_error("T_BS is not a rigid 4x4 transform");
   if (data.imu.empty() || data.groundtruth.empty()) throw std::runtime_error("the dataset has no IMU or no ground truth");
   const double t_start = std::min(data.imu.front().t_s, data.groundtruth.front().t_s);
-  const double t_stop = opt.duration_s > 0 ? t_start + opt.duration_s : 1e300;
+  // The duration counts from the first ground-truth pose (where the estimator and offline_run --duration start).
+  const double t_stop = opt.duration_s > 0 ? data.groundtruth.front().t_s + opt.duration_s : 1e300;
   rosbag::Bag bag;
   try {
     bag.open(out, rosbag::bagmode::Write);

@@ -3,23 +3,28 @@
 #include <cmath>
 #include <limits>
 
+#include "toa_imu_localization/common/dataset_io.h"
+
 namespace til {
 namespace ros_layer {
 
 namespace {
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
+double seconds(const ros::Time& t) { return toSeconds(t); }
 StampedPose stamped(const ros::Time& t, const geometry_msgs::Quaternion& q, double x, double y, double z) {
   StampedPose p;
-  p.t_s = t.toSec();
+  p.t_s = seconds(t);
   p.q_world_body = Quat(q.w, q.x, q.y, q.z);  // not normalised here: the buffer checks and normalises
   p.p_body_in_world = Vec3(x, y, z);
   return p;
 }
 }  // namespace
 
+double toSeconds(const ros::Time& t) { return nsToSeconds(int64_t(t.sec) * 1000000000LL + int64_t(t.nsec)); }
+
 ImuSample fromMsg(const sensor_msgs::Imu& m) {
   ImuSample s;
-  s.t_s = m.header.stamp.toSec();
+  s.t_s = seconds(m.header.stamp);
   s.gyro_radps = Vec3(m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z);
   s.acc_mps2 = Vec3(m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z);
   return s;
@@ -98,7 +103,7 @@ toa_imu_localization::ToaRange toMsg(const RangeMeasurement& r, const Vec3& bs, 
 
 std::vector<RangeMeasurement> fromMsg(const toa_imu_localization::ToaRangeArray& m) {
   std::vector<RangeMeasurement> out;
-  const double t = m.header.stamp.toSec();
+  const double t = seconds(m.header.stamp);
   for (const auto& x : m.ranges) {
     RangeMeasurement r;
     r.t_s = t;

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include "toa_imu_localization/pipeline/offline_run.h"
 #include "toa_imu_localization/pipeline/static_alignment.h"
 #include "toa_imu_localization/ros/conversions.h"
 #include "toa_imu_localization/ros/visualization.h"
@@ -114,7 +115,7 @@ void EstimatorRos::onToa(const toa_imu_localization::ToaRangeArrayConstPtr& m) {
   if (have_toa_seq_ && m->header.seq > last_toa_seq_ + 1) toa_seq_gaps_ += m->header.seq - last_toa_seq_ - 1;
   last_toa_seq_ = m->header.seq;
   have_toa_seq_ = true;
-  const double t = m->header.stamp.toSec();
+  const double t = toSeconds(m->header.stamp);
   if (m->header.frame_id != cfg_.map_frame)
     warnOnce("toa_frame", "TOA frame '" + m->header.frame_id + "' is not the map frame '" + cfg_.map_frame + "' (used as is)");
   if (t < last_toa_t_ - cfg_.reset_on_time_jump_s)
@@ -174,7 +175,9 @@ void EstimatorRos::tryInitialize() {
     x0.v_world = v3(cfg_.initial_velocity_mps);
     x0.bias.head<3>() = a.gyro_bias_radps;
   }
+  est_->recordIntervals(cfg_.write_problem);
   est_->initialize(x0);
+  initial_ = x0;
   first_toa_t_ = x0.t_s;
   ROS_INFO("estimator_node: initialised (%s) at t=%.3f, p = (%.3f, %.3f, %.3f), v = (%.3f, %.3f, %.3f)",
            cfg_.init_mode.c_str(), x0.t_s, x0.pose.p_body_in_world.x(), x0.pose.p_body_in_world.y(),
@@ -358,6 +361,15 @@ void EstimatorRos::finish() {
     std::printf("estimator_node: finished without initialising (IMU %zu, TOA %zu messages received)\n", imu_msgs_, toa_msgs_);
     std::fflush(stdout);
     return;
+  }
+  if (cfg_.write_problem && !cfg_.output_dir.empty()) {
+    try {
+      pipeline::OfflineOptions o;
+      o.estimator = cfg_.estimator;
+      pipeline::writeProblem(cfg_.output_dir + "/problem", *est_, o, initial_);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "estimator_node: cannot write the problem: %s\n", e.what());
+    }
   }
   const int it = est_->smoother().refine(cfg_.final_refine_iterations);
   const auto rec = record();

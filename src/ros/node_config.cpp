@@ -139,6 +139,7 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r) {
   r.get("exit_when_idle_s", &exit_when_idle_s);
   r.get("output_dir", &output_dir);
   r.get("final_refine_iterations", &final_refine_iterations);
+  r.get("write_problem", &write_problem);
   r.get("covariance_sigma_scale", &covariance_sigma_scale);
   r.checkUnknown();
   if (init_mode != "ground_truth" && init_mode != "config" && init_mode != "static_imu")

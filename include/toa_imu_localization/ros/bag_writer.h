@@ -15,7 +15,7 @@ namespace ros_layer {
 
 struct BagWriteOptions {
   std::vector<double> T_BS;            ///< vicon0 sensor.yaml T_BS, row-major 4x4 (eurocViconTBS() by default)
-  double duration_s = 0.0;             ///< only the first duration_s of the recording (0: all)
+  double duration_s = 0.0;             ///< only up to duration_s after the first ground-truth pose (0: all)
   std::string imu_topic = "/imu0";
   std::string gt_topic = "/vicon/firefly_sbx/firefly_sbx";
 };

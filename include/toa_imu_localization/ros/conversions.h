@@ -16,6 +16,9 @@
 namespace til {
 namespace ros_layer {
 
+/// Stamp -> seconds exactly as the dataset readers convert ns (nsToSeconds), so that a bag and its CSV folder give
+/// bit-identical times (the TOA noise streams are seeded from the bits of the epoch time).
+double toSeconds(const ros::Time& t);
 ImuSample fromMsg(const sensor_msgs::Imu& m);
 sensor_msgs::Imu toImuMsg(const ImuSample& s, const std::string& frame_id);
 StampedPose fromMsg(const geometry_msgs::TransformStamped& m);

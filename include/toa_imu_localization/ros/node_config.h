@@ -74,6 +74,7 @@ struct EstimatorNodeConfig {
   double exit_when_idle_s = 0.0;      ///< > 0: finish and shut down after this much wall time without IMU
   std::string output_dir;             ///< "": write nothing at shutdown
   int final_refine_iterations = 10;
+  bool write_problem = false;         ///< also write output_dir/problem/ (docs/problem_format.md)
   double covariance_sigma_scale = 3.0;  ///< ellipsoid = this many sigmas
   std::vector<std::string> read(ParamReader& r);
 };

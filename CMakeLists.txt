@@ -136,5 +136,7 @@ file(GLOB script_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/script
 foreach(t ${script_tests})
   get_filename_component(name ${t} NAME_WE)
   add_test(NAME ${name} COMMAND bash ${t})
-  set_tests_properties(${name} PROPERTIES ENVIRONMENT "TIL_BUILD_DIR=${CMAKE_CURRENT_BINARY_DIR};TIL_EUROC_DIR=${TIL_EUROC_DIR}")
+  # Exit code 77 = skipped (reported by ctest as such), e.g. the RViz screenshot test without RViz installed.
+  set_tests_properties(${name} PROPERTIES ENVIRONMENT "TIL_BUILD_DIR=${CMAKE_CURRENT_BINARY_DIR};TIL_EUROC_DIR=${TIL_EUROC_DIR}"
+                                          SKIP_RETURN_CODE 77)
 endforeach()

@@ -28,7 +28,7 @@ find_path(FFTW3_INCLUDE_DIR fftw3.h REQUIRED)
 find_library(FFTW3_LIBRARY fftw3 REQUIRED)
 
 add_message_files(FILES ToaRange.msg ToaRangeArray.msg)
-generate_messages(DEPENDENCIES std_msgs)
+generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 catkin_package(
   INCLUDE_DIRS include
   LIBRARIES til_common til_backend til_radio til_eval til_baseline til_pipeline
@@ -88,12 +88,31 @@ if(ros_srcs)
   target_include_directories(til_ros PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${catkin_INCLUDE_DIRS})
   target_link_libraries(til_ros PUBLIC ${TIL_CORE_LIBS} ${catkin_LIBRARIES})
   add_dependencies(til_ros ${PROJECT_NAME}_generate_messages_cpp)
+  target_compile_definitions(til_ros PRIVATE TIL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   file(GLOB node_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/nodes/*_main.cpp)
   foreach(src ${node_srcs})
     get_filename_component(stem ${src} NAME_WE)
     string(REGEX REPLACE "_main$" "" name ${stem})
     add_executable(${name} ${src})
     target_link_libraries(${name} til_ros)
+  endforeach()
+  # ROS interface tests: every test/ros/*.test is a rostest (own master on a random port) run by ctest through
+  # test/ros/run_rostest.sh; every test/ros/test_*.cpp is a gtest node those launch files start (built into the
+  # devel space so that rostest finds it by package and type).
+  file(GLOB ros_test_node_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/test_*.cpp)
+  foreach(src ${ros_test_node_srcs})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(${name} ${src})
+    target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/test)
+    target_link_libraries(${name} til_ros GTest::gtest)
+    target_compile_definitions(${name} PRIVATE TIL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+  endforeach()
+  file(GLOB ros_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/*.test)
+  foreach(t ${ros_tests})
+    get_filename_component(name ${t} NAME_WE)
+    add_test(NAME rostest_${name} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/run_rostest.sh ${t})
+    set_tests_properties(rostest_${name} PROPERTIES TIMEOUT 180
+      ENVIRONMENT "TIL_BUILD_DIR=${CMAKE_CURRENT_BINARY_DIR};TIL_EUROC_DIR=${TIL_EUROC_DIR}")
   endforeach()
 endif()
 
@@ -117,5 +136,7 @@ file(GLOB script_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/script
 foreach(t ${script_tests})
   get_filename_component(name ${t} NAME_WE)
   add_test(NAME ${name} COMMAND bash ${t})
-  set_tests_properties(${name} PROPERTIES ENVIRONMENT "TIL_BUILD_DIR=${CMAKE_CURRENT_BINARY_DIR};TIL_EUROC_DIR=${TIL_EUROC_DIR}")
+  # Exit code 77 = skipped (reported by ctest as such), e.g. the RViz screenshot test without RViz installed.
+  set_tests_properties(${name} PROPERTIES ENVIRONMENT "TIL_BUILD_DIR=${CMAKE_CURRENT_BINARY_DIR};TIL_EUROC_DIR=${TIL_EUROC_DIR}"
+                                          SKIP_RETURN_CODE 77)
 endforeach()

@@ -11,6 +11,7 @@
 #include "toa_imu_localization/backend/batch_solver.h"
 #include "toa_imu_localization/common/so3.h"
 #include "toa_imu_localization/radio/toa_generator.h"
+#include "toa_imu_localization/pipeline/stream_estimators.h"
 
 namespace til {
 namespace pipeline {
@@ -247,6 +248,54 @@ void writeProblem(const std::string& dir, const Estimator& est, const OfflineOpt
       f << nr.first << "," << nr.second.bs_id << "," << nr.second.range_m << "," << nr.second.sigma_m << "\n";
   }
   (void)opt;
+}
+
+StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,
+                               StreamEstimator& est) {
+  if (data.groundtruth.size() < 3) throw std::invalid_argument("the dataset has no usable ground truth");
+  if (data.imu.size() < 2) throw std::invalid_argument("the dataset has no usable IMU stream");
+  if (opt.num_bs < 1 || opt.num_bs > 5) throw std::invalid_argument("num_bs must be in 1..5 (the paper's BSs)");
+  if (est.initialized()) throw std::invalid_argument("runOfflineWith needs an estimator that is not initialised");
+  StreamRunResult res;
+  const auto stations = paperBaseStations(opt.num_bs);
+  const Trajectory& gt = data.groundtruth;
+  const double t0 = gt.front().t_s;
+  double t_end = std::min(gt.back().t_s, data.imu.back().t_s);
+  if (opt.duration_s > 0.0) t_end = std::min(t_end, t0 + opt.duration_s);
+  std::vector<double> epochs;
+  for (int k = 0;; ++k) {
+    const double t = t0 + k / opt.range_rate_hz;
+    if (t > t_end) break;
+    epochs.push_back(t);
+  }
+  res.ranges = source(gt, epochs, stations);
+  NavState x0;
+  x0.t_s = t0;
+  x0.pose = Pose3{gt.front().q_world_body.normalized().toRotationMatrix(), gt.front().p_body_in_world};
+  x0.v_world = initialVelocity(gt, t0);
+  res.initial = x0;
+  size_t ri = 0;
+  for (const auto& s : data.imu) {
+    const bool last = s.t_s > t_end + 1e-9;
+    if (last && !est.initialized()) break;
+    if (!est.initialized() && s.t_s >= t0) est.initialize(x0);
+    while (est.initialized() && ri < res.ranges.size() && res.ranges[ri].t_s <= s.t_s) est.addRange(res.ranges[ri++]);
+    for (auto& u : est.addImu(s)) {
+      res.update_ms.push_back(u.time_ms);
+      res.update_status.push_back(u.status);
+      res.online.push_back(toStamped(u.state));
+    }
+    if (last) break;
+  }
+  if (!est.initialized()) throw std::invalid_argument("the IMU stream never reaches the ground truth's start");
+  const auto t = std::chrono::steady_clock::now();
+  est.finish();
+  res.finish_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+  for (const auto& s : est.trajectory()) res.trajectory.push_back(toStamped(s));
+  res.rejected = est.rejected().counts();
+  res.diagnostics = est.diagnostics();
+  res.has_orientation = est.hasOrientation();
+  return res;
 }
 
 }  // namespace pipeline

@@ -1,0 +1,105 @@
+/// @file particle_filter.h
+/// @brief 3D IMU-driven particle filter on MRPT's particle-filter machinery (mrpt::bayes, MRPT 2.5).
+///
+/// Particle state: position, velocity, attitude, gyro and accel biases. Per epoch (the 10 Hz grid):
+///  - propagation: the epoch's IMU samples are preintegrated once (backend::Preintegration, Forster et al. 2017)
+///    and every particle is moved with its own bias (first-order bias correction, Forster eq. (44)); process noise:
+///    white acceleration (world, density acc_noise) integrated over the interval (dv = a dt, dp = a dt^2 / 2),
+///    attitude noise (body, density gyro_noise), bias random walks, optional position jitter;
+///  - weighting (epochs with ranges): log w += powFactor * sum_k max(-1/2 ((r_k - ||p - b_k||) / s_k)^2,
+///    -1/2 floor^2), s_k = sigma_k * range_sigma_scale: the TOA Gaussian likelihood with each measurement's sigma and
+///    a likelihood floor at `likelihood_floor_sigmas` (a robust Gaussian + uniform outlier mixture);
+///  - resampling: mrpt::bayes::CParticleFilter::executeOn with MRPT's schemes (multinomial, residual, stratified,
+///    systematic) when ESS < BETA, or, with adaptiveSampleSize, KLD-sampling (Fox, "Adapting the sample size in
+///    particle filters through KLD-sampling", IJRR 2003) over a position grid, drawn with MRPT's computeResampling.
+/// MRPT API used (docs: https://docs.mrpt.org/reference/latest/group_mrpt_bayes_grp.html): a particle list type from
+/// CParticleFilterData<T, VALUE> + CParticleFilterDataImpl (weights, ESS, substitution), our own override of
+/// CParticleFilterCapable::prediction_and_update_pfStandardProposal, CParticleFilter::executeOn with the action and
+/// observation passed through the filter object (MRPT's CActionCollection / CSensoryFrame live in mrpt-obs, which
+/// this package does not link).
+///
+/// Weight collapse: when every range of an epoch is at the floor for every particle (all likelihoods "zero" after an
+/// outlier or a lost track), the epoch is counted as pf_weight_collapse and carries no weight change; after
+/// reinit_after_collapses consecutive collapses the cloud is re-initialised around its weighted mean with the
+/// reinit_* spreads (counted as pf_reinitialized).
+///
+/// Determinism: propagation noise comes from the filter's own std::mt19937_64 (seed); MRPT's global generator,
+/// used by its resampling, is re-seeded from that stream before each executeOn, so a run is a function of the seed
+/// alone (not of other filters in the process).
+#pragma once
+
+#include <memory>
+#include <random>
+
+#include "toa_imu_localization/baseline/epoch_filter.h"
+
+namespace til {
+namespace baseline {
+
+struct PfParams {
+  EpochInputParams input;
+  int particles = 1000;                 ///< initial (and, without adaptive sizing, constant) particle count
+  std::string resampling = "systematic";  ///< multinomial | residual | stratified | systematic (MRPT's schemes)
+  double beta = 0.5;                    ///< resample when ESS (0..1) < beta (MRPT's BETA)
+  double pow_factor = 1.0;              ///< MRPT's powFactor: log-likelihood multiplier
+  bool adaptive = false;                ///< MRPT's adaptiveSampleSize: KLD-sampling every weighted epoch
+  double kld_bin_m = 0.1;               ///< KLD grid (position) [m]
+  double kld_epsilon = 0.05, kld_z = 2.326;  ///< KLD error bound and upper (1 - delta) normal quantile (delta 0.01)
+  int kld_min_particles = 200, kld_max_particles = 5000;
+  // Process noise densities.
+  double acc_noise = 0.2;               ///< white acceleration [m/s^2/sqrt(Hz)]
+  double gyro_noise = 2e-3;             ///< attitude noise [rad/s/sqrt(Hz)]
+  double acc_bias_rw = 3e-3;            ///< [m/s^3/sqrt(Hz)]
+  double gyro_bias_rw = 2e-4;           ///< [rad/s^2/sqrt(Hz)]
+  double pos_jitter = 0.0;              ///< extra position random walk [m/sqrt(s)]
+  double range_sigma_scale = 1.0;       ///< likelihood sigma = measurement sigma x this
+  double likelihood_floor_sigmas = 5.0; ///< per-range log-likelihood floor at -floor^2/2
+  // Initial spread around x0 (standard deviations) and the re-initialisation spread.
+  double init_pos_sigma_m = 0.01, init_vel_sigma_mps = 0.01, init_rot_sigma_rad = 0.01;
+  double init_bias_gyro_sigma = 0.02, init_bias_acc_sigma = 0.1;
+  double reinit_pos_sigma_m = 0.5, reinit_vel_sigma_mps = 0.3;
+  int reinit_after_collapses = 3;
+  std::uint64_t seed = 1;
+  std::vector<std::string> validate() const;
+};
+
+struct PfParticle {
+  Vec3 p = Vec3::Zero(), v = Vec3::Zero();
+  Mat3 R = Mat3::Identity();
+  Vec3 bg = Vec3::Zero(), ba = Vec3::Zero();
+};
+
+class PfCloud;  // the MRPT-capable particle set (particle_filter.cpp)
+
+class ParticleFilter : public EpochFilterBase {
+ public:
+  explicit ParticleFilter(const PfParams& p);
+  ~ParticleFilter() override;
+  std::string name() const override { return "pf"; }
+  std::map<std::string, double> diagnostics() const override;
+  /// Current particles and their normalised linear weights (for the ROS node's PoseArray and the tests).
+  std::vector<PfParticle> particles() const;
+  std::vector<double> weights() const;
+  pipeline::NavState mean() const;
+  size_t numParticles() const;
+
+ protected:
+  void start(const pipeline::NavState& x0) override;
+  std::optional<pipeline::NavState> step(double t, const std::vector<ImuPiece>& imu,
+                                         const std::vector<RangeMeasurement>& ranges, std::string* status) override;
+
+ private:
+  friend class PfCloud;
+  void spread(const pipeline::NavState& c, double sp, double sv, double sr, double sbg, double sba);
+  PfParams p_;
+  std::unique_ptr<PfCloud> cloud_;
+  std::mt19937_64 rng_;
+  pipeline::NavState mean_;
+  int consecutive_collapses_ = 0;
+  size_t weighted_epochs_ = 0, resamplings_ = 0, collapses_ = 0, reinits_ = 0;
+  double ess_sum_ = 0.0;
+  size_t particle_count_sum_ = 0, steps_ = 0;
+};
+
+}  // namespace baseline
+}  // namespace til

@@ -1,0 +1,75 @@
+/// @file stream_estimators.h
+/// @brief Every estimator behind pipeline::StreamEstimator, by name, and the offline runner that feeds any of them
+///        the same stream as runOffline feeds the graph estimator.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <string>
+
+#include "toa_imu_localization/baseline/eskf.h"
+#include "toa_imu_localization/baseline/multilateration.h"
+#include "toa_imu_localization/baseline/particle_filter.h"
+#include "toa_imu_localization/pipeline/offline_run.h"
+#include "toa_imu_localization/pipeline/stream_estimator.h"
+
+namespace til {
+namespace pipeline {
+
+/// The factor-graph Estimator behind the StreamEstimator interface (updates = graph nodes; trajectory = smoothed,
+/// after finish()'s Gauss-Newton refinement).
+class GraphStreamEstimator : public StreamEstimator {
+ public:
+  GraphStreamEstimator(const EstimatorParams& p, int refine_iterations = 10);
+  std::string name() const override { return "graph"; }
+  void initialize(const NavState& x0) override { est_.initialize(x0); }
+  bool initialized() const override { return est_.initialized(); }
+  std::vector<StreamUpdate> addImu(const ImuSample& s) override;
+  bool addRange(const RangeMeasurement& r) override { return est_.addRange(r); }
+  void finish() override;
+  std::vector<NavState> trajectory() const override { return est_.smoothed(); }
+  const RejectCounter& rejected() const override { return est_.rejected(); }
+  std::map<std::string, double> diagnostics() const override;
+  Estimator& estimator() { return est_; }
+
+ private:
+  Estimator est_;
+  int refine_iterations_;
+  int refined_ = 0;
+  double refine_ms_ = 0.0;
+  size_t damped_ = 0, failed_ = 0;
+};
+
+/// Names accepted by makeStreamEstimator.
+const std::vector<std::string>& streamEstimatorNames();
+
+/// Build an estimator by name (graph | pf | eskf | multilateration) for opt.num_bs paper base stations, with
+/// settings "key" -> "value" overriding the defaults (the keys are the fields of PfParams / EskfParams /
+/// MultilaterationParams, e.g. particles, acc_noise, range_sigma_scale; settingKeys(name) lists them). Throws
+/// std::invalid_argument on an unknown name, key or a bad value.
+std::unique_ptr<StreamEstimator> makeStreamEstimator(const std::string& name, const OfflineOptions& opt,
+                                                     const std::map<std::string, std::string>& settings = {},
+                                                     std::uint64_t seed = 1);
+std::vector<std::string> settingKeys(const std::string& name);
+
+struct StreamRunResult {
+  Trajectory trajectory;             ///< final trajectory (smoothed for the graph, the filter's estimates otherwise)
+  Trajectory online;                 ///< state right after each update
+  std::vector<double> update_ms;     ///< per update
+  std::vector<std::string> update_status;
+  std::vector<RangeMeasurement> ranges;  ///< every range generated
+  std::map<std::string, size_t> rejected;
+  std::map<std::string, double> diagnostics;
+  bool has_orientation = true;
+  NavState initial;
+  double finish_ms = 0.0;            ///< time of finish() (the graph's final refinement)
+};
+
+/// Feed est (not initialised yet) with the dataset's IMU and the source's ranges exactly as runOffline feeds the
+/// graph estimator: same epochs, same initial state (first ground-truth pose, velocity from a quadratic fit over
+/// the first 0.2 s), same interleaving (ranges up to an IMU stamp before that sample).
+StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,
+                               StreamEstimator& est);
+
+}  // namespace pipeline
+}  // namespace til

@@ -1,0 +1,130 @@
+#include "toa_imu_localization/baseline/eskf.h"
+
+#include "toa_imu_localization/common/so3.h"
+
+namespace til {
+namespace baseline {
+
+// Error-state layout.
+enum : int { kP = 0, kV = 3, kTh = 6, kBa = 9, kBg = 12 };
+
+Eskf::Eskf(const EskfParams& p) : EpochFilterBase(p.input), p_(p) {
+  for (double s : {p.acc_noise_scale, p.gyro_noise_scale, p.acc_rw_scale, p.gyro_rw_scale, p.range_sigma_scale,
+                   p.init_pos_sigma_m, p.init_vel_sigma_mps, p.init_rot_sigma_rad, p.init_bias_gyro_sigma,
+                   p.init_bias_acc_sigma})
+    if (!(s > 0.0) || !std::isfinite(s)) throw std::invalid_argument("eskf: noise scales and initial sigmas must be positive");
+}
+
+void Eskf::start(const pipeline::NavState& x0) {
+  t_ = x0.t_s;
+  pos_ = x0.pose.p_body_in_world;
+  vel_ = x0.v_world;
+  R_ = x0.pose.R_world_body;
+  bg_ = x0.bias.head<3>();
+  ba_ = x0.bias.tail<3>();
+  P_.setZero();
+  P_.block<3, 3>(kP, kP) = std::pow(p_.init_pos_sigma_m, 2) * Mat3::Identity();
+  P_.block<3, 3>(kV, kV) = std::pow(p_.init_vel_sigma_mps, 2) * Mat3::Identity();
+  P_.block<3, 3>(kTh, kTh) = std::pow(p_.init_rot_sigma_rad, 2) * Mat3::Identity();
+  P_.block<3, 3>(kBa, kBa) = std::pow(p_.init_bias_acc_sigma, 2) * Mat3::Identity();
+  P_.block<3, 3>(kBg, kBg) = std::pow(p_.init_bias_gyro_sigma, 2) * Mat3::Identity();
+}
+
+void Eskf::propagate(const Vec3& gyro, const Vec3& acc, double dt) {
+  if (!(dt > 0.0)) return;
+  const Vec3& g = inputParams().imu.gravity_world;
+  const Vec3 a = acc - ba_;
+  const Vec3 w = gyro - bg_;
+  const Vec3 acc_w = R_ * a + g;
+  // Error-state transition (Sola eq. 270), built before the nominal update (it uses R at the start).
+  Mat15 F = Mat15::Identity();
+  F.block<3, 3>(kP, kV) = dt * Mat3::Identity();
+  F.block<3, 3>(kV, kTh) = -R_ * so3::hat(a) * dt;
+  F.block<3, 3>(kV, kBa) = -R_ * dt;
+  F.block<3, 3>(kTh, kTh) = so3::Exp(w * dt).transpose();
+  F.block<3, 3>(kTh, kBg) = -dt * Mat3::Identity();
+  // Nominal state (eq. 260).
+  pos_ += vel_ * dt + 0.5 * acc_w * dt * dt;
+  vel_ += acc_w * dt;
+  R_ = so3::normalize(R_ * so3::Exp(w * dt));
+  // Covariance: P = F P F^T + Fi Qi Fi^T (Fi selects v, theta, a_b, w_b).
+  const auto& n = inputParams().imu;
+  P_ = F * P_ * F.transpose();
+  P_.block<3, 3>(kV, kV).diagonal().array() += std::pow(n.acc_noise_density * p_.acc_noise_scale, 2) * dt;
+  P_.block<3, 3>(kTh, kTh).diagonal().array() += std::pow(n.gyro_noise_density * p_.gyro_noise_scale, 2) * dt;
+  P_.block<3, 3>(kBa, kBa).diagonal().array() += std::pow(n.acc_random_walk * p_.acc_rw_scale, 2) * dt;
+  P_.block<3, 3>(kBg, kBg).diagonal().array() += std::pow(n.gyro_random_walk * p_.gyro_rw_scale, 2) * dt;
+  t_ += dt;
+}
+
+bool Eskf::updateRange(const Vec3& bs, double range_m, double sigma_m) {
+  const Vec3 lever_w = R_ * p_.lever_arm_body_m;
+  const Vec3 d = pos_ + lever_w - bs;
+  const double h = std::max(d.norm(), 1e-9);
+  const Vec3 u = d / h;
+  // H = dh/d(dx): dp -> u^T, dtheta -> u^T d(R Exp(dth) l)/d(dth) = -u^T R [l]x.
+  Eigen::Matrix<double, 1, 15> H = Eigen::Matrix<double, 1, 15>::Zero();
+  H.block<1, 3>(0, kP) = u.transpose();
+  H.block<1, 3>(0, kTh) = -u.transpose() * R_ * so3::hat(p_.lever_arm_body_m);
+  const double s = sigma_m * p_.range_sigma_scale;
+  const double S = (H * P_ * H.transpose())(0, 0) + s * s;
+  const double innov = range_m - h;
+  if (p_.gate_chi2 > 0.0 && innov * innov / S > p_.gate_chi2) {
+    ++gated_;
+    return false;
+  }
+  const Eigen::Matrix<double, 15, 1> K = P_ * H.transpose() / S;
+  const Eigen::Matrix<double, 15, 1> dx = K * innov;
+  const Mat15 IKH = Mat15::Identity() - K * H;
+  P_ = IKH * P_ * IKH.transpose() + K * (s * s) * K.transpose();  // Joseph form (eq. 276's stable variant)
+  // Injection (eq. 282) and reset (eqs. 285-287).
+  pos_ += dx.segment<3>(kP);
+  vel_ += dx.segment<3>(kV);
+  const Vec3 dth = dx.segment<3>(kTh);
+  R_ = so3::normalize(R_ * so3::Exp(dth));
+  ba_ += dx.segment<3>(kBa);
+  bg_ += dx.segment<3>(kBg);
+  Mat15 G = Mat15::Identity();
+  G.block<3, 3>(kTh, kTh) = Mat3::Identity() - so3::hat(0.5 * dth);
+  P_ = G * P_ * G.transpose();
+  P_ = 0.5 * (P_ + P_.transpose());
+  ++updates_;
+  return true;
+}
+
+pipeline::NavState Eskf::state() const {
+  pipeline::NavState s;
+  s.t_s = t_;
+  s.pose = Pose3{R_, pos_};
+  s.v_world = vel_;
+  s.bias << bg_, ba_;
+  return s;
+}
+
+std::optional<pipeline::NavState> Eskf::step(double t, const std::vector<ImuPiece>& imu,
+                                             const std::vector<RangeMeasurement>& ranges, std::string* status) {
+  for (const auto& s : imu) propagate(s.gyro, s.acc, s.dt_s);
+  t_ = t;
+  size_t gated = 0;
+  for (const auto& r : ranges)
+    if (!updateRange(stations().at(r.bs_id), r.range_m, r.sigma_m)) ++gated;
+  if (gated) {
+    for (size_t i = 0; i < gated; ++i)
+      reject("eskf_range_gated", "range innovation beyond the chi2 gate at t=" + std::to_string(t));
+    *status = "gated";
+  }
+  if (!pos_.allFinite() || !P_.allFinite()) {
+    // Divergence: not expected with sane inputs; counted and reported.
+    reject("eskf_diverged", "non-finite state at t=" + std::to_string(t));
+    *status = "diverged";
+  }
+  return state();
+}
+
+std::map<std::string, double> Eskf::diagnostics() const {
+  return {{"range_updates", double(updates_)}, {"ranges_gated", double(gated_)},
+          {"ranges_at_start_unused", double(ranges_at_start_)}};
+}
+
+}  // namespace baseline
+}  // namespace til

@@ -1,0 +1,120 @@
+#include "toa_imu_localization/baseline/multilateration.h"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+#include <set>
+
+namespace til {
+namespace baseline {
+
+MultilaterationFix multilaterate(const std::vector<RangeMeasurement>& ranges, const std::map<int, Vec3>& bs,
+                                 const Vec3& initial_guess, const MultilaterationParams& p) {
+  MultilaterationFix f;
+  std::vector<std::pair<Vec3, RangeMeasurement>> use;
+  std::set<int> ids;
+  for (const auto& r : ranges) {
+    auto it = bs.find(r.bs_id);
+    if (it == bs.end() || !std::isfinite(r.range_m) || !(r.sigma_m > 0.0)) continue;
+    use.push_back({it->second, r});
+    ids.insert(r.bs_id);
+  }
+  if (int(ids.size()) < p.min_stations || use.size() < 3) {
+    f.reason = "too_few_stations";
+    return f;
+  }
+  Vec3 x = initial_guess;
+  bool converged = false;
+  Mat3 H = Mat3::Zero();
+  for (int it = 0; it < p.max_iterations; ++it) {
+    H.setZero();
+    Vec3 g = Vec3::Zero();
+    for (const auto& u : use) {
+      const Vec3 d = x - u.first;
+      const double n = std::max(d.norm(), 1e-9);
+      const Vec3 J = d / n;  // d||x - b|| / dx
+      const double w = 1.0 / (u.second.sigma_m * u.second.sigma_m);
+      const double res = u.second.range_m - n;
+      H += w * J * J.transpose();
+      g += w * J * res;
+    }
+    Eigen::SelfAdjointEigenSolver<Mat3> es(H);
+    const double lmin = es.eigenvalues()(0), lmax = es.eigenvalues()(2);
+    f.condition = lmin > 0.0 ? lmax / lmin : std::numeric_limits<double>::infinity();
+    if (!(f.condition <= p.max_condition)) {
+      f.reason = "ill_conditioned";
+      f.iterations = it + 1;
+      return f;
+    }
+    Vec3 dx = H.ldlt().solve(g);
+    if (dx.norm() > p.max_step_m) dx *= p.max_step_m / dx.norm();
+    x += dx;
+    f.iterations = it + 1;
+    if (dx.norm() < p.tol_m) {
+      converged = true;
+      break;
+    }
+  }
+  // Final Jacobian, conditioning and residual at the solution.
+  H.setZero();
+  f.chi2 = 0.0;
+  for (const auto& u : use) {
+    const Vec3 d = x - u.first;
+    const double n = std::max(d.norm(), 1e-9);
+    const Vec3 J = d / n;
+    const double w = 1.0 / (u.second.sigma_m * u.second.sigma_m);
+    H += w * J * J.transpose();
+    f.chi2 += w * (u.second.range_m - n) * (u.second.range_m - n);
+  }
+  Eigen::SelfAdjointEigenSolver<Mat3> es(H);
+  f.condition = es.eigenvalues()(0) > 0.0 ? es.eigenvalues()(2) / es.eigenvalues()(0)
+                                          : std::numeric_limits<double>::infinity();
+  f.p = x;
+  if (!converged) {
+    f.reason = "not_converged";
+    return f;
+  }
+  if (!(f.condition <= p.max_condition)) {
+    f.reason = "ill_conditioned";
+    return f;
+  }
+  const int dof = int(use.size()) - 3;
+  if (p.max_chi2_per_dof > 0.0 && dof > 0 && f.chi2 / dof > p.max_chi2_per_dof) {
+    f.reason = "residual_test";
+    return f;
+  }
+  f.covariance = H.inverse();
+  f.ok = true;
+  return f;
+}
+
+MultilaterationEstimator::MultilaterationEstimator(const MultilaterationParams& p) : EpochFilterBase(p.input), p_(p) {}
+
+void MultilaterationEstimator::start(const pipeline::NavState& x0) { guess_ = x0.pose.p_body_in_world; }
+
+std::optional<pipeline::NavState> MultilaterationEstimator::step(double t, const std::vector<ImuPiece>&,
+                                                                 const std::vector<RangeMeasurement>& ranges,
+                                                                 std::string* status) {
+  if (ranges.empty()) return std::nullopt;  // no TOA epoch here (the grid runs at twice the TOA rate)
+  ++epochs_;
+  const auto f = multilaterate(ranges, stations(), guess_, p_);
+  if (!f.ok) {
+    reject("multilateration_" + f.reason, "no fix at t=" + std::to_string(t) + " (" + std::to_string(ranges.size()) +
+                                              " ranges, condition " + std::to_string(f.condition) + ")");
+    *status = f.reason;
+    return std::nullopt;
+  }
+  ++fixes_;
+  guess_ = f.p;
+  pipeline::NavState s;
+  s.t_s = t;
+  s.pose.p_body_in_world = f.p;  // attitude: none (identity placeholder; hasOrientation() is false)
+  return s;
+}
+
+std::map<std::string, double> MultilaterationEstimator::diagnostics() const {
+  return {{"epochs", double(epochs_)}, {"fixes", double(fixes_)}, {"failed_fixes", double(epochs_ - fixes_)},
+          {"ranges_at_start_unused", double(ranges_at_start_)}};
+}
+
+}  // namespace baseline
+}  // namespace til

@@ -1,0 +1,308 @@
+#include "toa_imu_localization/baseline/particle_filter.h"
+
+#include <mrpt/bayes/CParticleFilter.h>
+#include <mrpt/bayes/CParticleFilterData.h>
+#include <mrpt/random/RandomGenerators.h>
+
+#include <cmath>
+#include <set>
+#include <tuple>
+
+#include "toa_imu_localization/common/so3.h"
+
+namespace til {
+namespace baseline {
+
+using mrpt::bayes::CParticleFilter;
+using mrpt::bayes::particle_storage_mode;
+
+namespace {
+
+CParticleFilter::TParticleResamplingAlgorithm resamplingFromString(const std::string& s) {
+  if (s == "multinomial") return CParticleFilter::prMultinomial;
+  if (s == "residual") return CParticleFilter::prResidual;
+  if (s == "stratified") return CParticleFilter::prStratified;
+  if (s == "systematic") return CParticleFilter::prSystematic;
+  throw std::invalid_argument("pf: resampling must be multinomial, residual, stratified or systematic, got '" + s + "'");
+}
+
+}  // namespace
+
+std::vector<std::string> PfParams::validate() const {
+  std::vector<std::string> p = input.validate();
+  try {
+    resamplingFromString(resampling);
+  } catch (const std::exception& e) {
+    p.push_back(e.what());
+  }
+  if (particles < 1) p.push_back("particles must be >= 1");
+  if (!(beta >= 0.0 && beta <= 1.0)) p.push_back("beta must be in [0, 1]");
+  auto positive = [&](double v, const char* name) {
+    if (!(v > 0.0) || !std::isfinite(v)) p.push_back(std::string(name) + " must be positive and finite");
+  };
+  auto nonneg = [&](double v, const char* name) {
+    if (!(v >= 0.0) || !std::isfinite(v)) p.push_back(std::string(name) + " must be non-negative and finite");
+  };
+  positive(pow_factor, "pow_factor");
+  positive(range_sigma_scale, "range_sigma_scale");
+  positive(likelihood_floor_sigmas, "likelihood_floor_sigmas");
+  positive(kld_bin_m, "kld_bin_m");
+  positive(kld_epsilon, "kld_epsilon");
+  for (auto [v, n] : {std::pair{acc_noise, "acc_noise"}, {gyro_noise, "gyro_noise"}, {acc_bias_rw, "acc_bias_rw"},
+                      {gyro_bias_rw, "gyro_bias_rw"}, {pos_jitter, "pos_jitter"}, {init_pos_sigma_m, "init_pos_sigma_m"},
+                      {init_vel_sigma_mps, "init_vel_sigma_mps"}, {init_rot_sigma_rad, "init_rot_sigma_rad"},
+                      {init_bias_gyro_sigma, "init_bias_gyro_sigma"}, {init_bias_acc_sigma, "init_bias_acc_sigma"},
+                      {reinit_pos_sigma_m, "reinit_pos_sigma_m"}, {reinit_vel_sigma_mps, "reinit_vel_sigma_mps"}})
+    nonneg(v, n);
+  if (kld_min_particles < 1 || kld_max_particles < kld_min_particles)
+    p.push_back("kld_min_particles must be >= 1 and <= kld_max_particles");
+  if (reinit_after_collapses < 1) p.push_back("reinit_after_collapses must be >= 1");
+  return p;
+}
+
+// The particle set in MRPT's form: the list and the weight bookkeeping from CParticleFilterData /
+// CParticleFilterDataImpl, our prediction + weighting in prediction_and_update_pfStandardProposal.
+class PfCloud : public mrpt::bayes::CParticleFilterData<PfParticle, particle_storage_mode::VALUE>,
+                public mrpt::bayes::CParticleFilterDataImpl<
+                    PfCloud, mrpt::bayes::CParticleFilterData<PfParticle, particle_storage_mode::VALUE>::CParticleList> {
+ public:
+  explicit PfCloud(ParticleFilter* owner) : owner_(owner) {}
+
+  // What the next executeOn propagates with and weighs by (the "action" and "observation").
+  const backend::Preintegration* pim = nullptr;
+  const std::vector<RangeMeasurement>* ranges = nullptr;
+  // Outputs of the last weighting.
+  bool collapsed = false;
+  bool kld_resampled = false;
+
+ protected:
+  void prediction_and_update_pfStandardProposal(const mrpt::obs::CActionCollection*, const mrpt::obs::CSensoryFrame*,
+                                                const CParticleFilter::TParticleFilterOptions& opt) override {
+    const PfParams& P = owner_->p_;
+    auto& rng = owner_->rng_;
+    std::normal_distribution<double> N01(0.0, 1.0);
+    auto nvec = [&]() { return Vec3(N01(rng), N01(rng), N01(rng)); };
+    // 1) Propagation with the preintegrated IMU increments (each particle with its own bias) + process noise.
+    if (pim && pim->deltaT() > 0.0) {
+      const double dt = pim->deltaT();
+      const double sa = P.acc_noise / std::sqrt(dt);  // std of the interval-constant white acceleration
+      const double sth = P.gyro_noise * std::sqrt(dt);
+      const double sbg = P.gyro_bias_rw * std::sqrt(dt), sba = P.acc_bias_rw * std::sqrt(dt);
+      const double sp = P.pos_jitter * std::sqrt(dt);
+      for (auto& part : m_particles) {
+        PfParticle& x = part.d;
+        Vec6 b;
+        b << x.bg, x.ba;
+        Pose3 Tj;
+        Vec3 vj;
+        pim->predict(Pose3{x.R, x.p}, x.v, b, &Tj, &vj);
+        const Vec3 a = sa * nvec();
+        x.p = Tj.p_body_in_world + 0.5 * a * dt * dt + sp * nvec();
+        x.v = vj + a * dt;
+        x.R = Tj.R_world_body * so3::Exp(sth * nvec());
+        x.bg += sbg * nvec();
+        x.ba += sba * nvec();
+      }
+    }
+    // 2) Weighting by the TOA range likelihood (robust floor), in MRPT's log-weights.
+    collapsed = false;
+    kld_resampled = false;
+    if (!ranges || ranges->empty()) return;
+    const double floor_ll = -0.5 * P.likelihood_floor_sigmas * P.likelihood_floor_sigmas;
+    std::vector<std::tuple<Vec3, double, double>> obs;  // bs, range, sigma
+    for (const auto& r : *ranges) obs.emplace_back(owner_->stations().at(r.bs_id), r.range_m, r.sigma_m * P.range_sigma_scale);
+    double best = -std::numeric_limits<double>::infinity();
+    std::vector<double> ll(m_particles.size());
+    for (size_t i = 0; i < m_particles.size(); ++i) {
+      double s = 0.0;
+      for (const auto& [bs, r, sig] : obs) {
+        const double e = (r - (m_particles[i].d.p - bs).norm()) / sig;
+        s += std::max(-0.5 * e * e, floor_ll);
+      }
+      ll[i] = s;
+      best = std::max(best, s);
+    }
+    if (best <= floor_ll * double(obs.size()) + 1e-9) {
+      collapsed = true;  // every likelihood is at the floor: the epoch carries no information
+      return;
+    }
+    for (size_t i = 0; i < m_particles.size(); ++i) m_particles[i].log_w += opt.powFactor * ll[i];
+    if (opt.adaptiveSampleSize) kldResample();
+  }
+
+ private:
+  // KLD-sampling (Fox 2003): draw from the weighted set until the sample count reaches the bound for the number
+  // of occupied position bins k: n = (k-1)/(2 eps) (1 - 2/(9(k-1)) + sqrt(2/(9(k-1))) z)^3.
+  void kldResample() {
+    const PfParams& P = owner_->p_;
+    std::vector<double> logw(m_particles.size());
+    for (size_t i = 0; i < m_particles.size(); ++i) logw[i] = m_particles[i].log_w;
+    std::vector<size_t> draws;
+    computeResampling(CParticleFilter::prMultinomial, logw, draws, size_t(P.kld_max_particles));
+    // computeResampling returns sorted indices for some schemes: shuffle deterministically so that the stopping
+    // rule sees a random order of the draws.
+    std::shuffle(draws.begin(), draws.end(), owner_->rng_);
+    std::set<std::tuple<long, long, long>> bins;
+    std::vector<size_t> keep;
+    for (size_t idx : draws) {
+      const Vec3& p = m_particles[idx].d.p;
+      bins.insert({long(std::floor(p.x() / P.kld_bin_m)), long(std::floor(p.y() / P.kld_bin_m)),
+                   long(std::floor(p.z() / P.kld_bin_m))});
+      keep.push_back(idx);
+      const double k = double(bins.size());
+      double need = double(P.kld_min_particles);
+      if (k > 1) {
+        const double a = 2.0 / (9.0 * (k - 1.0));
+        need = std::max(need, (k - 1.0) / (2.0 * P.kld_epsilon) * std::pow(1.0 - a + std::sqrt(a) * P.kld_z, 3));
+      }
+      if (double(keep.size()) >= need) break;
+    }
+    performSubstitution(keep);
+    for (auto& part : m_particles) part.log_w = 0.0;
+    kld_resampled = true;
+  }
+
+  ParticleFilter* owner_;
+};
+
+ParticleFilter::ParticleFilter(const PfParams& p) : EpochFilterBase(p.input), p_(p), rng_(p.seed) {
+  const auto problems = p_.validate();
+  if (!problems.empty()) {
+    std::string msg = "invalid particle filter parameters:";
+    for (const auto& s : problems) msg += "\n  - " + s;
+    throw std::invalid_argument(msg);
+  }
+  cloud_ = std::make_unique<PfCloud>(this);
+}
+
+ParticleFilter::~ParticleFilter() = default;
+
+void ParticleFilter::spread(const pipeline::NavState& c, double sp, double sv, double sr, double sbg, double sba) {
+  std::normal_distribution<double> N01(0.0, 1.0);
+  auto nvec = [&]() { return Vec3(N01(rng_), N01(rng_), N01(rng_)); };
+  for (auto& part : cloud_->m_particles) {
+    part.d.p = c.pose.p_body_in_world + sp * nvec();
+    part.d.v = c.v_world + sv * nvec();
+    part.d.R = c.pose.R_world_body * so3::Exp(sr * nvec());
+    part.d.bg = c.bias.head<3>() + sbg * nvec();
+    part.d.ba = c.bias.tail<3>() + sba * nvec();
+    part.log_w = 0.0;
+  }
+}
+
+void ParticleFilter::start(const pipeline::NavState& x0) {
+  cloud_->m_particles.resize(size_t(p_.particles));
+  spread(x0, p_.init_pos_sigma_m, p_.init_vel_sigma_mps, p_.init_rot_sigma_rad, p_.init_bias_gyro_sigma,
+         p_.init_bias_acc_sigma);
+  mean_ = x0;
+}
+
+std::vector<double> ParticleFilter::weights() const {
+  std::vector<double> w(cloud_->m_particles.size());
+  double mx = -std::numeric_limits<double>::infinity();
+  for (const auto& p : cloud_->m_particles) mx = std::max(mx, p.log_w);
+  double sum = 0.0;
+  for (size_t i = 0; i < w.size(); ++i) sum += (w[i] = std::exp(cloud_->m_particles[i].log_w - mx));
+  for (auto& x : w) x /= sum;
+  return w;
+}
+
+std::vector<PfParticle> ParticleFilter::particles() const {
+  std::vector<PfParticle> out;
+  for (const auto& p : cloud_->m_particles) out.push_back(p.d);
+  return out;
+}
+
+size_t ParticleFilter::numParticles() const { return cloud_->m_particles.size(); }
+
+pipeline::NavState ParticleFilter::mean() const { return mean_; }
+
+std::optional<pipeline::NavState> ParticleFilter::step(double t, const std::vector<ImuPiece>& imu,
+                                                       const std::vector<RangeMeasurement>& ranges, std::string* status) {
+  // The interval's IMU preintegrated once, linearised at the cloud's mean bias.
+  backend::Preintegration pim(inputParams().imu, mean_.bias);
+  for (const auto& s : imu) pim.integrate(s.gyro, s.acc, s.dt_s);
+  cloud_->pim = &pim;
+  cloud_->ranges = &ranges;
+
+  CParticleFilter pf;
+  pf.m_options.PF_algorithm = CParticleFilter::pfStandardProposal;
+  pf.m_options.resamplingMethod = resamplingFromString(p_.resampling);
+  pf.m_options.BETA = p_.beta;
+  pf.m_options.powFactor = p_.pow_factor;
+  pf.m_options.adaptiveSampleSize = p_.adaptive;
+  pf.m_options.sampleSize = unsigned(p_.particles);
+  pf.setVerbosityLevel(mrpt::system::LVL_ERROR);
+  mrpt::random::getRandomGenerator().randomize(uint32_t(rng_() & 0xffffffffu));
+  CParticleFilter::TParticleFilterStats stats;
+  const size_t before = cloud_->m_particles.size();
+  // executeOn: our prediction + weighting, normalisation, and (without adaptive sizing) MRPT's resampling when
+  // ESS < BETA.
+  pf.executeOn(*cloud_, nullptr, nullptr, &stats);
+  cloud_->pim = nullptr;
+  cloud_->ranges = nullptr;
+  ++steps_;
+  particle_count_sum_ += cloud_->m_particles.size();
+  // Weighted mean: positions, velocities and biases averaged; attitude by the normalised weighted quaternion sum
+  // (hemisphere-aligned to the first particle), adequate for a concentrated cloud.
+  const std::vector<double> w = weights();
+  pipeline::NavState m;
+  m.t_s = t;
+  Vec3 p = Vec3::Zero(), v = Vec3::Zero(), bg = Vec3::Zero(), ba = Vec3::Zero();
+  Eigen::Vector4d q = Eigen::Vector4d::Zero();
+  const Quat q_ref(cloud_->m_particles.front().d.R);
+  for (size_t i = 0; i < w.size(); ++i) {
+    const auto& x = cloud_->m_particles[i].d;
+    p += w[i] * x.p;
+    v += w[i] * x.v;
+    bg += w[i] * x.bg;
+    ba += w[i] * x.ba;
+    Quat qi(x.R);
+    if (qi.dot(q_ref) < 0) qi.coeffs() *= -1.0;
+    q += w[i] * qi.coeffs();
+  }
+  Quat qm;
+  qm.coeffs() = q.normalized();
+  m.pose = Pose3{qm.toRotationMatrix(), p};
+  m.v_world = v;
+  m.bias << bg, ba;
+  mean_ = m;
+  if (!ranges.empty()) {
+    if (cloud_->collapsed) {
+      ++collapses_;
+      ++consecutive_collapses_;
+      reject("pf_weight_collapse", "every range likelihood at the floor for every particle at t=" + std::to_string(t));
+      *status = "collapse";
+      if (consecutive_collapses_ >= p_.reinit_after_collapses) {
+        ++reinits_;
+        reject("pf_reinitialized", "cloud re-initialised around its mean at t=" + std::to_string(t));
+        spread(mean_, p_.reinit_pos_sigma_m, p_.reinit_vel_sigma_mps, p_.init_rot_sigma_rad, p_.init_bias_gyro_sigma,
+               p_.init_bias_acc_sigma);
+        consecutive_collapses_ = 0;
+        *status = "reinitialized";
+      }
+    } else {
+      consecutive_collapses_ = 0;
+      ++weighted_epochs_;
+      ess_sum_ += stats.ESS_beforeResample;
+      if (cloud_->kld_resampled || stats.ESS_beforeResample < p_.beta || cloud_->m_particles.size() != before)
+        ++resamplings_;
+    }
+  }
+  if (!p.allFinite()) reject("pf_nonfinite", "non-finite mean at t=" + std::to_string(t));
+  return m;
+}
+
+std::map<std::string, double> ParticleFilter::diagnostics() const {
+  return {{"particles_initial", double(p_.particles)},
+          {"particles_mean", steps_ ? double(particle_count_sum_) / steps_ : double(p_.particles)},
+          {"weighted_epochs", double(weighted_epochs_)},
+          {"resamplings", double(resamplings_)},
+          {"mean_ess_before_resample", weighted_epochs_ ? ess_sum_ / weighted_epochs_ : 0.0},
+          {"weight_collapses", double(collapses_)},
+          {"reinitializations", double(reinits_)},
+          {"ranges_at_start_unused", double(ranges_at_start_)}};
+}
+
+}  // namespace baseline
+}  // namespace til

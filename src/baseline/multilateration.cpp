@@ -2,13 +2,53 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <Eigen/QR>
 #include <set>
 
 namespace til {
 namespace baseline {
 
+namespace {
+MultilaterationFix solveFrom(const std::vector<RangeMeasurement>& ranges, const std::map<int, Vec3>& bs,
+                             const Vec3& initial_guess, const MultilaterationParams& p);
+
+// Closed-form start: differencing the squared range equations against the first one gives the linear system
+// 2 (b_k - b_1)^T p = |b_k|^2 - |b_1|^2 - r_k^2 + r_1^2 (exact for noise-free ranges; needs >= 4 stations).
+bool linearStart(const std::vector<RangeMeasurement>& ranges, const std::map<int, Vec3>& bs, Vec3* p) {
+  std::vector<std::pair<Vec3, double>> u;
+  for (const auto& r : ranges) {
+    auto it = bs.find(r.bs_id);
+    if (it != bs.end() && std::isfinite(r.range_m)) u.push_back({it->second, r.range_m});
+  }
+  if (u.size() < 4) return false;
+  Eigen::MatrixXd A(u.size() - 1, 3);
+  Eigen::VectorXd b(u.size() - 1);
+  for (size_t k = 1; k < u.size(); ++k) {
+    A.row(k - 1) = 2.0 * (u[k].first - u[0].first).transpose();
+    b(k - 1) = u[k].first.squaredNorm() - u[0].first.squaredNorm() - u[k].second * u[k].second +
+               u[0].second * u[0].second;
+  }
+  *p = A.colPivHouseholderQr().solve(b);
+  return p->allFinite();
+}
+}  // namespace
+
 MultilaterationFix multilaterate(const std::vector<RangeMeasurement>& ranges, const std::map<int, Vec3>& bs,
                                  const Vec3& initial_guess, const MultilaterationParams& p) {
+  MultilaterationFix f = solveFrom(ranges, bs, initial_guess, p);
+  // A guess near the stations' plane can send Gauss-Newton to the mirror solution or make it oscillate: retry
+  // once from the closed-form linear solution.
+  Vec3 lin;
+  if (!f.ok && (f.reason == "not_converged" || f.reason == "residual_test") && linearStart(ranges, bs, &lin)) {
+    MultilaterationFix g = solveFrom(ranges, bs, lin, p);
+    if (g.ok) return g;
+  }
+  return f;
+}
+
+namespace {
+MultilaterationFix solveFrom(const std::vector<RangeMeasurement>& ranges, const std::map<int, Vec3>& bs,
+                             const Vec3& initial_guess, const MultilaterationParams& p) {
   MultilaterationFix f;
   std::vector<std::pair<Vec3, RangeMeasurement>> use;
   std::set<int> ids;
@@ -18,7 +58,7 @@ MultilaterationFix multilaterate(const std::vector<RangeMeasurement>& ranges, co
     use.push_back({it->second, r});
     ids.insert(r.bs_id);
   }
-  if (int(ids.size()) < p.min_stations || use.size() < 3) {
+  if (int(ids.size()) < p.min_stations || use.empty()) {
     f.reason = "too_few_stations";
     return f;
   }
@@ -86,6 +126,7 @@ MultilaterationFix multilaterate(const std::vector<RangeMeasurement>& ranges, co
   f.ok = true;
   return f;
 }
+}  // namespace
 
 MultilaterationEstimator::MultilaterationEstimator(const MultilaterationParams& p) : EpochFilterBase(p.input), p_(p) {}
 

@@ -8,6 +8,7 @@
 #include <set>
 #include <tuple>
 
+#include "toa_imu_localization/baseline/multilateration.h"
 #include "toa_imu_localization/common/so3.h"
 
 namespace til {
@@ -48,7 +49,7 @@ std::vector<std::string> PfParams::validate() const {
   positive(likelihood_floor_sigmas, "likelihood_floor_sigmas");
   positive(kld_bin_m, "kld_bin_m");
   positive(kld_epsilon, "kld_epsilon");
-  for (auto [v, n] : {std::pair{acc_noise, "acc_noise"}, {gyro_noise, "gyro_noise"}, {acc_bias_rw, "acc_bias_rw"},
+  for (auto [v, n] : {std::pair{acc_noise, "acc_noise"}, {gyro_noise, "gyro_noise"}, {yaw_noise, "yaw_noise"}, {acc_bias_rw, "acc_bias_rw"},
                       {gyro_bias_rw, "gyro_bias_rw"}, {pos_jitter, "pos_jitter"}, {init_pos_sigma_m, "init_pos_sigma_m"},
                       {init_vel_sigma_mps, "init_vel_sigma_mps"}, {init_rot_sigma_rad, "init_rot_sigma_rad"},
                       {init_bias_gyro_sigma, "init_bias_gyro_sigma"}, {init_bias_acc_sigma, "init_bias_acc_sigma"},
@@ -86,7 +87,9 @@ class PfCloud : public mrpt::bayes::CParticleFilterData<PfParticle, particle_sto
     if (pim && pim->deltaT() > 0.0) {
       const double dt = pim->deltaT();
       const double sa = P.acc_noise / std::sqrt(dt);  // std of the interval-constant white acceleration
+      const double saz = (P.acc_noise_z < 0.0 ? P.acc_noise : P.acc_noise_z) / std::sqrt(dt);
       const double sth = P.gyro_noise * std::sqrt(dt);
+      const double syaw = P.yaw_noise * std::sqrt(dt);
       const double sbg = P.gyro_bias_rw * std::sqrt(dt), sba = P.acc_bias_rw * std::sqrt(dt);
       const double sp = P.pos_jitter * std::sqrt(dt);
       for (auto& part : m_particles) {
@@ -96,10 +99,13 @@ class PfCloud : public mrpt::bayes::CParticleFilterData<PfParticle, particle_sto
         Pose3 Tj;
         Vec3 vj;
         pim->predict(Pose3{x.R, x.p}, x.v, b, &Tj, &vj);
-        const Vec3 a = sa * nvec();
+        Vec3 a = nvec();
+        a.x() *= sa;
+        a.y() *= sa;
+        a.z() *= saz;
         x.p = Tj.p_body_in_world + 0.5 * a * dt * dt + sp * nvec();
         x.v = vj + a * dt;
-        x.R = Tj.R_world_body * so3::Exp(sth * nvec());
+        x.R = so3::Exp(Vec3(0.0, 0.0, syaw * N01(rng))) * Tj.R_world_body * so3::Exp(sth * nvec());
         x.bg += sbg * nvec();
         x.ba += sba * nvec();
       }
@@ -275,14 +281,24 @@ std::optional<pipeline::NavState> ParticleFilter::step(double t, const std::vect
       *status = "collapse";
       if (consecutive_collapses_ >= p_.reinit_after_collapses) {
         ++reinits_;
-        reject("pf_reinitialized", "cloud re-initialised around its mean at t=" + std::to_string(t));
-        spread(mean_, p_.reinit_pos_sigma_m, p_.reinit_vel_sigma_mps, p_.init_rot_sigma_rad, p_.init_bias_gyro_sigma,
-               p_.init_bias_acc_sigma);
+        pipeline::NavState c = mean_;
+        MultilaterationParams mp;
+        const auto fix = multilaterate(ranges, stations(), mean_.pose.p_body_in_world, mp);
+        if (fix.ok) c.pose.p_body_in_world = fix.p;
+        if (c.v_world.norm() > 3.0) c.v_world *= 3.0 / c.v_world.norm();  // a lost cloud's mean velocity is no guide
+        const double grow = std::min(8.0, std::pow(2.0, consecutive_reinits_));
+        ++consecutive_reinits_;
+        reject("pf_reinitialized", std::string("cloud re-initialised around ") +
+                                       (fix.ok ? "the epoch's multilateration fix" : "its mean") +
+                                       " at t=" + std::to_string(t));
+        spread(c, grow * p_.reinit_pos_sigma_m, grow * p_.reinit_vel_sigma_mps, p_.init_rot_sigma_rad,
+               p_.init_bias_gyro_sigma, p_.init_bias_acc_sigma);
         consecutive_collapses_ = 0;
         *status = "reinitialized";
       }
     } else {
       consecutive_collapses_ = 0;
+      consecutive_reinits_ = 0;
       ++weighted_epochs_;
       ess_sum_ += stats.ESS_beforeResample;
       if (cloud_->kld_resampled || stats.ESS_beforeResample < p_.beta || cloud_->m_particles.size() != before)

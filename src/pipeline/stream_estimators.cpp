@@ -80,7 +80,9 @@ Setters pfSetters(baseline::PfParams& P) {
   TIL_NUM(P, kld_min_particles);
   TIL_NUM(P, kld_max_particles);
   TIL_NUM(P, acc_noise);
+  TIL_NUM(P, acc_noise_z);
   TIL_NUM(P, gyro_noise);
+  TIL_NUM(P, yaw_noise);
   TIL_NUM(P, acc_bias_rw);
   TIL_NUM(P, gyro_bias_rw);
   TIL_NUM(P, pos_jitter);

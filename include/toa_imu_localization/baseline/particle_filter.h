@@ -21,7 +21,9 @@
 /// Weight collapse: when every range of an epoch is at the floor for every particle (all likelihoods "zero" after an
 /// outlier or a lost track), the epoch is counted as pf_weight_collapse and carries no weight change; after
 /// reinit_after_collapses consecutive collapses the cloud is re-initialised around its weighted mean with the
-/// reinit_* spreads (counted as pf_reinitialized).
+/// reinit_* spreads (counted as pf_reinitialized): around this epoch's multilateration fix when it has one (>= 4
+/// stations, well conditioned), else around the cloud's mean; the spread doubles with each consecutive
+/// re-initialisation (up to 8x).
 ///
 /// Determinism: propagation noise comes from the filter's own std::mt19937_64 (seed); MRPT's global generator,
 /// used by its resampling, is re-seeded from that stream before each executeOn, so a run is a function of the seed
@@ -47,8 +49,15 @@ struct PfParams {
   double kld_epsilon = 0.05, kld_z = 2.326;  ///< KLD error bound and upper (1 - delta) normal quantile (delta 0.01)
   int kld_min_particles = 200, kld_max_particles = 5000;
   // Process noise densities.
-  double acc_noise = 0.2;               ///< white acceleration [m/s^2/sqrt(Hz)]
-  double gyro_noise = 2e-3;             ///< attitude noise [rad/s/sqrt(Hz)]
+  double acc_noise = 0.1;               ///< white acceleration, horizontal (world x, y) [m/s^2/sqrt(Hz)]
+  double acc_noise_z = -1.0;            ///< white acceleration, vertical [m/s^2/sqrt(Hz)] (< 0: acc_noise); the
+                                        ///< ranges constrain z weakly (stations and drone nearly coplanar)
+  double gyro_noise = 0.05;             ///< attitude noise, body frame (tilts and yaw) [rad/s/sqrt(Hz)]: far above
+                                        ///< the sensor's density, it gives the cloud the attitude diversity to follow
+                                        ///< gyro-bias drift (tuned, docs/baselines.md)
+  double yaw_noise = 0.0;               ///< extra heading noise about world z [rad/s/sqrt(Hz)]: ranges see no
+                                        ///< heading, so the cloud needs heading diversity to follow gyro-bias drift
+                                        ///< (tilt noise would leak gravity into the velocity)
   double acc_bias_rw = 3e-3;            ///< [m/s^3/sqrt(Hz)]
   double gyro_bias_rw = 2e-4;           ///< [rad/s^2/sqrt(Hz)]
   double pos_jitter = 0.0;              ///< extra position random walk [m/sqrt(s)]
@@ -56,7 +65,7 @@ struct PfParams {
   double likelihood_floor_sigmas = 5.0; ///< per-range log-likelihood floor at -floor^2/2
   // Initial spread around x0 (standard deviations) and the re-initialisation spread.
   double init_pos_sigma_m = 0.01, init_vel_sigma_mps = 0.01, init_rot_sigma_rad = 0.01;
-  double init_bias_gyro_sigma = 0.02, init_bias_acc_sigma = 0.1;
+  double init_bias_gyro_sigma = 0.05, init_bias_acc_sigma = 0.1;
   double reinit_pos_sigma_m = 0.5, reinit_vel_sigma_mps = 0.3;
   int reinit_after_collapses = 3;
   std::uint64_t seed = 1;
@@ -95,7 +104,7 @@ class ParticleFilter : public EpochFilterBase {
   std::unique_ptr<PfCloud> cloud_;
   std::mt19937_64 rng_;
   pipeline::NavState mean_;
-  int consecutive_collapses_ = 0;
+  int consecutive_collapses_ = 0, consecutive_reinits_ = 0;
   size_t weighted_epochs_ = 0, resamplings_ = 0, collapses_ = 0, reinits_ = 0;
   double ess_sum_ = 0.0;
   size_t particle_count_sum_ = 0, steps_ = 0;

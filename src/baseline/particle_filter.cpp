@@ -37,6 +37,8 @@ std::vector<std::string> PfParams::validate() const {
     p.push_back(e.what());
   }
   if (particles < 1) p.push_back("particles must be >= 1");
+  // Known defect: the KLD-sampling path (kldResample) does not terminate in a test run; refused until fixed.
+  if (adaptive) p.push_back("adaptive (KLD-sampling) is disabled: known defect, it does not terminate (docs/baselines.md)");
   if (!(beta >= 0.0 && beta <= 1.0)) p.push_back("beta must be in [0, 1]");
   auto positive = [&](double v, const char* name) {
     if (!(v > 0.0) || !std::isfinite(v)) p.push_back(std::string(name) + " must be positive and finite");

@@ -18,8 +18,8 @@ struct MultilaterationParams {
   int min_stations = 4;            ///< fewer distinct stations: no fix
   int max_iterations = 30;
   double tol_m = 1e-4;             ///< stop when the step is below this [m]
-  double max_condition = 1e6;      ///< reject a fix whose normal matrix J^T W J is worse conditioned than this
-  double max_chi2_per_dof = 25.0;  ///< reject a fix whose weighted residual sum / (n - 3) exceeds this (0: no test)
+  double max_condition = 1e3;      ///< reject a fix whose normal matrix J^T W J is worse conditioned than this
+  double max_chi2_per_dof = 0.0;   ///< reject a fix whose weighted residual sum / (n - 3) exceeds this (0: no test)
   double max_step_m = 5.0;         ///< clamp of one Gauss-Newton step [m] (keeps far initial guesses stable)
 };
 

@@ -49,7 +49,7 @@ struct PfParams {
   double kld_epsilon = 0.05, kld_z = 2.326;  ///< KLD error bound and upper (1 - delta) normal quantile (delta 0.01)
   int kld_min_particles = 200, kld_max_particles = 5000;
   // Process noise densities.
-  double acc_noise = 0.1;               ///< white acceleration, horizontal (world x, y) [m/s^2/sqrt(Hz)]
+  double acc_noise = 0.3;               ///< white acceleration, horizontal (world x, y) [m/s^2/sqrt(Hz)]
   double acc_noise_z = -1.0;            ///< white acceleration, vertical [m/s^2/sqrt(Hz)] (< 0: acc_noise); the
                                         ///< ranges constrain z weakly (stations and drone nearly coplanar)
   double gyro_noise = 0.05;             ///< attitude noise, body frame (tilts and yaw) [rad/s/sqrt(Hz)]: far above
@@ -61,7 +61,7 @@ struct PfParams {
   double acc_bias_rw = 3e-3;            ///< [m/s^3/sqrt(Hz)]
   double gyro_bias_rw = 2e-4;           ///< [rad/s^2/sqrt(Hz)]
   double pos_jitter = 0.0;              ///< extra position random walk [m/sqrt(s)]
-  double range_sigma_scale = 1.0;       ///< likelihood sigma = measurement sigma x this
+  double range_sigma_scale = 3.0;       ///< likelihood sigma = measurement sigma x this (tuned)
   double likelihood_floor_sigmas = 5.0; ///< per-range log-likelihood floor at -floor^2/2
   // Initial spread around x0 (standard deviations) and the re-initialisation spread.
   double init_pos_sigma_m = 0.01, init_vel_sigma_mps = 0.01, init_rot_sigma_rad = 0.01;

@@ -95,6 +95,17 @@ std::optional<Pose3> GroundTruthBuffer::poseAt(double t, double max_gap_s) const
   return p;
 }
 
+Vec3 fitVelocity(const std::vector<std::pair<double, Vec3>>& pts) {
+  if (pts.size() < 3) return Vec3::Zero();
+  Eigen::MatrixXd A(pts.size(), 3), B(pts.size(), 3);
+  for (size_t i = 0; i < pts.size(); ++i) {
+    A.row(i) << 1.0, pts[i].first, pts[i].first * pts[i].first;
+    B.row(i) = pts[i].second.transpose();
+  }
+  const Eigen::MatrixXd c = A.colPivHouseholderQr().solve(B);
+  return c.row(1).transpose();
+}
+
 std::optional<NavState> GroundTruthBuffer::initialStateAt(double t0, double fit_window_s) const {
   if (buf_.empty() || buf_.back().t_s < t0 + fit_window_s) return std::nullopt;
   const auto pose = poseAt(t0);
@@ -102,19 +113,7 @@ std::optional<NavState> GroundTruthBuffer::initialStateAt(double t0, double fit_
   NavState x0;
   x0.t_s = t0;
   x0.pose = *pose;
-  // Same fit as offline_run's initial velocity: p(t) = c0 + c1 (t - t0) + c2 (t - t0)^2 over [t0, t0 + window].
-  std::vector<std::pair<double, Vec3>> pts;
-  for (const auto& s : buf_)
-    if (s.t_s >= t0 - 1e-9 && s.t_s <= t0 + fit_window_s) pts.push_back({s.t_s - t0, s.p_body_in_world});
-  if (pts.size() >= 3) {
-    Eigen::MatrixXd A(pts.size(), 3), B(pts.size(), 3);
-    for (size_t i = 0; i < pts.size(); ++i) {
-      A.row(i) << 1.0, pts[i].first, pts[i].first * pts[i].first;
-      B.row(i) = pts[i].second.transpose();
-    }
-    const Eigen::MatrixXd c = A.colPivHouseholderQr().solve(B);
-    x0.v_world = c.row(1).transpose();
-  }
+  x0.v_world = velocityFromGroundTruth(buf_, t0, fit_window_s);
   return x0;
 }
 

@@ -10,6 +10,7 @@
 
 #include "toa_imu_localization/backend/batch_solver.h"
 #include "toa_imu_localization/common/so3.h"
+#include "toa_imu_localization/pipeline/ground_truth_buffer.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 #include "toa_imu_localization/pipeline/stream_estimators.h"
 
@@ -79,23 +80,6 @@ RangeSource toaRangeSource(const std::string& scenario_dir, const std::string& s
 
 namespace {
 
-// Velocity at t0 from a least-squares quadratic fit of the ground-truth positions over [t0, t0 + 0.2 s]
-// (differencing the ground truth, as the paper, with the Vicon jitter averaged out).
-Vec3 initialVelocity(const Trajectory& gt, double t0) {
-  std::vector<std::pair<double, Vec3>> pts;
-  for (const auto& s : gt)
-    if (s.t_s >= t0 - 1e-9 && s.t_s <= t0 + 0.2) pts.push_back({s.t_s - t0, s.p_body_in_world});
-  if (pts.size() < 3) return Vec3::Zero();
-  Eigen::MatrixXd A(pts.size(), 3);
-  Eigen::MatrixXd B(pts.size(), 3);
-  for (size_t i = 0; i < pts.size(); ++i) {
-    A.row(i) << 1.0, pts[i].first, pts[i].first * pts[i].first;
-    B.row(i) = pts[i].second.transpose();
-  }
-  const Eigen::MatrixXd c = A.colPivHouseholderQr().solve(B);
-  return c.row(1).transpose();
-}
-
 StampedPose toStamped(const NavState& s) {
   StampedPose p;
   p.t_s = s.t_s;
@@ -135,7 +119,7 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   NavState x0;
   x0.t_s = t0;
   x0.pose = Pose3{gt.front().q_world_body.normalized().toRotationMatrix(), gt.front().p_body_in_world};
-  x0.v_world = initialVelocity(gt, t0);
+  x0.v_world = velocityFromGroundTruth(gt, t0);
   res.initial = x0;
 
   size_t ri = 0;
@@ -273,7 +257,7 @@ StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, c
   NavState x0;
   x0.t_s = t0;
   x0.pose = Pose3{gt.front().q_world_body.normalized().toRotationMatrix(), gt.front().p_body_in_world};
-  x0.v_world = initialVelocity(gt, t0);
+  x0.v_world = velocityFromGroundTruth(gt, t0);
   res.initial = x0;
   size_t ri = 0;
   for (const auto& s : data.imu) {

@@ -35,6 +35,21 @@ StampedPose bodyFromMarker(const StampedPose& marker, const Pose3& T_BS);
 StampedPose markerFromBody(const StampedPose& body, const Pose3& T_BS);
 
 /// Ground-truth poses in time order, pruned from the front.
+/// Velocity at t0 [m/s] from a least-squares quadratic fit p(t) = c0 + c1 (t - t0) + c2 (t - t0)^2 of the
+/// ground-truth positions stamped in [t0, t0 + window_s] (differencing the ground truth, as the reference paper,
+/// with the Vicon jitter averaged out). Zero when fewer than 3 samples fall in the window.
+template <typename PoseRange>
+Vec3 velocityFromGroundTruth(const PoseRange& gt, double t0, double window_s = 0.2);
+Vec3 fitVelocity(const std::vector<std::pair<double, Vec3>>& t_rel_and_position);
+
+template <typename PoseRange>
+Vec3 velocityFromGroundTruth(const PoseRange& gt, double t0, double window_s) {
+  std::vector<std::pair<double, Vec3>> pts;
+  for (const auto& s : gt)
+    if (s.t_s >= t0 - 1e-9 && s.t_s <= t0 + window_s) pts.push_back({s.t_s - t0, s.p_body_in_world});
+  return fitVelocity(pts);
+}
+
 class GroundTruthBuffer {
  public:
   /// Appends; returns false (and stores nothing) if the stamp is not after the newest or a field is not finite.

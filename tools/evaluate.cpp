@@ -85,7 +85,13 @@ int main(int argc, char** argv) {
   }
   std::string json;
   try {
-    json = til::eval::toJson(til::eval::evaluateTrajectory(est, gt, opt));
+    const til::eval::EvaluationReport report = til::eval::evaluateTrajectory(est, gt, opt);
+    if (report.unmatched > 0)
+      std::fprintf(stderr,
+                   "evaluate: warning: %zu of %zu poses of %s have no ground truth within %g s in %s (gaps or "
+                   "non-overlapping ends); they are left out of every metric\n",
+                   report.unmatched, report.est_poses, est_path.c_str(), opt.association.max_dt_s, gt_path.c_str());
+    json = til::eval::toJson(report);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "evaluate: %s (estimate: %s, ground truth: %s)\n", e.what(), est_path.c_str(),
                  gt_path.c_str());

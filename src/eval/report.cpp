@@ -40,6 +40,8 @@ EvaluationReport evaluateTrajectory(const Trajectory& est, const Trajectory& gt,
     pairs = applyTransform(pairs, r.alignment);
   }
   r.count = pairs.size();
+  r.est_poses = est.size();
+  r.unmatched = est.size() - pairs.size();
   r.position = positionErrors(pairs);
   r.rotation = rotationErrors(pairs);
   r.rpe_consecutive = relativeErrorsByCount(pairs, 1);
@@ -64,6 +66,8 @@ std::string toJson(const EvaluationReport& r) {
     << "  \"rpe_consecutive\": " << rpeJson(r.rpe_consecutive) << ",\n"
     << "  \"" << deltaName(r.options.rpe_delta_s) << "\": " << rpeJson(r.rpe_delta) << ",\n"
     << "  \"count\": " << r.count << ",\n"
+    << "  \"est_poses\": " << r.est_poses << ",\n"
+    << "  \"unmatched\": " << r.unmatched << ",\n"
     << "  \"aligned\": " << (r.options.align ? "true" : "false") << ",\n"
     << "  \"association\": \""
     << (r.options.association.method == Association::kNearest ? "nearest" : "interpolate") << "\",\n"

@@ -19,6 +19,8 @@ struct EvaluationOptions {
 struct EvaluationReport {
   EvaluationOptions options;
   size_t count = 0;                     ///< associated pairs
+  size_t est_poses = 0;                 ///< poses in the estimate
+  size_t unmatched = 0;                 ///< estimate poses without ground truth within max_dt (gaps, ends)
   PositionErrors position;
   RotationErrors rotation;
   RelativeErrors rpe_consecutive;       ///< consecutive evaluated poses
@@ -31,7 +33,7 @@ EvaluationReport evaluateTrajectory(const Trajectory& est, const Trajectory& gt,
 
 /// JSON object with keys ate_m, rmse_xyz_m [3], mean_m, median_m, max_m, rot_rmse_deg, rot_rmse_roll_pitch_deg,
 /// rot_rmse_yaw_deg, rot_max_deg, rpe_consecutive {trans_m, rot_deg, count}, rpe_1s {...} (named after
-/// rpe_delta_s: rpe_1s for 1 s, rpe_2.5s for 2.5 s), count, aligned, association, max_dt_s. Numbers are printed
+/// rpe_delta_s: rpe_1s for 1 s, rpe_2.5s for 2.5 s), count, est_poses, unmatched, aligned, association, max_dt_s. Numbers are printed
 /// with 17 significant digits; NaN (an RPE without pairs) is written as null.
 std::string toJson(const EvaluationReport& r);
 

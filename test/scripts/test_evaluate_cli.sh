@@ -42,4 +42,20 @@ printf '5.0 0 0 0 0 0 0 1\n6.0 0 0 0 0 0 0 1\n' >"$tmp/early.txt"
 expect_error "do not overlap" "$tools/evaluate" --gt "$euroc/groundtruth.csv" --est "$tmp/early.txt"
 expect_error "$tmp/nodir/m.json" "$tools/evaluate" --gt "$euroc/groundtruth_ns.csv" --est "$euroc/groundtruth.csv" \
   --out "$tmp/nodir/m.json"
+# Duplicated stamps are an error naming the file.
+printf '5.0 0 0 0 0 0 0 1\n5.0 0 0 0 0 0 0 1\n' >"$tmp/dup.txt"
+expect_error "duplicated stamp" "$tools/evaluate" --gt "$tmp/dup.txt" --est "$euroc/groundtruth.csv"
+expect_error "$tmp/dup.txt" "$tools/evaluate" --gt "$tmp/dup.txt" --est "$euroc/groundtruth.csv"
+# Ground truth with a gap: the estimates inside it are left out, counted in the JSON and warned about on stderr.
+awk 'NR % 20 == 2 && NR < 4000' "$euroc/groundtruth.csv" >"$tmp/est10hz.txt"
+awk 'NR < 600 || (NR > 1400 && NR < 4200)' "$euroc/groundtruth.csv" >"$tmp/gt_gap.txt"
+"$tools/evaluate" --gt "$tmp/gt_gap.txt" --est "$tmp/est10hz.txt" >"$tmp/gap.json" 2>"$tmp/gap.err" || fail "gap run"
+n_unmatched=$(sed -n 's/.*"unmatched": \([0-9]*\).*/\1/p' "$tmp/gap.json")
+[ "$n_unmatched" -ge 38 ] && [ "$n_unmatched" -le 42 ] || fail "expected ~40 unmatched poses in the gap, got '$n_unmatched'"
+grep -q "warning: $n_unmatched of 200 poses of $tmp/est10hz.txt have no ground truth" "$tmp/gap.err" \
+  || fail "no counted warning about the gap: $(cat "$tmp/gap.err")"
+# A non-writable output path (a folder that is a file) is an error naming it.
+printf 'x' >"$tmp/plainfile"
+expect_error "$tmp/plainfile/m.json" "$tools/evaluate" --gt "$euroc/groundtruth_ns.csv" --est "$euroc/groundtruth.csv" \
+  --out "$tmp/plainfile/m.json"
 echo "test_evaluate_cli: ok"

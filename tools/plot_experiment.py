@@ -1,0 +1,262 @@
+#!/usr/bin/python3
+"""Figures of an experiment results folder (tools/experiment.cpp) into RESULTS_DIR/figures/:
+  fig3_boxplot.png      translation error per scenario and BS count, both TOA modes (the paper's Fig. 3)
+  fig4_trajectory.png   3D trajectory coloured by position error, with attitude arrows (the paper's Fig. 4)
+  fig2_correlation.png  PRS correlation profile with threshold, detected and true peaks (the paper's Fig. 2), from
+                        the profile CSVs of `toa_generate --dump-profile` (RESULTS_DIR/profiles/*.csv)
+  error_over_time.png   signed position error per axis over time
+
+Usage: /usr/bin/python3 tools/plot_experiment.py RESULTS_DIR [--traj SCENARIO]
+Needs Debian's python3-matplotlib and python3-numpy (run with /usr/bin/python3, not another interpreter).
+"""
+import argparse
+import csv
+import glob
+import math
+import os
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+SCENARIOS = ["quadriga_industrial_los", "3gpp_38901_indoor_los", "mmmagic_indoor_los"]
+LABEL = {"quadriga_industrial_los": "QuaDRiGa-Industrial-LOS", "3gpp_38901_indoor_los": "3GPP-38.901-Indoor-LOS",
+         "mmmagic_indoor_los": "mmMAGIC-Indoor-LOS"}
+MODE_COLOUR = {"paper": "#d95f02", "refined": "#1b9e77"}
+DPI = 110
+
+
+def fail(msg):
+    print(f"plot_experiment: error: {msg}", file=sys.stderr)
+    sys.exit(1)
+
+
+def read_errors(path):
+    """errors.csv -> {(scenario, mode, num_bs): {"t": [], "e": [], "xyz": [], "seed": []}}"""
+    if not os.path.isfile(path):
+        fail(f"{path} does not exist (run tools/experiment first)")
+    out = {}
+    with open(path, newline="") as fh:
+        r = csv.reader(fh)
+        header = next(r, None)
+        if header is None or header[:5] != ["scenario", "mode", "num_bs", "seed", "t_s"]:
+            fail(f"{path}: unexpected header {header}")
+        for line_no, row in enumerate(r, start=2):
+            try:
+                key = (row[0], row[1], int(row[2]))
+                d = out.setdefault(key, {"t": [], "e": [], "xyz": [], "seed": []})
+                d["seed"].append(int(row[3]))
+                d["t"].append(float(row[4]))
+                d["xyz"].append((float(row[5]), float(row[6]), float(row[7])))
+                d["e"].append(float(row[8]))
+            except (ValueError, IndexError):
+                fail(f"{path}:{line_no}: malformed line")
+    if not out:
+        fail(f"{path} holds no errors")
+    return out
+
+
+def save(fig, path):
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    print(f"plot_experiment: wrote {path} ({os.path.getsize(path) // 1024} kB)")
+
+
+def fig3_boxplot(errors, out):
+    scen = [s for s in SCENARIOS if any(k[0] == s for k in errors)]
+    modes = [m for m in ("paper", "refined") if any(k[1] == m for k in errors)]
+    bss = sorted({k[2] for k in errors})
+    fig, axes = plt.subplots(1, len(scen), figsize=(4.2 * len(scen), 4.0), sharey=True, squeeze=False)
+    w = 0.8 / len(modes)
+    for ax, s in zip(axes[0], scen):
+        for mi, m in enumerate(modes):
+            data, pos = [], []
+            for bi, k in enumerate(bss):
+                if (s, m, k) in errors:
+                    data.append(np.maximum(np.asarray(errors[(s, m, k)]["e"]), 1e-4))
+                    pos.append(bi + (mi - (len(modes) - 1) / 2) * w)
+            if not data:
+                continue
+            bp = ax.boxplot(data, positions=pos, widths=w * 0.9, whis=(5, 95), showfliers=False, patch_artist=True,
+                            medianprops={"color": "k"})
+            for b in bp["boxes"]:
+                b.set_facecolor(MODE_COLOUR[m])
+                b.set_alpha(0.75)
+            ax.plot([], [], "s", color=MODE_COLOUR[m], label=f"{m} TOA mode")
+        ax.set_xticks(range(len(bss)))
+        ax.set_xticklabels([str(k) for k in bss])
+        ax.set_xlabel("number of BSs")
+        ax.set_yscale("log")
+        ax.set_title(LABEL.get(s, s), fontsize=10)
+        ax.grid(True, which="both", axis="y", alpha=0.3)
+    axes[0][0].set_ylabel("translation error [m] (box 25-75 %, whiskers 5-95 %)")
+    axes[0][-1].legend(loc="upper right", fontsize=8)
+    fig.suptitle("Translation error of the smoothed trajectory, all nodes and seeds", fontsize=11)
+    fig.tight_layout()
+    save(fig, os.path.join(out, "fig3_boxplot.png"))
+
+
+def read_traj(path):
+    d = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if d.shape[0] < 2 or d.shape[1] != 15:
+        fail(f"{path}: expected 15 columns and at least 2 rows")
+    return d
+
+
+def body_axes(q):
+    """Body x, y, z axes in the world (three n x 3 arrays) from quaternions (w, x, y, z), one per row."""
+    w, x, y, z = q.T
+    ax = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)], axis=1)
+    ay = np.stack([2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)], axis=1)
+    az = np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=1)
+    return ax, ay, az
+
+
+def fig4_trajectory(results, scenario, out):
+    panels = []
+    for m in ("paper", "refined"):
+        cands = sorted(glob.glob(os.path.join(results, "trajectories", f"{scenario}_{m}_*bs.csv")))
+        if cands:
+            panels.append((m, cands[-1]))  # the most BSs
+    if not panels:
+        cands = sorted(glob.glob(os.path.join(results, "trajectories", "*.csv")))
+        if not cands:
+            fail(f"no trajectories in {results}/trajectories")
+        panels = [("", cands[-1])]
+    data = [(m, p, read_traj(p)) for m, p in panels]
+    emax = max(np.percentile(np.linalg.norm(d[:, 1:4] - d[:, 8:11], axis=1), 98) for _, _, d in data)
+    fig = plt.figure(figsize=(5.6 * len(data), 5.0))
+    for i, (m, p, d) in enumerate(data):
+        ax = fig.add_subplot(1, len(data), i + 1, projection="3d")
+        e = np.linalg.norm(d[:, 1:4] - d[:, 8:11], axis=1)
+        ax.plot(d[:, 8], d[:, 9], d[:, 10], color="0.55", lw=0.8, label="ground truth")
+        sc = ax.scatter(d[:, 1], d[:, 2], d[:, 3], c=e, cmap="viridis", vmin=0, vmax=emax, s=4, label="estimate")
+        step = max(1, len(d) // 40)
+        sel = slice(0, None, step)
+        # Attitude as the body axes (EuRoC's IMU frame: x points up when hovering, z forward).
+        for axis, colour, lab in zip(body_axes(d[sel, 4:8]), ("crimson", "forestgreen", "royalblue"),
+                                     ("body x", "body y", "body z")):
+            ax.quiver(d[sel, 1], d[sel, 2], d[sel, 3], axis[:, 0], axis[:, 1], axis[:, 2], length=0.18,
+                      color=colour, lw=0.7, label=f"{lab} axis (estimate)")
+        span = np.ptp(d[:, 8:11], axis=0)
+        ax.set_box_aspect(np.maximum(span, 0.3 * span.max()))
+        name = os.path.basename(p)[:-4]
+        ax.set_title(f"{name}\nATE {math.sqrt(np.mean(e ** 2)):.3f} m", fontsize=9)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_zlabel("z [m]")
+        if i == 0:
+            ax.legend(loc="upper left", fontsize=7)
+        fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.1, label="position error [m]")
+    fig.tight_layout()
+    save(fig, os.path.join(out, "fig4_trajectory.png"))
+
+
+def read_profile(path):
+    meta = {}
+    with open(path) as fh:
+        first = fh.readline()
+    for tok in first.lstrip("#").split():
+        if "=" in tok:
+            k, v = tok.split("=", 1)
+            try:
+                meta[k] = float(v)
+            except ValueError:
+                meta[k] = v
+    d = np.loadtxt(path, delimiter=",", skiprows=2, ndmin=2)
+    if d.shape[1] != 5 or d.shape[0] < 4:
+        fail(f"{path}: expected the 5-column profile of toa_generate --dump-profile")
+    return meta, d
+
+
+def fig2_correlation(results, out):
+    files = sorted(glob.glob(os.path.join(results, "profiles", "*.csv")))
+    if not files:
+        print("plot_experiment: no profiles/*.csv: skipping fig2_correlation.png", file=sys.stderr)
+        return
+    profs = [(os.path.basename(f)[:-4], *read_profile(f)) for f in files]
+    name0, meta0, d0 = profs[0]
+    fig, (ax, axz) = plt.subplots(1, 2, figsize=(11, 4.0), gridspec_kw={"width_ratios": [1.6, 1]})
+    true_m = d0[0, 4]
+    for a in (ax, axz):
+        a.plot(d0[:, 0], d0[:, 1], "-o", ms=2.5, lw=1, color="C0", label="|correlation|")
+        a.axhline(d0[0, 2], color="C3", ls="--", lw=1, label="detection threshold")
+        a.axvline(true_m, color="k", lw=1.2, label=f"true range {true_m:.3f} m")
+        for i, (name, meta, d) in enumerate(profs):
+            mode = name.split("_")[-1]
+            a.axvline(d[0, 3], color=MODE_COLOUR.get(mode, f"C{i + 4}"), ls=":", lw=1.8,
+                      label=f"detected, {mode} mode: {d[0, 3]:.3f} m")
+        a.grid(alpha=0.3)
+        a.set_xlabel("delay x c [m]")
+    ax.set_ylabel("normalised correlation magnitude")
+    ax.set_title(f"PRS correlation profile, {name0.rsplit('_', 1)[0]}, BS{int(meta0.get('bs_id', 1))}", fontsize=10)
+    span = 4 * (d0[1, 0] - d0[0, 0])
+    axz.set_xlim(true_m - span, true_m + span)
+    axz.set_title("zoom around the first peak", fontsize=10)
+    axz.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    save(fig, os.path.join(out, "fig2_correlation.png"))
+
+
+def error_over_time(errors, out):
+    scen = [s for s in SCENARIOS if any(k[0] == s for k in errors)]
+    modes = [m for m in ("paper", "refined") if any(k[1] == m for k in errors)]
+    kmax = max(k[2] for k in errors)
+    fig, axes = plt.subplots(len(scen), len(modes), figsize=(5.5 * len(modes), 2.4 * len(scen)), sharex=True,
+                             squeeze=False)
+    for i, s in enumerate(scen):
+        for j, m in enumerate(modes):
+            ax = axes[i][j]
+            d = errors.get((s, m, kmax))
+            if d is None:
+                ax.set_visible(False)
+                continue
+            seed0 = min(d["seed"])
+            idx = [n for n, sd in enumerate(d["seed"]) if sd == seed0]
+            t = np.asarray(d["t"])[idx]
+            xyz = np.asarray(d["xyz"])[idx]
+            for a, c in zip(range(3), ("x", "y", "z")):
+                rmse = math.sqrt(np.mean(xyz[:, a] ** 2))
+                ax.plot(t, xyz[:, a], lw=0.9, label=f"{c} (RMSE {rmse:.3f} m)")
+            ax.axhline(0, color="k", lw=0.5)
+            ax.set_title(f"{LABEL.get(s, s)}, {m} mode, {kmax} BSs, seed {seed0}", fontsize=9)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, loc="upper right", ncol=3)
+            if j == 0:
+                ax.set_ylabel("error [m]")
+    for ax in axes[-1]:
+        ax.set_xlabel("time since start [s]")
+    fig.tight_layout()
+    save(fig, os.path.join(out, "error_over_time.png"))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("results_dir")
+    ap.add_argument("--traj", default="mmmagic_indoor_los", help="scenario of the trajectory figure")
+    a = ap.parse_args()
+    if not os.path.isdir(a.results_dir):
+        fail(f"results folder {a.results_dir} does not exist")
+    out = os.path.join(a.results_dir, "figures")
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as e:
+        fail(f"cannot create {out}: {e}")
+    if not os.access(out, os.W_OK):
+        fail(f"{out} is not writable")
+    errors = read_errors(os.path.join(a.results_dir, "errors.csv"))
+    fig3_boxplot(errors, out)
+    scen = a.traj if glob.glob(os.path.join(a.results_dir, "trajectories", f"{a.traj}_*.csv")) else ""
+    if not scen:
+        any_traj = sorted(glob.glob(os.path.join(a.results_dir, "trajectories", "*.csv")))
+        scen = os.path.basename(any_traj[0]).split("_paper_")[0].split("_refined_")[0] if any_traj else a.traj
+    fig4_trajectory(a.results_dir, scen, out)
+    fig2_correlation(a.results_dir, out)
+    error_over_time(errors, out)
+
+
+if __name__ == "__main__":
+    main()

@@ -5,6 +5,7 @@
 // smoothed trajectory, for box plots), trajectories/ (first seed) and a single-thread timing run.
 // tools/experiment_report.py and tools/plot_experiment.py turn those into report.md and figures/ (scripts/experiment
 // runs all three).
+#include <sys/resource.h>
 #include <sys/utsname.h>
 #include <unistd.h>
 
@@ -51,6 +52,7 @@ Writes DIR/results.json, DIR/results.csv, DIR/errors.csv, DIR/trajectories/*.csv
   --bs 2,3,4,5         BS counts [2,3,4,5]
   --modes paper,refined  TOA detection modes [paper,refined]
   --duration S         use the first S seconds of the flight [all]
+  --scenario-dir DIR   folder of the scenario YAML files [config/scenarios]
   --threads N          worker threads [2]
   --timing-run SCENARIO/MODE/K  the configuration timed alone on one thread after the sweep
                        [mmmagic_indoor_los/paper/5]; "none" to skip
@@ -82,7 +84,7 @@ long parseInt(const std::string& flag, const std::string& v, long lo, long hi) {
 }
 
 struct Args {
-  std::string out, data = TIL_EUROC_DIR;
+  std::string out, data = TIL_EUROC_DIR, scenario_dir = std::string(TIL_SOURCE_DIR) + "/config/scenarios";
   int seeds = 5, first_seed = 1, threads = 2;
   std::vector<std::string> scenarios{eval::paper::scenarioNames().begin(), eval::paper::scenarioNames().end()};
   std::vector<int> bs{2, 3, 4, 5};
@@ -308,6 +310,13 @@ std::string machineJson() {
   return o.str();
 }
 
+// CPU seconds (user + system) this process has used so far, all threads.
+double processCpuSeconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * double(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
 std::string nowIso() {
   char b[64];
   const std::time_t t = std::time(nullptr);
@@ -325,13 +334,12 @@ constexpr bool kSerializeRadio = false;
 constexpr bool kSerializeRadio = true;
 #endif
 
-RunRecord runOne(const Job& j, const Dataset& data, double duration_s) {
+RunRecord runOne(const Job& j, const Dataset& data, double duration_s, const std::string& scenario_dir) {
   RunRecord rec;
   rec.job = j;
   const auto t_start = std::chrono::steady_clock::now();
   try {
-    const auto base = pipeline::toaRangeSource(std::string(TIL_SOURCE_DIR) + "/config/scenarios", j.scenario, j.mode,
-                                               std::uint64_t(j.seed));
+    const auto base = pipeline::toaRangeSource(scenario_dir, j.scenario, j.mode, std::uint64_t(j.seed));
     const pipeline::RangeSource serialized = [&base](const Trajectory& gt, const std::vector<double>& epochs,
                                                      const std::vector<BaseStation>& bss) {
       if (!kSerializeRadio) return base(gt, epochs, bss);
@@ -416,6 +424,7 @@ Args parse(int argc, char** argv) {
       if (v.empty() || *end || !(a.duration > 0)) usageError("--duration expects positive seconds, got '" + v + "'");
       dur_set = true;
     } else if (f == "--timing-run") a.timing_run = val();
+    else if (f == "--scenario-dir") a.scenario_dir = val();
     else if (f == "--quick") a.quick = true;
     else if (f == "--quiet") a.quiet = true;
     else usageError("unknown option '" + f + "'");
@@ -487,16 +496,23 @@ int main(int argc, char** argv) {
                    a.duration > 0 ? " stretch" : "", a.threads);
     const std::string load_start = readAll("/proc/loadavg");
 
+    // Execution order: fewest BSs first. Those runs are the slowest (the under-constrained directions keep the
+    // smoother relinearising), so starting them first balances the workers; records keep the canonical order.
+    std::vector<size_t> order(jobs.size());
+    std::iota(order.begin(), order.end(), size_t(0));
+    std::stable_sort(order.begin(), order.end(), [&](size_t x, size_t y) { return jobs[x].num_bs < jobs[y].num_bs; });
     std::vector<RunRecord> records(jobs.size());
     std::atomic<size_t> next{0};
     std::mutex print_mutex;
     size_t done = 0;
     const auto sweep_start = std::chrono::steady_clock::now();
+    const double cpu_start = processCpuSeconds();
     const auto worker = [&]() {
       for (;;) {
-        const size_t i = next++;
-        if (i >= jobs.size()) return;
-        RunRecord r = runOne(jobs[i], data, a.duration);
+        const size_t n = next++;
+        if (n >= jobs.size()) return;
+        const size_t i = order[n];
+        RunRecord r = runOne(jobs[i], data, a.duration, a.scenario_dir);
         std::lock_guard<std::mutex> lock(print_mutex);
         ++done;
         char line[512];
@@ -522,6 +538,7 @@ int main(int argc, char** argv) {
     for (int t = 0; t < nthreads; ++t) pool.emplace_back(worker);
     for (auto& t : pool) t.join();
     const double sweep_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - sweep_start).count();
+    const double sweep_cpu_s = processCpuSeconds() - cpu_start;
     const std::string load_end = readAll("/proc/loadavg");
 
     // A separate single-thread run of one configuration: per-update timings without a second worker on the cores.
@@ -529,7 +546,7 @@ int main(int argc, char** argv) {
     if (do_timing) {
       if (!a.quiet)
         std::fprintf(stderr, "experiment: timing run %s alone on one thread\n", timing_job.name().c_str());
-      timing = runOne(timing_job, data, a.duration);
+      timing = runOne(timing_job, data, a.duration, a.scenario_dir);
       if (!timing.ok) throw std::runtime_error("the timing run " + timing_job.name() + " failed: " + timing.error);
     }
 
@@ -539,12 +556,12 @@ int main(int argc, char** argv) {
       const std::string path = a.out + "/results.json";
       std::ofstream f = openOut(path);
       std::vector<double> all_ms;
-      f << "{\n \"generated\": " << str(nowIso()) << ",\n \"data\": " << str(a.data)
+      f << "{\n \"generated\": " << str(nowIso()) << ",\n \"data\": " << str(a.data) << ",\n \"scenario_dir\": " << str(a.scenario_dir)
         << ",\n \"duration_s\": " << num(a.duration > 0 ? std::min(a.duration, flight_s) : flight_s)
         << ",\n \"quick\": " << (a.quick ? "true" : "false") << ",\n \"seeds\": " << a.seeds
         << ", \"first_seed\": " << a.first_seed << ", \"threads\": " << nthreads
         << ", \"radio_serialized\": " << (kSerializeRadio ? "true" : "false") << ",\n \"num_runs\": " << jobs.size()
-        << ",\n \"sweep_wall_s\": " << num(sweep_s) << ",\n \"loadavg_start\": " << str(load_start)
+        << ",\n \"sweep_wall_s\": " << num(sweep_s) << ", \"sweep_cpu_s\": " << num(sweep_cpu_s) << ",\n \"loadavg_start\": " << str(load_start)
         << ", \"loadavg_end\": " << str(load_end) << ",\n \"machine\": " << machineJson()
         << ",\n \"evaluation\": {\"association\": \"nearest\", \"max_dt_s\": 0.02, \"aligned\": false, "
            "\"rpe_consecutive\": \"consecutive 10 Hz nodes\", \"rpe_1s\": \"1 s apart\"}"
@@ -640,8 +657,8 @@ int main(int argc, char** argv) {
       checkWritten(f, path);
     }
     if (!a.quiet)
-      std::fprintf(stderr, "experiment: %zu runs in %.1f s (%d threads), %zu failed; results in %s\n", jobs.size(),
-                   sweep_s, nthreads, failed, a.out.c_str());
+      std::fprintf(stderr, "experiment: %zu runs in %.1f s (%d threads, %.1f CPU s), %zu failed; results in %s\n",
+                   jobs.size(), sweep_s, nthreads, sweep_cpu_s, failed, a.out.c_str());
     log << "sweep: " << jobs.size() << " runs in " << sweep_s << " s, " << failed << " failed\n";
     return failed ? 3 : 0;
   } catch (const std::exception& e) {

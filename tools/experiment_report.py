@@ -175,7 +175,9 @@ def markdown(data, rows, t2, command):
              f"Generated {data.get('generated', '?')}.")
     L.append(f"Data: `{data['data']}` ({f(data.get('duration_s'), 1)} s of flight); seeds {data['first_seed']}.."
              f"{data['first_seed'] + data['seeds'] - 1}; {data['num_runs']} runs on {data['threads']} worker threads "
-             f"in **{f(data['sweep_wall_s'], 1)} s** wall time.")
+             f"in **{f(data['sweep_wall_s'], 1)} s** wall time" +
+             (f" ({f(data['sweep_cpu_s'], 1)} CPU s, i.e. {f(data['sweep_cpu_s'] / data['threads'], 1)} s on "
+              f"{data['threads']} otherwise idle cores)." if data.get("sweep_cpu_s") else "."))
     ev = data.get("evaluation", {})
     L.append(f"Evaluation: smoothed (final MAP) trajectory, every 10 Hz node against the {ev.get('association', 'nearest')} "
              f"ground-truth pose within {ev.get('max_dt_s', 0.02)} s, no alignment (as the paper); RPE between "

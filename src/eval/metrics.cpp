@@ -43,8 +43,6 @@ void validate(const Trajectory& tr, const char* name) {
   }
 }
 
-double yawOf(const Mat3& R) { return std::atan2(R(1, 0), R(0, 0)); }
-
 double wrapPi(double a) { return std::atan2(std::sin(a), std::cos(a)); }
 
 double rmsOf(double sum_sq, size_t n) { return n ? std::sqrt(sum_sq / static_cast<double>(n)) : std::nan(""); }
@@ -143,10 +141,14 @@ RotationErrors rotationErrors(const std::vector<PosePair>& pairs) {
   for (const PosePair& p : pairs) {
     const Mat3 Rg = p.gt.q_world_body.toRotationMatrix(), Re = p.est.q_world_body.toRotationMatrix();
     const double ang = so3::Log(Rg.transpose() * Re).norm();
-    // Tilt: angle between the body z axes in the world, via atan2 (acos loses precision near 0).
-    const Vec3 zg = Rg.col(2), ze = Re.col(2);
+    // Split of the world-frame error E = R_est R_gt^T, independent of how the body axes are mounted (EuRoC's IMU has
+    // x up, so body-axis conventions such as ZYX yaw are near gimbal lock there):
+    // tilt = angle between the world vertical seen in the two body frames (R^T e_z: what gravity observes), via
+    // atan2 (acos loses precision near 0); yaw = twist of E about the world z axis (swing-twist, 2 atan2(q_z, q_w)).
+    const Vec3 zg = Rg.transpose().col(2), ze = Re.transpose().col(2);
     const double tilt = std::atan2(zg.cross(ze).norm(), zg.dot(ze));
-    const double yaw = wrapPi(yawOf(Re) - yawOf(Rg));
+    const Quat qE(Re * Rg.transpose());
+    const double yaw = wrapPi(2.0 * std::atan2(qE.z(), qE.w()));
     ss += ang * ang;
     ss_tilt += tilt * tilt;
     ss_yaw += yaw * yaw;

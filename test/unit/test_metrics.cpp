@@ -129,6 +129,34 @@ TEST(Metrics, KnownRotationsSplitIntoTiltAndYaw) {
   EXPECT_NEAR(rotationErrors(selfPairs(gt, est)).rmse_yaw_deg, 10.0, 1e-9);
 }
 
+// The split must not depend on how the body axes are mounted: EuRoC's IMU has x up (body z horizontal), where a
+// ZYX-yaw or body-z-axis split mixes heading and tilt. Same errors on an x-up body give the same numbers.
+TEST(Metrics, TiltAndYawSplitIsIndependentOfTheBodyAxes) {
+  Trajectory gt = line(0.5, 0.2, 20.0, 5.0);
+  const Quat x_up(Eigen::AngleAxisd(-M_PI / 2, Vec3::UnitY()));  // body x along world z
+  for (auto& p : gt) p.q_world_body = p.q_world_body * x_up;
+  ASSERT_NEAR((gt[7].q_world_body.toRotationMatrix().col(0) - Vec3::UnitZ()).norm(), 0.0, 1e-12);
+  // World heading error of 5 deg.
+  Trajectory est = gt;
+  for (auto& p : est) p.q_world_body = yawQuat(5 * kDeg) * p.q_world_body;
+  RotationErrors r = rotationErrors(selfPairs(gt, est));
+  EXPECT_NEAR(r.rmse_yaw_deg, 5.0, 1e-9);
+  EXPECT_NEAR(r.rmse_roll_pitch_deg, 0.0, 1e-9);
+  // A 3 deg tilt about a world-horizontal axis (world x): tilt 3, heading 0.
+  est = gt;
+  for (auto& p : est) p.q_world_body = Quat(Eigen::AngleAxisd(3 * kDeg, Vec3::UnitX())) * p.q_world_body;
+  r = rotationErrors(selfPairs(gt, est));
+  EXPECT_NEAR(r.rmse_deg, 3.0, 1e-9);
+  EXPECT_NEAR(r.rmse_roll_pitch_deg, 3.0, 1e-9);
+  EXPECT_NEAR(r.rmse_yaw_deg, 0.0, 1e-9);
+  // A rotation about the body x axis (vertical here) is a pure heading error.
+  est = gt;
+  for (auto& p : est) p.q_world_body = p.q_world_body * Quat(Eigen::AngleAxisd(4 * kDeg, Vec3::UnitX()));
+  r = rotationErrors(selfPairs(gt, est));
+  EXPECT_NEAR(r.rmse_yaw_deg, 4.0, 1e-9);
+  EXPECT_NEAR(r.rmse_roll_pitch_deg, 0.0, 1e-9);
+}
+
 TEST(Metrics, TimeShiftWithInterpolation) {
   // Ground truth: 1 m/s along x, 0.2 rad/s yaw, at 200 Hz. Linear motion and constant-rate rotation are exactly
   // what lerp and slerp reproduce, so interpolation is exact.

@@ -48,8 +48,9 @@ struct PositionErrors {
 /// Rotation error statistics (rotation error R_gt^T R_est).
 struct RotationErrors {
   double rmse_deg = 0.0;
-  double rmse_roll_pitch_deg = 0.0;  ///< tilt part (angle between the body z axes)
-  double rmse_yaw_deg = 0.0;         ///< heading part (yaw of the error rotation, world z axis)
+  double rmse_roll_pitch_deg = 0.0;  ///< tilt part: angle between R_est^T e_z and R_gt^T e_z (the world vertical in
+                                     ///< each body frame; what gravity observes)
+  double rmse_yaw_deg = 0.0;         ///< heading part: twist about the world z axis of E = R_est R_gt^T
   double max_deg = 0.0;
 };
 
@@ -66,7 +67,9 @@ struct RelativeErrors {
 
 /// Throws std::invalid_argument on an empty input. Median of an even count is the mean of the two middle values.
 PositionErrors positionErrors(const std::vector<PosePair>& pairs);
-/// Angle = |Log(R_gt^T R_est)|; tilt = angle between the body z axes; yaw = wrapped difference of ZYX yaws.
+/// Angle = |Log(R_gt^T R_est)|; with E = R_est R_gt^T (world-frame error): tilt = angle between E^T e_z and e_z,
+/// yaw = swing-twist twist of E about the world z axis, wrapped to [-180, 180) deg. Both are independent of the
+/// body-axis convention (a body mounted x-up, as EuRoC's IMU, gives the same split as a level z-up one).
 RotationErrors rotationErrors(const std::vector<PosePair>& pairs);
 /// RPE between pair i and pair i + delta_pairs for every i (delta_pairs = 1: consecutive evaluated poses, identical
 /// to `evo_rpe -d 1 -u f`; for delta_pairs > 1 all overlapping pairs are used, like evo's --all_pairs).

@@ -53,6 +53,8 @@ Writes DIR/results.json, DIR/results.csv, DIR/errors.csv, DIR/trajectories/*.csv
   --modes paper,refined  TOA detection modes [paper,refined]
   --duration S         use the first S seconds of the flight [all]
   --scenario-dir DIR   folder of the scenario YAML files [config/scenarios]
+  --robust-kernel K    none | huber | cauchy on the range factors, threshold in sigmas via --robust-threshold
+                       [none, as the paper; 3]
   --threads N          worker threads [2]
   --timing-run SCENARIO/MODE/K  the configuration timed alone on one thread after the sweep
                        [mmmagic_indoor_los/paper/5]; "none" to skip
@@ -90,6 +92,8 @@ struct Args {
   std::vector<int> bs{2, 3, 4, 5};
   std::vector<std::string> modes{"paper", "refined"};
   double duration = 0.0;
+  std::string robust_kernel = "none";
+  double robust_threshold = 3.0;
   std::string timing_run = "mmmagic_indoor_los/paper/5";
   bool quick = false, quiet = false;
 };
@@ -334,12 +338,13 @@ constexpr bool kSerializeRadio = false;
 constexpr bool kSerializeRadio = true;
 #endif
 
-RunRecord runOne(const Job& j, const Dataset& data, double duration_s, const std::string& scenario_dir) {
+RunRecord runOne(const Job& j, const Dataset& data, const Args& a) {
+  const double duration_s = a.duration;
   RunRecord rec;
   rec.job = j;
   const auto t_start = std::chrono::steady_clock::now();
   try {
-    const auto base = pipeline::toaRangeSource(scenario_dir, j.scenario, j.mode, std::uint64_t(j.seed));
+    const auto base = pipeline::toaRangeSource(a.scenario_dir, j.scenario, j.mode, std::uint64_t(j.seed));
     const pipeline::RangeSource serialized = [&base](const Trajectory& gt, const std::vector<double>& epochs,
                                                      const std::vector<BaseStation>& bss) {
       if (!kSerializeRadio) return base(gt, epochs, bss);
@@ -349,6 +354,8 @@ RunRecord runOne(const Job& j, const Dataset& data, double duration_s, const std
     pipeline::OfflineOptions opt;
     opt.num_bs = j.num_bs;
     opt.duration_s = duration_s;
+    opt.estimator.range_robust_kernel = a.robust_kernel;
+    opt.estimator.range_robust_threshold = a.robust_threshold;
     size_t warnings = 0;
     const auto res = pipeline::runOffline(data, opt, serialized, [&warnings](const std::string&) { ++warnings; });
     eval::EvaluationOptions eo;  // nearest ground-truth pose within 20 ms, unaligned: the paper's evaluation
@@ -425,6 +432,16 @@ Args parse(int argc, char** argv) {
       dur_set = true;
     } else if (f == "--timing-run") a.timing_run = val();
     else if (f == "--scenario-dir") a.scenario_dir = val();
+    else if (f == "--robust-kernel") {
+      a.robust_kernel = val();
+      if (a.robust_kernel != "none" && a.robust_kernel != "huber" && a.robust_kernel != "cauchy")
+        usageError("--robust-kernel must be none, huber or cauchy, got '" + a.robust_kernel + "'");
+    } else if (f == "--robust-threshold") {
+      const std::string v = val();
+      char* end = nullptr;
+      a.robust_threshold = std::strtod(v.c_str(), &end);
+      if (v.empty() || *end || !(a.robust_threshold > 0)) usageError("--robust-threshold expects a positive number");
+    }
     else if (f == "--quick") a.quick = true;
     else if (f == "--quiet") a.quiet = true;
     else usageError("unknown option '" + f + "'");
@@ -512,7 +529,7 @@ int main(int argc, char** argv) {
         const size_t n = next++;
         if (n >= jobs.size()) return;
         const size_t i = order[n];
-        RunRecord r = runOne(jobs[i], data, a.duration, a.scenario_dir);
+        RunRecord r = runOne(jobs[i], data, a);
         std::lock_guard<std::mutex> lock(print_mutex);
         ++done;
         char line[512];
@@ -546,7 +563,7 @@ int main(int argc, char** argv) {
     if (do_timing) {
       if (!a.quiet)
         std::fprintf(stderr, "experiment: timing run %s alone on one thread\n", timing_job.name().c_str());
-      timing = runOne(timing_job, data, a.duration, a.scenario_dir);
+      timing = runOne(timing_job, data, a);
       if (!timing.ok) throw std::runtime_error("the timing run " + timing_job.name() + " failed: " + timing.error);
     }
 
@@ -556,7 +573,8 @@ int main(int argc, char** argv) {
       const std::string path = a.out + "/results.json";
       std::ofstream f = openOut(path);
       std::vector<double> all_ms;
-      f << "{\n \"generated\": " << str(nowIso()) << ",\n \"data\": " << str(a.data) << ",\n \"scenario_dir\": " << str(a.scenario_dir)
+      f << "{\n \"generated\": " << str(nowIso()) << ",\n \"data\": " << str(a.data) << ",\n \"scenario_dir\": " << str(a.scenario_dir) << ",\n \"range_robust_kernel\": " << str(a.robust_kernel)
+        << ", \"range_robust_threshold\": " << num(a.robust_threshold)
         << ",\n \"duration_s\": " << num(a.duration > 0 ? std::min(a.duration, flight_s) : flight_s)
         << ",\n \"quick\": " << (a.quick ? "true" : "false") << ",\n \"seeds\": " << a.seeds
         << ", \"first_seed\": " << a.first_seed << ", \"threads\": " << nthreads

@@ -183,6 +183,25 @@ def markdown(data, rows, t2, command):
              f"ground-truth pose within {ev.get('max_dt_s', 0.02)} s, no alignment (as the paper); RPE between "
              "consecutive nodes (the paper's apparent choice) and over 1 s.\n")
 
+    L.append("## Summary: smoothed ATE against the paper's Table III (mean ± std over seeds)\n")
+    L.append("| Scenario | BSs | paper [m] | ours, paper TOA mode [m] | ratio | ours, refined TOA mode [m] | ratio |")
+    L.append("|---|---|---|---|---|---|---|")
+    by = {(r["scenario"], r["num_bs"], r["mode"]): r for r in rows}
+    for scen, k in sorted({(r["scenario"], r["num_bs"]) for r in rows},
+                          key=lambda x: (SCENARIO_ORDER.index(x[0]) if x[0] in SCENARIO_ORDER else 9, x[1])):
+        rp, rr = by.get((scen, k, "paper")), by.get((scen, k, "refined"))
+        paper_ate = (rp or rr)["paper"]["ate_m"] if (rp or rr)["paper"] else None
+        cells = []
+        for r in (rp, rr):
+            if r is None:
+                cells += ["-", "-"]
+                continue
+            mark = "" if r["target_met"] is None else (" ✓" if r["target_met"] else " ✗")
+            cells += [pm(r, "ate") + mark, f(r["ratio_ate"], 2)]
+        L.append(f"| {LABEL.get(scen, scen)} | {k} | {f(paper_ate, 4)} | " + " | ".join(cells) + " |")
+    L.append("\n✓ / ✗: target of issue 5 met / missed (paper mode: <= the paper's ATE; refined mode with 5 BSs: "
+             "mmMAGIC <= 0.05 m, 3GPP <= 0.10 m, Industrial <= 0.25 m).\n")
+
     m = data.get("machine", {})
     L.append("## Machine\n")
     L.append(f"{m.get('cpu', '?')}, {m.get('logical_cpus', '?')} logical CPUs, {m.get('memory', '?')}; {m.get('os', '?')}, "

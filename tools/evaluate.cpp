@@ -16,6 +16,7 @@ namespace {
 
 const char* kUsage =
     "Usage: evaluate --gt FILE --est FILE [--align] [--assoc nearest|interpolate] [--max-dt S] [--out FILE.json]\n"
+    "                [--csv FILE.csv]\n"
     "Print trajectory error metrics as JSON (keys: ate_m, rmse_xyz_m, mean_m, median_m, max_m, rot_rmse_deg,\n"
     "rot_rmse_roll_pitch_deg, rot_rmse_yaw_deg, rpe_consecutive, rpe_1s, count, aligned). Files are TUM\n"
     "(t[s] x y z qx qy qz qw) or EuRoC ASL (t[ns],x,y,z,qw,qx,qy,qz,...), detected by content.\n"
@@ -24,7 +25,9 @@ const char* kUsage =
     "  --align         Umeyama SE(3) alignment (no scale) before ATE and rotation errors (default: unaligned)\n"
     "  --assoc M       nearest (default) or interpolate (linear position, slerp rotation)\n"
     "  --max-dt S      largest time difference of an associated pair [s] (default 0.02)\n"
-    "  --out FILE      also write the JSON to FILE\n";
+    "  --out FILE      also write the JSON to FILE\n"
+    "  --csv FILE      write the per-pose errors of the associated pairs (after --align if given):\n"
+    "                  t_s,err_x_m,err_y_m,err_z_m,err_m,rot_err_deg\n";
 
 [[noreturn]] void usageError(const std::string& msg) {
   std::fprintf(stderr, "evaluate: %s\n%s", msg.c_str(), kUsage);
@@ -39,7 +42,7 @@ til::Trajectory readGroundTruth(const std::string& path) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string gt_path, est_path, out_path;
+  std::string gt_path, est_path, out_path, csv_path;
   til::eval::EvaluationOptions opt;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -56,6 +59,8 @@ int main(int argc, char** argv) {
       est_path = value();
     } else if (a == "--out") {
       out_path = value();
+    } else if (a == "--csv") {
+      csv_path = value();
     } else if (a == "--align") {
       opt.align = true;
     } else if (a == "--assoc") {
@@ -92,6 +97,24 @@ int main(int argc, char** argv) {
                    "non-overlapping ends); they are left out of every metric\n",
                    report.unmatched, report.est_poses, est_path.c_str(), opt.association.max_dt_s, gt_path.c_str());
     json = til::eval::toJson(report);
+    if (!csv_path.empty()) {
+      std::vector<til::eval::PosePair> pairs = til::eval::associate(est, gt, opt.association);
+      if (opt.align) pairs = til::eval::applyTransform(pairs, report.alignment);
+      std::ofstream csv(csv_path, std::ios::trunc);
+      csv << "t_s,err_x_m,err_y_m,err_z_m,err_m,rot_err_deg\n";
+      char line[256];
+      for (const auto& p : pairs) {
+        const til::Vec3 e = p.est.p_body_in_world - p.gt.p_body_in_world;
+        const double rot = p.gt.q_world_body.angularDistance(p.est.q_world_body) * 180.0 / M_PI;
+        std::snprintf(line, sizeof line, "%.9f,%.9g,%.9g,%.9g,%.9g,%.9g\n", p.t_s, e.x(), e.y(), e.z(), e.norm(), rot);
+        csv << line;
+      }
+      csv.flush();
+      if (!csv) {
+        std::fprintf(stderr, "evaluate: cannot write the CSV file %s\n", csv_path.c_str());
+        return 1;
+      }
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "evaluate: %s (estimate: %s, ground truth: %s)\n", e.what(), est_path.c_str(),
                  gt_path.c_str());

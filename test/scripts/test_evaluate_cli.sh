@@ -58,4 +58,10 @@ grep -q "warning: $n_unmatched of 200 poses of $tmp/est10hz.txt have no ground t
 printf 'x' >"$tmp/plainfile"
 expect_error "$tmp/plainfile/m.json" "$tools/evaluate" --gt "$euroc/groundtruth_ns.csv" --est "$euroc/groundtruth.csv" \
   --out "$tmp/plainfile/m.json"
+# Per-pose CSV: one line per associated pair, the header named in --help.
+"$tools/evaluate" --gt "$tmp/gt_gap.txt" --est "$tmp/est10hz.txt" --csv "$tmp/gap.csv" >/dev/null 2>&1 || fail "--csv"
+head -1 "$tmp/gap.csv" | grep -qx "t_s,err_x_m,err_y_m,err_z_m,err_m,rot_err_deg" || fail "CSV header: $(head -1 "$tmp/gap.csv")"
+[ "$(($(wc -l <"$tmp/gap.csv") - 1))" -eq "$((200 - n_unmatched))" ] || fail "CSV should have $((200 - n_unmatched)) rows"
+expect_error "$tmp/plainfile/e.csv" "$tools/evaluate" --gt "$euroc/groundtruth_ns.csv" --est "$euroc/groundtruth.csv" \
+  --csv "$tmp/plainfile/e.csv"
 echo "test_evaluate_cli: ok"

@@ -50,6 +50,9 @@ evo evo_ape tum "$gt" "$est" -a --save_results "$tmp/ape_a.zip"
 evo evo_ape tum "$gt" "$est" -r angle_deg --save_results "$tmp/ape_rot.zip"
 evo evo_rpe tum "$gt" "$est" -d 1 -u f --save_results "$tmp/rpe.zip"
 evo evo_rpe tum "$gt" "$est" -d 1 -u f -r angle_deg --save_results "$tmp/rpe_rot.zip"
+# Over 1 s: the estimate is at exactly 10 Hz, so "first pose >= 1 s later" is 10 frames, all overlapping pairs.
+evo evo_rpe tum "$gt" "$est" -d 10 -u f --all_pairs --save_results "$tmp/rpe1s.zip"
+evo evo_rpe tum "$gt" "$est" -d 10 -u f --all_pairs -r angle_deg --save_results "$tmp/rpe1s_rot.zip"
 
 "$tools/evaluate" --gt "$gt" --est "$est" --out "$tmp/ours.json" >/dev/null
 "$tools/evaluate" --gt "$gt" --est "$est" --align --out "$tmp/ours_a.json" >/dev/null
@@ -62,7 +65,8 @@ def evo(name):
         return json.loads(z.read("stats.json"))
 ours = json.load(open(f"{tmp}/ours.json"))
 ours_a = json.load(open(f"{tmp}/ours_a.json"))
-ape, ape_a, ape_rot, rpe, rpe_rot = (evo(n) for n in ("ape", "ape_a", "ape_rot", "rpe", "rpe_rot"))
+ape, ape_a, ape_rot, rpe, rpe_rot, rpe1s, rpe1s_rot = (
+    evo(n) for n in ("ape", "ape_a", "ape_rot", "rpe", "rpe_rot", "rpe1s", "rpe1s_rot"))
 checks = [
     ("ATE unaligned", ours["ate_m"], ape["rmse"]),
     ("mean unaligned", ours["mean_m"], ape["mean"]),
@@ -74,6 +78,8 @@ checks = [
     ("RPE consecutive trans", ours["rpe_consecutive"]["trans_m"], rpe["rmse"]),
     ("RPE consecutive rot deg", ours["rpe_consecutive"]["rot_deg"], rpe_rot["rmse"]),
     ("RPE consecutive trans (aligned run)", ours_a["rpe_consecutive"]["trans_m"], rpe["rmse"]),
+    ("RPE 1 s trans", ours["rpe_1s"]["trans_m"], rpe1s["rmse"]),
+    ("RPE 1 s rot deg", ours["rpe_1s"]["rot_deg"], rpe1s_rot["rmse"]),
 ]
 # 1e-6: both sides read the same 9-decimal text in double precision; the remaining differences are summation order
 # and SVD/Log implementations (~1e-12), far below 1e-6 of metres or degrees.

@@ -22,6 +22,25 @@ std::vector<std::string> SmootherParams::validate() const {
   return p;
 }
 
+namespace {
+
+// Cholesky factor of the leading d x d block of F (lower triangle read) plus lambda on the diagonal, into L.
+// False if a pivot is not positive and finite. Unblocked: the blocks here are small (d = 3..15), where Eigen's
+// blocked LLT spends more on its bookkeeping than on the arithmetic.
+bool choleskyLower(const MatX& F, int d, double lambda, MatX& L) {
+  L.setZero();
+  for (int j = 0; j < d; ++j) {
+    double djj = F(j, j) + lambda - L.row(j).head(j).squaredNorm();
+    if (!(djj > 0.0) || !std::isfinite(djj)) return false;
+    const double ljj = std::sqrt(djj);
+    L(j, j) = ljj;
+    for (int i = j + 1; i < d; ++i) L(i, j) = (F(i, j) - L.row(i).head(j).dot(L.row(j).head(j))) / ljj;
+  }
+  return true;
+}
+
+}  // namespace
+
 const char* toString(UpdateStatus s) {
   switch (s) {
     case UpdateStatus::kOk: return "ok";
@@ -275,33 +294,36 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
   }
 
   // Partial Cholesky of the frontal block, damped if it is not numerically positive definite.
-  Eigen::LLT<MatX, Eigen::Lower> llt(F.topLeftCorner(d, d));
-  if (llt.info() != Eigen::Success || !llt.matrixLLT().allFinite()) {
+  G.L.resize(d, d);
+  bool ok = choleskyLower(F, d, 0.0, G.L);
+  if (!ok) {
     const double scale = std::max(1e-300, F.topLeftCorner(d, d).diagonal().cwiseAbs().maxCoeff());
     double lambda = params_.damping_initial;
-    bool ok = false;
-    for (int t = 0; t < params_.damping_max_tries && !ok; ++t, lambda *= 100.0) {
-      MatX Fd = F.topLeftCorner(d, d);
-      Fd.diagonal().array() += lambda * scale;
-      llt.compute(Fd);
-      ok = llt.info() == Eigen::Success && llt.matrixLLT().allFinite();
-    }
+    for (int t = 0; t < params_.damping_max_tries && !ok; ++t, lambda *= 100.0) ok = choleskyLower(F, d, lambda * scale, G.L);
     ++res.damped_groups;
     if (!ok) {
       res.status = UpdateStatus::kFailed;
       res.message = "frontal block of group " + std::to_string(g) + " not factorisable even with damping";
-      llt.compute(MatX::Identity(d, d) * scale);
+      G.L = MatX::Identity(d, d) * std::sqrt(scale);
     } else if (res.message.empty()) {
       res.message = "damped a near-singular frontal block (group " + std::to_string(g) + ")";
     }
   }
-  G.L = llt.matrixL();
-  G.y = rhs.head(d);
-  llt.matrixL().solveInPlace(G.y);
+  // Kt = L^-1 F_gS (F_gS = F_Sg^T, from the valid lower-left block), y = L^-1 rhs_g: forward substitution row by row.
   G.Kt = F.bottomLeftCorner(s, d).transpose();
-  llt.matrixL().solveInPlace(G.Kt);
+  G.y = rhs.head(d);
+  for (int i = 0; i < d; ++i) {
+    if (i > 0) {
+      G.Kt.row(i).noalias() -= G.L.row(i).head(i) * G.Kt.topRows(i);
+      G.y[i] -= G.L.row(i).head(i).dot(G.y.head(i));
+    }
+    const double inv = 1.0 / G.L(i, i);
+    G.Kt.row(i) *= inv;
+    G.y[i] *= inv;
+  }
+  // U = F_SS - Kt^T Kt (lower triangle only), u = rhs_S - Kt^T y.
   G.U = F.bottomRightCorner(s, s);
-  if (s > 0 && d > 0) G.U.selfadjointView<Eigen::Lower>().rankUpdate(G.Kt.transpose(), -1.0);
+  for (int b = 0; b < s; ++b) G.U.col(b).tail(s - b).noalias() -= G.Kt.rightCols(s - b).transpose() * G.Kt.col(b);
   G.u = rhs.tail(s);
   G.u.noalias() -= G.Kt.transpose() * G.y;
 

@@ -5,7 +5,7 @@
 ///
 /// Source: Kabiri, Cimarelli, Bavle, Sanchez-Lopez, Voos, "Pose Graph Optimization for a MAV Indoor Localization
 /// Fusing 5GNR TOA with an IMU", arXiv 2306.09826 (2023), Tables II and III and Sec. V; transcribed in
-/// /work/shared/reference/PAPER_FACTS.md.
+/// ../shared/reference/PAPER_FACTS.md.
 #pragma once
 
 #include <array>

@@ -80,6 +80,52 @@ RangeSource toaRangeSource(const std::string& scenario_dir, const std::string& s
 
 namespace {
 
+// What both offline runners share: the checks, the TOA epochs and their ranges, the initial state, and the feeding
+// order (ranges of an epoch before the IMU sample that crosses it; the first sample past the end closes the last
+// interval).
+struct PreparedFlight {
+  double t0 = 0.0, t_end = 0.0;
+  std::vector<RangeMeasurement> ranges;
+  NavState x0;
+};
+
+PreparedFlight prepareFlight(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,
+                             const std::vector<BaseStation>& stations) {
+  if (data.groundtruth.size() < 3) throw std::invalid_argument("the dataset has no usable ground truth");
+  if (data.imu.size() < 2) throw std::invalid_argument("the dataset has no usable IMU stream");
+  if (opt.num_bs < 1 || opt.num_bs > 5) throw std::invalid_argument("num_bs must be in 1..5 (the paper's BSs)");
+  PreparedFlight f;
+  const Trajectory& gt = data.groundtruth;
+  f.t0 = gt.front().t_s;
+  f.t_end = std::min(gt.back().t_s, data.imu.back().t_s);
+  if (opt.duration_s > 0.0) f.t_end = std::min(f.t_end, f.t0 + opt.duration_s);
+  std::vector<double> epochs;
+  for (int k = 0;; ++k) {
+    const double t = f.t0 + k / opt.range_rate_hz;
+    if (t > f.t_end) break;
+    epochs.push_back(t);
+  }
+  f.ranges = source(gt, epochs, stations);
+  f.x0.t_s = f.t0;
+  f.x0.pose = Pose3{gt.front().q_world_body.normalized().toRotationMatrix(), gt.front().p_body_in_world};
+  f.x0.v_world = velocityFromGroundTruth(gt, f.t0);
+  return f;
+}
+
+template <typename Est, typename OnUpdate>
+void feedFlight(const Dataset& data, const PreparedFlight& f, Est& est, OnUpdate on_update) {
+  size_t ri = 0;
+  for (const auto& s : data.imu) {
+    const bool last = s.t_s > f.t_end + 1e-9;
+    if (last && !est.initialized()) break;
+    if (!est.initialized() && s.t_s >= f.t0) est.initialize(f.x0);
+    while (est.initialized() && ri < f.ranges.size() && f.ranges[ri].t_s <= s.t_s) est.addRange(f.ranges[ri++]);
+    for (auto& u : est.addImu(s)) on_update(u);
+    if (last) break;
+  }
+  if (!est.initialized()) throw std::invalid_argument("the IMU stream never reaches the ground truth's start");
+}
+
 StampedPose toStamped(const NavState& s) {
   StampedPose p;
   p.t_s = s.t_s;
@@ -93,55 +139,25 @@ StampedPose toStamped(const NavState& s) {
 OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,
                          const std::function<void(const std::string&)>& warn,
                          const std::function<void(const Estimator&)>& after) {
-  if (data.groundtruth.size() < 3) throw std::invalid_argument("the dataset has no usable ground truth");
-  if (data.imu.size() < 2) throw std::invalid_argument("the dataset has no usable IMU stream");
-  if (opt.num_bs < 1 || opt.num_bs > 5) throw std::invalid_argument("num_bs must be in 1..5 (the paper's BSs)");
   OfflineResult res;
   EstimatorParams ep = opt.estimator;
   ep.base_stations = paperBaseStations(opt.num_bs);
+  PreparedFlight flight = prepareFlight(data, opt, source, ep.base_stations);
   Estimator est(ep);
   if (warn) est.setWarningHandler(warn);
   est.recordIntervals(opt.record_problem);
-
-  const Trajectory& gt = data.groundtruth;
-  const double t0 = gt.front().t_s;
-  double t_end = std::min(gt.back().t_s, data.imu.back().t_s);
-  if (opt.duration_s > 0.0) t_end = std::min(t_end, t0 + opt.duration_s);
-
-  std::vector<double> epochs;
-  for (int k = 0;; ++k) {
-    const double t = t0 + k / opt.range_rate_hz;
-    if (t > t_end) break;
-    epochs.push_back(t);
-  }
-  res.ranges = source(gt, epochs, ep.base_stations);
-
-  NavState x0;
-  x0.t_s = t0;
-  x0.pose = Pose3{gt.front().q_world_body.normalized().toRotationMatrix(), gt.front().p_body_in_world};
-  x0.v_world = velocityFromGroundTruth(gt, t0);
-  res.initial = x0;
-
-  size_t ri = 0;
-  for (const auto& s : data.imu) {
-    // The first sample past the end still closes the last interval; nothing after it is used.
-    const bool last = s.t_s > t_end + 1e-9;
-    if (last && !est.initialized()) break;
-    if (!est.initialized() && s.t_s >= t0) est.initialize(x0);
-    while (est.initialized() && ri < res.ranges.size() && res.ranges[ri].t_s <= s.t_s) est.addRange(res.ranges[ri++]);
-    for (auto& u : est.addImu(s)) {
-      res.update_ms.push_back(u.time_ms);
-      res.update_status.push_back(backend::toString(u.result.status));
-      res.update_groups.push_back(u.result.reeliminated_groups);
-      res.update_relinearized.push_back(u.result.relinearized_variables);
-      res.update_backsubstituted.push_back(u.result.backsubstituted_groups);
-      res.damped_updates += u.result.status == backend::UpdateStatus::kDamped;
-      res.failed_updates += u.result.status == backend::UpdateStatus::kFailed;
-      res.online.push_back(toStamped(u.newest));
-    }
-    if (last) break;
-  }
-  if (!est.initialized()) throw std::invalid_argument("the IMU stream never reaches the ground truth's start");
+  res.initial = flight.x0;
+  feedFlight(data, flight, est, [&](const NodeUpdate& u) {
+    res.update_ms.push_back(u.time_ms);
+    res.update_status.push_back(backend::toString(u.result.status));
+    res.update_groups.push_back(u.result.reeliminated_groups);
+    res.update_relinearized.push_back(u.result.relinearized_variables);
+    res.update_backsubstituted.push_back(u.result.backsubstituted_groups);
+    res.damped_updates += u.result.status == backend::UpdateStatus::kDamped;
+    res.failed_updates += u.result.status == backend::UpdateStatus::kFailed;
+    res.online.push_back(toStamped(u.newest));
+  });
+  res.ranges = std::move(flight.ranges);
   {
     // The final MAP estimate: Gauss-Newton refinement of the whole graph with the smoother's own factorisation
     // (the per-update relinearisation and wildfire thresholds trade exactness for speed while running).
@@ -150,7 +166,7 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
     res.refine_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
   }
   res.smoothed_states = est.smoothed();
-  for (const auto& s : res.smoothed_states) res.smoothed.push_back(toStamped(s));
+  for (const auto& st : res.smoothed_states) res.smoothed.push_back(toStamped(st));
   res.rejected = est.rejected().counts();
   res.num_nodes = est.numNodes();
   res.num_range_factors = est.attachedRanges().size();
@@ -237,42 +253,16 @@ void writeProblem(const std::string& dir, const Estimator& est, const OfflineOpt
 
 StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,
                                StreamEstimator& est) {
-  if (data.groundtruth.size() < 3) throw std::invalid_argument("the dataset has no usable ground truth");
-  if (data.imu.size() < 2) throw std::invalid_argument("the dataset has no usable IMU stream");
-  if (opt.num_bs < 1 || opt.num_bs > 5) throw std::invalid_argument("num_bs must be in 1..5 (the paper's BSs)");
   if (est.initialized()) throw std::invalid_argument("runOfflineWith needs an estimator that is not initialised");
   StreamRunResult res;
-  const auto stations = paperBaseStations(opt.num_bs);
-  const Trajectory& gt = data.groundtruth;
-  const double t0 = gt.front().t_s;
-  double t_end = std::min(gt.back().t_s, data.imu.back().t_s);
-  if (opt.duration_s > 0.0) t_end = std::min(t_end, t0 + opt.duration_s);
-  std::vector<double> epochs;
-  for (int k = 0;; ++k) {
-    const double t = t0 + k / opt.range_rate_hz;
-    if (t > t_end) break;
-    epochs.push_back(t);
-  }
-  res.ranges = source(gt, epochs, stations);
-  NavState x0;
-  x0.t_s = t0;
-  x0.pose = Pose3{gt.front().q_world_body.normalized().toRotationMatrix(), gt.front().p_body_in_world};
-  x0.v_world = velocityFromGroundTruth(gt, t0);
-  res.initial = x0;
-  size_t ri = 0;
-  for (const auto& s : data.imu) {
-    const bool last = s.t_s > t_end + 1e-9;
-    if (last && !est.initialized()) break;
-    if (!est.initialized() && s.t_s >= t0) est.initialize(x0);
-    while (est.initialized() && ri < res.ranges.size() && res.ranges[ri].t_s <= s.t_s) est.addRange(res.ranges[ri++]);
-    for (auto& u : est.addImu(s)) {
-      res.update_ms.push_back(u.time_ms);
-      res.update_status.push_back(u.status);
-      res.online.push_back(toStamped(u.state));
-    }
-    if (last) break;
-  }
-  if (!est.initialized()) throw std::invalid_argument("the IMU stream never reaches the ground truth's start");
+  PreparedFlight flight = prepareFlight(data, opt, source, paperBaseStations(opt.num_bs));
+  res.initial = flight.x0;
+  feedFlight(data, flight, est, [&](const auto& u) {
+    res.update_ms.push_back(u.time_ms);
+    res.update_status.push_back(u.status);
+    res.online.push_back(toStamped(u.state));
+  });
+  res.ranges = std::move(flight.ranges);
   const auto t = std::chrono::steady_clock::now();
   est.finish();
   res.finish_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();

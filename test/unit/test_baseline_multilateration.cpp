@@ -32,7 +32,7 @@ std::vector<RangeMeasurement> exactRanges(const Vec3& p, int k) {
 TEST(Multilateration, ExactFromNoiseFreeRangesToFourStations) {
   MultilaterationParams p;
   p.tol_m = 1e-10;
-  for (const Vec3 truth : {Vec3(1.0, -2.0, 1.5), Vec3(-3.0, 3.0, 0.5), Vec3(0.0, 0.0, 2.5)}) {
+  for (const Vec3& truth : {Vec3(1.0, -2.0, 1.5), Vec3(-3.0, 3.0, 0.5), Vec3(0.0, 0.0, 2.5)}) {
     const auto bs = stationsMap(4);
     // From the stations' centroid (the stream form's guess before any fix).
     Vec3 c = Vec3::Zero();

@@ -1,5 +1,6 @@
 <!-- Both nodes on a EuRoC-style bag (official V1_01_easy.bag or scripts/euroc_to_bag output), played with the
-     bag clock. headless:=true runs without RViz and exits when the bag ends, writing the outputs to output_dir. -->
+     bag clock. headless:=true runs without RViz and exits when the bag ends, writing the outputs to output_dir.
+     baselines:=true also starts pf_node and eskf_node (outputs in output_dir/pf and output_dir/eskf if set). -->
 <launch>
   <arg name="bag"/>
   <arg name="scenario" default="mmmagic_indoor_los"/>
@@ -10,6 +11,7 @@
   <arg name="headless" default="false"/>
   <arg name="output_dir" default=""/>
   <arg name="play_delay_s" default="2.0"/>
+  <arg name="baselines" default="false"/>
   <param name="use_sim_time" value="true"/>
   <include file="$(find toa_imu_localization)/launch/toa_generator.launch">
     <arg name="scenario" value="$(arg scenario)"/>
@@ -24,6 +26,18 @@
     <arg name="exit_when_idle_s" value="3.0" if="$(arg headless)"/>
     <arg name="required" value="true" if="$(arg headless)"/>
   </include>
+  <group if="$(arg baselines)">
+    <include file="$(find toa_imu_localization)/launch/pf.launch">
+      <arg name="num_bs" value="$(arg num_bs)"/>
+      <arg name="output_dir" value="$(arg output_dir)/pf" unless="$(eval arg('output_dir') == '')"/>
+      <arg name="exit_when_idle_s" value="3.0" if="$(arg headless)"/>
+    </include>
+    <include file="$(find toa_imu_localization)/launch/eskf.launch">
+      <arg name="num_bs" value="$(arg num_bs)"/>
+      <arg name="output_dir" value="$(arg output_dir)/eskf" unless="$(eval arg('output_dir') == '')"/>
+      <arg name="exit_when_idle_s" value="3.0" if="$(arg headless)"/>
+    </include>
+  </group>
   <node pkg="rosbag" type="play" name="player" output="screen"
         args="--clock --quiet -d $(arg play_delay_s) -r $(arg rate) $(arg bag)"/>
   <node unless="$(arg headless)" pkg="rviz" type="rviz" name="rviz"

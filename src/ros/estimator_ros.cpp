@@ -7,22 +7,13 @@
 #include <stdexcept>
 
 #include "toa_imu_localization/pipeline/offline_run.h"
-#include "toa_imu_localization/pipeline/static_alignment.h"
 #include "toa_imu_localization/ros/conversions.h"
+#include "toa_imu_localization/ros/node_common.h"
 #include "toa_imu_localization/ros/visualization.h"
 
 namespace til {
 namespace ros_layer {
 
-namespace {
-double msSince(const ros::WallTime& t) { return (ros::WallTime::now() - t).toSec() * 1000.0; }
-Vec3 v3(const std::vector<double>& v) { return Vec3(v[0], v[1], v[2]); }
-ros::Time stampOf(double t) {
-  ros::Time r;
-  r.fromSec(t);
-  return r;
-}
-}  // namespace
 
 EstimatorRos::EstimatorRos(ros::NodeHandle& nh, ros::NodeHandle& pnh) {
   ParamReader r(pnh);
@@ -47,7 +38,7 @@ EstimatorRos::EstimatorRos(ros::NodeHandle& nh, ros::NodeHandle& pnh) {
   path_timer_ = nh.createTimer(ros::Duration(1.0 / cfg_.path_rate_hz), [this](const ros::TimerEvent&) { publishPath(); });
   health_timer_ = nh.createWallTimer(ros::WallDuration(0.5), [this](const ros::WallTimerEvent&) { checkHealth(); });
   ROS_INFO("estimator_node: %zu BSs, nodes at %.1f Hz, init %s, IMU %s, TOA %s, frames %s -> %s",
-           cfg_.estimator.base_stations.size(), cfg_.estimator.node_rate_hz, cfg_.init_mode.c_str(),
+           cfg_.estimator.base_stations.size(), cfg_.estimator.node_rate_hz, cfg_.init.init_mode.c_str(),
            imu_sub_.getTopic().c_str(), toa_sub_.getTopic().c_str(), cfg_.map_frame.c_str(), cfg_.base_frame.c_str());
 }
 
@@ -98,7 +89,7 @@ void EstimatorRos::onImu(const sensor_msgs::ImuConstPtr& m) {
   if (std::isfinite(s.t_s) && s.t_s > last_imu_t_) last_imu_t_ = s.t_s;
   imu_hold_.push_back(s);
   if (!est_->initialized()) {
-    if (cfg_.init_mode == "static_imu") static_window_.push_back(s);
+    if (cfg_.init.init_mode == "static_imu") static_window_.push_back(s);
     while (!imu_hold_.empty() && imu_hold_.front().t_s < last_imu_t_ - 10.0) imu_hold_.pop_front();
     tryInitialize();
   } else {
@@ -137,50 +128,17 @@ void EstimatorRos::onToa(const toa_imu_localization::ToaRangeArrayConstPtr& m) {
 
 void EstimatorRos::tryInitialize() {
   if (first_toa_t_ < 0 || est_->initialized()) return;
-  pipeline::NavState x0;
-  x0.bias << v3(cfg_.initial_gyro_bias_radps), v3(cfg_.initial_acc_bias_mps2);
   const double tol = cfg_.estimator.range_time_tolerance_s;
-  if (cfg_.init_mode == "ground_truth") {
-    if (gt_.empty()) return;
-    // Start at the first TOA epoch the ground truth covers.
-    while (!toa_before_init_.empty() && toa_before_init_.front().t_s < gt_.front().t_s - 1e-9) toa_before_init_.pop_front();
-    if (toa_before_init_.empty()) return void(first_toa_t_ = -1.0);
-    first_toa_t_ = toa_before_init_.front().t_s;
-    const auto x = gt_.initialStateAt(first_toa_t_);
-    if (!x) return;
-    x0.t_s = x->t_s;
-    x0.pose = x->pose;
-    x0.v_world = x->v_world;
-  } else if (cfg_.init_mode == "config") {
-    x0.t_s = first_toa_t_;
-    const Vec3 rpy = v3(cfg_.initial_rpy_rad);
-    x0.pose.R_world_body = (Eigen::AngleAxisd(rpy.z(), Vec3::UnitZ()) * Eigen::AngleAxisd(rpy.y(), Vec3::UnitY()) *
-                            Eigen::AngleAxisd(rpy.x(), Vec3::UnitX())).toRotationMatrix();
-    x0.pose.p_body_in_world = v3(cfg_.initial_position_m);
-    x0.v_world = v3(cfg_.initial_velocity_mps);
-  } else {  // static_imu
-    if (static_window_.empty() || static_window_.back().t_s - static_window_.front().t_s < cfg_.static_window_s) return;
-    const auto a = pipeline::alignStatic(static_window_, cfg_.initial_rpy_rad[2]);
-    if (!a.ok) {
-      warnOnce("static_alignment", "static alignment failed, retrying with the next window: " + a.problem);
-      static_window_.clear();
-      return;
-    }
-    const double t_end = static_window_.back().t_s;
-    while (!toa_before_init_.empty() && toa_before_init_.front().t_s < t_end) toa_before_init_.pop_front();
-    if (toa_before_init_.empty()) return;  // wait for the next TOA epoch
-    x0.t_s = toa_before_init_.front().t_s;
-    x0.pose.R_world_body = a.R_world_body;
-    x0.pose.p_body_in_world = v3(cfg_.initial_position_m);
-    x0.v_world = v3(cfg_.initial_velocity_mps);
-    x0.bias.head<3>() = a.gyro_bias_radps;
-  }
+  const InitAttempt a = initialStateFor(cfg_.init, gt_, &toa_before_init_, &static_window_, &first_toa_t_);
+  if (!a.warn.empty()) warnOnce(a.warn_reason, a.warn);
+  if (!a.ready) return;
+  const pipeline::NavState& x0 = a.x0;
   est_->recordIntervals(cfg_.write_problem);
   est_->initialize(x0);
   initial_ = x0;
   first_toa_t_ = x0.t_s;
   ROS_INFO("estimator_node: initialised (%s) at t=%.3f, p = (%.3f, %.3f, %.3f), v = (%.3f, %.3f, %.3f)",
-           cfg_.init_mode.c_str(), x0.t_s, x0.pose.p_body_in_world.x(), x0.pose.p_body_in_world.y(),
+           cfg_.init.init_mode.c_str(), x0.t_s, x0.pose.p_body_in_world.x(), x0.pose.p_body_in_world.y(),
            x0.pose.p_body_in_world.z(), x0.v_world.x(), x0.v_world.y(), x0.v_world.z());
   // Same order as the offline runner: the first IMU sample used is the first at or after t0.
   while (!imu_hold_.empty() && imu_hold_.front().t_s < x0.t_s) imu_hold_.pop_front();
@@ -196,16 +154,8 @@ void EstimatorRos::tryInitialize() {
 
 void EstimatorRos::release(bool flush) {
   if (!est_->initialized()) return;
-  const double period = 1.0 / cfg_.toa_rate_hz;
-  while (!imu_hold_.empty()) {
-    const ImuSample& s = imu_hold_.front();
-    const bool toa_in = s.t_s < last_toa_t_ + period - 1e-4;  // every epoch <= s.t_s has arrived
-    const bool waited = last_imu_t_ - s.t_s >= cfg_.toa_wait_s;
-    if (!(flush || toa_in || waited || !std::isfinite(s.t_s))) break;
-    const ImuSample x = s;
-    imu_hold_.pop_front();
-    process(x);
-  }
+  releaseHeldImu(&imu_hold_, last_toa_t_, last_imu_t_, 1.0 / cfg_.toa_rate_hz, cfg_.toa_wait_s, flush,
+                 [this](const ImuSample& s) { process(s); });
 }
 
 void EstimatorRos::process(const ImuSample& s) {
@@ -326,7 +276,7 @@ void EstimatorRos::publishPath() {
 void EstimatorRos::checkHealth() {
   imu_watch_->check();
   toa_watch_->check();
-  if (gt_watch_ && (cfg_.init_mode == "ground_truth" && !est_->initialized())) gt_watch_->check();
+  if (gt_watch_ && (cfg_.init.init_mode == "ground_truth" && !est_->initialized())) gt_watch_->check();
   if (cfg_.exit_when_idle_s > 0 && imu_msgs_ > 0 && !finished_ &&
       (ros::WallTime::now() - last_imu_wall_).toSec() > cfg_.exit_when_idle_s) {
     ROS_INFO("estimator_node: no IMU for %.1f s: finishing", cfg_.exit_when_idle_s);

@@ -6,9 +6,12 @@
 #include <string>
 #include <vector>
 
+#include "toa_imu_localization/baseline/eskf.h"
+#include "toa_imu_localization/baseline/particle_filter.h"
 #include "toa_imu_localization/pipeline/estimator.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 #include "toa_imu_localization/ros/ground_truth_input.h"
+#include "toa_imu_localization/ros/node_common.h"
 #include "toa_imu_localization/ros/param_reader.h"
 
 namespace til {
@@ -58,13 +61,7 @@ struct EstimatorNodeConfig {
   std::string status_topic = "estimator_status";
   bool publish_tf = true;
   double path_rate_hz = 2.0;
-  std::string init_mode = "ground_truth";  ///< ground_truth | config | static_imu
-  std::vector<double> initial_position_m{0, 0, 0};
-  std::vector<double> initial_rpy_rad{0, 0, 0};
-  std::vector<double> initial_velocity_mps{0, 0, 0};
-  std::vector<double> initial_gyro_bias_radps{0, 0, 0};
-  std::vector<double> initial_acc_bias_mps2{0, 0, 0};
-  double static_window_s = 1.0;
+  InitConfig init;                    ///< init_mode, initial_*, static_window_s
   double toa_rate_hz = 5.0;           ///< expected TOA rate (for holding IMU until the epoch's TOA arrived)
   double toa_wait_s = 0.05;           ///< hold each IMU sample at most this long (IMU time) for its TOA [s]
   int imu_queue_size = 2000;
@@ -77,6 +74,38 @@ struct EstimatorNodeConfig {
   bool write_problem = false;         ///< also write output_dir/problem/ (docs/problem_format.md)
   double covariance_sigma_scale = 3.0;  ///< ellipsoid = this many sigmas
   std::vector<std::string> read(ParamReader& r);
+};
+
+/// pf_node and eskf_node (config/pf.yaml, config/eskf.yaml): the baseline's own parameters plus the same input,
+/// initialisation and output keys as the estimator node.
+struct BaselineNodeConfig {
+  std::string estimator;              ///< pf | eskf (fixed by the node's main, not a parameter)
+  baseline::EpochInputParams input;   ///< copied into pf.input / eskf.input by read()
+  baseline::PfParams pf;
+  baseline::EskfParams eskf;
+  BaseStationSelection bss;
+  GroundTruthInputConfig gt;
+  bool use_ground_truth = true;
+  std::string imu_topic = "/imu0";
+  std::string toa_topic = "/toa";
+  std::string map_frame = "map";
+  std::string base_frame;             ///< default base_link_<estimator>, so that it can run beside estimator_node
+  std::string odometry_topic;         ///< default <estimator>/odometry
+  std::string particles_topic;        ///< pf only; default pf/particles
+  std::string status_topic;           ///< default <estimator>/status
+  int particles_published = 500;      ///< pf only: at most this many particles in the PoseArray (evenly strided)
+  bool publish_tf = true;
+  InitConfig init;
+  double toa_rate_hz = 5.0;
+  double toa_wait_s = 0.05;
+  int imu_queue_size = 2000;
+  int toa_queue_size = 200;
+  double reset_on_time_jump_s = 1.0;
+  double missing_topic_warn_s = 5.0;
+  double exit_when_idle_s = 0.0;
+  std::string output_dir;
+  /// Reads every key of the named baseline (pf | eskf); returns the problems (empty: ready).
+  std::vector<std::string> read(ParamReader& r, const std::string& estimator_name);
 };
 
 /// The package's source directory (compiled in) for default config paths.

@@ -283,18 +283,34 @@ std::optional<pipeline::NavState> ParticleFilter::step(double t, const std::vect
       *status = "collapse";
       if (consecutive_collapses_ >= p_.reinit_after_collapses) {
         ++reinits_;
+        // Collapsed epochs carry no weight change, so the cloud has been dead-reckoning on the IMU since the last
+        // informative epoch: its mean is the best guess unless the track is really lost. The epoch's
+        // multilateration fix is used only when it lies within the re-initialisation gate of that mean, or when
+        // a re-initialisation around the mean has already failed (consecutive_reinits_ > 0). Without this gate a
+        // burst of biased ranges (all too long: a consistent but wrong fix, far above or below the stations'
+        // plane) moved the cloud onto the outliers' fix and the filter never recovered.
         pipeline::NavState c = mean_;
+        const double grow = std::min(8.0, std::pow(2.0, consecutive_reinits_));
         MultilaterationParams mp;
         const auto fix = multilaterate(ranges, stations(), mean_.pose.p_body_in_world, mp);
-        if (fix.ok) c.pose.p_body_in_world = fix.p;
+        const double gate = 3.0 * grow * p_.reinit_pos_sigma_m;
+        const bool use_fix = fix.ok && (consecutive_reinits_ > 0 || (fix.p - c.pose.p_body_in_world).norm() <= gate);
+        if (use_fix) c.pose.p_body_in_world = fix.p;
         if (c.v_world.norm() > 3.0) c.v_world *= 3.0 / c.v_world.norm();  // a lost cloud's mean velocity is no guide
-        const double grow = std::min(8.0, std::pow(2.0, consecutive_reinits_));
         ++consecutive_reinits_;
         reject("pf_reinitialized", std::string("cloud re-initialised around ") +
-                                       (fix.ok ? "the epoch's multilateration fix" : "its mean") +
+                                       (use_fix ? "the epoch's multilateration fix" : "its mean") +
                                        " at t=" + std::to_string(t));
-        spread(c, grow * p_.reinit_pos_sigma_m, grow * p_.reinit_vel_sigma_mps, p_.init_rot_sigma_rad,
-               p_.init_bias_gyro_sigma, p_.init_bias_acc_sigma);
+        // Position and velocity are re-drawn around c; each particle keeps its own attitude and biases (the
+        // collapsed epochs left the weights unchanged, so that diversity is still the filter's belief; re-drawing it
+        // at the initial 0.01 rad made the re-initialised cloud drift away again on some seeds).
+        std::normal_distribution<double> N01(0.0, 1.0);
+        auto nvec = [&]() { return Vec3(N01(rng_), N01(rng_), N01(rng_)); };
+        for (auto& part : cloud_->m_particles) {
+          part.d.p = c.pose.p_body_in_world + grow * p_.reinit_pos_sigma_m * nvec();
+          part.d.v = c.v_world + grow * p_.reinit_vel_sigma_mps * nvec();
+          part.log_w = 0.0;
+        }
         consecutive_collapses_ = 0;
         *status = "reinitialized";
       }

@@ -20,10 +20,11 @@
 ///
 /// Weight collapse: when every range of an epoch is at the floor for every particle (all likelihoods "zero" after an
 /// outlier or a lost track), the epoch is counted as pf_weight_collapse and carries no weight change; after
-/// reinit_after_collapses consecutive collapses the cloud is re-initialised around its weighted mean with the
-/// reinit_* spreads (counted as pf_reinitialized): around this epoch's multilateration fix when it has one (>= 4
-/// stations, well conditioned), else around the cloud's mean; the spread doubles with each consecutive
-/// re-initialisation (up to 8x).
+/// reinit_after_collapses consecutive collapses the cloud's positions and velocities are re-drawn with the reinit_*
+/// spreads (counted as pf_reinitialized), each particle keeping its attitude and biases. Centre: the cloud's
+/// (dead-reckoned) mean; this epoch's multilateration fix (>= 4 stations, well conditioned) only if it lies within
+/// 3 re-init sigmas of that mean or a previous re-initialisation has already failed (a burst of biased ranges gives
+/// a consistent but wrong fix). The spread doubles with each consecutive re-initialisation (up to 8x).
 ///
 /// Determinism: propagation noise comes from the filter's own std::mt19937_64 (seed); MRPT's global generator,
 /// used by its resampling, is re-seeded from that stream before each executeOn, so a run is a function of the seed

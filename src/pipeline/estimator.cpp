@@ -7,6 +7,7 @@
 #include "toa_imu_localization/backend/imu_factor.h"
 #include "toa_imu_localization/backend/prior_factors.h"
 #include "toa_imu_localization/backend/range_factor.h"
+#include "toa_imu_localization/common/input_checks.h"
 
 namespace til {
 namespace pipeline {
@@ -106,12 +107,9 @@ void Estimator::integrateSpan(const ImuSample& s, double t_from, double t_to) {
 
 std::vector<NodeUpdate> Estimator::addImu(const ImuSample& s) {
   std::vector<NodeUpdate> out;
-  if (!std::isfinite(s.t_s) || !s.gyro_radps.allFinite() || !s.acc_mps2.allFinite()) {
-    reject("imu_nonfinite", "IMU sample with NaN/Inf at t=" + std::to_string(s.t_s));
-    return out;
-  }
-  if (last_imu_ && s.t_s <= last_imu_->t_s) {
-    reject("imu_not_increasing", "IMU stamp " + std::to_string(s.t_s) + " <= previous " + std::to_string(last_imu_->t_s));
+  std::string detail;
+  if (const char* why = imuRejection(s, last_imu_, &detail)) {
+    reject(why, detail);
     return out;
   }
   if (!initialized_ || !last_imu_) {
@@ -194,21 +192,18 @@ NodeUpdate Estimator::createNode(double t) {
 
 bool Estimator::addRange(const RangeMeasurement& r0) {
   RangeMeasurement r = r0;
-  const std::string where = "range to BS " + std::to_string(r.bs_id) + " at t=" + std::to_string(r.t_s);
-  if (!bs_by_id_.count(r.bs_id)) return reject("range_unknown_bs", where + ": unknown base station id"), false;
-  if (!r.detected) return reject("range_not_detected", where + ": no detection"), false;
-  if (!std::isfinite(r.range_m) || !std::isfinite(r.t_s)) return reject("range_nonfinite", where + ": NaN/Inf"), false;
-  if (r.range_m < 0.0) return reject("range_negative", where + ": negative range"), false;
-  if (r.range_m > params_.max_range_m) return reject("range_implausible", where + ": beyond max_range_m"), false;
-  if (!last_imu_ && !initialized_) return reject("range_before_imu", where + ": before the first IMU sample"), false;
-  if (!initialized_ || r.t_s < t0_ - params_.range_time_tolerance_s)
-    return reject("range_before_start", where + ": before the estimator's start"), false;
+  RangeCheck check;
+  check.stations = &bs_by_id_;
+  check.max_range_m = params_.max_range_m;
+  check.tolerance_s = params_.range_time_tolerance_s;
+  check.period_s = 1.0 / params_.node_rate_hz;
+  check.have_imu = bool(last_imu_);
+  check.initialized = initialized_;
+  check.t0_s = t0_;
+  std::string detail;
+  double kf = 0.0;
+  if (const char* why = rangeRejection(r, check, &detail, &kf)) return reject(why, detail), false;
   if (!(r.sigma_m >= params_.range_sigma_floor_m)) r.sigma_m = params_.range_sigma_floor_m;
-  const double period = 1.0 / params_.node_rate_hz;
-  const double kf = std::round((r.t_s - t0_) / period);
-  const double t_node = t0_ + kf * period;
-  if (std::abs(r.t_s - t_node) > params_.range_time_tolerance_s)
-    return reject("range_off_node_grid", where + ": not within range_time_tolerance_s of a node time"), false;
   const size_t k = size_t(kf);
   if (k < node_times_.size()) {
     auto f = std::make_shared<RangeFactor>(X(k), L(r.bs_id), r.range_m, r.sigma_m, params_.lever_arm_body_m);

@@ -237,7 +237,10 @@ void writeReport(const Args& a, const std::string& data_desc, const Trajectory& 
   js << "  \"range_source\": \"" << (a.scenario.empty() ? std::string("gaussian") : a.scenario + "/" + a.mode)
      << "\",\n";
   js << "  \"num_nodes\": " << r.num_nodes << ",\n  \"num_range_factors\": " << r.num_range_factors << ",\n";
-  js << "  \"ate_smoothed_m\": " << num(r.trajectory.empty() ? NAN : es.ate_rmse_m) << ",\n  \"ate_online_m\": "
+  // An estimator that produced nothing beyond the given initial state (e.g. multilateration with too few BSs)
+  // has no ATE: null, not the zero error of the initial state.
+  const bool no_estimate = r.online.empty();
+  js << "  \"ate_smoothed_m\": " << num(no_estimate ? NAN : es.ate_rmse_m) << ",\n  \"ate_online_m\": "
      << num(r.online.empty() ? NAN : eo.ate_rmse_m) << ",\n";
   js << "  \"rmse_xyz_smoothed_m\": " << vec3json(es.rmse_xyz_m) << ",\n  \"rmse_xyz_online_m\": "
      << vec3json(eo.rmse_xyz_m) << ",\n";
@@ -255,7 +258,7 @@ void writeReport(const Args& a, const std::string& data_desc, const Trajectory& 
     first = false;
   }
   js << "},\n  \"has_orientation\": " << (r.has_orientation ? "true" : "false") << ",\n";
-  js << "  \"evaluation\": " << evaluationJson(r.trajectory, gt, r.has_orientation) << ",\n";
+  js << "  \"evaluation\": " << evaluationJson(no_estimate ? Trajectory{} : r.trajectory, gt, r.has_orientation) << ",\n";
   js << "  \"evaluation_online\": " << evaluationJson(r.online, gt, r.has_orientation) << ",\n";
   js << "  \"diagnostics\": " << mapJson(r.diagnostics) << ",\n";
   js << "  \"cpu_s\": " << num(r.use.cpu_s) << ",\n  \"max_rss_kb\": " << r.use.max_rss_kb << r.extra << "\n}\n";

@@ -119,7 +119,10 @@ void feedFlight(const Dataset& data, const PreparedFlight& f, Est& est, OnUpdate
     const bool last = s.t_s > f.t_end + 1e-9;
     if (last && !est.initialized()) break;
     if (!est.initialized() && s.t_s >= f.t0) est.initialize(f.x0);
-    while (est.initialized() && ri < f.ranges.size() && f.ranges[ri].t_s <= s.t_s) est.addRange(f.ranges[ri++]);
+    // A range stamped at this sample's time may differ from it by double rounding (both come from ns stamps):
+    // feed ranges up to 1 ms ahead, well under half an IMU period, so that an epoch's ranges are always there
+    // before the sample that closes the epoch.
+    while (est.initialized() && ri < f.ranges.size() && f.ranges[ri].t_s <= s.t_s + 1e-3) est.addRange(f.ranges[ri++]);
     for (auto& u : est.addImu(s)) on_update(u);
     if (last) break;
   }

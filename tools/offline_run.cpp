@@ -17,7 +17,6 @@
 #include "toa_imu_localization/pipeline/offline_run.h"
 #include "toa_imu_localization/pipeline/stream_estimators.h"
 #include <sys/resource.h>
-#include <regex>
 
 using namespace til;
 namespace fs = std::filesystem;
@@ -316,11 +315,16 @@ RunReport runGtsam(const Args& a, const std::map<std::string, size_t>& rejected)
   r.trajectory = readTrajectory(a.out + "/gtsam/estimate_tum.txt");
   r.online = readTrajectory(a.out + "/gtsam/online_tum.txt");
   timing = readFile(a.out + "/gtsam/timing.json");
-  std::smatch m;
-  if (std::regex_search(timing, m, std::regex("\"per_update_ms\":\\s*\\[([^\\]]*)\\]"))) {
-    std::stringstream ss(m[1].str());
+  // The list of per-update times (a plain scan: std::regex recurses per character and overflows the stack on
+  // a list of thousands of numbers).
+  const size_t key = timing.find("\"per_update_ms\"");
+  const size_t open = key == std::string::npos ? key : timing.find('[', key);
+  const size_t close = open == std::string::npos ? open : timing.find(']', open);
+  if (close != std::string::npos) {
+    std::stringstream ss(timing.substr(open + 1, close - open - 1));
     std::string tok;
-    while (std::getline(ss, tok, ',')) r.update_ms.push_back(std::stod(tok));
+    while (std::getline(ss, tok, ','))
+      if (tok.find_first_not_of(" \n\t") != std::string::npos) r.update_ms.push_back(std::stod(tok));
   }
   const bool failed = timing.find("\"failed\": true") != std::string::npos;
   r.num_nodes = r.trajectory.size();

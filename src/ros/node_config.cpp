@@ -81,6 +81,40 @@ std::vector<std::string> ToaGeneratorNodeConfig::read(ParamReader& r) {
   return r.problems();
 }
 
+void StreamNodeConfig::readStream(ParamReader& r) {
+  bss.read(r);
+  gt.read(r);
+  r.get("use_ground_truth", &use_ground_truth);
+  r.get("imu_topic", &imu_topic);
+  r.get("toa_topic", &toa_topic);
+  r.get("map_frame", &map_frame);
+  r.get("base_frame", &base_frame);
+  r.get("odometry_topic", &odometry_topic);
+  r.get("status_topic", &status_topic);
+  r.get("publish_tf", &publish_tf);
+  init.read(r);
+  r.get("toa_rate_hz", &toa_rate_hz);
+  r.get("toa_wait_s", &toa_wait_s);
+  r.get("imu_queue_size", &imu_queue_size);
+  r.get("toa_queue_size", &toa_queue_size);
+  r.get("reset_on_time_jump_s", &reset_on_time_jump_s);
+  r.get("missing_topic_warn_s", &missing_topic_warn_s);
+  r.get("exit_when_idle_s", &exit_when_idle_s);
+  r.get("output_dir", &output_dir);
+}
+
+void StreamNodeConfig::checkStream(ParamReader& r) {
+  init.check(r, use_ground_truth);
+  if (!(toa_rate_hz > 0)) r.problem("toa_rate_hz: must be > 0");
+  if (!(toa_wait_s >= 0)) r.problem("toa_wait_s: must be >= 0");
+  if (imu_queue_size < 1) r.problem("imu_queue_size: must be >= 1");
+  if (toa_queue_size < 1) r.problem("toa_queue_size: must be >= 1");
+  if (!(reset_on_time_jump_s > 0)) r.problem("reset_on_time_jump_s: must be > 0");
+  if (!(missing_topic_warn_s > 0)) r.problem("missing_topic_warn_s: must be > 0");
+  if (!(exit_when_idle_s >= 0)) r.problem("exit_when_idle_s: must be >= 0");
+  if (map_frame.empty() || base_frame.empty()) r.problem("map_frame / base_frame: must not be empty");
+}
+
 std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r) {
   auto& e = estimator;
   r.get("node_rate_hz", &e.node_rate_hz);
@@ -110,45 +144,19 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r) {
   r.get("relinearize_threshold", &e.smoother.relinearize_threshold);
   r.get("relinearize_skip", &e.smoother.relinearize_skip);
   r.get("wildfire_threshold", &e.smoother.wildfire_threshold);
-  bss.read(r);
-  gt.read(r);
-  r.get("use_ground_truth", &use_ground_truth);
-  r.get("imu_topic", &imu_topic);
-  r.get("toa_topic", &toa_topic);
-  r.get("map_frame", &map_frame);
-  r.get("base_frame", &base_frame);
-  r.get("odometry_topic", &odometry_topic);
+  readStream(r);
   r.get("path_topic", &path_topic);
   r.get("ground_truth_path_topic", &gt_path_topic);
   r.get("markers_topic", &markers_topic);
-  r.get("status_topic", &status_topic);
-  r.get("publish_tf", &publish_tf);
   r.get("path_rate_hz", &path_rate_hz);
-  init.read(r);
-  r.get("toa_rate_hz", &toa_rate_hz);
-  r.get("toa_wait_s", &toa_wait_s);
-  r.get("imu_queue_size", &imu_queue_size);
-  r.get("toa_queue_size", &toa_queue_size);
-  r.get("reset_on_time_jump_s", &reset_on_time_jump_s);
-  r.get("missing_topic_warn_s", &missing_topic_warn_s);
-  r.get("exit_when_idle_s", &exit_when_idle_s);
-  r.get("output_dir", &output_dir);
   r.get("final_refine_iterations", &final_refine_iterations);
   r.get("write_problem", &write_problem);
   r.get("covariance_sigma_scale", &covariance_sigma_scale);
   r.checkUnknown();
-  init.check(r, use_ground_truth);
+  checkStream(r);
   if (!(path_rate_hz > 0)) r.problem("path_rate_hz: must be > 0");
-  if (!(toa_rate_hz > 0)) r.problem("toa_rate_hz: must be > 0");
-  if (!(toa_wait_s >= 0)) r.problem("toa_wait_s: must be >= 0");
-  if (imu_queue_size < 1) r.problem("imu_queue_size: must be >= 1");
-  if (toa_queue_size < 1) r.problem("toa_queue_size: must be >= 1");
-  if (!(reset_on_time_jump_s > 0)) r.problem("reset_on_time_jump_s: must be > 0");
-  if (!(missing_topic_warn_s > 0)) r.problem("missing_topic_warn_s: must be > 0");
-  if (!(exit_when_idle_s >= 0)) r.problem("exit_when_idle_s: must be >= 0");
   if (final_refine_iterations < 0) r.problem("final_refine_iterations: must be >= 0");
   if (!(covariance_sigma_scale > 0)) r.problem("covariance_sigma_scale: must be > 0");
-  if (map_frame.empty() || base_frame.empty()) r.problem("map_frame / base_frame: must not be empty");
   e.base_stations.clear();
   for (const auto& b : bss.load(r)) e.base_stations.push_back(b.bs);
   for (const auto& p : e.validate()) r.problem(p);
@@ -245,35 +253,9 @@ std::vector<std::string> BaselineNodeConfig::read(ParamReader& r, const std::str
       }
     if (!(p.gate_chi2 >= 0)) r.problem("gate_chi2: must be >= 0");
   }
-  bss.read(r);
-  gt.read(r);
-  r.get("use_ground_truth", &use_ground_truth);
-  r.get("imu_topic", &imu_topic);
-  r.get("toa_topic", &toa_topic);
-  r.get("map_frame", &map_frame);
-  r.get("base_frame", &base_frame);
-  r.get("odometry_topic", &odometry_topic);
-  r.get("status_topic", &status_topic);
-  r.get("publish_tf", &publish_tf);
-  init.read(r);
-  r.get("toa_rate_hz", &toa_rate_hz);
-  r.get("toa_wait_s", &toa_wait_s);
-  r.get("imu_queue_size", &imu_queue_size);
-  r.get("toa_queue_size", &toa_queue_size);
-  r.get("reset_on_time_jump_s", &reset_on_time_jump_s);
-  r.get("missing_topic_warn_s", &missing_topic_warn_s);
-  r.get("exit_when_idle_s", &exit_when_idle_s);
-  r.get("output_dir", &output_dir);
+  readStream(r);
   r.checkUnknown();
-  init.check(r, use_ground_truth);
-  if (!(toa_rate_hz > 0)) r.problem("toa_rate_hz: must be > 0");
-  if (!(toa_wait_s >= 0)) r.problem("toa_wait_s: must be >= 0");
-  if (imu_queue_size < 1) r.problem("imu_queue_size: must be >= 1");
-  if (toa_queue_size < 1) r.problem("toa_queue_size: must be >= 1");
-  if (!(reset_on_time_jump_s > 0)) r.problem("reset_on_time_jump_s: must be > 0");
-  if (!(missing_topic_warn_s > 0)) r.problem("missing_topic_warn_s: must be > 0");
-  if (!(exit_when_idle_s >= 0)) r.problem("exit_when_idle_s: must be >= 0");
-  if (map_frame.empty() || base_frame.empty()) r.problem("map_frame / base_frame: must not be empty");
+  checkStream(r);
   input.base_stations.clear();
   for (const auto& b : bss.load(r)) input.base_stations.push_back(b.bs);
   pf.input = input;

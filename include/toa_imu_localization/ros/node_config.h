@@ -45,8 +45,9 @@ struct ToaGeneratorNodeConfig {
   std::vector<std::string> read(ParamReader& r);
 };
 
-struct EstimatorNodeConfig {
-  pipeline::EstimatorParams estimator;
+/// The keys every node that consumes /imu0 and /toa shares (estimator_node, pf_node, eskf_node): base stations,
+/// ground-truth input, topics and frames, initialisation, IMU holding, queues, time jumps, idle exit, outputs.
+struct StreamNodeConfig {
   BaseStationSelection bss;
   GroundTruthInputConfig gt;
   bool use_ground_truth = true;       ///< subscribe to ground truth (initial state, GT path, ATE at shutdown)
@@ -55,12 +56,8 @@ struct EstimatorNodeConfig {
   std::string map_frame = "map";
   std::string base_frame = "base_link";
   std::string odometry_topic = "odometry";
-  std::string path_topic = "path";
-  std::string gt_path_topic = "ground_truth_path";
-  std::string markers_topic = "markers";
   std::string status_topic = "estimator_status";
   bool publish_tf = true;
-  double path_rate_hz = 2.0;
   InitConfig init;                    ///< init_mode, initial_*, static_window_s
   double toa_rate_hz = 5.0;           ///< expected TOA rate (for holding IMU until the epoch's TOA arrived)
   double toa_wait_s = 0.05;           ///< hold each IMU sample at most this long (IMU time) for its TOA [s]
@@ -70,6 +67,19 @@ struct EstimatorNodeConfig {
   double missing_topic_warn_s = 5.0;
   double exit_when_idle_s = 0.0;      ///< > 0: finish and shut down after this much wall time without IMU
   std::string output_dir;             ///< "": write nothing at shutdown
+
+ protected:
+  /// Read the shared keys (before ParamReader::checkUnknown) and check them (after it).
+  void readStream(ParamReader& r);
+  void checkStream(ParamReader& r);
+};
+
+struct EstimatorNodeConfig : StreamNodeConfig {
+  pipeline::EstimatorParams estimator;
+  std::string path_topic = "path";
+  std::string gt_path_topic = "ground_truth_path";
+  std::string markers_topic = "markers";
+  double path_rate_hz = 2.0;
   int final_refine_iterations = 10;
   bool write_problem = false;         ///< also write output_dir/problem/ (docs/problem_format.md)
   double covariance_sigma_scale = 3.0;  ///< ellipsoid = this many sigmas
@@ -78,32 +88,15 @@ struct EstimatorNodeConfig {
 
 /// pf_node and eskf_node (config/pf.yaml, config/eskf.yaml): the baseline's own parameters plus the same input,
 /// initialisation and output keys as the estimator node.
-struct BaselineNodeConfig {
+struct BaselineNodeConfig : StreamNodeConfig {
   std::string estimator;              ///< pf | eskf (fixed by the node's main, not a parameter)
   baseline::EpochInputParams input;   ///< copied into pf.input / eskf.input by read()
   baseline::PfParams pf;
   baseline::EskfParams eskf;
-  BaseStationSelection bss;
-  GroundTruthInputConfig gt;
-  bool use_ground_truth = true;
-  std::string imu_topic = "/imu0";
-  std::string toa_topic = "/toa";
-  std::string map_frame = "map";
-  std::string base_frame;             ///< default base_link_<estimator>, so that it can run beside estimator_node
-  std::string odometry_topic;         ///< default <estimator>/odometry
   std::string particles_topic;        ///< pf only; default pf/particles
-  std::string status_topic;           ///< default <estimator>/status
   int particles_published = 500;      ///< pf only: at most this many particles in the PoseArray (evenly strided)
-  bool publish_tf = true;
-  InitConfig init;
-  double toa_rate_hz = 5.0;
-  double toa_wait_s = 0.05;
-  int imu_queue_size = 2000;
-  int toa_queue_size = 200;
-  double reset_on_time_jump_s = 1.0;
-  double missing_topic_warn_s = 5.0;
-  double exit_when_idle_s = 0.0;
-  std::string output_dir;
+  // Defaults set by read(): base_frame base_link_<estimator> (so that it can run beside estimator_node),
+  // odometry_topic <estimator>/odometry, status_topic <estimator>/status.
   /// Reads every key of the named baseline (pf | eskf); returns the problems (empty: ready).
   std::vector<std::string> read(ParamReader& r, const std::string& estimator_name);
 };

@@ -396,7 +396,7 @@ int main(int argc, char** argv) {
     }
     const auto res = pipeline::runOffline(data, opt, source, warn,
                                           [&](const pipeline::Estimator& est) {
-                                            pipeline::writeProblem(a.out + "/problem", est, opt, est.smoothed().front());
+                                            pipeline::writeProblem(a.out + "/problem", est);
                                           });
     writeTum(a.out + "/smoothed_tum.txt", res.smoothed);
     writeTum(a.out + "/online_tum.txt", res.online);

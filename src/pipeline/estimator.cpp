@@ -92,6 +92,7 @@ void Estimator::initialize(const NavState& x0) {
   initialized_ = true;
   for (auto& f : takeRangeFactorsFor(0, t0_)) fs.push_back(f);
   smoother_.update(fs, vals, roots);
+  initial_ = x0;
   newest_ = x0;
   pim_.reset(x0.bias);
   cursor_ = t0_;

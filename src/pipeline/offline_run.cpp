@@ -198,7 +198,8 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   return res;
 }
 
-void writeProblem(const std::string& dir, const Estimator& est, const OfflineOptions& opt, const NavState& x0) {
+void writeProblem(const std::string& dir, const Estimator& est) {
+  const NavState& x0 = est.initialState();
   fs::create_directories(dir);
   const auto& p = est.params();
   auto open = [&](const std::string& name) {
@@ -229,7 +230,8 @@ void writeProblem(const std::string& dir, const Estimator& est, const OfflineOpt
     f << "  \"prior_sigmas\": {\"rot_rad\": " << p.prior_rot_sigma_rad << ", \"pos_m\": " << p.prior_pos_sigma_m
       << ", \"vel_mps\": " << p.prior_vel_sigma_mps << ", \"bias_gyro\": " << p.prior_bias_gyro_sigma
       << ", \"bias_acc\": " << p.prior_bias_acc_sigma << "},\n";
-    f << "  \"solver\": {\"relinearize_threshold\": 0.1, \"relinearize_skip\": 1}\n}\n";
+    f << "  \"solver\": {\"relinearize_threshold\": " << p.smoother.relinearize_threshold
+      << ", \"relinearize_skip\": " << p.smoother.relinearize_skip << "}\n}\n";
   }
   {
     std::ofstream f = open("nodes.csv");
@@ -251,7 +253,6 @@ void writeProblem(const std::string& dir, const Estimator& est, const OfflineOpt
     for (const auto& nr : est.attachedRanges())
       f << nr.first << "," << nr.second.bs_id << "," << nr.second.range_m << "," << nr.second.sigma_m << "\n";
   }
-  (void)opt;
 }
 
 StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,

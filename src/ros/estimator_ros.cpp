@@ -135,7 +135,6 @@ void EstimatorRos::tryInitialize() {
   const pipeline::NavState& x0 = a.x0;
   est_->recordIntervals(cfg_.write_problem);
   est_->initialize(x0);
-  initial_ = x0;
   first_toa_t_ = x0.t_s;
   ROS_INFO("estimator_node: initialised (%s) at t=%.3f, p = (%.3f, %.3f, %.3f), v = (%.3f, %.3f, %.3f)",
            cfg_.init.init_mode.c_str(), x0.t_s, x0.pose.p_body_in_world.x(), x0.pose.p_body_in_world.y(),
@@ -314,9 +313,7 @@ void EstimatorRos::finish() {
   }
   if (cfg_.write_problem && !cfg_.output_dir.empty()) {
     try {
-      pipeline::OfflineOptions o;
-      o.estimator = cfg_.estimator;
-      pipeline::writeProblem(cfg_.output_dir + "/problem", *est_, o, initial_);
+      pipeline::writeProblem(cfg_.output_dir + "/problem", *est_);
     } catch (const std::exception& e) {
       std::fprintf(stderr, "estimator_node: cannot write the problem: %s\n", e.what());
     }

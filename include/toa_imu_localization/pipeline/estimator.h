@@ -78,6 +78,8 @@ class Estimator {
   /// Start at t0 with the given state as prior mean (the paper: the first ground-truth pose and velocity).
   void initialize(const NavState& x0);
   bool initialized() const { return initialized_; }
+  /// The state given to initialize() (the prior mean of node 0).
+  const NavState& initialState() const { return initial_; }
 
   /// Feed one IMU sample. Returns the graph updates it triggered (zero or more nodes).
   std::vector<NodeUpdate> addImu(const ImuSample& s);
@@ -124,6 +126,7 @@ class Estimator {
   std::vector<double> node_times_;
   std::optional<ImuSample> last_imu_;
   backend::Preintegration pim_;
+  NavState initial_;
   NavState newest_;
   std::deque<RangeMeasurement> pending_;        // ranges for nodes not created yet
   backend::FactorList late_factors_;             // ranges for existing nodes, added with the next update

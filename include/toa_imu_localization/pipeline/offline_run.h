@@ -69,8 +69,9 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
                          const std::function<void(const std::string&)>& warn = {},
                          const std::function<void(const Estimator&)>& after = {});
 
-/// Write the estimator's exact problem (docs/problem_format.md) to dir (created).
-void writeProblem(const std::string& dir, const Estimator& est, const OfflineOptions& opt, const NavState& x0);
+/// Write the estimator's exact problem (docs/problem_format.md) to dir (created): its parameters, initial state
+/// (the prior of node 0), node times, IMU intervals (recordIntervals(true)) and attached ranges.
+void writeProblem(const std::string& dir, const Estimator& est);
 
 }  // namespace pipeline
 }  // namespace til

@@ -68,7 +68,6 @@ class EstimatorRos {
   std::vector<ImuSample> static_window_;
   std::deque<RangeMeasurement> toa_before_init_;
   double first_toa_t_ = -1.0, last_toa_t_ = -1e300, last_imu_t_ = -1e300;
-  pipeline::NavState initial_;
   MatX newest_cov_;
   std::vector<RangeMeasurement> latest_ranges_;
   Trajectory online_;

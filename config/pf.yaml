@@ -1,11 +1,12 @@
 # pf_node parameters (private namespace). Every key is optional; the value shown is the default.
 # Units in [brackets], defaults after them. Unknown keys and wrong types stop the node with the list of every bad parameter.
 # --- particle filter (baseline::PfParams, include/toa_imu_localization/baseline/particle_filter.h) ---
+model: rao_blackwellized       # rao_blackwellized (per-particle EKF over position, velocity, accel bias) | sir (plain 16-D bootstrap) [-] [rao_blackwellized]
 particles: 1000                # particle count [-] [1000]
 resampling: systematic         # multinomial | residual | stratified | systematic (MRPT's schemes) [-] [systematic]
 beta: 0.5                      # resample when the normalised ESS < beta (MRPT's BETA) [-] [0.5]
 pow_factor: 1.0                # log-likelihood multiplier (MRPT's powFactor) [-] [1.0]
-adaptive: false                # KLD-sampling (MRPT adaptiveSampleSize); refused (known defect, docs/baselines.md) [bool] [false]
+adaptive: false                # KLD-sampling every weighted epoch (MRPT adaptiveSampleSize) [bool] [false]
 kld_bin_m: 0.1                 # KLD position grid [m] [0.1]
 kld_epsilon: 0.05              # KLD error bound [-] [0.05]
 kld_z: 2.326                   # KLD upper normal quantile (delta 0.01) [-] [2.326]

@@ -6,7 +6,8 @@ For each baseline and each setting of its grid, runs offline_run --estimator NAM
 records ATE (unaligned), online ATE and the time per update. Writes OUT/tuning.json (every run) and OUT/tuning.md
 (one table per estimator, sorted by mean ATE; the first row is the setting the baselines use by default).
 
-Usage: tools/tune_baselines.py --out DIR [--seeds 1,2] [--estimators pf,eskf,multilateration] [--quick]
+Usage: tools/tune_baselines.py --out DIR [--seeds 1,2] [--estimators pf,eskf,multilateration,pf_sir] [--quick]
+(pf: the default rao_blackwellized model; pf_sir: the plain bootstrap filter, model=sir.)
 """
 import argparse
 import itertools
@@ -21,20 +22,24 @@ BUILD = os.environ.get("TIL_BUILD_DIR", os.path.join(ROOT, "build"))
 TOOL = os.path.join(BUILD, "devel", "lib", "toa_imu_localization", "offline_run")
 
 GRIDS = {
-    "pf": {"particles": [500, 1000, 2000], "gyro_noise": [0.02, 0.05], "acc_noise": [0.1, 0.3],
+    # The default model (rao_blackwellized); --estimators pf_sir sweeps the plain bootstrap filter.
+    "pf": {"particles": [250, 1000, 2000], "gyro_noise": [0.005, 0.02, 0.05], "acc_noise": [0.1, 0.3, 1.0],
            "range_sigma_scale": [1.0, 2.0, 3.0]},
+    "pf_sir": {"model": ["sir"], "particles": [500, 1000, 2000], "gyro_noise": [0.02, 0.05], "acc_noise": [0.1, 0.3],
+               "range_sigma_scale": [1.0, 2.0, 3.0]},
     "eskf": {"acc_noise_scale": [1, 3, 10, 30], "gyro_noise_scale": [1, 3, 10], "range_sigma_scale": [1.0, 1.5, 2.0]},
     "multilateration": {"max_condition": [1e3, 1e4, 1e6], "max_chi2_per_dof": [0, 9, 25]},
 }
 QUICK = {
     "pf": {"particles": [300], "gyro_noise": [0.05], "range_sigma_scale": [2.0]},
+    "pf_sir": {"model": ["sir"], "particles": [300], "gyro_noise": [0.05], "range_sigma_scale": [2.0]},
     "eskf": {"acc_noise_scale": [1, 10]},
     "multilateration": {"max_condition": [1e6]},
 }
 
 
 def run(est, settings, seed, out, duration):
-    cmd = [TOOL, "--estimator", est, "--scenario", "mmmagic_indoor_los", "--mode", "paper", "--num-bs", "5",
+    cmd = [TOOL, "--estimator", est.split("_")[0], "--scenario", "mmmagic_indoor_los", "--mode", "paper", "--num-bs", "5",
            "--seed", str(seed), "--out", out, "--quiet"]
     if duration:
         cmd += ["--duration", str(duration)]
@@ -53,6 +58,8 @@ def main():
     ap.add_argument("--estimators", default="pf,eskf,multilateration")
     ap.add_argument("--duration", type=float, default=0.0, help="seconds of flight (0: all 90 s)")
     ap.add_argument("--quick", action="store_true", help="tiny grids, 20 s of flight (for tests)")
+    ap.add_argument("--grid", default="", help='JSON object replacing the grid of every estimator swept, e.g. '
+                    '\'{"particles": [1000], "gyro_noise": [0.05, 0.1]}\' (a refinement around a first sweep\'s best)')
     a = ap.parse_args()
     if not os.path.exists(TOOL):
         sys.exit("tune_baselines: %s is missing (build offline_run first)" % TOOL)
@@ -64,7 +71,9 @@ def main():
           "Synthetic flight (seeds %s), 5 BSs, mmMAGIC TOA ranges (paper mode)%s; ATE unaligned [m]; mean over seeds."
           % (a.seeds, ", %g s" % duration if duration else ", 90 s"), ""]
     for est in a.estimators.split(","):
-        grid = (QUICK if a.quick else GRIDS)[est]
+        grid = json.loads(a.grid) if a.grid else (QUICK if a.quick else GRIDS)[est]
+        if est == "pf_sir" and a.grid:
+            grid = dict({"model": ["sir"]}, **grid)
         keys = list(grid)
         rows = []
         for values in itertools.product(*[grid[k] for k in keys]):

@@ -36,9 +36,9 @@ std::vector<std::string> PfParams::validate() const {
   } catch (const std::exception& e) {
     p.push_back(e.what());
   }
+  if (model != "rao_blackwellized" && model != "sir")
+    p.push_back("model must be rao_blackwellized or sir, got '" + model + "'");
   if (particles < 1) p.push_back("particles must be >= 1");
-  // Known defect: the KLD-sampling path (kldResample) does not terminate in a test run; refused until fixed.
-  if (adaptive) p.push_back("adaptive (KLD-sampling) is disabled: known defect, it does not terminate (docs/baselines.md)");
   if (!(beta >= 0.0 && beta <= 1.0)) p.push_back("beta must be in [0, 1]");
   auto positive = [&](double v, const char* name) {
     if (!(v > 0.0) || !std::isfinite(v)) p.push_back(std::string(name) + " must be positive and finite");
@@ -85,15 +85,28 @@ class PfCloud : public mrpt::bayes::CParticleFilterData<PfParticle, particle_sto
     auto& rng = owner_->rng_;
     std::normal_distribution<double> N01(0.0, 1.0);
     auto nvec = [&]() { return Vec3(N01(rng), N01(rng), N01(rng)); };
+    const bool rb = owner_->rao_blackwellized_;
     // 1) Propagation with the preintegrated IMU increments (each particle with its own bias) + process noise.
     if (pim && pim->deltaT() > 0.0) {
       const double dt = pim->deltaT();
-      const double sa = P.acc_noise / std::sqrt(dt);  // std of the interval-constant white acceleration
-      const double saz = (P.acc_noise_z < 0.0 ? P.acc_noise : P.acc_noise_z) / std::sqrt(dt);
+      const double sa = P.acc_noise / std::sqrt(dt);  // std of the interval-constant white acceleration (sir)
+      const double qa = P.acc_noise * P.acc_noise;
+      const double qaz = P.acc_noise_z < 0.0 ? qa : P.acc_noise_z * P.acc_noise_z;
+      const double saz = std::sqrt(qaz / dt);
       const double sth = P.gyro_noise * std::sqrt(dt);
       const double syaw = P.yaw_noise * std::sqrt(dt);
       const double sbg = P.gyro_bias_rw * std::sqrt(dt), sba = P.acc_bias_rw * std::sqrt(dt);
       const double sp = P.pos_jitter * std::sqrt(dt);
+      // rao_blackwellized: the white-acceleration covariance (continuous white noise integrated over dt, per world
+      // axis), the accelerometer bias random walk and the position jitter.
+      Mat9 Q = Mat9::Zero();
+      const Vec3 q(qa, qa, qaz);
+      for (int k = 0; k < 3; ++k) {
+        Q(k, k) = q(k) * dt * dt * dt / 3.0 + sp * sp;
+        Q(k, 3 + k) = Q(3 + k, k) = q(k) * dt * dt / 2.0;
+        Q(3 + k, 3 + k) = q(k) * dt;
+        Q(6 + k, 6 + k) = sba * sba;
+      }
       for (auto& part : m_particles) {
         PfParticle& x = part.d;
         Vec6 b;
@@ -101,37 +114,69 @@ class PfCloud : public mrpt::bayes::CParticleFilterData<PfParticle, particle_sto
         Pose3 Tj;
         Vec3 vj;
         pim->predict(Pose3{x.R, x.p}, x.v, b, &Tj, &vj);
-        Vec3 a = nvec();
-        a.x() *= sa;
-        a.y() *= sa;
-        a.z() *= saz;
-        x.p = Tj.p_body_in_world + 0.5 * a * dt * dt + sp * nvec();
-        x.v = vj + a * dt;
+        if (rb) {
+          Mat9 F = Mat9::Identity();
+          F.block<3, 3>(0, 3) = dt * Mat3::Identity();
+          F.block<3, 3>(0, 6) = x.R * pim->dP_dba();
+          F.block<3, 3>(3, 6) = x.R * pim->dV_dba();
+          x.P = F * x.P * F.transpose() + Q;
+          x.P = 0.5 * (x.P + x.P.transpose());
+          x.p = Tj.p_body_in_world;
+          x.v = vj;
+        } else {
+          Vec3 a = nvec();
+          a.x() *= sa;
+          a.y() *= sa;
+          a.z() *= saz;
+          x.p = Tj.p_body_in_world + 0.5 * a * dt * dt + sp * nvec();
+          x.v = vj + a * dt;
+          x.ba += sba * nvec();
+        }
         x.R = so3::Exp(Vec3(0.0, 0.0, syaw * N01(rng))) * Tj.R_world_body * so3::Exp(sth * nvec());
         x.bg += sbg * nvec();
-        x.ba += sba * nvec();
       }
     }
-    // 2) Weighting by the TOA range likelihood (robust floor), in MRPT's log-weights.
+    // 2) Weighting by the TOA range likelihood (robust floor), in MRPT's log-weights; rao_blackwellized: each
+    //    range also updates the particle's EKF (scalar update, Joseph form).
     collapsed = false;
     kld_resampled = false;
     if (!ranges || ranges->empty()) return;
-    const double floor_ll = -0.5 * P.likelihood_floor_sigmas * P.likelihood_floor_sigmas;
-    std::vector<std::tuple<Vec3, double, double>> obs;  // bs, range, sigma
-    for (const auto& r : *ranges) obs.emplace_back(owner_->stations().at(r.bs_id), r.range_m, r.sigma_m * P.range_sigma_scale);
-    double best = -std::numeric_limits<double>::infinity();
+    const double floor2 = P.likelihood_floor_sigmas * P.likelihood_floor_sigmas;
+    std::vector<std::tuple<Vec3, double, double>> obs;  // bs, range, sigma^2
+    for (const auto& r : *ranges) {
+      const double sig = r.sigma_m * P.range_sigma_scale;
+      obs.emplace_back(owner_->stations().at(r.bs_id), r.range_m, sig * sig);
+    }
     std::vector<double> ll(m_particles.size());
+    bool any_inlier = false;
     for (size_t i = 0; i < m_particles.size(); ++i) {
+      PfParticle& x = m_particles[i].d;
       double s = 0.0;
-      for (const auto& [bs, r, sig] : obs) {
-        const double e = (r - (m_particles[i].d.p - bs).norm()) / sig;
-        s += std::max(-0.5 * e * e, floor_ll);
+      for (const auto& [bs, r, var] : obs) {
+        const Vec3 d = x.p - bs;
+        const double h = d.norm();
+        const Vec3 u = h > 1e-9 ? Vec3(d / h) : Vec3::UnitX();
+        const Vec9 PHt = x.P.leftCols<3>() * u;  // P H^T, H = [u^T 0 0]
+        const double S = u.dot(PHt.head<3>()) + var;
+        const double y = r - h, e2 = y * y / S;
+        if (e2 > floor2) {
+          s += -0.5 * floor2 - 0.5 * std::log(S);
+          continue;
+        }
+        any_inlier = true;
+        s += -0.5 * e2 - 0.5 * std::log(S);
+        if (!rb) continue;
+        const Vec9 K = PHt / S;
+        x.p += K.head<3>() * y;
+        x.v += K.segment<3>(3) * y;
+        x.ba += K.tail<3>() * y;
+        x.P -= K * PHt.transpose();  // (I - K H) P = P - K (P H^T)^T
+        x.P = 0.5 * (x.P + x.P.transpose());
       }
       ll[i] = s;
-      best = std::max(best, s);
     }
-    if (best <= floor_ll * double(obs.size()) + 1e-9) {
-      collapsed = true;  // every likelihood is at the floor: the epoch carries no information
+    if (!any_inlier) {
+      collapsed = true;  // every range is beyond the floor for every particle: the epoch carries no information
       return;
     }
     for (size_t i = 0; i < m_particles.size(); ++i) m_particles[i].log_w += opt.powFactor * ll[i];
@@ -145,11 +190,18 @@ class PfCloud : public mrpt::bayes::CParticleFilterData<PfParticle, particle_sto
     const PfParams& P = owner_->p_;
     std::vector<double> logw(m_particles.size());
     for (size_t i = 0; i < m_particles.size(); ++i) logw[i] = m_particles[i].log_w;
+    // Draws in batches of the current count M: MRPT 2.5's computeResampling fills a uniform-draw vector of
+    // M + 1 entries and reads past it when asked for more than M + 1 indices (it can then loop forever).
     std::vector<size_t> draws;
-    computeResampling(CParticleFilter::prMultinomial, logw, draws, size_t(P.kld_max_particles));
-    // computeResampling returns sorted indices for some schemes: shuffle deterministically so that the stopping
-    // rule sees a random order of the draws.
-    std::shuffle(draws.begin(), draws.end(), owner_->rng_);
+    while (draws.size() < size_t(P.kld_max_particles)) {
+      std::vector<size_t> batch;
+      computeResampling(CParticleFilter::prMultinomial, logw, batch, 0);
+      // multinomial draws come out sorted: shuffle (deterministically) so that the stopping rule below sees the
+      // draws in random order.
+      std::shuffle(batch.begin(), batch.end(), owner_->rng_);
+      draws.insert(draws.end(), batch.begin(), batch.end());
+    }
+    draws.resize(size_t(P.kld_max_particles));
     std::set<std::tuple<long, long, long>> bins;
     std::vector<size_t> keep;
     for (size_t idx : draws) {
@@ -173,7 +225,8 @@ class PfCloud : public mrpt::bayes::CParticleFilterData<PfParticle, particle_sto
   ParticleFilter* owner_;
 };
 
-ParticleFilter::ParticleFilter(const PfParams& p) : EpochFilterBase(p.input), p_(p), rng_(p.seed) {
+ParticleFilter::ParticleFilter(const PfParams& p)
+    : EpochFilterBase(p.input), p_(p), rao_blackwellized_(p.model == "rao_blackwellized"), rng_(p.seed) {
   const auto problems = p_.validate();
   if (!problems.empty()) {
     std::string msg = "invalid particle filter parameters:";
@@ -188,12 +241,22 @@ ParticleFilter::~ParticleFilter() = default;
 void ParticleFilter::spread(const pipeline::NavState& c, double sp, double sv, double sr, double sbg, double sba) {
   std::normal_distribution<double> N01(0.0, 1.0);
   auto nvec = [&]() { return Vec3(N01(rng_), N01(rng_), N01(rng_)); };
+  Mat9 P0 = Mat9::Zero();
+  P0.diagonal() << Vec3::Constant(sp * sp), Vec3::Constant(sv * sv), Vec3::Constant(sba * sba);
   for (auto& part : cloud_->m_particles) {
-    part.d.p = c.pose.p_body_in_world + sp * nvec();
-    part.d.v = c.v_world + sv * nvec();
     part.d.R = c.pose.R_world_body * so3::Exp(sr * nvec());
     part.d.bg = c.bias.head<3>() + sbg * nvec();
-    part.d.ba = c.bias.tail<3>() + sba * nvec();
+    if (rao_blackwellized_) {  // the linear part is a Gaussian per particle: same mean, covariance P0
+      part.d.p = c.pose.p_body_in_world;
+      part.d.v = c.v_world;
+      part.d.ba = c.bias.tail<3>();
+      part.d.P = P0;
+    } else {
+      part.d.p = c.pose.p_body_in_world + sp * nvec();
+      part.d.v = c.v_world + sv * nvec();
+      part.d.ba = c.bias.tail<3>() + sba * nvec();
+      part.d.P.setZero();
+    }
     part.log_w = 0.0;
   }
 }
@@ -306,9 +369,19 @@ std::optional<pipeline::NavState> ParticleFilter::step(double t, const std::vect
         // at the initial 0.01 rad made the re-initialised cloud drift away again on some seeds).
         std::normal_distribution<double> N01(0.0, 1.0);
         auto nvec = [&]() { return Vec3(N01(rng_), N01(rng_), N01(rng_)); };
+        const double rp = grow * p_.reinit_pos_sigma_m, rv = grow * p_.reinit_vel_sigma_mps;
         for (auto& part : cloud_->m_particles) {
-          part.d.p = c.pose.p_body_in_world + grow * p_.reinit_pos_sigma_m * nvec();
-          part.d.v = c.v_world + grow * p_.reinit_vel_sigma_mps * nvec();
+          if (rao_blackwellized_) {  // same mean, widened position / velocity covariance, decorrelated
+            part.d.p = c.pose.p_body_in_world;
+            part.d.v = c.v_world;
+            const Mat3 Pbb = part.d.P.block<3, 3>(6, 6);
+            part.d.P.setZero();
+            part.d.P.diagonal().head<6>() << Vec3::Constant(rp * rp), Vec3::Constant(rv * rv);
+            part.d.P.block<3, 3>(6, 6) = Pbb;
+          } else {
+            part.d.p = c.pose.p_body_in_world + rp * nvec();
+            part.d.v = c.v_world + rv * nvec();
+          }
           part.log_w = 0.0;
         }
         consecutive_collapses_ = 0;

@@ -97,6 +97,7 @@ Setters pfSetters(baseline::PfParams& P) {
   TIL_NUM(P, reinit_vel_sigma_mps);
   TIL_NUM(P, reinit_after_collapses);
   s["resampling"] = [p = &P](const std::string& v) { p->resampling = v; };
+  s["model"] = [p = &P](const std::string& v) { p->model = v; };
   s["adaptive"] = [p = &P](const std::string& v) {
     if (v == "true" || v == "1") p->adaptive = true;
     else if (v == "false" || v == "0") p->adaptive = false;

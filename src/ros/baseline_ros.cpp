@@ -24,7 +24,8 @@ struct StateCov {
 };
 
 // The PF: the weighted sample covariance of the particles about the weighted mean, attitude deviations
-// Log(R_mean^T R_i) (body frame, the same convention as the graph's tangent).
+// Log(R_mean^T R_i) (body frame, the same convention as the graph's tangent), plus the weighted mean of the
+// particles' own position / velocity covariances (rao_blackwellized; law of total covariance).
 StateCov particleSpread(const baseline::ParticleFilter& pf, const pipeline::NavState& m) {
   const auto ps = pf.particles();
   const auto w = pf.weights();
@@ -34,8 +35,9 @@ StateCov particleSpread(const baseline::ParticleFilter& pf, const pipeline::NavS
     Vec6 d;
     d << so3::Log(m.pose.R_world_body.transpose() * ps[i].R), ps[i].p - m.pose.p_body_in_world;
     c += w[i] * d * d.transpose();
+    c.block<3, 3>(3, 3) += w[i] * ps[i].P.block<3, 3>(0, 0);
     const Vec3 dv = ps[i].v - m.v_world;
-    cv += w[i] * dv * dv.transpose();
+    cv += w[i] * (dv * dv.transpose() + ps[i].P.block<3, 3>(3, 3));
   }
   StateCov out;
   out.pose = c;

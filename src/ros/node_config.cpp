@@ -198,6 +198,7 @@ std::vector<std::string> BaselineNodeConfig::read(ParamReader& r, const std::str
     auto& p = pf;
     r.get("particles", &p.particles);
     r.get("resampling", &p.resampling);
+    r.get("model", &p.model);
     r.get("beta", &p.beta);
     r.get("pow_factor", &p.pow_factor);
     r.get("adaptive", &p.adaptive);

@@ -1,17 +1,32 @@
 /// @file particle_filter.h
 /// @brief 3D IMU-driven particle filter on MRPT's particle-filter machinery (mrpt::bayes, MRPT 2.5).
 ///
-/// Particle state: position, velocity, attitude, gyro and accel biases. Per epoch (the 10 Hz grid):
+/// Two particle models (`model`):
+///  - rao_blackwellized (default): a marginalised particle filter (Schoen, Gustafsson, Nordlund, "Marginalized
+///    particle filters for mixed linear/nonlinear state-space models", IEEE TSP 2005). Each particle samples the
+///    attitude and the gyro bias, which make the model nonlinear, and carries a Gaussian (mean, 9x9 covariance)
+///    over position, velocity and accelerometer bias, which are linear given the attitude: an EKF per particle.
+///    The ranges update each particle's EKF (sequentially, relinearised after each range) and weigh the particle by
+///    their marginal likelihood N(r; ||p - b||, u^T P_pp u + s^2), so position uncertainty is handled analytically
+///    and the weights are far less peaked than a point-particle likelihood with centimetre sigmas.
+///  - sir: the plain bootstrap filter over the full 16-D state (every component sampled, each particle a point).
+/// Per epoch (the 10 Hz grid):
 ///  - propagation: the epoch's IMU samples are preintegrated once (backend::Preintegration, Forster et al. 2017)
 ///    and every particle is moved with its own bias (first-order bias correction, Forster eq. (44)); process noise:
-///    white acceleration (world, density acc_noise) integrated over the interval (dv = a dt, dp = a dt^2 / 2),
-///    attitude noise (body, density gyro_noise), bias random walks, optional position jitter;
-///  - weighting (epochs with ranges): log w += powFactor * sum_k max(-1/2 ((r_k - ||p - b_k||) / s_k)^2,
-///    -1/2 floor^2), s_k = sigma_k * range_sigma_scale: the TOA Gaussian likelihood with each measurement's sigma and
-///    a likelihood floor at `likelihood_floor_sigmas` (a robust Gaussian + uniform outlier mixture);
+///    white acceleration (world, density acc_noise; sir: sampled as an interval-constant acceleration,
+///    rao_blackwellized: its covariance, Qpp = q dt^3/3, Qpv = q dt^2/2, Qvv = q dt), attitude noise (body, density
+///    gyro_noise, optional heading noise yaw_noise), bias random walks, optional position jitter; the per-particle
+///    EKF propagates with F = d(p_j, v_j, ba)/d(p_i, v_i, ba) = [I dt.I R_i.dP/dba; 0 I R_i.dV/dba; 0 0 I];
+///  - weighting (epochs with ranges): log w += powFactor * sum_k max(-1/2 e_k^2 - 1/2 log S_k,
+///    -1/2 floor^2 - 1/2 log S_k), e_k = (r_k - ||p - b_k||) / sqrt(S_k), S_k = u^T P_pp u + (sigma_k *
+///    range_sigma_scale)^2 (sir: P = 0): the TOA Gaussian likelihood with each measurement's sigma and a
+///    likelihood floor at `likelihood_floor_sigmas` (a robust Gaussian + uniform outlier mixture); a range beyond
+///    the floor does not update that particle's EKF;
 ///  - resampling: mrpt::bayes::CParticleFilter::executeOn with MRPT's schemes (multinomial, residual, stratified,
 ///    systematic) when ESS < BETA, or, with adaptiveSampleSize, KLD-sampling (Fox, "Adapting the sample size in
-///    particle filters through KLD-sampling", IJRR 2003) over a position grid, drawn with MRPT's computeResampling.
+///    particle filters through KLD-sampling", IJRR 2003) over a position grid, drawn with MRPT's computeResampling
+///    in batches of the current particle count (MRPT 2.5's computeResampling reads past its uniform-draw vector,
+///    and can loop forever, when asked for more indices than there are particles + 1).
 /// MRPT API used (docs: https://docs.mrpt.org/reference/latest/group_mrpt_bayes_grp.html): a particle list type from
 /// CParticleFilterData<T, VALUE> + CParticleFilterDataImpl (weights, ESS, substitution), our own override of
 /// CParticleFilterCapable::prediction_and_update_pfStandardProposal, CParticleFilter::executeOn with the action and
@@ -41,6 +56,7 @@ namespace baseline {
 
 struct PfParams {
   EpochInputParams input;
+  std::string model = "rao_blackwellized";  ///< rao_blackwellized | sir (see the file comment)
   int particles = 1000;                 ///< initial (and, without adaptive sizing, constant) particle count
   std::string resampling = "systematic";  ///< multinomial | residual | stratified | systematic (MRPT's schemes)
   double beta = 0.5;                    ///< resample when ESS (0..1) < beta (MRPT's BETA)
@@ -74,9 +90,10 @@ struct PfParams {
 };
 
 struct PfParticle {
-  Vec3 p = Vec3::Zero(), v = Vec3::Zero();
+  Vec3 p = Vec3::Zero(), v = Vec3::Zero();  ///< rao_blackwellized: the means of the particle's EKF
   Mat3 R = Mat3::Identity();
-  Vec3 bg = Vec3::Zero(), ba = Vec3::Zero();
+  Vec3 bg = Vec3::Zero(), ba = Vec3::Zero();  ///< ba: rao_blackwellized, the EKF mean
+  Mat9 P = Mat9::Zero();  ///< covariance of [p, v, ba] (rao_blackwellized; zero for sir)
 };
 
 class PfCloud;  // the MRPT-capable particle set (particle_filter.cpp)
@@ -102,6 +119,7 @@ class ParticleFilter : public EpochFilterBase {
   friend class PfCloud;
   void spread(const pipeline::NavState& c, double sp, double sv, double sr, double sbg, double sba);
   PfParams p_;
+  bool rao_blackwellized_;
   std::unique_ptr<PfCloud> cloud_;
   std::mt19937_64 rng_;
   pipeline::NavState mean_;

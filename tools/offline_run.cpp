@@ -48,6 +48,8 @@ Options:
                       3gpp_38901_indoor_los or mmmagic_indoor_los (config/scenarios/NAME.yaml)
   --mode paper|refined  TOA detector with --scenario (default paper)
   --duration S        use only the first S seconds of the flight (default: all)
+  --imu-noise-scale X synthetic flight only: its IMU white noise and bias random walks are X times the ADIS16448
+                      densities (default 1; the estimators keep their own noise settings)
   --relin-threshold X relinearisation threshold of the smoother (default 0.1)
   --integration-sigma X  IMU integration uncertainty density (default 1e-4)
   --estimator NAME    graph (default), pf (MRPT particle filter), eskf (error-state Kalman filter),
@@ -66,6 +68,7 @@ struct Args {
   double sigma = 0.18;
   unsigned long long seed = 1;
   double duration = 0.0;
+  double imu_noise_scale = 1.0;
   double relin = 0.1;
   double integration_sigma = 1e-4;
   bool batch_check = false, quiet = false;
@@ -114,6 +117,7 @@ Args parse(int argc, char** argv) {
       a.mode = val();
       if (a.mode != "paper" && a.mode != "refined") usageError("--mode must be paper or refined");
     } else if (f == "--duration") a.duration = toDouble(f, val());
+    else if (f == "--imu-noise-scale") a.imu_noise_scale = toDouble(f, val());
     else if (f == "--relin-threshold") a.relin = toDouble(f, val());
     else if (f == "--integration-sigma") a.integration_sigma = toDouble(f, val());
     else if (f == "--estimator") {
@@ -349,11 +353,18 @@ int main(int argc, char** argv) {
     if (a.data.empty()) {
       synthetic::FlightOptions fo;
       fo.seed = a.seed;
+      if (!(a.imu_noise_scale > 0.0) || !std::isfinite(a.imu_noise_scale))
+        throw std::invalid_argument("--imu-noise-scale must be positive and finite");
+      fo.noise.gyro_noise_density *= a.imu_noise_scale;
+      fo.noise.acc_noise_density *= a.imu_noise_scale;
+      fo.noise.gyro_random_walk *= a.imu_noise_scale;
+      fo.noise.acc_random_walk *= a.imu_noise_scale;
       const auto flight = synthetic::generateFlight(fo);
       synthetic::writeFlight(a.out + "/data", flight);
       data = flight.dataset;
       data_desc = "synthetic flight (seed " + std::to_string(a.seed) + ", " + a.out + "/data)";
     } else {
+      if (a.imu_noise_scale != 1.0) throw std::invalid_argument("--imu-noise-scale applies to the synthetic flight only");
       data = loadDataset(a.data);
       data_desc = a.data;
     }

@@ -38,9 +38,9 @@ QUICK = {
 }
 
 
-def run(est, settings, seed, out, duration):
+def run(est, settings, seed, out, duration, imu_noise_scale=1.0):
     cmd = [TOOL, "--estimator", est.split("_")[0], "--scenario", "mmmagic_indoor_los", "--mode", "paper", "--num-bs", "5",
-           "--seed", str(seed), "--out", out, "--quiet"]
+           "--seed", str(seed), "--out", out, "--quiet", "--imu-noise-scale", str(imu_noise_scale)]
     if duration:
         cmd += ["--duration", str(duration)]
     for k, v in settings.items():
@@ -58,18 +58,23 @@ def main():
     ap.add_argument("--estimators", default="pf,eskf,multilateration")
     ap.add_argument("--duration", type=float, default=0.0, help="seconds of flight (0: all 90 s)")
     ap.add_argument("--quick", action="store_true", help="tiny grids, 20 s of flight (for tests)")
+    ap.add_argument("--imu-noise-scales", default="1",
+                    help="comma list: each setting also runs on flights whose IMU noise and bias random walks are "
+                    "this many times the ADIS16448 densities (a real airframe's vibration); ATE mean over all")
     ap.add_argument("--grid", default="", help='JSON object replacing the grid of every estimator swept, e.g. '
                     '\'{"particles": [1000], "gyro_noise": [0.05, 0.1]}\' (a refinement around a first sweep\'s best)')
     a = ap.parse_args()
     if not os.path.exists(TOOL):
         sys.exit("tune_baselines: %s is missing (build offline_run first)" % TOOL)
     seeds = [int(s) for s in a.seeds.split(",")]
+    scales = [float(s) for s in a.imu_noise_scales.split(",")]
     duration = 20.0 if a.quick and not a.duration else a.duration
     os.makedirs(a.out, exist_ok=True)
     results = {}
     md = ["# Baseline tuning sweep", "",
-          "Synthetic flight (seeds %s), 5 BSs, mmMAGIC TOA ranges (paper mode)%s; ATE unaligned [m]; mean over seeds."
-          % (a.seeds, ", %g s" % duration if duration else ", 90 s"), ""]
+          "Synthetic flight (seeds %s; IMU noise x %s), 5 BSs, mmMAGIC TOA ranges (paper mode)%s; ATE unaligned [m]; "
+          "mean over seeds and IMU noise scales (per run: scale-major, seed-minor)."
+          % (a.seeds, a.imu_noise_scales, ", %g s" % duration if duration else ", 90 s"), ""]
     for est in a.estimators.split(","):
         grid = json.loads(a.grid) if a.grid else (QUICK if a.quick else GRIDS)[est]
         if est == "pf_sir" and a.grid:
@@ -79,9 +84,11 @@ def main():
         for values in itertools.product(*[grid[k] for k in keys]):
             settings = dict(zip(keys, values))
             per_seed = []
-            for seed in seeds:
-                out = os.path.join(a.out, "runs", est, "_".join("%s%s" % kv for kv in settings.items()), "seed%d" % seed)
-                per_seed.append(run(est, settings, seed, out, duration))
+            for scale in scales:
+                for seed in seeds:
+                    out = os.path.join(a.out, "runs", est, "_".join("%s%s" % kv for kv in settings.items()),
+                                       "seed%d_imu%g" % (seed, scale))
+                    per_seed.append(run(est, settings, seed, out, duration, scale))
             ates = [r["ate_m"] for r in per_seed if r["ate_m"] is not None]
             row = {"settings": settings, "runs": per_seed,
                    "ate_mean_m": statistics.mean(ates) if ates else None,
@@ -103,7 +110,7 @@ def main():
                 r["ate_online_mean_m"], r["mean_ms"], r["p95_ms"], r["cpu_s"]))
         md.append("")
         print("best %s: %s, ATE %s" % (est, rows[0]["settings"], rows[0]["ate_mean_m"]), flush=True)
-    json.dump({"seeds": seeds, "duration_s": duration, "results": results}, open(os.path.join(a.out, "tuning.json"), "w"),
+    json.dump({"seeds": seeds, "imu_noise_scales": scales, "duration_s": duration, "results": results}, open(os.path.join(a.out, "tuning.json"), "w"),
               indent=1)
     open(os.path.join(a.out, "tuning.md"), "w").write("\n".join(md) + "\n")
     print("written: %s, %s" % (os.path.join(a.out, "tuning.json"), os.path.join(a.out, "tuning.md")))

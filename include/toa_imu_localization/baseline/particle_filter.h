@@ -66,7 +66,8 @@ struct PfParams {
   double kld_epsilon = 0.05, kld_z = 2.326;  ///< KLD error bound and upper (1 - delta) normal quantile (delta 0.01)
   int kld_min_particles = 200, kld_max_particles = 5000;
   // Process noise densities.
-  double acc_noise = 0.3;               ///< white acceleration, horizontal (world x, y) [m/s^2/sqrt(Hz)]
+  double acc_noise = 0.3;               ///< white acceleration, horizontal (world x, y) [m/s^2/sqrt(Hz)] (tuned,
+                                        ///< docs/baselines.md)
   double acc_noise_z = -1.0;            ///< white acceleration, vertical [m/s^2/sqrt(Hz)] (< 0: acc_noise); the
                                         ///< ranges constrain z weakly (stations and drone nearly coplanar)
   double gyro_noise = 0.05;             ///< attitude noise, body frame (tilts and yaw) [rad/s/sqrt(Hz)]: far above

@@ -137,7 +137,7 @@ class PfCloud : public mrpt::bayes::CParticleFilterData<PfParticle, particle_sto
       }
     }
     // 2) Weighting by the TOA range likelihood (robust floor), in MRPT's log-weights; rao_blackwellized: each
-    //    range also updates the particle's EKF (scalar update, Joseph form).
+    //    range also updates the particle's EKF (sequential scalar updates, relinearised after each).
     collapsed = false;
     kld_resampled = false;
     if (!ranges || ranges->empty()) return;
@@ -148,38 +148,33 @@ class PfCloud : public mrpt::bayes::CParticleFilterData<PfParticle, particle_sto
       obs.emplace_back(owner_->stations().at(r.bs_id), r.range_m, sig * sig);
     }
     std::vector<double> ll(m_particles.size());
-    // Returns whether any range was within the floor for any particle (only those update the particles' EKFs).
-    auto weigh = [&]() {
-      bool any_inlier = false;
-      for (size_t i = 0; i < m_particles.size(); ++i) {
-        PfParticle& x = m_particles[i].d;
-        double s = 0.0;
-        for (const auto& [bs, r, var] : obs) {
-          const Vec3 d = x.p - bs;
-          const double h = d.norm();
-          const Vec3 u = h > 1e-9 ? Vec3(d / h) : Vec3::UnitX();
-          const Vec9 PHt = x.P.leftCols<3>() * u;  // P H^T, H = [u^T 0 0]
-          const double S = u.dot(PHt.head<3>()) + var;
-          const double y = r - h, e2 = y * y / S;
-          if (e2 > floor2) {
-            s += -0.5 * floor2 - 0.5 * std::log(S);
-            continue;
-          }
-          any_inlier = true;
-          s += -0.5 * e2 - 0.5 * std::log(S);
-          if (!rb) continue;
-          const Vec9 K = PHt / S;
-          x.p += K.head<3>() * y;
-          x.v += K.segment<3>(3) * y;
-          x.ba += K.tail<3>() * y;
-          x.P -= K * PHt.transpose();  // (I - K H) P = P - K (P H^T)^T
-          x.P = 0.5 * (x.P + x.P.transpose());
+    bool any_inlier = false;  // any range within the floor for any particle (only those update the EKFs)
+    for (size_t i = 0; i < m_particles.size(); ++i) {
+      PfParticle& x = m_particles[i].d;
+      double s = 0.0;
+      for (const auto& [bs, r, var] : obs) {
+        const Vec3 d = x.p - bs;
+        const double h = d.norm();
+        const Vec3 u = h > 1e-9 ? Vec3(d / h) : Vec3::UnitX();
+        const Vec9 PHt = x.P.leftCols<3>() * u;  // P H^T, H = [u^T 0 0]
+        const double S = u.dot(PHt.head<3>()) + var;
+        const double y = r - h, e2 = y * y / S;
+        if (e2 > floor2) {
+          s += -0.5 * floor2 - 0.5 * std::log(S);
+          continue;
         }
-        ll[i] = s;
+        any_inlier = true;
+        s += -0.5 * e2 - 0.5 * std::log(S);
+        if (!rb) continue;
+        const Vec9 K = PHt / S;
+        x.p += K.head<3>() * y;
+        x.v += K.segment<3>(3) * y;
+        x.ba += K.tail<3>() * y;
+        x.P -= K * PHt.transpose();  // (I - K H) P = P - K (P H^T)^T
+        x.P = 0.5 * (x.P + x.P.transpose());
       }
-      return any_inlier;
-    };
-    const bool any_inlier = weigh();
+      ll[i] = s;
+    }
     if (!any_inlier) {
       collapsed = true;  // every range is beyond the floor for every particle: the epoch carries no information
       return;

@@ -1,11 +1,11 @@
 # eskf_node parameters (private namespace). Every key is optional; the value shown is the default.
 # Units in [brackets], defaults after them. Unknown keys and wrong types stop the node with the list of every bad parameter.
 # --- error-state Kalman filter (baseline::EskfParams, include/toa_imu_localization/baseline/eskf.h) ---
-acc_noise_scale: 10.0          # process noise = acc_noise_density x this [-] [10, tuned]
+acc_noise_scale: 50.0          # process noise = acc_noise_density x this [-] [50, tuned]
 gyro_noise_scale: 1.0          # process noise = gyro_noise_density x this [-] [1]
 acc_rw_scale: 1.0              # accelerometer bias walk = acc_random_walk x this [-] [1]
 gyro_rw_scale: 1.0             # gyro bias walk = gyro_random_walk x this [-] [1]
-range_sigma_scale: 2.0         # measurement sigma = range sigma x this [-] [2.0, tuned]
+range_sigma_scale: 1.0         # measurement sigma = range sigma x this [-] [1.0, tuned]
 gate_chi2: 0.0                 # reject a range with normalised innovation^2 above this; 0: no gate [-] [0]
 init_pos_sigma_m: 0.01         # initial standard deviation: position [m] [0.01]
 init_vel_sigma_mps: 0.01       # velocity [m/s] [0.01]

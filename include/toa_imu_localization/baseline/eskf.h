@@ -22,11 +22,11 @@ namespace baseline {
 struct EskfParams {
   EpochInputParams input;
   // Process noise = sensor densities (input.imu) times these factors (tuned, docs/baselines.md).
-  double acc_noise_scale = 10.0;  // tuned (docs/baselines.md)
+  double acc_noise_scale = 50.0;  // tuned (docs/baselines.md)
   double gyro_noise_scale = 1.0;
   double acc_rw_scale = 1.0;
   double gyro_rw_scale = 1.0;
-  double range_sigma_scale = 2.0;   ///< measurement sigma = sigma of the range x this (tuned)
+  double range_sigma_scale = 1.0;   ///< measurement sigma = sigma of the range x this (tuned)
   double gate_chi2 = 0.0;           ///< reject a range whose normalised innovation^2 exceeds this (0: no gate)
   // Initial standard deviations (the graph's priors by default).
   double init_pos_sigma_m = 0.01, init_vel_sigma_mps = 0.01, init_rot_sigma_rad = 0.01;

@@ -14,8 +14,14 @@ til_build() {
     "$TIL_ROOT/scripts/install_deps" --no-venv >&2
   fi
   mkdir -p "$TIL_BUILD_DIR"
+  # ccache (when installed) with paths relative to the checkout: rebuilds and other checkouts reuse objects.
+  local launcher=()
+  if command -v ccache >/dev/null 2>&1; then
+    export CCACHE_BASEDIR="$TIL_ROOT"
+    launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+  fi
   if [ ! -f "$TIL_BUILD_DIR/CMakeCache.txt" ]; then
-    cmake -S "$TIL_ROOT" -B "$TIL_BUILD_DIR" -DCMAKE_BUILD_TYPE=Release \
+    cmake -S "$TIL_ROOT" -B "$TIL_BUILD_DIR" -DCMAKE_BUILD_TYPE=Release "${launcher[@]}" \
       -DCATKIN_DEVEL_PREFIX="$TIL_BUILD_DIR/devel" -DCATKIN_ENABLE_TESTING=OFF >"$TIL_BUILD_DIR/configure.log" 2>&1 \
       || { cat "$TIL_BUILD_DIR/configure.log" >&2; return 1; }
   fi

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/common/json_io.h"
 #include "toa_imu_localization/common/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
 #include "toa_imu_localization/eval/report.h"
@@ -156,34 +157,20 @@ Stats stats(std::vector<double> v) {
   return s;
 }
 
-std::string vec3json(const Vec3& v) {
-  std::ostringstream os;
-  os << std::setprecision(9) << "[" << v.x() << ", " << v.y() << ", " << v.z() << "]";
-  return os.str();
+Json v3(const Vec3& v) { return Json::array({jsonNumber(v.x()), jsonNumber(v.y()), jsonNumber(v.z())}); }
+
+// The evaluation record of one trajectory (eval::evaluationRecord, docs/evaluation.md): unaligned, nearest ground
+// truth in 20 ms; null without an estimate.
+Json evaluation(const Trajectory& est, const Trajectory& gt, bool has_orientation) {
+  if (est.empty()) return nullptr;
+  return eval::evaluationRecord(eval::evaluateTrajectory(est, gt, eval::EvaluationOptions{}), has_orientation);
 }
 
-
-std::string num(double x) {
-  if (!std::isfinite(x)) return "null";
-  std::ostringstream os;
-  os << std::setprecision(9) << x;
-  return os.str();
-}
-
-// The evaluation issue's metrics of one trajectory (docs/evaluation.md): unaligned, nearest ground truth in 20 ms.
-std::string evaluationJson(const Trajectory& est, const Trajectory& gt, bool has_orientation) {
-  if (est.empty()) return "null";
-  eval::EvaluationOptions eo;
-  const auto r = eval::evaluateTrajectory(est, gt, eo);
-  auto rot = [&](double x) { return has_orientation ? num(x) : std::string("null"); };
-  std::ostringstream js;
-  js << "{\"ate_m\": " << num(r.position.ate_rmse_m) << ", \"rmse_xyz_m\": " << vec3json(r.position.rmse_xyz_m)
-     << ", \"max_m\": " << num(r.position.max_m) << ", \"rot_rmse_deg\": " << rot(r.rotation.rmse_deg)
-     << ", \"rpe_consecutive\": {\"trans_m\": " << num(r.rpe_consecutive.rmse_trans_m)
-     << ", \"rot_deg\": " << rot(r.rpe_consecutive.rmse_rot_deg) << ", \"count\": " << r.rpe_consecutive.count
-     << "}, \"rpe_1s\": {\"trans_m\": " << num(r.rpe_delta.rmse_trans_m) << ", \"rot_deg\": "
-     << rot(r.rpe_delta.rmse_rot_deg) << ", \"count\": " << r.rpe_delta.count << "}, \"count\": " << r.count << "}";
-  return js.str();
+Json statsJson(const Stats& s, bool with_median = true) {
+  Json j{{"mean", jsonNumber(s.mean)}};
+  if (with_median) j["median"] = jsonNumber(s.median);
+  j["max"] = jsonNumber(s.max);
+  return j;
 }
 
 struct Usage {
@@ -199,19 +186,8 @@ Usage usage(int who) {
   return u;
 }
 
-std::string mapJson(const std::map<std::string, double>& m) {
-  std::ostringstream js;
-  js << "{";
-  bool first = true;
-  for (const auto& kv : m) {
-    js << (first ? "" : ", ") << "\"" << kv.first << "\": " << num(kv.second);
-    first = false;
-  }
-  js << "}";
-  return js.str();
-}
-
-// Everything an estimator run reports, in offline_run's metrics.json layout (the graph's keys, for any estimator).
+// Everything an estimator run reports, in offline_run's metrics.json layout (the graph's keys, for any estimator:
+// the smoother's own statistics stay zero for the baselines).
 struct RunReport {
   std::string estimator;
   Trajectory trajectory, online;
@@ -220,10 +196,16 @@ struct RunReport {
   std::map<std::string, double> diagnostics;
   bool has_orientation = true;
   size_t num_nodes = 0, num_range_factors = 0;
+  Stats reeliminated_groups, relinearized_variables;
+  int refine_iterations = 0;
+  double refine_ms = 0.0;
+  size_t updates_damped = 0, updates_failed = 0;
+  Json batch_check;  // the graph with --batch-check: status and differences; null otherwise
   Usage use;
-  std::string extra;  // more "key": value pairs (with leading ",\n  ")
+  Json extra = Json::object();  // more keys at the end (gtsam_factorization)
 };
 
+// Writes smoothed_tum.txt, online_tum.txt, metrics.json and timing.json of a run into a.out.
 void writeReport(const Args& a, const std::string& data_desc, const Trajectory& gt, const RunReport& r) {
   writeTum(a.out + "/smoothed_tum.txt", r.trajectory);
   writeTum(a.out + "/online_tum.txt", r.online);
@@ -232,66 +214,70 @@ void writeReport(const Args& a, const std::string& data_desc, const Trajectory& 
   if (!r.trajectory.empty()) es = eval::positionErrors(eval::associate(r.trajectory, gt, ao));
   if (!r.online.empty()) eo = eval::positionErrors(eval::associate(r.online, gt, ao));
   const Stats st = stats(r.update_ms);
-  std::ostringstream js;
-  js << std::setprecision(9) << "{\n";
-  js << "  \"estimator\": \"" << r.estimator << "\",\n";
-  js << "  \"data\": \"" << data_desc << "\",\n  \"num_bs\": " << a.num_bs << ",\n  \"range_sigma_m\": " << a.sigma
-     << ",\n  \"seed\": " << a.seed << ",\n";
-  js << "  \"range_source\": \"" << (a.scenario.empty() ? std::string("gaussian") : a.scenario + "/" + a.mode)
-     << "\",\n";
-  js << "  \"num_nodes\": " << r.num_nodes << ",\n  \"num_range_factors\": " << r.num_range_factors << ",\n";
   // An estimator that produced nothing beyond the given initial state (e.g. multilateration with too few BSs)
   // has no ATE: null, not the zero error of the initial state.
   const bool no_estimate = r.online.empty();
-  js << "  \"ate_smoothed_m\": " << num(no_estimate ? NAN : es.ate_rmse_m) << ",\n  \"ate_online_m\": "
-     << num(r.online.empty() ? NAN : eo.ate_rmse_m) << ",\n";
-  js << "  \"rmse_xyz_smoothed_m\": " << vec3json(es.rmse_xyz_m) << ",\n  \"rmse_xyz_online_m\": "
-     << vec3json(eo.rmse_xyz_m) << ",\n";
-  js << "  \"max_error_smoothed_m\": " << num(es.max_m) << ",\n";
-  js << "  \"timing_ms\": {\"mean\": " << st.mean << ", \"median\": " << st.median << ", \"p95\": " << st.p95
-     << ", \"max\": " << st.max << "},\n  \"timing_total_s\": " << st.total_s << ",\n";
-  js << "  \"reeliminated_groups\": {\"mean\": 0, \"median\": 0, \"max\": 0},\n  \"relinearized_variables\": "
-        "{\"mean\": 0, \"max\": 0},\n";
-  js << "  \"final_refinement\": {\"iterations\": 0, \"time_ms\": 0},\n";
-  js << "  \"updates_damped\": 0,\n  \"updates_failed\": 0,\n";
-  js << "  \"rejected_inputs\": {";
-  bool first = true;
-  for (const auto& kv : r.rejected) {
-    js << (first ? "" : ", ") << "\"" << kv.first << "\": " << kv.second;
-    first = false;
-  }
-  js << "},\n  \"has_orientation\": " << (r.has_orientation ? "true" : "false") << ",\n";
-  js << "  \"evaluation\": " << evaluationJson(no_estimate ? Trajectory{} : r.trajectory, gt, r.has_orientation) << ",\n";
-  js << "  \"evaluation_online\": " << evaluationJson(r.online, gt, r.has_orientation) << ",\n";
-  js << "  \"diagnostics\": " << mapJson(r.diagnostics) << ",\n";
-  js << "  \"cpu_s\": " << num(r.use.cpu_s) << ",\n  \"max_rss_kb\": " << r.use.max_rss_kb << r.extra << "\n}\n";
-  std::ofstream f(a.out + "/metrics.json");
-  f << js.str();
-  std::ofstream t(a.out + "/timing.json");
-  t << std::setprecision(6) << "{\"per_update_ms\": [";
-  for (size_t i = 0; i < r.update_ms.size(); ++i) t << (i ? ", " : "") << r.update_ms[i];
-  t << "], \"mean_ms\": " << st.mean << ", \"median_ms\": " << st.median << ", \"p95_ms\": " << st.p95
-    << ", \"max_ms\": " << st.max << ", \"total_s\": " << st.total_s << "}\n";
-  if (!f || !t) throw std::runtime_error("cannot write the results into " + a.out);
-  if (!a.quiet) {
-    std::printf("%s: %zu updates\n", r.estimator.c_str(), r.update_ms.size());
-    std::printf("ATE %.4f m  (E_x %.4f  E_y %.4f  E_z %.4f)\n", es.ate_rmse_m, es.rmse_xyz_m.x(), es.rmse_xyz_m.y(),
-                es.rmse_xyz_m.z());
-    std::printf("ATE online %.4f m\n", eo.ate_rmse_m);
-    std::printf("update time: mean %.3f ms, median %.3f ms, p95 %.3f ms, max %.3f ms, total %.3f s\n", st.mean,
-                st.median, st.p95, st.max, st.total_s);
-    size_t rej = 0;
-    for (const auto& kv : r.rejected) rej += kv.second;
-    std::printf("rejected inputs / faults: %zu; results in %s\n", rej, a.out.c_str());
-  }
+  Json js;
+  js["estimator"] = r.estimator;
+  js["data"] = data_desc;
+  js["num_bs"] = a.num_bs;
+  js["range_sigma_m"] = a.sigma;
+  js["seed"] = a.seed;
+  js["range_source"] = a.scenario.empty() ? std::string("gaussian") : a.scenario + "/" + a.mode;
+  js["num_nodes"] = r.num_nodes;
+  js["num_range_factors"] = r.num_range_factors;
+  js["ate_smoothed_m"] = jsonNumber(no_estimate ? NAN : es.ate_rmse_m);
+  js["ate_online_m"] = jsonNumber(no_estimate ? NAN : eo.ate_rmse_m);
+  js["rmse_xyz_smoothed_m"] = v3(es.rmse_xyz_m);
+  js["rmse_xyz_online_m"] = v3(eo.rmse_xyz_m);
+  js["max_error_smoothed_m"] = jsonNumber(es.max_m);
+  js["timing_ms"] = {{"mean", jsonNumber(st.mean)},
+                     {"median", jsonNumber(st.median)},
+                     {"p95", jsonNumber(st.p95)},
+                     {"max", jsonNumber(st.max)}};
+  js["timing_total_s"] = jsonNumber(st.total_s);
+  js["reeliminated_groups"] = statsJson(r.reeliminated_groups);
+  js["relinearized_variables"] = statsJson(r.relinearized_variables, false);
+  js["final_refinement"] = {{"iterations", r.refine_iterations}, {"time_ms", jsonNumber(r.refine_ms)}};
+  js["updates_damped"] = r.updates_damped;
+  js["updates_failed"] = r.updates_failed;
+  js["rejected_inputs"] = Json::object();
+  for (const auto& kv : r.rejected) js["rejected_inputs"][kv.first] = kv.second;
+  if (!r.batch_check.is_null()) js["batch_check"] = r.batch_check;
+  js["has_orientation"] = r.has_orientation;
+  js["evaluation"] = evaluation(no_estimate ? Trajectory{} : r.trajectory, gt, r.has_orientation);
+  js["evaluation_online"] = evaluation(r.online, gt, r.has_orientation);
+  js["diagnostics"] = Json::object();
+  for (const auto& kv : r.diagnostics) js["diagnostics"][kv.first] = jsonNumber(kv.second);
+  js["cpu_s"] = jsonNumber(r.use.cpu_s);
+  js["max_rss_kb"] = r.use.max_rss_kb;
+  js.update(r.extra);
+  writeJsonFile(a.out + "/metrics.json", js);
+  writeJsonFile(a.out + "/timing.json", Json{{"per_update_ms", r.update_ms},
+                                             {"mean_ms", jsonNumber(st.mean)},
+                                             {"median_ms", jsonNumber(st.median)},
+                                             {"p95_ms", jsonNumber(st.p95)},
+                                             {"max_ms", jsonNumber(st.max)},
+                                             {"total_s", jsonNumber(st.total_s)}});
 }
 
-std::string readFile(const std::string& path) {
-  std::ifstream f(path);
-  if (!f) throw std::runtime_error("cannot read " + path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
+// The console summary of a baseline's (or GTSAM's) run.
+void printBaselineSummary(const Args& a, const Trajectory& gt, const RunReport& r) {
+  if (a.quiet) return;
+  eval::AssociationOptions ao;
+  eval::PositionErrors es, eo;
+  if (!r.trajectory.empty()) es = eval::positionErrors(eval::associate(r.trajectory, gt, ao));
+  if (!r.online.empty()) eo = eval::positionErrors(eval::associate(r.online, gt, ao));
+  const Stats st = stats(r.update_ms);
+  std::printf("%s: %zu updates\n", r.estimator.c_str(), r.update_ms.size());
+  std::printf("ATE %.4f m  (E_x %.4f  E_y %.4f  E_z %.4f)\n", es.ate_rmse_m, es.rmse_xyz_m.x(), es.rmse_xyz_m.y(),
+              es.rmse_xyz_m.z());
+  std::printf("ATE online %.4f m\n", eo.ate_rmse_m);
+  std::printf("update time: mean %.3f ms, median %.3f ms, p95 %.3f ms, max %.3f ms, total %.3f s\n", st.mean,
+              st.median, st.p95, st.max, st.total_s);
+  size_t rej = 0;
+  for (const auto& kv : r.rejected) rej += kv.second;
+  std::printf("rejected inputs / faults: %zu; results in %s\n", rej, a.out.c_str());
 }
 
 // GTSAM iSAM2 (tools/gtsam_isam2.py) on the problem the graph run just dumped into OUT/problem.
@@ -301,7 +287,7 @@ RunReport runGtsam(const Args& a, const std::map<std::string, size_t>& rejected)
   RunReport r;
   r.estimator = "gtsam";
   r.rejected = rejected;
-  std::string fact, timing;
+  std::string fact;
   int rc = 0;
   const Usage before = usage(RUSAGE_CHILDREN);
   for (const std::string f : {"CHOLESKY", "QR"}) {
@@ -318,23 +304,19 @@ RunReport runGtsam(const Args& a, const std::map<std::string, size_t>& rejected)
   r.use.max_rss_kb = after.max_rss_kb;
   r.trajectory = readTrajectory(a.out + "/gtsam/estimate_tum.txt");
   r.online = readTrajectory(a.out + "/gtsam/online_tum.txt");
-  timing = readFile(a.out + "/gtsam/timing.json");
-  // The list of per-update times (a plain scan: std::regex recurses per character and overflows the stack on
-  // a list of thousands of numbers).
-  const size_t key = timing.find("\"per_update_ms\"");
-  const size_t open = key == std::string::npos ? key : timing.find('[', key);
-  const size_t close = open == std::string::npos ? open : timing.find(']', open);
-  if (close != std::string::npos) {
-    std::stringstream ss(timing.substr(open + 1, close - open - 1));
-    std::string tok;
-    while (std::getline(ss, tok, ','))
-      if (tok.find_first_not_of(" \n\t") != std::string::npos) r.update_ms.push_back(std::stod(tok));
+  const std::string timing_path = a.out + "/gtsam/timing.json";
+  const Json timing = readJsonFile(timing_path);
+  if (!timing.is_object() || !timing.contains("per_update_ms") || !timing["per_update_ms"].is_array())
+    throw std::runtime_error(timing_path + ": no \"per_update_ms\" list");
+  for (const auto& v : timing["per_update_ms"]) {
+    if (!v.is_number()) throw std::runtime_error(timing_path + ": \"per_update_ms\" holds a non-number: " + v.dump());
+    r.update_ms.push_back(v.get<double>());
   }
-  const bool failed = timing.find("\"failed\": true") != std::string::npos;
+  const bool failed = timing.contains("failed") && timing["failed"].is_boolean() && timing["failed"].get<bool>();
   r.num_nodes = r.trajectory.size();
   r.diagnostics["failed"] = failed ? 1.0 : 0.0;
   r.diagnostics["cholesky_threw"] = fact == "QR" ? 1.0 : 0.0;
-  r.extra = ",\n  \"gtsam_factorization\": \"" + fact + "\"";
+  r.extra["gtsam_factorization"] = fact;
   return r;
 }
 }  // namespace
@@ -403,80 +385,48 @@ int main(int argc, char** argv) {
       for (const auto& rm : sr.ranges) r.num_range_factors += rm.detected && std::isfinite(rm.range_m);
       r.use = usage(RUSAGE_SELF);
       writeReport(a, data_desc, data.groundtruth, r);
+      printBaselineSummary(a, data.groundtruth, r);
       return 0;
     }
     const auto res = pipeline::runOffline(data, opt, source, warn,
                                           [&](const pipeline::Estimator& est) {
                                             pipeline::writeProblem(a.out + "/problem", est);
                                           });
-    writeTum(a.out + "/smoothed_tum.txt", res.smoothed);
-    writeTum(a.out + "/online_tum.txt", res.online);
-
+    RunReport r;
+    r.estimator = "graph";
+    r.trajectory = res.smoothed;
+    r.online = res.online;
+    r.update_ms = res.update_ms;
+    r.rejected = res.rejected;
+    r.num_nodes = res.num_nodes;
+    r.num_range_factors = res.num_range_factors;
+    r.reeliminated_groups = stats(std::vector<double>(res.update_groups.begin(), res.update_groups.end()));
+    r.relinearized_variables =
+        stats(std::vector<double>(res.update_relinearized.begin(), res.update_relinearized.end()));
+    r.refine_iterations = res.refine_iterations;
+    r.refine_ms = res.refine_ms;
+    r.updates_damped = res.damped_updates;
+    r.updates_failed = res.failed_updates;
     eval::AssociationOptions ao;  // nearest ground-truth pose within 20 ms, as the paper
-    const auto es = eval::positionErrors(eval::associate(res.smoothed, data.groundtruth, ao));
-    const auto eo = eval::positionErrors(eval::associate(res.online, data.groundtruth, ao));
-    const Stats st = stats(res.update_ms);
-
-    std::ostringstream js;
-    js << std::setprecision(9) << "{\n";
-    js << "  \"data\": \"" << data_desc << "\",\n  \"num_bs\": " << a.num_bs << ",\n  \"range_sigma_m\": " << a.sigma
-       << ",\n  \"seed\": " << a.seed << ",\n";
-    js << "  \"range_source\": \"" << (a.scenario.empty() ? std::string("gaussian") : a.scenario + "/" + a.mode)
-       << "\",\n";
-    js << "  \"num_nodes\": " << res.num_nodes << ",\n  \"num_range_factors\": " << res.num_range_factors << ",\n";
-    js << "  \"ate_smoothed_m\": " << es.ate_rmse_m << ",\n  \"ate_online_m\": " << eo.ate_rmse_m << ",\n";
-    js << "  \"rmse_xyz_smoothed_m\": " << vec3json(es.rmse_xyz_m) << ",\n  \"rmse_xyz_online_m\": "
-       << vec3json(eo.rmse_xyz_m) << ",\n";
-    js << "  \"max_error_smoothed_m\": " << es.max_m << ",\n";
-    js << "  \"timing_ms\": {\"mean\": " << st.mean << ", \"median\": " << st.median << ", \"p95\": " << st.p95
-       << ", \"max\": " << st.max << "},\n  \"timing_total_s\": " << st.total_s << ",\n";
-    {
-      std::vector<double> g(res.update_groups.begin(), res.update_groups.end());
-      std::vector<double> r(res.update_relinearized.begin(), res.update_relinearized.end());
-      const Stats sg = stats(g), sr = stats(r);
-      js << "  \"reeliminated_groups\": {\"mean\": " << sg.mean << ", \"median\": " << sg.median
-         << ", \"max\": " << sg.max << "},\n  \"relinearized_variables\": {\"mean\": " << sr.mean
-         << ", \"max\": " << sr.max << "},\n";
-    }
-    js << "  \"final_refinement\": {\"iterations\": " << res.refine_iterations << ", \"time_ms\": " << res.refine_ms
-       << "},\n";
-    js << "  \"updates_damped\": " << res.damped_updates << ",\n  \"updates_failed\": " << res.failed_updates << ",\n";
-    js << "  \"rejected_inputs\": {";
-    bool first = true;
-    for (const auto& kv : res.rejected) {
-      js << (first ? "" : ", ") << "\"" << kv.first << "\": " << kv.second;
-      first = false;
-    }
-    js << "}";
     if (res.batch_ran) {
       const auto eb = eval::positionErrors(eval::associate(res.batch, data.groundtruth, ao));
-      js << ",\n  \"batch_check\": {\"status\": \"" << res.batch_status << "\", \"pos_rms_diff_m\": "
-         << res.batch_pos_rms_diff_m << ", \"rot_rms_diff_deg\": " << res.batch_rot_rms_diff_deg
-         << ", \"ate_batch_m\": " << eb.ate_rmse_m << "}";
+      r.batch_check = {{"status", res.batch_status},
+                       {"pos_rms_diff_m", jsonNumber(res.batch_pos_rms_diff_m)},
+                       {"rot_rms_diff_deg", jsonNumber(res.batch_rot_rms_diff_deg)},
+                       {"ate_batch_m", jsonNumber(eb.ate_rmse_m)}};
     }
-    {
-      const Usage u = usage(RUSAGE_SELF);
-      js << ",\n  \"estimator\": \"graph\",\n  \"has_orientation\": true,\n  \"evaluation\": "
-         << evaluationJson(res.smoothed, data.groundtruth, true) << ",\n  \"evaluation_online\": "
-         << evaluationJson(res.online, data.groundtruth, true) << ",\n  \"cpu_s\": " << num(u.cpu_s)
-         << ",\n  \"max_rss_kb\": " << u.max_rss_kb;
-    }
-    js << "\n}\n";
-    {
-      std::ofstream f(a.out + "/metrics.json");
-      f << js.str();
-      std::ofstream t(a.out + "/timing.json");
-      t << std::setprecision(6) << "{\"per_update_ms\": [";
-      for (size_t i = 0; i < res.update_ms.size(); ++i) t << (i ? ", " : "") << res.update_ms[i];
-      t << "], \"mean_ms\": " << st.mean << ", \"median_ms\": " << st.median << ", \"p95_ms\": " << st.p95
-        << ", \"max_ms\": " << st.max << ", \"total_s\": " << st.total_s << "}\n";
-      if (!f || !t) throw std::runtime_error("cannot write the results into " + a.out);
-    }
+    r.use = usage(RUSAGE_SELF);
+    writeReport(a, data_desc, data.groundtruth, r);
     if (a.estimator == "gtsam") {
-      writeReport(a, data_desc, data.groundtruth, runGtsam(a, res.rejected));
+      const RunReport g = runGtsam(a, res.rejected);
+      writeReport(a, data_desc, data.groundtruth, g);
+      printBaselineSummary(a, data.groundtruth, g);
       return 0;
     }
     if (!a.quiet) {
+      const auto es = eval::positionErrors(eval::associate(res.smoothed, data.groundtruth, ao));
+      const auto eo = eval::positionErrors(eval::associate(res.online, data.groundtruth, ao));
+      const Stats st = stats(res.update_ms);
       std::printf("nodes %zu, range factors %zu\n", res.num_nodes, res.num_range_factors);
       std::printf("ATE smoothed %.4f m  (E_x %.4f  E_y %.4f  E_z %.4f)\n", es.ate_rmse_m, es.rmse_xyz_m.x(),
                   es.rmse_xyz_m.y(), es.rmse_xyz_m.z());

@@ -4,23 +4,18 @@
 
 #include <cmath>
 #include <cstdio>
-#include <sstream>
 
 namespace til {
 namespace eval {
 
 namespace {
 
-std::string num(double v) {
-  if (!std::isfinite(v)) return "null";
-  char buf[40];
-  std::snprintf(buf, sizeof(buf), "%.17g", v);
-  return buf;
-}
-
-std::string rpeJson(const RelativeErrors& e) {
-  return "{\"trans_m\": " + num(e.rmse_trans_m) + ", \"rot_deg\": " + num(e.rmse_rot_deg) +
-         ", \"count\": " + std::to_string(e.count) + "}";
+Json rpeRecord(const RelativeErrors& e, bool has_orientation) {
+  Json j;
+  j["trans_m"] = jsonNumber(e.rmse_trans_m);
+  j["rot_deg"] = has_orientation ? jsonNumber(e.rmse_rot_deg) : Json(nullptr);
+  j["count"] = e.count;
+  return j;
 }
 
 std::string deltaName(double s) {
@@ -49,32 +44,31 @@ EvaluationReport evaluateTrajectory(const Trajectory& est, const Trajectory& gt,
   return r;
 }
 
-std::string toJson(const EvaluationReport& r) {
-  std::ostringstream o;
+Json evaluationRecord(const EvaluationReport& r, bool has_orientation) {
   const PositionErrors& p = r.position;
-  o << "{\n"
-    << "  \"ate_m\": " << num(p.ate_rmse_m) << ",\n"
-    << "  \"rmse_xyz_m\": [" << num(p.rmse_xyz_m.x()) << ", " << num(p.rmse_xyz_m.y()) << ", "
-    << num(p.rmse_xyz_m.z()) << "],\n"
-    << "  \"mean_m\": " << num(p.mean_m) << ",\n"
-    << "  \"median_m\": " << num(p.median_m) << ",\n"
-    << "  \"max_m\": " << num(p.max_m) << ",\n"
-    << "  \"rot_rmse_deg\": " << num(r.rotation.rmse_deg) << ",\n"
-    << "  \"rot_rmse_roll_pitch_deg\": " << num(r.rotation.rmse_roll_pitch_deg) << ",\n"
-    << "  \"rot_rmse_yaw_deg\": " << num(r.rotation.rmse_yaw_deg) << ",\n"
-    << "  \"rot_max_deg\": " << num(r.rotation.max_deg) << ",\n"
-    << "  \"rpe_consecutive\": " << rpeJson(r.rpe_consecutive) << ",\n"
-    << "  \"" << deltaName(r.options.rpe_delta_s) << "\": " << rpeJson(r.rpe_delta) << ",\n"
-    << "  \"count\": " << r.count << ",\n"
-    << "  \"est_poses\": " << r.est_poses << ",\n"
-    << "  \"unmatched\": " << r.unmatched << ",\n"
-    << "  \"aligned\": " << (r.options.align ? "true" : "false") << ",\n"
-    << "  \"association\": \""
-    << (r.options.association.method == Association::kNearest ? "nearest" : "interpolate") << "\",\n"
-    << "  \"max_dt_s\": " << num(r.options.association.max_dt_s) << "\n"
-    << "}\n";
-  return o.str();
+  const auto rot = [has_orientation](double v) { return has_orientation ? jsonNumber(v) : Json(nullptr); };
+  Json j;
+  j["ate_m"] = jsonNumber(p.ate_rmse_m);
+  j["rmse_xyz_m"] = Json::array({jsonNumber(p.rmse_xyz_m.x()), jsonNumber(p.rmse_xyz_m.y()), jsonNumber(p.rmse_xyz_m.z())});
+  j["mean_m"] = jsonNumber(p.mean_m);
+  j["median_m"] = jsonNumber(p.median_m);
+  j["max_m"] = jsonNumber(p.max_m);
+  j["rot_rmse_deg"] = rot(r.rotation.rmse_deg);
+  j["rot_rmse_roll_pitch_deg"] = rot(r.rotation.rmse_roll_pitch_deg);
+  j["rot_rmse_yaw_deg"] = rot(r.rotation.rmse_yaw_deg);
+  j["rot_max_deg"] = rot(r.rotation.max_deg);
+  j["rpe_consecutive"] = rpeRecord(r.rpe_consecutive, has_orientation);
+  j[deltaName(r.options.rpe_delta_s)] = rpeRecord(r.rpe_delta, has_orientation);
+  j["count"] = r.count;
+  j["est_poses"] = r.est_poses;
+  j["unmatched"] = r.unmatched;
+  j["aligned"] = r.options.align;
+  j["association"] = r.options.association.method == Association::kNearest ? "nearest" : "interpolate";
+  j["max_dt_s"] = jsonNumber(r.options.association.max_dt_s);
+  return j;
 }
+
+std::string toJson(const EvaluationReport& r) { return jsonText(evaluationRecord(r)); }
 
 }  // namespace eval
 }  // namespace til

@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "toa_imu_localization/backend/batch_solver.h"
+#include "toa_imu_localization/common/json_io.h"
 #include "toa_imu_localization/common/so3.h"
 #include "toa_imu_localization/pipeline/ground_truth_buffer.h"
 #include "toa_imu_localization/radio/toa_generator.h"
@@ -209,29 +210,34 @@ void writeProblem(const std::string& dir, const Estimator& est) {
     return f;
   };
   {
-    std::ofstream f = open("problem.json");
     const Quat q(x0.pose.R_world_body);
-    f << "{\n  \"gravity_mps2\": " << -p.imu.gravity_world.z() << ",\n";
-    f << "  \"imu\": {\"gyro_noise_density\": " << p.imu.gyro_noise_density
-      << ", \"acc_noise_density\": " << p.imu.acc_noise_density << ", \"gyro_random_walk\": " << p.imu.gyro_random_walk
-      << ", \"acc_random_walk\": " << p.imu.acc_random_walk << ", \"integration_sigma\": " << p.imu.integration_sigma
-      << "},\n  \"base_stations\": [";
-    for (size_t i = 0; i < p.base_stations.size(); ++i) {
-      const auto& b = p.base_stations[i];
-      f << (i ? ", " : "") << "{\"id\": " << b.id << ", \"p\": [" << b.p_in_world.x() << ", " << b.p_in_world.y()
-        << ", " << b.p_in_world.z() << "]}";
-    }
-    f << "],\n  \"bs_prior_sigma_m\": " << p.bs_prior_sigma_m << ",\n";
-    f << "  \"initial\": {\"t_s\": " << x0.t_s << ", \"q_wxyz\": [" << q.w() << ", " << q.x() << ", " << q.y() << ", "
-      << q.z() << "], \"p\": [" << x0.pose.p_body_in_world.x() << ", " << x0.pose.p_body_in_world.y() << ", "
-      << x0.pose.p_body_in_world.z() << "], \"v\": [" << x0.v_world.x() << ", " << x0.v_world.y() << ", "
-      << x0.v_world.z() << "], \"bias_gyro\": [" << x0.bias[0] << ", " << x0.bias[1] << ", " << x0.bias[2]
-      << "], \"bias_acc\": [" << x0.bias[3] << ", " << x0.bias[4] << ", " << x0.bias[5] << "]},\n";
-    f << "  \"prior_sigmas\": {\"rot_rad\": " << p.prior_rot_sigma_rad << ", \"pos_m\": " << p.prior_pos_sigma_m
-      << ", \"vel_mps\": " << p.prior_vel_sigma_mps << ", \"bias_gyro\": " << p.prior_bias_gyro_sigma
-      << ", \"bias_acc\": " << p.prior_bias_acc_sigma << "},\n";
-    f << "  \"solver\": {\"relinearize_threshold\": " << p.smoother.relinearize_threshold
-      << ", \"relinearize_skip\": " << p.smoother.relinearize_skip << "}\n}\n";
+    const auto vec = [](double x, double y, double z) { return Json::array({x, y, z}); };
+    Json j;
+    j["gravity_mps2"] = -p.imu.gravity_world.z();
+    j["imu"] = {{"gyro_noise_density", p.imu.gyro_noise_density},
+                {"acc_noise_density", p.imu.acc_noise_density},
+                {"gyro_random_walk", p.imu.gyro_random_walk},
+                {"acc_random_walk", p.imu.acc_random_walk},
+                {"integration_sigma", p.imu.integration_sigma}};
+    j["base_stations"] = Json::array();
+    for (const auto& b : p.base_stations)
+      j["base_stations"].push_back({{"id", b.id}, {"p", vec(b.p_in_world.x(), b.p_in_world.y(), b.p_in_world.z())}});
+    j["bs_prior_sigma_m"] = p.bs_prior_sigma_m;
+    const Vec3& p0 = x0.pose.p_body_in_world;
+    j["initial"] = {{"t_s", x0.t_s},
+                    {"q_wxyz", Json::array({q.w(), q.x(), q.y(), q.z()})},
+                    {"p", vec(p0.x(), p0.y(), p0.z())},
+                    {"v", vec(x0.v_world.x(), x0.v_world.y(), x0.v_world.z())},
+                    {"bias_gyro", vec(x0.bias[0], x0.bias[1], x0.bias[2])},
+                    {"bias_acc", vec(x0.bias[3], x0.bias[4], x0.bias[5])}};
+    j["prior_sigmas"] = {{"rot_rad", p.prior_rot_sigma_rad},
+                         {"pos_m", p.prior_pos_sigma_m},
+                         {"vel_mps", p.prior_vel_sigma_mps},
+                         {"bias_gyro", p.prior_bias_gyro_sigma},
+                         {"bias_acc", p.prior_bias_acc_sigma}};
+    j["solver"] = {{"relinearize_threshold", p.smoother.relinearize_threshold},
+                   {"relinearize_skip", p.smoother.relinearize_skip}};
+    writeJsonFile(dir + "/problem.json", j);
   }
   {
     std::ofstream f = open("nodes.csv");

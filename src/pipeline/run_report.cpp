@@ -2,13 +2,12 @@
 
 #include <algorithm>
 #include <filesystem>
-#include <fstream>
-#include <iomanip>
 #include <numeric>
-#include <sstream>
 
 #include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/common/json_io.h"
 #include "toa_imu_localization/eval/metrics.h"
+#include "toa_imu_localization/eval/report.h"
 
 namespace til {
 namespace pipeline {
@@ -27,10 +26,16 @@ bool ate(const Trajectory& est, const Trajectory& gt, double* ate_m, Vec3* xyz, 
     return false;
   }
 }
-std::string v3(const Vec3& v) {
-  std::ostringstream os;
-  os << std::setprecision(9) << "[" << v.x() << ", " << v.y() << ", " << v.z() << "]";
-  return os.str();
+Json v3(const Vec3& v) { return Json::array({jsonNumber(v.x()), jsonNumber(v.y()), jsonNumber(v.z())}); }
+// The evaluation record of est against gt (the same one offline_run and evaluate write); null without ground truth
+// or without a single associated pair.
+Json evaluation(const Trajectory& est, const Trajectory& gt) {
+  if (est.empty() || gt.empty()) return nullptr;
+  try {
+    return eval::evaluationRecord(eval::evaluateTrajectory(est, gt));
+  } catch (const std::exception&) {
+    return nullptr;
+  }
 }
 }  // namespace
 
@@ -55,31 +60,26 @@ RunSummary writeRunReport(const std::string& dir, const RunRecord& rec) {
   writeTum(dir + "/online_tum.txt", rec.online);
   if (!rec.groundtruth.empty()) writeTum(dir + "/groundtruth_tum.txt", rec.groundtruth);
   const RunSummary s = summarize(rec);
-  {
-    std::ofstream t(dir + "/timing.json");
-    if (!t) throw DatasetError("cannot write " + dir + "/timing.json");
-    t << std::setprecision(6) << "{\"per_update_ms\": [";
-    for (size_t i = 0; i < rec.update_ms.size(); ++i) t << (i ? ", " : "") << rec.update_ms[i];
-    t << "]}\n";
-  }
-  std::ofstream js(dir + "/metrics.json");
-  if (!js) throw DatasetError("cannot write " + dir + "/metrics.json");
-  js << std::setprecision(9) << "{\n";
+  writeJsonFile(dir + "/timing.json", Json{{"per_update_ms", rec.update_ms}});
+  Json js;
   if (s.has_ate) {
-    js << "  \"ate_smoothed_m\": " << s.ate_smoothed_m << ",\n  \"ate_online_m\": " << s.ate_online_m << ",\n";
-    js << "  \"rmse_xyz_smoothed_m\": " << v3(s.rmse_xyz_smoothed_m) << ",\n  \"rmse_xyz_online_m\": "
-       << v3(s.rmse_xyz_online_m) << ",\n";
+    js["ate_smoothed_m"] = jsonNumber(s.ate_smoothed_m);
+    js["ate_online_m"] = jsonNumber(s.ate_online_m);
+    js["rmse_xyz_smoothed_m"] = v3(s.rmse_xyz_smoothed_m);
+    js["rmse_xyz_online_m"] = v3(s.rmse_xyz_online_m);
   }
-  js << "  \"num_nodes\": " << rec.smoothed.size() << ",\n";
-  js << "  \"timing_ms\": {\"mean\": " << s.timing_mean_ms << ", \"median\": " << s.timing_median_ms
-     << ", \"p95\": " << s.timing_p95_ms << ", \"max\": " << s.timing_max_ms << "},\n";
-  js << "  \"rejected_inputs\": {";
-  size_t i = 0;
-  for (const auto& kv : rec.rejected) js << (i++ ? ", " : "") << "\"" << kv.first << "\": " << kv.second;
-  js << "},\n  \"run\": {";
-  i = 0;
-  for (const auto& kv : rec.extra) js << (i++ ? ", " : "") << "\"" << kv.first << "\": " << kv.second;
-  js << "}\n}\n";
+  js["num_nodes"] = rec.smoothed.size();
+  js["timing_ms"] = {{"mean", jsonNumber(s.timing_mean_ms)},
+                     {"median", jsonNumber(s.timing_median_ms)},
+                     {"p95", jsonNumber(s.timing_p95_ms)},
+                     {"max", jsonNumber(s.timing_max_ms)}};
+  js["rejected_inputs"] = Json::object();
+  for (const auto& kv : rec.rejected) js["rejected_inputs"][kv.first] = kv.second;
+  js["run"] = Json::object();
+  for (const auto& kv : rec.extra) js["run"][kv.first] = jsonNumber(kv.second);
+  js["evaluation"] = evaluation(rec.smoothed, rec.groundtruth);
+  js["evaluation_online"] = evaluation(rec.online, rec.groundtruth);
+  writeJsonFile(dir + "/metrics.json", js);
   return s;
 }
 

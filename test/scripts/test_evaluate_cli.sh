@@ -26,8 +26,10 @@ for k in ate_m rmse_xyz_m mean_m median_m max_m rot_rmse_deg rot_rmse_roll_pitch
          rpe_consecutive rpe_1s count aligned; do
   grep -q "\"$k\"" "$tmp/m.json" || fail "key $k missing from the JSON"
 done
-grep -q '"ate_m": 0,' "$tmp/m.json" || fail "identical poses should give ate_m 0: $(head -3 "$tmp/m.json")"
-grep -q '"count": 28712' "$tmp/m.json" || fail "expected 28712 pairs"
+# Read as JSON (the text layout is nlohmann's: 0 may print as 0.0, arrays one number a line).
+jget() { /usr/bin/python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])' "$1" "$2"; }
+[ "$(jget "$tmp/m.json" ate_m)" = 0.0 ] || fail "identical poses should give ate_m 0: $(head -3 "$tmp/m.json")"
+[ "$(jget "$tmp/m.json" count)" = 28712 ] || fail "expected 28712 pairs"
 # A dataset folder works as --gt.
 "$tools/evaluate" --gt "$euroc" --est "$euroc/groundtruth.csv" --assoc interpolate >/dev/null || fail "--gt DIR"
 
@@ -50,7 +52,7 @@ expect_error "$tmp/dup.txt" "$tools/evaluate" --gt "$tmp/dup.txt" --est "$euroc/
 awk 'NR % 20 == 2 && NR < 4000' "$euroc/groundtruth.csv" >"$tmp/est10hz.txt"
 awk 'NR < 600 || (NR > 1400 && NR < 4200)' "$euroc/groundtruth.csv" >"$tmp/gt_gap.txt"
 "$tools/evaluate" --gt "$tmp/gt_gap.txt" --est "$tmp/est10hz.txt" >"$tmp/gap.json" 2>"$tmp/gap.err" || fail "gap run"
-n_unmatched=$(sed -n 's/.*"unmatched": \([0-9]*\).*/\1/p' "$tmp/gap.json")
+n_unmatched=$(jget "$tmp/gap.json" unmatched)
 [ "$n_unmatched" -ge 38 ] && [ "$n_unmatched" -le 42 ] || fail "expected ~40 unmatched poses in the gap, got '$n_unmatched'"
 grep -q "warning: $n_unmatched of 200 poses of $tmp/est10hz.txt have no ground truth" "$tmp/gap.err" \
   || fail "no counted warning about the gap: $(cat "$tmp/gap.err")"

@@ -1,10 +1,13 @@
 /// @file report.h
 /// @brief One call that runs association, optional alignment and every metric, and its JSON form (no ROS).
-/// The JSON keys are the interface of scripts/evaluate (see docs/evaluation.md).
+/// evaluationRecord() is the one writer of an evaluation record: scripts/evaluate prints it, offline_run's
+/// metrics.json ("evaluation", "evaluation_online"), the experiment's results.json ("smoothed", "online") and the
+/// ROS node's run report hold it. Its keys are an interface (see docs/evaluation.md).
 #pragma once
 
 #include <string>
 
+#include "toa_imu_localization/common/json_io.h"
 #include "toa_imu_localization/eval/metrics.h"
 
 namespace til {
@@ -31,10 +34,14 @@ struct EvaluationReport {
 /// Associate est with gt, align if asked, compute all metrics. Throws std::invalid_argument like associate().
 EvaluationReport evaluateTrajectory(const Trajectory& est, const Trajectory& gt, const EvaluationOptions& opt = {});
 
-/// JSON object with keys ate_m, rmse_xyz_m [3], mean_m, median_m, max_m, rot_rmse_deg, rot_rmse_roll_pitch_deg,
-/// rot_rmse_yaw_deg, rot_max_deg, rpe_consecutive {trans_m, rot_deg, count}, rpe_1s {...} (named after
-/// rpe_delta_s: rpe_1s for 1 s, rpe_2.5s for 2.5 s), count, est_poses, unmatched, aligned, association, max_dt_s. Numbers are printed
-/// with 17 significant digits; NaN (an RPE without pairs) is written as null.
+/// The evaluation record: a JSON object with keys ate_m, rmse_xyz_m [3], mean_m, median_m, max_m, rot_rmse_deg,
+/// rot_rmse_roll_pitch_deg, rot_rmse_yaw_deg, rot_max_deg, rpe_consecutive {trans_m, rot_deg, count}, rpe_1s {...}
+/// (named after rpe_delta_s: rpe_1s for 1 s, rpe_2.5s for 2.5 s), count, est_poses, unmatched, aligned,
+/// association, max_dt_s, in that order. NaN (an RPE without pairs) is null. has_orientation = false (an estimator
+/// without attitude, e.g. multilateration) makes every rotation entry null.
+Json evaluationRecord(const EvaluationReport& r, bool has_orientation = true);
+
+/// evaluationRecord(r) as the text scripts/evaluate prints (indented, final newline).
 std::string toJson(const EvaluationReport& r);
 
 }  // namespace eval

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <string>
 
 namespace til {
@@ -89,6 +90,20 @@ inline double refinedTarget5Bs(const std::string& scenario) {
   if (scenario == "3gpp_38901_indoor_los") return 0.10;
   if (scenario == "quadriga_industrial_los") return 0.25;
   return 0.0;
+}
+
+/// The ATE a run is held to [m]: with the paper's TOA mode the paper's Table III value, with the refined mode and
+/// 5 BSs refinedTarget5Bs(); NaN where there is none.
+inline double targetAte(const std::string& scenario, const std::string& mode, int num_bs) {
+  if (mode == "paper") {
+    TableIIIRow row;
+    return tableIII(scenario, num_bs, &row) ? row.ate_m : NAN;
+  }
+  if (mode == "refined" && num_bs == 5) {
+    const double t = refinedTarget5Bs(scenario);
+    return t > 0 ? t : NAN;
+  }
+  return NAN;
 }
 
 }  // namespace paper

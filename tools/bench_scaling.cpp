@@ -12,6 +12,7 @@
 
 #include "toa_imu_localization/common/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
+#include "toa_imu_localization/common/json_io.h"
 #include "toa_imu_localization/pipeline/offline_run.h"
 
 using namespace til;
@@ -105,11 +106,20 @@ int main(int argc, char** argv) {
   std::printf("ATE smoothed %.4f m, final refinement %.1f ms (%d iterations)\n", e.ate_rmse_m, res.refine_ms,
               res.refine_iterations);
   if (!out.empty()) {
-    std::ofstream f(out);
-    f << "{\"duration_s\": " << duration << ", \"num_nodes\": " << res.num_nodes << ", \"first_median_ms\": "
-      << median(first) << ", \"last_median_ms\": " << median(last) << ", \"median_ratio\": " << ratio
-      << ", \"first_max_ms\": " << pct(first, 1.0) << ", \"last_max_ms\": " << pct(last, 1.0)
-      << ", \"peak_rss_mb\": " << peak_mb << ", \"ate_smoothed_m\": " << e.ate_rmse_m << "}\n";
+    try {
+      writeJsonFile(out, Json{{"duration_s", duration},
+                              {"num_nodes", res.num_nodes},
+                              {"first_median_ms", median(first)},
+                              {"last_median_ms", median(last)},
+                              {"median_ratio", jsonNumber(ratio)},
+                              {"first_max_ms", pct(first, 1.0)},
+                              {"last_max_ms", pct(last, 1.0)},
+                              {"peak_rss_mb", peak_mb},
+                              {"ate_smoothed_m", jsonNumber(e.ate_rmse_m)}});
+    } catch (const std::exception& ex) {
+      std::cerr << "bench_scaling: " << ex.what() << "\n";
+      return 1;
+    }
   }
   return 0;
 }

@@ -12,6 +12,8 @@
 #include <vector>
 
 #include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/common/json_io.h"
+#include "toa_imu_localization/eval/paper_reference.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 
 using namespace til;
@@ -46,12 +48,6 @@ struct Args {
   double snr_db = NAN, dump_t = NAN;
   bool no_multipath = false, snr_set = false;
 };
-
-// Table II of the paper (PAPER_FACTS.md): mean and std per BS.
-const std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> kTable2 = {
-    {"quadriga_industrial_los", {{0.128, -0.044, 0.005, -0.080, -0.022}, {0.568, 0.810, 0.763, 0.872, 0.717}}},
-    {"3gpp_38901_indoor_los", {{-0.024, -0.021, -0.059, 0.040, -0.059}, {0.344, 0.368, 0.351, 0.394, 0.369}}},
-    {"mmmagic_indoor_los", {{0.0021, 0.0103, -0.007, 0.0032, -0.0104}, {0.1845, 0.1709, 0.1728, 0.1592, 0.1763}}}};
 
 Args parse(int argc, char** argv) {
   Args a;
@@ -176,7 +172,8 @@ int main(int argc, char** argv) {
     }
 
     // Report.
-    const auto t2 = kTable2.find(cfg.scenario.name);
+    eval::paper::TableIIRow t2;  // the paper's values beside ours
+    const bool has_t2 = eval::paper::tableII(cfg.scenario.name, &t2);
     std::printf("toa_generate: scenario %s, mode %s, %s, SNR %.1f dB/RE, %zu epochs x %d BSs x %zu seeds (%s), %.2f s\n",
                 cfg.scenario.name.c_str(), toString(cfg.mode), cfg.scenario.channel.multipath ? "multipath" : "LOS only",
                 cfg.scenario.snr_db, track.size(), a.num_bs, a.seeds.size(), gt_path.c_str(), elapsed);
@@ -185,34 +182,37 @@ int main(int argc, char** argv) {
       const int id = kv.first;
       double lo = 1e9, hi = 0;
       for (double s : per_seed_std[id]) lo = std::min(lo, s), hi = std::max(hi, s);
-      const bool have = t2 != kTable2.end() && id >= 1 && id <= 5;
+      const bool have = has_t2 && id >= 1 && id <= 5;
       std::printf("TOA#%-2d %10.4f %10.4f %6.3f-%-7.3f %10s %10s %8ld\n", id, kv.second.mean(), kv.second.std(), lo, hi,
-                  have ? std::to_string(t2->second.first[id - 1]).substr(0, 7).c_str() : "-",
-                  have ? std::to_string(t2->second.second[id - 1]).substr(0, 6).c_str() : "-", kv.second.missed);
+                  have ? std::to_string(t2.mean_m[id - 1]).substr(0, 7).c_str() : "-",
+                  have ? std::to_string(t2.std_m[id - 1]).substr(0, 6).c_str() : "-", kv.second.missed);
     }
     const double dx = cfg.scenario.prs.sampleSpacingM();
     std::printf("sample spacing %.4f m (sample/sqrt(12) = %.4f m); CRLB (LOS, %.1f dB/RE, %d REs) = %.5f m\n", dx,
                 dx / std::sqrt(12.0), cfg.scenario.snr_db, cfg.scenario.prs.numSubcarriers(), crlb);
     if (!a.out.empty()) {
       const std::string jpath = (a.out.size() > 4 && a.out.substr(a.out.size() - 4) == ".csv" ? a.out.substr(0, a.out.size() - 4) : a.out) + ".stats.json";
-      std::ofstream js(jpath);
-      js << "{\n  \"scenario\": \"" << cfg.scenario.name << "\",\n  \"mode\": \"" << toString(cfg.mode)
-         << "\",\n  \"multipath\": " << (cfg.scenario.channel.multipath ? "true" : "false") << ",\n  \"snr_db\": "
-         << cfg.scenario.snr_db << ",\n  \"seeds\": [";
-      for (size_t i = 0; i < a.seeds.size(); ++i) js << (i ? ", " : "") << a.seeds[i];
-      js << "],\n  \"epochs\": " << track.size() << ",\n  \"sample_spacing_m\": " << dx << ",\n";
-      if (!cfg.scenario.channel.multipath) js << "  \"crlb_std_m\": " << crlb << ",\n";
-      js << "  \"per_bs\": [\n";
-      size_t i = 0;
+      Json js;
+      js["scenario"] = cfg.scenario.name;
+      js["mode"] = toString(cfg.mode);
+      js["multipath"] = cfg.scenario.channel.multipath;
+      js["snr_db"] = jsonNumber(cfg.scenario.snr_db);
+      js["seeds"] = a.seeds;
+      js["epochs"] = track.size();
+      js["sample_spacing_m"] = jsonNumber(dx);
+      if (!cfg.scenario.channel.multipath) js["crlb_std_m"] = jsonNumber(crlb);
+      js["per_bs"] = Json::array();
       for (const auto& kv : acc) {
         const int id = kv.first;
-        const bool have = t2 != kTable2.end() && id >= 1 && id <= 5;
-        js << "    {\"bs_id\": " << id << ", \"mean_m\": " << kv.second.mean() << ", \"std_m\": " << kv.second.std()
-           << ", \"n\": " << kv.second.n << ", \"missed\": " << kv.second.missed;
-        if (have) js << ", \"paper_mean_m\": " << t2->second.first[id - 1] << ", \"paper_std_m\": " << t2->second.second[id - 1];
-        js << "}" << (++i < acc.size() ? "," : "") << "\n";
+        Json b{{"bs_id", id}, {"mean_m", jsonNumber(kv.second.mean())}, {"std_m", jsonNumber(kv.second.std())},
+               {"n", kv.second.n}, {"missed", kv.second.missed}};
+        if (has_t2 && id >= 1 && id <= 5) {
+          b["paper_mean_m"] = t2.mean_m[id - 1];
+          b["paper_std_m"] = t2.std_m[id - 1];
+        }
+        js["per_bs"].push_back(b);
       }
-      js << "  ]\n}\n";
+      writeJsonFile(jpath, js);
       std::fprintf(stderr, "toa_generate: wrote %s and %s\n", a.out.c_str(), jpath.c_str());
     }
     return 0;

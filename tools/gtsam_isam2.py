@@ -38,7 +38,7 @@ from collections import defaultdict
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import traj_metrics  # noqa: E402
+import sweep  # noqa: E402  (evaluate(): the C++ evaluation tool)
 
 try:
     import gtsam
@@ -234,20 +234,21 @@ def main(argv=None):
         f.writelines(online)
 
     if a.gt:
-        t_g, p_g, _ = traj_metrics.load_trajectory(a.gt)
+        # Position errors from the C++ evaluation (scripts/evaluate, docs/evaluation.md): unaligned, nearest
+        # ground-truth pose within --max-dt.
         timing["gt_file"] = os.path.abspath(a.gt)
         for name, suffix in (("estimate_tum.txt", ""), ("online_tum.txt", "_online")):
             path = os.path.join(a.out, name)
-            if os.path.getsize(path) == 0:
-                timing["ate%s_m" % suffix] = None
-                timing["rmse_xyz%s_m" % suffix] = None
-                continue
-            t_e, p_e, _ = traj_metrics.load_trajectory(path)
-            m = traj_metrics.position_errors(t_e, p_e, t_g, p_g, a.max_dt)
-            timing["ate%s_m" % suffix] = m["ate_m"]
-            timing["rmse_xyz%s_m" % suffix] = m["rmse_xyz_m"]
+            m = None
+            if os.path.getsize(path) > 0:
+                try:
+                    m = sweep.evaluate(path, a.gt, max_dt=a.max_dt)
+                except sweep.SweepError as e:
+                    print("gtsam_isam2: no ATE for %s: %s" % (path, e), file=sys.stderr)
+            timing["ate%s_m" % suffix] = m["ate_m"] if m else None
+            timing["rmse_xyz%s_m" % suffix] = m["rmse_xyz_m"] if m else None
             if not suffix:
-                timing["gt_matched"] = m["matched"]
+                timing["gt_matched"] = m["count"] if m else 0
     with open(os.path.join(a.out, "timing.json"), "w") as f:
         json.dump(timing, f, indent=1)
         f.write("\n")

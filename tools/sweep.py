@@ -1,0 +1,583 @@
+#!/usr/bin/env python3
+"""The one sweep driver: runs the C++ tools over a grid of settings and tabulates the results.
+
+Subcommands (each `tools/sweep.py SUBCOMMAND --help`):
+  gaussian     BS counts x Gaussian range sigmas with the graph estimator on a flight (optionally GTSAM iSAM2 on
+               each cell's dumped problem): a Markdown table on stdout (README's grid; tools/offline_grid.py)
+  tune         noise-parameter grid of the baselines on the synthetic flight: OUT/tuning.json, OUT/tuning.md
+  compare      every estimator on the paper's 12 configurations x 2 TOA modes x seeds: OUT/baselines.json,
+               OUT/baselines.md, OUT/baselines_ate.png (scripts/compare_baselines)
+  gtsam        GTSAM iSAM2 on problems made by make_test_problem.py, BS counts x sigmas x factorisations:
+               WORK/summary.md (docs/gtsam_reference.md; run with the project's .venv)
+  bench-gtsam  our smoother against GTSAM iSAM2 on one dumped problem: OUT/bench.json (scripts/bench_vs_gtsam)
+
+Every run is a C++ tool (offline_run, or gtsam_isam2.py on a dumped problem); every trajectory error comes from
+the C++ evaluation (offline_run's metrics.json, or the evaluate tool through evaluate()), never from Python code of
+its own. Runs with Debian's /usr/bin/python3 (plots: python3-matplotlib); GTSAM runs go through the project's .venv.
+"""
+import argparse
+import itertools
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BUILD = os.environ.get("TIL_BUILD_DIR", os.path.join(ROOT, "build"))
+BIN = os.path.join(BUILD, "devel", "lib", "toa_imu_localization")
+VENV_PY = os.path.join(ROOT, ".venv", "bin", "python")
+DEFAULT_DATA = os.environ.get("TIL_EUROC_DIR", os.path.join(ROOT, "..", "shared", "data", "euroc_V1_01_easy"))
+SCENARIOS = [("quadriga_industrial_los", "QuaDRiGa"), ("3gpp_38901_indoor_los", "3GPP"),
+             ("mmmagic_indoor_los", "mmMAGIC")]
+
+
+class SweepError(RuntimeError):
+    pass
+
+
+# ---- The grid engine and the runs -----------------------------------------------------------------------------
+
+def grid(axes):
+    """Every combination of the axes (a dict name -> list of values, in order), as dicts, first axis slowest."""
+    keys = list(axes)
+    return [dict(zip(keys, values)) for values in itertools.product(*[axes[k] for k in keys])]
+
+
+def tool(name):
+    """Path of the C++ tool NAME, built first if it is missing (scripts/* wrappers rebuild it when sources change)."""
+    path = os.path.join(BIN, name)
+    if not os.path.exists(path):
+        r = subprocess.run(["bash", "-c", 'source "$0/scripts/lib/common.sh" && til_build "$1"', ROOT, name],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, universal_newlines=True)
+        if r.returncode != 0 or not os.path.exists(path):
+            raise SweepError("cannot build %s: %s" % (path, r.stderr.strip()[-2000:]))
+    return path
+
+
+def offline_run(out, estimator="graph", data=None, num_bs=5, seed=1, scenario=None, mode=None, range_sigma=None,
+                duration=0.0, settings=None, extra=()):
+    """Run offline_run into OUT. Returns a dict: exit (status), wall_s, cpu_s and max_rss_mb of the process (wait4),
+    metrics (its metrics.json, None if it failed)."""
+    cmd = [tool("offline_run"), "--estimator", estimator, "--num-bs", str(num_bs), "--seed", str(seed),
+           "--out", out, "--quiet"]
+    if data:
+        cmd += ["--data", data]
+    if scenario:
+        cmd += ["--scenario", scenario, "--mode", mode or "paper"]
+    if range_sigma is not None:
+        cmd += ["--range-sigma", str(range_sigma)]
+    if duration:
+        cmd += ["--duration", str(duration)]
+    for k, v in (settings or {}).items():
+        cmd += ["--set", "%s=%s" % (k, v)]
+    cmd += list(extra)
+    t = time.time()
+    with tempfile.TemporaryFile(mode="w+") as err:
+        p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
+        _, status, ru = os.wait4(p.pid, 0)
+        err.seek(0)
+        lines = [l for l in err.read().splitlines() if not l.startswith("warning: ")]
+    res = {"exit": os.waitstatus_to_exitcode(status), "wall_s": time.time() - t,
+           "cpu_s": ru.ru_utime + ru.ru_stime, "max_rss_mb": ru.ru_maxrss / 1024.0, "metrics": None,
+           "stderr": "\n".join(lines[-5:])}
+    if res["exit"] == 0:
+        res["metrics"] = load_json(os.path.join(out, "metrics.json"))
+    return res
+
+
+def check_run(r, out):
+    """SweepError with offline_run's own message unless the run r (of offline_run()) into out succeeded."""
+    if r["exit"] != 0:
+        raise SweepError("offline_run failed (exit %d) for %s: %s" % (r["exit"], out, r["stderr"]))
+
+
+def evaluate(est, gt, max_dt=0.02, align=False):
+    """The C++ evaluation record (tools/evaluate.cpp, docs/evaluation.md) of trajectory file EST against ground truth
+    GT (file or dataset folder). SweepError with evaluate's message if it fails (e.g. no overlap)."""
+    cmd = [tool("evaluate"), "--gt", gt, "--est", est, "--max-dt", repr(max_dt)] + (["--align"] if align else [])
+    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, universal_newlines=True)
+    if p.returncode != 0:
+        raise SweepError(p.stderr.strip() or "evaluate failed (exit %d)" % p.returncode)
+    return json.loads(p.stdout)
+
+
+def solve_gtsam(problem, out_dir, gt=None, factorizations=("CHOLESKY", "QR")):
+    """GTSAM iSAM2 (tools/gtsam_isam2.py, .venv) on a dumped problem, trying the factorisations in order until one
+    does not throw; out_dir(FACTORIZATION) names each one's output folder. Returns (timing.json of the last one
+    tried, with "factorization", and notes about the ones that threw)."""
+    py = VENV_PY if os.path.exists(VENV_PY) else None
+    if py is None:
+        raise SweepError("GTSAM needs the project's Python environment %s: run scripts/install_deps" % VENV_PY)
+    notes, t = [], None
+    for fact in factorizations:
+        gdir = out_dir(fact)
+        cmd = [py, os.path.join(ROOT, "tools", "gtsam_isam2.py"), problem, "--out", gdir, "--factorization", fact,
+               "--quiet"] + (["--gt", gt] if gt else [])
+        r = subprocess.run(cmd)
+        if r.returncode not in (0, 3):
+            raise SweepError("gtsam_isam2.py failed (%d) for %s" % (r.returncode, gdir))
+        t = load_json(os.path.join(gdir, "timing.json"))
+        t["factorization"] = fact
+        if not t.get("failed"):
+            break
+        notes.append("GTSAM iSAM2 with %s threw at node %s (%s); " % (fact, t.get("failed_at_node"),
+                                                                     (t.get("failure") or "")[:120]))
+    return t, notes
+
+
+def load_json(path):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, ValueError) as e:
+        raise SweepError("%s: %s" % (path, e))
+
+
+def find_groundtruth(data_dir):
+    """Path of the ground-truth file of a dataset folder (the C++ loadGroundTruth's search order), or None."""
+    for cand in ("mav0/state_groundtruth_estimate0/data.csv", "state_groundtruth_estimate0/data.csv",
+                 "groundtruth_ns.csv", "groundtruth.csv"):
+        p = os.path.join(data_dir, cand)
+        if os.path.exists(p):
+            return p
+    return None
+
+
+def mean(xs):
+    xs = [x for x in xs if x is not None]
+    return statistics.mean(xs) if xs else None
+
+
+def fmt(x, d=3):
+    return "n/a" if x is None else ("%.*f" % (d, x))
+
+
+# ---- gaussian: BS counts x Gaussian range sigmas ---------------------------------------------------------------
+
+def cmd_gaussian(a):
+    rows = []
+    gt_file = find_groundtruth(a.data) if a.gtsam else None
+    for cell in grid({"num_bs": a.num_bs, "sigma": a.sigma}):
+        k, s = cell["num_bs"], cell["sigma"]
+        d = os.path.join(a.out, "bs%d_sigma%.2f" % (k, s))
+        r = offline_run(d, data=a.data, num_bs=k, range_sigma=s, seed=a.seed)
+        check_run(r, d)
+        g = solve_gtsam(os.path.join(d, "problem"), lambda f, d=d: os.path.join(d, "gtsam_" + f.lower()),
+                        gt_file)[0] if a.gtsam else None
+        rows.append((k, s, r["metrics"], g))
+    head = "| BSs | sigma [m] | ATE smoothed [m] | E_x | E_y | E_z | ATE online [m] | median / max update [ms] |"
+    if a.gtsam:
+        head += " GTSAM ATE [m] | GTSAM online [m] | GTSAM median / max [ms] |"
+    print(head)
+    print("|" + "---|" * (head.count("|") - 1))
+    for k, s, m, g in rows:
+        e = m["rmse_xyz_smoothed_m"]
+        t = m["timing_ms"]
+        line = "| %d | %.2f | %.3f | %.3f | %.3f | %.3f | %.3f | %.2f / %.2f |" % (
+            k, s, m["ate_smoothed_m"], e[0], e[1], e[2], m["ate_online_m"], t["median"], t["max"])
+        if a.gtsam:
+            fact = "" if g["factorization"] == "CHOLESKY" else " (QR: Cholesky threw)"
+            nan = float("nan")
+            line += " %.3f%s | %.3f | %.2f / %.2f |" % (
+                g.get("ate_m") if g.get("ate_m") is not None else nan, fact,
+                g.get("ate_online_m") if g.get("ate_online_m") is not None else nan,
+                g["median_ms"] or nan, g["max_ms"] or nan)
+        print(line)
+
+
+# ---- tune: noise-parameter grids of the baselines on the synthetic flight -------------------------------------
+
+TUNE_GRIDS = {
+    # The default model (rao_blackwellized); --estimators pf_sir sweeps the plain bootstrap filter.
+    "pf": {"particles": [250, 1000, 2000], "gyro_noise": [0.005, 0.02, 0.05], "acc_noise": [0.1, 0.3, 1.0],
+           "range_sigma_scale": [1.0, 2.0, 3.0]},
+    "pf_sir": {"model": ["sir"], "particles": [500, 1000, 2000], "gyro_noise": [0.02, 0.05], "acc_noise": [0.1, 0.3],
+               "range_sigma_scale": [1.0, 2.0, 3.0]},
+    "eskf": {"acc_noise_scale": [1, 3, 10, 30], "gyro_noise_scale": [1, 3, 10], "range_sigma_scale": [1.0, 1.5, 2.0]},
+    "multilateration": {"max_condition": [1e3, 1e4, 1e6], "max_chi2_per_dof": [0, 9, 25]},
+}
+TUNE_QUICK = {
+    "pf": {"particles": [300], "gyro_noise": [0.05], "range_sigma_scale": [2.0]},
+    "pf_sir": {"model": ["sir"], "particles": [300], "gyro_noise": [0.05], "range_sigma_scale": [2.0]},
+    "eskf": {"acc_noise_scale": [1, 10]},
+    "multilateration": {"max_condition": [1e6]},
+}
+
+
+def tune_run(est, settings, seed, out, duration, imu_noise_scale):
+    r = offline_run(out, estimator=est.split("_")[0], scenario="mmmagic_indoor_los", mode="paper", num_bs=5,
+                    seed=seed, duration=duration, settings=settings,
+                    extra=["--imu-noise-scale", str(imu_noise_scale)])
+    check_run(r, out)
+    m = r["metrics"]
+    return {"ate_m": m["ate_smoothed_m"], "ate_online_m": m["ate_online_m"], "mean_ms": m["timing_ms"]["mean"],
+            "p95_ms": m["timing_ms"]["p95"], "cpu_s": m["cpu_s"], "diagnostics": m.get("diagnostics", {})}
+
+
+def cmd_tune(a):
+    seeds = [int(s) for s in a.seeds.split(",")]
+    scales = [float(s) for s in a.imu_noise_scales.split(",")]
+    duration = 20.0 if a.quick and not a.duration else a.duration
+    os.makedirs(a.out, exist_ok=True)
+    results = {}
+    md = ["# Baseline tuning sweep", "",
+          "Synthetic flight (seeds %s; IMU noise x %s), 5 BSs, mmMAGIC TOA ranges (paper mode)%s; ATE unaligned [m]; "
+          "mean over seeds and IMU noise scales (per run: scale-major, seed-minor)."
+          % (a.seeds, a.imu_noise_scales, ", %g s" % duration if duration else ", 90 s"), ""]
+    for est in a.estimators.split(","):
+        if not a.grid and est not in TUNE_GRIDS:
+            raise SweepError("tune: no grid for estimator '%s' (known: %s)" % (est, ", ".join(TUNE_GRIDS)))
+        axes = json.loads(a.grid) if a.grid else (TUNE_QUICK if a.quick else TUNE_GRIDS)[est]
+        if est == "pf_sir" and a.grid:
+            axes = dict({"model": ["sir"]}, **axes)
+        keys = list(axes)
+        rows = []
+        for settings in grid(axes):
+            per_seed = []
+            for scale in scales:
+                for seed in seeds:
+                    out = os.path.join(a.out, "runs", est, "_".join("%s%s" % kv for kv in settings.items()),
+                                       "seed%d_imu%g" % (seed, scale))
+                    per_seed.append(tune_run(est, settings, seed, out, duration, scale))
+            ates = [r["ate_m"] for r in per_seed if r["ate_m"] is not None]
+            row = {"settings": settings, "runs": per_seed,
+                   "ate_mean_m": statistics.mean(ates) if ates else None,
+                   "ate_online_mean_m": statistics.mean([r["ate_online_m"] for r in per_seed
+                                                         if r["ate_online_m"] is not None] or [float("nan")]),
+                   "mean_ms": statistics.mean(r["mean_ms"] for r in per_seed),
+                   "p95_ms": max(r["p95_ms"] for r in per_seed),
+                   "cpu_s": statistics.mean(r["cpu_s"] for r in per_seed)}
+            rows.append(row)
+            print("%-16s %-70s ATE %s  %.3f ms/update" % (est, settings, "%.3f" % row["ate_mean_m"] if ates else "n/a",
+                                                          row["mean_ms"]), flush=True)
+        rows.sort(key=lambda r: float("inf") if r["ate_mean_m"] is None else r["ate_mean_m"])
+        results[est] = rows
+        md += ["## %s" % est, "", "| " + " | ".join(keys) + " | ATE mean [m] | per seed | online ATE [m] | "
+               "update mean [ms] | p95 [ms] | CPU per run [s] |", "|" + "---|" * (len(keys) + 6)]
+        for r in rows:
+            md.append("| " + " | ".join(str(r["settings"][k]) for k in keys) + " | %s | %s | %.3f | %.3f | %.3f | %.2f |" % (
+                "%.3f" % r["ate_mean_m"] if r["ate_mean_m"] is not None else "n/a",
+                " / ".join("%.3f" % x["ate_m"] if x["ate_m"] is not None else "n/a" for x in r["runs"]),
+                r["ate_online_mean_m"], r["mean_ms"], r["p95_ms"], r["cpu_s"]))
+        md.append("")
+        print("best %s: %s, ATE %s" % (est, rows[0]["settings"], rows[0]["ate_mean_m"]), flush=True)
+    with open(os.path.join(a.out, "tuning.json"), "w") as f:
+        json.dump({"seeds": seeds, "imu_noise_scales": scales, "duration_s": duration, "results": results}, f,
+                  indent=1)
+    with open(os.path.join(a.out, "tuning.md"), "w") as f:
+        f.write("\n".join(md) + "\n")
+    print("written: %s, %s" % (os.path.join(a.out, "tuning.json"), os.path.join(a.out, "tuning.md")))
+
+
+# ---- compare: every estimator on the paper's configurations ---------------------------------------------------
+
+COMPARE_ESTIMATORS = ["graph", "gtsam", "eskf", "pf", "multilateration"]
+
+
+def compare_run(est, scen, nbs, mode, seed, data, duration, out):
+    r = offline_run(out, estimator=est, data=data, num_bs=nbs, seed=seed, scenario=scen, mode=mode, duration=duration)
+    rec = {"estimator": est, "scenario": scen, "num_bs": nbs, "mode": mode, "seed": seed, "wall_s": r["wall_s"],
+           "exit": r["exit"]}
+    if r["exit"] != 0:
+        rec["error"] = "exit %d" % r["exit"]
+        return rec
+    m = r["metrics"]
+    ev = m.get("evaluation") or {}
+    rec.update({"ate_m": m["ate_smoothed_m"], "ate_online_m": m["ate_online_m"],
+                "e_z_m": m["rmse_xyz_smoothed_m"][2] if m["ate_smoothed_m"] is not None else None,
+                "rpe_t_m": (ev.get("rpe_consecutive") or {}).get("trans_m"),
+                "rpe_r_deg": (ev.get("rpe_consecutive") or {}).get("rot_deg"),
+                "update_mean_ms": m["timing_ms"]["mean"], "update_p95_ms": m["timing_ms"]["p95"],
+                "num_updates": m["num_nodes"], "rejected": m["rejected_inputs"], "diagnostics": m.get("diagnostics")})
+    if est == "gtsam":  # the GTSAM Python process alone, as offline_run measured it
+        rec["cpu_s"], rec["max_rss_mb"] = m["cpu_s"], m["max_rss_kb"] / 1024.0
+        rec["gtsam_factorization"] = m.get("gtsam_factorization")
+    else:
+        rec["cpu_s"], rec["max_rss_mb"] = r["cpu_s"], r["max_rss_mb"]
+    return rec
+
+
+def cmd_compare(a):
+    tool("offline_run")
+    ests = a.estimators.split(",")
+    if "gtsam" in ests and not os.path.exists(VENV_PY):
+        print("compare_baselines: no .venv (scripts/install_deps): skipping gtsam", file=sys.stderr)
+        ests.remove("gtsam")
+    if a.quick:
+        configs, modes, seeds, data, duration = [("mmmagic_indoor_los", 5)], ["paper"], [1], None, 15.0
+    else:
+        configs = [(s, k) for s, _ in SCENARIOS for k in (2, 3, 4, 5)]
+        modes, seeds, data, duration = ["paper", "refined"], list(range(1, a.seeds + 1)), a.data, 0.0
+    os.makedirs(a.out, exist_ok=True)
+    runs = []
+    cells = grid({"config": configs, "mode": modes, "seed": seeds, "estimator": ests})
+    for c in cells:
+        (scen, nbs), mode, seed, est = c["config"], c["mode"], c["seed"], c["estimator"]
+        out = os.path.join(a.out, "runs", "%s_%dbs_%s_s%d" % (scen, nbs, mode, seed), est)
+        r = compare_run(est, scen, nbs, mode, seed, data, duration, out)
+        runs.append(r)
+        print("[%d/%d] %-16s %-24s %d BSs %-7s seed %d: ATE %s m, %.1f s" % (
+            len(runs), len(cells), est, scen, nbs, mode, seed, fmt(r.get("ate_m")), r["wall_s"]), flush=True)
+    label = dict(SCENARIOS)
+    md = ["# Estimators compared", "",
+          "Data: %s; ranges: 5G NR TOA from the signal layer (paper and refined detector modes); seeds %s. ATE, E_z "
+          "unaligned, final estimate of every epoch against the nearest ground-truth pose (20 ms); RPE at consecutive "
+          "evaluated poses; update time per epoch/node; CPU and max RSS per whole run." % (
+              "synthetic flight, first 15 s" if a.quick else data, ",".join(map(str, seeds))), ""]
+    md += ["## ATE [m] per configuration (mean over seeds)", "",
+           "| scenario | BSs | mode | " + " | ".join(ests) + " |", "|---|---|---|" + "---|" * len(ests)]
+    rows = []
+    for scen, nbs in configs:
+        for mode in modes:
+            cells_ate = []
+            for est in ests:
+                sel = [r for r in runs if r["scenario"] == scen and r["num_bs"] == nbs and r["mode"] == mode and
+                       r["estimator"] == est]
+                cells_ate.append(mean([r.get("ate_m") for r in sel]))
+            rows.append(("%s %d %s" % (label[scen], nbs, mode[0]), cells_ate))
+            md.append("| %s | %d | %s | %s |" % (label[scen], nbs, mode, " | ".join(fmt(c) for c in cells_ate)))
+    md += ["", "## Per estimator (mean over all configurations and seeds)", "",
+           "| estimator | ATE [m] | E_z [m] | RPE_t [m] | RPE_R [deg] | online ATE [m] | update mean [ms] | "
+           "update p95 [ms] | CPU per run [s] | peak RSS [MB] | runs without output |", "|---|" + "---|" * 10]
+    summary = {}
+    for est in ests:
+        sel = [r for r in runs if r["estimator"] == est]
+        s = {k: mean([r.get(k) for r in sel]) for k in ("ate_m", "e_z_m", "rpe_t_m", "rpe_r_deg", "ate_online_m",
+                                                         "update_mean_ms", "update_p95_ms", "cpu_s", "max_rss_mb")}
+        s["failed_runs"] = sum(1 for r in sel if r.get("ate_m") is None)
+        summary[est] = s
+        md.append("| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %d |" % (
+            est, fmt(s["ate_m"]), fmt(s["e_z_m"]), fmt(s["rpe_t_m"], 4), fmt(s["rpe_r_deg"]), fmt(s["ate_online_m"]),
+            fmt(s["update_mean_ms"]), fmt(s["update_p95_ms"]), fmt(s["cpu_s"], 2), fmt(s["max_rss_mb"], 1),
+            s["failed_runs"]))
+    md += ["", "multilateration: position only (RPE_R n/a), 5 Hz fixes, no fix with fewer than 4 BSs (n/a). The "
+           "ATE means average over the configurations each estimator produced output for."]
+    with open(os.path.join(a.out, "baselines.json"), "w") as f:
+        json.dump({"data": data, "seeds": seeds, "quick": a.quick, "runs": runs, "summary": summary}, f, indent=1)
+    with open(os.path.join(a.out, "baselines.md"), "w") as f:
+        f.write("\n".join(md) + "\n")
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(max(6, 0.6 * len(rows)), 4))
+        x = list(range(len(rows)))
+        for j, est in enumerate(ests):
+            ys = [c[j] if c[j] is not None else float("nan") for _, c in rows]
+            ax.plot(x, ys, marker="o", label=est)
+        ax.set_xticks(x)
+        ax.set_xticklabels([r[0] for r in rows], rotation=70, fontsize=7)
+        ax.set_yscale("log")
+        ax.set_ylabel("ATE [m] (log)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(os.path.join(a.out, "baselines_ate.png"), dpi=120)
+    except ImportError:
+        print("compare_baselines: matplotlib missing (python3-matplotlib): no plot", file=sys.stderr)
+    print("\n".join(md))
+    print("written: %s/baselines.md, baselines.json, baselines_ate.png" % a.out)
+
+
+# ---- gtsam: GTSAM iSAM2 on made problems ------------------------------------------------------------------------
+
+def cmd_gtsam(a):
+    py = VENV_PY if os.path.exists(VENV_PY) else sys.executable
+    rows = []
+    for cell in grid({"num_bs": a.num_bs, "sigma": a.sigma}):
+        k, s = cell["num_bs"], cell["sigma"]
+        prob = os.path.join(a.work, "problem_bs%d_s%.2f" % (k, s))
+        cmd = [py, os.path.join(ROOT, "tools", "make_test_problem.py"), "--out", prob, "--num-bs", str(k),
+               "--sigma", str(s), "--seed", str(a.seed)]
+        if a.duration is not None:
+            cmd += ["--duration", str(a.duration)]
+        if a.euroc:
+            cmd += ["--euroc", a.euroc]
+        if a.integration_sigma is not None:
+            cmd += ["--integration-sigma", str(a.integration_sigma)]
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        gt = os.path.join(load_json(os.path.join(prob, "problem.json"))["source"]["euroc"], "groundtruth_ns.csv")
+        for fac in a.factorization:
+            out = os.path.join(a.work, "result_bs%d_s%.2f_%s" % (k, s, fac.lower()))
+            t = solve_gtsam(prob, lambda f, out=out: out, gt, (fac,))[0]
+            rows.append((k, s, fac, t))
+            print("K=%d sigma=%.2f %-8s %s" % (k, s, fac, (
+                "FAILED at node %s" % t["failed_at_node"]) if t["failed"] else
+                "ATE %.3f m, online %.3f m, median %.2f ms" % (t["ate_m"], t["ate_online_m"], t["median_ms"])),
+                flush=True)
+    lines = ["| BSs | sigma (m) | factorisation | ATE (m) | E_x | E_y | E_z | online ATE (m) | mean ms | median ms "
+             "| p95 ms | max ms | total s | note |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    f3 = lambda x: "-" if x is None else "%.3f" % x  # noqa: E731
+    f2 = lambda x: "-" if x is None else "%.2f" % x  # noqa: E731
+    for k, s, fac, t in rows:
+        note = "threw at node %d: %s" % (t["failed_at_node"], (t["failure"] or "").split("\n")[0][:60]) \
+            if t["failed"] else ""
+        xyz = t.get("rmse_xyz_m") or [None] * 3
+        ate = ["-"] * 5 if t["failed"] else [f3(t["ate_m"])] + [f3(x) for x in xyz] + [f3(t["ate_online_m"])]
+        note = ("%d/%d updates" % (t["num_updates"], t["num_nodes"]) + ("; " + note if note else ""))
+        lines.append("| %d | %.2f | %s | %s | %s | %s | %s | %s | %s | %s |" % (
+            k, s, fac, " | ".join(ate), f2(t["mean_ms"]), f2(t["median_ms"]), f2(t["p95_ms"]), f2(t["max_ms"]),
+            f2(t["total_s"]), note))
+    summary = "\n".join(lines) + "\n"
+    with open(os.path.join(a.work, "summary.md"), "w") as f:
+        f.write(summary)
+    print(summary)
+
+
+# ---- bench-gtsam: our smoother against GTSAM iSAM2 on one problem ---------------------------------------------
+
+def cmd_bench_gtsam(a):
+    os.makedirs(a.out, exist_ok=True)
+    ours_dir = os.path.join(a.out, "ours")
+    r = offline_run(ours_dir, data=a.data, num_bs=a.num_bs, range_sigma=a.range_sigma, seed=a.seed,
+                    duration=a.duration)
+    check_run(r, ours_dir)
+    ours = r["metrics"]
+    # Ground truth for GTSAM's ATE: the same evaluation (nearest within 20 ms) on the dataset's ground truth.
+    g, notes = solve_gtsam(os.path.join(ours_dir, "problem"), lambda f: os.path.join(a.out, "gtsam_" + f.lower()),
+                           find_groundtruth(a.data))
+    fact_used = g.get("factorization", "?")
+    ours_t = ours["timing_ms"]
+    res = {
+        "data": a.data, "num_bs": a.num_bs, "range_sigma_m": a.range_sigma, "seed": a.seed,
+        "ours": {"median_ms": ours_t["median"], "mean_ms": ours_t["mean"], "p95_ms": ours_t["p95"],
+                 "max_ms": ours_t["max"], "total_s": ours["timing_total_s"], "ate_m": ours["ate_smoothed_m"],
+                 "ate_online_m": ours["ate_online_m"],
+                 "final_refinement_ms": ours.get("final_refinement", {}).get("time_ms")},
+        "gtsam": {"factorization": fact_used, "failed": bool(g.get("failed")), "median_ms": g.get("median_ms"),
+                  "mean_ms": g.get("mean_ms"), "p95_ms": g.get("p95_ms"), "max_ms": g.get("max_ms"),
+                  "total_s": g.get("total_s"), "ate_m": g.get("ate_m"), "ate_online_m": g.get("ate_online_m")},
+        "notes": "".join(notes),
+    }
+    gg = res["gtsam"]
+    res["median_ratio"] = ours_t["median"] / gg["median_ms"] if gg["median_ms"] else None
+    res["mean_ratio"] = ours_t["mean"] / gg["mean_ms"] if gg["mean_ms"] else None
+    res["max_ratio"] = ours_t["max"] / gg["max_ms"] if gg["max_ms"] else None
+    res["total_ratio"] = ours["timing_total_s"] / gg["total_s"] if gg["total_s"] else None
+    res["ate_ratio"] = ours["ate_smoothed_m"] / gg["ate_m"] if gg.get("ate_m") else None
+    res["max_ms"] = {"ours": ours_t["max"], "gtsam": gg["max_ms"]}
+    res["total_s"] = {"ours": ours["timing_total_s"], "gtsam": gg["total_s"]}
+    res["ate_m"] = {"ours": ours["ate_smoothed_m"], "gtsam": gg.get("ate_m")}
+    with open(os.path.join(a.out, "bench.json"), "w") as f:
+        json.dump(res, f, indent=2)
+    nan = float("nan")
+    n = lambda x: nan if x is None else x  # noqa: E731
+    print("bench_vs_gtsam: %s, %d BSs, range sigma %.2f m, seed %d" % (a.data, a.num_bs, a.range_sigma, a.seed))
+    print("%-22s %10s %10s %10s %10s %10s %10s" % ("per update (ms)", "median", "mean", "p95", "max", "total s", "ATE m"))
+    o = res["ours"]
+    print("%-22s %10.3f %10.3f %10.3f %10.3f %10.3f %10.4f" % ("ours", o["median_ms"], o["mean_ms"], o["p95_ms"],
+                                                             o["max_ms"], o["total_s"], o["ate_m"]))
+    print("%-22s %10.3f %10.3f %10.3f %10.3f %10.3f %10.4f" % ("GTSAM iSAM2 " + fact_used, n(gg["median_ms"]),
+                                                             n(gg["mean_ms"]), n(gg["p95_ms"]), n(gg["max_ms"]),
+                                                             n(gg["total_s"]), n(gg.get("ate_m"))))
+    print("ratios ours/GTSAM: median %.3f, mean %.3f, max %.3f, total %.3f, ATE %.3f" % tuple(
+        n(res[k]) for k in ("median_ratio", "mean_ratio", "max_ratio", "total_ratio", "ate_ratio")))
+    if notes:
+        print("note: " + res["notes"])
+    print("written: " + os.path.join(a.out, "bench.json"))
+
+
+# ---- Command line -----------------------------------------------------------------------------------------------
+
+def parser():
+    raw = argparse.RawDescriptionHelpFormatter
+    ap = argparse.ArgumentParser(prog="sweep.py", description=__doc__, formatter_class=raw)
+    sub = ap.add_subparsers(dest="command", metavar="SUBCOMMAND")
+    sub.required = True
+
+    p = sub.add_parser("gaussian", formatter_class=raw, help="BS counts x Gaussian range sigmas (graph, optionally GTSAM)",
+                       description="Run offline_run over BS counts x Gaussian range sigmas and print a Markdown table "
+                       "of the smoothed ATE (unaligned), online ATE, per-axis RMSE and update timing. With --gtsam, "
+                       "GTSAM 4.3 iSAM2 also solves each cell's dumped problem (the very same measurements; "
+                       "Cholesky, or QR where Cholesky throws) and its ATE is added.")
+    p.add_argument("--data", default=DEFAULT_DATA)
+    p.add_argument("--num-bs", type=int, nargs="+", default=[2, 3, 4, 5])
+    p.add_argument("--sigma", type=float, nargs="+", default=[0.70, 0.35, 0.18])
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--out", required=True)
+    p.add_argument("--gtsam", action="store_true", help="also run GTSAM iSAM2 on each cell's problem")
+    p.set_defaults(func=cmd_gaussian)
+
+    p = sub.add_parser("tune", formatter_class=raw, help="noise-parameter grids of the baselines (synthetic flight)",
+                       description="Noise-parameter sweep of the baselines on the synthetic flight (never on V1_01). "
+                       "For each baseline and each setting of its grid, runs offline_run --estimator NAME on the "
+                       "embedded synthetic flight (each seed a different flight and range draw) with 5 BSs and "
+                       "mmMAGIC TOA ranges (paper mode), and records ATE (unaligned), online ATE and the time per "
+                       "update. Writes OUT/tuning.json (every run) and OUT/tuning.md (one table per estimator, "
+                       "sorted by mean ATE). pf: the default rao_blackwellized model; pf_sir: model=sir.")
+    p.add_argument("--out", required=True)
+    p.add_argument("--seeds", default="1,2")
+    p.add_argument("--estimators", default="pf,eskf,multilateration", help="of " + ",".join(TUNE_GRIDS))
+    p.add_argument("--duration", type=float, default=0.0, help="seconds of flight (0: all 90 s)")
+    p.add_argument("--quick", action="store_true", help="tiny grids, 20 s of flight (for tests)")
+    p.add_argument("--imu-noise-scales", default="1",
+                   help="comma list: each setting also runs on flights whose IMU noise and bias random walks are "
+                   "this many times the ADIS16448 densities (a real airframe's vibration); ATE mean over all")
+    p.add_argument("--grid", default="", help='JSON object replacing the grid of every estimator swept, e.g. '
+                   '\'{"particles": [1000], "gyro_noise": [0.05, 0.1]}\' (a refinement around a first sweep\'s best)')
+    p.set_defaults(func=cmd_tune)
+
+    p = sub.add_parser("compare", formatter_class=raw, help="every estimator on the paper's configurations",
+                       description="Every estimator (graph, gtsam, eskf, pf, multilateration) on the paper's 12 "
+                       "configurations (3 scenarios x 2..5 BSs) x 2 TOA modes (paper, refined) x seeds 1..N, each "
+                       "run offline_run --estimator NAME; CPU time and peak memory from wait4() on the run (gtsam: "
+                       "the GTSAM Python process alone, from its metrics.json). Writes OUT/baselines.json, "
+                       "OUT/baselines.md and OUT/baselines_ate.png (docs/baselines.md).")
+    p.add_argument("--data", default=DEFAULT_DATA)
+    p.add_argument("--seeds", type=int, default=2)
+    p.add_argument("--estimators", default=",".join(COMPARE_ESTIMATORS))
+    p.add_argument("--quick", action="store_true", help="15 s of the synthetic flight, mmMAGIC 5 BSs paper mode, 1 seed")
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("gtsam", formatter_class=raw, help="GTSAM iSAM2 on made problems (run with the .venv)",
+                       description="For each (K, sigma) make a problem with tools/make_test_problem.py and solve it "
+                       "with tools/gtsam_isam2.py for each factorisation, one process at a time; print a Markdown "
+                       "summary (smoothed ATE, per-axis RMSE, online ATE, per-update timing, failures) and write it, "
+                       "with every run's timing.json, under --work.")
+    p.add_argument("--work", required=True, help="folder for problems, results and summary.md")
+    p.add_argument("--num-bs", type=int, nargs="+", default=[2, 3, 4, 5])
+    p.add_argument("--sigma", type=float, nargs="+", default=[0.70, 0.35, 0.18])
+    p.add_argument("--factorization", nargs="+", default=["QR", "CHOLESKY"])
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--duration", type=float, default=None)
+    p.add_argument("--integration-sigma", type=float, default=None,
+                   help="IMU integration sigma of the problems (default: make_test_problem.py's 1e-4)")
+    p.add_argument("--euroc", default=None, help="EuRoC folder (default: make_test_problem.py's)")
+    p.set_defaults(func=cmd_gtsam)
+
+    p = sub.add_parser("bench-gtsam", formatter_class=raw, help="our smoother against GTSAM iSAM2 on one problem",
+                       description="Runs offline_run (which also dumps its problem, docs/problem_format.md), then "
+                       "tools/gtsam_isam2.py on that dump, and prints and writes both solvers' per-update timing "
+                       "(update + estimate read), final ATE and the ratios ours / GTSAM into OUT/bench.json. If "
+                       "GTSAM's default Cholesky iSAM2 throws, the QR variant is run and the report says so.")
+    p.add_argument("--data", default=DEFAULT_DATA,
+                   help="EuRoC ASL folder (default: $TIL_EUROC_DIR or ../shared/data/euroc_V1_01_easy)")
+    p.add_argument("--num-bs", type=int, default=5)
+    p.add_argument("--range-sigma", type=float, default=0.18)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--duration", type=float, default=0.0, help="seconds of flight (0: all)")
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_bench_gtsam)
+    return ap
+
+
+def main(argv=None):
+    a = parser().parse_args(argv)
+    try:
+        a.func(a)
+    except SweepError as e:
+        print("sweep.py %s: error: %s" % (a.command, e), file=sys.stderr)
+        return 1
+    except subprocess.CalledProcessError as e:
+        print("sweep.py %s: error: %s" % (a.command, e), file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -12,7 +12,7 @@ Needs Debian's python3-matplotlib and python3-numpy (run with /usr/bin/python3, 
 import argparse
 import csv
 import glob
-import math
+import json
 import os
 import sys
 
@@ -57,6 +57,19 @@ def read_errors(path):
     if not out:
         fail(f"{path} holds no errors")
     return out
+
+
+def read_records(results):
+    """results.json -> (first seed, {(scenario, mode, num_bs, seed): the "smoothed" evaluation record}): the numbers
+    the figures print come from the C++ evaluation, not from a computation of their own."""
+    path = os.path.join(results, "results.json")
+    try:
+        with open(path) as f:
+            d = json.load(f)
+        recs = {(r["scenario"], r["mode"], r["num_bs"], r["seed"]): r["smoothed"] for r in d["records"] if r["ok"]}
+        return d["first_seed"], recs
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        fail(f"cannot read the records of {path}: {e}")
 
 
 def save(fig, path):
@@ -115,7 +128,7 @@ def body_axes(q):
     return ax, ay, az
 
 
-def fig4_trajectory(results, scenario, out):
+def fig4_trajectory(results, scenario, out, records):
     panels = []
     for m in ("paper", "refined"):
         cands = sorted(glob.glob(os.path.join(results, "trajectories", f"{scenario}_{m}_*bs.csv")))
@@ -143,8 +156,10 @@ def fig4_trajectory(results, scenario, out):
                       color=colour, lw=0.7, label=f"{lab} axis (estimate)")
         span = np.ptp(d[:, 8:11], axis=0)
         ax.set_box_aspect(np.maximum(span, 0.3 * span.max()))
-        name = os.path.basename(p)[:-4]
-        ax.set_title(f"{name}\nATE {math.sqrt(np.mean(e ** 2)):.3f} m", fontsize=9)
+        name = os.path.basename(p)[:-4]  # SCENARIO_MODE_Kbs (the first seed's run)
+        scen, mode, k = name.rsplit("_", 2)
+        rec = records[1].get((scen, mode, int(k[:-2]), records[0]))
+        ax.set_title(f"{name}\nATE {rec['ate_m']:.3f} m" if rec else name, fontsize=9)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_zlabel("z [m]")
@@ -201,7 +216,7 @@ def fig2_correlation(results, out):
     save(fig, os.path.join(out, "fig2_correlation.png"))
 
 
-def error_over_time(errors, out):
+def error_over_time(errors, out, records):
     scen = [s for s in SCENARIOS if any(k[0] == s for k in errors)]
     modes = [m for m in ("paper", "refined") if any(k[1] == m for k in errors)]
     kmax = max(k[2] for k in errors)
@@ -218,9 +233,10 @@ def error_over_time(errors, out):
             idx = [n for n, sd in enumerate(d["seed"]) if sd == seed0]
             t = np.asarray(d["t"])[idx]
             xyz = np.asarray(d["xyz"])[idx]
+            rec = records[1].get((s, m, kmax, seed0))
             for a, c in zip(range(3), ("x", "y", "z")):
-                rmse = math.sqrt(np.mean(xyz[:, a] ** 2))
-                ax.plot(t, xyz[:, a], lw=0.9, label=f"{c} (RMSE {rmse:.3f} m)")
+                lab = f"{c} (RMSE {rec['rmse_xyz_m'][a]:.3f} m)" if rec else c
+                ax.plot(t, xyz[:, a], lw=0.9, label=lab)
             ax.axhline(0, color="k", lw=0.5)
             ax.set_title(f"{LABEL.get(s, s)}, {m} mode, {kmax} BSs, seed {seed0}", fontsize=9)
             ax.grid(alpha=0.3)
@@ -253,9 +269,10 @@ def main():
     if not scen:
         any_traj = sorted(glob.glob(os.path.join(a.results_dir, "trajectories", "*.csv")))
         scen = os.path.basename(any_traj[0]).split("_paper_")[0].split("_refined_")[0] if any_traj else a.traj
-    fig4_trajectory(a.results_dir, scen, out)
+    records = read_records(a.results_dir)
+    fig4_trajectory(a.results_dir, scen, out, records)
     fig2_correlation(a.results_dir, out)
-    error_over_time(errors, out)
+    error_over_time(errors, out, records)
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@
 #include "toa_imu_localization/common/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
 #include "toa_imu_localization/eval/report.h"
+#include "toa_imu_localization/eval/statistics.h"
 #include "toa_imu_localization/pipeline/offline_run.h"
 #include "toa_imu_localization/pipeline/stream_estimators.h"
 #include <sys/resource.h>
@@ -142,18 +143,20 @@ Args parse(int argc, char** argv) {
   return a;
 }
 
+// Summary of a sample (update times [ms], group counts), eval::timingStats' definitions; zeros without samples
+// (the files have always held 0 there).
 struct Stats {
   double mean = 0, median = 0, p95 = 0, max = 0, total_s = 0;
 };
-Stats stats(std::vector<double> v) {
+Stats stats(const std::vector<double>& v) {
   Stats s;
   if (v.empty()) return s;
-  s.total_s = std::accumulate(v.begin(), v.end(), 0.0) / 1000.0;
-  s.mean = s.total_s * 1000.0 / v.size();
-  std::sort(v.begin(), v.end());
-  s.median = v[v.size() / 2];
-  s.p95 = v[std::min(v.size() - 1, size_t(0.95 * v.size()))];
-  s.max = v.back();
+  const eval::TimingStats t = eval::timingStats(v);
+  s.mean = t.mean_ms;
+  s.median = t.median_ms;
+  s.p95 = t.p95_ms;
+  s.max = t.max_ms;
+  s.total_s = t.sum_s;
   return s;
 }
 

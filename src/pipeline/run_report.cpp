@@ -1,13 +1,12 @@
 #include "toa_imu_localization/pipeline/run_report.h"
 
-#include <algorithm>
 #include <filesystem>
-#include <numeric>
 
 #include "toa_imu_localization/common/dataset_io.h"
 #include "toa_imu_localization/common/json_io.h"
 #include "toa_imu_localization/eval/metrics.h"
 #include "toa_imu_localization/eval/report.h"
+#include "toa_imu_localization/eval/statistics.h"
 
 namespace til {
 namespace pipeline {
@@ -43,13 +42,12 @@ RunSummary summarize(const RunRecord& rec) {
   RunSummary s;
   s.has_ate = ate(rec.smoothed, rec.groundtruth, &s.ate_smoothed_m, &s.rmse_xyz_smoothed_m, &s.pairs_smoothed) &&
               ate(rec.online, rec.groundtruth, &s.ate_online_m, &s.rmse_xyz_online_m, &s.pairs_online);
-  std::vector<double> v = rec.update_ms;
-  if (!v.empty()) {
-    s.timing_mean_ms = std::accumulate(v.begin(), v.end(), 0.0) / double(v.size());
-    std::sort(v.begin(), v.end());
-    s.timing_median_ms = v[v.size() / 2];
-    s.timing_p95_ms = v[std::min(v.size() - 1, size_t(0.95 * double(v.size())))];
-    s.timing_max_ms = v.back();
+  if (!rec.update_ms.empty()) {  // without updates the fields stay 0
+    const eval::TimingStats t = eval::timingStats(rec.update_ms);
+    s.timing_mean_ms = t.mean_ms;
+    s.timing_median_ms = t.median_ms;
+    s.timing_p95_ms = t.p95_ms;
+    s.timing_max_ms = t.max_ms;
   }
   return s;
 }

@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# The key sets of the JSON files users script: offline_run's metrics.json (graph and a baseline), timing.json and
+# problem/problem.json, and evaluate's output. Keys may be added (update the lists here and the docs); one that
+# disappears or is renamed fails this test. Runs on 10 s of the embedded synthetic flight (no dataset needed).
+set -euo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
+tools=${TIL_BUILD_DIR:-$root/build}/devel/lib/toa_imu_localization
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+fail() { echo "test_output_keys: FAIL: $*" >&2; exit 1; }
+
+"$tools/offline_run" --duration 10 --out "$tmp/graph" --quiet || fail "offline_run (graph)"
+"$tools/offline_run" --duration 10 --estimator multilateration --out "$tmp/ml" --quiet 2>/dev/null \
+  || fail "offline_run --estimator multilateration"
+"$tools/evaluate" --gt "$tmp/graph/data" --est "$tmp/graph/smoothed_tum.txt" --out "$tmp/eval.json" >/dev/null \
+  || fail "evaluate"
+
+/usr/bin/python3 - "$tmp" <<'PY'
+import json, math, os, sys
+tmp = sys.argv[1]
+def load(p):
+    return json.load(open(os.path.join(tmp, p)))
+RECORD = ["ate_m", "rmse_xyz_m", "mean_m", "median_m", "max_m", "rot_rmse_deg", "rot_rmse_roll_pitch_deg",
+          "rot_rmse_yaw_deg", "rot_max_deg", "rpe_consecutive", "rpe_1s", "count", "est_poses", "unmatched", "aligned",
+          "association", "max_dt_s"]
+METRICS = ["estimator", "data", "num_bs", "range_sigma_m", "seed", "range_source", "num_nodes", "num_range_factors",
+           "ate_smoothed_m", "ate_online_m", "rmse_xyz_smoothed_m", "rmse_xyz_online_m", "max_error_smoothed_m",
+           "timing_ms", "timing_total_s", "reeliminated_groups", "relinearized_variables", "final_refinement",
+           "updates_damped", "updates_failed", "rejected_inputs", "has_orientation", "evaluation",
+           "evaluation_online", "diagnostics", "cpu_s", "max_rss_kb"]
+fails = []
+def same(what, got, want):
+    if set(got) != set(want):
+        fails.append("%s: missing %s, unexpected %s" % (what, sorted(set(want) - set(got)), sorted(set(got) - set(want))))
+for run in ("graph", "ml"):
+    m = load(run + "/metrics.json")
+    same(run + "/metrics.json", m, METRICS)
+    same(run + " timing_ms", m["timing_ms"], ["mean", "median", "p95", "max"])
+    same(run + " final_refinement", m["final_refinement"], ["iterations", "time_ms"])
+    same(run + " evaluation", m["evaluation"], RECORD)
+    same(run + " evaluation rpe_consecutive", m["evaluation"]["rpe_consecutive"], ["trans_m", "rot_deg", "count"])
+    same(run + "/timing.json", load(run + "/timing.json"), ["per_update_ms", "mean_ms", "median_ms", "p95_ms",
+                                                            "max_ms", "total_s"])
+same("problem.json", load("graph/problem/problem.json"),
+     ["gravity_mps2", "imu", "base_stations", "bs_prior_sigma_m", "initial", "prior_sigmas", "solver"])
+same("problem.json initial", load("graph/problem/problem.json")["initial"],
+     ["t_s", "q_wxyz", "p", "v", "bias_gyro", "bias_acc"])
+ev = load("eval.json")
+same("evaluate's output", ev, RECORD)
+# The same numbers whichever tool wrote them: evaluate on offline_run's smoothed_tum.txt (9-digit TUM text) agrees
+# with offline_run's own record to 1e-6 m (the rounding of the written positions is 1e-9 m).
+g = load("graph/metrics.json")
+if not math.isclose(ev["ate_m"], g["evaluation"]["ate_m"], abs_tol=1e-6):
+    fails.append("evaluate ATE %r != metrics.json evaluation ATE %r" % (ev["ate_m"], g["evaluation"]["ate_m"]))
+if not math.isclose(g["ate_smoothed_m"], g["evaluation"]["ate_m"], abs_tol=1e-12):
+    fails.append("ate_smoothed_m %r != evaluation.ate_m %r" % (g["ate_smoothed_m"], g["evaluation"]["ate_m"]))
+# multilateration has no attitude: every rotation entry of its record is null, positions are numbers.
+ml = load("ml/metrics.json")["evaluation"]
+if ml["rot_rmse_deg"] is not None or ml["rpe_consecutive"]["rot_deg"] is not None or ml["ate_m"] is None:
+    fails.append("multilateration record: %r" % ml)
+for f in fails:
+    print("test_output_keys: FAIL: " + f, file=sys.stderr)
+sys.exit(1 if fails else 0)
+PY
+echo "test_output_keys: ok"

@@ -48,5 +48,10 @@ print("ROS ATE smoothed %.4f m online %.4f m; offline %.4f m / %.4f m; %d common
 print("dropped messages: IMU %d, TOA %d" % (ros["run"]["imu_dropped"], ros["run"]["toa_dropped"]))
 ok = ros["ate_smoothed_m"] < tol and abs(ros["ate_smoothed_m"] - off["ate_smoothed_m"]) < 0.005 and rms < 0.01 \
      and len(common) >= 290 and ros["run"]["imu_dropped"] == 0
+# The run report holds the same evaluation record as offline_run (eval::evaluationRecord), consistent with its ATE.
+ev = ros.get("evaluation") or {}
+if set(ev) != set(off["evaluation"]) or not math.isclose(ev.get("ate_m", -1), ros["ate_smoothed_m"], abs_tol=1e-12):
+    print("run report evaluation record differs from offline_run's: %r" % sorted(ev))
+    ok = False
 sys.exit(0 if ok else 1)
 PY

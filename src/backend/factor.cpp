@@ -1,6 +1,7 @@
 #include "toa_imu_localization/backend/factor.h"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <stdexcept>
 
 namespace til {
@@ -31,6 +32,20 @@ MatX sqrtInformationFromCovariance(const MatX& Sigma) {
   MatX W = MatX::Identity(n, n);
   llt.matrixL().solveInPlace(W);  // W = L^-1: (L^-1)^T L^-1 = (L L^T)^-1
   return W;
+}
+
+MatX repairedCovariance(const MatX& Sigma, double min_variance, double relative_floor, bool* repaired) {
+  if (Sigma.rows() != Sigma.cols()) throw std::invalid_argument("covariance is not square");
+  if (!Sigma.allFinite()) throw std::invalid_argument("covariance is not finite");
+  const MatX S = 0.5 * (Sigma + Sigma.transpose());
+  if (repaired) *repaired = false;
+  Eigen::LLT<MatX> llt(S);
+  if (llt.info() == Eigen::Success) return S;
+  Eigen::SelfAdjointEigenSolver<MatX> es(S);
+  const double floor = std::max(min_variance, relative_floor * std::max(0.0, es.eigenvalues().maxCoeff()));
+  const VecX lam = es.eigenvalues().cwiseMax(floor);
+  if (repaired) *repaired = true;
+  return es.eigenvectors() * lam.asDiagonal() * es.eigenvectors().transpose();
 }
 
 MatX sqrtInformationFromSigmas(const VecX& sigmas) {

@@ -6,7 +6,9 @@ namespace til {
 namespace backend {
 
 ImuFactor::ImuFactor(Key pose_i, Key vel_i, Key bias_i, Key pose_j, Key vel_j, const Preintegration& pim)
-    : Factor({pose_i, vel_i, bias_i, pose_j, vel_j}, sqrtInformationFromCovariance(pim.covariance())), pim_(pim) {}
+    : Factor({pose_i, vel_i, bias_i, pose_j, vel_j}, MatX()), pim_(pim) {
+  sqrt_info_ = sqrtInformationFromCovariance(repairedCovariance(pim.covariance(), kMinImuVariance, 1e-15, &repaired_));
+}
 
 VecX ImuFactor::evaluate(const Values& x, std::vector<MatX>* J) const {
   const Variable& Xi = x.at(keys_[0]);
@@ -68,7 +70,7 @@ VecX ImuFactor::evaluate(const Values& x, std::vector<MatX>* J) const {
 namespace {
 VecX biasSigmas(double gw, double aw, double dt) {
   VecX s(6);
-  const double sq = std::sqrt(dt);
+  const double sq = std::sqrt(std::max(dt, kMinBiasWalkDt));
   s << Vec3::Constant(gw * sq), Vec3::Constant(aw * sq);
   return s;
 }

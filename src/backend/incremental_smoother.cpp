@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <climits>
+#include <cstdint>
 #include <cmath>
 #include <queue>
 #include <set>
@@ -19,6 +20,9 @@ std::vector<std::string> SmootherParams::validate() const {
   if (!(wildfire_threshold >= 0.0)) p.push_back("wildfire_threshold must be >= 0");
   if (!(damping_initial > 0.0)) p.push_back("damping_initial must be > 0");
   if (damping_max_tries < 1) p.push_back("damping_max_tries must be >= 1");
+  if (relinearize_max_depth < 0) p.push_back("relinearize_max_depth must be >= 0 (0: unlimited)");
+  if (!(relinearize_deep_factor >= 1.0)) p.push_back("relinearize_deep_factor must be >= 1");
+  if (backsubstitute_max_groups < 0) p.push_back("backsubstitute_max_groups must be >= 0 (0: unlimited)");
   return p;
 }
 
@@ -103,10 +107,17 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
 
   // ---- Fluid relinearisation of variables whose delta moved beyond the threshold.
   if (update_count_ % size_t(params_.relinearize_skip) == 0) {
+    const long depth_limit = params_.relinearize_max_depth > 0 ? params_.relinearize_max_depth : LONG_MAX;
     for (int v : candidates_) {
       Var& var = vars_[v];
       var.candidate = false;
-      if (var.delta.size() && var.delta.lpNorm<Eigen::Infinity>() >= params_.relinearize_threshold) {
+      // Deeper than the budget (the root group, eliminated last, never is): relinearised only past the larger
+      // threshold, since re-eliminating it re-eliminates every group above it. Otherwise it stays at its
+      // linearisation point; it becomes a candidate again when its delta changes, and refine() takes every one.
+      const long pos = groups_[var.group].pos;
+      const bool deep = var.group != 0 && next_pos_ - pos > depth_limit;
+      const double thr = params_.relinearize_threshold * (deep ? params_.relinearize_deep_factor : 1.0);
+      if (var.delta.size() && var.delta.lpNorm<Eigen::Infinity>() >= thr) {
         lin_.at(var.key).retract(var.delta.data());
         var.delta.setZero();
         ++res.relinearized_variables;
@@ -202,12 +213,22 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
       for (int c : groups_[*it].children)
         if (!affected[c]) stack.push_back(c);
   }
+  // Groups left over by the previous updates' budget go under this update's (older first in, newest solved first).
+  stack.insert(stack.begin(), pending_solve_.begin(), pending_solve_.end());
+  pending_solve_.clear();
+  const size_t budget = params_.backsubstitute_max_groups > 0 ? size_t(params_.backsubstitute_max_groups) : SIZE_MAX;
+  size_t wildfire = 0;
   while (!stack.empty()) {
+    if (wildfire >= budget) {
+      pending_solve_ = std::move(stack);
+      break;
+    }
     const int g = stack.back();
     stack.pop_back();
     double change = 0.0;
     solveGroup(g, &change);
     ++res.backsubstituted_groups;
+    ++wildfire;
     if (change > params_.wildfire_threshold)
       for (int c : groups_[g].children) stack.push_back(c);
   }
@@ -379,6 +400,7 @@ void IncrementalSmoother::backsubstituteAll() {
   std::vector<int> idx(groups_.size());
   for (size_t i = 0; i < idx.size(); ++i) idx[i] = int(i);
   std::sort(idx.begin(), idx.end(), [&](int a, int b) { return groups_[a].pos > groups_[b].pos; });
+  pending_solve_.clear();
   double c;
   for (int g : idx) solveGroup(g, &c);
 }
@@ -387,6 +409,8 @@ int IncrementalSmoother::refine(int max_iterations, double threshold) {
   const SmootherParams saved = params_;
   params_.relinearize_threshold = threshold;
   params_.relinearize_skip = 1;
+  params_.relinearize_max_depth = 0;  // the refinement ignores the per-update budget
+  params_.backsubstitute_max_groups = 0;
   int it = 0;
   for (; it < max_iterations; ++it) {
     backsubstituteAll();

@@ -6,6 +6,7 @@
 
 #include "helpers/sim_flight.h"
 #include "toa_imu_localization/backend/batch_solver.h"
+#include "toa_imu_localization/backend/imu_factor.h"
 #include "toa_imu_localization/common/so3.h"
 #include "toa_imu_localization/pipeline/estimator.h"
 
@@ -151,6 +152,65 @@ TEST(IncrementalSmoother, UpdateTouchesAConstantNumberOfGroups) {
   const size_t first = median_groups(50, 50 + n / 10), last = median_groups(n - n / 10, n);
   EXPECT_LE(last, first);
   EXPECT_LE(last, 4u);
+}
+
+TEST(IncrementalSmoother, WorkBudgetBoundsEachUpdateAndLeavesTheFinalEstimateUnchanged) {
+  // The same 40 s flight with and without the per-update budget. With it, no update re-eliminates more than the
+  // relinearisation depth allows unless a deep variable moved by over deep_factor x the threshold, and no update
+  // solves more than the wildfire budget beyond its re-eliminated groups. Without it (0 = unlimited) the worst
+  // update re-eliminates far more. After refine() both reach the same optimum: the refinement stops once no tangent
+  // component moves by 1e-5, so each ends within about that of the optimum and the two within a few times it.
+  EstimatorParams unlimited;
+  unlimited.smoother.relinearize_max_depth = 0;
+  unlimited.smoother.backsubstitute_max_groups = 0;
+  EstimatorParams budget;  // the defaults
+  ASSERT_GT(budget.smoother.relinearize_max_depth, 0);
+  ASSERT_GT(budget.smoother.backsubstitute_max_groups, 0);
+  FlightRun a = runFlight(40.0, 4, 0.7, unlimited), b = runFlight(40.0, 4, 0.7, budget);
+  size_t worst_a = 0, worst_b = 0, over_back = 0;
+  for (const auto& u : a.updates) worst_a = std::max(worst_a, u.result.reeliminated_groups);
+  for (const auto& u : b.updates) {
+    worst_b = std::max(worst_b, u.result.reeliminated_groups);
+    over_back += u.result.backsubstituted_groups >
+                 u.result.reeliminated_groups + size_t(budget.smoother.backsubstitute_max_groups);
+  }
+  EXPECT_EQ(over_back, 0u);
+  EXPECT_LT(worst_b, worst_a);
+  a.est->smoother().refine(20);
+  b.est->smoother().refine(20);
+  const Diff d = compare(a.est->smoother().estimate(), b.est->smoother().estimate(), a.est->numNodes());
+  EXPECT_LT(d.pos_rms_m, 5e-5);
+  EXPECT_LT(d.rot_rms_deg, 5e-3);
+}
+
+TEST(ImuFactor, RepairsACovarianceThatIsNotPositiveDefinite) {
+  // An interval with no IMU time in it has a zero covariance: the factor is built with a floored covariance and
+  // says so, instead of throwing from inside an update.
+  ImuNoiseParams noise;
+  Preintegration empty(noise);
+  std::unique_ptr<ImuFactor> f;
+  ASSERT_NO_THROW(f = std::make_unique<ImuFactor>(X(0), V(0), B(0), X(1), V(1), empty));
+  EXPECT_TRUE(f->covarianceRepaired());
+  EXPECT_TRUE(f->sqrtInformation().allFinite());
+  // A normal interval is left exactly as it was.
+  Preintegration pim(noise);
+  for (int i = 0; i < 20; ++i) pim.integrate(Vec3(0.1, -0.2, 0.05), Vec3(0.3, 0.1, 9.81), 0.005);
+  ImuFactor g(X(0), V(0), B(0), X(1), V(1), pim);
+  EXPECT_FALSE(g.covarianceRepaired());
+  EXPECT_NEAR((g.sqrtInformation() - sqrtInformationFromCovariance(pim.covariance())).norm(), 0.0, 1e-9 * g.sqrtInformation().norm());
+  // A matrix with a negative eigenvalue is raised to the floor, and the result is positive definite.
+  MatX S = MatX::Identity(3, 3);
+  S(2, 2) = -1e-3;
+  bool repaired = false;
+  const MatX R = repairedCovariance(S, 1e-12, 1e-15, &repaired);
+  EXPECT_TRUE(repaired);
+  EXPECT_EQ(Eigen::LLT<MatX>(R).info(), Eigen::Success);
+  EXPECT_NEAR(R(2, 2), 1e-12, 1e-15);
+  // Not finite: nothing can be made of it, a clear error.
+  S(0, 0) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(repairedCovariance(S, 1e-12, 1e-15, nullptr), std::invalid_argument);
+  // A zero-length bias random walk does not throw either.
+  EXPECT_NO_THROW(BiasRandomWalkFactor(B(0), B(1), 1e-5, 1e-3, 0.0));
 }
 
 TEST(IncrementalSmoother, SurvivesTwoBaseStationsAndATightIntegrationCovariance) {

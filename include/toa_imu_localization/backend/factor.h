@@ -52,6 +52,11 @@ using FactorList = std::vector<FactorPtr>;
 /// W from a covariance: Sigma = L L^T (Cholesky) gives W = L^-1 (lower triangular; any W with W^T W = Sigma^-1
 /// serves). Throws std::invalid_argument if Sigma is not positive definite.
 MatX sqrtInformationFromCovariance(const MatX& Sigma);
+/// A covariance made usable for a factor: symmetrised, and if it is not positive definite (a zero-length IMU
+/// interval, rounding on a long gap), its eigenvalues are raised to at least
+/// max(min_variance, relative_floor * largest eigenvalue). *repaired (optional) tells whether that was needed.
+/// Throws std::invalid_argument only if Sigma is not square or not finite (nothing sensible can be made of it).
+MatX repairedCovariance(const MatX& Sigma, double min_variance, double relative_floor, bool* repaired);
 /// W = diag(1 / sigma_i).
 MatX sqrtInformationFromSigmas(const VecX& sigmas);
 

@@ -17,6 +17,10 @@
 ///    (max-norm of its tangent); its factors' groups and their ancestors are then re-eliminated.
 ///  - Partial back-substitution ("wildfire"): the solution is recomputed top-down for re-eliminated groups, and
 ///    propagates into older groups only while it changes by more than wildfire_threshold.
+///  - A per-update budget bounds the worst update: relinearisation only within the newest groups
+///    (relinearize_max_depth) and at most backsubstitute_max_groups wildfire groups per update, the remainder
+///    carried over. The newest node's solution is always exact for the current factorisation; refine() and
+///    backsubstituteAll() ignore the budget, so the final estimate is unchanged.
 ///  - Ill-conditioned frontal blocks (unobservable directions, first seconds, tight covariances) do not throw:
 ///    the block is retried with growing diagonal damping and the update reports status kDamped.
 #pragma once
@@ -37,6 +41,12 @@ struct SmootherParams {
                                         ///< (iSAM2's default); backsubstituteAll() gives the exact solution
   double damping_initial = 1e-9;        ///< first relative diagonal damping tried on a non-PD frontal block
   int damping_max_tries = 12;           ///< damping grows x100 per try
+  /// Per-update work budget, so that no single update re-solves the whole trajectory (defaults measured on
+  /// V1_01 with 2-5 BSs: the worst update's work drops 3x or more, the final estimate is unchanged; README):
+  int relinearize_max_depth = 30;       ///< variables older than the newest this many groups (0: no limit) are
+  double relinearize_deep_factor = 3.0; ///< relinearised only past this times relinearize_threshold
+  int backsubstitute_max_groups = 60;   ///< wildfire groups solved per update (0: no limit); the rest is
+                                        ///< carried over to the next updates, newest first
   std::vector<std::string> validate() const;
 };
 
@@ -142,6 +152,7 @@ class IncrementalSmoother {
   std::vector<Group> groups_;  // groups_[0] is the root group
   std::vector<FactorRec> factors_;
   std::vector<int> candidates_;
+  std::vector<int> pending_solve_;  // wildfire groups left over by the back-substitution budget
   long next_pos_ = 0;
   size_t update_count_ = 0;
   // Scratch (per elimination).

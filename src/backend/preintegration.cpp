@@ -28,6 +28,11 @@ Preintegration::Preintegration(const ImuNoiseParams& noise, const Vec6& bias_lin
 void Preintegration::reset(const Vec6& bias_lin) { *this = Preintegration(noise_, bias_lin); }
 
 bool Preintegration::integrate(const Vec3& gyro, const Vec3& acc, double dt) {
+  return integrate(gyro, acc, dt, noise_.gyro_noise_density, noise_.acc_noise_density);
+}
+
+bool Preintegration::integrate(const Vec3& gyro, const Vec3& acc, double dt, double gyro_density, double acc_density) {
+  if (!(gyro_density >= 0.0) || !(acc_density >= 0.0)) return false;
   if (!(dt > 0.0) || !std::isfinite(dt) || !gyro.allFinite() || !acc.allFinite()) return false;
   const Vec3 w = gyro - bias_lin_.head<3>();
   const Vec3 a = acc - bias_lin_.tail<3>();
@@ -51,8 +56,8 @@ bool Preintegration::integrate(const Vec3& gyro, const Vec3& acc, double dt) {
   // with dphi / d(gyro noise) = dt.
   Bg << Jr * dt, -0.5 * dR_ * Ha * dt2, -(1.0 / 6.0) * dR_ * Ha * dt2 * dt;
   Ba << Mat3::Zero(), dR_ * Jl * dt, dR_ * G2 * dt2;
-  const double qg = noise_.gyro_noise_density * noise_.gyro_noise_density / dt;
-  const double qa = noise_.acc_noise_density * noise_.acc_noise_density / dt;
+  const double qg = gyro_density * gyro_density / dt;
+  const double qa = acc_density * acc_density / dt;
   cov_ = A * cov_ * A.transpose() + qg * Bg * Bg.transpose() + qa * Ba * Ba.transpose();
   cov_.block<3, 3>(6, 6).diagonal().array() += noise_.integration_sigma * noise_.integration_sigma * dt;
 

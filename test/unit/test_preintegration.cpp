@@ -87,6 +87,30 @@ TEST(Preintegration, RejectsBadSamples) {
   EXPECT_EQ(pim.numSamples(), 1u);
 }
 
+TEST(Preintegration, AGapBridgedWithGapDensitiesGrowsTheCovariance) {
+  // One sample held over a 1 s gap, without rotation, integrated with the gap's acceleration density s_a alone:
+  // the held deviation over G gives var(dv) = s_a^2 G and var(dp) = s_a^2 G^3 / 4 per axis (Ba = [0, G, G^2/2],
+  // discrete density s_a^2 / G), plus the integration sigma on dp; a gyro density s_g alone gives var(dphi) =
+  // s_g^2 G. With the sensor's own densities the covariance is thousands of times smaller: a constant-sample
+  // factor over a gap would be overconfident.
+  ImuNoiseParams np;
+  const double G = 1.0, sa = 1.0, sg = 0.3;
+  Preintegration sensor(np), gap(np), gap_gyro(np);
+  ASSERT_TRUE(sensor.integrate(Vec3::Zero(), Vec3(0, 0, 9.81), G));
+  ASSERT_TRUE(gap.integrate(Vec3::Zero(), Vec3(0, 0, 9.81), G, 0.0, sa));
+  ASSERT_TRUE(gap_gyro.integrate(Vec3::Zero(), Vec3(0, 0, 9.81), G, sg, 0.0));
+  const Mat9& P = gap.covariance();
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(gap_gyro.covariance()(i, i), sg * sg * G, 1e-12);
+    EXPECT_NEAR(P(3 + i, 3 + i), sa * sa * G, 1e-12);
+    EXPECT_NEAR(P(6 + i, 6 + i), sa * sa * G * G * G / 4 + np.integration_sigma * np.integration_sigma * G, 1e-9);
+    EXPECT_GT(P(3 + i, 3 + i), 1000.0 * sensor.covariance()(3 + i, 3 + i));
+  }
+  // The mean is the held sample's, whatever the densities.
+  EXPECT_NEAR((gap.deltaP() - sensor.deltaP()).norm(), 0.0, 1e-15);
+  EXPECT_FALSE(gap.integrate(Vec3::Zero(), Vec3::Zero(), 0.1, -1.0, 1.0));
+}
+
 TEST(Preintegration, MonteCarloCovarianceMatchesPropagation) {
   // 5000 noisy runs of a 1 s interval at 200 Hz. With 5000 samples a variance estimate has a relative standard
   // deviation of sqrt(2/5000) = 2 %, so 10 % on each standard deviation's square is a 5-sigma bound.

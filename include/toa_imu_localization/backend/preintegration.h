@@ -40,6 +40,10 @@ class Preintegration {
   /// Integrate one sample held over dt seconds. Returns false (and changes nothing) if dt <= 0 or any input
   /// is not finite.
   bool integrate(const Vec3& gyro_radps, const Vec3& acc_mps2, double dt_s);
+  /// The same with other noise densities for this sample: an IMU gap bridged by holding the last sample uses the
+  /// densities of the motion that may have happened meanwhile, so that the covariance grows with the gap.
+  bool integrate(const Vec3& gyro_radps, const Vec3& acc_mps2, double dt_s, double gyro_noise_density,
+                 double acc_noise_density);
   /// Start over (same noise and bias).
   void reset(const Vec6& bias_lin);
 

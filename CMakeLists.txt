@@ -62,11 +62,12 @@ til_core_library(til_baseline baseline LIBS til_backend mrpt::bayes mrpt::random
 til_core_library(til_pipeline pipeline LIBS til_backend til_radio til_eval til_baseline)
 set(TIL_CORE_LIBS til_pipeline til_baseline til_eval til_radio til_backend til_common Threads::Threads)
 
-# Where tests and benchmarks find the real EuRoC V1_01 files (never copied into the repository).
+# Where tests and benchmarks find the real EuRoC V1_01 files: the copy in data/ (data/euroc_V1_01_easy/SOURCE.md);
+# TIL_EUROC_DIR in the environment overrides it.
 if(DEFINED ENV{TIL_EUROC_DIR})
   set(TIL_EUROC_DIR $ENV{TIL_EUROC_DIR})
 else()
-  get_filename_component(TIL_EUROC_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../shared/data/euroc_V1_01_easy ABSOLUTE)
+  set(TIL_EUROC_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data/euroc_V1_01_easy)
 endif()
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -23,7 +23,7 @@ const char* kUsage = R"(Usage: bench_toa [--data DIR] [--scenario NAME] [--repea
 Times the TOA generation of all 5 paper BSs over the ground truth at 5 Hz (single thread), in paper and refined
 mode, best of N repeats [3]; then times one complex FFT of size 4096 with FFTW (ESTIMATE and MEASURE plans),
 Eigen's FFT (kissfft backend) and MRPT's fft_real (real input only).
-  --data DIR       ground truth [TIL_EUROC_DIR = ../shared/data/euroc_V1_01_easy]
+  --data DIR       ground truth [data/euroc_V1_01_easy]
   --scenario NAME  scenario [mmmagic_indoor_los] (the 400 MHz case of the speed target)
 )";
 

@@ -20,8 +20,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", default=os.path.join(ROOT, "..", "shared", "data", "euroc_V1_01_easy"),
-                    help="EuRoC ASL folder (default: ../shared/data/euroc_V1_01_easy)")
+    ap.add_argument("--data", default=os.path.join(ROOT, "data", "euroc_V1_01_easy"),
+                    help="EuRoC ASL folder (default: data/euroc_V1_01_easy)")
     ap.add_argument("--num-bs", type=int, default=5)
     ap.add_argument("--range-sigma", type=float, default=0.18)
     ap.add_argument("--seed", type=int, default=1)

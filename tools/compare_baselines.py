@@ -68,8 +68,7 @@ def f(x, d=3):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", default=os.environ.get("TIL_EUROC_DIR", os.path.join(ROOT, "..", "shared", "data",
-                                                                                     "euroc_V1_01_easy")))
+    ap.add_argument("--data", default=os.environ.get("TIL_EUROC_DIR", os.path.join(ROOT, "data", "euroc_V1_01_easy")))
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--estimators", default=",".join(ESTS))
     ap.add_argument("--quick", action="store_true", help="15 s of the synthetic flight, mmMAGIC 5 BSs paper mode, 1 seed")

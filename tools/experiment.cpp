@@ -46,7 +46,7 @@ The paper's sweep: scenarios x BS counts x TOA detection modes x seeds on one Eu
 parallel), evaluated against its ground truth (nearest pose within 20 ms, unaligned ATE as the paper).
 Writes DIR/results.json, DIR/results.csv, DIR/errors.csv, DIR/trajectories/*.csv (first seed), DIR/sweep.log.
   --out DIR            results folder (created)
-  --data DIR           EuRoC folder [../shared/data/euroc_V1_01_easy]
+  --data DIR           EuRoC folder [data/euroc_V1_01_easy]
   --seeds N            seeds 1..N [5]    (--first-seed S: S..S+N-1)
   --scenarios A,B      [quadriga_industrial_los,3gpp_38901_indoor_los,mmmagic_indoor_los]
   --bs 2,3,4,5         BS counts [2,3,4,5]

@@ -26,8 +26,7 @@ PAPER_BS = [(-10.0, -7.0, 2.0), (7.0, 13.0, 3.0), (25.0, -35.0, 4.0), (-6.0, 9.0
 # EuRoC ADIS16448 (imu0 sensor.yaml)
 IMU_NOISE = {"gyro_noise_density": 1.6968e-4, "acc_noise_density": 2.0e-3,
              "gyro_random_walk": 1.9393e-5, "acc_random_walk": 3.0e-3}
-DEFAULT_EUROC = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data",
-                             "euroc_V1_01_easy")
+DEFAULT_EUROC = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "euroc_V1_01_easy")
 
 
 def load_asl(path, ncols):
@@ -49,7 +48,7 @@ def main(argv=None):
     ap.add_argument("--out", required=True, help="output problem folder (created)")
     ap.add_argument("--euroc", default=os.environ.get("TIL_EUROC_DIR", DEFAULT_EUROC),
                     help="folder with imu0.csv and groundtruth_ns.csv (default: $TIL_EUROC_DIR or "
-                         "../shared/data/euroc_V1_01_easy next to the repository)")
+                         "data/euroc_V1_01_easy of the repository)")
     ap.add_argument("--num-bs", type=int, default=5, help="use the first K paper base stations (1..5, default 5)")
     ap.add_argument("--sigma", type=float, default=0.18, help="range noise std in metres (default 0.18)")
     ap.add_argument("--seed", type=int, default=1, help="random seed of the range noise (default 1)")

@@ -17,7 +17,7 @@ from dataset_paths import find_groundtruth  # noqa: E402
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-ap.add_argument("--data", default=os.path.join(ROOT, "..", "shared", "data", "euroc_V1_01_easy"))
+ap.add_argument("--data", default=os.path.join(ROOT, "data", "euroc_V1_01_easy"))
 ap.add_argument("--num-bs", type=int, nargs="+", default=[2, 3, 4, 5])
 ap.add_argument("--sigma", type=float, nargs="+", default=[0.70, 0.35, 0.18])
 ap.add_argument("--seed", type=int, default=1)

@@ -9,7 +9,7 @@
 int main(int argc, char** argv) {
   const char* usage = "Usage: euroc_to_bag DIR OUT.bag [--duration S]\n"
                       "  --duration S: only up to S seconds after the first ground-truth pose\n"
-                      "  DIR: official EuRoC folder (mav0/...) or the flat layout of ../shared/data/euroc_V1_01_easy\n"
+                      "  DIR: official EuRoC folder (mav0/...) or the flat layout of data/euroc_V1_01_easy\n"
                       "  Writes /imu0 (sensor_msgs/Imu) and /vicon/firefly_sbx/firefly_sbx (TransformStamped, the Vicon\n"
                       "  marker pose = body pose * T_BS of vicon0/sensor.yaml).\n";
   if (argc >= 2 && (std::string(argv[1]) == "-h" || std::string(argv[1]) == "--help")) return std::printf("%s", usage), 0;

@@ -4,7 +4,7 @@ set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 build=${TIL_BUILD_DIR:-$root/build}
 tools=$build/devel/lib/toa_imu_localization
-euroc=${TIL_EUROC_DIR:-$root/../shared/data/euroc_V1_01_easy}
+euroc=${TIL_EUROC_DIR:-$root/data/euroc_V1_01_easy}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 fail() { echo "test_evaluate_cli: FAIL: $*" >&2; exit 1; }

@@ -6,7 +6,7 @@
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 export TIL_BUILD_DIR=${TIL_BUILD_DIR:-$root/build}
-euroc=${TIL_EUROC_DIR:-$root/../shared/data/euroc_V1_01_easy}
+euroc=${TIL_EUROC_DIR:-$root/data/euroc_V1_01_easy}
 tmp=$(mktemp -d)
 trap 'chmod -R u+w "$tmp" 2>/dev/null; rm -rf "$tmp"' EXIT
 fail() { echo "test_experiment_quick: FAIL: $*" >&2; exit 1; }

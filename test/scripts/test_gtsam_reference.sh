@@ -10,7 +10,7 @@ if [ ! -x "$PY" ] || ! "$PY" -c "import gtsam, numpy" 2>/dev/null; then
        "run scripts/install_deps to create it" >&2
   exit 1
 fi
-EUROC=${TIL_EUROC_DIR:-$ROOT/../shared/data/euroc_V1_01_easy}
+EUROC=${TIL_EUROC_DIR:-$ROOT/data/euroc_V1_01_easy}
 for f in imu0.csv groundtruth_ns.csv; do
   [ -f "$EUROC/$f" ] || { echo "test_gtsam_reference: FAIL: $EUROC/$f missing (set TIL_EUROC_DIR)" >&2; exit 1; }
 done

@@ -12,7 +12,7 @@ source "$here/scripts/lib/ros.sh"
 bin="$TIL_BUILD_DIR/devel/lib/toa_imu_localization"
 tmp=$(mktemp -d)
 trap '[ -n "${TIL_KEEP_TMP:-}" ] || rm -rf "$tmp"' EXIT; echo "work dir $tmp"
-data="${TIL_EUROC_DIR:-$here/../shared/data/euroc_V1_01_easy}"
+data="${TIL_EUROC_DIR:-$here/data/euroc_V1_01_easy}"
 tol=0.25  # m: V1_01, 5 BSs, mmMAGIC paper mode over 30 s gives ~0.1 m
 if [ ! -f "$data/imu0.csv" ] && [ ! -d "$data/mav0" ]; then
   echo "EuRoC data not found at $data: using a synthetic flight"

@@ -3,7 +3,7 @@
 # same seed -> identical CSV. Runs the built binary directly (TIL_BUILD_DIR set by ctest).
 set -euo pipefail
 bin="${TIL_BUILD_DIR:?}/devel/lib/toa_imu_localization/toa_generate"
-data="${TIL_EUROC_DIR:?}"
+data="${TIL_EUROC_DIR:-$(cd "$(dirname "$0")/../.." && pwd)/data/euroc_V1_01_easy}"
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 "$bin" --help | grep -q -- "--scenario" || fail "--help"
@@ -11,7 +11,7 @@ if "$bin" --data "$data" --scenario nope 2>"$tmp/err"; then fail "unknown scenar
 grep -q "scenario = 'nope'" "$tmp/err" || fail "unknown scenario not named: $(cat "$tmp/err")"
 if "$bin" --data "$data" --scenario mmmagic_indoor_los --snr-db nan 2>"$tmp/err"; then fail "NaN SNR accepted"; fi
 grep -q "snr_db" "$tmp/err" || fail "NaN SNR not named: $(cat "$tmp/err")"
-[ -f "$data/groundtruth_ns.csv" ] || { echo "SKIP: no V1_01 at $data"; exit 0; }
+[ -f "$data/groundtruth_ns.csv" ] || fail "no V1_01 ground truth at $data"
 head -2001 "$data/groundtruth_ns.csv" > "$tmp/gt.csv"   # 10 s of ground truth keeps the test fast
 mkdir "$tmp/d"; cp "$tmp/gt.csv" "$tmp/d/groundtruth_ns.csv"
 for i in 1 2; do

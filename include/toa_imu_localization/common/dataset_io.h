@@ -1,7 +1,7 @@
 /// @file dataset_io.h
 /// @brief Readers and writers for the EuRoC ASL layout and TUM trajectories (no ROS).
 ///
-/// Supported inputs (see ../shared/data/euroc_V1_01_easy/SOURCE.md for the flat layout):
+/// Supported inputs (see data/euroc_V1_01_easy/SOURCE.md for the flat layout):
 ///  - an official EuRoC folder: DIR/mav0/imu0/data.csv and DIR/mav0/state_groundtruth_estimate0/data.csv
 ///    (or DIR itself being the mav0 folder);
 ///  - the flat layout: DIR/imu0.csv plus DIR/groundtruth_ns.csv (ASL, ns) or DIR/groundtruth.csv (TUM, seconds).

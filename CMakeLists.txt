@@ -20,6 +20,7 @@ find_package(mrpt-bayes REQUIRED)
 find_package(mrpt-random REQUIRED)
 find_package(GTest REQUIRED)
 find_package(Threads REQUIRED)
+find_package(yaml-cpp REQUIRED)  # Debian 0.7: imported target yaml-cpp
 # SuiteSparse 5.x ships no CMake config: find CHOLMOD by hand.
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
@@ -53,7 +54,7 @@ function(til_core_library name dir)
   target_link_libraries(${name} ${scope} ${arg_LIBS})
 endfunction()
 
-til_core_library(til_common common LIBS Eigen3::Eigen)
+til_core_library(til_common common LIBS Eigen3::Eigen yaml-cpp)
 til_core_library(til_backend backend LIBS til_common ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY}
                  INCLUDES ${CHOLMOD_INCLUDE_DIR})
 til_core_library(til_radio radio LIBS til_common mrpt::poses mrpt::math ${FFTW3_LIBRARY} INCLUDES ${FFTW3_INCLUDE_DIR})

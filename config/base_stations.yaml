@@ -1,19 +1,21 @@
-# Base-station set of the radio layer: the paper's BS1..BS5 in the Vicon/world frame (PAPER_FACTS.md item 2).
-# Flat "key: value" YAML read by src/radio/toa_config.cpp (unknown keys are errors). "K BSs" means BS1..BSK.
-# Each BS has its own PRS sequence ID and comb offset so that the BSs are separable (TS 38.211 §7.4.1.7).
-num_base_stations: 5          # number of bsN_* entries [-] [5]
-bs1_position_m: [-10.0, -7.0, 2.0]   # BS1 antenna position in the world frame [m] [paper]
-bs1_prs_id: 1                 # BS1 PRS sequence ID n_ID in 0..4095 [-] [1]
-bs1_comb_offset: 0            # BS1 comb offset k_offset in 0..comb_size-1 [-] [0]
-bs2_position_m: [7.0, 13.0, 3.0]     # BS2 position [m] [paper]
-bs2_prs_id: 2                 # BS2 PRS ID [-] [2]
-bs2_comb_offset: 1            # BS2 comb offset [-] [1]
-bs3_position_m: [25.0, -35.0, 4.0]   # BS3 position [m] [paper]
-bs3_prs_id: 3                 # BS3 PRS ID [-] [3]
-bs3_comb_offset: 2            # BS3 comb offset [-] [2]
-bs4_position_m: [-6.0, 9.0, 5.0]     # BS4 position [m] [paper]
-bs4_prs_id: 4                 # BS4 PRS ID [-] [4]
-bs4_comb_offset: 3            # BS4 comb offset [-] [3]
-bs5_position_m: [-4.0, -14.0, 6.0]   # BS5 position [m] [paper]
-bs5_prs_id: 5                 # BS5 PRS ID [-] [5]
-bs5_comb_offset: 4            # BS5 comb offset [-] [4]
+# Deployment: the base stations (5G NR transmission points) of the scene, read by every tool (--bs-file) and every
+# node (bs_file) through one loader (include/toa_imu_localization/common/deployment.h).
+# This file is the default deployment: the paper's BS1..BS5 in the Vicon/world frame (PAPER_FACTS.md item 2).
+# "K BSs" (--num-bs K, num_bs) means the first K entries below, in file order.
+#
+# One entry per station, keys:
+#   id                id of the station, an integer >= 1, unique in the file; ranges and outputs use it [-]
+#   position_m        antenna position [x, y, z] in the world frame (z up), finite [m]
+#   prs_id            PRS sequence ID n_ID^PRS in 0..4095 (TS 38.211 §7.4.1.7.2) [-]
+#   comb_offset       PRS comb offset k_offset in 0..comb_size-1 of the scenario (comb_size 6 in config/scenarios;
+#                     at most 11). Two stations may not share the same (prs_id, comb_offset) pair: their PRS would
+#                     not be separable [-]
+#   position_sigma_m  optional: 1-sigma uncertainty of each position coordinate, > 0 [m] [absent: exactly known]
+#   clock_offset_ns   optional: transmit clock offset of the station [ns] [absent: 0]; parsed and stored, not used yet
+# Any other key is an error that names the file, line and entry.
+base_stations:
+  - {id: 1, position_m: [-10.0, -7.0, 2.0], prs_id: 1, comb_offset: 0}
+  - {id: 2, position_m: [7.0, 13.0, 3.0], prs_id: 2, comb_offset: 1}
+  - {id: 3, position_m: [25.0, -35.0, 4.0], prs_id: 3, comb_offset: 2}
+  - {id: 4, position_m: [-6.0, 9.0, 5.0], prs_id: 4, comb_offset: 3}
+  - {id: 5, position_m: [-4.0, -14.0, 6.0], prs_id: 5, comb_offset: 4}

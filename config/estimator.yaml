@@ -25,9 +25,9 @@ relinearize_threshold: 0.1     # smoother relinearisation threshold [rad or m] [
 relinearize_skip: 1            # check relinearisation every N updates [-] [1]
 wildfire_threshold: 0.001      # partial back-substitution threshold [rad or m] [0.001]
 # --- base stations (same file and selection as the generator) ---
-num_bs: 5                      # BS1..BSK [-] [5]
+num_bs: 0                      # the first K stations of bs_file; 0: all of them [-] [0]
 bs_ids: []                     # explicit id list; overrides num_bs when not empty [-] [[]]
-# base_stations_file: <package>/config/base_stations.yaml   # [path]
+# bs_file: <package>/config/base_stations.yaml   # deployment file: BS ids, positions, PRS ids, comb offsets [path]
 # --- inputs ---
 imu_topic: /imu0               # sensor_msgs/Imu [-] [/imu0]
 toa_topic: /toa                # toa_imu_localization/ToaRangeArray [-] [/toa]

@@ -44,9 +44,9 @@ gyro_random_walk: 1.9393e-5    # [rad/s^2/sqrt(Hz)] [EuRoC ADIS16448]
 acc_random_walk: 3.0e-3        # [m/s^3/sqrt(Hz)] [EuRoC ADIS16448]
 gravity_mps2: 9.81             # gravity magnitude, world z up [m/s^2] [9.81]
 # --- base stations (same file and selection as the generator) ---
-num_bs: 5                      # BS1..BSK [-] [5]
+num_bs: 0                      # the first K stations of bs_file; 0: all of them [-] [0]
 bs_ids: []                     # explicit id list; overrides num_bs when not empty [-] [[]]
-# base_stations_file: <package>/config/base_stations.yaml   # [path]
+# bs_file: <package>/config/base_stations.yaml   # deployment file: BS ids, positions, PRS ids, comb offsets [path]
 # --- inputs ---
 imu_topic: /imu0               # sensor_msgs/Imu [-] [/imu0]
 toa_topic: /toa                # toa_imu_localization/ToaRangeArray [-] [/toa]

@@ -5,9 +5,9 @@ scenario: mmmagic_indoor_los        # config/scenarios/NAME.yaml: quadriga_indus
 mode: paper                         # peak detection: paper (integer sample, as the paper) | refined (sub-sample)
 seed: 1                             # run seed of the channel and noise streams [-] [1]
 rate_hz: 5.0                        # TOA epoch rate; epochs at t_first + k / rate_hz [Hz] [5.0, the paper]
-num_bs: 5                           # use BS1..BSK of base_stations_file [-] [5]
+num_bs: 0                           # use the first K stations of bs_file; 0: all of them [-] [0]
 bs_ids: []                          # explicit BS id list, e.g. [1, 2, 4]; overrides num_bs when not empty [-] [[]]
-# base_stations_file: <package>/config/base_stations.yaml   # BS positions, PRS ids, comb offsets [path]
+# bs_file: <package>/config/base_stations.yaml   # deployment file: BS ids, positions, PRS ids, comb offsets [path]
 antenna_in_body_m: [0.0, 0.0, 0.0]  # receiver antenna offset in the body frame [m] [0 0 0]
 ground_truth_topic: /vicon/firefly_sbx/firefly_sbx  # ground-truth input topic [-]
 ground_truth_type: transform        # transform (geometry_msgs/TransformStamped) | pose (PoseStamped) | odometry (nav_msgs/Odometry)

@@ -4,7 +4,8 @@
 <launch>
   <arg name="bag"/>
   <arg name="scenario" default="mmmagic_indoor_los"/>
-  <arg name="num_bs" default="5"/>
+  <arg name="bs_file" default="$(find toa_imu_localization)/config/base_stations.yaml"/>  <!-- deployment file, passed to every node -->
+  <arg name="num_bs" default="0"/>  <!-- the first K stations of bs_file; 0: all -->
   <arg name="mode" default="paper"/>
   <arg name="seed" default="1"/>
   <arg name="rate" default="1.0"/>
@@ -15,11 +16,13 @@
   <param name="use_sim_time" value="true"/>
   <include file="$(find toa_imu_localization)/launch/toa_generator.launch">
     <arg name="scenario" value="$(arg scenario)"/>
+    <arg name="bs_file" value="$(arg bs_file)"/>
     <arg name="num_bs" value="$(arg num_bs)"/>
     <arg name="mode" value="$(arg mode)"/>
     <arg name="seed" value="$(arg seed)"/>
   </include>
   <include file="$(find toa_imu_localization)/launch/estimator.launch">
+    <arg name="bs_file" value="$(arg bs_file)"/>
     <arg name="num_bs" value="$(arg num_bs)"/>
     <arg name="output_dir" value="$(arg output_dir)"/>
     <!-- headless: the estimator ends the launch once the bag is over (after writing its outputs) -->
@@ -28,11 +31,13 @@
   </include>
   <group if="$(arg baselines)">
     <include file="$(find toa_imu_localization)/launch/pf.launch">
+      <arg name="bs_file" value="$(arg bs_file)"/>
       <arg name="num_bs" value="$(arg num_bs)"/>
       <arg name="output_dir" value="$(arg output_dir)/pf" unless="$(eval arg('output_dir') == '')"/>
       <arg name="exit_when_idle_s" value="3.0" if="$(arg headless)"/>
     </include>
     <include file="$(find toa_imu_localization)/launch/eskf.launch">
+      <arg name="bs_file" value="$(arg bs_file)"/>
       <arg name="num_bs" value="$(arg num_bs)"/>
       <arg name="output_dir" value="$(arg output_dir)/eskf" unless="$(eval arg('output_dir') == '')"/>
       <arg name="exit_when_idle_s" value="3.0" if="$(arg headless)"/>

@@ -17,10 +17,10 @@
 using namespace til;
 
 namespace {
-const char* kUsage = R"(Usage: scripts/bench_scaling [--duration S] [--num-bs K] [--range-sigma S] [--seed N] [--out FILE.json]
+const char* kUsage = R"(Usage: scripts/bench_scaling [--duration S] [--bs-file FILE] [--num-bs K] [--range-sigma S] [--seed N] [--out FILE.json]
 
 Runs the estimator on a synthetic flight of S seconds (default 3600: 36,000 nodes at 10 Hz) with Gaussian ranges
-(default 5 BSs, sigma 0.18 m) and prints: median / p95 / max per-update time over the first and the last 10 % of
+(default sigma 0.18 m; the first K base stations of --bs-file, default all of config/base_stations.yaml) and prints: median / p95 / max per-update time over the first and the last 10 % of
 the updates, the ratio last / first of the medians, the peak resident memory (getrusage ru_maxrss) and the ATE.
 )";
 
@@ -36,9 +36,9 @@ double pct(std::vector<double> v, double q) {
 
 int main(int argc, char** argv) {
   double duration = 3600, sigma = 0.18;
-  int num_bs = 5;
+  int num_bs = 0;  // 0: all stations of bs_file
   unsigned long long seed = 1;
-  std::string out;
+  std::string out, bs_file = std::string(TIL_SOURCE_DIR) + "/config/base_stations.yaml";
   for (int i = 1; i < argc; ++i) {
     const std::string f = argv[i];
     auto val = [&]() -> std::string {
@@ -53,6 +53,7 @@ int main(int argc, char** argv) {
       return 0;
     } else if (f == "--duration") duration = std::atof(val().c_str());
     else if (f == "--num-bs") num_bs = std::atoi(val().c_str());
+    else if (f == "--bs-file") bs_file = val();
     else if (f == "--range-sigma") sigma = std::atof(val().c_str());
     else if (f == "--seed") seed = std::strtoull(val().c_str(), nullptr, 10);
     else if (f == "--out") out = val();
@@ -61,16 +62,22 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  if (!(duration >= 20) || num_bs < 1 || num_bs > 5 || !(sigma > 0)) {
-    std::cerr << "bench_scaling: need --duration >= 20, --num-bs in 1..5, --range-sigma > 0\n";
+  if (!(duration >= 20) || num_bs < 0 || !(sigma > 0)) {
+    std::cerr << "bench_scaling: need --duration >= 20, --num-bs >= 1, --range-sigma > 0\n";
     return 2;
   }
+  pipeline::OfflineOptions opt;
+  try {
+    opt.stations = loadStations(bs_file, num_bs);
+  } catch (const std::exception& e) {
+    std::cerr << "bench_scaling: " << e.what() << "\n";
+    return 2;
+  }
+  num_bs = int(opt.stations.size());
   synthetic::FlightOptions fo;
   fo.duration_s = duration;
   fo.seed = seed;
   const auto flight = synthetic::generateFlight(fo);
-  pipeline::OfflineOptions opt;
-  opt.num_bs = num_bs;
   const auto res = pipeline::runOffline(flight.dataset, opt, pipeline::gaussianRangeSource(sigma, seed));
   const auto& t = res.update_ms;
   const size_t n = t.size(), tenth = std::max<size_t>(1, n / 10);

@@ -19,11 +19,13 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-const char* kUsage = R"(Usage: bench_toa [--data DIR] [--scenario NAME] [--repeat N] [--no-fft]
-Times the TOA generation of all 5 paper BSs over the ground truth at 5 Hz (single thread), in paper and refined
+const char* kUsage = R"(Usage: bench_toa [--data DIR] [--bs-file FILE] [--num-bs K] [--scenario NAME] [--repeat N] [--no-fft]
+Times the TOA generation of the base stations (default: all 5 of config/base_stations.yaml) over the ground truth at 5 Hz (single thread), in paper and refined
 mode, best of N repeats [3]; then times one complex FFT of size 4096 with FFTW (ESTIMATE and MEASURE plans),
 Eigen's FFT (kissfft backend) and MRPT's fft_real (real input only).
   --data DIR       ground truth [data/euroc_V1_01_easy]
+  --bs-file FILE   deployment file [config/base_stations.yaml]
+  --num-bs K       the first K base stations of --bs-file [all]
   --scenario NAME  scenario [mmmagic_indoor_los] (the 400 MHz case of the speed target)
 )";
 
@@ -65,7 +67,8 @@ void benchFft() {
 
 int main(int argc, char** argv) {
   std::string data = TIL_EUROC_DIR, scenario = "mmmagic_indoor_los";
-  int repeat = 3;
+  std::string bs_file = std::string(TIL_SOURCE_DIR) + "/config/base_stations.yaml";
+  int repeat = 3, num_bs = 0;
   bool fft = true;
   for (int i = 1; i < argc; ++i) {
     const std::string s = argv[i];
@@ -76,6 +79,8 @@ int main(int argc, char** argv) {
     if (s == "--help" || s == "-h") { std::cout << kUsage; return 0; }
     else if (s == "--data") data = need();
     else if (s == "--scenario") scenario = need();
+    else if (s == "--bs-file") bs_file = need();
+    else if (s == "--num-bs") num_bs = std::stoi(need());
     else if (s == "--repeat") repeat = std::stoi(need());
     else if (s == "--no-fft") fft = false;
     else { std::cerr << "bench_toa: unknown option '" << s << "' (see --help)\n"; return 2; }
@@ -84,6 +89,7 @@ int main(int argc, char** argv) {
     const Trajectory gt = loadGroundTruth(data);
     ToaGeneratorConfig cfg;
     cfg.scenario = loadScenario(std::string(TIL_SOURCE_DIR) + "/config/scenarios", scenario);
+    cfg.base_stations = loadStations(bs_file, num_bs);
     const auto track = sampleTrajectory(gt, cfg.epoch_rate_hz);
     std::printf("bench_toa: %s, %zu epochs x %zu BSs (%.1f s of ground truth), single thread, best of %d\n",
                 scenario.c_str(), track.size(), cfg.base_stations.size(), gt.back().t_s - gt.front().t_s, repeat);

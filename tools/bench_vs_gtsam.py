@@ -22,6 +22,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", default=os.path.join(ROOT, "data", "euroc_V1_01_easy"),
                     help="EuRoC ASL folder (default: data/euroc_V1_01_easy)")
+    ap.add_argument("--bs-file", default=os.path.join(ROOT, "config", "base_stations.yaml"), help="deployment file (default: config/base_stations.yaml)")
     ap.add_argument("--num-bs", type=int, default=5)
     ap.add_argument("--range-sigma", type=float, default=0.18)
     ap.add_argument("--seed", type=int, default=1)
@@ -30,7 +31,7 @@ def main():
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     ours_dir = os.path.join(a.out, "ours")
-    cmd = [os.path.join(ROOT, "scripts", "offline_run"), "--data", a.data, "--num-bs", str(a.num_bs),
+    cmd = [os.path.join(ROOT, "scripts", "offline_run"), "--data", a.data, "--bs-file", a.bs_file, "--num-bs", str(a.num_bs),
            "--range-sigma", str(a.range_sigma), "--seed", str(a.seed), "--out", ours_dir, "--quiet"]
     if a.duration > 0:
         cmd += ["--duration", str(a.duration)]

@@ -25,9 +25,9 @@ SCEN = [("quadriga_industrial_los", "QuaDRiGa"), ("3gpp_38901_indoor_los", "3GPP
 ESTS = ["graph", "gtsam", "eskf", "pf", "multilateration"]
 
 
-def run_one(est, scen, nbs, mode, seed, data, duration, out):
+def run_one(est, scen, nbs, mode, seed, data, duration, out, bs_file=None):
     cmd = [TOOL, "--estimator", est, "--scenario", scen, "--mode", mode, "--num-bs", str(nbs), "--seed", str(seed),
-           "--out", out, "--quiet"]
+           "--out", out, "--quiet"] + (["--bs-file", bs_file] if bs_file else [])
     if data:
         cmd += ["--data", data]
     if duration:
@@ -69,6 +69,7 @@ def f(x, d=3):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", default=os.environ.get("TIL_EUROC_DIR", os.path.join(ROOT, "data", "euroc_V1_01_easy")))
+    ap.add_argument("--bs-file", help="deployment file passed to offline_run (default: config/base_stations.yaml)")
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--estimators", default=",".join(ESTS))
     ap.add_argument("--quick", action="store_true", help="15 s of the synthetic flight, mmMAGIC 5 BSs paper mode, 1 seed")
@@ -93,7 +94,7 @@ def main():
             for seed in seeds:
                 for est in ests:
                     out = os.path.join(a.out, "runs", "%s_%dbs_%s_s%d" % (scen, nbs, mode, seed), est)
-                    r = run_one(est, scen, nbs, mode, seed, data, duration, out)
+                    r = run_one(est, scen, nbs, mode, seed, data, duration, out, a.bs_file)
                     runs.append(r)
                     print("[%d/%d] %-16s %-24s %d BSs %-7s seed %d: ATE %s m, %.1f s" % (
                         len(runs), n_total, est, scen, nbs, mode, seed, f(r.get("ate_m")), r["wall_s"]), flush=True)

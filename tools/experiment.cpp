@@ -49,7 +49,8 @@ Writes DIR/results.json, DIR/results.csv, DIR/errors.csv, DIR/trajectories/*.csv
   --data DIR           EuRoC folder [data/euroc_V1_01_easy]
   --seeds N            seeds 1..N [5]    (--first-seed S: S..S+N-1)
   --scenarios A,B      [quadriga_industrial_los,3gpp_38901_indoor_los,mmmagic_indoor_los]
-  --bs 2,3,4,5         BS counts [2,3,4,5]
+  --bs 2,3,4,5         BS counts: the first K stations of --bs-file [2,3,4,5]
+  --bs-file FILE       deployment file: the base stations [config/base_stations.yaml]
   --modes paper,refined  TOA detection modes [paper,refined]
   --duration S         use the first S seconds of the flight [all]
   --scenario-dir DIR   folder of the scenario YAML files [config/scenarios]
@@ -87,6 +88,7 @@ long parseInt(const std::string& flag, const std::string& v, long lo, long hi) {
 
 struct Args {
   std::string out, data = TIL_EUROC_DIR, scenario_dir = std::string(TIL_SOURCE_DIR) + "/config/scenarios";
+  std::string bs_file = std::string(TIL_SOURCE_DIR) + "/config/base_stations.yaml";
   int seeds = 5, first_seed = 1, threads = 2;
   std::vector<std::string> scenarios{eval::paper::scenarioNames().begin(), eval::paper::scenarioNames().end()};
   std::vector<int> bs{2, 3, 4, 5};
@@ -346,13 +348,13 @@ RunRecord runOne(const Job& j, const Dataset& data, const Args& a) {
   try {
     const auto base = pipeline::toaRangeSource(a.scenario_dir, j.scenario, j.mode, std::uint64_t(j.seed));
     const pipeline::RangeSource serialized = [&base](const Trajectory& gt, const std::vector<double>& epochs,
-                                                     const std::vector<BaseStation>& bss) {
+                                                     const std::vector<StationConfig>& bss) {
       if (!kSerializeRadio) return base(gt, epochs, bss);
       std::lock_guard<std::mutex> lock(g_radio_mutex);
       return base(gt, epochs, bss);
     };
     pipeline::OfflineOptions opt;
-    opt.num_bs = j.num_bs;
+    opt.stations = loadStations(a.bs_file, j.num_bs);
     opt.duration_s = duration_s;
     opt.estimator.range_robust_kernel = a.robust_kernel;
     opt.estimator.range_robust_threshold = a.robust_threshold;
@@ -418,7 +420,7 @@ Args parse(int argc, char** argv) {
         if (eval::paper::scenarioLabel(s) == s) usageError("--scenarios: unknown scenario '" + s + "'");
     } else if (f == "--bs") {
       a.bs.clear();
-      for (const auto& s : splitList(val())) a.bs.push_back(int(parseInt("--bs", s, 1, 5)));
+      for (const auto& s : splitList(val())) a.bs.push_back(int(parseInt("--bs", s, 1, 64)));
       bs_set = true;
     } else if (f == "--modes") {
       a.modes = splitList(val());
@@ -432,6 +434,7 @@ Args parse(int argc, char** argv) {
       dur_set = true;
     } else if (f == "--timing-run") a.timing_run = val();
     else if (f == "--scenario-dir") a.scenario_dir = val();
+    else if (f == "--bs-file") a.bs_file = val();
     else if (f == "--robust-kernel") {
       a.robust_kernel = val();
       if (a.robust_kernel != "none" && a.robust_kernel != "huber" && a.robust_kernel != "cauchy")
@@ -496,6 +499,7 @@ int main(int argc, char** argv) {
 
     if (!fs::exists(a.data)) throw std::runtime_error("dataset folder " + a.data + " does not exist");
     const Dataset data = loadDataset(a.data);
+    for (int k : a.bs) loadStations(a.bs_file, k);  // a bad file or BS count fails here, before the sweep
 
     std::vector<Job> jobs;
     for (const auto& s : a.scenarios)

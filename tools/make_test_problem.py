@@ -3,12 +3,12 @@
 
 The problem is the paper's set-up with idealised radio: nodes every 0.1 s on IMU stamps starting at the first
 ground-truth stamp, the IMU samples between consecutive nodes as that interval's samples, and at every second node
-(0, 2, 4, ...) one range to each of the first K paper base stations, equal to the true distance plus N(0, sigma^2).
+(0, 2, 4, ...) one range to each of the first K base stations of the deployment file (--bs-file), equal to the true distance plus N(0, sigma^2).
 The first node's pose comes from ground truth, its velocity from a central difference of ground-truth positions,
 the initial bias is zero. It exists to exercise tools/gtsam_isam2.py without the C++ offline runner.
 
 Usage:
-  make_test_problem.py --out DIR [--euroc DIR] [--num-bs K] [--sigma S] [--seed N] [--duration S]
+  make_test_problem.py --out DIR [--euroc DIR] [--bs-file FILE] [--num-bs K] [--sigma S] [--seed N] [--duration S]
                        [--node-period S] [--integration-sigma X]
 
 Writes DIR/problem.json, DIR/nodes.csv, DIR/imu_intervals.csv, DIR/ranges.csv (node times are absolute EuRoC
@@ -21,12 +21,24 @@ import os
 import sys
 
 import numpy as np
+import yaml
 
-PAPER_BS = [(-10.0, -7.0, 2.0), (7.0, 13.0, 3.0), (25.0, -35.0, 4.0), (-6.0, 9.0, 5.0), (-4.0, -14.0, 6.0)]
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 # EuRoC ADIS16448 (imu0 sensor.yaml)
 IMU_NOISE = {"gyro_noise_density": 1.6968e-4, "acc_noise_density": 2.0e-3,
              "gyro_random_walk": 1.9393e-5, "acc_random_walk": 3.0e-3}
-DEFAULT_EUROC = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "euroc_V1_01_easy")
+DEFAULT_EUROC = os.path.join(ROOT, "data", "euroc_V1_01_easy")
+
+
+def load_stations(path):
+    """[(id, (x, y, z))] of a deployment file, in file order (format: config/base_stations.yaml; the C++ loader,
+    common/deployment.h, is the strict one; this reads only the two fields a problem needs)."""
+    with open(path) as f:
+        doc = yaml.safe_load(f)
+    try:
+        return [(int(s["id"]), tuple(float(x) for x in s["position_m"])) for s in doc["base_stations"]]
+    except (KeyError, TypeError, ValueError) as e:
+        sys.exit("make_test_problem: %s: not a deployment file (%s)" % (path, e))
 
 
 def load_asl(path, ncols):
@@ -49,7 +61,9 @@ def main(argv=None):
     ap.add_argument("--euroc", default=os.environ.get("TIL_EUROC_DIR", DEFAULT_EUROC),
                     help="folder with imu0.csv and groundtruth_ns.csv (default: $TIL_EUROC_DIR or "
                          "data/euroc_V1_01_easy of the repository)")
-    ap.add_argument("--num-bs", type=int, default=5, help="use the first K paper base stations (1..5, default 5)")
+    ap.add_argument("--bs-file", default=os.path.join(ROOT, "config", "base_stations.yaml"),
+                    help="deployment file (default: config/base_stations.yaml, the paper's five stations)")
+    ap.add_argument("--num-bs", type=int, default=5, help="use the first K base stations of --bs-file (default 5)")
     ap.add_argument("--sigma", type=float, default=0.18, help="range noise std in metres (default 0.18)")
     ap.add_argument("--seed", type=int, default=1, help="random seed of the range noise (default 1)")
     ap.add_argument("--duration", type=float, default=None,
@@ -58,8 +72,9 @@ def main(argv=None):
     ap.add_argument("--integration-sigma", type=float, default=1e-4,
                     help="IMU integration sigma written to problem.json (default 1e-4)")
     a = ap.parse_args(argv)
-    if not 1 <= a.num_bs <= len(PAPER_BS):
-        ap.error("--num-bs must be 1..5")
+    stations = load_stations(a.bs_file)
+    if not 1 <= a.num_bs <= len(stations):
+        ap.error("--num-bs must be 1..%d (the stations of %s)" % (len(stations), a.bs_file))
 
     imu_t, imu = load_asl(os.path.join(a.euroc, "imu0.csv"), 6)          # w xyz, a xyz
     gt_t, gt = load_asl(os.path.join(a.euroc, "groundtruth_ns.csv"), 7)   # p xyz, q wxyz
@@ -110,13 +125,13 @@ def main(argv=None):
                 f.write("%d,%.9f,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n" % (i, dt, *w))
 
     rng = np.random.default_rng(a.seed)
-    bs = PAPER_BS[:a.num_bs]
+    bs = stations[:a.num_bs]
     with open(os.path.join(a.out, "ranges.csv"), "w") as f:
         f.write("node,bs_id,range_m,sigma_m\n")
         for i in range(0, len(node_t), 2):
-            for b, pb in enumerate(bs):
+            for bs_id, pb in bs:
                 d = float(np.linalg.norm(p_true[i] - np.array(pb))) + rng.normal(0.0, a.sigma)
-                f.write("%d,%d,%.9f,%.6g\n" % (i, b + 1, d, a.sigma))
+                f.write("%d,%d,%.9f,%.6g\n" % (i, bs_id, d, a.sigma))
 
     # Initial velocity: central difference of ground-truth positions over +-25 ms around node 0 (one-sided at the
     # start of the ground truth).
@@ -127,7 +142,7 @@ def main(argv=None):
     problem = {
         "gravity_mps2": 9.81,
         "imu": dict(IMU_NOISE, integration_sigma=a.integration_sigma),
-        "base_stations": [{"id": b + 1, "p": list(pb)} for b, pb in enumerate(bs)],
+        "base_stations": [{"id": bs_id, "p": list(pb)} for bs_id, pb in bs],
         "bs_prior_sigma_m": 0.001,
         "initial": {"t_s": float(node_t[0] * 1e-9), "q_wxyz": [float(x) for x in q0 / np.linalg.norm(q0)],
                     "p": [float(x) for x in gt[g0, 0:3]], "v": [float(x) for x in v0],

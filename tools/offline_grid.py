@@ -18,6 +18,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
 ap.add_argument("--data", default=os.path.join(ROOT, "data", "euroc_V1_01_easy"))
+ap.add_argument("--bs-file", default=os.path.join(ROOT, "config", "base_stations.yaml"), help="deployment file (the first K stations are used)")
 ap.add_argument("--num-bs", type=int, nargs="+", default=[2, 3, 4, 5])
 ap.add_argument("--sigma", type=float, nargs="+", default=[0.70, 0.35, 0.18])
 ap.add_argument("--seed", type=int, default=1)
@@ -28,7 +29,7 @@ rows = []
 for k in a.num_bs:
     for s in a.sigma:
         d = os.path.join(a.out, "bs%d_sigma%.2f" % (k, s))
-        subprocess.run([os.path.join(ROOT, "scripts", "offline_run"), "--data", a.data, "--num-bs", str(k),
+        subprocess.run([os.path.join(ROOT, "scripts", "offline_run"), "--data", a.data, "--bs-file", a.bs_file, "--num-bs", str(k),
                         "--range-sigma", str(s), "--seed", str(a.seed), "--out", d, "--quiet"], check=True)
         m = json.load(open(os.path.join(d, "metrics.json")))
         g = None

@@ -41,7 +41,8 @@ entries null without an attitude), "has_orientation", "diagnostics", "cpu_s" and
 Options:
   --data DIR          EuRoC ASL folder (mav0/ layout, or the flat imu0.csv + groundtruth files); default: the
                       embedded synthetic flight (generated with --seed into DIR/data)
-  --num-bs K          base stations BS1..BSK of the paper, 1..5 (default 5)
+  --bs-file FILE      deployment file: the base stations (default: config/base_stations.yaml, the paper's five)
+  --num-bs K          use the first K base stations of --bs-file (default: all of them)
   --range-sigma S     Gaussian range noise [m] (default 0.18)
   --seed N            seed of the range noise (and of the synthetic flight) (default 1)
   --scenario NAME     5G NR TOA ranges from the signal layer instead of Gaussian noise: quadriga_industrial_los,
@@ -64,7 +65,8 @@ Options:
 
 struct Args {
   std::string data, out, scenario, mode = "paper";
-  int num_bs = 5;
+  std::string bs_file = std::string(TIL_SOURCE_DIR) + "/config/base_stations.yaml";
+  int num_bs = 0;  // 0: all stations of bs_file
   double sigma = 0.18;
   unsigned long long seed = 1;
   double duration = 0.0;
@@ -103,9 +105,10 @@ Args parse(int argc, char** argv) {
     else if (f == "--out") a.out = val();
     else if (f == "--num-bs") {
       const double k = toDouble(f, val());
-      if (k != std::floor(k) || k < 1 || k > 5) usageError("--num-bs must be an integer in 1..5");
+      if (k != std::floor(k) || k < 1 || k > 1000) usageError("--num-bs must be a positive integer");
       a.num_bs = int(k);
-    } else if (f == "--range-sigma") {
+    } else if (f == "--bs-file") a.bs_file = val();
+    else if (f == "--range-sigma") {
       a.sigma = toDouble(f, val());
       if (!(a.sigma > 0)) usageError("--range-sigma must be positive");
     } else if (f == "--seed") {
@@ -235,7 +238,8 @@ void writeReport(const Args& a, const std::string& data_desc, const Trajectory& 
   std::ostringstream js;
   js << std::setprecision(9) << "{\n";
   js << "  \"estimator\": \"" << r.estimator << "\",\n";
-  js << "  \"data\": \"" << data_desc << "\",\n  \"num_bs\": " << a.num_bs << ",\n  \"range_sigma_m\": " << a.sigma
+  js << "  \"data\": \"" << data_desc << "\",\n  \"bs_file\": \"" << a.bs_file << "\",\n  \"num_bs\": " << a.num_bs
+     << ",\n  \"range_sigma_m\": " << a.sigma
      << ",\n  \"seed\": " << a.seed << ",\n";
   js << "  \"range_source\": \"" << (a.scenario.empty() ? std::string("gaussian") : a.scenario + "/" + a.mode)
      << "\",\n";
@@ -340,7 +344,7 @@ RunReport runGtsam(const Args& a, const std::map<std::string, size_t>& rejected)
 }  // namespace
 
 int main(int argc, char** argv) {
-  const Args a = parse(argc, argv);
+  Args a = parse(argc, argv);
   try {
     fs::create_directories(a.out);
     {
@@ -369,7 +373,8 @@ int main(int argc, char** argv) {
       data_desc = a.data;
     }
     pipeline::OfflineOptions opt;
-    opt.num_bs = a.num_bs;
+    opt.stations = loadStations(a.bs_file, a.num_bs);
+    a.num_bs = int(opt.stations.size());
     opt.duration_s = a.duration;
     opt.batch_check = a.batch_check;
     opt.record_problem = true;
@@ -419,7 +424,8 @@ int main(int argc, char** argv) {
 
     std::ostringstream js;
     js << std::setprecision(9) << "{\n";
-    js << "  \"data\": \"" << data_desc << "\",\n  \"num_bs\": " << a.num_bs << ",\n  \"range_sigma_m\": " << a.sigma
+    js << "  \"data\": \"" << data_desc << "\",\n  \"bs_file\": \"" << a.bs_file << "\",\n  \"num_bs\": " << a.num_bs
+       << ",\n  \"range_sigma_m\": " << a.sigma
        << ",\n  \"seed\": " << a.seed << ",\n";
     js << "  \"range_source\": \"" << (a.scenario.empty() ? std::string("gaussian") : a.scenario + "/" + a.mode)
        << "\",\n";

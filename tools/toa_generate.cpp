@@ -24,8 +24,8 @@ Simulate 5G NR DL-PRS TOA ranges from a ground-truth trajectory and compare the 
   --data DIR|FILE      ground truth: EuRoC ASL folder (groundtruth_ns.csv or mav0/...) or a TUM file
   --scenario NAME      quadriga_industrial_los | 3gpp_38901_indoor_los | mmmagic_indoor_los (config/scenarios/NAME.yaml)
   --scenario-file F    use this scenario YAML instead of --scenario
-  --bs-file F          base-station YAML [config/base_stations.yaml]
-  --num-bs K           use BS1..BSK [5]
+  --bs-file FILE       deployment file: the base stations [config/base_stations.yaml]
+  --num-bs K           use the first K base stations of --bs-file [all]
   --mode paper|refined detector mode [paper]
   --seed N             run seed [1]; --seeds N1,N2,... runs several seeds (CSV gets a seed column, stats pool them)
   --snr-db X           override the scenario's SNR per resource element [dB]
@@ -40,7 +40,7 @@ CSV columns: seed,t_s,bs_id,range_m,true_range_m,error_m,sigma_m,detected,first_
 
 struct Args {
   std::string data, scenario, scenario_file, bs_file, out, profile_out = "profile.csv";
-  int num_bs = 5, profile_bs = 1;
+  int num_bs = 0, profile_bs = 1;  // num_bs 0: all stations of the file
   std::string mode = "paper";
   std::vector<std::uint64_t> seeds{1};
   double snr_db = NAN, dump_t = NAN;
@@ -108,11 +108,7 @@ int main(int argc, char** argv) {
     if (a.no_multipath) cfg.scenario.channel.multipath = false;
     if (a.snr_set) cfg.scenario.snr_db = a.snr_db;  // NaN is passed on and rejected by validate()
     cfg.mode = parseDetectionMode(a.mode);
-    auto bss = loadBaseStations(a.bs_file.empty() ? src + "/config/base_stations.yaml" : a.bs_file);
-    if (a.num_bs < 1 || a.num_bs > static_cast<int>(bss.size()))
-      throw ConfigError("--num-bs = " + std::to_string(a.num_bs) + ": must be in 1.." + std::to_string(bss.size()));
-    bss.resize(a.num_bs);
-    cfg.base_stations = bss;
+    cfg.base_stations = loadStations(a.bs_file.empty() ? src + "/config/base_stations.yaml" : a.bs_file, a.num_bs);
     std::string gt_path;
     const Trajectory gt = loadGroundTruth(a.data, &gt_path);
     const auto track = sampleTrajectory(gt, cfg.epoch_rate_hz, cfg.antenna_in_body);

@@ -36,7 +36,9 @@ bool interpolatePosition(const Trajectory& gt, double t, Vec3* p, double max_gap
 
 RangeSource gaussianRangeSource(double sigma_m, std::uint64_t seed) {
   if (!(sigma_m > 0.0)) throw std::invalid_argument("range sigma must be positive");
-  return [sigma_m, seed](const Trajectory& gt, const std::vector<double>& epochs, const std::vector<BaseStation>& bss) {
+  return [sigma_m, seed](const Trajectory& gt, const std::vector<double>& epochs,
+                         const std::vector<StationConfig>& stations) {
+    const std::vector<BaseStation> bss = positionsOf(stations);
     std::vector<std::mt19937_64> rng;
     for (const auto& bs : bss) rng.emplace_back(seed * 1000003ULL + std::uint64_t(bs.id));
     std::normal_distribution<double> N01(0.0, 1.0);
@@ -65,9 +67,9 @@ RangeSource toaRangeSource(const std::string& scenario_dir, const std::string& s
   base.scenario = radio::loadScenario(scenario_dir, scenario);
   base.mode = radio::parseDetectionMode(mode);
   base.seed = seed;
-  return [base](const Trajectory& gt, const std::vector<double>& epochs, const std::vector<BaseStation>& bss) {
+  return [base](const Trajectory& gt, const std::vector<double>& epochs, const std::vector<StationConfig>& bss) {
     radio::ToaGeneratorConfig cfg = base;
-    cfg.base_stations = radio::paperRadioBaseStations(int(bss.size()));
+    cfg.base_stations = bss;
     if (!epochs.empty() && epochs.size() > 1) cfg.epoch_rate_hz = 1.0 / (epochs[1] - epochs[0]);
     radio::ToaGenerator gen(cfg);
     std::vector<RangeMeasurement> out;
@@ -90,10 +92,11 @@ struct PreparedFlight {
 };
 
 PreparedFlight prepareFlight(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,
-                             const std::vector<BaseStation>& stations) {
+                             const std::vector<StationConfig>& stations) {
   if (data.groundtruth.size() < 3) throw std::invalid_argument("the dataset has no usable ground truth");
   if (data.imu.size() < 2) throw std::invalid_argument("the dataset has no usable IMU stream");
-  if (opt.num_bs < 1 || opt.num_bs > 5) throw std::invalid_argument("num_bs must be in 1..5 (the paper's BSs)");
+  if (stations.empty())
+    throw std::invalid_argument("no base stations given (OfflineOptions::stations; load a deployment file with loadStations)");
   PreparedFlight f;
   const Trajectory& gt = data.groundtruth;
   f.t0 = gt.front().t_s;
@@ -144,8 +147,8 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
                          const std::function<void(const Estimator&)>& after) {
   OfflineResult res;
   EstimatorParams ep = opt.estimator;
-  ep.base_stations = paperBaseStations(opt.num_bs);
-  PreparedFlight flight = prepareFlight(data, opt, source, ep.base_stations);
+  ep.base_stations = positionsOf(opt.stations);
+  PreparedFlight flight = prepareFlight(data, opt, source, opt.stations);
   Estimator est(ep);
   if (warn) est.setWarningHandler(warn);
   est.recordIntervals(opt.record_problem);
@@ -259,7 +262,7 @@ StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, c
                                StreamEstimator& est) {
   if (est.initialized()) throw std::invalid_argument("runOfflineWith needs an estimator that is not initialised");
   StreamRunResult res;
-  PreparedFlight flight = prepareFlight(data, opt, source, paperBaseStations(opt.num_bs));
+  PreparedFlight flight = prepareFlight(data, opt, source, opt.stations);
   res.initial = flight.x0;
   feedFlight(data, flight, est, [&](const auto& u) {
     res.update_ms.push_back(u.time_ms);

@@ -171,7 +171,7 @@ baseline::EpochInputParams inputFor(const OfflineOptions& opt) {
   in.range_sigma_floor_m = opt.estimator.range_sigma_floor_m;
   in.max_range_m = opt.estimator.max_range_m;
   in.max_imu_gap_s = opt.estimator.max_imu_gap_s;
-  in.base_stations = paperBaseStations(opt.num_bs);
+  in.base_stations = positionsOf(opt.stations);
   return in;
 }
 
@@ -199,7 +199,7 @@ std::unique_ptr<StreamEstimator> makeStreamEstimator(const std::string& name, co
                                                      std::uint64_t seed) {
   if (name == "graph") {
     EstimatorParams p = opt.estimator;
-    p.base_stations = paperBaseStations(opt.num_bs);
+    p.base_stations = positionsOf(opt.stations);
     int refine = opt.refine_iterations;
     Setters s = graphSetters(p, refine);
     apply(name, s, settings);

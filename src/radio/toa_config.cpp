@@ -4,18 +4,10 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <set>
 
 namespace til::radio {
 
 namespace fs = std::filesystem;
-
-void throwIfProblems(const std::string& what, const std::vector<std::string>& problems) {
-  if (problems.empty()) return;
-  std::string msg = what + ":";
-  for (const auto& p : problems) msg += "\n  " + p;
-  throw ConfigError(msg);
-}
 
 DetectionMode parseDetectionMode(const std::string& s) {
   if (s == "paper") return DetectionMode::kPaper;
@@ -63,12 +55,6 @@ std::vector<std::string> ScenarioConfig::validate() const {
   return p;
 }
 
-std::vector<RadioBaseStation> paperRadioBaseStations(int K) {
-  std::vector<RadioBaseStation> out;
-  for (const auto& b : til::paperBaseStations(K)) out.push_back({b, b.id, (b.id - 1) % 6});
-  return out;
-}
-
 std::vector<std::string> knownScenarioNames(const std::string& dir) {
   std::vector<std::string> names;
   if (fs::is_directory(dir))
@@ -90,7 +76,7 @@ ScenarioConfig loadScenario(const std::string& dir, const std::string& name) {
 }
 
 ScenarioConfig loadScenarioFile(const std::string& path) {
-  FlatYaml y = FlatYaml::load(path);
+  YamlFields y(loadYamlFile(path), path);
   ScenarioConfig s;
   s.name = fs::path(path).stem().string();
   y.get("name", s.name);
@@ -134,58 +120,17 @@ ScenarioConfig loadScenarioFile(const std::string& path) {
   y.get("spectral_window", d.spectral_window);
   y.get("multipath_sigma_m", d.multipath_sigma_m);
   std::vector<std::string> problems = y.problems();
-  for (const auto& u : y.unusedKeys()) problems.push_back(u);
   for (const auto& v : s.validate()) problems.push_back(path + ": " + v);
   throwIfProblems("invalid scenario '" + s.name + "'", problems);
   return s;
 }
 
-std::vector<RadioBaseStation> loadBaseStations(const std::string& path) {
-  FlatYaml y = FlatYaml::load(path);
-  int n = 0;
-  y.get("num_base_stations", n);
-  std::vector<std::string> problems;
-  if (n < 1 || n > 64) problems.push_back(path + ": num_base_stations = " + std::to_string(n) + ": must be in 1..64");
-  std::vector<RadioBaseStation> out;
-  for (int i = 1; i <= n && n <= 64; ++i) {
-    const std::string pre = "bs" + std::to_string(i) + "_";
-    RadioBaseStation b;
-    b.bs.id = i;
-    std::vector<double> pos;
-    if (!y.has(pre + "position_m")) problems.push_back(path + ": missing key '" + pre + "position_m'");
-    y.get(pre + "position_m", pos);
-    if (y.has(pre + "position_m") && pos.size() != 3)
-      problems.push_back(path + ": key '" + pre + "position_m' must have 3 numbers [x, y, z] in metres");
-    else if (pos.size() == 3) b.bs.p_in_world = Vec3(pos[0], pos[1], pos[2]);
-    b.prs_id = i;
-    b.comb_offset = (i - 1) % 6;
-    y.get(pre + "prs_id", b.prs_id);
-    y.get(pre + "comb_offset", b.comb_offset);
-    out.push_back(b);
-  }
-  std::vector<std::string> all = y.problems();
-  all.insert(all.end(), problems.begin(), problems.end());
-  for (const auto& u : y.unusedKeys()) all.push_back(u);
-  throwIfProblems("invalid base-station file", all);
-  return out;
-}
-
 std::vector<std::string> validateBaseStations(const std::vector<RadioBaseStation>& bss, const PrsConfig& prs) {
   std::vector<std::string> p;
   if (bss.empty()) p.push_back("base stations: none configured");
-  std::set<int> ids;
-  std::set<std::pair<int, int>> identities;
-  for (const auto& b : bss) {
-    const std::string n = "BS" + std::to_string(b.bs.id) + ": ";
-    if (!ids.insert(b.bs.id).second) p.push_back(n + "duplicate bs id " + std::to_string(b.bs.id));
-    if (b.prs_id < 0 || b.prs_id > 4095) p.push_back(n + "prs_id = " + std::to_string(b.prs_id) + ": must be in 0..4095");
-    if (b.comb_offset < 0 || b.comb_offset >= prs.comb_size)
-      p.push_back(n + "comb_offset = " + std::to_string(b.comb_offset) + ": must be in 0.." + std::to_string(prs.comb_size - 1));
-    if (!identities.insert({b.prs_id, b.comb_offset}).second)
-      p.push_back(n + "prs_id/comb_offset pair (" + std::to_string(b.prs_id) + ", " + std::to_string(b.comb_offset) +
-                  ") is used by another BS: the BSs would not be separable");
-    if (!b.bs.p_in_world.allFinite()) p.push_back(n + "position is not finite");
-  }
+  for (const auto& s : til::stationProblems(bss, prs.comb_size,
+                                            [&](size_t i) { return "BS" + std::to_string(bss[i].bs.id) + ": "; }))
+    p.push_back(s);
   return p;
 }
 

@@ -9,8 +9,8 @@ namespace ros_layer {
 std::string packageSourceDir() { return TIL_SOURCE_DIR; }
 
 void BaseStationSelection::read(ParamReader& r) {
-  base_stations_file = packageSourceDir() + "/config/base_stations.yaml";
-  r.get("base_stations_file", &base_stations_file);
+  bs_file = packageSourceDir() + "/config/base_stations.yaml";
+  r.get("bs_file", &bs_file);
   r.get("num_bs", &num_bs);
   r.get("bs_ids", &bs_ids);
 }
@@ -18,24 +18,26 @@ void BaseStationSelection::read(ParamReader& r) {
 std::vector<radio::RadioBaseStation> BaseStationSelection::load(ParamReader& r) const {
   std::vector<radio::RadioBaseStation> all;
   try {
-    all = radio::loadBaseStations(base_stations_file);
+    all = loadDeployment(bs_file);
   } catch (const std::exception& e) {
-    r.problem("base_stations_file: " + std::string(e.what()));
+    r.problem("bs_file: " + std::string(e.what()));
     return {};
   }
   std::vector<radio::RadioBaseStation> out;
   if (bs_ids.empty()) {
-    if (num_bs < 1 || num_bs > int(all.size()))
-      r.problem("num_bs: " + std::to_string(num_bs) + " is not in 1.." + std::to_string(all.size()));
-    for (int i = 0; i < num_bs && i < int(all.size()); ++i) out.push_back(all[i]);
-    return out;
+    try {
+      return firstStations(all, num_bs, bs_file);
+    } catch (const std::exception& e) {
+      r.problem("num_bs: " + std::string(e.what()));
+      return {};
+    }
   }
   std::set<int> seen;
   for (int id : bs_ids) {
     bool found = false;
     for (const auto& b : all)
       if (b.bs.id == id) out.push_back(b), found = true;
-    if (!found) r.problem("bs_ids: no base station with id " + std::to_string(id) + " in " + base_stations_file);
+    if (!found) r.problem("bs_ids: no base station with id " + std::to_string(id) + " in " + bs_file);
     if (!seen.insert(id).second) r.problem("bs_ids: id " + std::to_string(id) + " appears twice");
   }
   return out;

@@ -19,6 +19,7 @@
 #include "toa_imu_localization/ToaRangeArray.h"
 #include "toa_imu_localization/common/synthetic.h"
 #include "toa_imu_localization/ros/conversions.h"
+#include "helpers/stations.h"
 
 namespace baseline_interface {
 
@@ -33,7 +34,7 @@ inline ros::Time st(double t) {
 // [t_begin, t_end) of the flight at 2x real time: 200 Hz IMU and GT, 5 Hz noise-free TOA (sigma 0.1 m) from t_grid0.
 inline void play(const synthetic::SyntheticFlight& f, double t_begin, double t_end, double t_grid0, ros::Publisher& imu,
                  ros::Publisher& toa, ros::Publisher& gt) {
-  const auto bss = paperBaseStations(5);
+  const auto bss = til::testing::paperPositions(5);
   ros::Rate rate(400.0);
   const auto& ds = f.dataset;
   for (size_t i = 0; i < ds.imu.size() && ros::ok(); ++i) {
@@ -152,7 +153,7 @@ inline void run(const std::string& name) {
 }
 
 inline int main(int argc, char** argv, const char* node) {
-  testing::InitGoogleTest(&argc, argv);
+  ::testing::InitGoogleTest(&argc, argv);
   ros::init(argc, argv, node);
   ros::AsyncSpinner spinner(2);
   spinner.start();

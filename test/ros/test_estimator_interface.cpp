@@ -16,6 +16,7 @@
 #include "toa_imu_localization/ToaRangeArray.h"
 #include "toa_imu_localization/common/synthetic.h"
 #include "toa_imu_localization/ros/conversions.h"
+#include "helpers/stations.h"
 
 using namespace til;
 
@@ -36,7 +37,7 @@ ros::Time st(double t) {
 // Publish [t_begin, t_end) of the flight in real time (200 Hz IMU and GT, 5 Hz TOA on the grid from t_grid0).
 void play(const synthetic::SyntheticFlight& f, double t_begin, double t_end, double t_grid0, ros::Publisher& imu,
           ros::Publisher& toa, ros::Publisher& gt, bool bad_input) {
-  const auto bss = paperBaseStations(5);
+  const auto bss = til::testing::paperPositions(5);
   ros::Rate rate(400.0);  // 2x real time
   const auto& ds = f.dataset;
   for (size_t i = 0; i < ds.imu.size() && ros::ok(); ++i) {
@@ -167,7 +168,7 @@ TEST(EstimatorInterface, OdometryPathTfMarkersStatus) {
 }
 
 int main(int argc, char** argv) {
-  testing::InitGoogleTest(&argc, argv);
+  ::testing::InitGoogleTest(&argc, argv);
   ros::init(argc, argv, "test_estimator_interface");
   ros::AsyncSpinner spinner(2);
   spinner.start();

@@ -14,6 +14,7 @@
 #include "toa_imu_localization/pipeline/offline_run.h"
 #include "toa_imu_localization/ros/conversions.h"
 #include "toa_imu_localization/ros/ground_truth_input.h"
+#include "helpers/stations.h"
 
 using namespace til;
 
@@ -55,7 +56,7 @@ TEST(ToaGeneratorInterface, RangesMatchTheSignalLayer) {
   std::vector<double> epochs;
   for (int k = 0; body.front().t_s + k / 5.0 <= body.back().t_s; ++k) epochs.push_back(body.front().t_s + k / 5.0);
   const auto src = pipeline::toaRangeSource(std::string(TIL_SOURCE_DIR) + "/config/scenarios", "mmmagic_indoor_los", "paper", 1);
-  const auto expected = src(body, epochs, paperBaseStations(5));
+  const auto expected = src(body, epochs, til::testing::paperStations(5));
 
   std::lock_guard<std::mutex> l(mu);
   // The last epoch needs a pose after it, so it may be missing.
@@ -77,7 +78,7 @@ TEST(ToaGeneratorInterface, RangesMatchTheSignalLayer) {
       EXPECT_TRUE(std::isnan(a.ranges[i].true_range_m)) << "/toa must not carry the truth";
       EXPECT_NEAR(t.ranges[i].true_range_m, e.true_range_m, 1e-6);
       EXPECT_NEAR(t.ranges[i].error_m, e.range_m - e.true_range_m, 1e-6);
-      EXPECT_NEAR(t.ranges[i].bs_position.x, paperBaseStations(5)[i].p_in_world.x(), 1e-12);
+      EXPECT_NEAR(t.ranges[i].bs_position.x, til::testing::paperPositions(5)[i].p_in_world.x(), 1e-12);
       sum_err += t.ranges[i].error_m * t.ranges[i].error_m;
       ++n;
     }
@@ -89,7 +90,7 @@ TEST(ToaGeneratorInterface, RangesMatchTheSignalLayer) {
 }
 
 int main(int argc, char** argv) {
-  testing::InitGoogleTest(&argc, argv);
+  ::testing::InitGoogleTest(&argc, argv);
   ros::init(argc, argv, "test_toa_generator_interface");
   ros::AsyncSpinner spinner(1);
   spinner.start();

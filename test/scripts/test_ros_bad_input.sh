@@ -37,6 +37,13 @@ set +e; timeout 20 "$bin/toa_generator_node" >"$tmp/gen.log" 2>&1; rc=$?; set -e
 expect_in "mode:" "$tmp/gen.log"
 expect_in "scenario:" "$tmp/gen.log"
 expect_in "seed: expected an integer" "$tmp/gen.log"
+# A deployment file with a bad entry: the node names the parameter, the file, the line and the entry.
+printf 'base_stations:\n  - {id: 1, position_m: [0, 0], prs_id: 1, comb_offset: 0}\n' >"$tmp/bs.yaml"
+rosparam set /toa_generator_node/bs_file "$tmp/bs.yaml"
+set +e; timeout 20 "$bin/toa_generator_node" >"$tmp/gen.log" 2>&1; rc=$?; set -e
+[ "$rc" = 1 ] || { cat "$tmp/gen.log"; fail "toa_generator_node with a bad bs_file: exit code $rc, expected 1"; }
+expect_in "bs_file: invalid deployment file $tmp/bs.yaml" "$tmp/gen.log"
+expect_in "$tmp/bs.yaml:2: base station #1 (id 1): key 'position_m': must have 3 numbers" "$tmp/gen.log"
 
 set +e; "$bin/euroc_to_bag" "$tmp/missing" "$tmp/x.bag" >"$tmp/conv.log" 2>&1; rc=$?; set -e
 [ "$rc" = 1 ] || fail "euroc_to_bag on a missing folder: exit code $rc"

@@ -5,6 +5,7 @@
 #include "toa_imu_localization/common/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
 #include "toa_imu_localization/pipeline/stream_estimators.h"
+#include "helpers/stations.h"
 
 using namespace til;
 
@@ -24,6 +25,7 @@ double ate(const pipeline::StreamRunResult& r) {
 
 TEST(Eskf, ConvergesOnShortSyntheticFlight) {
   pipeline::OfflineOptions opt;
+  opt.stations = til::testing::paperStations();
   auto est = pipeline::makeStreamEstimator("eskf", opt);
   const auto res = pipeline::runOfflineWith(flight20().dataset, opt, pipeline::gaussianRangeSource(0.18, 1), *est);
   EXPECT_EQ(res.trajectory.size(), 201u);  // x0 + 10 Hz epochs
@@ -33,6 +35,7 @@ TEST(Eskf, ConvergesOnShortSyntheticFlight) {
 
 TEST(Eskf, RangesImproveOnDeadReckoning) {
   pipeline::OfflineOptions opt;
+  opt.stations = til::testing::paperStations();
   auto dr = pipeline::makeStreamEstimator("eskf", opt, {{"range_sigma_scale", "1e6"}});
   auto kf = pipeline::makeStreamEstimator("eskf", opt);
   const auto a = pipeline::runOfflineWith(flight20().dataset, opt, pipeline::gaussianRangeSource(0.18, 1), *dr);
@@ -42,6 +45,7 @@ TEST(Eskf, RangesImproveOnDeadReckoning) {
 
 TEST(Eskf, BadInputIsCountedAndSurvived) {
   pipeline::OfflineOptions opt;
+  opt.stations = til::testing::paperStations();
   Dataset d = flight20().dataset;
   // IMU disorder, a duplicate, a NaN sample and a 0.3 s gap.
   std::swap(d.imu[400], d.imu[401]);
@@ -50,7 +54,7 @@ TEST(Eskf, BadInputIsCountedAndSurvived) {
   d.imu.erase(d.imu.begin() + 2000, d.imu.begin() + 2060);
   auto est = pipeline::makeStreamEstimator("eskf", opt);
   auto src = pipeline::gaussianRangeSource(0.18, 1);
-  pipeline::RangeSource bad = [&](const Trajectory& gt, const std::vector<double>& ep, const std::vector<BaseStation>& bs) {
+  pipeline::RangeSource bad = [&](const Trajectory& gt, const std::vector<double>& ep, const std::vector<StationConfig>& bs) {
     auto r = src(gt, ep, bs);
     r[20].bs_id = 42;
     r[30].range_m = std::nan("");

@@ -6,6 +6,7 @@
 #include "toa_imu_localization/common/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
 #include "toa_imu_localization/pipeline/stream_estimators.h"
+#include "helpers/stations.h"
 
 using namespace til;
 using namespace til::baseline;
@@ -13,12 +14,12 @@ using namespace til::baseline;
 namespace {
 std::map<int, Vec3> stationsMap(int k) {
   std::map<int, Vec3> m;
-  for (const auto& b : paperBaseStations(k)) m[b.id] = b.p_in_world;
+  for (const auto& b : til::testing::paperPositions(k)) m[b.id] = b.p_in_world;
   return m;
 }
 std::vector<RangeMeasurement> exactRanges(const Vec3& p, int k) {
   std::vector<RangeMeasurement> out;
-  for (const auto& b : paperBaseStations(k)) {
+  for (const auto& b : til::testing::paperPositions(k)) {
     RangeMeasurement r;
     r.bs_id = b.id;
     r.range_m = (p - b.p_in_world).norm();
@@ -82,6 +83,7 @@ TEST(Multilateration, StreamConvergesOnShortSyntheticFlight) {
   fo.duration_s = 20.0;
   const auto flight = synthetic::generateFlight(fo);
   pipeline::OfflineOptions opt;
+  opt.stations = til::testing::paperStations();
   auto est = pipeline::makeStreamEstimator("multilateration", opt);
   const auto res = pipeline::runOfflineWith(flight.dataset, opt, pipeline::gaussianRangeSource(0.18, 1), *est);
   EXPECT_FALSE(est->hasOrientation());
@@ -93,6 +95,7 @@ TEST(Multilateration, StreamConvergesOnShortSyntheticFlight) {
 
 TEST(Multilateration, BadInputIsCounted) {
   MultilaterationParams p;
+  p.input.base_stations = til::testing::paperPositions();
   MultilaterationEstimator est(p);
   pipeline::NavState x0;
   x0.t_s = 1.0;

@@ -9,6 +9,7 @@
 #include "toa_imu_localization/common/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
 #include "toa_imu_localization/pipeline/stream_estimators.h"
+#include "helpers/stations.h"
 
 using namespace til;
 
@@ -31,6 +32,7 @@ double ate(const Trajectory& t) {
 pipeline::StreamRunResult runPf(std::map<std::string, std::string> set, std::uint64_t seed = 1,
                                 const pipeline::RangeSource& src = pipeline::gaussianRangeSource(0.18, 1)) {
   pipeline::OfflineOptions opt;
+  opt.stations = til::testing::paperStations();
   if (!set.count("particles")) set["particles"] = "500";
   if (!set.count("range_sigma_scale")) set["range_sigma_scale"] = "2";
   auto est = pipeline::makeStreamEstimator("pf", opt, set, seed);
@@ -57,7 +59,9 @@ TEST(ParticleFilter, ConvergesOnShortSyntheticFlight) {
 // position covariance (spread of the means + mean of the covariances) is consistent with the actual error.
 TEST(ParticleFilter, RaoBlackwellisedParticlesCarryAConsistentCovariance) {
   pipeline::OfflineOptions opt;
+  opt.stations = til::testing::paperStations();
   baseline::PfParams P;
+  P.input.base_stations = til::testing::paperPositions();
   P.particles = 300;
   baseline::ParticleFilter pf(P);
   auto src = pipeline::gaussianRangeSource(0.18, 1);
@@ -135,7 +139,7 @@ TEST(ParticleFilter, AdaptiveSampleSizeStaysWithinItsBoundsAndTracks) {
 TEST(ParticleFilter, WeightCollapseAfterOutliersIsDetectedCountedAndRecovered) {
   auto src = pipeline::gaussianRangeSource(0.18, 1);
   // TOA epochs 10..13 (3.0-3.6 s): every range 30 m too long: all likelihoods at the floor for every particle.
-  pipeline::RangeSource bad = [&](const Trajectory& gt, const std::vector<double>& ep, const std::vector<BaseStation>& bs) {
+  pipeline::RangeSource bad = [&](const Trajectory& gt, const std::vector<double>& ep, const std::vector<StationConfig>& bs) {
     auto r = src(gt, ep, bs);
     for (auto& m : r)
       if (m.t_s >= ep[10] - 1e-6 && m.t_s <= ep[13] + 1e-6) m.range_m += 30.0;
@@ -160,9 +164,10 @@ TEST(ParticleFilter, BadInputCountedLikeTheEstimator) {
   std::swap(d.imu[300], d.imu[301]);
   d.imu[600].acc_mps2.z() = std::nan("");
   pipeline::OfflineOptions opt;
+  opt.stations = til::testing::paperStations();
   auto est = pipeline::makeStreamEstimator("pf", opt, {{"particles", "200"}});
   auto src = pipeline::gaussianRangeSource(0.18, 1);
-  pipeline::RangeSource bad = [&](const Trajectory& gt, const std::vector<double>& ep, const std::vector<BaseStation>& bs) {
+  pipeline::RangeSource bad = [&](const Trajectory& gt, const std::vector<double>& ep, const std::vector<StationConfig>& bs) {
     auto r = src(gt, ep, bs);
     r[12].bs_id = 77;
     r[14].range_m = std::nan("");

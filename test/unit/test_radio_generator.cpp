@@ -7,6 +7,7 @@
 #include <functional>
 
 #include "toa_imu_localization/radio/toa_generator.h"
+#include "helpers/stations.h"
 
 using namespace til;
 using namespace til::radio;
@@ -33,6 +34,7 @@ ToaGeneratorConfig config(const std::string& scenario, DetectionMode mode, std::
   c.scenario = loadScenario(kScenarioDir, scenario);
   c.mode = mode;
   c.seed = seed;
+  c.base_stations = til::testing::paperStations();
   return c;
 }
 
@@ -71,16 +73,21 @@ TEST(RadioGenerator, ScenarioFilesLoadWithTableIValues) {
   }
 }
 
-TEST(RadioGenerator, BaseStationFileIsThePaperSet) {
-  const auto bss = loadBaseStations(std::string(TIL_SOURCE_DIR) + "/config/base_stations.yaml");
-  const auto paper = paperBaseStations(5);
-  ASSERT_EQ(bss.size(), 5u);
-  for (int i = 0; i < 5; ++i) {
-    EXPECT_EQ(bss[i].bs.id, paper[i].id);
-    EXPECT_EQ((bss[i].bs.p_in_world - paper[i].p_in_world).norm(), 0.0);
-    EXPECT_EQ(bss[i].comb_offset, i);
-  }
-  EXPECT_TRUE(validateBaseStations(bss, PrsConfig()).empty());
+TEST(RadioGenerator, DefaultDeploymentIsValidForEveryScenario) {
+  const auto bss = til::testing::paperStations();
+  for (const auto& name : knownScenarioNames(kScenarioDir))
+    EXPECT_TRUE(validateBaseStations(bss, loadScenario(kScenarioDir, name).prs).empty()) << name;
+  EXPECT_FALSE(validateBaseStations({}, PrsConfig()).empty());  // no station at all is an error
+}
+
+TEST(RadioGenerator, CombOffsetIsCheckedAgainstTheScenarioCombSize) {
+  auto bss = til::testing::paperStations();
+  bss[4].comb_offset = 7;  // valid in a deployment file (< 12), not with the scenarios' comb size 6
+  PrsConfig prs;
+  prs.comb_size = 6;
+  const auto p = validateBaseStations(bss, prs);
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_TRUE(mentions(p[0], "BS5: comb_offset = 7: must be in 0..5")) << p[0];
 }
 
 TEST(RadioGenerator, UnknownScenarioNameListsKnownOnes) {

@@ -8,6 +8,7 @@
 #include "toa_imu_localization/backend/batch_solver.h"
 #include "toa_imu_localization/common/so3.h"
 #include "toa_imu_localization/pipeline/estimator.h"
+#include "helpers/stations.h"
 
 using namespace til;
 using namespace til::backend;
@@ -25,7 +26,7 @@ struct FlightRun {
 
 FlightRun runFlight(double duration, int num_bs, double sigma, EstimatorParams p = {}, double noise_scale = 1.0) {
   const auto flight = til::testing::simulateFlight(duration, noise_scale, Vec3(0.002, -0.003, 0.001), Vec3(0.05, -0.03, 0.02), 11);
-  p.base_stations = paperBaseStations(num_bs);
+  p.base_stations = til::testing::paperPositions(num_bs);
   const auto ranges = til::testing::simulateRanges(duration, 5.0, p.base_stations, sigma, 12);
   FlightRun run;
   run.est = std::make_unique<Estimator>(p);
@@ -188,7 +189,7 @@ TEST(IncrementalSmoother, DampsASingularFrontalBlockInsteadOfThrowing) {
 
 TEST(Estimator, RejectsAndCountsBadInputs) {
   EstimatorParams p;
-  p.base_stations = paperBaseStations(3);
+  p.base_stations = til::testing::paperPositions(3);
   Estimator est(p);
   RangeMeasurement r;
   r.t_s = 0.0;
@@ -238,8 +239,12 @@ TEST(Estimator, RejectsAndCountsBadInputs) {
   EXPECT_EQ(est.rejected().count("imu_gap"), 1u);
   EXPECT_EQ(ups.size(), 5u);  // nodes at 0.1 ... 0.5
   EXPECT_EQ(ups[0].num_ranges, 1u);
-  EXPECT_THROW(EstimatorParams{}.validate().empty() ? throw std::invalid_argument("ok") : void(), std::invalid_argument);
-  EstimatorParams badp;
+  // The defaults name no base station (they come from a deployment file): invalid until the stations are filled in.
+  EXPECT_FALSE(EstimatorParams{}.validate().empty());
+  EstimatorParams okp;
+  okp.base_stations = til::testing::paperPositions();
+  EXPECT_TRUE(okp.validate().empty());
+  EstimatorParams badp = okp;
   badp.node_rate_hz = -1;
   badp.bs_prior_sigma_m = 0;
   EXPECT_GE(badp.validate().size(), 2u);

@@ -21,7 +21,7 @@ struct EpochInputParams {
   double range_sigma_floor_m = 0.01;         ///< ranges with a smaller (or missing) sigma get this one [m]
   double max_range_m = 1000.0;               ///< ranges beyond this are rejected [m]
   double max_imu_gap_s = 0.1;                ///< an IMU gap longer than this is counted (and bridged) [s]
-  std::vector<BaseStation> base_stations = paperBaseStations(5);
+  std::vector<BaseStation> base_stations;  ///< the deployment's positions (positionsOf(loadStations(file))); required
   std::vector<std::string> validate() const;
 };
 

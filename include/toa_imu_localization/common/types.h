@@ -42,7 +42,7 @@ using Trajectory = std::vector<StampedPose>;
 
 /// A base station (radio anchor) in the world frame.
 struct BaseStation {
-  int id = 0;                        ///< 1-based id (the paper's BS1..BS5)
+  int id = 0;                        ///< id from the deployment file (>= 1; the paper's BS1..BS5 are 1..5)
   Vec3 p_in_world = Vec3::Zero();    ///< antenna position [m]
 };
 
@@ -56,14 +56,6 @@ struct RangeMeasurement {
   bool detected = true;       ///< false if the detector found no peak (range_m is then NaN)
   double quality = 1.0;       ///< detection quality: peak / threshold [-]
 };
-
-/// The paper's five base stations in the Vicon frame (PAPER_FACTS.md, item 2). "K BSs" means ids 1..K.
-inline std::vector<BaseStation> paperBaseStations(int K = 5) {
-  const Vec3 p[5] = {{-10, -7, 2}, {7, 13, 3}, {25, -35, 4}, {-6, 9, 5}, {-4, -14, 6}};
-  std::vector<BaseStation> out;
-  for (int k = 0; k < K && k < 5; ++k) out.push_back({k + 1, p[k]});
-  return out;
-}
 
 /// Continuous-time IMU noise densities (Kalibr / EuRoC sensor.yaml convention); defaults: EuRoC's ADIS16448
 /// (imu0/sensor.yaml). Discrete white-noise std = density / sqrt(dt); bias random-walk step std = walk * sqrt(dt).

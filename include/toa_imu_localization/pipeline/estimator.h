@@ -42,7 +42,7 @@ struct EstimatorParams {
   std::string range_robust_kernel = "none";  ///< none | huber | cauchy
   double range_robust_threshold = 3.0;  ///< kernel threshold in sigmas
   Vec3 lever_arm_body_m = Vec3::Zero(); ///< body-to-antenna offset [m]
-  std::vector<BaseStation> base_stations = paperBaseStations(5);
+  std::vector<BaseStation> base_stations;  ///< the deployment's positions (positionsOf(loadStations(file))); required
   /// Every problem found (empty when valid).
   std::vector<std::string> validate() const;
 };

@@ -8,23 +8,26 @@
 #include <vector>
 
 #include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/common/deployment.h"
 #include "toa_imu_localization/pipeline/estimator.h"
 
 namespace til {
 namespace pipeline {
 
-/// Produces range measurements at the given epochs from the ground truth (positions interpolated at the epoch).
-/// The trajectory is the ground truth; velocities are by differencing it, as the reference paper does.
+/// Produces range measurements at the given epochs from the ground truth (positions interpolated at the epoch)
+/// to the given stations (the deployment's, with their PRS identities). The trajectory is the ground truth;
+/// velocities are by differencing it, as the reference paper does.
 using RangeSource = std::function<std::vector<RangeMeasurement>(const Trajectory& groundtruth,
                                                                const std::vector<double>& epochs_s,
-                                                               const std::vector<BaseStation>& stations)>;
+                                                               const std::vector<StationConfig>& stations)>;
 
 /// True distance + N(0, sigma^2), one seeded stream per base station (std::mt19937_64 seeded with
 /// seed * 1000003 + bs_id), so that adding a station leaves the others' noise unchanged.
 RangeSource gaussianRangeSource(double sigma_m, std::uint64_t seed);
 
 /// 5G NR TOA ranges from the radio layer (radio/toa_generator.h): PRS, multipath channel of the scenario, noise,
-/// correlation and first-peak detection; each measurement carries the detector's sigma.
+/// correlation and first-peak detection, for the stations it is given (positions, PRS ids, comb offsets); each
+/// measurement carries the detector's sigma.
 RangeSource toaRangeSource(const std::string& scenario_dir, const std::string& scenario, const std::string& mode,
                            std::uint64_t seed);
 
@@ -33,13 +36,13 @@ RangeSource toaRangeSource(const std::string& scenario_dir, const std::string& s
 bool interpolatePosition(const Trajectory& gt, double t, Vec3* p, double max_gap_s = 0.05);
 
 struct OfflineOptions {
-  int num_bs = 5;                 ///< use the paper's BS1..BSK
+  std::vector<StationConfig> stations;  ///< the base stations, e.g. loadStations(bs_file, num_bs); required
   double range_rate_hz = 5.0;     ///< TOA epochs per second (the paper: 5 Hz)
   double duration_s = 0.0;        ///< stop after this much flight (0: the whole recording)
   bool batch_check = false;       ///< also run batch LM on the final graph and compare
   bool record_problem = false;    ///< keep the IMU intervals for a problem dump
   int refine_iterations = 10;     ///< final Gauss-Newton refinement of the whole graph (0: none)
-  EstimatorParams estimator;      ///< base_stations is overwritten from num_bs
+  EstimatorParams estimator;      ///< base_stations is overwritten from stations
 };
 
 struct OfflineResult {

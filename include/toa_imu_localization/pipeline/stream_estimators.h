@@ -43,7 +43,7 @@ class GraphStreamEstimator : public StreamEstimator {
 /// Names accepted by makeStreamEstimator.
 const std::vector<std::string>& streamEstimatorNames();
 
-/// Build an estimator by name (graph | pf | eskf | multilateration) for opt.num_bs paper base stations, with
+/// Build an estimator by name (graph | pf | eskf | multilateration) for the base stations opt.stations, with
 /// settings "key" -> "value" overriding the defaults (the keys are the fields of PfParams / EskfParams /
 /// MultilaterationParams, e.g. particles, acc_noise, range_sigma_scale; settingKeys(name) lists them). Throws
 /// std::invalid_argument on an unknown name, key or a bad value.

@@ -1,19 +1,25 @@
 /// @file toa_config.h
 /// @brief Validated configuration of the TOA signal layer: scenario (numerology, PRS, channel, SNR, detector) and
-/// the base-station set with per-BS PRS ID and comb offset. Loaded from config/scenarios/NAME.yaml and
-/// config/base_stations.yaml (flat YAML, see flat_yaml.h); every loader throws ConfigError listing all problems.
+/// the base-station set with per-BS PRS ID and comb offset. Scenarios are loaded from config/scenarios/NAME.yaml
+/// (flat 'key: value' YAML read with yaml-cpp, unknown keys are errors), the base stations from a deployment file
+/// (common/deployment.h); every loader throws ConfigError listing all problems.
 #pragma once
 
 #include <cstdint>
 #include <string>
 #include <vector>
 
+#include "toa_imu_localization/common/deployment.h"
 #include "toa_imu_localization/common/types.h"
+#include "toa_imu_localization/common/yaml_fields.h"
 #include "toa_imu_localization/radio/channel.h"
-#include "toa_imu_localization/radio/flat_yaml.h"
 #include "toa_imu_localization/radio/prs.h"
 
 namespace til::radio {
+
+/// Error from the config readers/validators; what() lists every problem found.
+using til::ConfigError;
+using til::throwIfProblems;
 
 /// Peak detection mode.
 enum class DetectionMode {
@@ -52,15 +58,9 @@ struct ScenarioConfig {
   std::vector<std::string> validate() const;
 };
 
-/// A base station of the radio layer: position plus its PRS identity.
-struct RadioBaseStation {
-  til::BaseStation bs;
-  int prs_id = 0;       ///< n_ID^PRS in 0..4095
-  int comb_offset = 0;  ///< k_offset^PRS in 0..comb_size-1
-};
-
-/// The paper's five BSs (types.h) with PRS IDs 1..5 and comb offsets 0..4 (the default BS set).
-std::vector<RadioBaseStation> paperRadioBaseStations(int K = 5);
+/// A base station of the radio layer: position plus its PRS identity (.bs, .prs_id, .comb_offset), as in the
+/// deployment file.
+using RadioBaseStation = til::StationConfig;
 
 /// Directory of the scenario YAMLs in the source tree (TIL_SOURCE_DIR/config/scenarios when built from the tree).
 std::vector<std::string> knownScenarioNames(const std::string& scenario_dir);
@@ -68,12 +68,8 @@ std::vector<std::string> knownScenarioNames(const std::string& scenario_dir);
 ScenarioConfig loadScenario(const std::string& scenario_dir, const std::string& name);
 /// Load a scenario YAML file (keys as in config/scenarios/*.yaml; unknown keys are errors). Validates.
 ScenarioConfig loadScenarioFile(const std::string& path);
-/// Load config/base_stations.yaml (keys bsN_position_m, bsN_prs_id, bsN_comb_offset; num_base_stations).
-std::vector<RadioBaseStation> loadBaseStations(const std::string& path);
-/// Problems of a BS set under a PRS configuration (ids, distinct PRS identities, comb offsets in range).
+/// Problems of a BS set under a PRS configuration (ids, distinct PRS identities, comb offsets within the
+/// scenario's comb size): til::stationProblems with prs.comb_size, each named "BS<id>: ".
 std::vector<std::string> validateBaseStations(const std::vector<RadioBaseStation>& bss, const PrsConfig& prs);
-
-/// Throw ConfigError("what:\n  p1\n  p2...") if problems is non-empty.
-void throwIfProblems(const std::string& what, const std::vector<std::string>& problems);
 
 }  // namespace til::radio

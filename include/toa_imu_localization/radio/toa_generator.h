@@ -27,7 +27,7 @@ namespace til::radio {
 struct ToaGeneratorConfig {
   ScenarioConfig scenario;                                          ///< numerology, PRS, channel, SNR, detector
   DetectionMode mode = DetectionMode::kPaper;                       ///< detector mode
-  std::vector<RadioBaseStation> base_stations = paperRadioBaseStations(5);  ///< BS set (paper default)
+  std::vector<RadioBaseStation> base_stations;  ///< BS set, e.g. loadStations(deployment file); must not be empty
   std::uint64_t seed = 1;                                           ///< run seed (channel and noise streams)
   double epoch_rate_hz = 5.0;                                       ///< TOA rate of generateSeries [Hz]
   Vec3 antenna_in_body = Vec3::Zero();                              ///< receiver antenna offset in the body frame [m]

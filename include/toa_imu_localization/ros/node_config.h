@@ -19,8 +19,8 @@ namespace ros_layer {
 
 /// Base-station selection shared by both nodes (the same file, so that both see the same positions).
 struct BaseStationSelection {
-  std::string base_stations_file;  ///< config/base_stations.yaml of the package by default
-  int num_bs = 5;                  ///< BS1..BSK (ignored when bs_ids is set)
+  std::string bs_file;             ///< deployment file; config/base_stations.yaml of the package by default
+  int num_bs = 0;                  ///< the first K stations of bs_file, 0: all (ignored when bs_ids is set)
   std::vector<int> bs_ids;         ///< explicit list of ids, e.g. [1, 2, 4]
   void read(ParamReader& r);
   /// The selected stations (problems go to r).

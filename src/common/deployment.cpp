@@ -1,0 +1,112 @@
+// The deployment file loader: see deployment.h.
+#include "toa_imu_localization/common/deployment.h"
+
+#include <cmath>
+#include <set>
+
+namespace til {
+
+std::vector<std::string> stationProblems(const std::vector<StationConfig>& stations, int comb_size,
+                                         const std::function<std::string(size_t)>& name) {
+  std::vector<std::string> p;
+  std::set<int> ids;
+  std::set<std::pair<int, int>> identities;
+  for (size_t i = 0; i < stations.size(); ++i) {
+    const StationConfig& b = stations[i];
+    const std::string n = name(i);
+    if (b.bs.id < 1) p.push_back(n + "id = " + std::to_string(b.bs.id) + ": must be >= 1");
+    if (!ids.insert(b.bs.id).second) p.push_back(n + "duplicate bs id " + std::to_string(b.bs.id));
+    if (b.prs_id < 0 || b.prs_id > kMaxPrsId)
+      p.push_back(n + "prs_id = " + std::to_string(b.prs_id) + ": must be in 0.." + std::to_string(kMaxPrsId));
+    if (b.comb_offset < 0 || b.comb_offset >= comb_size)
+      p.push_back(n + "comb_offset = " + std::to_string(b.comb_offset) + ": must be in 0.." +
+                  std::to_string(comb_size - 1));
+    if (!identities.insert({b.prs_id, b.comb_offset}).second)
+      p.push_back(n + "prs_id/comb_offset pair (" + std::to_string(b.prs_id) + ", " + std::to_string(b.comb_offset) +
+                  ") is used by another BS: the BSs would not be separable");
+    if (!b.bs.p_in_world.allFinite()) p.push_back(n + "position is not finite");
+    if (b.position_sigma_m && !(*b.position_sigma_m > 0.0 && std::isfinite(*b.position_sigma_m)))
+      p.push_back(n + "position_sigma_m = " + std::to_string(*b.position_sigma_m) + ": must be positive and finite");
+    if (b.clock_offset_ns && !std::isfinite(*b.clock_offset_ns)) p.push_back(n + "clock_offset_ns is not finite");
+  }
+  return p;
+}
+
+std::vector<StationConfig> loadDeployment(const std::string& path) {
+  const YAML::Node root = loadYamlFile(path);
+  YamlFields top(root, path);
+  std::vector<std::string> problems;
+  const YAML::Node list = top.node("base_stations");
+  std::vector<StationConfig> out;
+  std::vector<std::string> names;
+  bool entries_ok = true;
+  if (root.IsMap() && !top.has("base_stations")) top.problem("missing key 'base_stations' (a list of stations)");
+  else if (root.IsMap() && (!list.IsSequence() || list.size() == 0))
+    top.problem("base_stations", "expected a non-empty list of stations '- {id: 1, position_m: [x, y, z], ...}'");
+  else if (list.IsSequence()) {
+    for (size_t i = 0; i < list.size(); ++i) {
+      // Entry name: its 1-based place in the list, and its id when it has a readable one.
+      std::string where = "base station #" + std::to_string(i + 1);
+      if (list[i].IsMap() && list[i]["id"] && list[i]["id"].IsScalar()) where += " (id " + list[i]["id"].Scalar() + ")";
+      YamlFields e(list[i], path, where);
+      StationConfig s;
+      for (const char* key : {"id", "position_m", "prs_id", "comb_offset"})
+        if (list[i].IsMap() && !e.has(key)) e.problem(std::string("missing key '") + key + "'");
+      e.get("id", s.bs.id);
+      std::vector<double> pos;
+      e.get("position_m", pos);
+      if (e.has("position_m") && pos.size() != 3 && list[i]["position_m"].IsSequence())
+        e.problem("position_m", "must have 3 numbers [x, y, z] in metres, got " + std::to_string(pos.size()));
+      else if (pos.size() == 3) s.bs.p_in_world = Vec3(pos[0], pos[1], pos[2]);
+      e.get("prs_id", s.prs_id);
+      e.get("comb_offset", s.comb_offset);
+      if (e.has("position_sigma_m")) {
+        double v = 0.0;
+        e.get("position_sigma_m", v);
+        s.position_sigma_m = v;
+      }
+      if (e.has("clock_offset_ns")) {
+        double v = 0.0;
+        e.get("clock_offset_ns", v);
+        s.clock_offset_ns = v;
+      }
+      const auto ep = e.problems();
+      entries_ok = entries_ok && ep.empty();
+      problems.insert(problems.end(), ep.begin(), ep.end());
+      out.push_back(s);
+      names.push_back(e.location() + ": ");
+    }
+  }
+  // Value checks once every entry could be read (a missing field would otherwise also count as a duplicate).
+  if (entries_ok)
+    for (const auto& s : stationProblems(out, kMaxPrsCombSize, [&](size_t i) { return names[i]; }))
+      problems.push_back(s);
+  const auto tp = top.problems();
+  problems.insert(problems.begin(), tp.begin(), tp.end());
+  throwIfProblems("invalid deployment file " + path, problems);
+  return out;
+}
+
+std::vector<StationConfig> firstStations(const std::vector<StationConfig>& all, int k, const std::string& source) {
+  if (k < 0 || k > int(all.size()))
+    throw ConfigError(std::to_string(k) + " is not in 1.." + std::to_string(all.size()) + " (" + source + " has " +
+                      std::to_string(all.size()) + " base stations; 0 means all of them)");
+  return std::vector<StationConfig>(all.begin(), all.begin() + (k == 0 ? all.size() : size_t(k)));
+}
+
+std::vector<StationConfig> loadStations(const std::string& path, int k) {
+  const auto all = loadDeployment(path);
+  try {
+    return firstStations(all, k, path);
+  } catch (const ConfigError& e) {
+    throw ConfigError(std::string("--num-bs ") + e.what());
+  }
+}
+
+std::vector<BaseStation> positionsOf(const std::vector<StationConfig>& stations) {
+  std::vector<BaseStation> out;
+  for (const auto& s : stations) out.push_back(s.bs);
+  return out;
+}
+
+}  // namespace til

@@ -27,6 +27,7 @@
   <depend>eigen</depend>
   <depend>suitesparse</depend>
   <depend>mrpt2</depend>
+  <depend>yaml-cpp</depend>
 
   <test_depend>gtest</test_depend>
   <test_depend>rostest</test_depend>

@@ -55,8 +55,9 @@ std::vector<StationConfig> loadDeployment(const std::string& path) {
       e.get("id", s.bs.id);
       std::vector<double> pos;
       e.get("position_m", pos);
-      if (e.has("position_m") && pos.size() != 3 && list[i]["position_m"].IsSequence())
-        e.problem("position_m", "must have 3 numbers [x, y, z] in metres, got " + std::to_string(pos.size()));
+      const YAML::Node pn = list[i].IsMap() ? list[i]["position_m"] : YAML::Node();
+      if (pn.IsSequence() && pn.size() != 3)
+        e.problem("position_m", "must have 3 numbers [x, y, z] in metres, got " + std::to_string(pn.size()));
       else if (pos.size() == 3) s.bs.p_in_world = Vec3(pos[0], pos[1], pos[2]);
       e.get("prs_id", s.prs_id);
       e.get("comb_offset", s.comb_offset);

@@ -2,6 +2,7 @@
 // are parsed, "first K" keeps the file order, and every error names the file, the line and the entry.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <functional>
@@ -123,6 +124,8 @@ TEST(Deployment, EachErrorNamesTheFileAndTheEntry) {
     const std::string path = writeFile(std::string("dep_") + c.name + ".yaml", std::string(kHeader) + kGood1 + c.entry);
     const std::string e = errorOf(path);
     ASSERT_FALSE(e.empty()) << c.name << " was accepted";
+    // One problem, one line: the header line plus exactly one problem line.
+    EXPECT_EQ(std::count(e.begin(), e.end(), '\n'), 1) << c.name << ":\n" << e;
     EXPECT_TRUE(mentions(e, c.expected)) << c.name << ":\n" << e;
     EXPECT_TRUE(mentions(e, path + ":3: base station #2")) << c.name << ": file, line or entry not named:\n" << e;
   }

@@ -7,6 +7,8 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# The default deployment file of every tool, test and node (--bs-file / bs_file): the paper's five stations.
+add_compile_definitions(TIL_DEFAULT_BS_FILE="${CMAKE_CURRENT_SOURCE_DIR}/config/base_stations.yaml")
 
 # ---------------------------------------------------------------------------------------------------------------
 # Dependencies (all from Debian's packages: scripts/install_deps)

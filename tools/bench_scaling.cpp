@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
   double duration = 3600, sigma = 0.18;
   int num_bs = 0;  // 0: all stations of bs_file
   unsigned long long seed = 1;
-  std::string out, bs_file = std::string(TIL_SOURCE_DIR) + "/config/base_stations.yaml";
+  std::string out, bs_file = TIL_DEFAULT_BS_FILE;
   for (int i = 1; i < argc; ++i) {
     const std::string f = argv[i];
     auto val = [&]() -> std::string {

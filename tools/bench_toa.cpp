@@ -67,7 +67,7 @@ void benchFft() {
 
 int main(int argc, char** argv) {
   std::string data = TIL_EUROC_DIR, scenario = "mmmagic_indoor_los";
-  std::string bs_file = std::string(TIL_SOURCE_DIR) + "/config/base_stations.yaml";
+  std::string bs_file = TIL_DEFAULT_BS_FILE;
   int repeat = 3, num_bs = 0;
   bool fft = true;
   for (int i = 1; i < argc; ++i) {

@@ -88,7 +88,7 @@ long parseInt(const std::string& flag, const std::string& v, long lo, long hi) {
 
 struct Args {
   std::string out, data = TIL_EUROC_DIR, scenario_dir = std::string(TIL_SOURCE_DIR) + "/config/scenarios";
-  std::string bs_file = std::string(TIL_SOURCE_DIR) + "/config/base_stations.yaml";
+  std::string bs_file = TIL_DEFAULT_BS_FILE;
   int seeds = 5, first_seed = 1, threads = 2;
   std::vector<std::string> scenarios{eval::paper::scenarioNames().begin(), eval::paper::scenarioNames().end()};
   std::vector<int> bs{2, 3, 4, 5};

@@ -65,7 +65,7 @@ Options:
 
 struct Args {
   std::string data, out, scenario, mode = "paper";
-  std::string bs_file = std::string(TIL_SOURCE_DIR) + "/config/base_stations.yaml";
+  std::string bs_file = TIL_DEFAULT_BS_FILE;
   int num_bs = 0;  // 0: all stations of bs_file
   double sigma = 0.18;
   unsigned long long seed = 1;

@@ -108,7 +108,7 @@ int main(int argc, char** argv) {
     if (a.no_multipath) cfg.scenario.channel.multipath = false;
     if (a.snr_set) cfg.scenario.snr_db = a.snr_db;  // NaN is passed on and rejected by validate()
     cfg.mode = parseDetectionMode(a.mode);
-    cfg.base_stations = loadStations(a.bs_file.empty() ? src + "/config/base_stations.yaml" : a.bs_file, a.num_bs);
+    cfg.base_stations = loadStations(a.bs_file.empty() ? TIL_DEFAULT_BS_FILE : a.bs_file, a.num_bs);
     std::string gt_path;
     const Trajectory gt = loadGroundTruth(a.data, &gt_path);
     const auto track = sampleTrajectory(gt, cfg.epoch_rate_hz, cfg.antenna_in_body);

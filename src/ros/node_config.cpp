@@ -9,7 +9,7 @@ namespace ros_layer {
 std::string packageSourceDir() { return TIL_SOURCE_DIR; }
 
 void BaseStationSelection::read(ParamReader& r) {
-  bs_file = packageSourceDir() + "/config/base_stations.yaml";
+  bs_file = TIL_DEFAULT_BS_FILE;
   r.get("bs_file", &bs_file);
   r.get("num_bs", &num_bs);
   r.get("bs_ids", &bs_ids);

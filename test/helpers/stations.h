@@ -8,7 +8,7 @@
 
 namespace til::testing {
 
-inline std::string defaultDeploymentFile() { return std::string(TIL_SOURCE_DIR) + "/config/base_stations.yaml"; }
+inline std::string defaultDeploymentFile() { return TIL_DEFAULT_BS_FILE; }
 /// The first k stations of config/base_stations.yaml (with PRS ids and comb offsets).
 inline std::vector<StationConfig> paperStations(int k = 5) { return loadStations(defaultDeploymentFile(), k); }
 /// Their positions alone.

@@ -7,6 +7,8 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# The default deployment file of every tool, test and node (--bs-file / bs_file): the paper's five stations.
+add_compile_definitions(TIL_DEFAULT_BS_FILE="${CMAKE_CURRENT_SOURCE_DIR}/config/base_stations.yaml")
 
 # ---------------------------------------------------------------------------------------------------------------
 # Dependencies (all from Debian's packages: scripts/install_deps)
@@ -21,6 +23,7 @@ find_package(mrpt-random REQUIRED)
 find_package(GTest REQUIRED)
 find_package(Threads REQUIRED)
 find_package(nlohmann_json 3.2 REQUIRED)  # every JSON file the tools write or read (common/json_io.h)
+find_package(yaml-cpp REQUIRED)  # every YAML file (common/deployment.h, the scenarios); Debian 0.7: target yaml-cpp
 # SuiteSparse 5.x ships no CMake config: find CHOLMOD by hand.
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
@@ -54,7 +57,7 @@ function(til_core_library name dir)
   target_link_libraries(${name} ${scope} ${arg_LIBS})
 endfunction()
 
-til_core_library(til_common common LIBS Eigen3::Eigen nlohmann_json::nlohmann_json)
+til_core_library(til_common common LIBS Eigen3::Eigen nlohmann_json::nlohmann_json yaml-cpp)
 til_core_library(til_backend backend LIBS til_common ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY}
                  INCLUDES ${CHOLMOD_INCLUDE_DIR})
 til_core_library(til_radio radio LIBS til_common mrpt::poses mrpt::math ${FFTW3_LIBRARY} INCLUDES ${FFTW3_INCLUDE_DIR})
@@ -63,11 +66,12 @@ til_core_library(til_baseline baseline LIBS til_backend mrpt::bayes mrpt::random
 til_core_library(til_pipeline pipeline LIBS til_backend til_radio til_eval til_baseline)
 set(TIL_CORE_LIBS til_pipeline til_baseline til_eval til_radio til_backend til_common Threads::Threads)
 
-# Where tests and benchmarks find the real EuRoC V1_01 files (never copied into the repository).
+# Where tests and benchmarks find the real EuRoC V1_01 files: the copy in data/ (data/euroc_V1_01_easy/SOURCE.md);
+# TIL_EUROC_DIR in the environment overrides it.
 if(DEFINED ENV{TIL_EUROC_DIR})
   set(TIL_EUROC_DIR $ENV{TIL_EUROC_DIR})
 else()
-  get_filename_component(TIL_EUROC_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../shared/data/euroc_V1_01_easy ABSOLUTE)
+  set(TIL_EUROC_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data/euroc_V1_01_easy)
 endif()
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -25,6 +25,7 @@
 #include "toa_imu_localization/common/dataset_io.h"
 #include "toa_imu_localization/common/machine_info.h"
 #include "toa_imu_localization/eval/paper_reference.h"
+#include "toa_imu_localization/common/deployment.h"
 #include "toa_imu_localization/pipeline/sweep.h"
 #include "toa_imu_localization/pipeline/sweep_report.h"
 
@@ -38,10 +39,11 @@ The paper's sweep: scenarios x BS counts x TOA detection modes x seeds on one Eu
 parallel), evaluated against its ground truth (nearest pose within 20 ms, unaligned ATE as the paper).
 Writes DIR/results.json, DIR/results.csv, DIR/errors.csv, DIR/trajectories/*.csv (first seed), DIR/sweep.log.
   --out DIR            results folder (created)
-  --data DIR           EuRoC folder [../shared/data/euroc_V1_01_easy]
+  --data DIR           EuRoC folder [data/euroc_V1_01_easy]
   --seeds N            seeds 1..N [5]    (--first-seed S: S..S+N-1)
   --scenarios A,B      [quadriga_industrial_los,3gpp_38901_indoor_los,mmmagic_indoor_los]
-  --bs 2,3,4,5         BS counts [2,3,4,5]
+  --bs 2,3,4,5         BS counts: the first K stations of --bs-file [2,3,4,5]
+  --bs-file FILE       deployment file: the base stations [config/base_stations.yaml]
   --modes paper,refined  TOA detection modes [paper,refined]
   --duration S         use the first S seconds of the flight [all]
   --scenario-dir DIR   folder of the scenario YAML files [config/scenarios]
@@ -79,6 +81,7 @@ long parseInt(const std::string& flag, const std::string& v, long lo, long hi) {
 
 struct Args {
   std::string out, data = TIL_EUROC_DIR, scenario_dir = std::string(TIL_SOURCE_DIR) + "/config/scenarios";
+  std::string bs_file = TIL_DEFAULT_BS_FILE;
   int seeds = 5, first_seed = 1, threads = 2;
   std::vector<std::string> scenarios{eval::paper::scenarioNames().begin(), eval::paper::scenarioNames().end()};
   std::vector<int> bs{2, 3, 4, 5};
@@ -114,7 +117,7 @@ Args parse(int argc, char** argv) {
         if (eval::paper::scenarioLabel(s) == s) usageError("--scenarios: unknown scenario '" + s + "'");
     } else if (f == "--bs") {
       a.bs.clear();
-      for (const auto& s : splitList(val())) a.bs.push_back(int(parseInt("--bs", s, 1, 5)));
+      for (const auto& s : splitList(val())) a.bs.push_back(int(parseInt("--bs", s, 1, 64)));
       bs_set = true;
     } else if (f == "--modes") {
       a.modes = splitList(val());
@@ -128,6 +131,7 @@ Args parse(int argc, char** argv) {
       dur_set = true;
     } else if (f == "--timing-run") a.timing_run = val();
     else if (f == "--scenario-dir") a.scenario_dir = val();
+    else if (f == "--bs-file") a.bs_file = val();
     else if (f == "--robust-kernel") {
       a.robust_kernel = val();
       if (a.robust_kernel != "none" && a.robust_kernel != "huber" && a.robust_kernel != "cauchy")
@@ -164,7 +168,7 @@ bool parseTimingRun(const std::string& s, pipeline::SweepJob* j) {
     return false;
   }
   return eval::paper::scenarioLabel(j->scenario) != j->scenario && (j->mode == "paper" || j->mode == "refined") &&
-         j->num_bs >= 1 && j->num_bs <= 5;
+         j->num_bs >= 1;
 }
 
 }  // namespace
@@ -195,10 +199,13 @@ int main(int argc, char** argv) {
 
     if (!fs::exists(a.data)) throw std::runtime_error("dataset folder " + a.data + " does not exist");
     const Dataset data = loadDataset(a.data);
+    for (int k : a.bs) loadStations(a.bs_file, k);  // a bad file or BS count fails here, before the sweep
+    if (do_timing) loadStations(a.bs_file, timing_job.num_bs);
 
     const std::vector<pipeline::SweepJob> jobs = pipeline::jobGrid(a.scenarios, a.bs, a.modes, a.first_seed, a.seeds);
     pipeline::SweepOptions opt;
     opt.scenario_dir = a.scenario_dir;
+    opt.bs_file = a.bs_file;
     opt.duration_s = a.duration;
     opt.robust_kernel = a.robust_kernel;
     opt.robust_threshold = a.robust_threshold;

@@ -29,7 +29,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BUILD = os.environ.get("TIL_BUILD_DIR", os.path.join(ROOT, "build"))
 BIN = os.path.join(BUILD, "devel", "lib", "toa_imu_localization")
 VENV_PY = os.path.join(ROOT, ".venv", "bin", "python")
-DEFAULT_DATA = os.environ.get("TIL_EUROC_DIR", os.path.join(ROOT, "..", "shared", "data", "euroc_V1_01_easy"))
+DEFAULT_DATA = os.environ.get("TIL_EUROC_DIR", os.path.join(ROOT, "data", "euroc_V1_01_easy"))
+DEFAULT_BS_FILE = os.path.join(ROOT, "config", "base_stations.yaml")
 SCENARIOS = [("quadriga_industrial_los", "QuaDRiGa"), ("3gpp_38901_indoor_los", "3GPP"),
              ("mmmagic_indoor_los", "mmMAGIC")]
 
@@ -58,13 +59,15 @@ def tool(name):
 
 
 def offline_run(out, estimator="graph", data=None, num_bs=5, seed=1, scenario=None, mode=None, range_sigma=None,
-                duration=0.0, settings=None, extra=()):
+                duration=0.0, settings=None, extra=(), bs_file=None):
     """Run offline_run into OUT. Returns a dict: exit (status), wall_s, cpu_s and max_rss_mb of the process (wait4),
     metrics (its metrics.json, None if it failed)."""
     cmd = [tool("offline_run"), "--estimator", estimator, "--num-bs", str(num_bs), "--seed", str(seed),
            "--out", out, "--quiet"]
     if data:
         cmd += ["--data", data]
+    if bs_file:
+        cmd += ["--bs-file", bs_file]
     if scenario:
         cmd += ["--scenario", scenario, "--mode", mode or "paper"]
     if range_sigma is not None:
@@ -163,7 +166,7 @@ def cmd_gaussian(a):
     for cell in grid({"num_bs": a.num_bs, "sigma": a.sigma}):
         k, s = cell["num_bs"], cell["sigma"]
         d = os.path.join(a.out, "bs%d_sigma%.2f" % (k, s))
-        r = offline_run(d, data=a.data, num_bs=k, range_sigma=s, seed=a.seed)
+        r = offline_run(d, data=a.data, num_bs=k, range_sigma=s, seed=a.seed, bs_file=a.bs_file)
         check_run(r, d)
         g = solve_gtsam(os.path.join(d, "problem"), lambda f, d=d: os.path.join(d, "gtsam_" + f.lower()),
                         gt_file)[0] if a.gtsam else None
@@ -277,8 +280,9 @@ def cmd_tune(a):
 COMPARE_ESTIMATORS = ["graph", "gtsam", "eskf", "pf", "multilateration"]
 
 
-def compare_run(est, scen, nbs, mode, seed, data, duration, out):
-    r = offline_run(out, estimator=est, data=data, num_bs=nbs, seed=seed, scenario=scen, mode=mode, duration=duration)
+def compare_run(est, scen, nbs, mode, seed, data, duration, out, bs_file=None):
+    r = offline_run(out, estimator=est, data=data, num_bs=nbs, seed=seed, scenario=scen, mode=mode, duration=duration,
+                    bs_file=bs_file)
     rec = {"estimator": est, "scenario": scen, "num_bs": nbs, "mode": mode, "seed": seed, "wall_s": r["wall_s"],
            "exit": r["exit"]}
     if r["exit"] != 0:
@@ -317,7 +321,7 @@ def cmd_compare(a):
     for c in cells:
         (scen, nbs), mode, seed, est = c["config"], c["mode"], c["seed"], c["estimator"]
         out = os.path.join(a.out, "runs", "%s_%dbs_%s_s%d" % (scen, nbs, mode, seed), est)
-        r = compare_run(est, scen, nbs, mode, seed, data, duration, out)
+        r = compare_run(est, scen, nbs, mode, seed, data, duration, out, a.bs_file)
         runs.append(r)
         print("[%d/%d] %-16s %-24s %d BSs %-7s seed %d: ATE %s m, %.1f s" % (
             len(runs), len(cells), est, scen, nbs, mode, seed, fmt(r.get("ate_m")), r["wall_s"]), flush=True)
@@ -433,7 +437,7 @@ def cmd_gtsam(a):
 def cmd_bench_gtsam(a):
     os.makedirs(a.out, exist_ok=True)
     ours_dir = os.path.join(a.out, "ours")
-    r = offline_run(ours_dir, data=a.data, num_bs=a.num_bs, range_sigma=a.range_sigma, seed=a.seed,
+    r = offline_run(ours_dir, data=a.data, bs_file=a.bs_file, num_bs=a.num_bs, range_sigma=a.range_sigma, seed=a.seed,
                     duration=a.duration)
     check_run(r, ours_dir)
     ours = r["metrics"]
@@ -495,6 +499,8 @@ def parser():
                        "GTSAM 4.3 iSAM2 also solves each cell's dumped problem (the very same measurements; "
                        "Cholesky, or QR where Cholesky throws) and its ATE is added.")
     p.add_argument("--data", default=DEFAULT_DATA)
+    p.add_argument("--bs-file", default=DEFAULT_BS_FILE, help="deployment file; --num-bs K uses its first K stations "
+                   "(default: config/base_stations.yaml)")
     p.add_argument("--num-bs", type=int, nargs="+", default=[2, 3, 4, 5])
     p.add_argument("--sigma", type=float, nargs="+", default=[0.70, 0.35, 0.18])
     p.add_argument("--seed", type=int, default=1)
@@ -528,6 +534,8 @@ def parser():
                        "the GTSAM Python process alone, from its metrics.json). Writes OUT/baselines.json, "
                        "OUT/baselines.md and OUT/baselines_ate.png (docs/baselines.md).")
     p.add_argument("--data", default=DEFAULT_DATA)
+    p.add_argument("--bs-file", default=DEFAULT_BS_FILE, help="deployment file; --num-bs K uses its first K stations "
+                   "(default: config/base_stations.yaml)")
     p.add_argument("--seeds", type=int, default=2)
     p.add_argument("--estimators", default=",".join(COMPARE_ESTIMATORS))
     p.add_argument("--quick", action="store_true", help="15 s of the synthetic flight, mmMAGIC 5 BSs paper mode, 1 seed")
@@ -556,7 +564,9 @@ def parser():
                        "(update + estimate read), final ATE and the ratios ours / GTSAM into OUT/bench.json. If "
                        "GTSAM's default Cholesky iSAM2 throws, the QR variant is run and the report says so.")
     p.add_argument("--data", default=DEFAULT_DATA,
-                   help="EuRoC ASL folder (default: $TIL_EUROC_DIR or ../shared/data/euroc_V1_01_easy)")
+                   help="EuRoC ASL folder (default: $TIL_EUROC_DIR or data/euroc_V1_01_easy)")
+    p.add_argument("--bs-file", default=DEFAULT_BS_FILE, help="deployment file; --num-bs K uses its first K stations "
+                   "(default: config/base_stations.yaml)")
     p.add_argument("--num-bs", type=int, default=5)
     p.add_argument("--range-sigma", type=float, default=0.18)
     p.add_argument("--seed", type=int, default=1)

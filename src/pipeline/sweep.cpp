@@ -2,6 +2,8 @@
 /// @brief The sweep's job grid, one run, and the worker pool.
 #include "toa_imu_localization/pipeline/sweep.h"
 
+#include "toa_imu_localization/common/deployment.h"
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -41,13 +43,13 @@ SweepRun runSweepJob(const SweepJob& j, const Dataset& data, const SweepOptions&
     const auto base = toaRangeSource(opt.scenario_dir, j.scenario, j.mode, std::uint64_t(j.seed));
     const bool serialize = opt.serialize_radio;
     const RangeSource source = [&base, serialize](const Trajectory& gt, const std::vector<double>& epochs,
-                                                  const std::vector<BaseStation>& bss) {
+                                                  const std::vector<StationConfig>& bss) {
       if (!serialize) return base(gt, epochs, bss);
       std::lock_guard<std::mutex> lock(g_radio_mutex);
       return base(gt, epochs, bss);
     };
     OfflineOptions o;
-    o.num_bs = j.num_bs;
+    o.stations = loadStations(opt.bs_file, j.num_bs);
     o.duration_s = opt.duration_s;
     o.estimator.range_robust_kernel = opt.robust_kernel;
     o.estimator.range_robust_threshold = opt.robust_threshold;

@@ -23,7 +23,7 @@ namespace pipeline {
 struct SweepJob {
   std::string scenario;  ///< config/scenarios/NAME.yaml
   std::string mode;      ///< TOA detection: paper | refined
-  int num_bs = 5;        ///< the paper's BS1..BSK
+  int num_bs = 5;        ///< the first K stations of the deployment file
   int seed = 1;
   /// SCENARIO_MODE_Kbs_sSEED
   std::string name() const;
@@ -35,6 +35,7 @@ std::vector<SweepJob> jobGrid(const std::vector<std::string>& scenarios, const s
 
 struct SweepOptions {
   std::string scenario_dir;             ///< folder of the scenario YAML files
+  std::string bs_file;                  ///< deployment file (common/deployment.h): the base stations
   double duration_s = 0.0;              ///< the first S seconds of the flight; 0 = all
   std::string robust_kernel = "none";   ///< on the range factors: none | huber | cauchy
   double robust_threshold = 3.0;        ///< [sigmas]

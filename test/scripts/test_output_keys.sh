@@ -23,7 +23,7 @@ def load(p):
 RECORD = ["ate_m", "rmse_xyz_m", "mean_m", "median_m", "max_m", "rot_rmse_deg", "rot_rmse_roll_pitch_deg",
           "rot_rmse_yaw_deg", "rot_max_deg", "rpe_consecutive", "rpe_1s", "count", "est_poses", "unmatched", "aligned",
           "association", "max_dt_s"]
-METRICS = ["estimator", "data", "num_bs", "range_sigma_m", "seed", "range_source", "num_nodes", "num_range_factors",
+METRICS = ["estimator", "data", "bs_file", "num_bs", "range_sigma_m", "seed", "range_source", "num_nodes", "num_range_factors",
            "ate_smoothed_m", "ate_online_m", "rmse_xyz_smoothed_m", "rmse_xyz_online_m", "max_error_smoothed_m",
            "timing_ms", "timing_total_s", "reeliminated_groups", "relinearized_variables", "final_refinement",
            "updates_damped", "updates_failed", "rejected_inputs", "has_orientation", "evaluation",

@@ -8,11 +8,31 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
+# Build variants. The default is the catkin package. Without ROS, the core libraries, the offline tools and the
+# unit tests build alone: that is what the sanitizer run (scripts/test --sanitize) and the fuzzers (scripts/fuzz)
+# use.
+option(TIL_WITH_ROS "the ROS nodes, messages and ROS tests (catkin)" ON)
+set(TIL_SANITIZE "" CACHE STRING "sanitizers for every target, e.g. address,undefined (empty: none)")
+option(TIL_FUZZ "the libFuzzer harnesses of fuzz/ (clang; implies address and undefined sanitizers)" OFF)
+if(TIL_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "TIL_FUZZ needs clang (CXX=clang++): libFuzzer is part of clang")
+  endif()
+  set(TIL_SANITIZE "address,undefined")
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+if(TIL_SANITIZE)
+  add_compile_options(-fsanitize=${TIL_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${TIL_SANITIZE})
+endif()
+
 # ---------------------------------------------------------------------------------------------------------------
 # Dependencies (all from Debian's packages: scripts/install_deps)
-find_package(catkin REQUIRED COMPONENTS
-  roscpp rosbag std_msgs sensor_msgs nav_msgs geometry_msgs visualization_msgs diagnostic_msgs tf2 tf2_ros
-  message_generation)
+if(TIL_WITH_ROS)
+  find_package(catkin REQUIRED COMPONENTS
+    roscpp rosbag std_msgs sensor_msgs nav_msgs geometry_msgs visualization_msgs diagnostic_msgs tf2 tf2_ros
+    message_generation)
+endif()
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(mrpt-poses REQUIRED)
 find_package(mrpt-math REQUIRED)
@@ -28,13 +48,19 @@ find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig REQUIRED)
 find_path(FFTW3_INCLUDE_DIR fftw3.h REQUIRED)
 find_library(FFTW3_LIBRARY fftw3 REQUIRED)
 
-add_message_files(FILES ToaRange.msg ToaRangeArray.msg)
-generate_messages(DEPENDENCIES std_msgs geometry_msgs)
-catkin_package(
-  INCLUDE_DIRS include
-  LIBRARIES til_common til_backend til_radio til_eval til_baseline til_pipeline
-  CATKIN_DEPENDS roscpp std_msgs sensor_msgs nav_msgs geometry_msgs visualization_msgs diagnostic_msgs tf2 tf2_ros
-                 message_runtime)
+if(TIL_WITH_ROS)
+  add_message_files(FILES ToaRange.msg ToaRangeArray.msg)
+  generate_messages(DEPENDENCIES std_msgs geometry_msgs)
+  catkin_package(
+    INCLUDE_DIRS include
+    LIBRARIES til_common til_backend til_radio til_eval til_baseline til_pipeline
+    CATKIN_DEPENDS roscpp std_msgs sensor_msgs nav_msgs geometry_msgs visualization_msgs diagnostic_msgs tf2 tf2_ros
+                   message_runtime)
+else()
+  # The same layout as catkin's devel space, so that scripts find the executables in one place.
+  set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/devel/lib/${PROJECT_NAME})
+  set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/devel/lib)
+endif()
 
 # ---------------------------------------------------------------------------------------------------------------
 # ROS-free core libraries: one per folder of src/, sources picked up by glob so that adding a file needs no edit
@@ -92,7 +118,7 @@ endif()
 # ---------------------------------------------------------------------------------------------------------------
 # ROS layer: a library of thin node classes plus tiny mains in src/nodes/.
 file(GLOB_RECURSE ros_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/*.cpp)
-if(ros_srcs)
+if(TIL_WITH_ROS AND ros_srcs)
   add_library(til_ros STATIC ${ros_srcs})
   target_include_directories(til_ros PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${catkin_INCLUDE_DIRS})
   target_link_libraries(til_ros PUBLIC ${TIL_CORE_LIBS} ${catkin_LIBRARIES})
@@ -140,8 +166,12 @@ foreach(src ${unit_srcs})
                                              TIL_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}")
   add_test(NAME ${name} COMMAND ${name})
 endforeach()
-# Script-level tests (tools end to end, ROS interface tests): test/scripts/*.sh, run from the source tree.
-file(GLOB script_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/scripts/test_*.sh)
+# Script-level tests (tools end to end, ROS interface tests): test/scripts/*.sh, run from the source tree, with
+# the ROS build only (they use its devel space).
+set(script_tests)
+if(TIL_WITH_ROS)
+  file(GLOB script_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/scripts/test_*.sh)
+endif()
 foreach(t ${script_tests})
   get_filename_component(name ${t} NAME_WE)
   add_test(NAME ${name} COMMAND bash ${t})
@@ -149,3 +179,16 @@ foreach(t ${script_tests})
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "TIL_BUILD_DIR=${CMAKE_CURRENT_BINARY_DIR};TIL_EUROC_DIR=${TIL_EUROC_DIR}"
                                           SKIP_RETURN_CODE 77)
 endforeach()
+
+# ---------------------------------------------------------------------------------------------------------------
+# Fuzzers: every fuzz/fuzz_*.cpp is a libFuzzer harness of the same name (scripts/fuzz builds and runs them).
+if(TIL_FUZZ)
+  file(GLOB fuzz_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz_*.cpp)
+  foreach(src ${fuzz_srcs})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(${name} ${src})
+    target_link_libraries(${name} ${TIL_CORE_LIBS})
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+    target_compile_definitions(${name} PRIVATE TIL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+  endforeach()
+endif()

@@ -333,13 +333,14 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
   // Kt = L^-1 F_gS (F_gS = F_Sg^T, from the valid lower-left block), y = L^-1 rhs_g: forward substitution row by row.
   G.Kt = F.bottomLeftCorner(s, d).transpose();
   G.y = rhs.head(d);
+  // (A group without separator, the root, has an empty Kt: no row of it is formed, an empty block has no data.)
   for (int i = 0; i < d; ++i) {
     if (i > 0) {
-      G.Kt.row(i).noalias() -= G.L.row(i).head(i) * G.Kt.topRows(i);
+      if (s > 0) G.Kt.row(i).noalias() -= G.L.row(i).head(i) * G.Kt.topRows(i);
       G.y[i] -= G.L.row(i).head(i).dot(G.y.head(i));
     }
     const double inv = 1.0 / G.L(i, i);
-    G.Kt.row(i) *= inv;
+    if (s > 0) G.Kt.row(i) *= inv;
     G.y[i] *= inv;
   }
   // U = F_SS - Kt^T Kt (lower triangle only), u = rhs_S - Kt^T y.

@@ -271,8 +271,13 @@ TEST(Estimator, RejectsAndCountsBadInputs) {
   s.t_s = 0.010;
   s.gyro_radps.x() = NAN;
   est.addImu(s);  // NaN
+  s.gyro_radps.x() = 0.0;
+  s.acc_mps2.z() = 1e30;
+  est.addImu(s);  // finite, but no sensor measures 1e29 g: it would overflow the preintegration
+  s.acc_mps2.z() = kGravity;
   EXPECT_EQ(est.rejected().count("imu_not_increasing"), 2u);
   EXPECT_EQ(est.rejected().count("imu_nonfinite"), 1u);
+  EXPECT_EQ(est.rejected().count("imu_implausible"), 1u);
   r.t_s = 0.1;
   RangeMeasurement bad = r;
   bad.bs_id = 9;

@@ -12,11 +12,22 @@
 
 namespace til {
 
-/// Reason an IMU sample must be dropped ("imu_nonfinite", "imu_not_increasing"), or nullptr; detail gets the text.
+/// Beyond these an IMU sample is not a measurement: 100 rad/s is 16 turns per second and 1000 m/s^2 is 100 g, many
+/// times the full scale of any IMU a drone carries (the ADIS16448 of EuRoC: 17 rad/s, 18 g).
+constexpr double kMaxPlausibleGyroRadps = 100.0;
+constexpr double kMaxPlausibleAccMps2 = 1000.0;
+
+/// Reason an IMU sample must be dropped ("imu_nonfinite", "imu_implausible", "imu_not_increasing"), or nullptr;
+/// detail gets the text.
 inline const char* imuRejection(const ImuSample& s, const std::optional<ImuSample>& last, std::string* detail) {
   if (!std::isfinite(s.t_s) || !s.gyro_radps.allFinite() || !s.acc_mps2.allFinite()) {
     *detail = "IMU sample with NaN/Inf at t=" + std::to_string(s.t_s);
     return "imu_nonfinite";
+  }
+  if (s.gyro_radps.lpNorm<Eigen::Infinity>() > kMaxPlausibleGyroRadps ||
+      s.acc_mps2.lpNorm<Eigen::Infinity>() > kMaxPlausibleAccMps2) {
+    *detail = "IMU sample beyond 100 rad/s or 1000 m/s^2 at t=" + std::to_string(s.t_s);
+    return "imu_implausible";
   }
   if (last && s.t_s <= last->t_s) {
     *detail = "IMU stamp " + std::to_string(s.t_s) + " <= previous " + std::to_string(last->t_s);

@@ -15,7 +15,7 @@ Eskf::Eskf(const EskfParams& p) : EpochFilterBase(p.input), p_(p) {
     if (!(s > 0.0) || !std::isfinite(s)) throw std::invalid_argument("eskf: noise scales and initial sigmas must be positive");
 }
 
-void Eskf::start(const pipeline::NavState& x0) {
+void Eskf::start(const NavState& x0) {
   t_ = x0.t_s;
   pos_ = x0.pose.p_body_in_world;
   vel_ = x0.v_world;
@@ -92,8 +92,8 @@ bool Eskf::updateRange(const Vec3& bs, double range_m, double sigma_m) {
   return true;
 }
 
-pipeline::NavState Eskf::state() const {
-  pipeline::NavState s;
+NavState Eskf::state() const {
+  NavState s;
   s.t_s = t_;
   s.pose = Pose3{R_, pos_};
   s.v_world = vel_;
@@ -101,7 +101,7 @@ pipeline::NavState Eskf::state() const {
   return s;
 }
 
-std::optional<pipeline::NavState> Eskf::step(double t, const std::vector<ImuPiece>& imu,
+std::optional<NavState> Eskf::advance(double t, const std::vector<ImuPiece>& imu,
                                              const std::vector<RangeMeasurement>& ranges, std::string* status) {
   for (const auto& s : imu) propagate(s.gyro, s.acc, s.dt_s);
   t_ = t;
@@ -124,6 +124,15 @@ std::optional<pipeline::NavState> Eskf::step(double t, const std::vector<ImuPiec
 std::map<std::string, double> Eskf::diagnostics() const {
   return {{"range_updates", double(updates_)}, {"ranges_gated", double(gated_)},
           {"ranges_at_start_unused", double(ranges_at_start_)}};
+}
+
+MatX Eskf::poseCovariance() const {
+  MatX c(6, 6);
+  c.block<3, 3>(0, 0) = P_.block<3, 3>(6, 6);
+  c.block<3, 3>(0, 3) = P_.block<3, 3>(6, 0);
+  c.block<3, 3>(3, 0) = P_.block<3, 3>(0, 6);
+  c.block<3, 3>(3, 3) = P_.block<3, 3>(0, 0);
+  return c;
 }
 
 }  // namespace baseline

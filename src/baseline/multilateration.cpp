@@ -130,9 +130,9 @@ MultilaterationFix solveFrom(const std::vector<RangeMeasurement>& ranges, const 
 
 MultilaterationEstimator::MultilaterationEstimator(const MultilaterationParams& p) : EpochFilterBase(p.input), p_(p) {}
 
-void MultilaterationEstimator::start(const pipeline::NavState& x0) { guess_ = x0.pose.p_body_in_world; }
+void MultilaterationEstimator::start(const NavState& x0) { guess_ = x0.pose.p_body_in_world; }
 
-std::optional<pipeline::NavState> MultilaterationEstimator::step(double t, const std::vector<ImuPiece>&,
+std::optional<NavState> MultilaterationEstimator::advance(double t, const std::vector<ImuPiece>&,
                                                                  const std::vector<RangeMeasurement>& ranges,
                                                                  std::string* status) {
   if (ranges.empty()) return std::nullopt;  // no TOA epoch here (the grid runs at twice the TOA rate)
@@ -146,7 +146,7 @@ std::optional<pipeline::NavState> MultilaterationEstimator::step(double t, const
   }
   ++fixes_;
   guess_ = f.p;
-  pipeline::NavState s;
+  NavState s;
   s.t_s = t;
   s.pose.p_body_in_world = f.p;  // attitude: none (identity placeholder; hasOrientation() is false)
   return s;

@@ -238,7 +238,7 @@ ParticleFilter::ParticleFilter(const PfParams& p)
 
 ParticleFilter::~ParticleFilter() = default;
 
-void ParticleFilter::spread(const pipeline::NavState& c, double sp, double sv, double sr, double sbg, double sba) {
+void ParticleFilter::spread(const NavState& c, double sp, double sv, double sr, double sbg, double sba) {
   std::normal_distribution<double> N01(0.0, 1.0);
   auto nvec = [&]() { return Vec3(N01(rng_), N01(rng_), N01(rng_)); };
   Mat9 P0 = Mat9::Zero();
@@ -261,7 +261,7 @@ void ParticleFilter::spread(const pipeline::NavState& c, double sp, double sv, d
   }
 }
 
-void ParticleFilter::start(const pipeline::NavState& x0) {
+void ParticleFilter::start(const NavState& x0) {
   cloud_->m_particles.resize(size_t(p_.particles));
   spread(x0, p_.init_pos_sigma_m, p_.init_vel_sigma_mps, p_.init_rot_sigma_rad, p_.init_bias_gyro_sigma,
          p_.init_bias_acc_sigma);
@@ -286,9 +286,9 @@ std::vector<PfParticle> ParticleFilter::particles() const {
 
 size_t ParticleFilter::numParticles() const { return cloud_->m_particles.size(); }
 
-pipeline::NavState ParticleFilter::mean() const { return mean_; }
+NavState ParticleFilter::mean() const { return mean_; }
 
-std::optional<pipeline::NavState> ParticleFilter::step(double t, const std::vector<ImuPiece>& imu,
+std::optional<NavState> ParticleFilter::advance(double t, const std::vector<ImuPiece>& imu,
                                                        const std::vector<RangeMeasurement>& ranges, std::string* status) {
   // The interval's IMU preintegrated once, linearised at the cloud's mean bias.
   backend::Preintegration pim(inputParams().imu, mean_.bias);
@@ -317,7 +317,7 @@ std::optional<pipeline::NavState> ParticleFilter::step(double t, const std::vect
   // Weighted mean: positions, velocities and biases averaged; attitude by the normalised weighted quaternion sum
   // (hemisphere-aligned to the first particle), adequate for a concentrated cloud.
   const std::vector<double> w = weights();
-  pipeline::NavState m;
+  NavState m;
   m.t_s = t;
   Vec3 p = Vec3::Zero(), v = Vec3::Zero(), bg = Vec3::Zero(), ba = Vec3::Zero();
   Eigen::Vector4d q = Eigen::Vector4d::Zero();
@@ -352,7 +352,7 @@ std::optional<pipeline::NavState> ParticleFilter::step(double t, const std::vect
         // a re-initialisation around the mean has already failed (consecutive_reinits_ > 0). Without this gate a
         // burst of biased ranges (all too long: a consistent but wrong fix, far above or below the stations'
         // plane) moved the cloud onto the outliers' fix and the filter never recovered.
-        pipeline::NavState c = mean_;
+        NavState c = mean_;
         const double grow = std::min(8.0, std::pow(2.0, consecutive_reinits_));
         MultilaterationParams mp;
         const auto fix = multilaterate(ranges, stations(), mean_.pose.p_body_in_world, mp);
@@ -409,6 +409,32 @@ std::map<std::string, double> ParticleFilter::diagnostics() const {
           {"weight_collapses", double(collapses_)},
           {"reinitializations", double(reinits_)},
           {"ranges_at_start_unused", double(ranges_at_start_)}};
+}
+
+MatX ParticleFilter::poseCovariance() const {
+  const auto ps = particles();
+  const auto w = weights();
+  const NavState m = mean();
+  Mat6 c = Mat6::Zero();
+  for (size_t i = 0; i < ps.size(); ++i) {
+    Vec6 d;
+    d << so3::Log(m.pose.R_world_body.transpose() * ps[i].R), ps[i].p - m.pose.p_body_in_world;
+    c += w[i] * d * d.transpose();
+    c.block<3, 3>(3, 3) += w[i] * ps[i].P.block<3, 3>(0, 0);
+  }
+  return c;
+}
+
+Mat3 ParticleFilter::velocityCovariance() const {
+  const auto ps = particles();
+  const auto w = weights();
+  const NavState m = mean();
+  Mat3 cv = Mat3::Zero();
+  for (size_t i = 0; i < ps.size(); ++i) {
+    const Vec3 dv = ps[i].v - m.v_world;
+    cv += w[i] * (dv * dv.transpose() + ps[i].P.block<3, 3>(3, 3));
+  }
+  return cv;
 }
 
 }  // namespace baseline

@@ -7,7 +7,6 @@
 #include "toa_imu_localization/backend/imu_factor.h"
 #include "toa_imu_localization/backend/prior_factors.h"
 #include "toa_imu_localization/backend/range_factor.h"
-#include "toa_imu_localization/common/input_checks.h"
 
 namespace til {
 namespace pipeline {
@@ -48,8 +47,18 @@ std::vector<std::string> EstimatorParams::validate() const {
   return p;
 }
 
-Estimator::Estimator(const EstimatorParams& params)
-    : params_(params), smoother_(params.smoother), pim_(params.imu) {
+EpochGridParams EstimatorParams::grid() const {
+  EpochGridParams g;
+  g.rate_hz = node_rate_hz;
+  g.range_time_tolerance_s = range_time_tolerance_s;
+  g.range_sigma_floor_m = range_sigma_floor_m;
+  g.max_range_m = max_range_m;
+  g.max_imu_gap_s = max_imu_gap_s;
+  g.base_stations = base_stations;
+  return g;
+}
+
+Estimator::Estimator(const EstimatorParams& params) : params_(params), smoother_(params.smoother) {
   const auto problems = params_.validate();
   if (!problems.empty()) {
     std::string msg = "invalid estimator parameters:";
@@ -60,17 +69,8 @@ Estimator::Estimator(const EstimatorParams& params)
   for (const auto& bs : params_.base_stations) bs_by_id_[bs.id] = bs.p_in_world;
 }
 
-void Estimator::reject(const std::string& reason, const std::string& detail) {
-  if (rejected_.add(reason) && warn_) {
-    std::ostringstream os;
-    os << "rejected input (" << reason << ", " << rejected_.count(reason) << " so far): " << detail;
-    warn_(os.str());
-  }
-}
-
 void Estimator::initialize(const NavState& x0) {
   if (initialized_) throw std::logic_error("Estimator::initialize called twice");
-  t0_ = x0.t_s;
   Values vals;
   FactorList fs;
   vals.insert(X(0), Variable::pose(x0.pose.R_world_body, x0.pose.p_body_in_world));
@@ -88,136 +88,59 @@ void Estimator::initialize(const NavState& x0) {
     fs.push_back(std::make_shared<PriorFactor>(L(kv.first), vals.at(L(kv.first)), VecX::Constant(3, params_.bs_prior_sigma_m)));
     roots.push_back(L(kv.first));
   }
-  node_times_.push_back(t0_);
+  node_times_.push_back(x0.t_s);
   initialized_ = true;
-  for (auto& f : takeRangeFactorsFor(0, t0_)) fs.push_back(f);
   smoother_.update(fs, vals, roots);
   initial_ = x0;
   newest_ = x0;
-  pim_.reset(x0.bias);
-  cursor_ = t0_;
-  if (last_imu_ && last_imu_->t_s > t0_) cursor_ = last_imu_->t_s;
 }
 
-void Estimator::integrateSpan(const ImuSample& s, double t_from, double t_to) {
-  const double dt = t_to - t_from;
-  if (dt <= 0.0) return;
-  pim_.integrate(s.gyro_radps, s.acc_mps2, dt);
-  if (record_) current_interval_.push_back({dt, s.gyro_radps, s.acc_mps2});
+FactorPtr Estimator::rangeFactor(size_t node, const RangeMeasurement& r) {
+  auto f = std::make_shared<RangeFactor>(X(node), L(r.bs_id), r.range_m, r.sigma_m, params_.lever_arm_body_m);
+  f->setRobustKernel(kernel_);
+  attached_.push_back({node, r});
+  return f;
 }
 
-std::vector<NodeUpdate> Estimator::addImu(const ImuSample& s) {
-  std::vector<NodeUpdate> out;
-  std::string detail;
-  if (const char* why = imuRejection(s, last_imu_, &detail)) {
-    reject(why, detail);
-    return out;
-  }
-  if (!initialized_ || !last_imu_) {
-    last_imu_ = s;
-    if (initialized_) cursor_ = std::max(cursor_, s.t_s);
-    return out;
-  }
-  if (s.t_s - last_imu_->t_s > params_.max_imu_gap_s) {
-    // Nothing better than holding the last sample is known over a gap; it is bridged, counted and reported.
-    rejected_.add("imu_gap");
-    if (warn_ && rejected_.count("imu_gap") <= 5)
-      warn_("IMU gap of " + std::to_string(s.t_s - last_imu_->t_s) + " s before t=" + std::to_string(s.t_s) +
-            " (bridged by holding the last sample)");
-  }
-  const double period = 1.0 / params_.node_rate_hz;
-  for (;;) {
-    const double t_next = t0_ + double(node_times_.size()) * period;
-    if (t_next > s.t_s) break;
-    integrateSpan(*last_imu_, cursor_, t_next);
-    cursor_ = t_next;
-    out.push_back(createNode(t_next));
-  }
-  integrateSpan(*last_imu_, cursor_, s.t_s);
-  cursor_ = s.t_s;
-  last_imu_ = s;
-  return out;
-}
-
-FactorList Estimator::takeRangeFactorsFor(size_t node, double t) {
-  FactorList fs;
-  while (!pending_.empty() && pending_.front().t_s <= t + params_.range_time_tolerance_s) {
-    const RangeMeasurement r = pending_.front();
-    pending_.pop_front();
-    auto f = std::make_shared<RangeFactor>(X(node), L(r.bs_id), r.range_m, r.sigma_m, params_.lever_arm_body_m);
-    f->setRobustKernel(kernel_);
-    fs.push_back(f);
-    attached_.push_back({node, r});
-  }
-  return fs;
-}
-
-NodeUpdate Estimator::createNode(double t) {
-  const auto t_start = std::chrono::steady_clock::now();
+NodeUpdate Estimator::addEpoch(const Epoch& e) {
+  if (!initialized_) throw std::logic_error("Estimator::addEpoch before initialize");
   const size_t k = node_times_.size();
-  node_times_.push_back(t);
+  if (e.index != k) throw std::logic_error("Estimator::addEpoch: epoch " + std::to_string(e.index) + ", expected " + std::to_string(k));
+  const auto t_start = std::chrono::steady_clock::now();
+  Preintegration pim(params_.imu);
+  pim.reset(newest_.bias);
+  for (const auto& p : e.imu) pim.integrate(p.gyro, p.acc, p.dt_s);
+  if (record_) intervals_.push_back(e.imu);
+  node_times_.push_back(e.t_s);
   Pose3 Tk;
   Vec3 vk;
-  pim_.predict(newest_.pose, newest_.v_world, newest_.bias, &Tk, &vk);
+  pim.predict(newest_.pose, newest_.v_world, newest_.bias, &Tk, &vk);
   Values vals;
   vals.insert(X(k), Variable::pose(Tk.R_world_body, Tk.p_body_in_world));
   vals.insert(V(k), Variable::vec3(vk));
   vals.insert(B(k), Variable::bias(newest_.bias.head<3>(), newest_.bias.tail<3>()));
-  FactorList fs = late_factors_;
-  late_factors_.clear();
-  fs.push_back(std::make_shared<ImuFactor>(X(k - 1), V(k - 1), B(k - 1), X(k), V(k), pim_));
+  // Late ranges first (ranges for existing nodes, added with this update), then the IMU and bias factors, then the
+  // ranges of the new node.
+  FactorList fs;
+  for (const auto& kr : e.late) fs.push_back(rangeFactor(kr.first, kr.second));
+  fs.push_back(std::make_shared<ImuFactor>(X(k - 1), V(k - 1), B(k - 1), X(k), V(k), pim));
   fs.push_back(std::make_shared<BiasRandomWalkFactor>(B(k - 1), B(k), params_.imu.gyro_random_walk,
-                                                      params_.imu.acc_random_walk, pim_.deltaT()));
-  const size_t before = attached_.size();
-  for (auto& f : takeRangeFactorsFor(k, t)) fs.push_back(f);
+                                                      params_.imu.acc_random_walk, pim.deltaT()));
+  for (const auto& r : e.ranges) fs.push_back(rangeFactor(k, r));
 
   NodeUpdate u;
   u.node = k;
-  u.t_s = t;
-  u.num_ranges = attached_.size() - before;
+  u.t_s = e.t_s;
+  u.num_ranges = e.ranges.size();
   u.result = smoother_.update(fs, vals);
   const Variable xk = smoother_.estimate(X(k));
-  newest_.t_s = t;
+  newest_.t_s = e.t_s;
   newest_.pose = Pose3{xk.R, xk.x.head<3>()};
   newest_.v_world = smoother_.estimate(V(k)).x.head<3>();
   newest_.bias = smoother_.estimate(B(k)).x;
   u.newest = newest_;
-  pim_.reset(newest_.bias);
-  if (record_) {
-    intervals_.push_back(std::move(current_interval_));
-    current_interval_.clear();
-  }
   u.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_start).count();
   return u;
-}
-
-bool Estimator::addRange(const RangeMeasurement& r0) {
-  RangeMeasurement r = r0;
-  RangeCheck check;
-  check.stations = &bs_by_id_;
-  check.max_range_m = params_.max_range_m;
-  check.tolerance_s = params_.range_time_tolerance_s;
-  check.period_s = 1.0 / params_.node_rate_hz;
-  check.have_imu = bool(last_imu_);
-  check.initialized = initialized_;
-  check.t0_s = t0_;
-  std::string detail;
-  double kf = 0.0;
-  if (const char* why = rangeRejection(r, check, &detail, &kf)) return reject(why, detail), false;
-  if (!(r.sigma_m >= params_.range_sigma_floor_m)) r.sigma_m = params_.range_sigma_floor_m;
-  const size_t k = size_t(kf);
-  if (k < node_times_.size()) {
-    auto f = std::make_shared<RangeFactor>(X(k), L(r.bs_id), r.range_m, r.sigma_m, params_.lever_arm_body_m);
-    f->setRobustKernel(kernel_);
-    late_factors_.push_back(f);
-    attached_.push_back({k, r});
-    return true;
-  }
-  // Keep pending ranges sorted by time (they normally arrive in order).
-  auto it = pending_.end();
-  while (it != pending_.begin() && (it - 1)->t_s > r.t_s) --it;
-  pending_.insert(it, r);
-  return true;
 }
 
 std::vector<NavState> Estimator::smoothed() const {
@@ -235,13 +158,17 @@ std::vector<NavState> Estimator::smoothed() const {
   return out;
 }
 
-std::optional<NavState> Estimator::propagated() const {
+std::optional<NavState> Estimator::propagated(const std::vector<ImuPiece>& since_newest) const {
   if (!initialized_) return std::nullopt;
   NavState s = newest_;
-  if (pim_.numSamples() > 0) {
-    pim_.predict(newest_.pose, newest_.v_world, newest_.bias, &s.pose, &s.v_world);
-    s.t_s = cursor_;
+  if (since_newest.empty()) return s;
+  Preintegration pim(params_.imu);
+  pim.reset(newest_.bias);
+  for (const auto& p : since_newest) {
+    pim.integrate(p.gyro, p.acc, p.dt_s);
+    s.t_s += p.dt_s;
   }
+  pim.predict(newest_.pose, newest_.v_world, newest_.bias, &s.pose, &s.v_world);
   return s;
 }
 

@@ -117,5 +117,17 @@ std::optional<NavState> GroundTruthBuffer::initialStateAt(double t0, double fit_
   return x0;
 }
 
+std::vector<double> eurocViconTBS() {
+  return {0.33638, -0.01749, 0.94156, 0.06901, -0.02078, -0.99972, -0.01114, -0.02781,
+          0.94150, -0.01582, -0.33665, -0.12395, 0.0, 0.0, 0.0, 1.0};
+}
+
+StampedPose viaViconMarker(const StampedPose& body, const Pose3& T_BS) {
+  StampedPose m = markerFromBody(body, T_BS);
+  m.q_world_body = m.q_world_body.normalized();  // the writer's message
+  m.q_world_body.normalize();                     // GroundTruthInput::deliver
+  return bodyFromMarker(m, T_BS);
+}
+
 }  // namespace pipeline
 }  // namespace til

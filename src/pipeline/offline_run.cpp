@@ -80,54 +80,83 @@ RangeSource toaRangeSource(const std::string& scenario_dir, const std::string& s
 
 namespace {
 
-// What both offline runners share: the checks, the TOA epochs and their ranges, the initial state, and the feeding
-// order (ranges of an epoch before the IMU sample that crosses it; the first sample past the end closes the last
-// interval).
-struct PreparedFlight {
-  double t0 = 0.0, t_end = 0.0;
-  std::vector<RangeMeasurement> ranges;
-  NavState x0;
-};
+// Ranges grouped by epoch stamp (one TOA array per epoch, as the generator node publishes them).
+std::vector<std::pair<double, std::vector<RangeMeasurement>>> byEpoch(std::vector<RangeMeasurement> ranges) {
+  std::stable_sort(ranges.begin(), ranges.end(),
+                   [](const RangeMeasurement& a, const RangeMeasurement& b) { return a.t_s < b.t_s; });
+  std::vector<std::pair<double, std::vector<RangeMeasurement>>> out;
+  for (const auto& r : ranges) {
+    if (out.empty() || out.back().first != r.t_s) out.push_back({r.t_s, {}});
+    out.back().second.push_back(r);
+  }
+  return out;
+}
 
-PreparedFlight prepareFlight(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,
-                             const std::vector<BaseStation>& stations) {
+}  // namespace
+
+Dataset cutFlight(const Dataset& data, double duration_s) {
   if (data.groundtruth.size() < 3) throw std::invalid_argument("the dataset has no usable ground truth");
   if (data.imu.size() < 2) throw std::invalid_argument("the dataset has no usable IMU stream");
-  if (opt.num_bs < 1 || opt.num_bs > 5) throw std::invalid_argument("num_bs must be in 1..5 (the paper's BSs)");
-  PreparedFlight f;
-  const Trajectory& gt = data.groundtruth;
-  f.t0 = gt.front().t_s;
-  f.t_end = std::min(gt.back().t_s, data.imu.back().t_s);
-  if (opt.duration_s > 0.0) f.t_end = std::min(f.t_end, f.t0 + opt.duration_s);
-  std::vector<double> epochs;
-  for (int k = 0;; ++k) {
-    const double t = f.t0 + k / opt.range_rate_hz;
-    if (t > f.t_end) break;
-    epochs.push_back(t);
-  }
-  f.ranges = source(gt, epochs, stations);
-  f.x0.t_s = f.t0;
-  f.x0.pose = Pose3{gt.front().q_world_body.normalized().toRotationMatrix(), gt.front().p_body_in_world};
-  f.x0.v_world = velocityFromGroundTruth(gt, f.t0);
-  return f;
+  if (!(duration_s > 0.0)) return data;
+  const double t_stop = data.groundtruth.front().t_s + duration_s;
+  Dataset d = data;
+  auto cut = [&](auto& v, auto& ns) {
+    size_t n = 0;
+    while (n < v.size() && v[n].t_s <= t_stop) ++n;
+    v.resize(n);
+    if (ns.size() > n) ns.resize(n);
+  };
+  cut(d.imu, d.imu_stamps_ns);
+  cut(d.groundtruth, d.groundtruth_stamps_ns);
+  return d;
 }
 
-template <typename Est, typename OnUpdate>
-void feedFlight(const Dataset& data, const PreparedFlight& f, Est& est, OnUpdate on_update) {
-  size_t ri = 0;
-  for (const auto& s : data.imu) {
-    const bool last = s.t_s > f.t_end + 1e-9;
-    if (last && !est.initialized()) break;
-    if (!est.initialized() && s.t_s >= f.t0) est.initialize(f.x0);
-    // A range stamped at this sample's time may differ from it by double rounding (both come from ns stamps):
-    // feed ranges up to 1 ms ahead, well under half an IMU period, so that an epoch's ranges are always there
-    // before the sample that closes the epoch.
-    while (est.initialized() && ri < f.ranges.size() && f.ranges[ri].t_s <= s.t_s + 1e-3) est.addRange(f.ranges[ri++]);
-    for (auto& u : est.addImu(s)) on_update(u);
-    if (last) break;
-  }
-  if (!est.initialized()) throw std::invalid_argument("the IMU stream never reaches the ground truth's start");
+Dataset asPlayedFromBag(const Dataset& data) {
+  const auto T_BS = poseFromRowMajor4x4(eurocViconTBS());
+  Dataset d = data;
+  for (auto& g : d.groundtruth) g = viaViconMarker(g, *T_BS);
+  return d;
 }
+
+std::vector<RangeMeasurement> rangesFor(const Dataset& flight, const OfflineOptions& opt, const RangeSource& source,
+                                        const std::vector<BaseStation>& stations) {
+  // The generator node's epochs (ros_layer::ToaGeneratorRos): t_first + k / rate with t_first the first
+  // ground-truth stamp and rate = 1 / ((t_first + 1 / rate_hz) - t_first), the double toaRangeSource hands the signal
+  // layer, each published once a pose after it exists.
+  const Trajectory& gt = flight.groundtruth;
+  const double t_first = gt.front().t_s;
+  const double rate = 1.0 / ((t_first + 1.0 / opt.range_rate_hz) - t_first);
+  std::vector<double> epochs;
+  for (long k = 0;; ++k) {
+    const double t = t_first + double(k) / rate;
+    if (!(gt.back().t_s > t)) break;
+    epochs.push_back(t);
+  }
+  return source(gt, epochs, stations);
+}
+
+void feedAsBag(const Dataset& flight, const std::vector<RangeMeasurement>& ranges, InputSequencer& seq) {
+  const auto toa = byEpoch(ranges);
+  size_t i = 0, j = 0, k = 0;
+  const auto& imu = flight.imu;
+  const auto& gt = flight.groundtruth;
+  while (i < imu.size() || j < gt.size()) {
+    if (j >= gt.size() || (i < imu.size() && imu[i].t_s <= gt[j].t_s)) {
+      seq.addImu(imu[i++]);
+      continue;
+    }
+    const double t = gt[j].t_s;
+    seq.addGroundTruth(gt[j++]);
+    // The generator publishes an epoch once a pose after it has arrived.
+    while (k < toa.size() && toa[k].first < t) {
+      seq.addRanges(toa[k].first, toa[k].second);
+      ++k;
+    }
+  }
+  seq.finish();
+}
+
+namespace {
 
 StampedPose toStamped(const NavState& s) {
   StampedPose p;
@@ -142,15 +171,19 @@ StampedPose toStamped(const NavState& s) {
 OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,
                          const std::function<void(const std::string&)>& warn,
                          const std::function<void(const Estimator&)>& after) {
+  if (opt.num_bs < 1 || opt.num_bs > 5) throw std::invalid_argument("num_bs must be in 1..5 (the paper's BSs)");
   OfflineResult res;
   EstimatorParams ep = opt.estimator;
   ep.base_stations = paperBaseStations(opt.num_bs);
-  PreparedFlight flight = prepareFlight(data, opt, source, ep.base_stations);
-  Estimator est(ep);
-  if (warn) est.setWarningHandler(warn);
-  est.recordIntervals(opt.record_problem);
-  res.initial = flight.x0;
-  feedFlight(data, flight, est, [&](const NodeUpdate& u) {
+  const Dataset flight = asPlayedFromBag(cutFlight(data, opt.duration_s));
+  res.ranges = rangesFor(flight, opt, source, ep.base_stations);
+  auto graph = std::make_shared<GraphStreamEstimator>(ep, opt.refine_iterations);
+  graph->estimator().recordIntervals(opt.record_problem);
+  SequencerEvents ev;
+  ev.warn = warn;
+  ev.initialized = [&](const NavState& x0) { res.initial = x0; };
+  ev.update = [&](const StreamUpdate& su, const Epoch&) {
+    const NodeUpdate& u = graph->lastNodeUpdate();
     res.update_ms.push_back(u.time_ms);
     res.update_status.push_back(backend::toString(u.result.status));
     res.update_groups.push_back(u.result.reeliminated_groups);
@@ -158,19 +191,21 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
     res.update_backsubstituted.push_back(u.result.backsubstituted_groups);
     res.damped_updates += u.result.status == backend::UpdateStatus::kDamped;
     res.failed_updates += u.result.status == backend::UpdateStatus::kFailed;
-    res.online.push_back(toStamped(u.newest));
-  });
-  res.ranges = std::move(flight.ranges);
-  {
-    // The final MAP estimate: Gauss-Newton refinement of the whole graph with the smoother's own factorisation
-    // (the per-update relinearisation and wildfire thresholds trade exactness for speed while running).
-    const auto t = std::chrono::steady_clock::now();
-    res.refine_iterations = est.smoother().refine(opt.refine_iterations);
-    res.refine_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
-  }
+    res.online.push_back(toStamped(su.state));
+  };
+  InputSequencer seq(SequencerParams{}, graph, {}, ev);
+  // The final MAP estimate: Gauss-Newton refinement of the whole graph with the smoother's own factorisation
+  // (the per-update relinearisation and wildfire thresholds trade exactness for speed while running), in finish().
+  feedAsBag(flight, res.ranges, seq);
+  if (!seq.initialized()) throw std::invalid_argument("the IMU stream never reaches the ground truth's start");
+  if (seq.failed()) throw std::runtime_error("the estimator failed: " + seq.lastError());
+  const Estimator& est = graph->estimator();
+  const auto diag = graph->diagnostics();
+  res.refine_iterations = int(diag.at("refine_iterations"));
+  res.refine_ms = diag.at("refine_ms");
   res.smoothed_states = est.smoothed();
   for (const auto& st : res.smoothed_states) res.smoothed.push_back(toStamped(st));
-  res.rejected = est.rejected().counts();
+  res.rejected = seq.rejected();
   res.num_nodes = est.numNodes();
   res.num_range_factors = est.attachedRanges().size();
 
@@ -258,22 +293,28 @@ void writeProblem(const std::string& dir, const Estimator& est) {
 StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,
                                StreamEstimator& est) {
   if (est.initialized()) throw std::invalid_argument("runOfflineWith needs an estimator that is not initialised");
+  if (opt.num_bs < 1 || opt.num_bs > 5) throw std::invalid_argument("num_bs must be in 1..5 (the paper's BSs)");
   StreamRunResult res;
-  PreparedFlight flight = prepareFlight(data, opt, source, paperBaseStations(opt.num_bs));
-  res.initial = flight.x0;
-  feedFlight(data, flight, est, [&](const auto& u) {
+  const Dataset flight = asPlayedFromBag(cutFlight(data, opt.duration_s));
+  res.ranges = rangesFor(flight, opt, source, paperBaseStations(opt.num_bs));
+  SequencerEvents ev;
+  ev.initialized = [&](const NavState& x0) { res.initial = x0; };
+  ev.update = [&](const StreamUpdate& u, const Epoch&) {
     res.update_ms.push_back(u.time_ms);
     res.update_status.push_back(u.status);
     res.online.push_back(toStamped(u.state));
-  });
-  res.ranges = std::move(flight.ranges);
-  const auto t = std::chrono::steady_clock::now();
-  est.finish();
-  res.finish_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
-  for (const auto& s : est.trajectory()) res.trajectory.push_back(toStamped(s));
-  res.rejected = est.rejected().counts();
+  };
+  // Not owned: the caller keeps est (and reads it afterwards); without a factory a failure ends the run.
+  InputSequencer seq(SequencerParams{}, std::shared_ptr<StreamEstimator>(&est, [](StreamEstimator*) {}), {}, ev);
+  feedAsBag(flight, res.ranges, seq);
+  if (!seq.initialized()) throw std::invalid_argument("the IMU stream never reaches the ground truth's start");
   res.diagnostics = est.diagnostics();
+  res.finish_ms = res.diagnostics.count("refine_ms") ? res.diagnostics.at("refine_ms") : 0.0;
+  for (const auto& s : seq.trajectory()) res.trajectory.push_back(toStamped(s));
+  res.rejected = seq.rejected();
   res.has_orientation = est.hasOrientation();
+  res.errors = seq.errors();
+  res.failed = seq.failed();
   return res;
 }
 

@@ -11,20 +11,18 @@ namespace pipeline {
 GraphStreamEstimator::GraphStreamEstimator(const EstimatorParams& p, int refine_iterations)
     : est_(p), refine_iterations_(refine_iterations) {}
 
-std::vector<StreamUpdate> GraphStreamEstimator::addImu(const ImuSample& s) {
-  std::vector<StreamUpdate> out;
-  for (const auto& u : est_.addImu(s)) {
-    StreamUpdate su;
-    su.t_s = u.t_s;
-    su.state = u.newest;
-    su.time_ms = u.time_ms;
-    su.num_ranges = u.num_ranges;
-    su.status = backend::toString(u.result.status);
-    damped_ += u.result.status == backend::UpdateStatus::kDamped;
-    failed_ += u.result.status == backend::UpdateStatus::kFailed;
-    out.push_back(su);
-  }
-  return out;
+std::optional<StreamUpdate> GraphStreamEstimator::step(const Epoch& e) {
+  last_ = est_.addEpoch(e);
+  StreamUpdate su;
+  su.epoch = e.index;
+  su.t_s = last_.t_s;
+  su.state = last_.newest;
+  su.time_ms = last_.time_ms;
+  su.num_ranges = last_.num_ranges;
+  su.status = backend::toString(last_.result.status);
+  damped_ += last_.result.status == backend::UpdateStatus::kDamped;
+  failed_ += last_.result.status == backend::UpdateStatus::kFailed;
+  return su;
 }
 
 void GraphStreamEstimator::finish() {

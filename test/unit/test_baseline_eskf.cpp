@@ -28,7 +28,7 @@ TEST(Eskf, ConvergesOnShortSyntheticFlight) {
   const auto res = pipeline::runOfflineWith(flight20().dataset, opt, pipeline::gaussianRangeSource(0.18, 1), *est);
   EXPECT_EQ(res.trajectory.size(), 201u);  // x0 + 10 Hz epochs
   EXPECT_LT(ate(res), 0.25);
-  EXPECT_EQ(est->rejected().total(), 0u);
+  EXPECT_TRUE(res.rejected.empty());  // input rejections and filter faults
 }
 
 TEST(Eskf, RangesImproveOnDeadReckoning) {

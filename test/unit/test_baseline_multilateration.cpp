@@ -6,6 +6,7 @@
 #include "toa_imu_localization/common/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
 #include "toa_imu_localization/pipeline/stream_estimators.h"
+#include "toa_imu_localization/pipeline/input_sequencer.h"
 
 using namespace til;
 using namespace til::baseline;
@@ -92,34 +93,45 @@ TEST(Multilateration, StreamConvergesOnShortSyntheticFlight) {
 }
 
 TEST(Multilateration, BadInputIsCounted) {
+  // Input checks are the sequencer's, with the filter's grid; a late range is the filter's own fault.
   MultilaterationParams p;
   MultilaterationEstimator est(p);
-  pipeline::NavState x0;
+  pipeline::EpochSequencer grid(est.gridParams());
+  NavState x0;
   x0.t_s = 1.0;
   ImuSample s;
   s.t_s = 1.0;
   s.acc_mps2 = Vec3(0, 0, kGravity);
-  est.addImu(s);
+  grid.addImu(s);
   est.initialize(x0);
+  grid.start(x0.t_s);
   RangeMeasurement r;
   r.t_s = 1.2;
   r.bs_id = 9;
   r.range_m = 3.0;
   r.sigma_m = 0.1;
-  EXPECT_FALSE(est.addRange(r));
+  EXPECT_FALSE(grid.addRange(r));
   r.bs_id = 1;
   r.range_m = std::nan("");
-  EXPECT_FALSE(est.addRange(r));
+  EXPECT_FALSE(grid.addRange(r));
   r.range_m = -1.0;
-  EXPECT_FALSE(est.addRange(r));
+  EXPECT_FALSE(grid.addRange(r));
   s.t_s = 0.9;
-  est.addImu(s);
+  grid.addImu(s);
   s.acc_mps2.x() = std::nan("");
   s.t_s = 1.5;
-  est.addImu(s);
-  EXPECT_EQ(est.rejected().count("range_unknown_bs"), 1u);
-  EXPECT_EQ(est.rejected().count("range_nonfinite"), 1u);
-  EXPECT_EQ(est.rejected().count("range_negative"), 1u);
-  EXPECT_EQ(est.rejected().count("imu_not_increasing"), 1u);
-  EXPECT_EQ(est.rejected().count("imu_nonfinite"), 1u);
+  grid.addImu(s);
+  EXPECT_EQ(grid.rejected().count("range_unknown_bs"), 1u);
+  EXPECT_EQ(grid.rejected().count("range_nonfinite"), 1u);
+  EXPECT_EQ(grid.rejected().count("range_negative"), 1u);
+  EXPECT_EQ(grid.rejected().count("imu_not_increasing"), 1u);
+  EXPECT_EQ(grid.rejected().count("imu_nonfinite"), 1u);
+  Epoch e;
+  e.index = 3;
+  e.t_s = 1.3;
+  r.range_m = 3.0;
+  e.late = {{0, r}, {2, r}};
+  est.step(e);
+  EXPECT_EQ(est.faults().count("range_too_late"), 1u);  // epoch 2 was processed; epoch 0 is the start
+  EXPECT_EQ(est.diagnostics().at("ranges_at_start_unused"), 1.0);
 }

@@ -8,12 +8,13 @@
 #include "toa_imu_localization/backend/batch_solver.h"
 #include "toa_imu_localization/common/so3.h"
 #include "toa_imu_localization/pipeline/estimator.h"
+#include "toa_imu_localization/pipeline/input_sequencer.h"
 
 using namespace til;
 using namespace til::backend;
 using til::pipeline::Estimator;
 using til::pipeline::EstimatorParams;
-using til::pipeline::NavState;
+using til::NavState;
 using til::pipeline::NodeUpdate;
 
 namespace {
@@ -34,10 +35,12 @@ FlightRun runFlight(double duration, int num_bs, double sigma, EstimatorParams p
   x0.pose = til::testing::simPose(0.0);
   x0.v_world = til::testing::simVelocity(0.0);
   run.est->initialize(x0);
+  til::pipeline::EpochSequencer grid(p.grid());
+  grid.start(x0.t_s);
   size_t ri = 0;
   for (const auto& s : flight.imu) {
-    while (ri < ranges.size() && ranges[ri].t_s <= s.t_s) run.est->addRange(ranges[ri++]);
-    for (auto& u : run.est->addImu(s)) run.updates.push_back(u);
+    while (ri < ranges.size() && ranges[ri].t_s <= s.t_s) grid.addRange(ranges[ri++]);
+    for (const auto& e : grid.addImu(s)) run.updates.push_back(run.est->addEpoch(e));
   }
   return run;
 }
@@ -187,57 +190,78 @@ TEST(IncrementalSmoother, DampsASingularFrontalBlockInsteadOfThrowing) {
 }
 
 TEST(Estimator, RejectsAndCountsBadInputs) {
+  // The checks are the sequencer's (one input path for every estimator); the graph takes what it emits.
   EstimatorParams p;
   p.base_stations = paperBaseStations(3);
   Estimator est(p);
+  til::pipeline::EpochSequencer grid(p.grid());
   RangeMeasurement r;
   r.t_s = 0.0;
   r.bs_id = 1;
   r.range_m = 5.0;
   r.sigma_m = 0.2;
-  EXPECT_FALSE(est.addRange(r));  // before any IMU sample
-  EXPECT_EQ(est.rejected().count("range_before_imu"), 1u);
+  EXPECT_FALSE(grid.addRange(r));  // before any IMU sample
+  EXPECT_EQ(grid.rejected().count("range_before_imu"), 1u);
   ImuSample s;
   s.t_s = 0.0;
   s.acc_mps2 = Vec3(0, 0, kGravity);
-  est.addImu(s);
+  grid.addImu(s);
+  EXPECT_FALSE(grid.addRange(r));  // IMU, but not started
+  EXPECT_EQ(grid.rejected().count("range_before_start"), 1u);
   NavState x0;
   est.initialize(x0);
+  grid.start(0.0);
   s.t_s = 0.005;
-  est.addImu(s);
-  est.addImu(s);  // duplicated stamp
+  grid.addImu(s);
+  grid.addImu(s);  // duplicated stamp
   s.t_s = 0.004;
-  est.addImu(s);  // out of order
+  grid.addImu(s);  // out of order
   s.t_s = 0.010;
   s.gyro_radps.x() = NAN;
-  est.addImu(s);  // NaN
-  EXPECT_EQ(est.rejected().count("imu_not_increasing"), 2u);
-  EXPECT_EQ(est.rejected().count("imu_nonfinite"), 1u);
+  grid.addImu(s);  // NaN
+  EXPECT_EQ(grid.rejected().count("imu_not_increasing"), 2u);
+  EXPECT_EQ(grid.rejected().count("imu_nonfinite"), 1u);
   r.t_s = 0.1;
   RangeMeasurement bad = r;
   bad.bs_id = 9;
-  EXPECT_FALSE(est.addRange(bad));
+  EXPECT_FALSE(grid.addRange(bad));
   bad = r;
   bad.range_m = NAN;
-  EXPECT_FALSE(est.addRange(bad));
+  EXPECT_FALSE(grid.addRange(bad));
   bad = r;
   bad.range_m = -1.0;
-  EXPECT_FALSE(est.addRange(bad));
+  EXPECT_FALSE(grid.addRange(bad));
   bad = r;
   bad.t_s = 0.15;  // halfway between nodes
-  EXPECT_FALSE(est.addRange(bad));
-  EXPECT_TRUE(est.addRange(r));
-  EXPECT_EQ(est.rejected().count("range_unknown_bs"), 1u);
-  EXPECT_EQ(est.rejected().count("range_nonfinite"), 1u);
-  EXPECT_EQ(est.rejected().count("range_negative"), 1u);
-  EXPECT_EQ(est.rejected().count("range_off_node_grid"), 1u);
+  EXPECT_FALSE(grid.addRange(bad));
+  EXPECT_TRUE(grid.addRange(r));
+  EXPECT_EQ(grid.rejected().count("range_unknown_bs"), 1u);
+  EXPECT_EQ(grid.rejected().count("range_nonfinite"), 1u);
+  EXPECT_EQ(grid.rejected().count("range_negative"), 1u);
+  EXPECT_EQ(grid.rejected().count("range_off_node_grid"), 1u);
   // A gap: counted, bridged, and the graph goes on.
   s.gyro_radps.setZero();
   s.t_s = 0.5;
-  const auto ups = est.addImu(s);
-  EXPECT_EQ(est.rejected().count("imu_gap"), 1u);
-  EXPECT_EQ(ups.size(), 5u);  // nodes at 0.1 ... 0.5
+  const auto eps = grid.addImu(s);
+  EXPECT_EQ(grid.rejected().count("imu_gap"), 1u);
+  ASSERT_EQ(eps.size(), 5u);  // nodes at 0.1 ... 0.5
+  EXPECT_EQ(eps[0].ranges.size(), 1u);
+  EXPECT_NEAR(eps[0].ranges[0].sigma_m, 0.2, 0.0);
+  std::vector<NodeUpdate> ups;
+  for (const auto& e : eps) ups.push_back(est.addEpoch(e));
   EXPECT_EQ(ups[0].num_ranges, 1u);
+  EXPECT_EQ(est.numNodes(), 6u);
+  // A range for an existing node comes with the next epoch as a late range and is attached to its node.
+  r.t_s = 0.2;
+  EXPECT_TRUE(grid.addRange(r));
+  s.t_s = 0.6;
+  const auto next = grid.addImu(s);
+  ASSERT_EQ(next.size(), 1u);
+  ASSERT_EQ(next[0].late.size(), 1u);
+  EXPECT_EQ(next[0].late[0].first, 2u);
+  est.addEpoch(next[0]);
+  EXPECT_EQ(est.attachedRanges().back().first, 2u);
+  EXPECT_THROW(est.addEpoch(next[0]), std::logic_error);  // an epoch out of sequence
   EXPECT_THROW(EstimatorParams{}.validate().empty() ? throw std::invalid_argument("ok") : void(), std::invalid_argument);
   EstimatorParams badp;
   badp.node_rate_hz = -1;

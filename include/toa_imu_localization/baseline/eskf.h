@@ -41,7 +41,11 @@ class Eskf : public EpochFilterBase {
   std::string name() const override { return "eskf"; }
   std::map<std::string, double> diagnostics() const override;
   const Mat15& covariance() const { return P_; }
-  pipeline::NavState state() const;
+  NavState state() const;
+  /// Blocks of the error-state covariance (error state dp, dv, dtheta_body, dba, dbg): pose as 6x6 in
+  /// [dtheta_body, dp_world], velocity 3x3.
+  MatX poseCovariance() const override;
+  Mat3 velocityCovariance() const override { return P_.block<3, 3>(3, 3); }
 
   /// Propagate over one IMU sample held for dt (public for tests).
   void propagate(const Vec3& gyro, const Vec3& acc, double dt);
@@ -49,8 +53,8 @@ class Eskf : public EpochFilterBase {
   bool updateRange(const Vec3& bs, double range_m, double sigma_m);
 
  protected:
-  void start(const pipeline::NavState& x0) override;
-  std::optional<pipeline::NavState> step(double t, const std::vector<ImuPiece>& imu,
+  void start(const NavState& x0) override;
+  std::optional<NavState> advance(double t, const std::vector<ImuPiece>& imu,
                                          const std::vector<RangeMeasurement>& ranges, std::string* status) override;
 
  private:

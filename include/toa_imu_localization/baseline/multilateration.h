@@ -48,8 +48,8 @@ class MultilaterationEstimator : public EpochFilterBase {
   std::map<std::string, double> diagnostics() const override;
 
  protected:
-  void start(const pipeline::NavState& x0) override;
-  std::optional<pipeline::NavState> step(double t, const std::vector<ImuPiece>& imu,
+  void start(const NavState& x0) override;
+  std::optional<NavState> advance(double t, const std::vector<ImuPiece>& imu,
                                          const std::vector<RangeMeasurement>& ranges, std::string* status) override;
 
  private:

@@ -108,22 +108,27 @@ class ParticleFilter : public EpochFilterBase {
   /// Current particles and their normalised linear weights (for the ROS node's PoseArray and the tests).
   std::vector<PfParticle> particles() const;
   std::vector<double> weights() const;
-  pipeline::NavState mean() const;
+  NavState mean() const;
   size_t numParticles() const;
+  /// Weighted particle spread about the weighted mean, attitude deviations Log(R_mean^T R_i) (body frame, the
+  /// graph's tangent convention), plus the weighted mean of the particles' own covariances (rao_blackwellized; law
+  /// of total covariance). poseCovariance: 6x6 in [dtheta_body, dp_world].
+  MatX poseCovariance() const override;
+  Mat3 velocityCovariance() const override;
 
  protected:
-  void start(const pipeline::NavState& x0) override;
-  std::optional<pipeline::NavState> step(double t, const std::vector<ImuPiece>& imu,
+  void start(const NavState& x0) override;
+  std::optional<NavState> advance(double t, const std::vector<ImuPiece>& imu,
                                          const std::vector<RangeMeasurement>& ranges, std::string* status) override;
 
  private:
   friend class PfCloud;
-  void spread(const pipeline::NavState& c, double sp, double sv, double sr, double sbg, double sba);
+  void spread(const NavState& c, double sp, double sv, double sr, double sbg, double sba);
   PfParams p_;
   bool rao_blackwellized_;
   std::unique_ptr<PfCloud> cloud_;
   std::mt19937_64 rng_;
-  pipeline::NavState mean_;
+  NavState mean_;
   int consecutive_collapses_ = 0, consecutive_reinits_ = 0;
   size_t weighted_epochs_ = 0, resamplings_ = 0, collapses_ = 0, reinits_ = 0;
   double ess_sum_ = 0.0;

@@ -4,9 +4,9 @@
 ///        stations held as variables with tight priors) and runs the incremental smoother. ROS-free: the
 ///        estimator node, the offline runner, the tests and the benchmarks all drive this class.
 ///
-/// Input contract: IMU samples in time order (a sample is held constant until the next one); ranges carry their
-/// epoch time and are attached to the node at that time (within range_time_tolerance_s). Bad inputs are dropped
-/// and counted by reason (rejected()); the caller decides how to log (RejectCounter::add's rate limit).
+/// Input contract: one Epoch per node after the first (common/stream_estimator.h), as pipeline::InputSequencer
+/// cuts it: the IMU pieces of the interval, the ranges of the node, and late ranges for existing nodes. The input
+/// checks and the node grid are the sequencer's.
 #pragma once
 
 #include <deque>
@@ -19,7 +19,8 @@
 #include "toa_imu_localization/backend/incremental_smoother.h"
 #include "toa_imu_localization/backend/preintegration.h"
 #include "toa_imu_localization/backend/robust_kernel.h"
-#include "toa_imu_localization/common/reject_counter.h"
+#include "toa_imu_localization/common/nav_state.h"
+#include "toa_imu_localization/common/stream_estimator.h"
 #include "toa_imu_localization/common/types.h"
 
 namespace til {
@@ -45,14 +46,8 @@ struct EstimatorParams {
   std::vector<BaseStation> base_stations = paperBaseStations(5);
   /// Every problem found (empty when valid).
   std::vector<std::string> validate() const;
-};
-
-/// A navigation state estimate.
-struct NavState {
-  double t_s = 0.0;
-  Pose3 pose;
-  Vec3 v_world = Vec3::Zero();
-  Vec6 bias = Vec6::Zero();  ///< [b_g; b_a]
+  /// The node grid and input checks (for the sequencer).
+  EpochGridParams grid() const;
 };
 
 /// What one graph update did.
@@ -65,12 +60,6 @@ struct NodeUpdate {
   NavState newest;       ///< estimate of the new node right after the update (the online estimate)
 };
 
-/// One IMU interval as integrated (for problem dumps and cross-checks).
-struct ImuInterval {
-  double dt_s;
-  Vec3 gyro, acc;
-};
-
 class Estimator {
  public:
   explicit Estimator(const EstimatorParams& params);
@@ -81,24 +70,20 @@ class Estimator {
   /// The state given to initialize() (the prior mean of node 0).
   const NavState& initialState() const { return initial_; }
 
-  /// Feed one IMU sample. Returns the graph updates it triggered (zero or more nodes).
-  std::vector<NodeUpdate> addImu(const ImuSample& s);
-  /// Feed one range. Returns false (and counts the reason) if it was rejected.
-  bool addRange(const RangeMeasurement& r);
+  /// Create the node of epoch e (e.index must be numNodes()): IMU factor over e.imu, its ranges, and the late
+  /// ranges of e attached to their (existing) nodes. Returns the update.
+  NodeUpdate addEpoch(const Epoch& e);
 
   /// Exact solution of the current linear system for every node (a full back-substitution, O(nodes)); call
   /// before reading smoothed() when the final MAP estimate matters more than the update time.
   void solveFull() { smoother_.backsubstituteAll(); }
   /// Smoothed estimate of every node so far.
   std::vector<NavState> smoothed() const;
-  /// The newest node's estimate propagated with the IMU samples received since (IMU-rate odometry).
-  std::optional<NavState> propagated() const;
+  /// The newest node's estimate propagated over the IMU pieces received since (IMU-rate odometry).
+  std::optional<NavState> propagated(const std::vector<ImuPiece>& since_newest) const;
   /// Marginal covariance of the newest node's pose, 6x6 in the tangent [dtheta, dp] (empty before init).
   MatX newestPoseCovariance() const;
 
-  const RejectCounter& rejected() const { return rejected_; }
-  /// Called with a message when a rejection should be logged (rate-limited by RejectCounter).
-  void setWarningHandler(std::function<void(const std::string&)> h) { warn_ = std::move(h); }
   const backend::IncrementalSmoother& smoother() const { return smoother_; }
   backend::IncrementalSmoother& smoother() { return smoother_; }
   const EstimatorParams& params() const { return params_; }
@@ -106,36 +91,24 @@ class Estimator {
   const std::vector<double>& nodeTimes() const { return node_times_; }
   /// IMU intervals integrated between node i and i+1 (kept only when recordIntervals(true)).
   void recordIntervals(bool on) { record_ = on; }
-  const std::vector<std::vector<ImuInterval>>& intervals() const { return intervals_; }
+  const std::vector<std::vector<ImuPiece>>& intervals() const { return intervals_; }
   /// Ranges attached, as (node index, measurement).
   const std::vector<std::pair<size_t, RangeMeasurement>>& attachedRanges() const { return attached_; }
 
  private:
-  void reject(const std::string& reason, const std::string& detail);
-  void integrateSpan(const ImuSample& s, double t_from, double t_to);
-  NodeUpdate createNode(double t);
-  backend::FactorList takeRangeFactorsFor(size_t node, double t);
+  backend::FactorPtr rangeFactor(size_t node, const RangeMeasurement& r);
 
   EstimatorParams params_;
   backend::IncrementalSmoother smoother_;
   backend::RobustKernel kernel_;
   std::map<int, Vec3> bs_by_id_;
   bool initialized_ = false;
-  double t0_ = 0.0;
-  double cursor_ = 0.0;  // time up to which pim_ has integrated
   std::vector<double> node_times_;
-  std::optional<ImuSample> last_imu_;
-  backend::Preintegration pim_;
   NavState initial_;
   NavState newest_;
-  std::deque<RangeMeasurement> pending_;        // ranges for nodes not created yet
-  backend::FactorList late_factors_;             // ranges for existing nodes, added with the next update
   std::vector<std::pair<size_t, RangeMeasurement>> attached_;
   bool record_ = false;
-  std::vector<std::vector<ImuInterval>> intervals_;
-  std::vector<ImuInterval> current_interval_;
-  RejectCounter rejected_;
-  std::function<void(const std::string&)> warn_;
+  std::vector<std::vector<ImuPiece>> intervals_;
 };
 
 }  // namespace pipeline

@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "toa_imu_localization/common/types.h"
-#include "toa_imu_localization/pipeline/estimator.h"
+#include "toa_imu_localization/common/nav_state.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 
 namespace til {
@@ -33,6 +33,13 @@ StampedPose toStamped(double t_s, const Pose3& p);
 /// Body pose from a Vicon marker pose and T_BS (see the file comment); markerFromBody is its exact inverse.
 StampedPose bodyFromMarker(const StampedPose& marker, const Pose3& T_BS);
 StampedPose markerFromBody(const StampedPose& body, const Pose3& T_BS);
+/// T_BS of EuRoC's vicon0/sensor.yaml (row-major 4x4; p_body = T_BS p_marker).
+std::vector<double> eurocViconTBS();
+/// A body pose as the nodes receive it from a bag written by scripts/euroc_to_bag: turned into the Vicon marker pose
+/// (normalised quaternion, as the message carries it), then back to the body pose with T_BS, bit for bit the
+/// arithmetic of the writer and of ros_layer::GroundTruthInput (a 1e-12 m round trip that the offline runner also
+/// applies, so that it computes with the very numbers the nodes see).
+StampedPose viaViconMarker(const StampedPose& body, const Pose3& T_BS);
 
 /// Ground-truth poses in time order, pruned from the front.
 /// Velocity at t0 [m/s] from a least-squares quadratic fit p(t) = c0 + c1 (t - t0) + c2 (t - t0)^2 of the

@@ -9,6 +9,7 @@
 
 #include "toa_imu_localization/common/dataset_io.h"
 #include "toa_imu_localization/pipeline/estimator.h"
+#include "toa_imu_localization/pipeline/input_sequencer.h"
 
 namespace til {
 namespace pipeline {
@@ -63,6 +64,20 @@ struct OfflineResult {
   Trajectory batch;
   std::string batch_status;
 };
+
+/// The flight up to duration_s after the first ground-truth pose (0: all), as scripts/euroc_to_bag --duration cuts
+/// it. Throws std::invalid_argument if there is no usable ground truth or IMU stream.
+Dataset cutFlight(const Dataset& data, double duration_s);
+/// The flight with its ground truth as the nodes receive it from the flight's bag (viaViconMarker).
+Dataset asPlayedFromBag(const Dataset& data);
+/// The ranges the generator node would publish for this flight: epochs first ground-truth stamp + k / rate, each
+/// before the last ground-truth pose.
+std::vector<RangeMeasurement> rangesFor(const Dataset& flight, const OfflineOptions& opt, const RangeSource& source,
+                                        const std::vector<BaseStation>& stations);
+/// Feed a flight to seq in the order its bag plays through the nodes: IMU and ground truth by stamp (IMU first on
+/// a tie, as scripts/euroc_to_bag writes them), each TOA epoch's ranges right after the first ground-truth pose
+/// past the epoch (when the generator node can publish it); then seq.finish(). The ROS nodes see the same stream.
+void feedAsBag(const Dataset& flight, const std::vector<RangeMeasurement>& ranges, InputSequencer& seq);
 
 /// Run the whole pipeline on a dataset. Warnings (rate-limited) go to warn.
 OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,

@@ -1,5 +1,5 @@
 /// @file stream_estimators.h
-/// @brief Every estimator behind pipeline::StreamEstimator, by name, and the offline runner that feeds any of them
+/// @brief Every estimator behind StreamEstimator, by name, and the offline runner that feeds any of them
 ///        the same stream as runOffline feeds the graph estimator.
 #pragma once
 
@@ -11,7 +11,8 @@
 #include "toa_imu_localization/baseline/multilateration.h"
 #include "toa_imu_localization/baseline/particle_filter.h"
 #include "toa_imu_localization/pipeline/offline_run.h"
-#include "toa_imu_localization/pipeline/stream_estimator.h"
+#include "toa_imu_localization/common/stream_estimator.h"
+#include "toa_imu_localization/pipeline/input_sequencer.h"
 
 namespace til {
 namespace pipeline {
@@ -22,15 +23,19 @@ class GraphStreamEstimator : public StreamEstimator {
  public:
   GraphStreamEstimator(const EstimatorParams& p, int refine_iterations = 10);
   std::string name() const override { return "graph"; }
+  EpochGridParams gridParams() const override { return est_.params().grid(); }
   void initialize(const NavState& x0) override { est_.initialize(x0); }
   bool initialized() const override { return est_.initialized(); }
-  std::vector<StreamUpdate> addImu(const ImuSample& s) override;
-  bool addRange(const RangeMeasurement& r) override { return est_.addRange(r); }
+  std::optional<StreamUpdate> step(const Epoch& e) override;
   void finish() override;
   std::vector<NavState> trajectory() const override { return est_.smoothed(); }
-  const RejectCounter& rejected() const override { return est_.rejected(); }
+  std::optional<NavState> propagated(const std::vector<ImuPiece>& since) const override { return est_.propagated(since); }
+  MatX poseCovariance() const override { return est_.newestPoseCovariance(); }
   std::map<std::string, double> diagnostics() const override;
   Estimator& estimator() { return est_; }
+  const Estimator& estimator() const { return est_; }
+  /// The graph update of the last step().
+  const NodeUpdate& lastNodeUpdate() const { return last_; }
 
  private:
   Estimator est_;
@@ -38,6 +43,7 @@ class GraphStreamEstimator : public StreamEstimator {
   int refined_ = 0;
   double refine_ms_ = 0.0;
   size_t damped_ = 0, failed_ = 0;
+  NodeUpdate last_;
 };
 
 /// Names accepted by makeStreamEstimator.
@@ -53,6 +59,8 @@ std::unique_ptr<StreamEstimator> makeStreamEstimator(const std::string& name, co
 std::vector<std::string> settingKeys(const std::string& name);
 
 struct StreamRunResult {
+  size_t errors = 0;                 ///< estimator failures (InputSequencer: counted, restarted)
+  bool failed = false;               ///< the estimator could not go on
   Trajectory trajectory;             ///< final trajectory (smoothed for the graph, the filter's estimates otherwise)
   Trajectory online;                 ///< state right after each update
   std::vector<double> update_ms;     ///< per update
@@ -65,9 +73,8 @@ struct StreamRunResult {
   double finish_ms = 0.0;            ///< time of finish() (the graph's final refinement)
 };
 
-/// Feed est (not initialised yet) with the dataset's IMU and the source's ranges exactly as runOffline feeds the
-/// graph estimator: same epochs, same initial state (first ground-truth pose, velocity from a quadratic fit over
-/// the first 0.2 s), same interleaving (ranges up to an IMU stamp before that sample).
+/// Feed est (not initialised yet) with the dataset's IMU, ground truth and the source's ranges through the
+/// InputSequencer, in the order a bag of the dataset plays them (feedAsBag), exactly as runOffline feeds the graph.
 StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,
                                StreamEstimator& est);
 

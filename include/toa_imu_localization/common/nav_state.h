@@ -1,0 +1,24 @@
+/// @file nav_state.h
+/// @brief The navigation state every estimator outputs and the IMU piece every estimator integrates (no ROS).
+#pragma once
+
+#include "toa_imu_localization/common/types.h"
+
+namespace til {
+
+/// A navigation state estimate.
+struct NavState {
+  double t_s = 0.0;
+  Pose3 pose;
+  Vec3 v_world = Vec3::Zero();
+  Vec6 bias = Vec6::Zero();  ///< [b_g; b_a]
+};
+
+/// One IMU sample held constant over dt_s: a piece of the interval between two epochs (the graph integrates the
+/// same pieces into its preintegration, the filters propagate over them, the problem dump writes them).
+struct ImuPiece {
+  double dt_s = 0.0;
+  Vec3 gyro = Vec3::Zero(), acc = Vec3::Zero();
+};
+
+}  // namespace til

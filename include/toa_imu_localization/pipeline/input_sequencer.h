@@ -1,0 +1,161 @@
+/// @file input_sequencer.h
+/// @brief The one input path of every estimator (graph, PF, ESKF, multilateration), ROS-free: the offline runner
+///        and the ROS nodes feed it raw IMU samples, TOA range arrays and ground-truth poses in arrival order and
+///        do nothing else. It applies the input checks (common/input_checks.h), holds each IMU sample until the TOA
+///        epoch at or before it has arrived (at most toa_wait_s of IMU time), buffers everything before
+///        initialisation, initialises (ground truth, configured state or static IMU levelling), cuts the IMU stream
+///        at the estimator's epoch grid, queues pending and late ranges, resets on a time jump, and hands the
+///        estimator one Epoch at a time. An exception from the estimator is counted and the run goes on with a
+///        fresh estimator started from the last good state (at most max_recoveries times).
+#pragma once
+
+#include <deque>
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "toa_imu_localization/common/reject_counter.h"
+#include "toa_imu_localization/common/stream_estimator.h"
+#include "toa_imu_localization/pipeline/ground_truth_buffer.h"
+
+namespace til {
+namespace pipeline {
+
+/// Checks, epoch grid, pending and late ranges (the part of InputSequencer that needs no initial state).
+class EpochSequencer {
+ public:
+  explicit EpochSequencer(const EpochGridParams& g);
+  /// Epoch 0 at t0; IMU samples given before only set the held sample.
+  void start(double t0_s);
+  bool started() const { return started_; }
+  /// Checks s; returns the epochs it completed (each with its IMU pieces, ranges and late ranges).
+  std::vector<Epoch> addImu(const ImuSample& s);
+  /// Checks r; false if rejected (counted by reason in rejected()).
+  bool addRange(const RangeMeasurement& r);
+  /// From now on number epochs from the next one (as epoch 1 of a restarted estimator); late ranges for earlier
+  /// epochs are rejected (range_too_late).
+  void rebase();
+  /// The IMU pieces since the last epoch (for IMU-rate odometry).
+  const std::vector<ImuPiece>& openInterval() const { return pieces_; }
+  double epochTime(size_t k) const { return t0_ + double(k) / g_.rate_hz; }
+  const RejectCounter& rejected() const { return rejected_; }
+  void setWarningHandler(std::function<void(const std::string&)> h) { warn_ = std::move(h); }
+
+ private:
+  void reject(const std::string& reason, const std::string& detail);
+  EpochGridParams g_;
+  std::map<int, Vec3> stations_;
+  bool started_ = false;
+  double t0_ = 0.0, cursor_ = 0.0;
+  size_t next_ = 1, base_ = 0;
+  std::optional<ImuSample> last_imu_;
+  std::vector<ImuPiece> pieces_;
+  std::deque<RangeMeasurement> pending_;
+  std::vector<std::pair<size_t, RangeMeasurement>> late_;
+  RejectCounter rejected_;
+  std::function<void(const std::string&)> warn_;
+};
+
+/// How the initial state is found (ROS keys init_mode, initial_*, static_window_s).
+struct InitParams {
+  std::string mode = "ground_truth";  ///< ground_truth | config | static_imu
+  Vec3 position_m = Vec3::Zero();     ///< config / static_imu
+  Vec3 rpy_rad = Vec3::Zero();        ///< config: roll pitch yaw (ZYX); static_imu uses only the yaw
+  Vec3 velocity_mps = Vec3::Zero();   ///< config / static_imu
+  Vec3 gyro_bias_radps = Vec3::Zero();
+  Vec3 acc_bias_mps2 = Vec3::Zero();
+  double static_window_s = 1.0;       ///< static_imu: length of the rest window [s]
+};
+
+struct SequencerParams {
+  InitParams init;
+  double toa_rate_hz = 5.0;           ///< expected TOA rate (the IMU hold waits for epochs on this grid)
+  double toa_wait_s = 0.05;           ///< hold each IMU sample at most this long (IMU time) for its TOA [s]
+  double reset_on_time_jump_s = 1.0;  ///< a stamp this far back restarts the run (bag --loop) [s]
+  int max_recoveries = 10;            ///< estimator failures survived (restart from the last good state)
+  long fail_at_epoch = -1;            ///< test only: throw once when epoch fail_at_epoch is processed (-1: never)
+  /// Every problem found (empty when valid); have_ground_truth: a ground-truth stream is fed.
+  std::vector<std::string> validate(bool have_ground_truth = true) const;
+};
+
+/// What the sequencer reports back (every member optional).
+struct SequencerEvents {
+  std::function<void(const NavState& x0)> initialized;
+  std::function<void(const StreamUpdate& u, const Epoch& e)> update;  ///< after each estimator update
+  std::function<void(const ImuSample& s)> imu;  ///< each IMU sample after the estimator has it (odometry)
+  std::function<void(const std::string& why)> reset;  ///< a time jump restarted the run
+  std::function<void(const std::string& w)> warn;     ///< rate-limited warnings
+};
+
+class InputSequencer {
+ public:
+  using Factory = std::function<std::shared_ptr<StreamEstimator>()>;
+  /// make builds a fresh estimator (first use, time-jump reset, recovery). Throws std::invalid_argument on bad
+  /// parameters.
+  InputSequencer(const SequencerParams& p, Factory make, SequencerEvents events = {});
+  /// Start from an existing, not initialised estimator; without make (empty) a failure cannot be recovered.
+  InputSequencer(const SequencerParams& p, std::shared_ptr<StreamEstimator> first, Factory make,
+                 SequencerEvents events = {});
+
+  void addImu(const ImuSample& s);
+  /// One TOA epoch (a ToaRangeArray): its stamp and ranges.
+  void addRanges(double stamp_s, const std::vector<RangeMeasurement>& ranges);
+  /// A ground-truth body pose (initial state in ground_truth mode).
+  void addGroundTruth(const StampedPose& p);
+  /// End of input: hands over every held sample and lets the estimator finish (the graph's final refinement).
+  void finish();
+
+  bool initialized() const { return est_->initialized(); }
+  /// True once the estimator failed more than max_recoveries times: input is ignored from then on.
+  bool failed() const { return failed_; }
+  StreamEstimator& estimator() { return *est_; }
+  const StreamEstimator& estimator() const { return *est_; }
+  /// Final trajectory: those of estimators replaced after a failure, then the current one's.
+  std::vector<NavState> trajectory() const;
+  /// Input rejections and estimator faults by reason (every estimator of this run).
+  std::map<std::string, size_t> rejected() const;
+  size_t rejectedTotal() const;
+  const std::vector<ImuPiece>& openInterval() const { return grid_->openInterval(); }
+  /// The newest estimate carried forward to the last IMU sample handed over.
+  std::optional<NavState> propagated() const;
+  const Trajectory& groundTruth() const { return gt_all_; }
+  size_t errors() const { return errors_; }
+  size_t resets() const { return resets_; }
+  size_t imuHeld() const { return hold_.size(); }
+  const std::string& lastError() const { return last_error_; }
+
+ private:
+  void reset(const std::string& why);
+  void tryInitialize();
+  std::optional<NavState> initialState();
+  void release(bool flush);
+  void deliver(const Epoch& e);
+  void recover(const Epoch& e, const std::string& what);
+  void warn(const std::string& reason, const std::string& what);
+  std::shared_ptr<StreamEstimator> fresh();
+
+  SequencerParams p_;
+  Factory make_;
+  SequencerEvents ev_;
+  std::shared_ptr<StreamEstimator> est_;
+  std::unique_ptr<EpochSequencer> grid_;
+  GroundTruthBuffer gt_;
+  Trajectory gt_all_;
+  std::deque<ImuSample> hold_;
+  std::vector<ImuSample> static_window_;
+  std::deque<RangeMeasurement> toa_before_init_;
+  double first_toa_t_ = -1.0, last_toa_t_ = -1e300, last_imu_t_ = -1e300;
+  std::optional<NavState> last_good_;
+  std::vector<NavState> archived_;
+  RejectCounter archived_faults_, own_;
+  size_t errors_ = 0, resets_ = 0;
+  bool failed_ = false, injected_ = false;
+  std::string last_error_;
+  std::optional<ImuSample> last_released_;
+};
+
+}  // namespace pipeline
+}  // namespace til

@@ -1,0 +1,408 @@
+#include "toa_imu_localization/pipeline/input_sequencer.h"
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include "toa_imu_localization/common/input_checks.h"
+#include "toa_imu_localization/pipeline/static_alignment.h"
+
+namespace til {
+namespace pipeline {
+
+// ---------------------------------------------------------------------------------------------- EpochSequencer
+
+EpochSequencer::EpochSequencer(const EpochGridParams& g) : g_(g) {
+  if (!(g_.rate_hz > 0.0) || !std::isfinite(g_.rate_hz)) throw std::invalid_argument("epoch rate must be positive");
+  for (const auto& bs : g_.base_stations) stations_[bs.id] = bs.p_in_world;
+}
+
+void EpochSequencer::reject(const std::string& reason, const std::string& detail) {
+  if (rejected_.add(reason) && warn_) {
+    std::ostringstream os;
+    os << "rejected input (" << reason << ", " << rejected_.count(reason) << " so far): " << detail;
+    warn_(os.str());
+  }
+}
+
+void EpochSequencer::start(double t0) {
+  if (started_) throw std::logic_error("EpochSequencer::start called twice");
+  started_ = true;
+  t0_ = t0;
+  cursor_ = t0_;
+  if (last_imu_ && last_imu_->t_s > t0_) cursor_ = last_imu_->t_s;
+}
+
+void EpochSequencer::rebase() {
+  base_ = next_ - 1;
+  late_.clear();
+}
+
+std::vector<Epoch> EpochSequencer::addImu(const ImuSample& s) {
+  std::vector<Epoch> out;
+  std::string detail;
+  if (const char* why = imuRejection(s, last_imu_, &detail)) {
+    reject(why, detail);
+    return out;
+  }
+  if (!started_ || !last_imu_) {
+    last_imu_ = s;
+    if (started_) cursor_ = std::max(cursor_, s.t_s);
+    return out;
+  }
+  if (s.t_s - last_imu_->t_s > g_.max_imu_gap_s)
+    reject("imu_gap", "IMU gap of " + std::to_string(s.t_s - last_imu_->t_s) + " s before t=" + std::to_string(s.t_s) +
+                          " (bridged by holding the last sample)");
+  auto piece = [&](double a, double b) {
+    if (b > a) pieces_.push_back({b - a, last_imu_->gyro_radps, last_imu_->acc_mps2});
+  };
+  for (;;) {
+    const double t_next = epochTime(next_);
+    if (t_next > s.t_s) break;
+    piece(cursor_, t_next);
+    cursor_ = t_next;
+    Epoch e;
+    e.index = next_ - base_;
+    e.t_s = t_next;
+    e.imu = std::move(pieces_);
+    pieces_.clear();
+    while (!pending_.empty() && pending_.front().t_s <= t_next + g_.range_time_tolerance_s) {
+      e.ranges.push_back(pending_.front());
+      pending_.pop_front();
+    }
+    e.late = std::move(late_);
+    late_.clear();
+    ++next_;
+    out.push_back(std::move(e));
+  }
+  piece(cursor_, s.t_s);
+  cursor_ = s.t_s;
+  last_imu_ = s;
+  return out;
+}
+
+bool EpochSequencer::addRange(const RangeMeasurement& r0) {
+  RangeMeasurement r = r0;
+  RangeCheck check;
+  check.stations = &stations_;
+  check.max_range_m = g_.max_range_m;
+  check.tolerance_s = g_.range_time_tolerance_s;
+  check.period_s = 1.0 / g_.rate_hz;
+  check.have_imu = bool(last_imu_);
+  check.initialized = started_;
+  check.t0_s = t0_;
+  std::string detail;
+  double kf = 0.0;
+  if (const char* why = rangeRejection(r, check, &detail, &kf)) return reject(why, detail), false;
+  if (!(r.sigma_m >= g_.range_sigma_floor_m)) r.sigma_m = g_.range_sigma_floor_m;
+  const size_t k = size_t(kf);
+  if (k < next_) {
+    if (k < base_) return reject("range_too_late", "range to BS " + std::to_string(r.bs_id) + " at t=" +
+                                                       std::to_string(r.t_s) + ": before the estimator's restart"),
+                          false;
+    late_.push_back({k - base_, r});
+    return true;
+  }
+  // Keep pending ranges sorted by time (they normally arrive in order).
+  auto it = pending_.end();
+  while (it != pending_.begin() && (it - 1)->t_s > r.t_s) --it;
+  pending_.insert(it, r);
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------- InputSequencer
+
+std::vector<std::string> SequencerParams::validate(bool have_ground_truth) const {
+  std::vector<std::string> p;
+  const auto& m = init.mode;
+  if (m != "ground_truth" && m != "config" && m != "static_imu")
+    p.push_back("init_mode: '" + m + "' is not one of ground_truth, config, static_imu");
+  if (m == "ground_truth" && !have_ground_truth) p.push_back("init_mode: ground_truth needs use_ground_truth: true");
+  if (!(init.static_window_s > 0)) p.push_back("static_window_s: must be > 0");
+  for (const Vec3* v : {&init.position_m, &init.rpy_rad, &init.velocity_mps, &init.gyro_bias_radps, &init.acc_bias_mps2})
+    if (!v->allFinite()) {
+      p.push_back("initial_*: must be finite");
+      break;
+    }
+  if (!(toa_rate_hz > 0) || !std::isfinite(toa_rate_hz)) p.push_back("toa_rate_hz: must be > 0");
+  if (!(toa_wait_s >= 0) || !std::isfinite(toa_wait_s)) p.push_back("toa_wait_s: must be >= 0");
+  if (!(reset_on_time_jump_s > 0)) p.push_back("reset_on_time_jump_s: must be > 0");
+  if (max_recoveries < 0) p.push_back("max_recoveries: must be >= 0");
+  return p;
+}
+
+InputSequencer::InputSequencer(const SequencerParams& p, Factory make, SequencerEvents events)
+    : InputSequencer(p, nullptr, std::move(make), std::move(events)) {}
+
+InputSequencer::InputSequencer(const SequencerParams& p, std::shared_ptr<StreamEstimator> first, Factory make,
+                               SequencerEvents events)
+    : p_(p), make_(std::move(make)), ev_(std::move(events)) {
+  const auto problems = p_.validate();
+  if (!problems.empty()) {
+    std::string msg = "invalid input sequencer parameters:";
+    for (const auto& s : problems) msg += "\n  - " + s;
+    throw std::invalid_argument(msg);
+  }
+  if (!first && !make_) throw std::invalid_argument("InputSequencer needs an estimator or a factory");
+  if (first && first->initialized()) throw std::invalid_argument("InputSequencer needs an estimator that is not initialised");
+  est_ = first ? first : fresh();
+  if (first && ev_.warn) est_->setWarningHandler(ev_.warn);
+  grid_ = std::make_unique<EpochSequencer>(est_->gridParams());
+  grid_->setWarningHandler(ev_.warn);
+}
+
+std::shared_ptr<StreamEstimator> InputSequencer::fresh() {
+  auto e = make_();
+  if (!e) throw std::logic_error("InputSequencer: the factory returned no estimator");
+  if (ev_.warn) e->setWarningHandler(ev_.warn);
+  return e;
+}
+
+void InputSequencer::warn(const std::string& reason, const std::string& what) {
+  if (own_.add(reason) && ev_.warn) ev_.warn(what + " (" + reason + ", " + std::to_string(own_.count(reason)) + " so far)");
+}
+
+void InputSequencer::reset(const std::string& why) {
+  if (!make_) throw std::runtime_error(why + ": cannot restart (no estimator factory)");
+  if (ev_.warn) ev_.warn(why + ": restarting the estimator");
+  est_ = fresh();
+  grid_ = std::make_unique<EpochSequencer>(est_->gridParams());
+  grid_->setWarningHandler(ev_.warn);
+  hold_.clear();
+  static_window_.clear();
+  toa_before_init_.clear();
+  first_toa_t_ = -1.0;
+  last_toa_t_ = last_imu_t_ = -1e300;
+  last_good_.reset();
+  last_released_.reset();
+  archived_.clear();
+  ++resets_;
+  if (ev_.reset) ev_.reset(why);
+}
+
+void InputSequencer::addGroundTruth(const StampedPose& p) {
+  if (!gt_.empty() && p.t_s < gt_.back().t_s - p_.reset_on_time_jump_s) {
+    gt_.clear();
+    gt_all_.clear();
+  }
+  if (!gt_.add(p)) return warn("gt_rejected", "ground-truth pose not after the previous one or not finite: dropped");
+  gt_all_.push_back(gt_.back());
+  if (!est_->initialized()) tryInitialize();
+  else gt_.pruneBefore(gt_.back().t_s - 1.0);
+}
+
+void InputSequencer::addImu(const ImuSample& s) {
+  if (failed_) return;
+  if (std::isfinite(s.t_s) && s.t_s < last_imu_t_ - p_.reset_on_time_jump_s)
+    reset("IMU time jumped back by " + std::to_string(last_imu_t_ - s.t_s) + " s (bag restarted?)");
+  if (std::isfinite(s.t_s) && s.t_s > last_imu_t_) last_imu_t_ = s.t_s;
+  hold_.push_back(s);
+  if (!est_->initialized()) {
+    if (p_.init.mode == "static_imu") static_window_.push_back(s);
+    while (!hold_.empty() && hold_.front().t_s < last_imu_t_ - 10.0) hold_.pop_front();
+    tryInitialize();
+  } else {
+    release(false);
+  }
+}
+
+void InputSequencer::addRanges(double t, const std::vector<RangeMeasurement>& ranges) {
+  if (failed_) return;
+  if (t < last_toa_t_ - p_.reset_on_time_jump_s)
+    reset("TOA time jumped back by " + std::to_string(last_toa_t_ - t) + " s (bag restarted?)");
+  if (!est_->initialized()) {
+    if (first_toa_t_ < 0) first_toa_t_ = t;
+    for (const auto& r : ranges) toa_before_init_.push_back(r);
+    while (toa_before_init_.size() > 500) toa_before_init_.pop_front();
+    tryInitialize();
+    return;
+  }
+  for (const auto& r : ranges) grid_->addRange(r);
+  last_toa_t_ = std::max(last_toa_t_, t);
+  release(false);
+}
+
+// The initial state from the data received so far, or nothing yet:
+//  - ground_truth: the ground-truth pose interpolated at the first TOA epoch the ground truth covers (earlier
+//    epochs are dropped), velocity from the buffer's quadratic fit (GroundTruthBuffer::initialStateAt);
+//  - config: the initial_* values at the first TOA stamp;
+//  - static_imu: levelling + gyro bias over static_window_s of IMU, started at the first TOA epoch after the window.
+std::optional<NavState> InputSequencer::initialState() {
+  const InitParams& c = p_.init;
+  NavState x0;
+  x0.bias << c.gyro_bias_radps, c.acc_bias_mps2;
+  if (c.mode == "ground_truth") {
+    if (gt_.empty()) return std::nullopt;
+    while (!toa_before_init_.empty() && toa_before_init_.front().t_s < gt_.front().t_s - 1e-9) toa_before_init_.pop_front();
+    if (toa_before_init_.empty()) {
+      first_toa_t_ = -1.0;
+      return std::nullopt;
+    }
+    first_toa_t_ = toa_before_init_.front().t_s;
+    const auto x = gt_.initialStateAt(first_toa_t_);
+    if (!x) return std::nullopt;
+    x0.t_s = x->t_s;
+    x0.pose = x->pose;
+    x0.v_world = x->v_world;
+  } else if (c.mode == "config") {
+    x0.t_s = first_toa_t_;
+    const Vec3& rpy = c.rpy_rad;
+    x0.pose.R_world_body = (Eigen::AngleAxisd(rpy.z(), Vec3::UnitZ()) * Eigen::AngleAxisd(rpy.y(), Vec3::UnitY()) *
+                            Eigen::AngleAxisd(rpy.x(), Vec3::UnitX())).toRotationMatrix();
+    x0.pose.p_body_in_world = c.position_m;
+    x0.v_world = c.velocity_mps;
+  } else {  // static_imu
+    if (static_window_.empty() || static_window_.back().t_s - static_window_.front().t_s < c.static_window_s)
+      return std::nullopt;
+    const auto al = alignStatic(static_window_, c.rpy_rad.z());
+    if (!al.ok) {
+      warn("static_alignment", "static alignment failed, retrying with the next window: " + al.problem);
+      static_window_.clear();
+      return std::nullopt;
+    }
+    const double t_end = static_window_.back().t_s;
+    while (!toa_before_init_.empty() && toa_before_init_.front().t_s < t_end) toa_before_init_.pop_front();
+    if (toa_before_init_.empty()) return std::nullopt;  // wait for the next TOA epoch
+    x0.t_s = toa_before_init_.front().t_s;
+    x0.pose.R_world_body = al.R_world_body;
+    x0.pose.p_body_in_world = c.position_m;
+    x0.v_world = c.velocity_mps;
+    x0.bias.head<3>() = al.gyro_bias_radps;
+  }
+  return x0;
+}
+
+void InputSequencer::tryInitialize() {
+  if (first_toa_t_ < 0 || est_->initialized()) return;
+  const auto x0 = initialState();
+  if (!x0) return;
+  est_->initialize(*x0);
+  grid_->start(x0->t_s);
+  first_toa_t_ = x0->t_s;
+  last_good_ = *x0;
+  if (ev_.initialized) ev_.initialized(*x0);
+  // The first IMU sample used is the first at or after t0; the ranges from t0 on (epoch 0's become late ranges of
+  // epoch 1: the graph attaches them to node 0).
+  while (!hold_.empty() && hold_.front().t_s < x0->t_s) hold_.pop_front();
+  const double tol = est_->gridParams().range_time_tolerance_s;
+  for (const auto& r : toa_before_init_) {
+    if (r.t_s < x0->t_s - tol) continue;  // epochs before the start are not part of this run
+    grid_->addRange(r);
+    last_toa_t_ = std::max(last_toa_t_, r.t_s);
+  }
+  toa_before_init_.clear();
+  static_window_.clear();
+  release(false);
+}
+
+void InputSequencer::release(bool flush) {
+  if (!est_->initialized()) return;
+  const double period = 1.0 / p_.toa_rate_hz;
+  while (!hold_.empty() && !failed_) {
+    const ImuSample s = hold_.front();
+    const bool toa_in = s.t_s < last_toa_t_ + period - 1e-4;  // every TOA epoch <= s.t_s has arrived
+    const bool waited = last_imu_t_ - s.t_s >= p_.toa_wait_s;
+    if (!(flush || toa_in || waited || !std::isfinite(s.t_s))) break;
+    hold_.pop_front();
+    for (const auto& e : grid_->addImu(s)) deliver(e);
+    if (ev_.imu && std::isfinite(s.t_s) && s.gyro_radps.allFinite() && s.acc_mps2.allFinite()) {
+      last_released_ = s;
+      ev_.imu(s);
+    }
+  }
+}
+
+void InputSequencer::deliver(const Epoch& e) {
+  if (failed_) return;
+  try {
+    if (p_.fail_at_epoch >= 0 && !injected_ && e.index == size_t(p_.fail_at_epoch)) {
+      injected_ = true;
+      throw std::runtime_error("injected failure (fail_at_epoch " + std::to_string(p_.fail_at_epoch) + ")");
+    }
+    const auto u = est_->step(e);
+    if (!u) return;
+    if (u->state.pose.p_body_in_world.allFinite() && u->state.v_world.allFinite()) last_good_ = u->state;
+    if (ev_.update) ev_.update(*u, e);
+  } catch (const std::exception& ex) {
+    recover(e, ex.what());
+  }
+}
+
+void InputSequencer::recover(const Epoch& e, const std::string& what) {
+  ++errors_;
+  last_error_ = "epoch at t=" + std::to_string(e.t_s) + ": " + what;
+  const bool can = make_ && int(errors_) <= p_.max_recoveries && last_good_;
+  if (ev_.warn)
+    ev_.warn("estimator " + est_->name() + " failed at " + last_error_ + " (" + std::to_string(errors_) +
+             " failure(s)); " + (can ? "restarting it from the last good state" : "giving up"));
+  // Keep what was computed: the failed estimator's trajectory and faults.
+  try {
+    for (const auto& s : est_->trajectory()) archived_.push_back(s);
+  } catch (const std::exception&) {
+  }
+  for (const auto& kv : est_->faults().counts())
+    for (size_t i = 0; i < kv.second; ++i) archived_faults_.add(kv.first);
+  if (!can) {
+    failed_ = true;
+    return;
+  }
+  // Restart at this epoch from the last good state, carried forward at constant velocity.
+  NavState x0 = *last_good_;
+  x0.pose.p_body_in_world += x0.v_world * (e.t_s - x0.t_s);
+  x0.t_s = e.t_s;
+  try {
+    est_ = fresh();
+    est_->initialize(x0);
+    grid_->rebase();
+    last_good_ = x0;
+  } catch (const std::exception& ex) {
+    last_error_ += std::string("; restart failed: ") + ex.what();
+    failed_ = true;
+  }
+}
+
+void InputSequencer::finish() {
+  if (!est_->initialized() || failed_) return;
+  release(true);
+  try {
+    est_->finish();
+  } catch (const std::exception& ex) {
+    ++errors_;
+    last_error_ = std::string("final refinement: ") + ex.what();
+    if (ev_.warn) ev_.warn("estimator " + est_->name() + " failed in finish(): " + ex.what());
+  }
+}
+
+std::vector<NavState> InputSequencer::trajectory() const {
+  std::vector<NavState> out = archived_;
+  if (failed_) return out;
+  // The restarted estimator's first state is the restart point, not an estimate: skip it when a run was archived.
+  const auto cur = est_->trajectory();
+  for (size_t i = (archived_.empty() ? 0 : 1); i < cur.size(); ++i) out.push_back(cur[i]);
+  return out;
+}
+
+std::map<std::string, size_t> InputSequencer::rejected() const {
+  std::map<std::string, size_t> out = grid_->rejected().counts();
+  for (const auto* c : {&est_->faults(), &archived_faults_})
+    for (const auto& kv : c->counts()) out[kv.first] += kv.second;
+  for (const auto& kv : own_.counts()) out["node_" + kv.first] += kv.second;  // the ROS nodes' historical names
+  return out;
+}
+
+size_t InputSequencer::rejectedTotal() const {
+  size_t n = 0;
+  for (const auto& kv : rejected()) n += kv.second;
+  return n;
+}
+
+std::optional<NavState> InputSequencer::propagated() const {
+  if (!est_->initialized() || failed_) return std::nullopt;
+  auto x = est_->propagated(grid_->openInterval());
+  if (x && last_released_) x->t_s = last_released_->t_s;
+  return x;
+}
+
+}  // namespace pipeline
+}  // namespace til

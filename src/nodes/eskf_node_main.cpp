@@ -1,19 +1,5 @@
-// eskf_node: /imu0 + /toa -> the eskf baseline -> odometry, tf, status. All logic lives in BaselineRos
-// and the baseline filter.
-#include <ros/ros.h>
+// eskf_node: /imu0 + /toa -> the eskf estimator -> odometry, tf, status (docs/ros.md). All logic lives in
+// ros_layer::EstimatorNode and the estimation core.
+#include "toa_imu_localization/ros/estimator_node.h"
 
-#include "toa_imu_localization/ros/baseline_ros.h"
-
-int main(int argc, char** argv) {
-  ros::init(argc, argv, "eskf_node");
-  ros::NodeHandle nh, pnh("~");
-  try {
-    til::ros_layer::BaselineRos node(nh, pnh, "eskf");
-    ros::spin();
-    node.finish();  // after Ctrl-C / roslaunch shutdown: the trajectory and metrics files
-  } catch (const std::exception& e) {
-    ROS_FATAL("eskf_node cannot start: %s", e.what());
-    return 1;
-  }
-  return 0;
-}
+int main(int argc, char** argv) { return til::ros_layer::runEstimatorNode(argc, argv, "eskf_node", "eskf"); }

@@ -1,19 +1,5 @@
-// estimator_node: /imu0 + /toa -> odometry, smoothed path, tf, markers, status. All logic lives in EstimatorRos
-// and the estimation core.
-#include <ros/ros.h>
+// estimator_node: /imu0 + /toa -> the graph estimator -> odometry, tf, status (docs/ros.md). All logic lives in
+// ros_layer::EstimatorNode and the estimation core.
+#include "toa_imu_localization/ros/estimator_node.h"
 
-#include "toa_imu_localization/ros/estimator_ros.h"
-
-int main(int argc, char** argv) {
-  ros::init(argc, argv, "estimator_node");
-  ros::NodeHandle nh, pnh("~");
-  try {
-    til::ros_layer::EstimatorRos node(nh, pnh);
-    ros::spin();
-    node.finish();  // after Ctrl-C / roslaunch shutdown: final refinement and the trajectory files
-  } catch (const std::exception& e) {
-    ROS_FATAL("estimator_node cannot start: %s", e.what());
-    return 1;
-  }
-  return 0;
-}
+int main(int argc, char** argv) { return til::ros_layer::runEstimatorNode(argc, argv, "estimator_node", "graph"); }

@@ -12,10 +12,7 @@
 namespace til {
 namespace ros_layer {
 
-std::vector<double> eurocViconTBS() {
-  return {0.33638, -0.01749, 0.94156, 0.06901, -0.02078, -0.99972, -0.01114, -0.02781,
-          0.94150, -0.01582, -0.33665, -0.12395, 0.0, 0.0, 0.0, 1.0};
-}
+std::vector<double> eurocViconTBS() { return pipeline::eurocViconTBS(); }
 
 void GroundTruthInputConfig::read(ParamReader& r) {
   r.get("ground_truth_topic", &topic);
@@ -47,7 +44,7 @@ GroundTruthInput::GroundTruthInput(ros::NodeHandle& nh, const GroundTruthInputCo
 void GroundTruthInput::deliver(const StampedPose& p) {
   if (!cfg_.is_marker || p.q_world_body.norm() < 1e-6) return cb_(p);  // a zero quaternion is rejected downstream
   StampedPose m = p;
-  m.q_world_body.normalize();
+  m.q_world_body.normalize();  // pipeline::viaViconMarker repeats these steps for the offline runner
   cb_(pipeline::bodyFromMarker(m, T_BS_));
 }
 

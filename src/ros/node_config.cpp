@@ -81,7 +81,33 @@ std::vector<std::string> ToaGeneratorNodeConfig::read(ParamReader& r) {
   return r.problems();
 }
 
-void StreamNodeConfig::readStream(ParamReader& r) {
+namespace {
+void getVec3(ParamReader& r, const std::string& key, Vec3* v) {
+  std::vector<double> x{v->x(), v->y(), v->z()};
+  r.getFixed(key, &x, 3);
+  *v = Vec3(x[0], x[1], x[2]);
+}
+void getGravity(ParamReader& r, backend::ImuNoiseParams* imu) {
+  double g = -imu->gravity_world.z();
+  r.get("gravity_mps2", &g);
+  imu->gravity_world = Vec3(0, 0, -g);
+}
+}  // namespace
+
+std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::string& name) {
+  estimator = name;
+  if (name != "graph" && name != "pf" && name != "eskf") {
+    r.problem("estimator: '" + name + "' is not graph, pf or eskf");
+    return r.problems();
+  }
+  if (name != "graph") {
+    base_frame = "base_link_" + name;
+    odometry_topic = name + "/odometry";
+    status_topic = name + "/status";
+    if (name == "pf") particles_topic = "pf/particles";
+  }
+  if (name == "graph") readGraph(r);
+  else readFilter(r);
   bss.read(r);
   gt.read(r);
   r.get("use_ground_truth", &use_ground_truth);
@@ -92,31 +118,52 @@ void StreamNodeConfig::readStream(ParamReader& r) {
   r.get("odometry_topic", &odometry_topic);
   r.get("status_topic", &status_topic);
   r.get("publish_tf", &publish_tf);
-  init.read(r);
-  r.get("toa_rate_hz", &toa_rate_hz);
-  r.get("toa_wait_s", &toa_wait_s);
+  auto& in = seq.init;
+  r.get("init_mode", &in.mode);
+  getVec3(r, "initial_position_m", &in.position_m);
+  getVec3(r, "initial_rpy_rad", &in.rpy_rad);
+  getVec3(r, "initial_velocity_mps", &in.velocity_mps);
+  getVec3(r, "initial_gyro_bias_radps", &in.gyro_bias_radps);
+  getVec3(r, "initial_acc_bias_mps2", &in.acc_bias_mps2);
+  r.get("static_window_s", &in.static_window_s);
+  r.get("toa_rate_hz", &seq.toa_rate_hz);
+  r.get("toa_wait_s", &seq.toa_wait_s);
+  r.get("reset_on_time_jump_s", &seq.reset_on_time_jump_s);
+  r.get("max_recoveries", &seq.max_recoveries);
+  int fail_at = -1;
+  r.get("test_fail_at_epoch", &fail_at);
+  seq.fail_at_epoch = fail_at;
   r.get("imu_queue_size", &imu_queue_size);
   r.get("toa_queue_size", &toa_queue_size);
-  r.get("reset_on_time_jump_s", &reset_on_time_jump_s);
   r.get("missing_topic_warn_s", &missing_topic_warn_s);
   r.get("exit_when_idle_s", &exit_when_idle_s);
   r.get("output_dir", &output_dir);
-}
-
-void StreamNodeConfig::checkStream(ParamReader& r) {
-  init.check(r, use_ground_truth);
-  if (!(toa_rate_hz > 0)) r.problem("toa_rate_hz: must be > 0");
-  if (!(toa_wait_s >= 0)) r.problem("toa_wait_s: must be >= 0");
+  r.checkUnknown();
+  for (const auto& p : seq.validate(use_ground_truth)) r.problem(p);
   if (imu_queue_size < 1) r.problem("imu_queue_size: must be >= 1");
   if (toa_queue_size < 1) r.problem("toa_queue_size: must be >= 1");
-  if (!(reset_on_time_jump_s > 0)) r.problem("reset_on_time_jump_s: must be > 0");
   if (!(missing_topic_warn_s > 0)) r.problem("missing_topic_warn_s: must be > 0");
   if (!(exit_when_idle_s >= 0)) r.problem("exit_when_idle_s: must be >= 0");
   if (map_frame.empty() || base_frame.empty()) r.problem("map_frame / base_frame: must not be empty");
+  std::vector<BaseStation> stations;
+  for (const auto& b : bss.load(r)) stations.push_back(b.bs);
+  if (name == "graph") {
+    if (!(path_rate_hz > 0)) r.problem("path_rate_hz: must be > 0");
+    if (final_refine_iterations < 0) r.problem("final_refine_iterations: must be >= 0");
+    if (!(covariance_sigma_scale > 0)) r.problem("covariance_sigma_scale: must be > 0");
+    graph.base_stations = stations;
+    for (const auto& p : graph.validate()) r.problem(p);
+  } else {
+    input.base_stations = stations;
+    pf.input = input;
+    eskf.input = input;
+    for (const auto& p : name == "pf" ? pf.validate() : input.validate()) r.problem(p);
+  }
+  return r.problems();
 }
 
-std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r) {
-  auto& e = estimator;
+void EstimatorNodeConfig::readGraph(ParamReader& r) {
+  auto& e = graph;
   r.get("node_rate_hz", &e.node_rate_hz);
   r.get("prior_rot_sigma_rad", &e.prior_rot_sigma_rad);
   r.get("prior_pos_sigma_m", &e.prior_pos_sigma_m);
@@ -130,21 +177,16 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r) {
   r.get("max_imu_gap_s", &e.max_imu_gap_s);
   r.get("range_robust_kernel", &e.range_robust_kernel);
   r.get("range_robust_threshold", &e.range_robust_threshold);
-  std::vector<double> lever{0, 0, 0};
-  r.getFixed("lever_arm_body_m", &lever, 3);
-  e.lever_arm_body_m = Vec3(lever[0], lever[1], lever[2]);
+  getVec3(r, "lever_arm_body_m", &e.lever_arm_body_m);
   r.get("gyro_noise_density", &e.imu.gyro_noise_density);
   r.get("acc_noise_density", &e.imu.acc_noise_density);
   r.get("gyro_random_walk", &e.imu.gyro_random_walk);
   r.get("acc_random_walk", &e.imu.acc_random_walk);
   r.get("integration_sigma", &e.imu.integration_sigma);
-  double g = kGravity;
-  r.get("gravity_mps2", &g);
-  e.imu.gravity_world = Vec3(0, 0, -g);
+  getGravity(r, &e.imu);
   r.get("relinearize_threshold", &e.smoother.relinearize_threshold);
   r.get("relinearize_skip", &e.smoother.relinearize_skip);
   r.get("wildfire_threshold", &e.smoother.wildfire_threshold);
-  readStream(r);
   r.get("path_topic", &path_topic);
   r.get("ground_truth_path_topic", &gt_path_topic);
   r.get("markers_topic", &markers_topic);
@@ -152,35 +194,9 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r) {
   r.get("final_refine_iterations", &final_refine_iterations);
   r.get("write_problem", &write_problem);
   r.get("covariance_sigma_scale", &covariance_sigma_scale);
-  r.checkUnknown();
-  checkStream(r);
-  if (!(path_rate_hz > 0)) r.problem("path_rate_hz: must be > 0");
-  if (final_refine_iterations < 0) r.problem("final_refine_iterations: must be >= 0");
-  if (!(covariance_sigma_scale > 0)) r.problem("covariance_sigma_scale: must be > 0");
-  e.base_stations.clear();
-  for (const auto& b : bss.load(r)) e.base_stations.push_back(b.bs);
-  for (const auto& p : e.validate()) r.problem(p);
-  return r.problems();
 }
 
-namespace {
-void getVec3(ParamReader& r, const std::string& key, Vec3* v) {
-  std::vector<double> x{v->x(), v->y(), v->z()};
-  r.getFixed(key, &x, 3);
-  *v = Vec3(x[0], x[1], x[2]);
-}
-}  // namespace
-
-std::vector<std::string> BaselineNodeConfig::read(ParamReader& r, const std::string& name) {
-  estimator = name;
-  if (name != "pf" && name != "eskf") {
-    r.problem("estimator: '" + name + "' is not pf or eskf");
-    return r.problems();
-  }
-  base_frame = "base_link_" + name;
-  odometry_topic = name + "/odometry";
-  status_topic = name + "/status";
-  if (name == "pf") particles_topic = "pf/particles";
+void EstimatorNodeConfig::readFilter(ParamReader& r) {
   // Epoch grid, input checks and IMU noise (the same keys and defaults as the estimator's).
   r.get("epoch_rate_hz", &input.epoch_rate_hz);
   r.get("range_time_tolerance_s", &input.range_time_tolerance_s);
@@ -191,10 +207,8 @@ std::vector<std::string> BaselineNodeConfig::read(ParamReader& r, const std::str
   r.get("acc_noise_density", &input.imu.acc_noise_density);
   r.get("gyro_random_walk", &input.imu.gyro_random_walk);
   r.get("acc_random_walk", &input.imu.acc_random_walk);
-  double g = kGravity;
-  r.get("gravity_mps2", &g);
-  input.imu.gravity_world = Vec3(0, 0, -g);
-  if (name == "pf") {
+  getGravity(r, &input.imu);
+  if (estimator == "pf") {
     auto& p = pf;
     r.get("particles", &p.particles);
     r.get("resampling", &p.resampling);
@@ -254,15 +268,6 @@ std::vector<std::string> BaselineNodeConfig::read(ParamReader& r, const std::str
       }
     if (!(p.gate_chi2 >= 0)) r.problem("gate_chi2: must be >= 0");
   }
-  readStream(r);
-  r.checkUnknown();
-  checkStream(r);
-  input.base_stations.clear();
-  for (const auto& b : bss.load(r)) input.base_stations.push_back(b.bs);
-  pf.input = input;
-  eskf.input = input;
-  for (const auto& p : name == "pf" ? pf.validate() : input.validate()) r.problem(p);
-  return r.problems();
 }
 
 }  // namespace ros_layer

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Bag regression: the first 30 s of EuRoC V1_01 (or a synthetic flight if the data is absent) written as a bag,
 # both nodes under roslaunch with rosbag play at 4x; the ROS run's smoothed ATE must be below the tolerance and
-# equal to the offline runner's on the same data (same ranges, same estimator).
+# its trajectory the offline runner's on the same data: both feed pipeline::InputSequencer the same stream (the
+# offline runner in bag order), so they agree by construction.
+# TIL_REGRESSION_DURATION=S (default 30) sets the length, 0 the whole flight; TIL_BAG_RATE the playback rate.
 set -eo pipefail
 export PATH="/usr/bin:/bin:/usr/sbin:/sbin:${PATH}" PYENV_VERSION=system
 here=$(cd "$(dirname "$0")/../.." && pwd)
@@ -19,18 +21,18 @@ if [ ! -f "$data/imu0.csv" ] && [ ! -d "$data/mav0" ]; then
   "$bin/make_synthetic" --out "$tmp/data" --duration 30 >/dev/null
   data="$tmp/data"
 fi
-# 30 s from the first ground-truth pose plus 50 ms, so that the offline run's last node (at 30 s) and last TOA epoch
-# exist in the ROS run too.
-"$bin/euroc_to_bag" "$data" "$tmp/test.bag" --duration 30.05
-"$bin/offline_run" --data "$data" --duration 30 --scenario mmmagic_indoor_los --mode paper --num-bs 5 --seed 1 \
+dur="${TIL_REGRESSION_DURATION:-30}"
+# The bag and the offline run cut the flight the same way (duration from the first ground-truth pose).
+"$bin/euroc_to_bag" "$data" "$tmp/test.bag" --duration "$dur"
+"$bin/offline_run" --data "$data" --duration "$dur" --scenario mmmagic_indoor_los --mode paper --num-bs 5 --seed 1 \
   --out "$tmp/offline" --quiet
 til_private_master
 roslaunch -p "$TIL_ROS_PORT" toa_imu_localization euroc.launch bag:="$tmp/test.bag" headless:=true rate:="${TIL_BAG_RATE:-4}" \
   play_delay_s:=1.5 output_dir:="$tmp/ros" >"$tmp/launch.log" 2>&1 || true
 grep -E "^(estimator_node:|ATE)" "$tmp/launch.log" || { tail -40 "$tmp/launch.log"; exit 1; }
-/usr/bin/python3 - "$tmp" "$tol" <<'PY'
+/usr/bin/python3 - "$tmp" "$tol" "$dur" <<'PY'
 import json, sys, math
-tmp, tol = sys.argv[1], float(sys.argv[2])
+tmp, tol, dur = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
 ros = json.load(open(tmp + "/ros/metrics.json"))
 off = json.load(open(tmp + "/offline/metrics.json"))
 def load(p):
@@ -40,13 +42,24 @@ def load(p):
         v = l.split()
         d[round(float(v[0]), 3)] = tuple(map(float, v[1:4]))
     return d
-a, b = load(tmp + "/ros/smoothed_tum.txt"), load(tmp + "/offline/smoothed_tum.txt")
-common = sorted(set(a) & set(b))
-rms = math.sqrt(sum(sum((x - y) ** 2 for x, y in zip(a[t], b[t])) for t in common) / len(common))
-print("ROS ATE smoothed %.4f m online %.4f m; offline %.4f m / %.4f m; %d common nodes, RMS position difference %.2e m"
-      % (ros["ate_smoothed_m"], ros["ate_online_m"], off["ate_smoothed_m"], off["ate_online_m"], len(common), rms))
-print("dropped messages: IMU %d, TOA %d" % (ros["run"]["imu_dropped"], ros["run"]["toa_dropped"]))
-ok = ros["ate_smoothed_m"] < tol and abs(ros["ate_smoothed_m"] - off["ate_smoothed_m"]) < 0.005 and rms < 0.01 \
-     and len(common) >= 290 and ros["run"]["imu_dropped"] == 0
+def rms_of(name):
+    a, b = load(tmp + "/ros/" + name), load(tmp + "/offline/" + name)
+    common = sorted(set(a) & set(b))
+    r = math.sqrt(sum(sum((x - y) ** 2 for x, y in zip(a[t], b[t])) for t in common) / max(1, len(common)))
+    return r, len(common), len(a), len(b)
+rs, ns, na, nb = rms_of("smoothed_tum.txt")
+ro, no, _, _ = rms_of("online_tum.txt")
+print("ROS ATE smoothed %.4f m online %.4f m; offline %.4f m / %.4f m" % (
+      ros["ate_smoothed_m"], ros["ate_online_m"], off["ate_smoothed_m"], off["ate_online_m"]))
+print("ROS vs offline: smoothed %d/%d/%d nodes (common/ROS/offline), RMS position difference %.3e m; online %d, %.3e m"
+      % (ns, na, nb, rs, no, ro))
+print("dropped messages: IMU %d, TOA %d; errors %d" % (ros["run"]["imu_dropped"], ros["run"]["toa_dropped"],
+      ros["run"].get("errors", -1)))
+# 1e-6 m: the same input stream gives the same arithmetic; what is left is the Vicon marker round trip of the bag
+# (1e-12 m) and the TUM files' printed digits. A run where the TOA arrived after toa_wait_s, or a dropped message,
+# differs by millimetres and fails.
+min_nodes = 290 if dur == 30 else 1000
+ok = ros["ate_smoothed_m"] < tol and rs < 1e-6 and ro < 1e-6 and ns == na == nb and ns >= min_nodes \
+     and ros["run"]["imu_dropped"] == 0 and ros["run"]["toa_dropped"] == 0 and ros["run"].get("errors", 1) == 0
 sys.exit(0 if ok else 1)
 PY

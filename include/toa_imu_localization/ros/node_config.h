@@ -1,5 +1,5 @@
 /// @file node_config.h
-/// @brief Parameter structs of the two nodes, read from the private namespace with every problem listed.
+/// @brief Parameter structs of the nodes, read from the private namespace with every problem listed.
 ///        Key names, units and defaults are those of config/estimator.yaml and config/toa_generator.yaml.
 #pragma once
 
@@ -9,9 +9,9 @@
 #include "toa_imu_localization/baseline/eskf.h"
 #include "toa_imu_localization/baseline/particle_filter.h"
 #include "toa_imu_localization/pipeline/estimator.h"
+#include "toa_imu_localization/pipeline/input_sequencer.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 #include "toa_imu_localization/ros/ground_truth_input.h"
-#include "toa_imu_localization/ros/node_common.h"
 #include "toa_imu_localization/ros/param_reader.h"
 
 namespace til {
@@ -45,9 +45,11 @@ struct ToaGeneratorNodeConfig {
   std::vector<std::string> read(ParamReader& r);
 };
 
-/// The keys every node that consumes /imu0 and /toa shares (estimator_node, pf_node, eskf_node): base stations,
-/// ground-truth input, topics and frames, initialisation, IMU holding, queues, time jumps, idle exit, outputs.
-struct StreamNodeConfig {
+/// estimator_node, pf_node and eskf_node (config/estimator.yaml, pf.yaml, eskf.yaml): the estimator's own
+/// parameters plus the keys they share (base stations, ground-truth input, topics and frames, initialisation, IMU
+/// holding, queues, time jumps, failures, idle exit, outputs).
+struct EstimatorNodeConfig {
+  std::string estimator = "graph";    ///< graph | pf | eskf (fixed by the node's main, not a parameter)
   BaseStationSelection bss;
   GroundTruthInputConfig gt;
   bool use_ground_truth = true;       ///< subscribe to ground truth (initial state, GT path, ATE at shutdown)
@@ -58,24 +60,14 @@ struct StreamNodeConfig {
   std::string odometry_topic = "odometry";
   std::string status_topic = "estimator_status";
   bool publish_tf = true;
-  InitConfig init;                    ///< init_mode, initial_*, static_window_s
-  double toa_rate_hz = 5.0;           ///< expected TOA rate (for holding IMU until the epoch's TOA arrived)
-  double toa_wait_s = 0.05;           ///< hold each IMU sample at most this long (IMU time) for its TOA [s]
+  pipeline::SequencerParams seq;      ///< init_mode, initial_*, toa_rate_hz, toa_wait_s, reset_on_time_jump_s, ...
   int imu_queue_size = 2000;
   int toa_queue_size = 200;
-  double reset_on_time_jump_s = 1.0;
   double missing_topic_warn_s = 5.0;
   double exit_when_idle_s = 0.0;      ///< > 0: finish and shut down after this much wall time without IMU
   std::string output_dir;             ///< "": write nothing at shutdown
-
- protected:
-  /// Read the shared keys (before ParamReader::checkUnknown) and check them (after it).
-  void readStream(ParamReader& r);
-  void checkStream(ParamReader& r);
-};
-
-struct EstimatorNodeConfig : StreamNodeConfig {
-  pipeline::EstimatorParams estimator;
+  // graph
+  pipeline::EstimatorParams graph;
   std::string path_topic = "path";
   std::string gt_path_topic = "ground_truth_path";
   std::string markers_topic = "markers";
@@ -83,22 +75,19 @@ struct EstimatorNodeConfig : StreamNodeConfig {
   int final_refine_iterations = 10;
   bool write_problem = false;         ///< also write output_dir/problem/ (docs/problem_format.md)
   double covariance_sigma_scale = 3.0;  ///< ellipsoid = this many sigmas
-  std::vector<std::string> read(ParamReader& r);
-};
-
-/// pf_node and eskf_node (config/pf.yaml, config/eskf.yaml): the baseline's own parameters plus the same input,
-/// initialisation and output keys as the estimator node.
-struct BaselineNodeConfig : StreamNodeConfig {
-  std::string estimator;              ///< pf | eskf (fixed by the node's main, not a parameter)
+  // filters; defaults set by read(): base_frame base_link_<estimator>, odometry_topic <estimator>/odometry,
+  // status_topic <estimator>/status
   baseline::EpochInputParams input;   ///< copied into pf.input / eskf.input by read()
   baseline::PfParams pf;
   baseline::EskfParams eskf;
   std::string particles_topic;        ///< pf only; default pf/particles
   int particles_published = 500;      ///< pf only: at most this many particles in the PoseArray (evenly strided)
-  // Defaults set by read(): base_frame base_link_<estimator> (so that it can run beside estimator_node),
-  // odometry_topic <estimator>/odometry, status_topic <estimator>/status.
-  /// Reads every key of the named baseline (pf | eskf); returns the problems (empty: ready).
+  /// Reads every key of the named estimator (graph | pf | eskf); returns the problems (empty: ready).
   std::vector<std::string> read(ParamReader& r, const std::string& estimator_name);
+
+ private:
+  void readGraph(ParamReader& r);
+  void readFilter(ParamReader& r);
 };
 
 /// The package's source directory (compiled in) for default config paths.

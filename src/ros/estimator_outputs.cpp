@@ -1,0 +1,181 @@
+// The estimator-specific publications of EstimatorNode: the graph's (odometry at IMU rate propagated from the
+// newest node, the smoothed path, the ground-truth path, markers) and the filters' (odometry per epoch, the PF's
+// particle cloud).
+#include <geometry_msgs/PoseArray.h>
+#include <nav_msgs/Odometry.h>
+#include <nav_msgs/Path.h>
+#include <visualization_msgs/MarkerArray.h>
+
+#include "toa_imu_localization/baseline/eskf.h"
+#include "toa_imu_localization/baseline/particle_filter.h"
+#include "toa_imu_localization/pipeline/offline_run.h"
+#include "toa_imu_localization/pipeline/stream_estimators.h"
+#include "toa_imu_localization/ros/conversions.h"
+#include "toa_imu_localization/ros/estimator_node.h"
+#include "toa_imu_localization/ros/visualization.h"
+
+namespace til {
+namespace ros_layer {
+
+namespace {
+
+// Odometry of a state: pose with its tangent covariance, body-frame twist (angular rate bias-corrected), the
+// velocity covariance rotated into the body frame when known.
+nav_msgs::Odometry odometry(const EstimatorNodeConfig& cfg, const NavState& x, double t_s, const Vec3& gyro,
+                            const MatX& pose_cov, const Mat3& vel_cov) {
+  nav_msgs::Odometry o;
+  o.header.stamp = stampOf(t_s);
+  o.header.frame_id = cfg.map_frame;
+  o.child_frame_id = cfg.base_frame;
+  o.pose.pose = toPoseMsg(x.pose);
+  toRosPoseCovariance(pose_cov, x.pose.R_world_body, &o.pose.covariance);
+  const Mat3& R = x.pose.R_world_body;
+  const Vec3 v_body = R.transpose() * x.v_world;
+  const Vec3 w_body = gyro - x.bias.head<3>();
+  o.twist.twist.linear.x = v_body.x(), o.twist.twist.linear.y = v_body.y(), o.twist.twist.linear.z = v_body.z();
+  if (w_body.allFinite())
+    o.twist.twist.angular.x = w_body.x(), o.twist.twist.angular.y = w_body.y(), o.twist.twist.angular.z = w_body.z();
+  if (vel_cov.allFinite()) {
+    const Mat3 cv = R.transpose() * vel_cov * R;  // the twist is in the child (body) frame
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) o.twist.covariance[6 * i + j] = cv(i, j);
+  } else {
+    o.twist.covariance[0] = -1.0;  // not estimated
+  }
+  return o;
+}
+
+}  // namespace
+
+class GraphOutputs : public EstimatorOutputs {
+ public:
+  GraphOutputs(EstimatorNode& n, ros::NodeHandle& nh) : n_(n), cfg_(n.cfg_) {
+    odom_pub_ = nh.advertise<nav_msgs::Odometry>(cfg_.odometry_topic, 200);
+    path_pub_ = nh.advertise<nav_msgs::Path>(cfg_.path_topic, 2, true);
+    gt_path_pub_ = nh.advertise<nav_msgs::Path>(cfg_.gt_path_topic, 2, true);
+    marker_pub_ = nh.advertise<visualization_msgs::MarkerArray>(cfg_.markers_topic, 20);
+    path_timer_ = nh.createTimer(ros::Duration(1.0 / cfg_.path_rate_hz), [this](const ros::TimerEvent&) { publishPaths(); });
+  }
+  std::shared_ptr<StreamEstimator> make() override {
+    graph_ = std::make_shared<pipeline::GraphStreamEstimator>(cfg_.graph, cfg_.final_refine_iterations);
+    graph_->estimator().recordIntervals(cfg_.write_problem);
+    cov_ = MatX();
+    return graph_;
+  }
+  void update(const StreamUpdate& u, const Epoch& e) override {
+    cov_ = graph_->poseCovariance();
+    if (!e.ranges.empty()) ranges_ = e.ranges;
+    if (marker_pub_.getNumSubscribers() > 0 && (u.num_ranges > 0 || !ranges_.empty())) publishMarkers(u);
+  }
+  void imu(const ImuSample& s) override {
+    const auto x = n_.seq_->propagated();
+    if (!x) return;
+    odom_pub_.publish(odometry(cfg_, *x, x->t_s, s.gyro_radps, cov_, Mat3::Constant(NAN)));
+    if (cfg_.publish_tf)
+      n_.tf_.sendTransform(toTransformMsg(pipeline::toStamped(x->t_s, x->pose), cfg_.map_frame, cfg_.base_frame));
+  }
+  void finish() override {
+    if (!cfg_.write_problem || cfg_.output_dir.empty() || !graph_ || !graph_->initialized()) return;
+    pipeline::writeProblem(cfg_.output_dir + "/problem", graph_->estimator());
+  }
+
+ private:
+  void publishMarkers(const StreamUpdate& u) {
+    const ros::Time stamp = stampOf(u.t_s);
+    const auto& bss = cfg_.graph.base_stations;
+    auto ma = baseStationMarkers(bss, cfg_.map_frame, stamp);
+    const auto& x = u.state;
+    const Vec3 p_ant = x.pose.p_body_in_world + x.pose.R_world_body * cfg_.graph.lever_arm_body_m;
+    std::vector<RangeRay> rays;
+    for (const auto& r : ranges_)
+      for (const auto& b : bss)
+        if (b.id == r.bs_id) rays.push_back({b.p_in_world, (r.range_m - (p_ant - b.p_in_world).norm()) / r.sigma_m});
+    ma.markers.push_back(rangeRayMarker(p_ant, rays, cfg_.map_frame, stamp));
+    ma.markers.push_back(covarianceMarker(x.pose.p_body_in_world, positionCovariance(cov_), cfg_.covariance_sigma_scale,
+                                          cfg_.map_frame, stamp));
+    marker_pub_.publish(ma);
+  }
+  static void append(nav_msgs::Path* p, double t, const Pose3& pose, const std::string& frame) {
+    geometry_msgs::PoseStamped ps;
+    ps.header.stamp = stampOf(t);
+    ps.header.frame_id = frame;
+    ps.pose = toPoseMsg(pose);
+    p->poses.push_back(ps);
+    p->header.stamp = ps.header.stamp;
+  }
+  void publishPaths() {
+    if (n_.seq_->initialized() && path_pub_.getNumSubscribers() > 0) {
+      nav_msgs::Path p;
+      p.header.frame_id = cfg_.map_frame;
+      for (const auto& s : n_.seq_->trajectory()) append(&p, s.t_s, s.pose, cfg_.map_frame);
+      path_pub_.publish(p);
+    }
+    const auto& gt = n_.seq_->groundTruth();
+    if (!gt.empty() && gt_path_pub_.getNumSubscribers() > 0) {
+      nav_msgs::Path p;
+      p.header.frame_id = cfg_.map_frame;
+      double last = -1e300;
+      for (const auto& s : gt) {
+        if (s.t_s - last < 0.1 - 1e-6) continue;  // 10 Hz is plenty for display
+        last = s.t_s;
+        append(&p, s.t_s, pipeline::toPose3(s), cfg_.map_frame);
+      }
+      gt_path_pub_.publish(p);
+    }
+  }
+
+  EstimatorNode& n_;
+  const EstimatorNodeConfig& cfg_;
+  std::shared_ptr<pipeline::GraphStreamEstimator> graph_;
+  ros::Publisher odom_pub_, path_pub_, gt_path_pub_, marker_pub_;
+  ros::Timer path_timer_;
+  MatX cov_;
+  std::vector<RangeMeasurement> ranges_;
+};
+
+class FilterOutputs : public EstimatorOutputs {
+ public:
+  FilterOutputs(EstimatorNode& n, ros::NodeHandle& nh) : n_(n), cfg_(n.cfg_) {
+    odom_pub_ = nh.advertise<nav_msgs::Odometry>(cfg_.odometry_topic, 50);
+    if (cfg_.estimator == "pf") particles_pub_ = nh.advertise<geometry_msgs::PoseArray>(cfg_.particles_topic, 10);
+  }
+  std::shared_ptr<StreamEstimator> make() override {
+    if (cfg_.estimator == "eskf") return est_ = std::make_shared<baseline::Eskf>(cfg_.eskf);
+    pf_ = std::make_shared<baseline::ParticleFilter>(cfg_.pf);
+    return est_ = pf_;
+  }
+  void update(const StreamUpdate& u, const Epoch& e) override {
+    // Angular rate: the sample held over the end of the epoch's interval.
+    const Vec3 gyro = e.imu.empty() ? Vec3::Constant(NAN) : e.imu.back().gyro;
+    odom_pub_.publish(odometry(cfg_, u.state, u.t_s, gyro, est_->poseCovariance(), est_->velocityCovariance()));
+    if (cfg_.publish_tf)
+      n_.tf_.sendTransform(toTransformMsg(pipeline::toStamped(u.t_s, u.state.pose), cfg_.map_frame, cfg_.base_frame));
+    if (pf_ && particles_pub_.getNumSubscribers() > 0) {
+      // An evenly strided subsample of at most particles_published particles (after resampling the weights are
+      // nearly uniform, so a stride is a fair picture of the cloud).
+      const auto ps = pf_->particles();
+      const size_t k = size_t(cfg_.particles_published);
+      const size_t stride = std::max<size_t>(1, (ps.size() + k - 1) / k);
+      geometry_msgs::PoseArray a;
+      a.header.stamp = stampOf(u.t_s);
+      a.header.frame_id = cfg_.map_frame;
+      for (size_t i = 0; i < ps.size(); i += stride) a.poses.push_back(toPoseMsg(Pose3{ps[i].R, ps[i].p}));
+      particles_pub_.publish(a);
+    }
+  }
+
+ private:
+  EstimatorNode& n_;
+  const EstimatorNodeConfig& cfg_;
+  std::shared_ptr<StreamEstimator> est_;
+  std::shared_ptr<baseline::ParticleFilter> pf_;
+  ros::Publisher odom_pub_, particles_pub_;
+};
+
+std::unique_ptr<EstimatorOutputs> makeOutputs(EstimatorNode& node, ros::NodeHandle& nh) {
+  if (node.cfg_.estimator == "graph") return std::make_unique<GraphOutputs>(node, nh);
+  return std::make_unique<FilterOutputs>(node, nh);
+}
+
+}  // namespace ros_layer
+}  // namespace til

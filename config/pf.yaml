@@ -59,7 +59,7 @@ vicon_T_BS: [0.33638, -0.01749, 0.94156, 0.06901, -0.02078, -0.99972, -0.01114, 
 imu_queue_size: 2000           # subscriber queue [msgs] [2000]
 toa_queue_size: 200            # [msgs] [200]
 toa_rate_hz: 5.0               # expected TOA rate, to hold IMU until its epoch's TOA has arrived [Hz] [5.0]
-toa_wait_s: 0.05               # hold an IMU sample at most this long (IMU time) for its TOA; 0: never [s] [0.05]
+toa_wait_s: 0.3                # hold an IMU sample at most this long (IMU time) for its TOA (released as soon as it arrives); 0: never [s] [0.3]
 # --- initialisation (as estimator_node) ---
 init_mode: ground_truth        # ground_truth (GT pose at the first TOA epoch) | config | static_imu [-] [ground_truth]
 initial_position_m: [0.0, 0.0, 0.0]     # config / static_imu: initial position [m] [0 0 0]

@@ -1,6 +1,7 @@
 #include "toa_imu_localization/baseline/epoch_filter.h"
 
 #include <chrono>
+#include <map>
 #include <cmath>
 #include <stdexcept>
 
@@ -9,22 +10,29 @@ namespace baseline {
 
 std::vector<std::string> EpochInputParams::validate() const {
   std::vector<std::string> p = imu.validate();
-  auto positive = [&](double v, const char* name) {
-    if (!(v > 0.0) || !std::isfinite(v)) p.push_back(std::string(name) + " must be positive and finite");
-  };
-  positive(epoch_rate_hz, "epoch_rate_hz");
-  positive(range_time_tolerance_s, "range_time_tolerance_s");
-  positive(range_sigma_floor_m, "range_sigma_floor_m");
-  positive(max_range_m, "max_range_m");
-  positive(max_imu_gap_s, "max_imu_gap_s");
-  if (base_stations.empty()) p.push_back("base_stations must not be empty");
-  std::map<int, int> seen;
-  for (const auto& bs : base_stations) {
-    if (++seen[bs.id] > 1) p.push_back("base station id " + std::to_string(bs.id) + " appears twice");
-    if (!bs.p_in_world.allFinite()) p.push_back("base station " + std::to_string(bs.id) + " position is not finite");
-  }
-  if (range_time_tolerance_s >= 0.5 / epoch_rate_hz) p.push_back("range_time_tolerance_s must be below half the epoch period");
+  for (const auto& s : grid().validate("epoch_rate_hz", "epoch")) p.push_back(s);
   return p;
+}
+
+ParamTable imuNoiseTable(backend::ImuNoiseParams* imu) {
+  ParamTable t;
+  t.add("gyro_noise_density", &imu->gyro_noise_density)
+      .add("acc_noise_density", &imu->acc_noise_density)
+      .add("gyro_random_walk", &imu->gyro_random_walk)
+      .add("acc_random_walk", &imu->acc_random_walk)
+      .add("gravity_mps2", ParamTable::Number{[imu] { return -imu->gravity_world.z(); },
+                                              [imu](double g) { imu->gravity_world = Vec3(0, 0, -g); }});
+  return t;
+}
+
+ParamTable EpochInputParams::table() {
+  ParamTable t = imuNoiseTable(&imu);
+  t.add("epoch_rate_hz", &epoch_rate_hz)
+      .add("range_time_tolerance_s", &range_time_tolerance_s)
+      .add("range_sigma_floor_m", &range_sigma_floor_m)
+      .add("max_range_m", &max_range_m)
+      .add("max_imu_gap_s", &max_imu_gap_s);
+  return t;
 }
 
 EpochGridParams EpochInputParams::grid() const {
@@ -39,12 +47,7 @@ EpochGridParams EpochInputParams::grid() const {
 }
 
 EpochFilterBase::EpochFilterBase(const EpochInputParams& p) : in_(p) {
-  const auto problems = in_.validate();
-  if (!problems.empty()) {
-    std::string msg = "invalid baseline input parameters:";
-    for (const auto& s : problems) msg += "\n  - " + s;
-    throw std::invalid_argument(msg);
-  }
+  throwIfInvalid("baseline input parameters", in_.validate());
   for (const auto& bs : in_.base_stations) bs_by_id_[bs.id] = bs.p_in_world;
 }
 

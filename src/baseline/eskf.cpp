@@ -8,12 +8,31 @@ namespace baseline {
 // Error-state layout.
 enum : int { kP = 0, kV = 3, kTh = 6, kBa = 9, kBg = 12 };
 
-Eskf::Eskf(const EskfParams& p) : EpochFilterBase(p.input), p_(p) {
-  for (double s : {p.acc_noise_scale, p.gyro_noise_scale, p.acc_rw_scale, p.gyro_rw_scale, p.range_sigma_scale,
-                   p.init_pos_sigma_m, p.init_vel_sigma_mps, p.init_rot_sigma_rad, p.init_bias_gyro_sigma,
-                   p.init_bias_acc_sigma})
-    if (!(s > 0.0) || !std::isfinite(s)) throw std::invalid_argument("eskf: noise scales and initial sigmas must be positive");
+std::vector<std::string> EskfParams::validate() const {
+  std::vector<std::string> p = input.validate();
+  for (double v : {acc_noise_scale, gyro_noise_scale, acc_rw_scale, gyro_rw_scale, range_sigma_scale, init_pos_sigma_m,
+                   init_vel_sigma_mps, init_rot_sigma_rad, init_bias_gyro_sigma, init_bias_acc_sigma})
+    if (!(v > 0) || !std::isfinite(v)) {
+      p.push_back("eskf noise scales and initial sigmas must be positive and finite");
+      break;
+    }
+  if (!(gate_chi2 >= 0) || !std::isfinite(gate_chi2)) p.push_back("gate_chi2: must be >= 0");
+  if (!lever_arm_body_m.allFinite()) p.push_back("lever_arm_body_m must be finite");
+  return p;
 }
+
+ParamTable EskfParams::table() {
+  ParamTable t = input.table();
+  t.add("acc_noise_scale", &acc_noise_scale).add("gyro_noise_scale", &gyro_noise_scale);
+  t.add("acc_rw_scale", &acc_rw_scale).add("gyro_rw_scale", &gyro_rw_scale);
+  t.add("range_sigma_scale", &range_sigma_scale).add("gate_chi2", &gate_chi2);
+  t.add("init_pos_sigma_m", &init_pos_sigma_m).add("init_vel_sigma_mps", &init_vel_sigma_mps);
+  t.add("init_rot_sigma_rad", &init_rot_sigma_rad).add("init_bias_gyro_sigma", &init_bias_gyro_sigma);
+  t.add("init_bias_acc_sigma", &init_bias_acc_sigma).add("lever_arm_body_m", &lever_arm_body_m);
+  return t;
+}
+
+Eskf::Eskf(const EskfParams& p) : EpochFilterBase(p.input), p_(p) { throwIfInvalid("eskf parameters", p.validate()); }
 
 void Eskf::start(const NavState& x0) {
   t_ = x0.t_s;

@@ -128,7 +128,9 @@ MultilaterationFix solveFrom(const std::vector<RangeMeasurement>& ranges, const 
 }
 }  // namespace
 
-MultilaterationEstimator::MultilaterationEstimator(const MultilaterationParams& p) : EpochFilterBase(p.input), p_(p) {}
+MultilaterationEstimator::MultilaterationEstimator(const MultilaterationParams& p) : EpochFilterBase(p.input), p_(p) {
+  throwIfInvalid("multilateration parameters", p.validate());
+}
 
 void MultilaterationEstimator::start(const NavState& x0) { guess_ = x0.pose.p_body_in_world; }
 
@@ -155,6 +157,26 @@ std::optional<NavState> MultilaterationEstimator::advance(double t, const std::v
 std::map<std::string, double> MultilaterationEstimator::diagnostics() const {
   return {{"epochs", double(epochs_)}, {"fixes", double(fixes_)}, {"failed_fixes", double(epochs_ - fixes_)},
           {"ranges_at_start_unused", double(ranges_at_start_)}};
+}
+
+std::vector<std::string> MultilaterationParams::validate() const {
+  std::vector<std::string> p = input.validate();
+  if (min_stations < 3) p.push_back("min_stations: must be >= 3 (a 3D fix)");
+  if (max_iterations < 1) p.push_back("max_iterations: must be >= 1");
+  for (double v : {tol_m, max_condition, max_step_m})
+    if (!(v > 0) || !std::isfinite(v)) {
+      p.push_back("tol_m, max_condition, max_step_m must be positive and finite");
+      break;
+    }
+  if (!(max_chi2_per_dof >= 0)) p.push_back("max_chi2_per_dof: must be >= 0");
+  return p;
+}
+
+ParamTable MultilaterationParams::table() {
+  ParamTable t = input.table();
+  t.add("min_stations", &min_stations).add("max_iterations", &max_iterations).add("tol_m", &tol_m);
+  t.add("max_condition", &max_condition).add("max_chi2_per_dof", &max_chi2_per_dof).add("max_step_m", &max_step_m);
+  return t;
 }
 
 }  // namespace baseline

@@ -29,6 +29,22 @@ CParticleFilter::TParticleResamplingAlgorithm resamplingFromString(const std::st
 
 }  // namespace
 
+ParamTable PfParams::table() {
+  ParamTable t = input.table();
+  t.add("model", &model).add("particles", &particles).add("resampling", &resampling).add("beta", &beta);
+  t.add("pow_factor", &pow_factor).add("adaptive", &adaptive).add("kld_bin_m", &kld_bin_m);
+  t.add("kld_epsilon", &kld_epsilon).add("kld_z", &kld_z).add("kld_min_particles", &kld_min_particles);
+  t.add("kld_max_particles", &kld_max_particles).add("acc_noise", &acc_noise).add("acc_noise_z", &acc_noise_z);
+  t.add("gyro_noise", &gyro_noise).add("yaw_noise", &yaw_noise).add("acc_bias_rw", &acc_bias_rw);
+  t.add("gyro_bias_rw", &gyro_bias_rw).add("pos_jitter", &pos_jitter).add("range_sigma_scale", &range_sigma_scale);
+  t.add("likelihood_floor_sigmas", &likelihood_floor_sigmas).add("init_pos_sigma_m", &init_pos_sigma_m);
+  t.add("init_vel_sigma_mps", &init_vel_sigma_mps).add("init_rot_sigma_rad", &init_rot_sigma_rad);
+  t.add("init_bias_gyro_sigma", &init_bias_gyro_sigma).add("init_bias_acc_sigma", &init_bias_acc_sigma);
+  t.add("reinit_pos_sigma_m", &reinit_pos_sigma_m).add("reinit_vel_sigma_mps", &reinit_vel_sigma_mps);
+  t.add("reinit_after_collapses", &reinit_after_collapses).add("seed", &seed);
+  return t;
+}
+
 std::vector<std::string> PfParams::validate() const {
   std::vector<std::string> p = input.validate();
   try {

@@ -7,6 +7,7 @@
 #include "toa_imu_localization/backend/imu_factor.h"
 #include "toa_imu_localization/backend/prior_factors.h"
 #include "toa_imu_localization/backend/range_factor.h"
+#include "toa_imu_localization/baseline/epoch_filter.h"
 
 namespace til {
 namespace pipeline {
@@ -16,20 +17,16 @@ using namespace backend;
 std::vector<std::string> EstimatorParams::validate() const {
   std::vector<std::string> p = imu.validate();
   for (const auto& s : smoother.validate()) p.push_back(s);
+  for (const auto& s : grid().validate("node_rate_hz", "node")) p.push_back(s);
   auto positive = [&](double v, const char* name) {
     if (!(v > 0.0) || !std::isfinite(v)) p.push_back(std::string(name) + " must be positive and finite");
   };
-  positive(node_rate_hz, "node_rate_hz");
   positive(prior_rot_sigma_rad, "prior_rot_sigma_rad");
   positive(prior_pos_sigma_m, "prior_pos_sigma_m");
   positive(prior_vel_sigma_mps, "prior_vel_sigma_mps");
   positive(prior_bias_gyro_sigma, "prior_bias_gyro_sigma");
   positive(prior_bias_acc_sigma, "prior_bias_acc_sigma");
   positive(bs_prior_sigma_m, "bs_prior_sigma_m");
-  positive(range_time_tolerance_s, "range_time_tolerance_s");
-  positive(range_sigma_floor_m, "range_sigma_floor_m");
-  positive(max_range_m, "max_range_m");
-  positive(max_imu_gap_s, "max_imu_gap_s");
   positive(range_robust_threshold, "range_robust_threshold");
   try {
     RobustKernel::fromString(range_robust_kernel, range_robust_threshold);
@@ -37,14 +34,21 @@ std::vector<std::string> EstimatorParams::validate() const {
     p.push_back(std::string("range_robust_kernel: ") + e.what());
   }
   if (!lever_arm_body_m.allFinite()) p.push_back("lever_arm_body_m must be finite");
-  if (base_stations.empty()) p.push_back("base_stations must not be empty");
-  std::map<int, int> seen;
-  for (const auto& bs : base_stations) {
-    if (++seen[bs.id] > 1) p.push_back("base station id " + std::to_string(bs.id) + " appears twice");
-    if (!bs.p_in_world.allFinite()) p.push_back("base station " + std::to_string(bs.id) + " position is not finite");
-  }
-  if (range_time_tolerance_s >= 0.5 / node_rate_hz) p.push_back("range_time_tolerance_s must be below half the node period");
   return p;
+}
+
+ParamTable EstimatorParams::table() {
+  ParamTable t = baseline::imuNoiseTable(&imu);
+  t.add("integration_sigma", &imu.integration_sigma).add("relinearize_threshold", &smoother.relinearize_threshold);
+  t.add("relinearize_skip", &smoother.relinearize_skip).add("wildfire_threshold", &smoother.wildfire_threshold);
+  t.add("node_rate_hz", &node_rate_hz).add("prior_rot_sigma_rad", &prior_rot_sigma_rad);
+  t.add("prior_pos_sigma_m", &prior_pos_sigma_m).add("prior_vel_sigma_mps", &prior_vel_sigma_mps);
+  t.add("prior_bias_gyro_sigma", &prior_bias_gyro_sigma).add("prior_bias_acc_sigma", &prior_bias_acc_sigma);
+  t.add("bs_prior_sigma_m", &bs_prior_sigma_m).add("range_time_tolerance_s", &range_time_tolerance_s);
+  t.add("range_sigma_floor_m", &range_sigma_floor_m).add("max_range_m", &max_range_m);
+  t.add("max_imu_gap_s", &max_imu_gap_s).add("range_robust_kernel", &range_robust_kernel);
+  t.add("range_robust_threshold", &range_robust_threshold).add("lever_arm_body_m", &lever_arm_body_m);
+  return t;
 }
 
 EpochGridParams EstimatorParams::grid() const {
@@ -59,12 +63,7 @@ EpochGridParams EstimatorParams::grid() const {
 }
 
 Estimator::Estimator(const EstimatorParams& params) : params_(params), smoother_(params.smoother) {
-  const auto problems = params_.validate();
-  if (!problems.empty()) {
-    std::string msg = "invalid estimator parameters:";
-    for (const auto& s : problems) msg += "\n  - " + s;
-    throw std::invalid_argument(msg);
-  }
+  throwIfInvalid("estimator parameters", params_.validate());
   kernel_ = RobustKernel::fromString(params_.range_robust_kernel, params_.range_robust_threshold);
   for (const auto& bs : params_.base_stations) bs_by_id_[bs.id] = bs.p_in_world;
 }

@@ -102,6 +102,7 @@ bool EpochSequencer::addRange(const RangeMeasurement& r0) {
                                                        std::to_string(r.t_s) + ": before the estimator's restart"),
                           false;
     late_.push_back({k - base_, r});
+    late_count_ += k > 0;  // epoch 0's ranges always come after the start (the initial state is given)
     return true;
   }
   // Keep pending ranges sorted by time (they normally arrive in order).
@@ -132,18 +133,23 @@ std::vector<std::string> SequencerParams::validate(bool have_ground_truth) const
   return p;
 }
 
+ParamTable SequencerParams::table() {
+  ParamTable t;
+  t.add("init_mode", &init.mode).add("initial_position_m", &init.position_m).add("initial_rpy_rad", &init.rpy_rad);
+  t.add("initial_velocity_mps", &init.velocity_mps).add("initial_gyro_bias_radps", &init.gyro_bias_radps);
+  t.add("initial_acc_bias_mps2", &init.acc_bias_mps2).add("static_window_s", &init.static_window_s);
+  t.add("toa_rate_hz", &toa_rate_hz).add("toa_wait_s", &toa_wait_s).add("reset_on_time_jump_s", &reset_on_time_jump_s);
+  t.add("max_recoveries", &max_recoveries).add("test_fail_at_epoch", &fail_at_epoch);
+  return t;
+}
+
 InputSequencer::InputSequencer(const SequencerParams& p, Factory make, SequencerEvents events)
     : InputSequencer(p, nullptr, std::move(make), std::move(events)) {}
 
 InputSequencer::InputSequencer(const SequencerParams& p, std::shared_ptr<StreamEstimator> first, Factory make,
                                SequencerEvents events)
     : p_(p), make_(std::move(make)), ev_(std::move(events)) {
-  const auto problems = p_.validate();
-  if (!problems.empty()) {
-    std::string msg = "invalid input sequencer parameters:";
-    for (const auto& s : problems) msg += "\n  - " + s;
-    throw std::invalid_argument(msg);
-  }
+  throwIfInvalid("input sequencer parameters", p_.validate());
   if (!first && !make_) throw std::invalid_argument("InputSequencer needs an estimator or a factory");
   if (first && first->initialized()) throw std::invalid_argument("InputSequencer needs an estimator that is not initialised");
   est_ = first ? first : fresh();
@@ -167,6 +173,7 @@ void InputSequencer::reset(const std::string& why) {
   if (!make_) throw std::runtime_error(why + ": cannot restart (no estimator factory)");
   if (ev_.warn) ev_.warn(why + ": restarting the estimator");
   est_ = fresh();
+  late_before_ += grid_->lateRanges();
   grid_ = std::make_unique<EpochSequencer>(est_->gridParams());
   grid_->setWarningHandler(ev_.warn);
   hold_.clear();

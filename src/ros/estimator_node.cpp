@@ -130,6 +130,7 @@ void EstimatorNode::publishStatus(const StreamUpdate& u) {
   kv("imu_dropped", std::to_string(imu_seq_.gaps));
   kv("toa_dropped", std::to_string(toa_seq_.gaps));
   kv("imu_held", std::to_string(seq_->imuHeld()));
+  kv("ranges_late", std::to_string(seq_->lateRanges()));
   kv("imu_callback_max_ms", std::to_string(imu_cb_max_ms_));
   for (const auto& e : seq_->estimator().diagnostics()) kv(e.first, std::to_string(e.second));
   d.status.push_back(st);
@@ -162,6 +163,7 @@ pipeline::RunRecord EstimatorNode::record() const {
   rec.extra["imu_dropped"] = double(imu_seq_.gaps);
   rec.extra["toa_dropped"] = double(toa_seq_.gaps);
   rec.extra["resets"] = double(seq_->resets());
+  rec.extra["ranges_late"] = double(seq_->lateRanges());
   rec.extra["errors"] = double(seq_->errors() + callback_errors_);
   rec.extra["failed"] = (seq_->failed() || callback_errors_ > 0) ? 1.0 : 0.0;
   rec.extra["exit_code"] = double(exit_code_);

@@ -81,19 +81,6 @@ std::vector<std::string> ToaGeneratorNodeConfig::read(ParamReader& r) {
   return r.problems();
 }
 
-namespace {
-void getVec3(ParamReader& r, const std::string& key, Vec3* v) {
-  std::vector<double> x{v->x(), v->y(), v->z()};
-  r.getFixed(key, &x, 3);
-  *v = Vec3(x[0], x[1], x[2]);
-}
-void getGravity(ParamReader& r, backend::ImuNoiseParams* imu) {
-  double g = -imu->gravity_world.z();
-  r.get("gravity_mps2", &g);
-  imu->gravity_world = Vec3(0, 0, -g);
-}
-}  // namespace
-
 std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::string& name) {
   estimator = name;
   if (name != "graph" && name != "pf" && name != "eskf") {
@@ -106,38 +93,25 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::st
     status_topic = name + "/status";
     if (name == "pf") particles_topic = "pf/particles";
   }
-  if (name == "graph") readGraph(r);
-  else readFilter(r);
+  // The estimator's own table (the one offline_run --set uses), then the sequencer's, then the node's.
+  r.read(name == "graph" ? graph.table() : name == "pf" ? pf.table() : eskf.table());
+  r.read(seq.table());
+  ParamTable t;
+  t.add("use_ground_truth", &use_ground_truth).add("imu_topic", &imu_topic).add("toa_topic", &toa_topic);
+  t.add("map_frame", &map_frame).add("base_frame", &base_frame).add("odometry_topic", &odometry_topic);
+  t.add("status_topic", &status_topic).add("publish_tf", &publish_tf).add("imu_queue_size", &imu_queue_size);
+  t.add("toa_queue_size", &toa_queue_size).add("missing_topic_warn_s", &missing_topic_warn_s);
+  t.add("exit_when_idle_s", &exit_when_idle_s).add("output_dir", &output_dir);
+  if (name == "graph") {
+    t.add("path_topic", &path_topic).add("ground_truth_path_topic", &gt_path_topic).add("markers_topic", &markers_topic);
+    t.add("path_rate_hz", &path_rate_hz).add("final_refine_iterations", &final_refine_iterations);
+    t.add("write_problem", &write_problem).add("covariance_sigma_scale", &covariance_sigma_scale);
+  } else if (name == "pf") {
+    t.add("particles_topic", &particles_topic).add("particles_published", &particles_published);
+  }
+  r.read(t);
   bss.read(r);
   gt.read(r);
-  r.get("use_ground_truth", &use_ground_truth);
-  r.get("imu_topic", &imu_topic);
-  r.get("toa_topic", &toa_topic);
-  r.get("map_frame", &map_frame);
-  r.get("base_frame", &base_frame);
-  r.get("odometry_topic", &odometry_topic);
-  r.get("status_topic", &status_topic);
-  r.get("publish_tf", &publish_tf);
-  auto& in = seq.init;
-  r.get("init_mode", &in.mode);
-  getVec3(r, "initial_position_m", &in.position_m);
-  getVec3(r, "initial_rpy_rad", &in.rpy_rad);
-  getVec3(r, "initial_velocity_mps", &in.velocity_mps);
-  getVec3(r, "initial_gyro_bias_radps", &in.gyro_bias_radps);
-  getVec3(r, "initial_acc_bias_mps2", &in.acc_bias_mps2);
-  r.get("static_window_s", &in.static_window_s);
-  r.get("toa_rate_hz", &seq.toa_rate_hz);
-  r.get("toa_wait_s", &seq.toa_wait_s);
-  r.get("reset_on_time_jump_s", &seq.reset_on_time_jump_s);
-  r.get("max_recoveries", &seq.max_recoveries);
-  int fail_at = -1;
-  r.get("test_fail_at_epoch", &fail_at);
-  seq.fail_at_epoch = fail_at;
-  r.get("imu_queue_size", &imu_queue_size);
-  r.get("toa_queue_size", &toa_queue_size);
-  r.get("missing_topic_warn_s", &missing_topic_warn_s);
-  r.get("exit_when_idle_s", &exit_when_idle_s);
-  r.get("output_dir", &output_dir);
   r.checkUnknown();
   for (const auto& p : seq.validate(use_ground_truth)) r.problem(p);
   if (imu_queue_size < 1) r.problem("imu_queue_size: must be >= 1");
@@ -153,121 +127,15 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::st
     if (!(covariance_sigma_scale > 0)) r.problem("covariance_sigma_scale: must be > 0");
     graph.base_stations = stations;
     for (const auto& p : graph.validate()) r.problem(p);
+  } else if (name == "pf") {
+    if (particles_published < 1) r.problem("particles_published: must be >= 1");
+    pf.input.base_stations = stations;
+    for (const auto& p : pf.validate()) r.problem(p);
   } else {
-    input.base_stations = stations;
-    pf.input = input;
-    eskf.input = input;
-    for (const auto& p : name == "pf" ? pf.validate() : input.validate()) r.problem(p);
+    eskf.input.base_stations = stations;
+    for (const auto& p : eskf.validate()) r.problem(p);
   }
   return r.problems();
-}
-
-void EstimatorNodeConfig::readGraph(ParamReader& r) {
-  auto& e = graph;
-  r.get("node_rate_hz", &e.node_rate_hz);
-  r.get("prior_rot_sigma_rad", &e.prior_rot_sigma_rad);
-  r.get("prior_pos_sigma_m", &e.prior_pos_sigma_m);
-  r.get("prior_vel_sigma_mps", &e.prior_vel_sigma_mps);
-  r.get("prior_bias_gyro_sigma", &e.prior_bias_gyro_sigma);
-  r.get("prior_bias_acc_sigma", &e.prior_bias_acc_sigma);
-  r.get("bs_prior_sigma_m", &e.bs_prior_sigma_m);
-  r.get("range_time_tolerance_s", &e.range_time_tolerance_s);
-  r.get("range_sigma_floor_m", &e.range_sigma_floor_m);
-  r.get("max_range_m", &e.max_range_m);
-  r.get("max_imu_gap_s", &e.max_imu_gap_s);
-  r.get("range_robust_kernel", &e.range_robust_kernel);
-  r.get("range_robust_threshold", &e.range_robust_threshold);
-  getVec3(r, "lever_arm_body_m", &e.lever_arm_body_m);
-  r.get("gyro_noise_density", &e.imu.gyro_noise_density);
-  r.get("acc_noise_density", &e.imu.acc_noise_density);
-  r.get("gyro_random_walk", &e.imu.gyro_random_walk);
-  r.get("acc_random_walk", &e.imu.acc_random_walk);
-  r.get("integration_sigma", &e.imu.integration_sigma);
-  getGravity(r, &e.imu);
-  r.get("relinearize_threshold", &e.smoother.relinearize_threshold);
-  r.get("relinearize_skip", &e.smoother.relinearize_skip);
-  r.get("wildfire_threshold", &e.smoother.wildfire_threshold);
-  r.get("path_topic", &path_topic);
-  r.get("ground_truth_path_topic", &gt_path_topic);
-  r.get("markers_topic", &markers_topic);
-  r.get("path_rate_hz", &path_rate_hz);
-  r.get("final_refine_iterations", &final_refine_iterations);
-  r.get("write_problem", &write_problem);
-  r.get("covariance_sigma_scale", &covariance_sigma_scale);
-}
-
-void EstimatorNodeConfig::readFilter(ParamReader& r) {
-  // Epoch grid, input checks and IMU noise (the same keys and defaults as the estimator's).
-  r.get("epoch_rate_hz", &input.epoch_rate_hz);
-  r.get("range_time_tolerance_s", &input.range_time_tolerance_s);
-  r.get("range_sigma_floor_m", &input.range_sigma_floor_m);
-  r.get("max_range_m", &input.max_range_m);
-  r.get("max_imu_gap_s", &input.max_imu_gap_s);
-  r.get("gyro_noise_density", &input.imu.gyro_noise_density);
-  r.get("acc_noise_density", &input.imu.acc_noise_density);
-  r.get("gyro_random_walk", &input.imu.gyro_random_walk);
-  r.get("acc_random_walk", &input.imu.acc_random_walk);
-  getGravity(r, &input.imu);
-  if (estimator == "pf") {
-    auto& p = pf;
-    r.get("particles", &p.particles);
-    r.get("resampling", &p.resampling);
-    r.get("model", &p.model);
-    r.get("beta", &p.beta);
-    r.get("pow_factor", &p.pow_factor);
-    r.get("adaptive", &p.adaptive);
-    r.get("kld_bin_m", &p.kld_bin_m);
-    r.get("kld_epsilon", &p.kld_epsilon);
-    r.get("kld_z", &p.kld_z);
-    r.get("kld_min_particles", &p.kld_min_particles);
-    r.get("kld_max_particles", &p.kld_max_particles);
-    r.get("acc_noise", &p.acc_noise);
-    r.get("acc_noise_z", &p.acc_noise_z);
-    r.get("gyro_noise", &p.gyro_noise);
-    r.get("yaw_noise", &p.yaw_noise);
-    r.get("acc_bias_rw", &p.acc_bias_rw);
-    r.get("gyro_bias_rw", &p.gyro_bias_rw);
-    r.get("pos_jitter", &p.pos_jitter);
-    r.get("range_sigma_scale", &p.range_sigma_scale);
-    r.get("likelihood_floor_sigmas", &p.likelihood_floor_sigmas);
-    r.get("init_pos_sigma_m", &p.init_pos_sigma_m);
-    r.get("init_vel_sigma_mps", &p.init_vel_sigma_mps);
-    r.get("init_rot_sigma_rad", &p.init_rot_sigma_rad);
-    r.get("init_bias_gyro_sigma", &p.init_bias_gyro_sigma);
-    r.get("init_bias_acc_sigma", &p.init_bias_acc_sigma);
-    r.get("reinit_pos_sigma_m", &p.reinit_pos_sigma_m);
-    r.get("reinit_vel_sigma_mps", &p.reinit_vel_sigma_mps);
-    r.get("reinit_after_collapses", &p.reinit_after_collapses);
-    int seed = int(p.seed);
-    r.get("seed", &seed);
-    if (seed < 0) r.problem("seed: must be >= 0");
-    p.seed = std::uint64_t(seed < 0 ? 0 : seed);
-    r.get("particles_topic", &particles_topic);
-    r.get("particles_published", &particles_published);
-    if (particles_published < 1) r.problem("particles_published: must be >= 1");
-  } else {
-    auto& p = eskf;
-    r.get("acc_noise_scale", &p.acc_noise_scale);
-    r.get("gyro_noise_scale", &p.gyro_noise_scale);
-    r.get("acc_rw_scale", &p.acc_rw_scale);
-    r.get("gyro_rw_scale", &p.gyro_rw_scale);
-    r.get("range_sigma_scale", &p.range_sigma_scale);
-    r.get("gate_chi2", &p.gate_chi2);
-    r.get("init_pos_sigma_m", &p.init_pos_sigma_m);
-    r.get("init_vel_sigma_mps", &p.init_vel_sigma_mps);
-    r.get("init_rot_sigma_rad", &p.init_rot_sigma_rad);
-    r.get("init_bias_gyro_sigma", &p.init_bias_gyro_sigma);
-    r.get("init_bias_acc_sigma", &p.init_bias_acc_sigma);
-    getVec3(r, "lever_arm_body_m", &p.lever_arm_body_m);
-    for (double v : {p.acc_noise_scale, p.gyro_noise_scale, p.acc_rw_scale, p.gyro_rw_scale, p.range_sigma_scale,
-                     p.init_pos_sigma_m, p.init_vel_sigma_mps, p.init_rot_sigma_rad, p.init_bias_gyro_sigma,
-                     p.init_bias_acc_sigma})
-      if (!(v > 0) || !std::isfinite(v)) {
-        r.problem("eskf noise scales and initial sigmas must be positive and finite");
-        break;
-      }
-    if (!(p.gate_chi2 >= 0)) r.problem("gate_chi2: must be >= 0");
-  }
 }
 
 }  // namespace ros_layer

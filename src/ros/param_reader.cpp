@@ -25,6 +25,33 @@ bool asDouble(XmlRpc::XmlRpcValue& v, double* d) {
 }
 }  // namespace
 
+void ParamReader::read(const ParamTable& t) {
+  for (const auto& kv : t.fields()) {
+    const std::string& key = kv.first;
+    std::visit(
+        [&](auto&& f) {
+          using F = std::decay_t<decltype(f)>;
+          if constexpr (std::is_same_v<F, Vec3*>) {
+            std::vector<double> x{f->x(), f->y(), f->z()};
+            getFixed(key, &x, 3);
+            *f = Vec3(x[0], x[1], x[2]);
+          } else if constexpr (std::is_same_v<F, std::uint64_t*>) {
+            int v = int(*f);
+            get(key, &v);
+            if (v < 0) problem(key + ": must be >= 0");
+            else *f = std::uint64_t(v);
+          } else if constexpr (std::is_same_v<F, ParamTable::Number>) {
+            double v = f.get();
+            get(key, &v);
+            f.set(v);
+          } else {
+            get(key, f);
+          }
+        },
+        kv.second);
+  }
+}
+
 bool ParamReader::fetch(const std::string& key, XmlRpc::XmlRpcValue* v) {
   asked_.insert(key);
   if (!nh_.hasParam(key)) return false;

@@ -53,13 +53,14 @@ print("ROS ATE smoothed %.4f m online %.4f m; offline %.4f m / %.4f m" % (
       ros["ate_smoothed_m"], ros["ate_online_m"], off["ate_smoothed_m"], off["ate_online_m"]))
 print("ROS vs offline: smoothed %d/%d/%d nodes (common/ROS/offline), RMS position difference %.3e m; online %d, %.3e m"
       % (ns, na, nb, rs, no, ro))
-print("dropped messages: IMU %d, TOA %d; errors %d" % (ros["run"]["imu_dropped"], ros["run"]["toa_dropped"],
-      ros["run"].get("errors", -1)))
+print("dropped messages: IMU %d, TOA %d; TOA after toa_wait_s: %d ranges; errors %d" % (ros["run"]["imu_dropped"],
+      ros["run"]["toa_dropped"], ros["run"].get("ranges_late", -1), ros["run"].get("errors", -1)))
 # 1e-6 m: the same input stream gives the same arithmetic; what is left is the Vicon marker round trip of the bag
-# (1e-12 m) and the TUM files' printed digits. A run where the TOA arrived after toa_wait_s, or a dropped message,
-# differs by millimetres and fails.
+# (1e-12 m) and the TUM files' printed digits. A run where the TOA arrived after toa_wait_s (ranges_late), or a
+# dropped message, differs by millimetres and fails.
 min_nodes = 290 if dur == 30 else 1000
 ok = ros["ate_smoothed_m"] < tol and rs < 1e-6 and ro < 1e-6 and ns == na == nb and ns >= min_nodes \
-     and ros["run"]["imu_dropped"] == 0 and ros["run"]["toa_dropped"] == 0 and ros["run"].get("errors", 1) == 0
+     and ros["run"]["imu_dropped"] == 0 and ros["run"]["toa_dropped"] == 0 and ros["run"].get("errors", 1) == 0 \
+     and ros["run"].get("ranges_late", 1) == 0
 sys.exit(0 if ok else 1)
 PY

@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "toa_imu_localization/backend/preintegration.h"
+#include "toa_imu_localization/common/param_table.h"
 #include "toa_imu_localization/common/stream_estimator.h"
 
 namespace til {
@@ -22,7 +23,12 @@ struct EpochInputParams {
   std::vector<BaseStation> base_stations = paperBaseStations(5);
   std::vector<std::string> validate() const;
   EpochGridParams grid() const;
+  /// The settable fields (ROS parameters and offline settings): the grid, checks and IMU noise keys.
+  ParamTable table();
 };
+
+/// The IMU noise keys shared by every estimator's table (gyro/acc noise density and random walk, gravity_mps2).
+ParamTable imuNoiseTable(backend::ImuNoiseParams* imu);
 
 class EpochFilterBase : public StreamEstimator {
  public:

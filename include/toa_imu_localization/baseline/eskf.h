@@ -32,6 +32,8 @@ struct EskfParams {
   double init_pos_sigma_m = 0.01, init_vel_sigma_mps = 0.01, init_rot_sigma_rad = 0.01;
   double init_bias_gyro_sigma = 0.1, init_bias_acc_sigma = 0.1;
   Vec3 lever_arm_body_m = Vec3::Zero();
+  std::vector<std::string> validate() const;
+  ParamTable table();
 };
 
 class Eskf : public EpochFilterBase {

@@ -21,6 +21,8 @@ struct MultilaterationParams {
   double max_condition = 1e3;      ///< reject a fix whose normal matrix J^T W J is worse conditioned than this
   double max_chi2_per_dof = 0.0;   ///< reject a fix whose weighted residual sum / (n - 3) exceeds this (0: no test)
   double max_step_m = 5.0;         ///< clamp of one Gauss-Newton step [m] (keeps far initial guesses stable)
+  std::vector<std::string> validate() const;
+  ParamTable table();
 };
 
 struct MultilaterationFix {

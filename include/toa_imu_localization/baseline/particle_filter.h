@@ -88,6 +88,7 @@ struct PfParams {
   int reinit_after_collapses = 3;
   std::uint64_t seed = 1;
   std::vector<std::string> validate() const;
+  ParamTable table();
 };
 
 struct PfParticle {

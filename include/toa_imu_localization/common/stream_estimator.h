@@ -27,6 +27,9 @@ struct EpochGridParams {
   double max_range_m = 1000.0;             ///< ranges beyond this are rejected as implausible [m]
   double max_imu_gap_s = 0.1;              ///< an IMU gap longer than this is counted (and bridged) [s]
   std::vector<BaseStation> base_stations;  ///< known stations (a range to another id is rejected)
+  /// Every problem found; rate_key names the rate (node_rate_hz, epoch_rate_hz), period its period in messages.
+  std::vector<std::string> validate(const std::string& rate_key = "epoch_rate_hz",
+                                    const std::string& period = "epoch") const;
 };
 
 /// What the sequencer hands an estimator per epoch k > 0 (epoch 0 is the initial state).

@@ -20,6 +20,7 @@
 #include "toa_imu_localization/backend/preintegration.h"
 #include "toa_imu_localization/backend/robust_kernel.h"
 #include "toa_imu_localization/common/nav_state.h"
+#include "toa_imu_localization/common/param_table.h"
 #include "toa_imu_localization/common/stream_estimator.h"
 #include "toa_imu_localization/common/types.h"
 
@@ -48,6 +49,8 @@ struct EstimatorParams {
   std::vector<std::string> validate() const;
   /// The node grid and input checks (for the sequencer).
   EpochGridParams grid() const;
+  /// The settable fields (ROS parameters and offline settings); base_stations are set apart.
+  ParamTable table();
 };
 
 /// What one graph update did.

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "toa_imu_localization/common/param_table.h"
 #include "toa_imu_localization/common/reject_counter.h"
 #include "toa_imu_localization/common/stream_estimator.h"
 #include "toa_imu_localization/pipeline/ground_truth_buffer.h"
@@ -42,6 +43,9 @@ class EpochSequencer {
   const std::vector<ImuPiece>& openInterval() const { return pieces_; }
   double epochTime(size_t k) const { return t0_ + double(k) / g_.rate_hz; }
   const RejectCounter& rejected() const { return rejected_; }
+  /// Accepted ranges that came after their epoch (> 0) had been handed over (with the IMU hold: TOA later than
+  /// toa_wait_s).
+  size_t lateRanges() const { return late_count_; }
   void setWarningHandler(std::function<void(const std::string&)> h) { warn_ = std::move(h); }
 
  private:
@@ -56,6 +60,7 @@ class EpochSequencer {
   std::deque<RangeMeasurement> pending_;
   std::vector<std::pair<size_t, RangeMeasurement>> late_;
   RejectCounter rejected_;
+  size_t late_count_ = 0;
   std::function<void(const std::string&)> warn_;
 };
 
@@ -73,10 +78,14 @@ struct InitParams {
 struct SequencerParams {
   InitParams init;
   double toa_rate_hz = 5.0;           ///< expected TOA rate (the IMU hold waits for epochs on this grid)
-  double toa_wait_s = 0.05;           ///< hold each IMU sample at most this long (IMU time) for its TOA [s]
+  double toa_wait_s = 0.3;            ///< hold each IMU sample at most this long (IMU time) for its TOA [s]
   double reset_on_time_jump_s = 1.0;  ///< a stamp this far back restarts the run (bag --loop) [s]
   int max_recoveries = 10;            ///< estimator failures survived (restart from the last good state)
-  long fail_at_epoch = -1;            ///< test only: throw once when epoch fail_at_epoch is processed (-1: never)
+  int fail_at_epoch = -1;             ///< test only: throw once when epoch fail_at_epoch is processed (-1: never)
+  /// ROS keys: init_mode, initial_position_m, initial_rpy_rad, initial_velocity_mps, initial_gyro_bias_radps,
+  /// initial_acc_bias_mps2, static_window_s, toa_rate_hz, toa_wait_s, reset_on_time_jump_s, max_recoveries,
+  /// test_fail_at_epoch.
+  ParamTable table();
   /// Every problem found (empty when valid); have_ground_truth: a ground-truth stream is fed.
   std::vector<std::string> validate(bool have_ground_truth = true) const;
 };
@@ -125,6 +134,8 @@ class InputSequencer {
   size_t errors() const { return errors_; }
   size_t resets() const { return resets_; }
   size_t imuHeld() const { return hold_.size(); }
+  /// Ranges that reached the estimator after their epoch (see EpochSequencer::lateRanges).
+  size_t lateRanges() const { return late_before_ + grid_->lateRanges(); }
   const std::string& lastError() const { return last_error_; }
 
  private:
@@ -151,7 +162,7 @@ class InputSequencer {
   std::optional<NavState> last_good_;
   std::vector<NavState> archived_;
   RejectCounter archived_faults_, own_;
-  size_t errors_ = 0, resets_ = 0;
+  size_t errors_ = 0, resets_ = 0, late_before_ = 0;
   bool failed_ = false, injected_ = false;
   std::string last_error_;
   std::optional<ImuSample> last_released_;

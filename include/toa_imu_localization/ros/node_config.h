@@ -77,17 +77,12 @@ struct EstimatorNodeConfig {
   double covariance_sigma_scale = 3.0;  ///< ellipsoid = this many sigmas
   // filters; defaults set by read(): base_frame base_link_<estimator>, odometry_topic <estimator>/odometry,
   // status_topic <estimator>/status
-  baseline::EpochInputParams input;   ///< copied into pf.input / eskf.input by read()
   baseline::PfParams pf;
   baseline::EskfParams eskf;
   std::string particles_topic;        ///< pf only; default pf/particles
   int particles_published = 500;      ///< pf only: at most this many particles in the PoseArray (evenly strided)
   /// Reads every key of the named estimator (graph | pf | eskf); returns the problems (empty: ready).
   std::vector<std::string> read(ParamReader& r, const std::string& estimator_name);
-
- private:
-  void readGraph(ParamReader& r);
-  void readFilter(ParamReader& r);
 };
 
 /// The package's source directory (compiled in) for default config paths.

@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "toa_imu_localization/common/param_table.h"
+
 namespace til {
 namespace ros_layer {
 
@@ -25,6 +27,9 @@ class ParamReader {
   void get(const std::string& key, std::vector<int>* out);     ///< list of ints
   /// A numeric list of exactly n values (n > 0).
   void getFixed(const std::string& key, std::vector<double>* out, size_t n);
+
+  /// Every field of a parameter table, each by its type (a Vec3 as a list of 3 numbers, an unsigned as an int >= 0).
+  void read(const ParamTable& t);
 
   void problem(const std::string& p) { problems_.push_back(p); }
   /// Adds "unknown parameter" for every key under the node's namespace that no get*() asked for.

@@ -36,14 +36,7 @@ ParamTable EpochInputParams::table() {
 }
 
 EpochGridParams EpochInputParams::grid() const {
-  EpochGridParams g;
-  g.rate_hz = epoch_rate_hz;
-  g.range_time_tolerance_s = range_time_tolerance_s;
-  g.range_sigma_floor_m = range_sigma_floor_m;
-  g.max_range_m = max_range_m;
-  g.max_imu_gap_s = max_imu_gap_s;
-  g.base_stations = base_stations;
-  return g;
+  return {epoch_rate_hz, range_time_tolerance_s, range_sigma_floor_m, max_range_m, max_imu_gap_s, base_stations};
 }
 
 EpochFilterBase::EpochFilterBase(const EpochInputParams& p) : in_(p) {

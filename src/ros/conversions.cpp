@@ -8,6 +8,14 @@
 namespace til {
 namespace ros_layer {
 
+ros::Time stampOf(double t_s) {
+  ros::Time r;
+  r.fromSec(t_s);
+  return r;
+}
+
+double msSince(const ros::WallTime& t) { return (ros::WallTime::now() - t).toSec() * 1000.0; }
+
 namespace {
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 double seconds(const ros::Time& t) { return toSeconds(t); }

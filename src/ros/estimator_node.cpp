@@ -231,7 +231,8 @@ int runEstimatorNode(int argc, char** argv, const char* node_name, const std::st
   ros::spin();
   // After Ctrl-C, roslaunch's shutdown, the idle exit or a failure: final refinement and the output files.
   const int rc = node->finish();
-  if (rc != 0) ROS_ERROR("%s: exiting with code %d (a failure during the run; outputs written)", node_name, rc);
+  // stderr, not rosconsole: ros::shutdown() has run.
+  if (rc != 0) std::fprintf(stderr, "%s: exiting with code %d (a failure during the run; outputs written)\n", node_name, rc);
   return rc;
 }
 

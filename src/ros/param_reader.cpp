@@ -67,28 +67,28 @@ void ParamReader::get(const std::string& key, double* out) {
   *out = d;
 }
 
+// A scalar of exactly one XmlRpc type (int, bool, string): anything else is a problem naming what was given.
+template <class T>
+static bool typed(ParamReader& r, XmlRpc::XmlRpcValue& v, XmlRpc::XmlRpcValue::Type want, const std::string& key,
+                  const char* expected, T* out) {
+  if (v.getType() != want) return r.problem(key + ": expected " + expected + ", got a " + typeName(v.getType())), false;
+  *out = static_cast<T>(v);
+  return true;
+}
+
 void ParamReader::get(const std::string& key, int* out) {
   XmlRpc::XmlRpcValue v;
-  if (!fetch(key, &v)) return;
-  if (v.getType() != XmlRpc::XmlRpcValue::TypeInt)
-    return problem(key + ": expected an integer, got a " + typeName(v.getType()));
-  *out = int(v);
+  if (fetch(key, &v)) typed(*this, v, XmlRpc::XmlRpcValue::TypeInt, key, "an integer", out);
 }
 
 void ParamReader::get(const std::string& key, bool* out) {
   XmlRpc::XmlRpcValue v;
-  if (!fetch(key, &v)) return;
-  if (v.getType() != XmlRpc::XmlRpcValue::TypeBoolean)
-    return problem(key + ": expected true/false, got a " + typeName(v.getType()));
-  *out = bool(v);
+  if (fetch(key, &v)) typed(*this, v, XmlRpc::XmlRpcValue::TypeBoolean, key, "true/false", out);
 }
 
 void ParamReader::get(const std::string& key, std::string* out) {
   XmlRpc::XmlRpcValue v;
-  if (!fetch(key, &v)) return;
-  if (v.getType() != XmlRpc::XmlRpcValue::TypeString)
-    return problem(key + ": expected a string, got a " + typeName(v.getType()));
-  *out = std::string(v);
+  if (fetch(key, &v)) typed(*this, v, XmlRpc::XmlRpcValue::TypeString, key, "a string", out);
 }
 
 void ParamReader::get(const std::string& key, std::vector<double>* out) {

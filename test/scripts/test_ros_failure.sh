@@ -46,7 +46,7 @@ ok = True
 r, n, ate = load("recovered")
 print("recovered: errors %d, failed %d, exit_code %d, %d smoothed poses, ATE %.3f m" % (r["errors"], r["failed"], r["exit_code"], n, ate))
 # 12 s at 10 Hz is ~120 nodes; the restarted estimator carries on to the end. The restart starts from the last good
-# state carried forward 0.1 s, so the ATE stays of the order of an undisturbed run's (~0.1 m here), below 0.5 m.
+# state carried forward 0.1 s, so the run stays far from a divergence (metres): ATE below 0.5 m (measured 0.17 m).
 ok &= r["errors"] == 1 and r["failed"] == 0 and r["exit_code"] == 1 and n >= 110 and ate < 0.5
 r, n, ate = load("stopped")
 print("stopped: errors %d, failed %d, exit_code %d, %d smoothed poses" % (r["errors"], r["failed"], r["exit_code"], n))

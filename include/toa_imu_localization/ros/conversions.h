@@ -16,6 +16,22 @@
 namespace til {
 namespace ros_layer {
 
+ros::Time stampOf(double t_s);
+double msSince(const ros::WallTime& t);
+
+/// Header sequence bookkeeping: messages received and the gaps (dropped messages upstream or in the queue).
+struct SeqCounter {
+  size_t messages = 0, gaps = 0;
+  uint32_t last = 0;
+  bool have = false;
+  void add(uint32_t seq) {
+    ++messages;
+    if (have && seq > last + 1) gaps += seq - last - 1;
+    last = seq;
+    have = true;
+  }
+};
+
 /// Stamp -> seconds exactly as the dataset readers convert ns (nsToSeconds), so that a bag and its CSV folder give
 /// bit-identical times (the TOA noise streams are seeded from the bits of the epoch time).
 double toSeconds(const ros::Time& t);

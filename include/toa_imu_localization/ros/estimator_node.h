@@ -23,7 +23,7 @@
 #include "toa_imu_localization/pipeline/input_sequencer.h"
 #include "toa_imu_localization/pipeline/run_report.h"
 #include "toa_imu_localization/ros/ground_truth_input.h"
-#include "toa_imu_localization/ros/node_common.h"
+#include "toa_imu_localization/ros/conversions.h"
 #include "toa_imu_localization/ros/node_config.h"
 
 namespace til {

@@ -22,6 +22,8 @@ fail() { echo "FAIL: $*"; exit 1; }
 "$bin/make_synthetic" --out "$tmp/data" --duration 12 >/dev/null
 "$bin/euroc_to_bag" "$tmp/data" "$tmp/test.bag" >/dev/null
 
+# The parameters are set on the master before roslaunch: config/estimator.yaml leaves both keys commented out, so
+# its rosparam load does not override them.
 run() {  # run NAME MAX_RECOVERIES: the headless launch on the running master with the failure at epoch 40 (4 s)
   rosparam delete /estimator_node >/dev/null 2>&1 || true
   rosparam set /estimator_node/test_fail_at_epoch 40

@@ -44,21 +44,14 @@ std::vector<radio::RadioBaseStation> BaseStationSelection::load(ParamReader& r) 
 std::vector<std::string> ToaGeneratorNodeConfig::read(ParamReader& r) {
   scenario_dir = packageSourceDir() + "/config/scenarios";
   r.get("scenario_dir", &scenario_dir);
-  r.get("scenario", &scenario);
-  r.get("mode", &mode);
-  r.get("seed", &seed);
-  r.get("rate_hz", &generator.epoch_rate_hz);
-  std::vector<double> ant{0, 0, 0};
-  r.getFixed("antenna_in_body_m", &ant, 3);
-  generator.antenna_in_body = Vec3(ant[0], ant[1], ant[2]);
+  ParamTable t;
+  t.add("scenario", &scenario).add("mode", &mode).add("seed", &seed).add("rate_hz", &generator.epoch_rate_hz);
+  t.add("antenna_in_body_m", &generator.antenna_in_body).add("frame_id", &frame_id).add("toa_topic", &toa_topic);
+  t.add("truth_topic", &truth_topic).add("max_gt_gap_s", &max_gt_gap_s);
+  t.add("reset_on_time_jump_s", &reset_on_time_jump_s).add("missing_topic_warn_s", &missing_topic_warn_s);
+  r.read(t);
   bss.read(r);
   gt.read(r);
-  r.get("frame_id", &frame_id);
-  r.get("toa_topic", &toa_topic);
-  r.get("truth_topic", &truth_topic);
-  r.get("max_gt_gap_s", &max_gt_gap_s);
-  r.get("reset_on_time_jump_s", &reset_on_time_jump_s);
-  r.get("missing_topic_warn_s", &missing_topic_warn_s);
   r.checkUnknown();
   if (seed < 0) r.problem("seed: must be >= 0");
   if (!(max_gt_gap_s > 0)) r.problem("max_gt_gap_s: must be > 0");

@@ -91,33 +91,30 @@ void ParamReader::get(const std::string& key, std::string* out) {
   if (fetch(key, &v)) typed(*this, v, XmlRpc::XmlRpcValue::TypeString, key, "a string", out);
 }
 
+// A list whose every element converts (convert(element, &value) false: the element's problem).
+template <class T, class Convert>
+static void list(ParamReader& r, XmlRpc::XmlRpcValue& v, const std::string& key, const char* what, const char* each,
+                 Convert convert, std::vector<T>* out) {
+  if (v.getType() != XmlRpc::XmlRpcValue::TypeArray)
+    return r.problem(key + ": expected a list of " + what + ", got a " + typeName(v.getType()));
+  std::vector<T> x(size_t(v.size()));
+  for (int i = 0; i < v.size(); ++i)
+    if (!convert(v[i], &x[size_t(i)])) return r.problem(key + ": element " + std::to_string(i) + " is not " + each);
+  *out = x;
+}
+
 void ParamReader::get(const std::string& key, std::vector<double>* out) {
   XmlRpc::XmlRpcValue v;
   if (!fetch(key, &v)) return;
-  if (v.getType() != XmlRpc::XmlRpcValue::TypeArray)
-    return problem(key + ": expected a list of numbers, got a " + typeName(v.getType()));
-  std::vector<double> r;
-  for (int i = 0; i < v.size(); ++i) {
-    double d;
-    if (!asDouble(v[i], &d) || !std::isfinite(d))
-      return problem(key + ": element " + std::to_string(i) + " is not a finite number");
-    r.push_back(d);
-  }
-  *out = r;
+  list(*this, v, key, "numbers", "a finite number", [](XmlRpc::XmlRpcValue& e, double* d) { return asDouble(e, d) && std::isfinite(*d); }, out);
 }
 
 void ParamReader::get(const std::string& key, std::vector<int>* out) {
   XmlRpc::XmlRpcValue v;
   if (!fetch(key, &v)) return;
-  if (v.getType() != XmlRpc::XmlRpcValue::TypeArray)
-    return problem(key + ": expected a list of integers, got a " + typeName(v.getType()));
-  std::vector<int> r;
-  for (int i = 0; i < v.size(); ++i) {
-    if (v[i].getType() != XmlRpc::XmlRpcValue::TypeInt)
-      return problem(key + ": element " + std::to_string(i) + " is not an integer");
-    r.push_back(int(v[i]));
-  }
-  *out = r;
+  list(*this, v, key, "integers", "an integer", [](XmlRpc::XmlRpcValue& e, int* i) {
+    return e.getType() == XmlRpc::XmlRpcValue::TypeInt && (*i = int(e), true);
+  }, out);
 }
 
 void ParamReader::getFixed(const std::string& key, std::vector<double>* out, size_t n) {

@@ -322,18 +322,19 @@ void InputSequencer::release(bool flush) {
 
 void InputSequencer::deliver(const Epoch& e) {
   if (failed_) return;
+  std::optional<StreamUpdate> u;
   try {
     if (p_.fail_at_epoch >= 0 && !injected_ && e.index == size_t(p_.fail_at_epoch)) {
       injected_ = true;
       throw std::runtime_error("injected failure (fail_at_epoch " + std::to_string(p_.fail_at_epoch) + ")");
     }
-    const auto u = est_->step(e);
-    if (!u) return;
-    if (u->state.pose.p_body_in_world.allFinite() && u->state.v_world.allFinite()) last_good_ = u->state;
-    if (ev_.update) ev_.update(*u, e);
+    u = est_->step(e);
   } catch (const std::exception& ex) {
-    recover(e, ex.what());
+    return recover(e, ex.what());
   }
+  if (!u) return;
+  if (u->state.pose.p_body_in_world.allFinite() && u->state.v_world.allFinite()) last_good_ = u->state;
+  if (ev_.update) ev_.update(*u, e);  // outside the try: a failing consumer is the caller's error, not the estimator's
 }
 
 void InputSequencer::recover(const Epoch& e, const std::string& what) {

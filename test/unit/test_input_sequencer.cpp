@@ -143,3 +143,19 @@ TEST(ParamTables, OfflineSettingsAreCheckedAsTheNodesCheckThem) {
   EXPECT_EQ(sp.validate().size(), 1u);
   EXPECT_EQ(SequencerParams{}.validate(false).size(), 1u);  // ground_truth init without ground truth
 }
+
+TEST(InputSequencer, AFailingConsumerIsNotAnEstimatorFailure) {
+  // An exception in the update handler (a publisher) reaches the caller (the node stops, writing its outputs); it
+  // is not counted and survived as an estimator failure.
+  OfflineOptions opt;
+  const Dataset& d = flight10().dataset;
+  const auto ranges = rangesFor(d, opt, gaussianRangeSource(0.18, 1), paperBaseStations(5));
+  SequencerEvents ev;
+  ev.update = [](const StreamUpdate& u, const Epoch&) {
+    if (u.epoch == 5) throw std::runtime_error("publisher failed");
+  };
+  auto make = [&] { return std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", opt)); };
+  InputSequencer seq(SequencerParams{}, make, ev);
+  EXPECT_THROW(feedAsBag(d, ranges, seq), std::runtime_error);
+  EXPECT_EQ(seq.errors(), 0u);
+}

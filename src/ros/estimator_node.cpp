@@ -13,7 +13,7 @@ namespace ros_layer {
 std::unique_ptr<EstimatorOutputs> makeOutputs(EstimatorNode& node, ros::NodeHandle& nh);  // estimator_outputs.cpp
 
 EstimatorNode::EstimatorNode(ros::NodeHandle& nh, ros::NodeHandle& pnh, const std::string& estimator)
-    : name_(estimator == "graph" ? "estimator_node" : estimator + "_node"), nh_(nh) {
+    : name_(estimator == "graph" ? "estimator_node" : estimator + "_node") {
   ParamReader r(pnh);
   if (!cfg_.read(r, estimator).empty()) throw std::invalid_argument(r.report());
   out_ = makeOutputs(*this, nh);

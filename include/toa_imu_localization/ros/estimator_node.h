@@ -62,7 +62,6 @@ class EstimatorNode {
 
   EstimatorNodeConfig cfg_;
   std::string name_;
-  ros::NodeHandle nh_;
   std::unique_ptr<pipeline::InputSequencer> seq_;
   std::unique_ptr<EstimatorOutputs> out_;
   std::unique_ptr<GroundTruthInput> gt_in_;

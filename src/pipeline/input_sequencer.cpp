@@ -184,6 +184,8 @@ void InputSequencer::reset(const std::string& why) {
   last_good_.reset();
   last_released_.reset();
   archived_.clear();
+  online_.clear();
+  update_ms_.clear();
   ++resets_;
   if (ev_.reset) ev_.reset(why);
 }
@@ -334,6 +336,8 @@ void InputSequencer::deliver(const Epoch& e) {
   }
   if (!u) return;
   if (u->state.pose.p_body_in_world.allFinite() && u->state.v_world.allFinite()) last_good_ = u->state;
+  online_.push_back(toStamped(u->t_s, u->state.pose));
+  update_ms_.push_back(u->time_ms);
   if (ev_.update) ev_.update(*u, e);  // outside the try: a failing consumer is the caller's error, not the estimator's
 }
 
@@ -403,6 +407,21 @@ size_t InputSequencer::rejectedTotal() const {
   size_t n = 0;
   for (const auto& kv : rejected()) n += kv.second;
   return n;
+}
+
+RunRecord InputSequencer::record() const {
+  RunRecord rec;
+  for (const auto& s : trajectory()) rec.smoothed.push_back(toStamped(s.t_s, s.pose));
+  rec.online = online_;
+  rec.groundtruth = gt_all_;
+  rec.update_ms = update_ms_;
+  rec.rejected = rejected();
+  rec.extra["errors"] = double(errors_);
+  rec.extra["failed"] = failed_ ? 1.0 : 0.0;
+  rec.extra["resets"] = double(resets_);
+  rec.extra["ranges_late"] = double(lateRanges());
+  for (const auto& kv : est_->diagnostics()) rec.extra[est_->name() + "_" + kv.first] = kv.second;
+  return rec;
 }
 
 std::optional<NavState> InputSequencer::propagated() const {

@@ -158,13 +158,7 @@ void feedAsBag(const Dataset& flight, const std::vector<RangeMeasurement>& range
 
 namespace {
 
-StampedPose toStamped(const NavState& s) {
-  StampedPose p;
-  p.t_s = s.t_s;
-  p.q_world_body = Quat(s.pose.R_world_body).normalized();
-  p.p_body_in_world = s.pose.p_body_in_world;
-  return p;
-}
+StampedPose toStamped(const NavState& s) { return pipeline::toStamped(s.t_s, s.pose); }
 
 }  // namespace
 
@@ -182,16 +176,14 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   SequencerEvents ev;
   ev.warn = warn;
   ev.initialized = [&](const NavState& x0) { res.initial = x0; };
-  ev.update = [&](const StreamUpdate& su, const Epoch&) {
+  ev.update = [&](const StreamUpdate&, const Epoch&) {
     const NodeUpdate& u = graph->lastNodeUpdate();
-    res.update_ms.push_back(u.time_ms);
     res.update_status.push_back(backend::toString(u.result.status));
     res.update_groups.push_back(u.result.reeliminated_groups);
     res.update_relinearized.push_back(u.result.relinearized_variables);
     res.update_backsubstituted.push_back(u.result.backsubstituted_groups);
     res.damped_updates += u.result.status == backend::UpdateStatus::kDamped;
     res.failed_updates += u.result.status == backend::UpdateStatus::kFailed;
-    res.online.push_back(toStamped(su.state));
   };
   InputSequencer seq(SequencerParams{}, graph, {}, ev);
   // The final MAP estimate: Gauss-Newton refinement of the whole graph with the smoother's own factorisation
@@ -206,6 +198,8 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   res.smoothed_states = est.smoothed();
   for (const auto& st : res.smoothed_states) res.smoothed.push_back(toStamped(st));
   res.rejected = seq.rejected();
+  res.online = seq.online();
+  res.update_ms = seq.updateMs();
   res.num_nodes = est.numNodes();
   res.num_range_factors = est.attachedRanges().size();
 
@@ -299,11 +293,7 @@ StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, c
   res.ranges = rangesFor(flight, opt, source, paperBaseStations(opt.num_bs));
   SequencerEvents ev;
   ev.initialized = [&](const NavState& x0) { res.initial = x0; };
-  ev.update = [&](const StreamUpdate& u, const Epoch&) {
-    res.update_ms.push_back(u.time_ms);
-    res.update_status.push_back(u.status);
-    res.online.push_back(toStamped(u.state));
-  };
+  ev.update = [&](const StreamUpdate& u, const Epoch&) { res.update_status.push_back(u.status); };
   // Not owned: the caller keeps est (and reads it afterwards); without a factory a failure ends the run.
   InputSequencer seq(SequencerParams{}, std::shared_ptr<StreamEstimator>(&est, [](StreamEstimator*) {}), {}, ev);
   feedAsBag(flight, res.ranges, seq);
@@ -312,6 +302,8 @@ StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, c
   res.finish_ms = res.diagnostics.count("refine_ms") ? res.diagnostics.at("refine_ms") : 0.0;
   for (const auto& s : seq.trajectory()) res.trajectory.push_back(toStamped(s));
   res.rejected = seq.rejected();
+  res.online = seq.online();
+  res.update_ms = seq.updateMs();
   res.has_orientation = est.hasOrientation();
   res.errors = seq.errors();
   res.failed = seq.failed();

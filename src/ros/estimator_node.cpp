@@ -26,16 +26,10 @@ EstimatorNode::EstimatorNode(ros::NodeHandle& nh, ros::NodeHandle& pnh, const st
              x0.pose.p_body_in_world.z(), x0.v_world.x(), x0.v_world.y(), x0.v_world.z());
   };
   ev.update = [this](const StreamUpdate& u, const Epoch& e) {
-    online_.push_back(pipeline::toStamped(u.t_s, u.state.pose));
-    update_ms_.push_back(u.time_ms);
     out_->update(u, e);
     publishStatus(u);
   };
   ev.imu = [this](const ImuSample& s) { out_->imu(s); };
-  ev.reset = [this](const std::string&) {
-    online_.clear();
-    update_ms_.clear();
-  };
   seq_ = std::make_unique<pipeline::InputSequencer>(cfg_.seq, [this] { return out_->make(); }, ev);
   status_pub_ = nh.advertise<diagnostic_msgs::DiagnosticArray>(cfg_.status_topic, 50);
   imu_sub_ = nh.subscribe(cfg_.imu_topic, uint32_t(cfg_.imu_queue_size), &EstimatorNode::onImu, this,
@@ -150,26 +144,18 @@ void EstimatorNode::checkHealth() {
 }
 
 pipeline::RunRecord EstimatorNode::record() const {
-  pipeline::RunRecord rec;
-  // A filter has no smoothing: its own estimates are both the final and the online trajectory.
-  for (const auto& s : seq_->trajectory()) rec.smoothed.push_back(pipeline::toStamped(s.t_s, s.pose));
-  rec.online = online_;
-  rec.groundtruth = seq_->groundTruth();
-  rec.update_ms = update_ms_;
-  rec.rejected = seq_->rejected();
+  // The sequencer's record (a filter has no smoothing: its own estimates are both trajectories) and the node's counts.
+  pipeline::RunRecord rec = seq_->record();
   for (const auto& kv : node_rejects_.counts()) rec.rejected["node_" + kv.first] += kv.second;
   rec.extra["imu_messages"] = double(imu_seq_.messages);
   rec.extra["toa_messages"] = double(toa_seq_.messages);
   rec.extra["imu_dropped"] = double(imu_seq_.gaps);
   rec.extra["toa_dropped"] = double(toa_seq_.gaps);
-  rec.extra["resets"] = double(seq_->resets());
-  rec.extra["ranges_late"] = double(seq_->lateRanges());
-  rec.extra["errors"] = double(seq_->errors() + callback_errors_);
+  rec.extra["errors"] += double(callback_errors_);
   rec.extra["failed"] = (seq_->failed() || callback_errors_ > 0) ? 1.0 : 0.0;
   rec.extra["exit_code"] = double(exit_code_);
   rec.extra["imu_callback_max_ms"] = imu_cb_max_ms_;
   rec.extra["imu_callback_mean_ms"] = imu_seq_.messages ? imu_cb_total_ms_ / double(imu_seq_.messages) : 0.0;
-  for (const auto& kv : seq_->estimator().diagnostics()) rec.extra[cfg_.estimator + "_" + kv.first] = kv.second;
   return rec;
 }
 
@@ -202,7 +188,7 @@ int EstimatorNode::finish() {
   }
   std::printf("%s: %zu updates; IMU %zu msgs (%zu dropped), TOA %zu msgs (%zu dropped), %zu rejected inputs, "
               "%zu resets, %zu errors%s\n",
-              name_.c_str(), online_.size(), imu_seq_.messages, imu_seq_.gaps, toa_seq_.messages, toa_seq_.gaps,
+              name_.c_str(), seq_->online().size(), imu_seq_.messages, imu_seq_.gaps, toa_seq_.messages, toa_seq_.gaps,
               seq_->rejectedTotal(), seq_->resets(), errors, seq_->failed() ? " (the estimator gave up)" : "");
   if (errors > 0) std::printf("%s: last error: %s\n", name_.c_str(), seq_->lastError().c_str());
   std::printf("%s: update time median %.3f ms, p95 %.3f ms, max %.3f ms; IMU callback max %.3f ms\n", name_.c_str(),

@@ -21,6 +21,7 @@
 #include "toa_imu_localization/common/reject_counter.h"
 #include "toa_imu_localization/common/stream_estimator.h"
 #include "toa_imu_localization/pipeline/ground_truth_buffer.h"
+#include "toa_imu_localization/pipeline/run_report.h"
 
 namespace til {
 namespace pipeline {
@@ -131,6 +132,13 @@ class InputSequencer {
   /// The newest estimate carried forward to the last IMU sample handed over.
   std::optional<NavState> propagated() const;
   const Trajectory& groundTruth() const { return gt_all_; }
+  /// The state right after each update, and the update times (since the last reset).
+  const Trajectory& online() const { return online_; }
+  const std::vector<double>& updateMs() const { return update_ms_; }
+  /// What a run leaves behind (run_report.h): the final and online trajectories, the ground truth received, the
+  /// update times, rejections, and under "run" errors, failed, resets, ranges_late and the estimator's diagnostics
+  /// as <name>_<key>.
+  RunRecord record() const;
   size_t errors() const { return errors_; }
   size_t resets() const { return resets_; }
   size_t imuHeld() const { return hold_.size(); }
@@ -160,6 +168,8 @@ class InputSequencer {
   std::deque<RangeMeasurement> toa_before_init_;
   double first_toa_t_ = -1.0, last_toa_t_ = -1e300, last_imu_t_ = -1e300;
   std::optional<NavState> last_good_;
+  Trajectory online_;
+  std::vector<double> update_ms_;
   std::vector<NavState> archived_;
   RejectCounter archived_faults_, own_;
   size_t errors_ = 0, resets_ = 0, late_before_ = 0;

@@ -71,8 +71,6 @@ class EstimatorNode {
   ros::WallTimer health_timer_;
   std::unique_ptr<TopicWatch> imu_watch_, toa_watch_, gt_watch_;
   RejectCounter node_rejects_;
-  Trajectory online_;
-  std::vector<double> update_ms_;
   SeqCounter imu_seq_, toa_seq_;
   double imu_cb_max_ms_ = 0.0, imu_cb_total_ms_ = 0.0;
   size_t callback_errors_ = 0;

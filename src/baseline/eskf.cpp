@@ -8,14 +8,33 @@ namespace baseline {
 // Error-state layout.
 enum : int { kP = 0, kV = 3, kTh = 6, kBa = 9, kBg = 12 };
 
-Eskf::Eskf(const EskfParams& p) : EpochFilterBase(p.input), p_(p) {
-  for (double s : {p.acc_noise_scale, p.gyro_noise_scale, p.acc_rw_scale, p.gyro_rw_scale, p.range_sigma_scale,
-                   p.init_pos_sigma_m, p.init_vel_sigma_mps, p.init_rot_sigma_rad, p.init_bias_gyro_sigma,
-                   p.init_bias_acc_sigma})
-    if (!(s > 0.0) || !std::isfinite(s)) throw std::invalid_argument("eskf: noise scales and initial sigmas must be positive");
+std::vector<std::string> EskfParams::validate() const {
+  std::vector<std::string> p = input.validate();
+  for (double v : {acc_noise_scale, gyro_noise_scale, acc_rw_scale, gyro_rw_scale, range_sigma_scale, init_pos_sigma_m,
+                   init_vel_sigma_mps, init_rot_sigma_rad, init_bias_gyro_sigma, init_bias_acc_sigma})
+    if (!(v > 0) || !std::isfinite(v)) {
+      p.push_back("eskf noise scales and initial sigmas must be positive and finite");
+      break;
+    }
+  if (!(gate_chi2 >= 0) || !std::isfinite(gate_chi2)) p.push_back("gate_chi2: must be >= 0");
+  if (!lever_arm_body_m.allFinite()) p.push_back("lever_arm_body_m must be finite");
+  return p;
 }
 
-void Eskf::start(const pipeline::NavState& x0) {
+ParamTable EskfParams::table() {
+  ParamTable t = input.table();
+  t.add("acc_noise_scale", &acc_noise_scale).add("gyro_noise_scale", &gyro_noise_scale);
+  t.add("acc_rw_scale", &acc_rw_scale).add("gyro_rw_scale", &gyro_rw_scale);
+  t.add("range_sigma_scale", &range_sigma_scale).add("gate_chi2", &gate_chi2);
+  t.add("init_pos_sigma_m", &init_pos_sigma_m).add("init_vel_sigma_mps", &init_vel_sigma_mps);
+  t.add("init_rot_sigma_rad", &init_rot_sigma_rad).add("init_bias_gyro_sigma", &init_bias_gyro_sigma);
+  t.add("init_bias_acc_sigma", &init_bias_acc_sigma).add("lever_arm_body_m", &lever_arm_body_m);
+  return t;
+}
+
+Eskf::Eskf(const EskfParams& p) : EpochFilterBase(p.input), p_(p) { throwIfInvalid("eskf parameters", p.validate()); }
+
+void Eskf::start(const NavState& x0) {
   t_ = x0.t_s;
   pos_ = x0.pose.p_body_in_world;
   vel_ = x0.v_world;
@@ -92,8 +111,8 @@ bool Eskf::updateRange(const Vec3& bs, double range_m, double sigma_m) {
   return true;
 }
 
-pipeline::NavState Eskf::state() const {
-  pipeline::NavState s;
+NavState Eskf::state() const {
+  NavState s;
   s.t_s = t_;
   s.pose = Pose3{R_, pos_};
   s.v_world = vel_;
@@ -101,7 +120,7 @@ pipeline::NavState Eskf::state() const {
   return s;
 }
 
-std::optional<pipeline::NavState> Eskf::step(double t, const std::vector<ImuPiece>& imu,
+std::optional<NavState> Eskf::advance(double t, const std::vector<ImuPiece>& imu,
                                              const std::vector<RangeMeasurement>& ranges, std::string* status) {
   for (const auto& s : imu) propagate(s.gyro, s.acc, s.dt_s);
   t_ = t;
@@ -124,6 +143,15 @@ std::optional<pipeline::NavState> Eskf::step(double t, const std::vector<ImuPiec
 std::map<std::string, double> Eskf::diagnostics() const {
   return {{"range_updates", double(updates_)}, {"ranges_gated", double(gated_)},
           {"ranges_at_start_unused", double(ranges_at_start_)}};
+}
+
+MatX Eskf::poseCovariance() const {
+  MatX c(6, 6);
+  c.block<3, 3>(0, 0) = P_.block<3, 3>(6, 6);
+  c.block<3, 3>(0, 3) = P_.block<3, 3>(6, 0);
+  c.block<3, 3>(3, 0) = P_.block<3, 3>(0, 6);
+  c.block<3, 3>(3, 3) = P_.block<3, 3>(0, 0);
+  return c;
 }
 
 }  // namespace baseline

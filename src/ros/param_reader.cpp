@@ -25,6 +25,33 @@ bool asDouble(XmlRpc::XmlRpcValue& v, double* d) {
 }
 }  // namespace
 
+void ParamReader::read(const ParamTable& t) {
+  for (const auto& kv : t.fields()) {
+    const std::string& key = kv.first;
+    std::visit(
+        [&](auto&& f) {
+          using F = std::decay_t<decltype(f)>;
+          if constexpr (std::is_same_v<F, Vec3*>) {
+            std::vector<double> x{f->x(), f->y(), f->z()};
+            getFixed(key, &x, 3);
+            *f = Vec3(x[0], x[1], x[2]);
+          } else if constexpr (std::is_same_v<F, std::uint64_t*>) {
+            int v = int(*f);
+            get(key, &v);
+            if (v < 0) problem(key + ": must be >= 0");
+            else *f = std::uint64_t(v);
+          } else if constexpr (std::is_same_v<F, ParamTable::Number>) {
+            double v = f.get();
+            get(key, &v);
+            f.set(v);
+          } else {
+            get(key, f);
+          }
+        },
+        kv.second);
+  }
+}
+
 bool ParamReader::fetch(const std::string& key, XmlRpc::XmlRpcValue* v) {
   asked_.insert(key);
   if (!nh_.hasParam(key)) return false;
@@ -40,57 +67,54 @@ void ParamReader::get(const std::string& key, double* out) {
   *out = d;
 }
 
+// A scalar of exactly one XmlRpc type (int, bool, string): anything else is a problem naming what was given.
+template <class T>
+static bool typed(ParamReader& r, XmlRpc::XmlRpcValue& v, XmlRpc::XmlRpcValue::Type want, const std::string& key,
+                  const char* expected, T* out) {
+  if (v.getType() != want) return r.problem(key + ": expected " + expected + ", got a " + typeName(v.getType())), false;
+  *out = static_cast<T>(v);
+  return true;
+}
+
 void ParamReader::get(const std::string& key, int* out) {
   XmlRpc::XmlRpcValue v;
-  if (!fetch(key, &v)) return;
-  if (v.getType() != XmlRpc::XmlRpcValue::TypeInt)
-    return problem(key + ": expected an integer, got a " + typeName(v.getType()));
-  *out = int(v);
+  if (fetch(key, &v)) typed(*this, v, XmlRpc::XmlRpcValue::TypeInt, key, "an integer", out);
 }
 
 void ParamReader::get(const std::string& key, bool* out) {
   XmlRpc::XmlRpcValue v;
-  if (!fetch(key, &v)) return;
-  if (v.getType() != XmlRpc::XmlRpcValue::TypeBoolean)
-    return problem(key + ": expected true/false, got a " + typeName(v.getType()));
-  *out = bool(v);
+  if (fetch(key, &v)) typed(*this, v, XmlRpc::XmlRpcValue::TypeBoolean, key, "true/false", out);
 }
 
 void ParamReader::get(const std::string& key, std::string* out) {
   XmlRpc::XmlRpcValue v;
-  if (!fetch(key, &v)) return;
-  if (v.getType() != XmlRpc::XmlRpcValue::TypeString)
-    return problem(key + ": expected a string, got a " + typeName(v.getType()));
-  *out = std::string(v);
+  if (fetch(key, &v)) typed(*this, v, XmlRpc::XmlRpcValue::TypeString, key, "a string", out);
+}
+
+// A list whose every element converts (convert(element, &value) false: the element's problem).
+template <class T, class Convert>
+static void list(ParamReader& r, XmlRpc::XmlRpcValue& v, const std::string& key, const char* what, const char* each,
+                 Convert convert, std::vector<T>* out) {
+  if (v.getType() != XmlRpc::XmlRpcValue::TypeArray)
+    return r.problem(key + ": expected a list of " + what + ", got a " + typeName(v.getType()));
+  std::vector<T> x(size_t(v.size()));
+  for (int i = 0; i < v.size(); ++i)
+    if (!convert(v[i], &x[size_t(i)])) return r.problem(key + ": element " + std::to_string(i) + " is not " + each);
+  *out = x;
 }
 
 void ParamReader::get(const std::string& key, std::vector<double>* out) {
   XmlRpc::XmlRpcValue v;
   if (!fetch(key, &v)) return;
-  if (v.getType() != XmlRpc::XmlRpcValue::TypeArray)
-    return problem(key + ": expected a list of numbers, got a " + typeName(v.getType()));
-  std::vector<double> r;
-  for (int i = 0; i < v.size(); ++i) {
-    double d;
-    if (!asDouble(v[i], &d) || !std::isfinite(d))
-      return problem(key + ": element " + std::to_string(i) + " is not a finite number");
-    r.push_back(d);
-  }
-  *out = r;
+  list(*this, v, key, "numbers", "a finite number", [](XmlRpc::XmlRpcValue& e, double* d) { return asDouble(e, d) && std::isfinite(*d); }, out);
 }
 
 void ParamReader::get(const std::string& key, std::vector<int>* out) {
   XmlRpc::XmlRpcValue v;
   if (!fetch(key, &v)) return;
-  if (v.getType() != XmlRpc::XmlRpcValue::TypeArray)
-    return problem(key + ": expected a list of integers, got a " + typeName(v.getType()));
-  std::vector<int> r;
-  for (int i = 0; i < v.size(); ++i) {
-    if (v[i].getType() != XmlRpc::XmlRpcValue::TypeInt)
-      return problem(key + ": element " + std::to_string(i) + " is not an integer");
-    r.push_back(int(v[i]));
-  }
-  *out = r;
+  list(*this, v, key, "integers", "an integer", [](XmlRpc::XmlRpcValue& e, int* i) {
+    return e.getType() == XmlRpc::XmlRpcValue::TypeInt && (*i = int(e), true);
+  }, out);
 }
 
 void ParamReader::getFixed(const std::string& key, std::vector<double>* out, size_t n) {

@@ -32,6 +32,8 @@ struct EskfParams {
   double init_pos_sigma_m = 0.01, init_vel_sigma_mps = 0.01, init_rot_sigma_rad = 0.01;
   double init_bias_gyro_sigma = 0.1, init_bias_acc_sigma = 0.1;
   Vec3 lever_arm_body_m = Vec3::Zero();
+  std::vector<std::string> validate() const;
+  ParamTable table();
 };
 
 class Eskf : public EpochFilterBase {
@@ -41,7 +43,11 @@ class Eskf : public EpochFilterBase {
   std::string name() const override { return "eskf"; }
   std::map<std::string, double> diagnostics() const override;
   const Mat15& covariance() const { return P_; }
-  pipeline::NavState state() const;
+  NavState state() const;
+  /// Blocks of the error-state covariance (error state dp, dv, dtheta_body, dba, dbg): pose as 6x6 in
+  /// [dtheta_body, dp_world], velocity 3x3.
+  MatX poseCovariance() const override;
+  Mat3 velocityCovariance() const override { return P_.block<3, 3>(3, 3); }
 
   /// Propagate over one IMU sample held for dt (public for tests).
   void propagate(const Vec3& gyro, const Vec3& acc, double dt);
@@ -49,8 +55,8 @@ class Eskf : public EpochFilterBase {
   bool updateRange(const Vec3& bs, double range_m, double sigma_m);
 
  protected:
-  void start(const pipeline::NavState& x0) override;
-  std::optional<pipeline::NavState> step(double t, const std::vector<ImuPiece>& imu,
+  void start(const NavState& x0) override;
+  std::optional<NavState> advance(double t, const std::vector<ImuPiece>& imu,
                                          const std::vector<RangeMeasurement>& ranges, std::string* status) override;
 
  private:

@@ -21,6 +21,8 @@ struct MultilaterationParams {
   double max_condition = 1e3;      ///< reject a fix whose normal matrix J^T W J is worse conditioned than this
   double max_chi2_per_dof = 0.0;   ///< reject a fix whose weighted residual sum / (n - 3) exceeds this (0: no test)
   double max_step_m = 5.0;         ///< clamp of one Gauss-Newton step [m] (keeps far initial guesses stable)
+  std::vector<std::string> validate() const;
+  ParamTable table();
 };
 
 struct MultilaterationFix {
@@ -48,8 +50,8 @@ class MultilaterationEstimator : public EpochFilterBase {
   std::map<std::string, double> diagnostics() const override;
 
  protected:
-  void start(const pipeline::NavState& x0) override;
-  std::optional<pipeline::NavState> step(double t, const std::vector<ImuPiece>& imu,
+  void start(const NavState& x0) override;
+  std::optional<NavState> advance(double t, const std::vector<ImuPiece>& imu,
                                          const std::vector<RangeMeasurement>& ranges, std::string* status) override;
 
  private:

@@ -77,6 +77,7 @@ publish_tf: true               # broadcast map -> base_frame at every epoch [boo
 odometry_topic: pf/odometry   # nav_msgs/Odometry per epoch (10 Hz), pose covariance = weighted particle spread [-] [pf/odometry]
 status_topic: pf/status       # diagnostic_msgs/DiagnosticArray per epoch: update ms, rejected inputs, drops [-] [pf/status]
 reset_on_time_jump_s: 1.0      # a stamp this far back (bag --loop) resets the filter [s] [1.0]
+max_imu_bridge_s: 10.0         # an IMU gap longer than this restarts the run (initialised as at the start) instead of being bridged [s] [10.0]
 missing_topic_warn_s: 5.0      # warn when a topic is silent this long (wall time) [s] [5.0]
 exit_when_idle_s: 0.0          # > 0: write the outputs and shut down after this much wall time without IMU [s] [0]
 output_dir: ""                 # at shutdown: online_tum.txt (= smoothed_tum.txt), groundtruth_tum.txt, metrics.json, timing.json; "": none [path] [""]

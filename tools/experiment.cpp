@@ -47,6 +47,7 @@ Writes DIR/results.json, DIR/results.csv, DIR/errors.csv, DIR/trajectories/*.csv
   --modes paper,refined  TOA detection modes [paper,refined]
   --duration S         use the first S seconds of the flight [all]
   --scenario-dir DIR   folder of the scenario YAML files [config/scenarios]
+  --gate SIGMAS        innovation gate on the ranges [0: none, as the paper; the estimator's default is 4]
   --robust-kernel K    none | huber | cauchy on the range factors, threshold in sigmas via --robust-threshold
                        [none, as the paper; 3]
   --threads N          worker threads [2]
@@ -89,6 +90,7 @@ struct Args {
   double duration = 0.0;
   std::string robust_kernel = "none";
   double robust_threshold = 3.0;
+  double gate_sigmas = 0.0;
   std::string timing_run = "mmmagic_indoor_los/paper/5";
   bool quick = false, quiet = false;
 };
@@ -136,6 +138,9 @@ Args parse(int argc, char** argv) {
       a.robust_kernel = val();
       if (a.robust_kernel != "none" && a.robust_kernel != "huber" && a.robust_kernel != "cauchy")
         usageError("--robust-kernel must be none, huber or cauchy, got '" + a.robust_kernel + "'");
+    } else if (f == "--gate") {
+      a.gate_sigmas = std::stod(val());
+      if (!(a.gate_sigmas >= 0.0)) usageError("--gate must be >= 0");
     } else if (f == "--robust-threshold") {
       const std::string v = val();
       char* end = nullptr;
@@ -209,6 +214,7 @@ int main(int argc, char** argv) {
     opt.duration_s = a.duration;
     opt.robust_kernel = a.robust_kernel;
     opt.robust_threshold = a.robust_threshold;
+    opt.gate_sigmas = a.gate_sigmas;
     opt.serialize_radio = kSerializeRadio;
 
     const double flight_s = data.groundtruth.back().t_s - data.groundtruth.front().t_s;

@@ -8,6 +8,7 @@
 #include "toa_imu_localization/backend/prior_factors.h"
 #include "toa_imu_localization/backend/range_factor.h"
 #include "toa_imu_localization/baseline/epoch_filter.h"
+#include "toa_imu_localization/common/so3.h"
 
 namespace til {
 namespace pipeline {
@@ -28,6 +29,11 @@ std::vector<std::string> EstimatorParams::validate() const {
   positive(prior_bias_acc_sigma, "prior_bias_acc_sigma");
   positive(bs_prior_sigma_m, "bs_prior_sigma_m");
   positive(range_robust_threshold, "range_robust_threshold");
+  positive(imu_gap_gyro_noise_density, "imu_gap_gyro_noise_density");
+  if (!(range_gate_sigmas >= 0.0) || !std::isfinite(range_gate_sigmas))
+    p.push_back("range_gate_sigmas must be >= 0 and finite (0: no gate)");
+  if (range_gate_reopen_epochs < 1) p.push_back("range_gate_reopen_epochs must be >= 1");
+  positive(imu_gap_acc_noise_density, "imu_gap_acc_noise_density");
   try {
     RobustKernel::fromString(range_robust_kernel, range_robust_threshold);
   } catch (const std::exception& e) {
@@ -48,11 +54,24 @@ ParamTable EstimatorParams::table() {
   t.add("range_sigma_floor_m", &range_sigma_floor_m).add("max_range_m", &max_range_m);
   t.add("max_imu_gap_s", &max_imu_gap_s).add("range_robust_kernel", &range_robust_kernel);
   t.add("range_robust_threshold", &range_robust_threshold).add("lever_arm_body_m", &lever_arm_body_m);
+  t.add("imu_gap_gyro_noise_density", &imu_gap_gyro_noise_density);
+  t.add("range_gate_sigmas", &range_gate_sigmas).add("range_gate_reopen_epochs", &range_gate_reopen_epochs);
+  t.add("imu_gap_acc_noise_density", &imu_gap_acc_noise_density);
+  t.add("relinearize_max_depth", &smoother.relinearize_max_depth);
+  t.add("relinearize_deep_factor", &smoother.relinearize_deep_factor);
+  t.add("backsubstitute_max_groups", &smoother.backsubstitute_max_groups);
   return t;
 }
 
 EpochGridParams EstimatorParams::grid() const {
   return {node_rate_hz, range_time_tolerance_s, range_sigma_floor_m, max_range_m, max_imu_gap_s, base_stations};
+}
+
+void Estimator::integratePiece(const ImuPiece& p, Preintegration* pim) const {
+  if (p.gap)
+    pim->integrate(p.gyro, p.acc, p.dt_s, params_.imu_gap_gyro_noise_density, params_.imu_gap_acc_noise_density);
+  else
+    pim->integrate(p.gyro, p.acc, p.dt_s);
 }
 
 Estimator::Estimator(const EstimatorParams& params) : params_(params), smoother_(params.smoother) {
@@ -94,6 +113,47 @@ FactorPtr Estimator::rangeFactor(size_t node, const RangeMeasurement& r) {
   return f;
 }
 
+std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement>& ranges, const Pose3& Tk,
+                                              const Preintegration& pim, size_t k) {
+  if (!(params_.range_gate_sigmas > 0.0) || ranges.empty() || k == 0) return ranges;
+  // Predicted position covariance of node k: node k-1's marginal position and velocity covariances carried over
+  // the interval (p_k = p_{k-1} + v_{k-1} T + R_{k-1} dp), plus the preintegrated position noise rotated into the
+  // world frame, plus the attitude uncertainty moving the antenna (lever arm). Cross-covariances are left out: a
+  // gate needs the scale of the prediction's uncertainty, not its exact shape.
+  const MatX Px = smoother_.marginalCovariance(X(k - 1));  // tangent [dtheta_body, dp_world]
+  const MatX Pv = smoother_.marginalCovariance(V(k - 1));
+  const double T = pim.deltaT();
+  const Mat3& R = newest_.pose.R_world_body;
+  Mat3 P = Px.block<3, 3>(3, 3) + T * T * Pv.block<3, 3>(0, 0) + R * pim.covariance().block<3, 3>(6, 6) * R.transpose();
+  const Mat3 Jl = -Tk.R_world_body * so3::hat(params_.lever_arm_body_m);
+  P += Jl * Px.block<3, 3>(0, 0) * Jl.transpose();
+  const Vec3 p_ant = Tk.p_body_in_world + Tk.R_world_body * params_.lever_arm_body_m;
+  std::map<int, Vec3> bs;
+  for (const auto& b : params_.base_stations) bs[b.id] = b.p_in_world;
+  std::vector<RangeMeasurement> out;
+  for (const auto& r : ranges) {
+    const Vec3 d = p_ant - bs.at(r.bs_id);
+    const double dist = d.norm();
+    const Vec3 u = dist > 0.0 ? Vec3(d / dist) : Vec3::UnitX();
+    const double sigma = std::max(r.sigma_m, params_.range_sigma_floor_m);
+    const double S = u.dot(P * u) + sigma * sigma;
+    const double nu = r.range_m - dist;
+    if (nu * nu <= params_.range_gate_sigmas * params_.range_gate_sigmas * S) out.push_back(r);
+  }
+  if (!out.empty()) {
+    gate_closed_run_ = 0;
+    gated_ += ranges.size() - out.size();
+    return out;
+  }
+  if (++gate_closed_run_ < size_t(params_.range_gate_reopen_epochs)) {
+    gated_ += ranges.size();
+    return out;
+  }
+  gate_closed_run_ = 0;
+  ++gate_reopened_;
+  return ranges;
+}
+
 NodeUpdate Estimator::addEpoch(const Epoch& e) {
   if (!initialized_) throw std::logic_error("Estimator::addEpoch before initialize");
   const size_t k = node_times_.size();
@@ -101,7 +161,7 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   const auto t_start = std::chrono::steady_clock::now();
   Preintegration pim(params_.imu);
   pim.reset(newest_.bias);
-  for (const auto& p : e.imu) pim.integrate(p.gyro, p.acc, p.dt_s);
+  for (const auto& p : e.imu) integratePiece(p, &pim);
   if (record_) intervals_.push_back(e.imu);
   node_times_.push_back(e.t_s);
   Pose3 Tk;
@@ -118,7 +178,7 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   fs.push_back(std::make_shared<ImuFactor>(X(k - 1), V(k - 1), B(k - 1), X(k), V(k), pim));
   fs.push_back(std::make_shared<BiasRandomWalkFactor>(B(k - 1), B(k), params_.imu.gyro_random_walk,
                                                       params_.imu.acc_random_walk, pim.deltaT()));
-  for (const auto& r : e.ranges) fs.push_back(rangeFactor(k, r));
+  for (const auto& r : gate(e.ranges, Tk, pim, k)) fs.push_back(rangeFactor(k, r));
 
   NodeUpdate u;
   u.node = k;
@@ -157,7 +217,7 @@ std::optional<NavState> Estimator::propagated(const std::vector<ImuPiece>& since
   Preintegration pim(params_.imu);
   pim.reset(newest_.bias);
   for (const auto& p : since_newest) {
-    pim.integrate(p.gyro, p.acc, p.dt_s);
+    integratePiece(p, &pim);
     s.t_s += p.dt_s;
   }
   pim.predict(newest_.pose, newest_.v_world, newest_.bias, &s.pose, &s.v_world);

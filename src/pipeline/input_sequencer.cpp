@@ -51,11 +51,12 @@ std::vector<Epoch> EpochSequencer::addImu(const ImuSample& s) {
     if (started_) cursor_ = std::max(cursor_, s.t_s);
     return out;
   }
-  if (s.t_s - last_imu_->t_s > g_.max_imu_gap_s)
+  const bool gap = s.t_s - last_imu_->t_s > g_.max_imu_gap_s;
+  if (gap)
     reject("imu_gap", "IMU gap of " + std::to_string(s.t_s - last_imu_->t_s) + " s before t=" + std::to_string(s.t_s) +
-                          " (bridged by holding the last sample)");
+                          " (bridged by the last sample, with the gap's noise densities)");
   auto piece = [&](double a, double b) {
-    if (b > a) pieces_.push_back({b - a, last_imu_->gyro_radps, last_imu_->acc_mps2});
+    if (b > a) pieces_.push_back({b - a, last_imu_->gyro_radps, last_imu_->acc_mps2, gap});
   };
   for (;;) {
     const double t_next = epochTime(next_);
@@ -129,6 +130,7 @@ std::vector<std::string> SequencerParams::validate(bool have_ground_truth) const
   if (!(toa_rate_hz > 0) || !std::isfinite(toa_rate_hz)) p.push_back("toa_rate_hz: must be > 0");
   if (!(toa_wait_s >= 0) || !std::isfinite(toa_wait_s)) p.push_back("toa_wait_s: must be >= 0");
   if (!(reset_on_time_jump_s > 0)) p.push_back("reset_on_time_jump_s: must be > 0");
+  if (!(max_imu_bridge_s > 0) || !std::isfinite(max_imu_bridge_s)) p.push_back("max_imu_bridge_s: must be > 0 and finite");
   if (max_recoveries < 0) p.push_back("max_recoveries: must be >= 0");
   return p;
 }
@@ -140,6 +142,7 @@ ParamTable SequencerParams::table() {
   t.add("initial_acc_bias_mps2", &init.acc_bias_mps2).add("static_window_s", &init.static_window_s);
   t.add("toa_rate_hz", &toa_rate_hz).add("toa_wait_s", &toa_wait_s).add("reset_on_time_jump_s", &reset_on_time_jump_s);
   t.add("max_recoveries", &max_recoveries).add("test_fail_at_epoch", &fail_at_epoch);
+  t.add("max_imu_bridge_s", &max_imu_bridge_s);
   return t;
 }
 
@@ -169,9 +172,24 @@ void InputSequencer::warn(const std::string& reason, const std::string& what) {
   if (own_.add(reason) && ev_.warn) ev_.warn(what + " (" + reason + ", " + std::to_string(own_.count(reason)) + " so far)");
 }
 
-void InputSequencer::reset(const std::string& why) {
-  if (!make_) throw std::runtime_error(why + ": cannot restart (no estimator factory)");
+void InputSequencer::reset(const std::string& why, bool keep) {
+  if (!make_) {
+    // Nothing to restart with (an offline run over one estimator): the run ends here, keeping what it computed.
+    if (ev_.warn) ev_.warn(why + ": no estimator to restart with, the run ends here");
+    if (!failed_) {
+      for (const auto& s : est_->trajectory()) archived_.push_back(s);
+      failed_ = true;
+    }
+    ++errors_;
+    last_error_ = why;
+    return;
+  }
   if (ev_.warn) ev_.warn(why + ": restarting the estimator");
+  if (keep && est_->initialized()) {
+    // The restarted estimator's first state is a new start: the archive keeps every state of the run so far.
+    for (const auto& s : est_->trajectory()) archived_.push_back(s);
+    skip_restart_point_ = false;  // the new start is an estimate of its own
+  }
   est_ = fresh();
   late_before_ += grid_->lateRanges();
   grid_ = std::make_unique<EpochSequencer>(est_->gridParams());
@@ -183,9 +201,11 @@ void InputSequencer::reset(const std::string& why) {
   last_toa_t_ = last_imu_t_ = -1e300;
   last_good_.reset();
   last_released_.reset();
-  archived_.clear();
-  online_.clear();
-  update_ms_.clear();
+  if (!keep) {
+    archived_.clear();
+    online_.clear();
+    update_ms_.clear();
+  }
   ++resets_;
   if (ev_.reset) ev_.reset(why);
 }
@@ -205,6 +225,12 @@ void InputSequencer::addImu(const ImuSample& s) {
   if (failed_) return;
   if (std::isfinite(s.t_s) && s.t_s < last_imu_t_ - p_.reset_on_time_jump_s)
     reset("IMU time jumped back by " + std::to_string(last_imu_t_ - s.t_s) + " s (bag restarted?)");
+  if (failed_) return;
+  // A gap too long to bridge by dead reckoning (one node per period across it, all but unconstrained): the run
+  // starts again there, initialised as at the start.
+  if (std::isfinite(s.t_s) && last_imu_t_ > -1e300 && s.t_s > last_imu_t_ + p_.max_imu_bridge_s)
+    reset("IMU time jumped forward by " + std::to_string(s.t_s - last_imu_t_) + " s (over max_imu_bridge_s)", true);
+  if (failed_) return;
   if (std::isfinite(s.t_s) && s.t_s > last_imu_t_) last_imu_t_ = s.t_s;
   hold_.push_back(s);
   if (!est_->initialized()) {
@@ -355,6 +381,7 @@ void InputSequencer::recover(const Epoch& e, const std::string& what) {
   }
   for (const auto& kv : est_->faults().counts())
     for (size_t i = 0; i < kv.second; ++i) archived_faults_.add(kv.first);
+  skip_restart_point_ = true;
   if (!can) {
     failed_ = true;
     return;
@@ -389,9 +416,9 @@ void InputSequencer::finish() {
 std::vector<NavState> InputSequencer::trajectory() const {
   std::vector<NavState> out = archived_;
   if (failed_) return out;
-  // The restarted estimator's first state is the restart point, not an estimate: skip it when a run was archived.
+  // After a recovery the restarted estimator's first state is the restart point, not an estimate: skipped.
   const auto cur = est_->trajectory();
-  for (size_t i = (archived_.empty() ? 0 : 1); i < cur.size(); ++i) out.push_back(cur[i]);
+  for (size_t i = (skip_restart_point_ && !archived_.empty() ? 1 : 0); i < cur.size(); ++i) out.push_back(cur[i]);
   return out;
 }
 

@@ -52,6 +52,7 @@ SweepRun runSweepJob(const SweepJob& j, const Dataset& data, const SweepOptions&
     o.stations = loadStations(opt.bs_file, j.num_bs);
     o.duration_s = opt.duration_s;
     o.estimator.range_robust_kernel = opt.robust_kernel;
+    o.estimator.range_gate_sigmas = opt.gate_sigmas;
     o.estimator.range_robust_threshold = opt.robust_threshold;
     size_t warnings = 0;
     const auto res = runOffline(data, o, source, [&warnings](const std::string&) { ++warnings; });

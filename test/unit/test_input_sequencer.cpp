@@ -164,3 +164,123 @@ TEST(InputSequencer, AFailingConsumerIsNotAnEstimatorFailure) {
   EXPECT_THROW(feedAsBag(d, ranges, seq), std::runtime_error);
   EXPECT_EQ(seq.errors(), 0u);
 }
+
+TEST(EpochSequencer, PiecesHeldAcrossAGapAreMarkedAsSuch) {
+  // 200 Hz samples with a 0.5 s hole after t = 1 s: the pieces that bridge the hole (and only those) are marked, so
+  // that the estimators integrate them with the gap's noise densities; the gap is counted once.
+  EpochGridParams g;
+  g.base_stations = til::testing::paperPositions(5);
+  EpochSequencer seq(g);
+  seq.start(0.0);
+  std::vector<Epoch> epochs;
+  for (int i = 0; i <= 600; ++i) {
+    const double t = i * 0.005;
+    if (t > 1.0 + 1e-9 && t < 1.5 - 1e-9) continue;
+    ImuSample s;
+    s.t_s = t;
+    s.acc_mps2 = Vec3(0, 0, kGravity);
+    for (auto& e : seq.addImu(s)) epochs.push_back(e);
+  }
+  EXPECT_EQ(seq.rejected().count("imu_gap"), 1u);
+  double gap_time = 0.0, normal_time = 0.0;
+  for (const auto& e : epochs)
+    for (const auto& p : e.imu) (p.gap ? gap_time : normal_time) += p.dt_s;
+  EXPECT_NEAR(gap_time, 0.5, 1e-9);
+  EXPECT_NEAR(gap_time + normal_time, epochs.back().t_s, 1e-9);
+}
+
+TEST(InputSequencer, AJumpForwardBeyondTheBridgeRestartsInsteadOfBridging) {
+  // The IMU clock jumps 1000 s ahead (a bag skipped, a clock reset): bridging it would create 10,000 nodes of dead
+  // reckoning. The run restarts there instead, initialised from the ground truth as at the start.
+  OfflineOptions opt;
+  opt.stations = til::testing::paperStations(5);
+  const Dataset& d = flight10().dataset;
+  SequencerParams sp;
+  size_t resets = 0;
+  SequencerEvents ev;
+  ev.reset = [&](const std::string&) { ++resets; };
+  auto make = [&] { return std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", opt)); };
+  InputSequencer seq(sp, make, ev);
+  const auto ranges = rangesFor(d, opt, gaussianRangeSource(0.18, 1), opt.stations);
+  auto feed = [&](double shift, double from, double to) {
+    size_t gi = 0, ri = 0;
+    for (const auto& s0 : d.imu) {
+      if (s0.t_s < from || s0.t_s > to) continue;
+      ImuSample s = s0;
+      s.t_s += shift;
+      while (gi < d.groundtruth.size() && d.groundtruth[gi].t_s <= s0.t_s) {
+        StampedPose p = d.groundtruth[gi++];
+        p.t_s += shift;
+        if (p.t_s >= from + shift) seq.addGroundTruth(p);
+      }
+      while (ri < ranges.size() && ranges[ri].t_s <= s0.t_s) {
+        RangeMeasurement r = ranges[ri++];
+        r.t_s += shift;
+        if (r.t_s >= from + shift) seq.addRanges(r.t_s, {r});
+      }
+      seq.addImu(s);
+    }
+  };
+  const double t0 = d.groundtruth.front().t_s;
+  feed(0.0, t0, t0 + 5.0);
+  feed(1000.0, t0 + 5.0, t0 + 10.0);
+  seq.finish();
+  EXPECT_EQ(resets, 1u);
+  EXPECT_EQ(seq.resets(), 1u);
+  // Two runs of about 5 s each at 10 Hz, both kept: nowhere near the 10,000 nodes a bridge would have made.
+  const auto traj = seq.trajectory();
+  EXPECT_LT(traj.size(), 110u);
+  EXPECT_GT(traj.size(), 90u);
+  EXPECT_LT(traj.front().t_s, t0 + 1.0);
+  EXPECT_GT(traj.back().t_s, t0 + 1009.0);
+  for (size_t i = 1; i < traj.size(); ++i) EXPECT_GT(traj[i].t_s, traj[i - 1].t_s);
+  // Without a factory (one estimator, as the offline runners drive it) the run ends at the jump, keeping the first
+  // part and counting an error, instead of throwing.
+  InputSequencer one(sp, std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", opt)), {}, {});
+  ImuSample s = d.imu.front();
+  StampedPose p = d.groundtruth.front();
+  one.addGroundTruth(p);
+  one.addRanges(p.t_s, {});
+  one.addImu(s);
+  s.t_s += 0.005;
+  one.addImu(s);
+  s.t_s += 100.0;
+  EXPECT_NO_THROW(one.addImu(s));
+  EXPECT_TRUE(one.failed());
+  EXPECT_EQ(one.errors(), 1u);
+}
+
+TEST(Estimator, TheInnovationGateLeavesOutGrossOutliers) {
+  // 10 s synthetic flight, 5 BSs, sigma 0.18 m; every 5th range of BS 3 is 10 m long. With the 4-sigma gate (and
+  // no robust kernel) those ranges are left out (counted) and the estimate is as good as without them; without the
+  // gate they pull it away.
+  OfflineOptions opt;
+  opt.stations = til::testing::paperStations(5);
+  const Dataset& d = flight10().dataset;
+  const RangeSource base = gaussianRangeSource(0.18, 1);
+  size_t planted = 0;
+  const RangeSource bad = [&](const Trajectory& gt, const std::vector<double>& ep, const std::vector<StationConfig>& s) {
+    auto rs = base(gt, ep, s);
+    size_t n = 0;
+    planted = 0;  // per run
+    for (auto& r : rs)
+      if (r.bs_id == 3 && n++ % 5 == 4) r.range_m += 10.0, ++planted;
+    return rs;
+  };
+  auto ate = [&](const OfflineResult& r) { return eval::positionErrors(eval::associate(r.smoothed, d.groundtruth)).ate_rmse_m; };
+  opt.estimator.range_robust_kernel = "none";  // the gate alone
+  const OfflineResult clean = runOffline(d, opt, base);
+  OfflineOptions gated = opt;
+  gated.estimator.range_gate_sigmas = 4.0;
+  size_t left_out = 0;
+  const OfflineResult g = runOffline(d, gated, bad, {}, [&](const Estimator& e) { left_out = e.rangesGated(); });
+  opt.estimator.range_gate_sigmas = 0.0;
+  const OfflineResult u = runOffline(d, opt, bad);
+  ASSERT_GT(planted, 5u);
+  // Every planted range is gated (10 m is over 50 sigma); a clean range is gated with probability 6e-5 at 4 sigma,
+  // so over ~500 ranges at most a few are.
+  EXPECT_GE(left_out, planted);
+  EXPECT_LE(left_out, planted + 3);
+  EXPECT_LT(ate(g), 1.1 * ate(clean));
+  EXPECT_GT(ate(u), 2.0 * ate(clean));
+}

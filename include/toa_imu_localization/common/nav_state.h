@@ -19,6 +19,7 @@ struct NavState {
 struct ImuPiece {
   double dt_s = 0.0;
   Vec3 gyro = Vec3::Zero(), acc = Vec3::Zero();
+  bool gap = false;  ///< held across an IMU gap (longer than max_imu_gap_s): what happened meanwhile is unknown
 };
 
 }  // namespace til

@@ -41,8 +41,21 @@ struct EstimatorParams {
   double range_sigma_floor_m = 0.01;    ///< ranges with a smaller (or missing) sigma get this one [m]
   double max_range_m = 1000.0;          ///< ranges beyond this are rejected as implausible [m]
   double max_imu_gap_s = 0.1;           ///< an IMU gap longer than this is counted (and bridged) [s]
-  std::string range_robust_kernel = "none";  ///< none | huber | cauchy
+  /// Over an IMU gap the held sample is integrated with these densities (the unknown motion meanwhile), so that
+  /// the IMU factor's covariance grows with the gap instead of claiming the sensor's accuracy.
+  double imu_gap_gyro_noise_density = 0.5;  ///< [rad/s/sqrt(Hz)]
+  double imu_gap_acc_noise_density = 1.0;   ///< [m/s^2/sqrt(Hz)]
+  /// Outlier protection, on by default: a Huber kernel at 3 sigma and a 4-sigma innovation gate. On V1_01 (Gaussian,
+  /// mmMAGIC, Industrial and 3GPP TOA) the pair leaves clean runs within 0.3 % of no protection or better, and
+  /// with 20 % of ranges 2-20 m long keeps the ATE within 1.05x of the clean run (README, "Outlier protection").
+  std::string range_robust_kernel = "huber";  ///< none | huber | cauchy
   double range_robust_threshold = 3.0;  ///< kernel threshold in sigmas
+  /// Innovation gate: a range whose residual against the IMU prediction of its node exceeds this many standard
+  /// deviations of the predicted range (the newest node's marginal covariance, carried over the interval, plus the
+  /// range's own sigma) is not used (0: no gate). If every range of gate_reopen_epochs epochs in a row is gated,
+  /// the next epoch's ranges are taken as they are, so that a wrong estimate cannot lock them out.
+  double range_gate_sigmas = 4.0;
+  int range_gate_reopen_epochs = 10;
   Vec3 lever_arm_body_m = Vec3::Zero(); ///< body-to-antenna offset [m]
   std::vector<BaseStation> base_stations;  ///< the deployment's positions (positionsOf(loadStations(file))); required
   /// Every problem found (empty when valid).
@@ -95,10 +108,17 @@ class Estimator {
   /// IMU intervals integrated between node i and i+1 (kept only when recordIntervals(true)).
   void recordIntervals(bool on) { record_ = on; }
   const std::vector<std::vector<ImuPiece>>& intervals() const { return intervals_; }
+  /// Ranges left out by the innovation gate, and epochs where the gate was opened after a lock-out.
+  size_t rangesGated() const { return gated_; }
+  size_t gateReopened() const { return gate_reopened_; }
   /// Ranges attached, as (node index, measurement).
   const std::vector<std::pair<size_t, RangeMeasurement>>& attachedRanges() const { return attached_; }
 
  private:
+  void integratePiece(const ImuPiece& p, backend::Preintegration* pim) const;
+  /// The ranges of node k that pass the innovation gate (all of them without a gate).
+  std::vector<RangeMeasurement> gate(const std::vector<RangeMeasurement>& ranges, const Pose3& predicted,
+                                     const backend::Preintegration& pim, size_t k);
   backend::FactorPtr rangeFactor(size_t node, const RangeMeasurement& r);
 
   EstimatorParams params_;
@@ -110,6 +130,7 @@ class Estimator {
   NavState initial_;
   NavState newest_;
   std::vector<std::pair<size_t, RangeMeasurement>> attached_;
+  size_t gated_ = 0, gate_reopened_ = 0, gate_closed_run_ = 0;
   bool record_ = false;
   std::vector<std::vector<ImuPiece>> intervals_;
 };

@@ -81,11 +81,12 @@ struct SequencerParams {
   double toa_rate_hz = 5.0;           ///< expected TOA rate (the IMU hold waits for epochs on this grid)
   double toa_wait_s = 0.3;            ///< hold each IMU sample at most this long (IMU time) for its TOA [s]
   double reset_on_time_jump_s = 1.0;  ///< a stamp this far back restarts the run (bag --loop) [s]
+  double max_imu_bridge_s = 10.0;     ///< an IMU gap longer than this restarts the run instead of being bridged [s]
   int max_recoveries = 10;            ///< estimator failures survived (restart from the last good state)
   int fail_at_epoch = -1;             ///< test only: throw once when epoch fail_at_epoch is processed (-1: never)
   /// ROS keys: init_mode, initial_position_m, initial_rpy_rad, initial_velocity_mps, initial_gyro_bias_radps,
   /// initial_acc_bias_mps2, static_window_s, toa_rate_hz, toa_wait_s, reset_on_time_jump_s, max_recoveries,
-  /// test_fail_at_epoch.
+  /// test_fail_at_epoch, max_imu_bridge_s.
   ParamTable table();
   /// Every problem found (empty when valid); have_ground_truth: a ground-truth stream is fed.
   std::vector<std::string> validate(bool have_ground_truth = true) const;
@@ -147,7 +148,9 @@ class InputSequencer {
   const std::string& lastError() const { return last_error_; }
 
  private:
-  void reset(const std::string& why);
+  /// Start over with a fresh estimator. keep: the run so far stays part of this run's trajectory and online
+  /// record (a restart after a gap too long to bridge); otherwise it is dropped (the bag started again).
+  void reset(const std::string& why, bool keep = false);
   void tryInitialize();
   std::optional<NavState> initialState();
   void release(bool flush);
@@ -174,6 +177,7 @@ class InputSequencer {
   RejectCounter archived_faults_, own_;
   size_t errors_ = 0, resets_ = 0, late_before_ = 0;
   bool failed_ = false, injected_ = false;
+  bool skip_restart_point_ = true;  // trajectory(): the current estimator's first state repeats the archive's last
   std::string last_error_;
   std::optional<ImuSample> last_released_;
 };

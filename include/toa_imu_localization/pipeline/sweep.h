@@ -39,6 +39,7 @@ struct SweepOptions {
   double duration_s = 0.0;              ///< the first S seconds of the flight; 0 = all
   std::string robust_kernel = "none";   ///< on the range factors: none | huber | cauchy
   double robust_threshold = 3.0;        ///< [sigmas]
+  double gate_sigmas = 0.0;             ///< innovation gate (EstimatorParams::range_gate_sigmas); 0: none, as the paper
   /// Range generation one job at a time (FFTW's planner is not thread-safe unless fftw_make_planner_thread_safe()
   /// of libfftw3_threads was called).
   bool serialize_radio = true;

@@ -4,6 +4,7 @@
 Subcommands (each `tools/sweep.py SUBCOMMAND --help`):
   gaussian     BS counts x Gaussian range sigmas with the graph estimator on a flight (optionally GTSAM iSAM2 on
                each cell's dumped problem): a Markdown table on stdout (README's grid; tools/offline_grid.py)
+  robust       outlier protection settings x range sources, clean and with a fault: OUT/robust.md
   tune         noise-parameter grid of the baselines on the synthetic flight: OUT/tuning.json, OUT/tuning.md
   compare      every estimator on the paper's 12 configurations x 2 TOA modes x seeds: OUT/baselines.json,
                OUT/baselines.md, OUT/baselines_ate.png (scripts/compare_baselines)
@@ -156,6 +157,49 @@ def mean(xs):
 
 def fmt(x, d=3):
     return "n/a" if x is None else ("%.*f" % (d, x))
+
+
+# ---- robust: outlier protection settings x range sources x faults ---------------------------------------------
+
+ROBUST_PROTECTIONS = [("none", "none", 0), ("huber", "huber", 0), ("cauchy", "cauchy", 0), ("gate", "none", 4),
+                      ("huber + gate (default)", "huber", 4), ("cauchy + gate", "cauchy", 4)]
+ROBUST_SOURCES = [("Gaussian 0.18 m", None, None), ("mmMAGIC paper", "mmmagic_indoor_los", "paper"),
+                  ("mmMAGIC refined", "mmmagic_indoor_los", "refined"), ("3GPP paper", "3gpp_38901_indoor_los", "paper"),
+                  ("Industrial paper", "quadriga_industrial_los", "paper")]
+
+
+def cmd_robust(a):
+    """Smoothed / online ATE for each protection setting on each range source, clean and with the fault."""
+    rows = []
+    for label, scen, mode in ROBUST_SOURCES:
+        for fault in ["", a.fault]:
+            for name, kernel, gate in ROBUST_PROTECTIONS:
+                d = os.path.join(a.out, "%s_%s_%s" % (scen or "gaussian", mode or "", "fault" if fault else "clean"),
+                                 name.replace(" ", "").replace("+", "_").replace("(default)", ""))
+                extra = ["--fault", fault] if fault else []
+                r = offline_run(d, data=a.data, bs_file=a.bs_file, num_bs=a.num_bs, seed=a.seed, scenario=scen,
+                                mode=mode, range_sigma=None if scen else 0.18, extra=extra,
+                                settings={"range_robust_kernel": kernel, "range_robust_threshold": 3.0,
+                                          "range_gate_sigmas": gate})
+                check_run(r, d)
+                rows.append((label, fault, name, r["metrics"]))
+                print("%-18s %-20s %-24s ATE %.4f / %.4f m" % (label, fault or "clean", name, r["metrics"]["ate_smoothed_m"],
+                                                                 r["metrics"]["ate_online_m"]), flush=True)
+    md = ["| range source | protection | clean: ATE smoothed / online [m] | %s: ATE smoothed / online [m] | ratio to "
+          "clean without protection (smoothed / online) |" % a.fault, "|---|---|---|---|---|"]
+    by = {(l, f, n): m for l, f, n, m in rows}
+    for label, _, _ in ROBUST_SOURCES:
+        ref = by[(label, "", "none")]
+        for name, _, _ in ROBUST_PROTECTIONS:
+            c, f = by[(label, "", name)], by[(label, a.fault, name)]
+            md.append("| %s | %s | %.4f / %.4f | %.4f / %.4f | %.2f / %.2f |" % (
+                label, name, c["ate_smoothed_m"], c["ate_online_m"], f["ate_smoothed_m"], f["ate_online_m"],
+                f["ate_smoothed_m"] / ref["ate_smoothed_m"], f["ate_online_m"] / ref["ate_online_m"]))
+    os.makedirs(a.out, exist_ok=True)
+    with open(os.path.join(a.out, "robust.md"), "w") as fh:
+        fh.write("\n".join(md) + "\n")
+    print("\n".join(md))
+    print("written: " + os.path.join(a.out, "robust.md"))
 
 
 # ---- gaussian: BS counts x Gaussian range sigmas ---------------------------------------------------------------
@@ -437,10 +481,18 @@ def cmd_gtsam(a):
 def cmd_bench_gtsam(a):
     os.makedirs(a.out, exist_ok=True)
     ours_dir = os.path.join(a.out, "ours")
+    # The model GTSAM is given (the problem format has no robust kernel): plain Gaussian range factors.
+    model = {"range_robust_kernel": "none"}
     r = offline_run(ours_dir, data=a.data, bs_file=a.bs_file, num_bs=a.num_bs, range_sigma=a.range_sigma, seed=a.seed,
-                    duration=a.duration)
+                    duration=a.duration, settings=model)
     check_run(r, ours_dir)
     ours = r["metrics"]
+    # The same run without the smoother's per-update work budget, as a reference measured in this run.
+    nob_dir = os.path.join(a.out, "ours_no_budget")
+    rn = offline_run(nob_dir, data=a.data, bs_file=a.bs_file, num_bs=a.num_bs, range_sigma=a.range_sigma, seed=a.seed,
+                     duration=a.duration, settings=dict(model, relinearize_max_depth=0, backsubstitute_max_groups=0))
+    check_run(rn, nob_dir)
+    nob = rn["metrics"]
     # Ground truth for GTSAM's ATE: the same evaluation (nearest within 20 ms) on the dataset's ground truth.
     g, notes = solve_gtsam(os.path.join(ours_dir, "problem"), lambda f: os.path.join(a.out, "gtsam_" + f.lower()),
                            find_groundtruth(a.data))
@@ -455,6 +507,10 @@ def cmd_bench_gtsam(a):
         "gtsam": {"factorization": fact_used, "failed": bool(g.get("failed")), "median_ms": g.get("median_ms"),
                   "mean_ms": g.get("mean_ms"), "p95_ms": g.get("p95_ms"), "max_ms": g.get("max_ms"),
                   "total_s": g.get("total_s"), "ate_m": g.get("ate_m"), "ate_online_m": g.get("ate_online_m")},
+        "ours_no_budget": {"median_ms": nob["timing_ms"]["median"], "mean_ms": nob["timing_ms"]["mean"],
+                           "p95_ms": nob["timing_ms"]["p95"], "max_ms": nob["timing_ms"]["max"],
+                           "total_s": nob["timing_total_s"], "ate_m": nob["ate_smoothed_m"],
+                           "ate_online_m": nob["ate_online_m"]},
         "notes": "".join(notes),
     }
     gg = res["gtsam"]
@@ -475,6 +531,9 @@ def cmd_bench_gtsam(a):
     o = res["ours"]
     print("%-22s %10.3f %10.3f %10.3f %10.3f %10.3f %10.4f" % ("ours", o["median_ms"], o["mean_ms"], o["p95_ms"],
                                                              o["max_ms"], o["total_s"], o["ate_m"]))
+    b = res["ours_no_budget"]
+    print("%-22s %10.3f %10.3f %10.3f %10.3f %10.3f %10.4f" % ("ours, no work budget", b["median_ms"], b["mean_ms"],
+                                                             b["p95_ms"], b["max_ms"], b["total_s"], b["ate_m"]))
     print("%-22s %10.3f %10.3f %10.3f %10.3f %10.3f %10.4f" % ("GTSAM iSAM2 " + fact_used, n(gg["median_ms"]),
                                                              n(gg["mean_ms"]), n(gg["p95_ms"]), n(gg["max_ms"]),
                                                              n(gg["total_s"]), n(gg.get("ate_m"))))
@@ -507,6 +566,19 @@ def parser():
     p.add_argument("--out", required=True)
     p.add_argument("--gtsam", action="store_true", help="also run GTSAM iSAM2 on each cell's problem")
     p.set_defaults(func=cmd_gaussian)
+
+    p = sub.add_parser("robust", formatter_class=raw, help="outlier protection settings x range sources, clean and faulted",
+                       description="offline_run on V1_01 (5 BSs, seed 1) for each outlier protection setting (robust "
+                       "kernel none / huber / cauchy at 3 sigma, with and without the 4-sigma innovation gate) and each "
+                       "range source (Gaussian 0.18 m, mmMAGIC paper and refined, 3GPP paper, Industrial paper), clean "
+                       "and with --fault (default: 20 %% of the ranges 2-20 m long). Writes OUT/robust.md.")
+    p.add_argument("--data", default=DEFAULT_DATA)
+    p.add_argument("--bs-file", default=DEFAULT_BS_FILE)
+    p.add_argument("--num-bs", type=int, default=5)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--fault", default="outliers=0.2:2:20")
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_robust)
 
     p = sub.add_parser("tune", formatter_class=raw, help="noise-parameter grids of the baselines (synthetic flight)",
                        description="Noise-parameter sweep of the baselines on the synthetic flight (never on V1_01). "

@@ -1,0 +1,230 @@
+// consistency: Monte-Carlo covariance consistency of the graph estimator on the synthetic flight. For seeds
+// 1..N it measures the NEES of the online (newest node) and smoothed position covariances and compares the
+// smoothed error with the posterior Cramer-Rao bound (pipeline/consistency.h). Writes DIR/consistency.json,
+// DIR/consistency.md, DIR/nees_over_time.csv and (with Debian's python3-matplotlib) DIR/consistency.png.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <string>
+
+#include "toa_imu_localization/common/json_io.h"
+#include "toa_imu_localization/pipeline/consistency.h"
+
+using namespace til;
+
+namespace {
+const char* kUsage = R"(Usage: scripts/consistency --out DIR [--seeds N] [--duration S] [--range-sigma S] [--bs-file FILE]
+                          [--num-bs K] [--stride M] [--no-plot]
+
+For seeds 1..N (default 20) a synthetic flight of S seconds (default 30; the seed selects the flight and its IMU
+noise) with Gaussian ranges (default sigma 0.18 m, the same seed) to the first K base stations of --bs-file
+(default all of config/base_stations.yaml), run through the graph estimator's offline path with its default
+parameters. Measured per seed and pooled:
+  online   NEES of the newest node's position after each update (its marginal covariance: the odometry's)
+  smoothed NEES of every M-th node (default every node) after the final refinement
+  PCRB     the same graph's information matrix at the true trajectory; sqrt(mean trace) vs the smoothed ATE
+Writes DIR/consistency.json, DIR/consistency.md (table), DIR/nees_over_time.csv and DIR/consistency.png (NEES over
+time pooled over seeds with the chi-square 95 % band; needs /usr/bin/python3 with matplotlib, --no-plot skips it).
+)";
+
+Json intervalJson(const pipeline::Interval& i) { return Json::array({i.lo, i.hi}); }
+
+std::string fmt(const char* f, double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  int seeds = 20, num_bs = 0, stride = 1;
+  double duration = 30.0, sigma = 0.18;
+  bool plot = true;
+  std::string out, bs_file = TIL_DEFAULT_BS_FILE;
+  for (int i = 1; i < argc; ++i) {
+    const std::string f = argv[i];
+    auto val = [&]() -> std::string {
+      if (i + 1 >= argc) {
+        std::cerr << "consistency: " << f << " needs a value\n";
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    if (f == "-h" || f == "--help") {
+      std::cout << kUsage;
+      return 0;
+    } else if (f == "--out") out = val();
+    else if (f == "--seeds") seeds = std::atoi(val().c_str());
+    else if (f == "--duration") duration = std::atof(val().c_str());
+    else if (f == "--range-sigma") sigma = std::atof(val().c_str());
+    else if (f == "--bs-file") bs_file = val();
+    else if (f == "--num-bs") num_bs = std::atoi(val().c_str());
+    else if (f == "--stride") stride = std::atoi(val().c_str());
+    else if (f == "--no-plot") plot = false;
+    else {
+      std::cerr << "consistency: unknown option '" << f << "' (see --help)\n";
+      return 2;
+    }
+  }
+  if (out.empty() || seeds < 1 || !(duration >= 2) || !(sigma > 0) || num_bs < 0 || stride < 1) {
+    std::cerr << "consistency: need --out DIR, --seeds >= 1, --duration >= 2, --range-sigma > 0, --stride >= 1 (see --help)\n";
+    return 2;
+  }
+  pipeline::ConsistencyOptions opt;
+  try {
+    opt.stations = loadStations(bs_file, num_bs);
+  } catch (const std::exception& e) {
+    std::cerr << "consistency: " << e.what() << "\n";
+    return 2;
+  }
+  opt.duration_s = duration;
+  opt.range_sigma_m = sigma;
+  opt.node_stride = stride;
+
+  const auto t_start = std::chrono::steady_clock::now();
+  std::vector<pipeline::SeedConsistency> runs;
+  for (int s = 1; s <= seeds; ++s) {
+    try {
+      runs.push_back(pipeline::runConsistencySeed(std::uint64_t(s), opt));
+    } catch (const std::exception& e) {
+      std::cerr << "consistency: seed " << s << ": " << e.what() << "\n";
+      return 1;
+    }
+    const auto& r = runs.back();
+    std::printf("seed %2d: NEES smoothed %.3f online %.3f, ATE %.4f m, sqrt(PCRB) %.4f m, ratio %.3f\n", s,
+                r.mean_nees_smoothed, r.mean_nees_online, r.ate_smoothed_m, r.sqrt_pcrb_m, r.ate_smoothed_m / r.sqrt_pcrb_m);
+  }
+  const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+
+  // Pooled over seeds and nodes (every sample weighs the same).
+  struct Pool {
+    double nees = 0, err2 = 0, trace = 0, pcrb = 0;
+    size_t n = 0;
+  } ps, po;
+  for (const auto& r : runs) {
+    for (const auto& x : r.smoothed) ps.nees += x.nees, ps.err2 += x.err2_m2, ps.trace += x.trace_m2, ps.pcrb += x.pcrb_trace_m2, ++ps.n;
+    for (const auto& x : r.online) po.nees += x.nees, po.err2 += x.err2_m2, po.trace += x.trace_m2, ++po.n;
+  }
+  const double nees_s = ps.nees / ps.n, nees_o = po.nees / po.n;
+  const double ate_s = std::sqrt(ps.err2 / ps.n), ate_o = std::sqrt(po.err2 / po.n);
+  const double sqrt_pcrb = std::sqrt(ps.pcrb / ps.n);
+  const double sig_s = std::sqrt(ps.trace / ps.n), sig_o = std::sqrt(po.trace / po.n);
+  const auto band_s = pipeline::neesAverageInterval(ps.n, 3, 0.95), band_o = pipeline::neesAverageInterval(po.n, 3, 0.95);
+  // Seeds are the independent draws; nodes within one seed are correlated. The band of the mean over seeds of
+  // each seed's average, if each seed gave only one chi2(3) sample's worth of information (fully correlated
+  // nodes), is the widest the pooled average can honestly be held to.
+  const auto band_seeds = pipeline::neesAverageInterval(runs.size(), 3, 0.95);
+  const auto band_1 = pipeline::neesAverageInterval(1, 3, 0.95);
+
+  std::printf("pooled (%zu seeds, %zu smoothed / %zu online samples, %.1f s):\n", runs.size(), ps.n, po.n, elapsed);
+  std::printf("  NEES smoothed %.3f (target [1.5, 6]; chi2 95%% of %zu samples [%.3f, %.3f])\n", nees_s, ps.n, band_s.lo, band_s.hi);
+  std::printf("  NEES online   %.3f (chi2 95%% of %zu samples [%.3f, %.3f])\n", nees_o, po.n, band_o.lo, band_o.hi);
+  std::printf("  ATE smoothed %.4f m, sqrt(PCRB) %.4f m, ratio %.3f (target <= 1.2); ATE online %.4f m\n", ate_s, sqrt_pcrb,
+              ate_s / sqrt_pcrb, ate_o);
+
+  namespace fs = std::filesystem;
+  try {
+    fs::create_directories(out);
+    Json j;
+    j["command"] = "scripts/consistency --seeds " + std::to_string(seeds) + " --duration " + fmt("%g", duration) +
+                   " --range-sigma " + fmt("%g", sigma) + " --stride " + std::to_string(stride);
+    j["bs_file"] = bs_file;
+    j["num_bs"] = opt.stations.size();
+    j["duration_s"] = duration;
+    j["range_sigma_m"] = sigma;
+    j["node_stride"] = stride;
+    j["elapsed_s"] = elapsed;
+    j["pooled"] = {{"seeds", runs.size()},
+                   {"smoothed_samples", ps.n},
+                   {"online_samples", po.n},
+                   {"nees_smoothed", nees_s},
+                   {"nees_online", nees_o},
+                   {"nees_smoothed_chi2_95", intervalJson(band_s)},
+                   {"nees_online_chi2_95", intervalJson(band_o)},
+                   {"nees_seed_average_chi2_95_if_nodes_fully_correlated", intervalJson(band_seeds)},
+                   {"ate_smoothed_m", ate_s},
+                   {"ate_online_m", ate_o},
+                   {"sqrt_pcrb_m", sqrt_pcrb},
+                   {"ate_over_sqrt_pcrb", ate_s / sqrt_pcrb},
+                   {"sqrt_trace_smoothed_m", sig_s},
+                   {"sqrt_trace_online_m", sig_o}};
+    j["seeds"] = Json::array();
+    for (const auto& r : runs)
+      j["seeds"].push_back({{"seed", r.seed},
+                            {"nodes", r.num_nodes},
+                            {"nees_smoothed", r.mean_nees_smoothed},
+                            {"nees_online", r.mean_nees_online},
+                            {"ate_smoothed_m", r.ate_smoothed_m},
+                            {"ate_online_m", r.ate_online_m},
+                            {"sqrt_pcrb_m", r.sqrt_pcrb_m},
+                            {"ate_over_sqrt_pcrb", r.ate_smoothed_m / r.sqrt_pcrb_m},
+                            {"sqrt_trace_smoothed_m", r.sqrt_trace_smoothed_m},
+                            {"sqrt_trace_online_m", r.sqrt_trace_online_m}});
+    writeJsonFile(out + "/consistency.json", j);
+
+    // NEES over time, pooled over seeds: per node index, the average over seeds (seeds share the node grid).
+    std::map<size_t, std::pair<double, int>> on, sm;
+    std::map<size_t, double> tt;
+    for (const auto& r : runs) {
+      for (const auto& x : r.online) on[x.node].first += x.nees, ++on[x.node].second, tt[x.node] = x.t_s;
+      for (const auto& x : r.smoothed) sm[x.node].first += x.nees, ++sm[x.node].second, tt[x.node] = x.t_s;
+    }
+    {
+      std::ofstream f(out + "/nees_over_time.csv");
+      f << "node,t_s,seeds,nees_online,nees_smoothed,chi2_lo,chi2_hi\n";
+      for (const auto& kv : tt) {
+        const size_t k = kv.first;
+        const int m = std::max(on.count(k) ? on[k].second : 0, sm.count(k) ? sm[k].second : 0);
+        const auto b = pipeline::neesAverageInterval(size_t(m), 3, 0.95);
+        f << k << "," << kv.second << "," << m << ",";
+        if (on.count(k)) f << on[k].first / on[k].second;
+        f << ",";
+        if (sm.count(k)) f << sm[k].first / sm[k].second;
+        f << "," << b.lo << "," << b.hi << "\n";
+      }
+    }
+
+    std::ostringstream md;
+    md << "# Covariance consistency\n\n`" << j["command"].get<std::string>() << " --out DIR`: " << runs.size()
+       << " seeds, " << fmt("%g", duration) << " s synthetic flights, " << opt.stations.size()
+       << " BSs, Gaussian ranges sigma " << fmt("%g", sigma) << " m, default estimator parameters. NEES of the "
+       << "3D position (target average 3; 95 % band of a single chi2(3) sample: [" << fmt("%.3f", band_1.lo) << ", "
+       << fmt("%.3f", band_1.hi) << "]).\n\n";
+    md << "| seed | NEES smoothed | NEES online | ATE smoothed [m] | sqrt(PCRB) [m] | ATE / sqrt(PCRB) | ATE online [m] | "
+          "sqrt(tr P) online [m] |\n|---|---|---|---|---|---|---|---|\n";
+    for (const auto& r : runs)
+      md << "| " << r.seed << " | " << fmt("%.3f", r.mean_nees_smoothed) << " | " << fmt("%.3f", r.mean_nees_online) << " | "
+         << fmt("%.4f", r.ate_smoothed_m) << " | " << fmt("%.4f", r.sqrt_pcrb_m) << " | "
+         << fmt("%.3f", r.ate_smoothed_m / r.sqrt_pcrb_m) << " | " << fmt("%.4f", r.ate_online_m) << " | "
+         << fmt("%.4f", r.sqrt_trace_online_m) << " |\n";
+    md << "| **pooled** | **" << fmt("%.3f", nees_s) << "** | **" << fmt("%.3f", nees_o) << "** | **" << fmt("%.4f", ate_s)
+       << "** | **" << fmt("%.4f", sqrt_pcrb) << "** | **" << fmt("%.3f", ate_s / sqrt_pcrb) << "** | **" << fmt("%.4f", ate_o)
+       << "** | **" << fmt("%.4f", sig_o) << "** |\n\n";
+    md << "- chi-square 95 % interval of the pooled average of " << ps.n << " independent 3-dof NEES samples: ["
+       << fmt("%.3f", band_s.lo) << ", " << fmt("%.3f", band_s.hi) << "] (smoothed), of " << po.n << ": ["
+       << fmt("%.3f", band_o.lo) << ", " << fmt("%.3f", band_o.hi) << "] (online). Neighbouring nodes' errors are "
+       << "strongly correlated, so this is tighter than the real spread; with one independent sample per seed the "
+       << "interval is [" << fmt("%.3f", band_seeds.lo) << ", " << fmt("%.3f", band_seeds.hi) << "].\n";
+    md << "- sqrt(mean trace P): smoothed " << fmt("%.4f", sig_s) << " m, online " << fmt("%.4f", sig_o)
+       << " m (the RMS error the covariance claims), against RMS errors of " << fmt("%.4f", ate_s) << " and "
+       << fmt("%.4f", ate_o) << " m.\n";
+    std::ofstream(out + "/consistency.md") << md.str();
+  } catch (const std::exception& e) {
+    std::cerr << "consistency: " << e.what() << "\n";
+    return 1;
+  }
+  if (plot) {
+    const std::string py = std::string(TIL_SOURCE_DIR) + "/tools/plot_consistency.py";
+    const std::string cmd = "/usr/bin/python3 -c 'import matplotlib' 2>/dev/null && /usr/bin/python3 '" + py + "' '" + out + "'";
+    if (std::system(cmd.c_str()) != 0)
+      std::cerr << "consistency: no plot (needs /usr/bin/python3 with matplotlib: scripts/install_deps)\n";
+  }
+  std::printf("wrote %s/consistency.{json,md}, nees_over_time.csv%s\n", out.c_str(), plot ? ", consistency.png" : "");
+  return 0;
+}

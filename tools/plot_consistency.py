@@ -43,7 +43,7 @@ def main():
     ax.set_ylabel("position NEES, mean over seeds")
     ax.set_yscale("log")
     ax.set_title("Position NEES: ATE %.3f m, sqrt(PCRB) %.3f m" % (pooled["ate_smoothed_m"], pooled["sqrt_pcrb_m"]))
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="lower right", fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     fig.savefig(os.path.join(d, "consistency.png"), dpi=110)

@@ -43,23 +43,45 @@ double neesOf(const Vec3& e, const Mat3& P) {
   return e.dot(S.ldlt().solve(e));
 }
 
-double normalQuantile(double p) {
-  // Bisection on Phi(x) = erfc(-x / sqrt 2) / 2: exact to double precision, no table.
-  double lo = -40.0, hi = 40.0;
-  for (int i = 0; i < 200; ++i) {
-    const double mid = 0.5 * (lo + hi);
-    (0.5 * std::erfc(-mid / std::sqrt(2.0)) < p ? lo : hi) = mid;
+/// Regularised lower incomplete gamma P(a, x): series for x < a + 1, Lentz continued fraction for the complement
+/// otherwise (Press et al., Numerical Recipes, 3rd ed., sec. 6.2).
+double gammaP(double a, double x) {
+  if (x <= 0.0) return 0.0;
+  const double lg = std::lgamma(a);
+  if (x < a + 1.0) {
+    double sum = 1.0 / a, term = sum;
+    for (int n = 1; n < 10000 && std::abs(term) > 1e-16 * std::abs(sum); ++n) sum += (term *= x / (a + n));
+    return sum * std::exp(-x + a * std::log(x) - lg);
   }
-  return 0.5 * (lo + hi);
+  const double tiny = 1e-300;
+  double b = x + 1.0 - a, c = 1.0 / tiny, d = 1.0 / b, h = d;
+  for (int i = 1; i < 10000; ++i) {
+    const double an = -i * (i - a);
+    b += 2.0;
+    d = an * d + b;
+    if (std::abs(d) < tiny) d = tiny;
+    c = b + an / c;
+    if (std::abs(c) < tiny) c = tiny;
+    d = 1.0 / d;
+    const double del = d * c;
+    h *= del;
+    if (std::abs(del - 1.0) < 1e-16) break;
+  }
+  return 1.0 - std::exp(-x + a * std::log(x) - lg) * h;
 }
 
 }  // namespace
 
 double chiSquareQuantile(double p, double k) {
   if (!(p > 0.0 && p < 1.0) || !(k > 0.0)) throw std::invalid_argument("chiSquareQuantile: need 0 < p < 1, k > 0");
-  const double a = 2.0 / (9.0 * k);
-  const double c = 1.0 - a + normalQuantile(p) * std::sqrt(a);
-  return k * std::max(0.0, c * c * c);
+  // The chi2(k) CDF is P(k/2, x/2); bisection on it (monotone), bracketed by [0, hi] with hi doubled until above.
+  double lo = 0.0, hi = std::max(1.0, 2.0 * k);
+  while (gammaP(0.5 * k, 0.5 * hi) < p) hi *= 2.0;
+  for (int i = 0; i < 200 && hi - lo > 1e-12 * hi; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (gammaP(0.5 * k, 0.5 * mid) < p ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
 }
 
 Interval neesAverageInterval(size_t samples, int dof, double confidence) {

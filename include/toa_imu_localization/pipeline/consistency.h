@@ -66,8 +66,8 @@ SeedConsistency runConsistencySeed(std::uint64_t seed, const ConsistencyOptions&
 /// information matrix linearised at truth (the PCRB). truth holds every variable of the graph.
 std::vector<Mat3> pcrbPositionCovariances(const Estimator& est, const backend::Values& truth, int stride);
 
-/// p-quantile of chi2(k) by the Wilson-Hilferty cube-root approximation (Wilson and Hilferty, PNAS 17, 1931):
-/// k (1 - 2/(9k) + z_p sqrt(2/(9k)))^3, z_p the standard normal quantile; relative error below 1e-3 for k >= 3.
+/// p-quantile of chi2(k): bisection on its CDF, the regularised incomplete gamma function P(k/2, x/2) (series and
+/// continued fraction, Press et al., Numerical Recipes, sec. 6.2); to about 1e-10 relative.
 double chiSquareQuantile(double p, double k);
 
 /// Two-sided interval [lo, hi] of the average of `samples` independent NEES values of dimension dof, at the given

@@ -29,7 +29,8 @@ parameters. Measured per seed and pooled:
   online   NEES of the newest node's position after each update (its marginal covariance: the odometry's)
   smoothed NEES of every M-th node (default every node) after the final refinement
   PCRB     the same graph's information matrix at the true trajectory; sqrt(mean trace) vs the smoothed ATE
-Writes DIR/consistency.json, DIR/consistency.md (table), DIR/nees_over_time.csv and DIR/consistency.png (NEES over
+Writes DIR/consistency.json, DIR/consistency.md (table), DIR/nees_over_time.csv (per node, means over seeds: NEES,
+squared errors, PCRB trace) and DIR/consistency.png (NEES over
 time pooled over seeds with the chi-square 95 % band; needs /usr/bin/python3 with matplotlib, --no-plot skips it).
 )";
 
@@ -170,14 +171,15 @@ int main(int argc, char** argv) {
 
     // NEES over time, pooled over seeds: per node index, the average over seeds (seeds share the node grid).
     std::map<size_t, std::pair<double, int>> on, sm;
-    std::map<size_t, double> tt;
+    std::map<size_t, double> tt, e2s, pc, e2o;
     for (const auto& r : runs) {
-      for (const auto& x : r.online) on[x.node].first += x.nees, ++on[x.node].second, tt[x.node] = x.t_s;
-      for (const auto& x : r.smoothed) sm[x.node].first += x.nees, ++sm[x.node].second, tt[x.node] = x.t_s;
+      for (const auto& x : r.online) on[x.node].first += x.nees, ++on[x.node].second, tt[x.node] = x.t_s, e2o[x.node] += x.err2_m2;
+      for (const auto& x : r.smoothed)
+        sm[x.node].first += x.nees, ++sm[x.node].second, tt[x.node] = x.t_s, e2s[x.node] += x.err2_m2, pc[x.node] += x.pcrb_trace_m2;
     }
     {
       std::ofstream f(out + "/nees_over_time.csv");
-      f << "node,t_s,seeds,nees_online,nees_smoothed,chi2_lo,chi2_hi\n";
+      f << "node,t_s,seeds,nees_online,nees_smoothed,chi2_lo,chi2_hi,err2_online_m2,err2_smoothed_m2,pcrb_trace_m2\n";
       for (const auto& kv : tt) {
         const size_t k = kv.first;
         const int m = std::max(on.count(k) ? on[k].second : 0, sm.count(k) ? sm[k].second : 0);
@@ -186,7 +188,12 @@ int main(int argc, char** argv) {
         if (on.count(k)) f << on[k].first / on[k].second;
         f << ",";
         if (sm.count(k)) f << sm[k].first / sm[k].second;
-        f << "," << b.lo << "," << b.hi << "\n";
+        f << "," << b.lo << "," << b.hi << ",";
+        if (on.count(k)) f << e2o[k] / on[k].second;
+        f << ",";
+        if (sm.count(k)) f << e2s[k] / sm[k].second << "," << pc[k] / sm[k].second;
+        else f << ",";
+        f << "\n";
       }
     }
 

@@ -54,7 +54,7 @@ TEST(Consistency, SmoothedCovarianceMatchesErrorsAndBound) {
   EXPECT_GT(online_seed_mean, band.lo);
   EXPECT_LT(online_seed_mean, band.hi);
   // The smoothed covariance is the PCRB linearised at the estimate instead of at the truth: with a few-cm error
-  // and metres to every base station the two agree to well under 10 % (measured: < 1 %).
+  // and metres to every base station the two agree to well under 10 % (measured: 0.0743 against 0.0751 m, 1 %).
   EXPECT_NEAR(std::sqrt(trace / samples), std::sqrt(pcrb / samples), 0.1 * std::sqrt(pcrb / samples));
   // ATE against the bound: ATE^2 / PCRB over 5 seeds is (for an efficient estimator) distributed at worst as
   // chi2(15) / 15 (same argument as above), so ATE / sqrt(PCRB) lies in [sqrt(6.26 / 15), sqrt(27.49 / 15)] =

@@ -64,3 +64,16 @@ TEST(Consistency, SmoothedCovarianceMatchesErrorsAndBound) {
   EXPECT_GT(ratio, std::sqrt(chiSquareQuantile(0.025, 3.0 * seeds) / (3.0 * seeds)));
   EXPECT_LT(ratio, std::sqrt(chiSquareQuantile(0.975, 3.0 * seeds) / (3.0 * seeds)));
 }
+
+TEST(Consistency, BandCatchesAWrongRangeSigma) {
+  // The band above is not vacuous: ranges weighted as if their sigma were 0.5 m (the floor raised above the true
+  // 0.18 m) make the covariance too large, and the seed-level NEES falls below the band (measured: 0.52 < 1.25).
+  ConsistencyOptions opt;
+  opt.stations = til::testing::paperStations(5);
+  opt.duration_s = 10.0;
+  opt.estimator.range_sigma_floor_m = 0.5;
+  const int seeds = 5;
+  double nees_seed_mean = 0;
+  for (int s = 1; s <= seeds; ++s) nees_seed_mean += runConsistencySeed(std::uint64_t(s), opt).mean_nees_smoothed / seeds;
+  EXPECT_LT(nees_seed_mean, neesAverageInterval(seeds, 3, 0.95).lo) << "NEES " << nees_seed_mean;
+}

@@ -20,7 +20,7 @@ using namespace til;
 
 namespace {
 const char* kUsage = R"(Usage: scripts/consistency --out DIR [--seeds N] [--duration S] [--range-sigma S] [--bs-file FILE]
-                          [--num-bs K] [--stride M] [--no-plot]
+                          [--num-bs K] [--stride M] [--set KEY=VALUE ...] [--no-plot]
 
 For seeds 1..N (default 20) a synthetic flight of S seconds (default 30; the seed selects the flight and its IMU
 noise) with Gaussian ranges (default sigma 0.18 m, the same seed) to the first K base stations of --bs-file
@@ -32,6 +32,8 @@ parameters. Measured per seed and pooled:
 Writes DIR/consistency.json, DIR/consistency.md (table), DIR/nees_over_time.csv (per node, means over seeds: NEES,
 squared errors, PCRB trace) and DIR/consistency.png (NEES over
 time pooled over seeds with the chi-square 95 % band; needs /usr/bin/python3 with matplotlib, --no-plot skips it).
+--set KEY=VALUE (repeatable) overrides an estimator parameter for a what-if (the keys of EstimatorParams, as in
+config/estimator.yaml, e.g. --set prior_bias_acc_sigma=0.05); the command in the outputs lists them.
 )";
 
 Json intervalJson(const pipeline::Interval& i) { return Json::array({i.lo, i.hi}); }
@@ -47,6 +49,7 @@ int main(int argc, char** argv) {
   int seeds = 20, num_bs = 0, stride = 1;
   double duration = 30.0, sigma = 0.18;
   bool plot = true;
+  std::vector<std::pair<std::string, std::string>> sets;
   std::string out, bs_file = TIL_DEFAULT_BS_FILE;
   for (int i = 1; i < argc; ++i) {
     const std::string f = argv[i];
@@ -68,6 +71,15 @@ int main(int argc, char** argv) {
     else if (f == "--num-bs") num_bs = std::atoi(val().c_str());
     else if (f == "--stride") stride = std::atoi(val().c_str());
     else if (f == "--no-plot") plot = false;
+    else if (f == "--set") {
+      const std::string kv = val();
+      const auto eq = kv.find('=');
+      if (eq == std::string::npos || eq == 0) {
+        std::cerr << "consistency: --set needs KEY=VALUE, got '" << kv << "'\n";
+        return 2;
+      }
+      sets.emplace_back(kv.substr(0, eq), kv.substr(eq + 1));
+    }
     else {
       std::cerr << "consistency: unknown option '" << f << "' (see --help)\n";
       return 2;
@@ -80,6 +92,12 @@ int main(int argc, char** argv) {
   pipeline::ConsistencyOptions opt;
   try {
     opt.stations = loadStations(bs_file, num_bs);
+  } catch (const std::exception& e) {
+    std::cerr << "consistency: " << e.what() << "\n";
+    return 2;
+  }
+  try {
+    for (const auto& kv : sets) opt.estimator.table().set(kv.first, kv.second);
   } catch (const std::exception& e) {
     std::cerr << "consistency: " << e.what() << "\n";
     return 2;
@@ -135,6 +153,7 @@ int main(int argc, char** argv) {
     Json j;
     j["command"] = "scripts/consistency --seeds " + std::to_string(seeds) + " --duration " + fmt("%g", duration) +
                    " --range-sigma " + fmt("%g", sigma) + " --stride " + std::to_string(stride);
+    for (const auto& kv : sets) j["command"] = j["command"].get<std::string>() + " --set " + kv.first + "=" + kv.second;
     j["bs_file"] = bs_file;
     j["num_bs"] = opt.stations.size();
     j["duration_s"] = duration;

@@ -130,6 +130,9 @@ int main(int argc, char** argv) {
     for (const auto& x : r.smoothed) ps.nees += x.nees, ps.err2 += x.err2_m2, ps.trace += x.trace_m2, ps.pcrb += x.pcrb_trace_m2, ++ps.n;
     for (const auto& x : r.online) po.nees += x.nees, po.err2 += x.err2_m2, po.trace += x.trace_m2, ++po.n;
   }
+  std::map<std::string, std::pair<double, double>> chi2;
+  for (const auto& r : runs)
+    for (const auto& kv : r.truth_chi2) chi2[kv.first].first += kv.second.first, chi2[kv.first].second += kv.second.second;
   const double nees_s = ps.nees / ps.n, nees_o = po.nees / po.n;
   const double ate_s = std::sqrt(ps.err2 / ps.n), ate_o = std::sqrt(po.err2 / po.n);
   const double sqrt_pcrb = std::sqrt(ps.pcrb / ps.n);
@@ -141,6 +144,9 @@ int main(int argc, char** argv) {
   const auto band_seeds = pipeline::neesAverageInterval(runs.size(), 3, 0.95);
   const auto band_1 = pipeline::neesAverageInterval(1, 3, 0.95);
 
+  std::printf("whitened residual at truth, chi2 / dof:");
+  for (const auto& kv : chi2) std::printf(" %s %.3f", kv.first.c_str(), kv.second.first / kv.second.second);
+  std::printf("\n");
   std::printf("pooled (%zu seeds, %zu smoothed / %zu online samples, %.1f s):\n", runs.size(), ps.n, po.n, elapsed);
   std::printf("  NEES smoothed %.3f (target [1.5, 6]; chi2 95%% of %zu samples [%.3f, %.3f])\n", nees_s, ps.n, band_s.lo, band_s.hi);
   std::printf("  NEES online   %.3f (chi2 95%% of %zu samples [%.3f, %.3f])\n", nees_o, po.n, band_o.lo, band_o.hi);
@@ -174,6 +180,10 @@ int main(int argc, char** argv) {
                    {"ate_over_sqrt_pcrb", ate_s / sqrt_pcrb},
                    {"sqrt_trace_smoothed_m", sig_s},
                    {"sqrt_trace_online_m", sig_o}};
+    j["whitened_residual_at_truth"] = Json::object();
+    for (const auto& kv : chi2)
+      j["whitened_residual_at_truth"][kv.first] = {{"chi2_over_dof", kv.second.first / kv.second.second},
+                                                   {"dof", kv.second.second}};
     j["seeds"] = Json::array();
     for (const auto& r : runs)
       j["seeds"].push_back({{"seed", r.seed},
@@ -240,6 +250,10 @@ int main(int argc, char** argv) {
     md << "- sqrt(mean trace P): smoothed " << fmt("%.4f", sig_s) << " m, online " << fmt("%.4f", sig_o)
        << " m (the RMS error the covariance claims), against RMS errors of " << fmt("%.4f", ate_s) << " and "
        << fmt("%.4f", ate_o) << " m.\n";
+    md << "- Noise models against the simulated noise: mean whitened squared residual per dimension at the truth "
+          "(1 if a factor's covariance matches the noise; below 1: larger than the noise):";
+    for (const auto& kv : chi2) md << " " << kv.first << " " << fmt("%.3f", kv.second.first / kv.second.second) << ";";
+    md << "\n";
     std::ofstream(out + "/consistency.md") << md.str();
   } catch (const std::exception& e) {
     std::cerr << "consistency: " << e.what() << "\n";

@@ -5,6 +5,9 @@
 #include <map>
 #include <stdexcept>
 
+#include "toa_imu_localization/backend/imu_factor.h"
+#include "toa_imu_localization/backend/prior_factors.h"
+#include "toa_imu_localization/backend/range_factor.h"
 #include "toa_imu_localization/eval/metrics.h"
 #include "toa_imu_localization/pipeline/ground_truth_buffer.h"
 #include "toa_imu_localization/pipeline/offline_run.h"
@@ -177,6 +180,17 @@ SeedConsistency runConsistencySeed(std::uint64_t seed, const ConsistencyOptions&
   }
   summarise(out.online, &out.mean_nees_online, &out.ate_online_m, &out.sqrt_trace_online_m);
 
+  for (const auto& f : est.smoother().factors()) {
+    const char* kind = dynamic_cast<const backend::ImuFactor*>(f.get())              ? "imu"
+                       : dynamic_cast<const backend::BiasRandomWalkFactor*>(f.get()) ? "bias_walk"
+                       : dynamic_cast<const backend::RangeFactor*>(f.get())          ? "range"
+                       : dynamic_cast<const backend::PriorFactor*>(f.get())          ? "prior"
+                                                                                     : "other";
+    const VecX r = f->evaluate(truth, nullptr);
+    auto& acc = out.truth_chi2[kind];
+    acc.first += (f->sqrtInformation() * r).squaredNorm();
+    acc.second += double(f->residualDim());
+  }
   const std::vector<Mat3> pcrb = pcrbPositionCovariances(est, truth, opt.node_stride);
   const std::vector<NavState> sm = est.smoothed();
   double pcrb_sum = 0;

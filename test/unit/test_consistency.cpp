@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
+#include <string>
 
 #include "helpers/stations.h"
 #include "toa_imu_localization/pipeline/consistency.h"
@@ -31,10 +33,12 @@ TEST(Consistency, SmoothedCovarianceMatchesErrorsAndBound) {
   const int seeds = 5;
   double nees_seed_mean = 0, online_seed_mean = 0, err2 = 0, pcrb = 0, trace = 0;
   size_t samples = 0;
+  std::map<std::string, std::pair<double, double>> chi2;
   for (int s = 1; s <= seeds; ++s) {
     const SeedConsistency r = runConsistencySeed(std::uint64_t(s), opt);
     ASSERT_EQ(r.smoothed.size(), r.num_nodes);
     ASSERT_GE(r.online.size() + 1, r.num_nodes);
+    for (const auto& kv : r.truth_chi2) chi2[kv.first].first += kv.second.first, chi2[kv.first].second += kv.second.second;
     nees_seed_mean += r.mean_nees_smoothed / seeds;
     online_seed_mean += r.mean_nees_online / seeds;
     for (const auto& x : r.smoothed) {
@@ -42,6 +46,17 @@ TEST(Consistency, SmoothedCovarianceMatchesErrorsAndBound) {
       ASSERT_GT(x.pcrb_trace_m2, 0.0);
       err2 += x.err2_m2, pcrb += x.pcrb_trace_m2, trace += x.trace_m2, ++samples;
     }
+  }
+  // The range and bias random-walk factors against the simulated noise, at the truth: their whitened residuals are
+  // independent draws (one per range, one increment per node interval), so sum / dof lies in the chi2(dof) / dof
+  // interval (99 %): about [0.90, 1.10] for the 1275 ranges, [0.93, 1.07] for the 3000 bias increments. A range
+  // sigma that the generator and the factor disagree on by 6 % or more fails it. Measured: 0.992 and 1.001.
+  for (const char* kind : {"range", "bias_walk"}) {
+    ASSERT_TRUE(chi2.count(kind)) << kind;
+    const double dof = chi2[kind].second;
+    const Interval b = neesAverageInterval(size_t(dof), 1, 0.99);
+    EXPECT_GT(chi2[kind].first / dof, b.lo) << kind;
+    EXPECT_LT(chi2[kind].first / dof, b.hi) << kind;
   }
   // Seeds are independent draws, but the nodes of one seed are not: neighbouring smoothed errors are almost the
   // same vector. The honest band for the mean over seeds of each seed's average NEES is then that of the average of

@@ -17,6 +17,8 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
+#include <string>
 #include <vector>
 
 #include "toa_imu_localization/common/deployment.h"
@@ -55,6 +57,10 @@ struct SeedConsistency {
   double sqrt_pcrb_m = 0.0;     ///< sqrt(mean trace PCRB) over the smoothed samples
   double sqrt_trace_smoothed_m = 0.0;  ///< sqrt(mean trace P) of the smoothed covariance
   double sqrt_trace_online_m = 0.0;    ///< sqrt(mean trace P) of the online covariance
+  /// The noise models against the data: per factor kind (imu, bias_walk, range, prior), the sum of the whitened
+  /// squared residuals ||W r(x_true)||^2 at the truth and the sum of the residual dimensions. For a model that
+  /// matches the simulated noise their ratio is 1 (below 1: the factor's covariance is larger than the noise).
+  std::map<std::string, std::pair<double, double>> truth_chi2;
 };
 
 /// Generate the synthetic flight of this seed (synthetic::generateFlight, seed selects shape and IMU noise), draw

@@ -60,6 +60,11 @@ Options:
                       the project's .venv/bin/python; falls back to QR if Cholesky throws); docs/baselines.md
   --set KEY=VALUE     a baseline setting (repeatable), e.g. --set particles=2000 --set acc_noise=0.3; an unknown
                       key is an error that lists the valid ones
+  --fault SPEC        inject faults (pipeline/faults.h; docs/faults.md): e.g. outliers=0.2:2:20,
+                      outage=1+2@30:40, imu_gap=50:1, random_imu_gaps=30:0.1:1.65, gt_gap=60:5, shuffle_imu=0.01,
+                      seed=N; applied to the data before the flight is cut and fed, and to the generated ranges.
+                      metrics.json gets "faults" (the spec, what was removed or changed, every IMU gap applied);
+                      the ATE is still computed against the complete ground truth
   --batch-check       also solve the final graph with batch Levenberg-Marquardt and report the difference
   --quiet             no progress output
   -h, --help          this text
@@ -78,6 +83,7 @@ struct Args {
   bool batch_check = false, quiet = false;
   std::string estimator = "graph";
   std::map<std::string, std::string> settings;
+  pipeline::FaultSpec faults;
 };
 
 [[noreturn]] void usageError(const std::string& msg) {
@@ -135,6 +141,13 @@ Args parse(int argc, char** argv) {
       const auto eq = kv.find('=');
       if (eq == std::string::npos || eq == 0) usageError("--set needs KEY=VALUE, got '" + kv + "'");
       a.settings[kv.substr(0, eq)] = kv.substr(eq + 1);
+    } else if (f == "--fault") {
+      const std::string spec = val();
+      try {
+        a.faults = pipeline::FaultSpec::parse(spec);
+      } catch (const std::exception& e) {
+        usageError("--fault: " + std::string(e.what()));
+      }
     } else if (f == "--batch-check") a.batch_check = true;
     else if (f == "--quiet") a.quiet = true;
     else usageError("unknown option '" + f + "'");
@@ -208,8 +221,24 @@ struct RunReport {
   size_t updates_damped = 0, updates_failed = 0;
   Json batch_check;  // the graph with --batch-check: status and differences; null otherwise
   Usage use;
+  pipeline::FaultCounts faults;
+  size_t epochs_skipped_gt_gap = 0;
   Json extra = Json::object();  // more keys at the end (gtsam_factorization)
 };
+
+// metrics.json "faults": the spec as text, the counts and every IMU gap applied (relative to the first
+// ground-truth pose; the windows scripts/fault_suite measures recovery from).
+Json faultsJson(const pipeline::FaultSpec& spec, const pipeline::FaultCounts& c) {
+  Json gaps = Json::array();
+  for (const auto& w : c.imu_gaps) gaps.push_back({{"start_s", jsonNumber(w.start_s)}, {"duration_s", jsonNumber(w.duration_s)}});
+  return {{"spec", spec.str()},
+          {"imu_removed", c.imu_removed},
+          {"imu_swapped", c.imu_swapped},
+          {"gt_removed", c.gt_removed},
+          {"ranges_outlier", c.ranges_outlier},
+          {"ranges_outage", c.ranges_outage},
+          {"imu_gaps", gaps}};
+}
 
 // Writes smoothed_tum.txt, online_tum.txt, metrics.json and timing.json of a run into a.out.
 void writeReport(const Args& a, const std::string& data_desc, const Trajectory& gt, const RunReport& r) {
@@ -250,6 +279,8 @@ void writeReport(const Args& a, const std::string& data_desc, const Trajectory& 
   js["updates_failed"] = r.updates_failed;
   js["rejected_inputs"] = Json::object();
   for (const auto& kv : r.rejected) js["rejected_inputs"][kv.first] = kv.second;
+  js["ranges_skipped_gt_gap"] = r.epochs_skipped_gt_gap;  // TOA epochs without ranges (ground-truth gap)
+  js["faults"] = faultsJson(a.faults, r.faults);
   if (!r.batch_check.is_null()) js["batch_check"] = r.batch_check;
   js["has_orientation"] = r.has_orientation;
   js["evaluation"] = evaluation(no_estimate ? Trajectory{} : r.trajectory, gt, r.has_orientation);
@@ -288,12 +319,15 @@ void printBaselineSummary(const Args& a, const Trajectory& gt, const RunReport& 
 }
 
 // GTSAM iSAM2 (tools/gtsam_isam2.py) on the problem the graph run just dumped into OUT/problem.
-RunReport runGtsam(const Args& a, const std::map<std::string, size_t>& rejected) {
+RunReport runGtsam(const Args& a, const std::map<std::string, size_t>& rejected, const pipeline::FaultCounts& faults,
+                   size_t epochs_skipped_gt_gap) {
   const std::string py = std::string(TIL_SOURCE_DIR) + "/.venv/bin/python";
   if (!fs::exists(py)) throw std::runtime_error("--estimator gtsam needs " + py + " (scripts/install_deps creates it)");
   RunReport r;
   r.estimator = "gtsam";
   r.rejected = rejected;
+  r.faults = faults;
+  r.epochs_skipped_gt_gap = epochs_skipped_gt_gap;
   std::string fact;
   int rc = 0;
   const Usage before = usage(RUSAGE_CHILDREN);
@@ -365,6 +399,7 @@ int main(int argc, char** argv) {
     opt.record_problem = true;
     opt.estimator.smoother.relinearize_threshold = a.relin;
     opt.estimator.imu.integration_sigma = a.integration_sigma;
+    opt.faults = a.faults;
     size_t warnings = 0;
     auto warn = [&](const std::string& m) {
       ++warnings;
@@ -372,7 +407,7 @@ int main(int argc, char** argv) {
     };
     if (!a.quiet)
       std::cerr << "offline_run: " << data_desc << ", " << a.num_bs << " BSs, range sigma " << a.sigma << " m, seed "
-                << a.seed << "\n";
+                << a.seed << (a.faults.empty() ? std::string() : ", faults " + a.faults.str()) << "\n";
     const pipeline::RangeSource source =
         a.scenario.empty() ? pipeline::gaussianRangeSource(a.sigma, a.seed)
                            : pipeline::toaRangeSource(std::string(TIL_SOURCE_DIR) + "/config/scenarios", a.scenario,
@@ -387,6 +422,8 @@ int main(int argc, char** argv) {
       r.online = sr.online;
       r.update_ms = sr.update_ms;
       r.rejected = sr.rejected;
+      r.faults = sr.faults;
+      r.epochs_skipped_gt_gap = sr.epochs_skipped_gt_gap;
       r.diagnostics = sr.diagnostics;
       r.has_orientation = sr.has_orientation;
       r.num_nodes = sr.online.size();
@@ -406,6 +443,8 @@ int main(int argc, char** argv) {
     r.online = res.online;
     r.update_ms = res.update_ms;
     r.rejected = res.rejected;
+    r.faults = res.faults;
+    r.epochs_skipped_gt_gap = res.epochs_skipped_gt_gap;
     r.num_nodes = res.num_nodes;
     r.num_range_factors = res.num_range_factors;
     r.reeliminated_groups = stats(std::vector<double>(res.update_groups.begin(), res.update_groups.end()));
@@ -426,7 +465,7 @@ int main(int argc, char** argv) {
     r.use = usage(RUSAGE_SELF);
     writeReport(a, data_desc, data.groundtruth, r);
     if (a.estimator == "gtsam") {
-      const RunReport g = runGtsam(a, res.rejected);
+      const RunReport g = runGtsam(a, res.rejected, res.faults, res.epochs_skipped_gt_gap);
       writeReport(a, data_desc, data.groundtruth, g);
       printBaselineSummary(a, data.groundtruth, g);
       return 0;

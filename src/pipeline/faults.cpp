@@ -164,7 +164,15 @@ FaultCounts applyToDataset(const FaultSpec& spec, double t0, Dataset* data) {
 }
 
 void applyToRanges(const FaultSpec& spec, double t0, std::vector<RangeMeasurement>* ranges, FaultCounts* c) {
-  std::mt19937_64 rng(spec.seed * 104729ULL + 2);
+  RangeFaults(spec, t0).apply(ranges, c);
+}
+
+RangeFaults::RangeFaults(const FaultSpec& spec, double t0_s) : spec_(spec), t0_s_(t0_s), rng_(spec.seed * 104729ULL + 2) {}
+
+void RangeFaults::apply(std::vector<RangeMeasurement>* ranges, FaultCounts* c) {
+  const FaultSpec& spec = spec_;
+  const double t0 = t0_s_;
+  std::mt19937_64& rng = rng_;
   std::bernoulli_distribution outlier(spec.outlier_fraction);
   std::uniform_real_distribution<double> extra(spec.outlier_min_m, spec.outlier_max_m);
   size_t w = 0;

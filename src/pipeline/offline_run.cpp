@@ -122,7 +122,7 @@ Dataset asPlayedFromBag(const Dataset& data) {
 }
 
 std::vector<RangeMeasurement> rangesFor(const Dataset& flight, const OfflineOptions& opt, const RangeSource& source,
-                                        const std::vector<StationConfig>& stations) {
+                                        const std::vector<StationConfig>& stations, size_t* skipped_gt_gap) {
   // The generator node's epochs (ros_layer::ToaGeneratorRos): t_first + k / rate with t_first the first
   // ground-truth stamp and rate = 1 / ((t_first + 1 / rate_hz) - t_first), the double toaRangeSource hands the signal
   // layer, each published once a pose after it exists.
@@ -135,7 +135,37 @@ std::vector<RangeMeasurement> rangesFor(const Dataset& flight, const OfflineOpti
     if (!(gt.back().t_s > t)) break;
     epochs.push_back(t);
   }
-  return source(gt, epochs, stations);
+  std::vector<RangeMeasurement> all = source(gt, epochs, stations);
+  // The sources interpolate the ground truth (the signal layer across any hole): drop every epoch inside a
+  // ground-truth gap here, for every source, as the generator node does with max_gt_gap_s.
+  std::vector<double> gap_epochs;
+  for (double t : epochs) {
+    auto b = std::lower_bound(gt.begin(), gt.end(), t, [](const StampedPose& s, double tt) { return s.t_s < tt; });
+    if (b == gt.begin() || b == gt.end() || b->t_s == t) continue;
+    if (b->t_s - (b - 1)->t_s > opt.max_gt_gap_s) gap_epochs.push_back(t);
+  }
+  if (skipped_gt_gap) *skipped_gt_gap = gap_epochs.size();
+  if (gap_epochs.empty()) return all;
+  std::vector<RangeMeasurement> out;
+  for (const auto& r : all)
+    if (!std::binary_search(gap_epochs.begin(), gap_epochs.end(), r.t_s)) out.push_back(r);
+  return out;
+}
+
+PreparedFlight prepareFlight(const Dataset& data, const OfflineOptions& opt, const RangeSource& source) {
+  if (data.groundtruth.empty()) throw std::invalid_argument("the dataset has no usable ground truth");
+  const double t0 = data.groundtruth.front().t_s;
+  PreparedFlight p;
+  if (opt.faults.empty()) {
+    p.flight = asPlayedFromBag(cutFlight(data, opt.duration_s));
+  } else {
+    Dataset faulty = data;
+    p.faults = applyToDataset(opt.faults, t0, &faulty);
+    p.flight = asPlayedFromBag(cutFlight(faulty, opt.duration_s));
+  }
+  p.ranges = rangesFor(p.flight, opt, source, opt.stations, &p.epochs_skipped_gt_gap);
+  if (!opt.faults.empty()) applyToRanges(opt.faults, t0, &p.ranges, &p.faults);
+  return p;
 }
 
 void feedAsBag(const Dataset& flight, const std::vector<RangeMeasurement>& ranges, InputSequencer& seq) {
@@ -173,8 +203,11 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   OfflineResult res;
   EstimatorParams ep = opt.estimator;
   ep.base_stations = positionsOf(opt.stations);
-  const Dataset flight = asPlayedFromBag(cutFlight(data, opt.duration_s));
-  res.ranges = rangesFor(flight, opt, source, opt.stations);
+  PreparedFlight prep = prepareFlight(data, opt, source);
+  const Dataset& flight = prep.flight;
+  res.ranges = std::move(prep.ranges);
+  res.faults = prep.faults;
+  res.epochs_skipped_gt_gap = prep.epochs_skipped_gt_gap;
   auto graph = std::make_shared<GraphStreamEstimator>(ep, opt.refine_iterations);
   graph->estimator().recordIntervals(opt.record_problem);
   SequencerEvents ev;
@@ -299,8 +332,11 @@ StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, c
   if (opt.stations.empty())
     throw std::invalid_argument("no base stations given (OfflineOptions::stations; load a deployment file with loadStations)");
   StreamRunResult res;
-  const Dataset flight = asPlayedFromBag(cutFlight(data, opt.duration_s));
-  res.ranges = rangesFor(flight, opt, source, opt.stations);
+  PreparedFlight prep = prepareFlight(data, opt, source);
+  const Dataset& flight = prep.flight;
+  res.ranges = std::move(prep.ranges);
+  res.faults = prep.faults;
+  res.epochs_skipped_gt_gap = prep.epochs_skipped_gt_gap;
   SequencerEvents ev;
   ev.initialized = [&](const NavState& x0) { res.initial = x0; };
   ev.update = [&](const StreamUpdate& u, const Epoch&) { res.update_status.push_back(u.status); };

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "toa_imu_localization/pipeline/faults.h"
+#include "toa_imu_localization/pipeline/offline_run.h"
 
 using namespace til;
 using namespace til::pipeline;
@@ -126,4 +127,57 @@ TEST(Faults, OutliersAndOutagesOnRanges) {
   // 20 % of ~2,100 ranges: binomial std ~18, so +-60 is over 3 sigma.
   const double expected = 0.2 * double(rs.size());
   EXPECT_NEAR(double(hit), expected, 60.0);
+}
+
+// The generator node applies the range faults one epoch at a time (RangeFaults); that must draw exactly what
+// applyToRanges draws on the whole series, or a ROS fault row would not be the offline row's faults.
+TEST(Faults, EpochByEpochEqualsWholeSeries) {
+  const FaultSpec spec = FaultSpec::parse("outliers=0.2:2:20,outage=1+2@30:40,seed=3");
+  auto whole = ranges(100.0);
+  FaultCounts cw, ce;
+  applyToRanges(spec, 100.0, &whole, &cw);
+  RangeFaults rf(spec, 100.0);
+  std::vector<RangeMeasurement> pieces;
+  const auto all = ranges(100.0);
+  for (size_t i = 0; i < all.size(); i += 5) {
+    std::vector<RangeMeasurement> epoch(all.begin() + i, all.begin() + i + 5);
+    rf.apply(&epoch, &ce);
+    pieces.insert(pieces.end(), epoch.begin(), epoch.end());
+  }
+  ASSERT_EQ(pieces.size(), whole.size());
+  for (size_t i = 0; i < whole.size(); ++i) {
+    EXPECT_EQ(pieces[i].bs_id, whole[i].bs_id);
+    EXPECT_EQ(pieces[i].range_m, whole[i].range_m);
+  }
+  EXPECT_EQ(ce.ranges_outlier, cw.ranges_outlier);
+  EXPECT_EQ(ce.ranges_outage, cw.ranges_outage);
+  EXPECT_GT(cw.ranges_outlier, 0u);
+}
+
+// A ground-truth gap gives no ranges offline, whatever the source does across the hole (the signal layer
+// interpolates over it): rangesFor drops and counts every epoch whose bracketing poses are > max_gt_gap_s apart.
+TEST(Faults, GroundTruthGapGivesNoRangesAndIsCounted) {
+  Dataset d = flight(30.0);
+  const auto c = applyToDataset(FaultSpec::parse("gt_gap=10:5"), 100.0, &d);
+  EXPECT_EQ(c.gt_removed, 500u);
+  const RangeSource everywhere = [](const Trajectory&, const std::vector<double>& epochs,
+                                    const std::vector<StationConfig>&) {
+    std::vector<RangeMeasurement> out;
+    for (double t : epochs) {
+      RangeMeasurement r;
+      r.t_s = t;
+      r.bs_id = 1;
+      r.range_m = 5.0;
+      out.push_back(r);
+    }
+    return out;
+  };
+  OfflineOptions opt;
+  size_t skipped = 0;
+  const auto rs = rangesFor(d, opt, everywhere, {}, &skipped);
+  // The poses in [110, 115) are gone, so every 5 Hz epoch between 109.99 and 115.00 is bracketed by poses 5.01 s
+  // apart: 110.0 .. 114.8, 25 epochs.
+  EXPECT_EQ(skipped, 25u);
+  for (const auto& r : rs) EXPECT_FALSE(r.t_s > 109.99 + 1e-9 && r.t_s < 115.0 - 1e-9) << r.t_s;
+  EXPECT_EQ(rs.size(), size_t(30 * 5) - 25);  // epochs 100.0 .. 129.8 (the last pose, 130.0, is no epoch)
 }

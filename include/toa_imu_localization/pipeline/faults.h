@@ -15,6 +15,7 @@
 #pragma once
 
 #include <cstdint>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -56,6 +57,19 @@ struct FaultCounts {
 FaultCounts applyToDataset(const FaultSpec& spec, double t0_s, Dataset* data);
 /// Outliers and outages on ranges (in place; outage ranges are removed). Adds to counts.
 void applyToRanges(const FaultSpec& spec, double t0_s, std::vector<RangeMeasurement>* ranges, FaultCounts* counts);
+
+/// applyToRanges one epoch at a time (the TOA generator node): the random stream carries over between calls, so
+/// feeding a series epoch by epoch in order gives exactly applyToRanges on the whole series.
+class RangeFaults {
+ public:
+  RangeFaults(const FaultSpec& spec, double t0_s);
+  void apply(std::vector<RangeMeasurement>* ranges, FaultCounts* counts);
+
+ private:
+  FaultSpec spec_;
+  double t0_s_;
+  std::mt19937_64 rng_;
+};
 
 }  // namespace pipeline
 }  // namespace til

@@ -20,6 +20,10 @@
 namespace til {
 namespace pipeline {
 
+/// No TOA epoch is generated between ground-truth poses further apart than this (offline ranges and the generator
+/// node's max_gt_gap_s default) [s].
+constexpr double kMaxGtGapS = 0.05;
+
 /// Rigid transform from a row-major 4x4 matrix (16 values, as in a Kalibr/EuRoC sensor.yaml). The rotation is
 /// projected onto SO(3) (the file's 5-digit rounding leaves it slightly non-orthonormal). Returns nullopt if the
 /// input does not have 16 finite values, the last row is not (0 0 0 1) or the rotation is far from a rotation.

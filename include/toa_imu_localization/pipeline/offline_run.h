@@ -10,6 +10,8 @@
 #include "toa_imu_localization/common/dataset_io.h"
 #include "toa_imu_localization/common/deployment.h"
 #include "toa_imu_localization/pipeline/estimator.h"
+#include "toa_imu_localization/pipeline/faults.h"
+#include "toa_imu_localization/pipeline/ground_truth_buffer.h"
 #include "toa_imu_localization/pipeline/input_sequencer.h"
 
 namespace til {
@@ -44,7 +46,19 @@ struct OfflineOptions {
   bool record_problem = false;    ///< keep the IMU intervals for a problem dump
   int refine_iterations = 10;     ///< final Gauss-Newton refinement of the whole graph (0: none)
   EstimatorParams estimator;      ///< base_stations is overwritten from stations
+  FaultSpec faults;               ///< injected before the run: applyToDataset on the data, applyToRanges on the ranges
+  double max_gt_gap_s = kMaxGtGapS;  ///< no ranges for an epoch whose bracketing ground-truth poses are further apart
 };
+
+/// A flight ready to feed: the data with the faults applied, cut, as played from its bag, and its ranges.
+struct PreparedFlight {
+  Dataset flight;
+  std::vector<RangeMeasurement> ranges;
+  FaultCounts faults;
+  size_t epochs_skipped_gt_gap = 0;  ///< TOA epochs without ranges: a ground-truth gap > max_gt_gap_s around them
+};
+/// t0 of the faults is the first ground-truth pose of data (before any fault).
+PreparedFlight prepareFlight(const Dataset& data, const OfflineOptions& opt, const RangeSource& source);
 
 struct OfflineResult {
   Trajectory smoothed, online;    ///< smoothed: every node after the last update; online: newest node per update
@@ -55,6 +69,8 @@ struct OfflineResult {
   std::vector<size_t> update_relinearized;  ///< variables relinearised per update
   std::vector<size_t> update_backsubstituted;  ///< groups whose solution was recomputed per update
   std::vector<RangeMeasurement> ranges;  ///< every range generated (also those the estimator rejected)
+  FaultCounts faults;             ///< what opt.faults removed or changed
+  size_t epochs_skipped_gt_gap = 0;
   std::map<std::string, size_t> rejected;
   size_t damped_updates = 0, failed_updates = 0;
   size_t num_nodes = 0, num_range_factors = 0;
@@ -74,9 +90,10 @@ Dataset cutFlight(const Dataset& data, double duration_s);
 /// The flight with its ground truth as the nodes receive it from the flight's bag (viaViconMarker).
 Dataset asPlayedFromBag(const Dataset& data);
 /// The ranges the generator node would publish for this flight: epochs first ground-truth stamp + k / rate, each
-/// before the last ground-truth pose.
+/// before the last ground-truth pose; none for an epoch whose bracketing ground-truth poses are more than
+/// opt.max_gt_gap_s apart (as the node skips it), counted in *skipped_gt_gap.
 std::vector<RangeMeasurement> rangesFor(const Dataset& flight, const OfflineOptions& opt, const RangeSource& source,
-                                        const std::vector<StationConfig>& stations);
+                                        const std::vector<StationConfig>& stations, size_t* skipped_gt_gap = nullptr);
 /// Feed a flight to seq in the order its bag plays through the nodes: IMU and ground truth by stamp (IMU first on
 /// a tie, as scripts/euroc_to_bag writes them), each TOA epoch's ranges right after the first ground-truth pose
 /// past the epoch (when the generator node can publish it); then seq.finish(). The ROS nodes see the same stream.

@@ -66,6 +66,8 @@ struct StreamRunResult {
   std::vector<double> update_ms;     ///< per update
   std::vector<std::string> update_status;
   std::vector<RangeMeasurement> ranges;  ///< every range generated
+  FaultCounts faults;                ///< what opt.faults removed or changed
+  size_t epochs_skipped_gt_gap = 0;
   std::map<std::string, size_t> rejected;
   std::map<std::string, double> diagnostics;
   bool has_orientation = true;

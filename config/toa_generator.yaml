@@ -19,5 +19,6 @@ frame_id: map                       # frame of the BS positions, written into th
 toa_topic: /toa                     # output: toa_imu_localization/ToaRangeArray, truth fields NaN [-] [/toa]
 truth_topic: /toa_truth             # output: the same ranges with true range and error filled [-] [/toa_truth]
 max_gt_gap_s: 0.05                  # skip an epoch whose bracketing ground-truth poses are further apart [s] [0.05]
+faults: ""                          # fault spec on the published ranges (outliers, outages; docs/faults.md) [-] [""]
 reset_on_time_jump_s: 1.0           # a ground-truth stamp this far back (bag --loop) restarts the grid [s] [1.0]
 missing_topic_warn_s: 5.0           # warn when the ground truth is silent this long (wall time) [s] [5.0]

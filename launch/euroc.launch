@@ -13,6 +13,10 @@
   <arg name="output_dir" default=""/>
   <arg name="play_delay_s" default="2.0"/>
   <arg name="baselines" default="false"/>
+  <!-- fault spec for the generator's ranges (outliers, outages; docs/faults.md). IMU and ground-truth faults are
+       in the bag (scripts/euroc_to_bag with the option fault) -->
+  <arg name="faults" default=""/>
+  <arg name="play" default="true"/>  <!-- false: no rosbag play here (the caller plays the bag, e.g. twice) -->
   <param name="use_sim_time" value="true"/>
   <include file="$(find toa_imu_localization)/launch/toa_generator.launch">
     <arg name="scenario" value="$(arg scenario)"/>
@@ -20,6 +24,7 @@
     <arg name="num_bs" value="$(arg num_bs)"/>
     <arg name="mode" value="$(arg mode)"/>
     <arg name="seed" value="$(arg seed)"/>
+    <arg name="faults" value="$(arg faults)"/>
   </include>
   <include file="$(find toa_imu_localization)/launch/estimator.launch">
     <arg name="bs_file" value="$(arg bs_file)"/>
@@ -43,7 +48,7 @@
       <arg name="exit_when_idle_s" value="3.0" if="$(arg headless)"/>
     </include>
   </group>
-  <node pkg="rosbag" type="play" name="player" output="screen"
+  <node if="$(arg play)" pkg="rosbag" type="play" name="player" output="screen"
         args="--clock --quiet -d $(arg play_delay_s) -r $(arg rate) $(arg bag)"/>
   <node unless="$(arg headless)" pkg="rviz" type="rviz" name="rviz"
         args="-d $(find toa_imu_localization)/rviz/toa_imu_localization.rviz"/>

@@ -5,6 +5,7 @@
   <arg name="num_bs" default="0"/>  <!-- the first K stations of bs_file; 0: all -->
   <arg name="mode" default="paper"/>
   <arg name="seed" default="1"/>
+  <arg name="faults" default=""/>  <!-- fault spec on the published ranges (docs/faults.md); "": none -->
   <arg name="output" default="screen"/>
   <node pkg="toa_imu_localization" type="toa_generator_node" name="toa_generator_node" output="$(arg output)">
     <rosparam command="load" file="$(find toa_imu_localization)/config/toa_generator.yaml"/>
@@ -14,5 +15,6 @@
     <param name="num_bs" value="$(arg num_bs)"/>
     <param name="mode" value="$(arg mode)"/>
     <param name="seed" value="$(arg seed)"/>
+    <param name="faults" type="str" value="$(arg faults)"/>
   </node>
 </launch>

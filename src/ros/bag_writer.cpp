@@ -4,6 +4,7 @@
 #include <rosbag/bag.h>
 #include <sensor_msgs/Imu.h>
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "toa_imu_localization/pipeline/ground_truth_buffer.h"
@@ -44,6 +45,9 @@ BagWriteStats writeEurocBag(const Dataset& data, const std::string& out, const B
   // Interleave by time so that the bag's index order is the playback order.
   size_t i = 0, j = 0;
   uint32_t imu_seq = 0, gt_seq = 0;
+  // rosbag play plays by record time: keep it non-decreasing so that IMU samples out of order (a shuffle fault)
+  // reach the subscriber in the order of the dataset, with their own header stamps.
+  ros::Time record;
   while (i < data.imu.size() || j < data.groundtruth.size()) {
     const bool take_imu = j >= data.groundtruth.size() ||
                           (i < data.imu.size() && data.imu[i].t_s <= data.groundtruth[j].t_s);
@@ -53,7 +57,8 @@ BagWriteStats writeEurocBag(const Dataset& data, const std::string& out, const B
       sensor_msgs::Imu m = toImuMsg(s, "imu4");
       m.header.stamp = stamp(data.imu_stamps_ns, i, s.t_s);
       m.header.seq = imu_seq++;
-      bag.write(opt.imu_topic, m.header.stamp, m);
+      record = std::max(record, m.header.stamp);
+      bag.write(opt.imu_topic, record, m);
       ++st.imu;
       st.t_end = std::max(st.t_end, s.t_s);
       ++i;
@@ -64,7 +69,8 @@ BagWriteStats writeEurocBag(const Dataset& data, const std::string& out, const B
           toTransformMsg(pipeline::markerFromBody(g, *T), "world", "vicon/firefly_sbx/firefly_sbx");
       m.header.stamp = stamp(data.groundtruth_stamps_ns, j, g.t_s);
       m.header.seq = gt_seq++;
-      bag.write(opt.gt_topic, m.header.stamp, m);
+      record = std::max(record, m.header.stamp);
+      bag.write(opt.gt_topic, record, m);
       ++st.groundtruth;
       st.t_end = std::max(st.t_end, g.t_s);
       ++j;

@@ -51,11 +51,17 @@ std::vector<std::string> ToaGeneratorNodeConfig::read(ParamReader& r) {
   t.add("antenna_in_body_m", &generator.antenna_in_body).add("frame_id", &frame_id).add("toa_topic", &toa_topic);
   t.add("truth_topic", &truth_topic).add("max_gt_gap_s", &max_gt_gap_s);
   t.add("reset_on_time_jump_s", &reset_on_time_jump_s).add("missing_topic_warn_s", &missing_topic_warn_s);
+  t.add("faults", &faults);
   r.read(t);
   bss.read(r);
   gt.read(r);
   r.checkUnknown();
   if (seed < 0) r.problem("seed: must be >= 0");
+  try {
+    fault_spec = pipeline::FaultSpec::parse(faults);
+  } catch (const std::exception& e) {
+    r.problem("faults: " + std::string(e.what()));
+  }
   if (!(max_gt_gap_s > 0)) r.problem("max_gt_gap_s: must be > 0");
   if (!(reset_on_time_jump_s > 0)) r.problem("reset_on_time_jump_s: must be > 0");
   if (!(missing_topic_warn_s > 0)) r.problem("missing_topic_warn_s: must be > 0");

@@ -1,5 +1,6 @@
 #include "toa_imu_localization/ros/toa_generator_ros.h"
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "toa_imu_localization/ToaRangeArray.h"
@@ -21,6 +22,7 @@ ToaGeneratorRos::ToaGeneratorRos(ros::NodeHandle& nh, ros::NodeHandle& pnh) {
            cfg_.scenario.c_str(), cfg_.mode.c_str(), cfg_.generator.base_stations.size(), cfg_.seed,
            cfg_.generator.epoch_rate_hz, cfg_.gt.topic.c_str(), cfg_.gt.type.c_str(),
            cfg_.gt.is_marker ? ", Vicon marker: T_BS applied" : ", body pose");
+  if (!cfg_.fault_spec.empty()) ROS_WARN("toa_generator: injecting faults %s", cfg_.fault_spec.str().c_str());
 }
 
 void ToaGeneratorRos::warn(const std::string& reason, const std::string& what) {
@@ -48,6 +50,8 @@ void ToaGeneratorRos::onGroundTruth(const StampedPose& body) {
     have_first_ = true;
     t_first_ = body.t_s;
     next_k_ = 0;
+    // Fault times count from the first ground-truth pose, as offline_run --fault counts them.
+    if (!cfg_.fault_spec.empty()) faults_ = std::make_unique<pipeline::RangeFaults>(cfg_.fault_spec, t_first_);
   }
   // The epoch stamps of pipeline::toaRangeSource: it hands generateSeries the rate 1 / (epoch[1] - epoch[0]) with
   // epoch[k] = t_first + k / rate_hz, so use that same double. The noise streams are seeded from the bits of the
@@ -69,15 +73,23 @@ void ToaGeneratorRos::onGroundTruth(const StampedPose& body) {
       warn("geometry", std::string("epoch skipped: ") + e.what());
       continue;
     }
+    // Outliers and outages: the epoch's ranges in the order the offline series has them, so that the random stream
+    // draws the same values as offline_run --fault on the same ground truth.
+    if (faults_) {
+      faults_->apply(&rs, &fault_counts_);
+      if (rs.empty()) continue;
+    }
     toa_imu_localization::ToaRangeArray toa, truth;
     toa.header.stamp.fromSec(t);
     toa.header.frame_id = cfg_.frame_id;
     toa.header.seq = seq_++;
     truth.header = toa.header;
     const auto& bss = gen_->config().base_stations;
-    for (size_t i = 0; i < rs.size(); ++i) {
-      toa.ranges.push_back(toMsg(rs[i], bss[i].bs.p_in_world, false));
-      truth.ranges.push_back(toMsg(rs[i], bss[i].bs.p_in_world, true));
+    for (const auto& r : rs) {  // by id: an outage removes some stations' ranges
+      const auto bs = std::find_if(bss.begin(), bss.end(), [&](const radio::RadioBaseStation& b) { return b.bs.id == r.bs_id; });
+      if (bs == bss.end()) continue;
+      toa.ranges.push_back(toMsg(r, bs->bs.p_in_world, false));
+      truth.ranges.push_back(toMsg(r, bs->bs.p_in_world, true));
     }
     toa_pub_.publish(toa);
     truth_pub_.publish(truth);

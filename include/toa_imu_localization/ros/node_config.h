@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "toa_imu_localization/pipeline/faults.h"
+#include "toa_imu_localization/pipeline/ground_truth_buffer.h"
 #include "toa_imu_localization/baseline/eskf.h"
 #include "toa_imu_localization/baseline/particle_filter.h"
 #include "toa_imu_localization/pipeline/estimator.h"
@@ -38,9 +40,11 @@ struct ToaGeneratorNodeConfig {
   std::string frame_id = "map";
   std::string toa_topic = "/toa";
   std::string truth_topic = "/toa_truth";
-  double max_gt_gap_s = 0.05;         ///< an epoch whose bracketing ground-truth poses are further apart is skipped
+  double max_gt_gap_s = pipeline::kMaxGtGapS;         ///< an epoch whose bracketing ground-truth poses are further apart is skipped
   double reset_on_time_jump_s = 1.0;  ///< a ground-truth stamp this far back restarts the epoch grid
   double missing_topic_warn_s = 5.0;
+  std::string faults;                 ///< fault spec (pipeline/faults.h) applied to the published ranges; "" none
+  pipeline::FaultSpec fault_spec;     ///< parsed from faults
   /// Reads every key; returns the problems (empty: ready).
   std::vector<std::string> read(ParamReader& r);
 };

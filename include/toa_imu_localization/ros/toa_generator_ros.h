@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "toa_imu_localization/common/reject_counter.h"
+#include "toa_imu_localization/pipeline/faults.h"
 #include "toa_imu_localization/pipeline/ground_truth_buffer.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 #include "toa_imu_localization/ros/ground_truth_input.h"
@@ -35,6 +36,8 @@ class ToaGeneratorRos {
   ros::WallTimer watch_timer_;
   std::unique_ptr<TopicWatch> watch_;
   RejectCounter rejected_;
+  std::unique_ptr<pipeline::RangeFaults> faults_;  ///< the faults parameter; restarted with the grid
+  pipeline::FaultCounts fault_counts_;
   bool have_first_ = false;
   double t_first_ = 0.0;
   long next_k_ = 0;

@@ -227,7 +227,7 @@ struct RunReport {
 };
 
 // metrics.json "faults": the spec as text, the counts and every IMU gap applied (relative to the first
-// ground-truth pose; the windows scripts/fault_suite measures recovery from).
+// ground-truth pose, t0_s; the windows scripts/fault_suite measures recovery from).
 Json faultsJson(const pipeline::FaultSpec& spec, const pipeline::FaultCounts& c) {
   Json gaps = Json::array();
   for (const auto& w : c.imu_gaps) gaps.push_back({{"start_s", jsonNumber(w.start_s)}, {"duration_s", jsonNumber(w.duration_s)}});
@@ -281,6 +281,7 @@ void writeReport(const Args& a, const std::string& data_desc, const Trajectory& 
   for (const auto& kv : r.rejected) js["rejected_inputs"][kv.first] = kv.second;
   js["ranges_skipped_gt_gap"] = r.epochs_skipped_gt_gap;  // TOA epochs without ranges (ground-truth gap)
   js["faults"] = faultsJson(a.faults, r.faults);
+  js["faults"]["t0_s"] = jsonNumber(gt.front().t_s);  // the fault windows' origin: the first ground-truth pose
   if (!r.batch_check.is_null()) js["batch_check"] = r.batch_check;
   js["has_orientation"] = r.has_orientation;
   js["evaluation"] = evaluation(no_estimate ? Trajectory{} : r.trajectory, gt, r.has_orientation);

@@ -210,7 +210,7 @@ def fmt(x, d=3):
     if isinstance(x, float):
         if not math.isfinite(x):
             return "inf"
-        return "%.*f" % (d, x)
+        return "%.*f" % (d, x) if abs(x) < 1e4 else "%.2g" % x
     return str(x)
 
 
@@ -219,7 +219,11 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--quick", action="store_true", help="a few rows on 30 s of flight (~2 min)")
     ap.add_argument("--data", default=os.path.join(ROOT, "data", "euroc_V1_01_easy"))
+    ap.add_argument("--report-only", action="store_true", help="rewrite the table from OUT/fault_suite.json")
     a = ap.parse_args()
+    if a.report_only:
+        write_report(a, json.load(open(os.path.join(a.out, "fault_suite.json"))))
+        return
     rows = QUICK if a.quick else FULL
     duration = 30 if a.quick else 0
     os.makedirs(a.out, exist_ok=True)
@@ -278,9 +282,13 @@ def main():
                        per_pose(os.path.join(clean[0]["dir"], "online_errors.csv")), t_gt0 + row["fault_end_s"])
         row["recovery_s"] = None if rec is None else round(rec, 3)
         row["recovered"] = rec is not None
-    doc = {"data": a.data, "radio": " ".join(RADIO), "quick": a.quick, "duration_s": duration or None,
+    write_report(a, {"data": a.data, "radio": " ".join(RADIO), "quick": a.quick, "duration_s": duration or None,
            "recovery_definition": __doc__.split("Recovery time")[1].strip(), "wall_s": round(time.time() - t_start, 1),
-           "rows": results}
+           "rows": results})
+
+
+def write_report(a, doc):
+    results = doc["rows"]
     with open(os.path.join(a.out, "fault_suite.json"), "w") as f:
         json.dump(doc, f, indent=1)
     head = ("| row | path | fault spec | ATE smoothed [m] | ATE online [m] | max error online [m] | recovery [s] | "
@@ -289,7 +297,7 @@ def main():
     for r in results:
         rec = fmt(r["recovery_s"], 1) if r["fault_end_s"] is not None else ""
         if r["fault_end_s"] is not None and r["recovery_s"] is None:
-            rec = "not recovered"
+            rec = "n/a" if r.get("recovery_note") else "not recovered"
         lines.append("| %s | %s | `%s` | %s | %s | %s | %s | %s | %s | %s |" % (
             r["name"], r["path"] if r["path"] == "offline" else "ROS %gx" % r["rate"], r["fault"] or "-",
             fmt(r["ate_smoothed_m"]), fmt(r["ate_online_m"]), fmt(r["max_error_online_m"]), rec, fmt(r["dropped"]),
@@ -298,7 +306,7 @@ def main():
     with open(os.path.join(a.out, "fault_suite.md"), "w") as f:
         f.write("# Fault suite (%s)\n\n%s\n" % ("quick, 30 s" if a.quick else "V1_01, whole flight", table))
     print(table)
-    print("fault_suite: %d rows in %.0f s; %s/fault_suite.{json,md}" % (len(results), time.time() - t_start, a.out))
+    print("fault_suite: %d rows in %.0f s; %s/fault_suite.{json,md}" % (len(results), doc["wall_s"], a.out))
 
 
 if __name__ == "__main__":

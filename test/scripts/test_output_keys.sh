@@ -27,7 +27,7 @@ METRICS = ["estimator", "data", "bs_file", "num_bs", "range_sigma_m", "seed", "r
            "ate_smoothed_m", "ate_online_m", "rmse_xyz_smoothed_m", "rmse_xyz_online_m", "max_error_smoothed_m",
            "timing_ms", "timing_total_s", "reeliminated_groups", "relinearized_variables", "final_refinement",
            "updates_damped", "updates_failed", "rejected_inputs", "has_orientation", "evaluation",
-           "evaluation_online", "diagnostics", "cpu_s", "max_rss_kb"]
+           "evaluation_online", "diagnostics", "cpu_s", "max_rss_kb", "ranges_skipped_gt_gap", "faults"]
 fails = []
 def same(what, got, want):
     if set(got) != set(want):
@@ -37,6 +37,8 @@ for run in ("graph", "ml"):
     same(run + "/metrics.json", m, METRICS)
     same(run + " timing_ms", m["timing_ms"], ["mean", "median", "p95", "max"])
     same(run + " final_refinement", m["final_refinement"], ["iterations", "time_ms"])
+    same(run + " faults", m["faults"], ["spec", "imu_removed", "imu_swapped", "gt_removed", "ranges_outlier",
+                                        "ranges_outage", "imu_gaps", "t0_s"])
     same(run + " evaluation", m["evaluation"], RECORD)
     same(run + " evaluation rpe_consecutive", m["evaluation"]["rpe_consecutive"], ["trans_m", "rot_deg", "count"])
     same(run + "/timing.json", load(run + "/timing.json"), ["per_update_ms", "mean_ms", "median_ms", "p95_ms",

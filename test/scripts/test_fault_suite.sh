@@ -63,6 +63,18 @@ check(h.get("ranges_skipped_gt_gap") == 25, "ground-truth gap row: %r epochs ski
 rc = rows.get("ROS clean 10x", {})
 # V1_01, 5 BSs, mmMAGIC paper mode over 30 s gives ~0.1 m (test_ros_bag_regression's tolerance).
 check((rc.get("ate_smoothed_m") or 1e9) < 0.25, "ROS clean ATE %r" % rc.get("ate_smoothed_m"))
+# The ROS path gets the same faults: the generator node's faults parameter draws the offline outliers, the bag from
+# euroc_to_bag --fault holds the offline IMU gap. A ROS row that dropped nothing and got every TOA within toa_wait_s
+# is fed the offline stream, so its ATE equals the offline row's (1e-6 m: the TUM files' 9 decimals); with drops or
+# late ranges (a loaded machine) the comparison is reported and skipped.
+for ros_name, off_name in (("ROS outliers 20% +2..20 m", "outliers 20% +2..20 m"), ("ROS IMU gap 1 s @15 s", "IMU gap 1 s @15 s"),
+                           ("ROS clean 10x", "clean")):
+    r, o = rows.get(ros_name, {}), rows.get(off_name, {})
+    if r.get("dropped") == 0 and r.get("ranges_late") == 0:
+        for k in ("ate_smoothed_m", "ate_online_m"):
+            check(abs((r.get(k) or 0) - (o.get(k) or 1e9)) < 1e-6, "%s %s %r != offline %r" % (ros_name, k, r.get(k), o.get(k)))
+    else:
+        print("%s: %r dropped, %r late ranges: not compared with the offline row" % (ros_name, r.get("dropped"), r.get("ranges_late")))
 for b in bad: print("FAIL:", b)
 print("fault suite quick: %d rows, %d problems" % (len(rows), len(bad)))
 sys.exit(1 if bad else 0)

@@ -58,7 +58,8 @@ Options:
   --estimator NAME    graph (default), pf (MRPT particle filter), eskf (error-state Kalman filter),
                       multilateration (per-epoch Gauss-Newton), gtsam (GTSAM iSAM2 on the dumped problem, with
                       the project's .venv/bin/python; falls back to QR if Cholesky throws); docs/baselines.md
-  --set KEY=VALUE     a baseline setting (repeatable), e.g. --set particles=2000 --set acc_noise=0.3; an unknown
+  --set KEY=VALUE     an estimator setting (repeatable; the keys of its ROS parameters), e.g. --set particles=2000
+                      or, for the graph, --set range_gate_sigmas=4; an unknown
                       key is an error that lists the valid ones
   --fault SPEC        inject faults (pipeline/faults.h; docs/faults.md): e.g. outliers=0.2:2:20,
                       outage=1+2@30:40, imu_gap=50:1, random_imu_gaps=30:0.1:1.65, gt_gap=60:5, shuffle_imu=0.01,
@@ -153,8 +154,8 @@ Args parse(int argc, char** argv) {
     else usageError("unknown option '" + f + "'");
   }
   if (a.out.empty()) usageError("--out DIR is required");
-  if (!a.settings.empty() && (a.estimator == "graph" || a.estimator == "gtsam"))
-    usageError("--set applies to the baselines (pf, eskf, multilateration); the graph has its own options");
+  if (!a.settings.empty() && a.estimator == "gtsam")
+    usageError("--set does not apply to --estimator gtsam (it solves the dumped problem of the default graph)");
   if (a.batch_check && a.estimator != "graph") usageError("--batch-check applies to --estimator graph only");
   return a;
 }
@@ -400,6 +401,17 @@ int main(int argc, char** argv) {
     opt.record_problem = true;
     opt.estimator.smoother.relinearize_threshold = a.relin;
     opt.estimator.imu.integration_sigma = a.integration_sigma;
+    // The graph's settings through its parameter table (the ROS node's keys), checked when the estimator is built.
+    {
+      const ParamTable t = opt.estimator.table();
+      for (const auto& kv : a.settings) {
+        try {
+          t.set(kv.first, kv.second);
+        } catch (const std::invalid_argument& e) {
+          usageError(std::string("--set: ") + e.what());
+        }
+      }
+    }
     opt.faults = a.faults;
     size_t warnings = 0;
     auto warn = [&](const std::string& m) {

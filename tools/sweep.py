@@ -161,8 +161,8 @@ def fmt(x, d=3):
 
 # ---- robust: outlier protection settings x range sources x faults ---------------------------------------------
 
-ROBUST_PROTECTIONS = [("none", "none", 0), ("huber", "huber", 0), ("cauchy", "cauchy", 0), ("gate", "none", 4),
-                      ("huber + gate (default)", "huber", 4), ("cauchy + gate", "cauchy", 4)]
+ROBUST_PROTECTIONS = [("none", "none", 0), ("huber", "huber", 0), ("cauchy", "cauchy", 0), ("gate 4", "none", 4),
+                      ("huber + gate 4", "huber", 4), ("huber + gate 6", "huber", 6)]
 ROBUST_SOURCES = [("Gaussian 0.18 m", None, None), ("mmMAGIC paper", "mmmagic_indoor_los", "paper"),
                   ("mmMAGIC refined", "mmmagic_indoor_los", "refined"), ("3GPP paper", "3gpp_38901_indoor_los", "paper"),
                   ("Industrial paper", "quadriga_industrial_los", "paper")]

@@ -116,6 +116,10 @@ FactorPtr Estimator::rangeFactor(size_t node, const RangeMeasurement& r) {
 std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement>& ranges, const Pose3& Tk,
                                               const Preintegration& pim, size_t k) {
   if (!(params_.range_gate_sigmas > 0.0) || ranges.empty() || k == 0) return ranges;
+  if (gate_open_left_ > 0) {  // reopened after a lock-out: every range until the estimate has caught up
+    --gate_open_left_;
+    return ranges;
+  }
   // Predicted position covariance of node k: node k-1's marginal position and velocity covariances carried over
   // the interval (p_k = p_{k-1} + v_{k-1} T + R_{k-1} dp), plus the preintegrated position noise rotated into the
   // world frame, plus the attitude uncertainty moving the antenna (lever arm). Cross-covariances are left out: a
@@ -151,6 +155,7 @@ std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement
   }
   gate_closed_run_ = 0;
   ++gate_reopened_;
+  gate_open_left_ = size_t(params_.range_gate_reopen_epochs);
   return ranges;
 }
 

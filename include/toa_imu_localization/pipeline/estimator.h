@@ -45,16 +45,16 @@ struct EstimatorParams {
   /// the IMU factor's covariance grows with the gap instead of claiming the sensor's accuracy.
   double imu_gap_gyro_noise_density = 0.5;  ///< [rad/s/sqrt(Hz)]
   double imu_gap_acc_noise_density = 1.0;   ///< [m/s^2/sqrt(Hz)]
-  /// Outlier protection, on by default: a Huber kernel at 3 sigma and a 4-sigma innovation gate. On V1_01 (Gaussian,
-  /// mmMAGIC, Industrial and 3GPP TOA) the pair leaves clean runs within 0.3 % of no protection or better, and
-  /// with 20 % of ranges 2-20 m long keeps the ATE within 1.05x of the clean run (README, "Outlier protection").
+  /// Outlier protection, on by default: a Huber kernel at 3 sigma and a 6-sigma innovation gate (README, "Outlier
+  /// protection"). A 4-sigma gate is tighter on outliers but locks out valid paper-mode ranges with 4 mmMAGIC BSs
+  /// (5 m ATE instead of 0.19 m on every seed); at 6 sigma the paper's sweep is as without protection or better.
   std::string range_robust_kernel = "huber";  ///< none | huber | cauchy
   double range_robust_threshold = 3.0;  ///< kernel threshold in sigmas
   /// Innovation gate: a range whose residual against the IMU prediction of its node exceeds this many standard
   /// deviations of the predicted range (the newest node's marginal covariance, carried over the interval, plus the
   /// range's own sigma) is not used (0: no gate). If every range of gate_reopen_epochs epochs in a row is gated,
-  /// the next epoch's ranges are taken as they are, so that a wrong estimate cannot lock them out.
-  double range_gate_sigmas = 4.0;
+  /// the gate stays open for the next gate_reopen_epochs epochs, so that a wrong estimate cannot lock them out.
+  double range_gate_sigmas = 6.0;
   int range_gate_reopen_epochs = 10;
   Vec3 lever_arm_body_m = Vec3::Zero(); ///< body-to-antenna offset [m]
   std::vector<BaseStation> base_stations;  ///< the deployment's positions (positionsOf(loadStations(file))); required
@@ -130,7 +130,7 @@ class Estimator {
   NavState initial_;
   NavState newest_;
   std::vector<std::pair<size_t, RangeMeasurement>> attached_;
-  size_t gated_ = 0, gate_reopened_ = 0, gate_closed_run_ = 0;
+  size_t gated_ = 0, gate_reopened_ = 0, gate_closed_run_ = 0, gate_open_left_ = 0;
   bool record_ = false;
   std::vector<std::vector<ImuPiece>> intervals_;
 };

@@ -132,11 +132,9 @@ std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement
   const Mat3 Jl = -Tk.R_world_body * so3::hat(params_.lever_arm_body_m);
   P += Jl * Px.block<3, 3>(0, 0) * Jl.transpose();
   const Vec3 p_ant = Tk.p_body_in_world + Tk.R_world_body * params_.lever_arm_body_m;
-  std::map<int, Vec3> bs;
-  for (const auto& b : params_.base_stations) bs[b.id] = b.p_in_world;
   std::vector<RangeMeasurement> out;
   for (const auto& r : ranges) {
-    const Vec3 d = p_ant - bs.at(r.bs_id);
+    const Vec3 d = p_ant - bs_by_id_.at(r.bs_id);
     const double dist = d.norm();
     const Vec3 u = dist > 0.0 ? Vec3(d / dist) : Vec3::UnitX();
     const double sigma = std::max(r.sigma_m, params_.range_sigma_floor_m);

@@ -199,3 +199,16 @@ TEST(DatasetIo, DetectsFormatByContent) {
   EXPECT_EQ(v.front().t_s, nsToSeconds(1403715273262142976LL));
   EXPECT_EQ(v.front().p_body_in_world, Vec3(0.878895, 2.1834, 0.948427));
 }
+
+TEST(MeasurementType, NamesRoundTripAndUnknownIsRefused) {
+  for (MeasurementType t : {MeasurementType::kToa, MeasurementType::kPseudorange, MeasurementType::kTdoa,
+                            MeasurementType::kRtt}) {
+    MeasurementType back = MeasurementType::kToa;
+    ASSERT_TRUE(parseMeasurementType(measurementTypeName(t), &back)) << measurementTypeName(t);
+    EXPECT_EQ(back, t);
+  }
+  MeasurementType unchanged = MeasurementType::kRtt;
+  EXPECT_FALSE(parseMeasurementType("TOA", &unchanged));  // names are exact, lower case
+  EXPECT_FALSE(parseMeasurementType("", &unchanged));
+  EXPECT_EQ(unchanged, MeasurementType::kRtt);
+}

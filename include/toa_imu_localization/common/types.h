@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace til {
@@ -46,11 +47,26 @@ struct BaseStation {
   Vec3 p_in_world = Vec3::Zero();    ///< antenna position [m]
 };
 
+/// What a range-type measurement measures (d_i = || antenna - BS_i ||, c = speed of light):
+/// - kToa: d_bs, with ideal clocks (the paper's TOA, and UWB two-way ranging as reported by the tag);
+/// - kPseudorange: d_bs + c * (receiver clock offset - BS clock offset), the TOA of an unsynchronised receiver;
+/// - kTdoa: d_bs - d_ref (DL-TDOA / RSTD against the reference BS ref_bs_id; the receiver clock cancels; the
+///   UTIL convention tdoa_AB = d_B - d_A has bs_id = B, ref_bs_id = A);
+/// - kRtt: d_bs from a round trip (multi-RTT): no receiver clock, BS timing error counted twice, halved.
+enum class MeasurementType { kToa = 0, kPseudorange = 1, kTdoa = 2, kRtt = 3 };
+
+/// "toa", "pseudorange", "tdoa", "rtt".
+const char* measurementTypeName(MeasurementType t);
+/// The inverse of measurementTypeName; false for an unknown name.
+bool parseMeasurementType(const std::string& name, MeasurementType* out);
+
 /// One range measurement to a base station.
 struct RangeMeasurement {
   double t_s = 0.0;           ///< epoch time [s]
   int bs_id = 0;              ///< base station id
-  double range_m = 0.0;       ///< measured range [m]
+  MeasurementType type = MeasurementType::kToa;  ///< what range_m measures (see MeasurementType)
+  int ref_bs_id = 0;          ///< reference BS of a kTdoa measurement (0 for the other types)
+  double range_m = 0.0;       ///< measured range, or range difference for kTdoa [m]
   double sigma_m = 0.0;       ///< 1-sigma of the range [m]
   double true_range_m = 0.0;  ///< true distance (NaN if unknown) [m]
   bool detected = true;       ///< false if the detector found no peak (range_m is then NaN)

@@ -12,6 +12,7 @@
 #                     not be separable [-]
 #   position_sigma_m  optional: 1-sigma uncertainty of each position coordinate, > 0 [m] [absent: exactly known]
 #   clock_offset_ns   optional: transmit clock offset of the station [ns] [absent: 0]; parsed and stored, not used yet
+#   range_bias_m      optional: calibrated constant range bias, measured = true + bias [m] [absent: 0]
 # Any other key is an error that names the file, line and entry.
 base_stations:
   - {id: 1, position_m: [-10.0, -7.0, 2.0], prs_id: 1, comb_offset: 0}

@@ -28,6 +28,7 @@ std::vector<std::string> stationProblems(const std::vector<StationConfig>& stati
     if (b.position_sigma_m && !(*b.position_sigma_m > 0.0 && std::isfinite(*b.position_sigma_m)))
       p.push_back(n + "position_sigma_m = " + std::to_string(*b.position_sigma_m) + ": must be positive and finite");
     if (b.clock_offset_ns && !std::isfinite(*b.clock_offset_ns)) p.push_back(n + "clock_offset_ns is not finite");
+    if (b.range_bias_m && !std::isfinite(*b.range_bias_m)) p.push_back(n + "range_bias_m is not finite");
   }
   return p;
 }
@@ -70,6 +71,11 @@ std::vector<StationConfig> loadDeployment(const std::string& path) {
         double v = 0.0;
         e.get("clock_offset_ns", v);
         s.clock_offset_ns = v;
+      }
+      if (e.has("range_bias_m")) {
+        double v = 0.0;
+        e.get("range_bias_m", v);
+        s.range_bias_m = v;
       }
       const auto ep = e.problems();
       entries_ok = entries_ok && ep.empty();

@@ -56,7 +56,7 @@ TEST(Deployment, OptionalKeysAreStored) {
   const auto p = writeFile("dep_optional.yaml", std::string(kHeader) + kGood1 +
                                                     "  - id: 7\n    position_m: [1, 2, 3]\n    prs_id: 9\n"
                                                     "    comb_offset: 2\n    position_sigma_m: 0.05\n"
-                                                    "    clock_offset_ns: -3.5\n");
+                                                    "    clock_offset_ns: -3.5\n    range_bias_m: -0.25\n");
   const auto s = loadDeployment(p);
   ASSERT_EQ(s.size(), 2u);
   EXPECT_FALSE(s[0].position_sigma_m.has_value());
@@ -66,6 +66,9 @@ TEST(Deployment, OptionalKeysAreStored) {
   EXPECT_DOUBLE_EQ(*s[1].position_sigma_m, 0.05);
   ASSERT_TRUE(s[1].clock_offset_ns.has_value());
   EXPECT_DOUBLE_EQ(*s[1].clock_offset_ns, -3.5);
+  EXPECT_FALSE(s[0].range_bias_m.has_value());
+  ASSERT_TRUE(s[1].range_bias_m.has_value());
+  EXPECT_DOUBLE_EQ(*s[1].range_bias_m, -0.25);
 }
 
 TEST(Deployment, FirstKKeepsTheFileOrder) {
@@ -119,6 +122,8 @@ TEST(Deployment, EachErrorNamesTheFileAndTheEntry) {
       {"zero_id", "  - {id: 0, position_m: [1, 0, 1], prs_id: 2, comb_offset: 1}\n", "id = 0: must be >= 1"},
       {"nonfinite_clock", "  - {id: 2, position_m: [1, 0, 1], prs_id: 2, comb_offset: 1, clock_offset_ns: .nan}\n",
        "clock_offset_ns is not finite"},
+      {"nonfinite_bias", "  - {id: 2, position_m: [1, 0, 1], prs_id: 2, comb_offset: 1, range_bias_m: .inf}\n",
+       "range_bias_m is not finite"},
   };
   for (const auto& c : cases) {
     const std::string path = writeFile(std::string("dep_") + c.name + ".yaml", std::string(kHeader) + kGood1 + c.entry);

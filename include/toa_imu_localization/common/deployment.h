@@ -33,6 +33,9 @@ struct StationConfig {
   int comb_offset = 0;                     ///< PRS comb offset k_offset in 0..comb_size-1
   std::optional<double> position_sigma_m;  ///< 1-sigma of each position coordinate [m] (> 0), if known
   std::optional<double> clock_offset_ns;   ///< transmit clock offset [ns], if known (stored, not yet used)
+  /// Calibrated constant range bias [m], if known: measured range = true range + range_bias_m (a UWB anchor that
+  /// reads 0.25 m short has -0.25). Stored; applying it is the estimators' input path's job.
+  std::optional<double> range_bias_m;
 };
 
 /// Load a deployment file; throws ConfigError listing every problem, each naming the file, line and entry:
@@ -52,7 +55,7 @@ std::vector<BaseStation> positionsOf(const std::vector<StationConfig>& stations)
 
 /// Problems of a station set with PRS combs of size comb_size, each prefixed by name(i) of the station at index i:
 /// ids (>= 1, distinct), prs_id and comb_offset ranges, distinct PRS identities, finite positions, sigma > 0,
-/// finite clock offset. The loader (with kMaxPrsCombSize) and the radio layer (with its scenario's comb size) both
+/// finite clock offset and range bias. The loader (with kMaxPrsCombSize) and the radio layer (with its scenario's comb size) both
 /// check through this function.
 std::vector<std::string> stationProblems(const std::vector<StationConfig>& stations, int comb_size,
                                          const std::function<std::string(size_t)>& name);

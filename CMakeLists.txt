@@ -170,6 +170,24 @@ foreach(src ${unit_srcs})
                                              TIL_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}")
   add_test(NAME ${name} COMMAND ${name})
 endforeach()
+# The worker-thread input path under ThreadSanitizer: its unit test with the threaded sources instrumented (the rest
+# of the core as built), when no other sanitizer is configured.
+include(CheckCXXSourceCompiles)
+set(CMAKE_REQUIRED_FLAGS -fsanitize=thread)
+check_cxx_source_compiles("int main() { return 0; }" TIL_HAVE_TSAN)
+unset(CMAKE_REQUIRED_FLAGS)
+if(TIL_HAVE_TSAN AND NOT TIL_SANITIZE AND NOT TIL_FUZZ)
+  add_executable(test_async_sequencer_tsan ${CMAKE_CURRENT_SOURCE_DIR}/test/unit/test_async_sequencer.cpp ${helper_srcs}
+                 ${CMAKE_CURRENT_SOURCE_DIR}/src/pipeline/async_sequencer.cpp
+                 ${CMAKE_CURRENT_SOURCE_DIR}/src/pipeline/imu_odometry.cpp
+                 ${CMAKE_CURRENT_SOURCE_DIR}/src/pipeline/input_sequencer.cpp)
+  target_include_directories(test_async_sequencer_tsan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/test)
+  target_compile_options(test_async_sequencer_tsan PRIVATE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(test_async_sequencer_tsan PRIVATE -fsanitize=thread)
+  target_link_libraries(test_async_sequencer_tsan ${TIL_CORE_LIBS} GTest::gtest GTest::gtest_main)
+  add_test(NAME test_async_sequencer_tsan COMMAND test_async_sequencer_tsan)
+  set_tests_properties(test_async_sequencer_tsan PROPERTIES ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1")
+endif()
 # Script-level tests (tools end to end, ROS interface tests): test/scripts/*.sh, run from the source tree, with
 # the ROS build only (they use its devel space).
 set(script_tests)

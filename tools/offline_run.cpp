@@ -33,6 +33,9 @@ Runs the factor-graph estimator (IMU preintegration + TOA ranges, incremental sm
                         rejected inputs
   DIR/smoothed_tum.txt  final estimate of every node (TUM: t x y z qx qy qz qw)
   DIR/online_tum.txt    newest node right after each update
+  DIR/odometry_tum.txt  IMU-rate odometry: each IMU sample propagated from the newest node available when it
+                        arrived, as estimator_node publishes /odometry (graph only; metrics.json
+                        "ate_odometry_m", null for the other estimators)
   DIR/timing.json       per-update time [ms]
   DIR/problem/          the exact problem for other solvers (docs/problem_format.md; graph and gtsam only)
 With a baseline (pf, eskf, multilateration) smoothed_tum.txt and online_tum.txt both hold the filter's own
@@ -211,6 +214,7 @@ Usage usage(int who) {
 struct RunReport {
   std::string estimator;
   Trajectory trajectory, online;
+  Trajectory odometry;  // IMU-rate odometry (graph only)
   std::vector<double> update_ms;
   std::map<std::string, size_t> rejected;
   std::map<std::string, double> diagnostics;
@@ -245,6 +249,7 @@ Json faultsJson(const pipeline::FaultSpec& spec, const pipeline::FaultCounts& c)
 void writeReport(const Args& a, const std::string& data_desc, const Trajectory& gt, const RunReport& r) {
   writeTum(a.out + "/smoothed_tum.txt", r.trajectory);
   writeTum(a.out + "/online_tum.txt", r.online);
+  if (!r.odometry.empty()) writeTum(a.out + "/odometry_tum.txt", r.odometry);
   eval::AssociationOptions ao;
   eval::PositionErrors es, eo;
   if (!r.trajectory.empty()) es = eval::positionErrors(eval::associate(r.trajectory, gt, ao));
@@ -265,6 +270,9 @@ void writeReport(const Args& a, const std::string& data_desc, const Trajectory& 
   js["num_range_factors"] = r.num_range_factors;
   js["ate_smoothed_m"] = jsonNumber(no_estimate ? NAN : es.ate_rmse_m);
   js["ate_online_m"] = jsonNumber(no_estimate ? NAN : eo.ate_rmse_m);
+  js["ate_odometry_m"] = nullptr;
+  if (!r.odometry.empty())
+    js["ate_odometry_m"] = jsonNumber(eval::positionErrors(eval::associate(r.odometry, gt, ao)).ate_rmse_m);
   js["rmse_xyz_smoothed_m"] = v3(es.rmse_xyz_m);
   js["rmse_xyz_online_m"] = v3(eo.rmse_xyz_m);
   js["max_error_smoothed_m"] = jsonNumber(es.max_m);
@@ -454,6 +462,7 @@ int main(int argc, char** argv) {
     r.estimator = "graph";
     r.trajectory = res.smoothed;
     r.online = res.online;
+    r.odometry = res.odometry;
     r.update_ms = res.update_ms;
     r.rejected = res.rejected;
     r.faults = res.faults;
@@ -492,6 +501,10 @@ int main(int argc, char** argv) {
                   es.rmse_xyz_m.y(), es.rmse_xyz_m.z());
       std::printf("ATE online   %.4f m  (E_x %.4f  E_y %.4f  E_z %.4f)\n", eo.ate_rmse_m, eo.rmse_xyz_m.x(),
                   eo.rmse_xyz_m.y(), eo.rmse_xyz_m.z());
+      if (!res.odometry.empty())
+        std::printf("ATE odometry %.4f m  (IMU rate, %zu poses)\n",
+                    eval::positionErrors(eval::associate(res.odometry, data.groundtruth, ao)).ate_rmse_m,
+                    res.odometry.size());
       std::printf("update time: mean %.3f ms, median %.3f ms, p95 %.3f ms, max %.3f ms, total %.3f s\n", st.mean,
                   st.median, st.p95, st.max, st.total_s);
       if (res.batch_ran)

@@ -232,5 +232,11 @@ MatX Estimator::newestPoseCovariance() const {
   return smoother_.marginalCovariance(X(node_times_.size() - 1));
 }
 
+MatX Estimator::newestPoseVelocityCovariance() const {
+  if (!initialized_) return MatX();
+  const size_t k = node_times_.size() - 1;
+  return smoother_.jointMarginalCovariance({X(k), V(k)});
+}
+
 }  // namespace pipeline
 }  // namespace til

@@ -12,6 +12,7 @@
 #include "toa_imu_localization/common/json_io.h"
 #include "toa_imu_localization/common/so3.h"
 #include "toa_imu_localization/pipeline/ground_truth_buffer.h"
+#include "toa_imu_localization/pipeline/imu_odometry.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 #include "toa_imu_localization/pipeline/stream_estimators.h"
 
@@ -168,13 +169,15 @@ PreparedFlight prepareFlight(const Dataset& data, const OfflineOptions& opt, con
   return p;
 }
 
-void feedAsBag(const Dataset& flight, const std::vector<RangeMeasurement>& ranges, InputSequencer& seq) {
+void feedAsBag(const Dataset& flight, const std::vector<RangeMeasurement>& ranges, InputSequencer& seq,
+               const std::function<void(const ImuSample&)>& before_imu) {
   const auto toa = byEpoch(ranges);
   size_t i = 0, j = 0, k = 0;
   const auto& imu = flight.imu;
   const auto& gt = flight.groundtruth;
   while (i < imu.size() || j < gt.size()) {
     if (j >= gt.size() || (i < imu.size() && imu[i].t_s <= gt[j].t_s)) {
+      if (before_imu) before_imu(imu[i]);
       seq.addImu(imu[i++]);
       continue;
     }
@@ -210,10 +213,18 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   res.epochs_skipped_gt_gap = prep.epochs_skipped_gt_gap;
   auto graph = std::make_shared<GraphStreamEstimator>(ep, opt.refine_iterations);
   graph->estimator().recordIntervals(opt.record_problem);
+  // IMU-rate odometry as the ROS node computes it: each sample propagated from the newest anchor available when
+  // it arrives (an update re-anchors for the next sample; AsyncSequencer with threaded = false does the same).
+  ImuOdometry odo(ImuOdometryParams::from(ep));
+  std::optional<OdometryAnchor> anchor;
   SequencerEvents ev;
   ev.warn = warn;
-  ev.initialized = [&](const NavState& x0) { res.initial = x0; };
-  ev.update = [&](const StreamUpdate&, const Epoch&) {
+  ev.initialized = [&](const NavState& x0) {
+    res.initial = x0;
+    anchor = anchorOf(*graph, x0);
+  };
+  ev.update = [&](const StreamUpdate& su, const Epoch&) {
+    anchor = anchorOf(*graph, su.state);
     const NodeUpdate& u = graph->lastNodeUpdate();
     res.update_status.push_back(backend::toString(u.result.status));
     res.update_groups.push_back(u.result.reeliminated_groups);
@@ -225,7 +236,10 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   InputSequencer seq(SequencerParams{}, graph, {}, ev);
   // The final MAP estimate: Gauss-Newton refinement of the whole graph with the smoother's own factorisation
   // (the per-update relinearisation and wildfire thresholds trade exactness for speed while running), in finish().
-  feedAsBag(flight, res.ranges, seq);
+  feedAsBag(flight, res.ranges, seq, [&](const ImuSample& s) {
+    if (anchor) odo.reanchor(*anchor), anchor.reset();
+    if (const auto o = odo.addImu(s)) res.odometry.push_back(toStamped(o->state));
+  });
   if (!seq.initialized()) throw std::invalid_argument("the IMU stream never reaches the ground truth's start");
   if (seq.failed()) throw std::runtime_error("the estimator failed: " + seq.lastError());
   const Estimator& est = graph->estimator();

@@ -1,5 +1,7 @@
 #include "toa_imu_localization/pipeline/run_report.h"
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 #include "toa_imu_localization/common/dataset_io.h"
@@ -42,6 +44,9 @@ RunSummary summarize(const RunRecord& rec) {
   RunSummary s;
   s.has_ate = ate(rec.smoothed, rec.groundtruth, &s.ate_smoothed_m, &s.rmse_xyz_smoothed_m, &s.pairs_smoothed) &&
               ate(rec.online, rec.groundtruth, &s.ate_online_m, &s.rmse_xyz_online_m, &s.pairs_online);
+  Vec3 xyz;
+  size_t n = 0;
+  s.has_ate_odometry = ate(rec.odometry, rec.groundtruth, &s.ate_odometry_m, &xyz, &n);
   if (!rec.update_ms.empty()) {  // without updates the fields stay 0
     const eval::TimingStats t = eval::timingStats(rec.update_ms);
     s.timing_mean_ms = t.mean_ms;
@@ -56,6 +61,7 @@ RunSummary writeRunReport(const std::string& dir, const RunRecord& rec) {
   std::filesystem::create_directories(dir);
   writeTum(dir + "/smoothed_tum.txt", rec.smoothed);
   writeTum(dir + "/online_tum.txt", rec.online);
+  if (!rec.odometry.empty()) writeTum(dir + "/odometry_tum.txt", rec.odometry);
   if (!rec.groundtruth.empty()) writeTum(dir + "/groundtruth_tum.txt", rec.groundtruth);
   const RunSummary s = summarize(rec);
   writeJsonFile(dir + "/timing.json", Json{{"per_update_ms", rec.update_ms}});
@@ -65,6 +71,18 @@ RunSummary writeRunReport(const std::string& dir, const RunRecord& rec) {
     js["ate_online_m"] = jsonNumber(s.ate_online_m);
     js["rmse_xyz_smoothed_m"] = v3(s.rmse_xyz_smoothed_m);
     js["rmse_xyz_online_m"] = v3(s.rmse_xyz_online_m);
+  }
+  js["ate_odometry_m"] = s.has_ate_odometry ? jsonNumber(s.ate_odometry_m) : Json(nullptr);
+  js["odometry_latency_ms"] = nullptr;
+  if (!rec.odometry_latency_ms.empty()) {
+    std::vector<double> l = rec.odometry_latency_ms;
+    std::sort(l.begin(), l.end());
+    // Nearest-rank percentiles.
+    auto pct = [&](double q) { return l[std::min(l.size() - 1, size_t(std::ceil(q * double(l.size()))) - 1)]; };
+    js["odometry_latency_ms"] = {{"p50", jsonNumber(pct(0.50))},
+                                 {"p99", jsonNumber(pct(0.99))},
+                                 {"max", jsonNumber(l.back())},
+                                 {"count", l.size()}};
   }
   js["num_nodes"] = rec.smoothed.size();
   js["timing_ms"] = {{"mean", jsonNumber(s.timing_mean_ms)},

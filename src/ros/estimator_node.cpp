@@ -2,6 +2,8 @@
 
 #include <diagnostic_msgs/DiagnosticArray.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <stdexcept>
 
@@ -25,12 +27,15 @@ EstimatorNode::EstimatorNode(ros::NodeHandle& nh, ros::NodeHandle& pnh, const st
              cfg_.seq.init.mode.c_str(), x0.t_s, x0.pose.p_body_in_world.x(), x0.pose.p_body_in_world.y(),
              x0.pose.p_body_in_world.z(), x0.v_world.x(), x0.v_world.y(), x0.v_world.z());
   };
-  ev.update = [this](const StreamUpdate& u, const Epoch& e) {
+  ev.update = [this](const StreamUpdate& u, const Epoch& e) {  // worker thread
     out_->update(u, e);
     publishStatus(u);
   };
-  ev.imu = [this](const ImuSample& s) { out_->imu(s); };
-  seq_ = std::make_unique<pipeline::InputSequencer>(cfg_.seq, [this] { return out_->make(); }, ev);
+  pipeline::AsyncSequencerOptions ao;
+  ao.odometry = pipeline::ImuOdometryParams::from(cfg_.graph);
+  ao.odometry.reset_on_time_jump_s = cfg_.seq.reset_on_time_jump_s;
+  ao.on_stop = [this](const std::string& why) { stop(why); };
+  seq_ = std::make_unique<pipeline::AsyncSequencer>(cfg_.seq, [this] { return out_->make(); }, ev, ao);
   status_pub_ = nh.advertise<diagnostic_msgs::DiagnosticArray>(cfg_.status_topic, 50);
   imu_sub_ = nh.subscribe(cfg_.imu_topic, uint32_t(cfg_.imu_queue_size), &EstimatorNode::onImu, this,
                           ros::TransportHints().tcpNoDelay());
@@ -46,59 +51,80 @@ EstimatorNode::EstimatorNode(ros::NodeHandle& nh, ros::NodeHandle& pnh, const st
     });
   }
   health_timer_ = nh.createWallTimer(ros::WallDuration(0.5), [this](const ros::WallTimerEvent&) { checkHealth(); });
-  const auto g = seq_->estimator().gridParams();
+  const auto g = seq_->withSequencer([](pipeline::InputSequencer& q) { return q.estimator().gridParams(); });
   ROS_INFO("%s: %s, %zu BSs, epochs at %.1f Hz, init %s, IMU %s, TOA %s, frames %s -> %s", name_.c_str(),
            estimator.c_str(), g.base_stations.size(), g.rate_hz, cfg_.seq.init.mode.c_str(), imu_sub_.getTopic().c_str(),
            toa_sub_.getTopic().c_str(), cfg_.map_frame.c_str(), cfg_.base_frame.c_str());
 }
 
-EstimatorNode::~EstimatorNode() = default;
+EstimatorNode::~EstimatorNode() {
+  if (seq_) seq_->finish();  // the worker ends before the outputs it calls are destroyed
+}
+
+// The worker stopped feeding input (an exception in a consumer, or the estimator gave up): the run ends with the
+// outputs written (finish() after ros::spin() returns). Worker thread.
+void EstimatorNode::stop(const std::string& why) {
+  if (stopping_.exchange(true)) return;
+  ROS_ERROR("%s: %s; writing the outputs and stopping", name_.c_str(), why.c_str());
+  ros::shutdown();
+}
 
 // Any exception in a callback is counted, logged, and ends the run with the outputs written (the estimator's own
 // failures are handled, and survived, inside the sequencer).
 template <class F>
 void EstimatorNode::guarded(const char* where, F&& f) {
-  if (stopping_) return;
+  if (stopping_ || finished_) return;
   try {
     f();
   } catch (const std::exception& e) {
     ++callback_errors_;
     ROS_ERROR("%s: %s callback failed: %s; writing the outputs and stopping", name_.c_str(), where, e.what());
     stopping_ = true;
-  }
-  if (!stopping_ && seq_->failed()) {
-    ROS_ERROR("%s: the estimator cannot go on (%s); writing the outputs and stopping", name_.c_str(),
-              seq_->lastError().c_str());
-    stopping_ = true;
-  }
-  if (stopping_) {
-    finish();
     ros::shutdown();
   }
 }
 
 void EstimatorNode::onImu(const sensor_msgs::ImuConstPtr& m) {
+  // Latency: from the callback's start (the message taken from the subscriber queue) to the odometry published.
   const ros::WallTime t_cb = ros::WallTime::now();
   last_imu_wall_ = t_cb;
   imu_watch_->received();
-  imu_seq_.add(m->header.seq);
-  guarded("IMU", [&] { seq_->addImu(fromMsg(*m)); });
+  {
+    std::lock_guard<std::mutex> l(stats_mu_);
+    imu_seq_.add(m->header.seq);
+  }
+  guarded("IMU", [&] {
+    const auto o = seq_->addImu(fromMsg(*m));
+    if (!o || !out_->imuRateOdometry()) return;
+    out_->odometry(*o);
+    const double ms = msSince(t_cb);
+    std::lock_guard<std::mutex> l(odom_mu_);
+    odom_traj_.push_back(pipeline::toStamped(o->state.t_s, o->state.pose));
+    odom_latency_ms_.push_back(ms);
+    odom_latency_max_ms_ = std::max(odom_latency_max_ms_, ms);
+  });
   const double ms = msSince(t_cb);
+  std::lock_guard<std::mutex> l(stats_mu_);
   imu_cb_total_ms_ += ms;
   imu_cb_max_ms_ = std::max(imu_cb_max_ms_, ms);
 }
 
 void EstimatorNode::onToa(const toa_imu_localization::ToaRangeArrayConstPtr& m) {
   toa_watch_->received();
-  toa_seq_.add(m->header.seq);
-  if (m->header.frame_id != cfg_.map_frame && node_rejects_.add("toa_frame"))
-    ROS_WARN("%s: TOA frame '%s' is not the map frame '%s' (used as is) (toa_frame, %zu so far)", name_.c_str(),
-             m->header.frame_id.c_str(), cfg_.map_frame.c_str(), node_rejects_.count("toa_frame"));
+  {
+    std::lock_guard<std::mutex> l(stats_mu_);
+    toa_seq_.add(m->header.seq);
+    if (m->header.frame_id != cfg_.map_frame && node_rejects_.add("toa_frame"))
+      ROS_WARN("%s: TOA frame '%s' is not the map frame '%s' (used as is) (toa_frame, %zu so far)", name_.c_str(),
+               m->header.frame_id.c_str(), cfg_.map_frame.c_str(), node_rejects_.count("toa_frame"));
+  }
   guarded("TOA", [&] { seq_->addRanges(toSeconds(m->header.stamp), fromMsg(*m)); });
 }
 
+// Worker thread (inside the update event: the sequencer is the worker's).
 void EstimatorNode::publishStatus(const StreamUpdate& u) {
   if (status_pub_.getNumSubscribers() == 0) return;
+  pipeline::InputSequencer& seq = seq_->sequencer();
   diagnostic_msgs::DiagnosticArray d;
   d.header.stamp = stampOf(u.t_s);
   diagnostic_msgs::DiagnosticStatus st;
@@ -117,16 +143,44 @@ void EstimatorNode::publishStatus(const StreamUpdate& u) {
   kv("epoch", std::to_string(u.epoch));
   kv("num_ranges", std::to_string(u.num_ranges));
   kv("update_ms", std::to_string(u.time_ms));
-  kv("rejected_inputs", std::to_string(seq_->rejectedTotal() + node_rejects_.total()));
-  for (const auto& c : seq_->rejected()) kv("rejected_" + c.first, std::to_string(c.second));
-  kv("errors", std::to_string(seq_->errors() + callback_errors_));
-  kv("imu_messages", std::to_string(imu_seq_.messages));
-  kv("imu_dropped", std::to_string(imu_seq_.gaps));
-  kv("toa_dropped", std::to_string(toa_seq_.gaps));
-  kv("imu_held", std::to_string(seq_->imuHeld()));
-  kv("ranges_late", std::to_string(seq_->lateRanges()));
-  kv("imu_callback_max_ms", std::to_string(imu_cb_max_ms_));
-  for (const auto& e : seq_->estimator().diagnostics()) kv(e.first, std::to_string(e.second));
+  SeqCounter imu_seq, toa_seq;
+  size_t node_rejects = 0;
+  double cb_max = 0.0;
+  {
+    std::lock_guard<std::mutex> l(stats_mu_);
+    imu_seq = imu_seq_, toa_seq = toa_seq_, node_rejects = node_rejects_.total(), cb_max = imu_cb_max_ms_;
+  }
+  // Odometry latency over the last 1000 messages (5 s at 200 Hz), copied out so the IMU callback barely waits.
+  std::vector<double> lat;
+  double lat_max = 0.0;
+  size_t lat_count = 0;
+  {
+    std::lock_guard<std::mutex> l(odom_mu_);
+    const size_t n = odom_latency_ms_.size(), k = std::min<size_t>(n, 1000);
+    lat.assign(odom_latency_ms_.end() - long(k), odom_latency_ms_.end());
+    lat_max = odom_latency_max_ms_;
+    lat_count = n;
+  }
+  kv("rejected_inputs", std::to_string(seq.rejectedTotal() + node_rejects));
+  for (const auto& c : seq.rejected()) kv("rejected_" + c.first, std::to_string(c.second));
+  kv("errors", std::to_string(seq.errors() + callback_errors_));
+  kv("imu_messages", std::to_string(imu_seq.messages));
+  kv("imu_dropped", std::to_string(imu_seq.gaps));
+  kv("toa_dropped", std::to_string(toa_seq.gaps));
+  kv("imu_held", std::to_string(seq.imuHeld()));
+  kv("ranges_late", std::to_string(seq.lateRanges()));
+  kv("imu_callback_max_ms", std::to_string(cb_max));
+  kv("worker_queue_dropped", std::to_string(seq_->queueDropped()));
+  kv("worker_queue_max", std::to_string(seq_->queueMax()));
+  if (!lat.empty()) {
+    std::sort(lat.begin(), lat.end());
+    auto pct = [&](double q) { return lat[std::min(lat.size() - 1, size_t(std::ceil(q * double(lat.size()))) - 1)]; };
+    kv("odometry_latency_p50_ms", std::to_string(pct(0.50)));  // last 1000 messages
+    kv("odometry_latency_p99_ms", std::to_string(pct(0.99)));  // last 1000 messages
+    kv("odometry_latency_max_ms", std::to_string(lat_max));    // whole run
+    kv("odometry_count", std::to_string(lat_count));
+  }
+  for (const auto& e : seq.estimator().diagnostics()) kv(e.first, std::to_string(e.second));
   d.status.push_back(st);
   status_pub_.publish(d);
 }
@@ -135,7 +189,12 @@ void EstimatorNode::checkHealth() {
   imu_watch_->check();
   toa_watch_->check();
   if (gt_watch_ && cfg_.seq.init.mode == "ground_truth" && !seq_->initialized()) gt_watch_->check();
-  if (cfg_.exit_when_idle_s > 0 && imu_seq_.messages > 0 && !finished_ &&
+  size_t imu_messages = 0;
+  {
+    std::lock_guard<std::mutex> l(stats_mu_);
+    imu_messages = imu_seq_.messages;
+  }
+  if (cfg_.exit_when_idle_s > 0 && imu_messages > 0 && !finished_ &&
       (ros::WallTime::now() - last_imu_wall_).toSec() > cfg_.exit_when_idle_s) {
     ROS_INFO("%s: no IMU for %.1f s: finishing", name_.c_str(), cfg_.exit_when_idle_s);
     finish();
@@ -143,16 +202,23 @@ void EstimatorNode::checkHealth() {
   }
 }
 
+// After seq_->finish() (the worker has ended).
 pipeline::RunRecord EstimatorNode::record() const {
   // The sequencer's record (a filter has no smoothing: its own estimates are both trajectories) and the node's counts.
-  pipeline::RunRecord rec = seq_->record();
+  const pipeline::InputSequencer& seq = seq_->sequencer();
+  pipeline::RunRecord rec = seq.record();
+  std::lock_guard<std::mutex> l1(stats_mu_), l2(odom_mu_);
+  rec.odometry = odom_traj_;
+  rec.odometry_latency_ms = odom_latency_ms_;
+  rec.extra["worker_queue_dropped"] = double(seq_->queueDropped());
+  rec.extra["worker_queue_max"] = double(seq_->queueMax());
   for (const auto& kv : node_rejects_.counts()) rec.rejected["node_" + kv.first] += kv.second;
   rec.extra["imu_messages"] = double(imu_seq_.messages);
   rec.extra["toa_messages"] = double(toa_seq_.messages);
   rec.extra["imu_dropped"] = double(imu_seq_.gaps);
   rec.extra["toa_dropped"] = double(toa_seq_.gaps);
   rec.extra["errors"] += double(callback_errors_);
-  rec.extra["failed"] = (seq_->failed() || callback_errors_ > 0) ? 1.0 : 0.0;
+  rec.extra["failed"] = (seq.failed() || callback_errors_ > 0) ? 1.0 : 0.0;
   rec.extra["exit_code"] = double(exit_code_);
   rec.extra["imu_callback_max_ms"] = imu_cb_max_ms_;
   rec.extra["imu_callback_mean_ms"] = imu_seq_.messages ? imu_cb_total_ms_ / double(imu_seq_.messages) : 0.0;
@@ -160,20 +226,30 @@ pipeline::RunRecord EstimatorNode::record() const {
 }
 
 int EstimatorNode::finish() {
+  std::lock_guard<std::mutex> fl(finish_mu_);
   if (finished_) return exit_code_;
   finished_ = true;
   try {
-    seq_->finish();
+    seq_->finish();  // the worker drains its queue, then the sequencer's finish() (final refinement)
     out_->finish();
   } catch (const std::exception& e) {
     ++callback_errors_;
     ROS_ERROR("%s: finishing failed: %s (writing what there is)", name_.c_str(), e.what());
   }
-  const size_t errors = seq_->errors() + callback_errors_;
-  exit_code_ = errors > 0 || seq_->failed() ? 1 : 0;
-  if (!seq_->initialized()) {
+  pipeline::InputSequencer& seq = seq_->sequencer();
+  // A stop that is not the estimator giving up is a consumer's exception on the worker: a callback error.
+  if (seq_->stopped() && !seq.failed()) ++callback_errors_;
+  const size_t errors = seq.errors() + callback_errors_;
+  exit_code_ = errors > 0 || seq.failed() ? 1 : 0;
+  SeqCounter imu_seq, toa_seq;
+  double cb_max = 0.0;
+  {
+    std::lock_guard<std::mutex> l(stats_mu_);
+    imu_seq = imu_seq_, toa_seq = toa_seq_, cb_max = imu_cb_max_ms_;
+  }
+  if (!seq.initialized()) {
     std::printf("%s: finished without initialising (IMU %zu, TOA %zu messages received)\n", name_.c_str(),
-                imu_seq_.messages, toa_seq_.messages);
+                imu_seq.messages, toa_seq.messages);
     std::fflush(stdout);
     return exit_code_;
   }
@@ -188,18 +264,28 @@ int EstimatorNode::finish() {
   }
   std::printf("%s: %zu updates; IMU %zu msgs (%zu dropped), TOA %zu msgs (%zu dropped), %zu rejected inputs, "
               "%zu resets, %zu errors%s\n",
-              name_.c_str(), seq_->online().size(), imu_seq_.messages, imu_seq_.gaps, toa_seq_.messages, toa_seq_.gaps,
-              seq_->rejectedTotal(), seq_->resets(), errors, seq_->failed() ? " (the estimator gave up)" : "");
-  if (errors > 0) std::printf("%s: last error: %s\n", name_.c_str(), seq_->lastError().c_str());
+              name_.c_str(), seq.online().size(), imu_seq.messages, imu_seq.gaps, toa_seq.messages, toa_seq.gaps,
+              seq.rejectedTotal(), seq.resets(), errors, seq.failed() ? " (the estimator gave up)" : "");
+  if (errors > 0)
+    std::printf("%s: last error: %s\n", name_.c_str(),
+                seq.lastError().empty() ? seq_->stopReason().c_str() : seq.lastError().c_str());
   std::printf("%s: update time median %.3f ms, p95 %.3f ms, max %.3f ms; IMU callback max %.3f ms\n", name_.c_str(),
-              s.timing_median_ms, s.timing_p95_ms, s.timing_max_ms, imu_cb_max_ms_);
+              s.timing_median_ms, s.timing_p95_ms, s.timing_max_ms, cb_max);
+  if (!rec.odometry_latency_ms.empty()) {
+    std::vector<double> l = rec.odometry_latency_ms;
+    std::sort(l.begin(), l.end());
+    auto pct = [&](double q) { return l[std::min(l.size() - 1, size_t(std::ceil(q * double(l.size()))) - 1)]; };
+    std::printf("%s: odometry %zu msgs, latency p50 %.3f ms, p99 %.3f ms, max %.3f ms\n", name_.c_str(), l.size(),
+                pct(0.5), pct(0.99), l.back());
+  }
   if (s.has_ate)
     std::printf("ATE smoothed %.4f m  (E_x %.4f  E_y %.4f  E_z %.4f)\nATE online   %.4f m  (E_x %.4f  E_y %.4f  E_z %.4f)\n",
                 s.ate_smoothed_m, s.rmse_xyz_smoothed_m.x(), s.rmse_xyz_smoothed_m.y(), s.rmse_xyz_smoothed_m.z(),
                 s.ate_online_m, s.rmse_xyz_online_m.x(), s.rmse_xyz_online_m.y(), s.rmse_xyz_online_m.z());
+  if (s.has_ate_odometry) std::printf("ATE odometry %.4f m  (IMU rate)\n", s.ate_odometry_m);
   if (!cfg_.output_dir.empty())
-    std::printf("trajectories: %s/smoothed_tum.txt %s/online_tum.txt (metrics.json, timing.json, groundtruth_tum.txt)\n",
-                cfg_.output_dir.c_str(), cfg_.output_dir.c_str());
+    std::printf("trajectories: %s/smoothed_tum.txt %s/online_tum.txt (metrics.json, timing.json, groundtruth_tum.txt%s)\n",
+                cfg_.output_dir.c_str(), cfg_.output_dir.c_str(), rec.odometry.empty() ? "" : ", odometry_tum.txt");
   std::fflush(stdout);
   return exit_code_;
 }

@@ -21,7 +21,7 @@ namespace {
 
 // Odometry of a state: pose with its tangent covariance, body-frame twist (angular rate bias-corrected), the
 // velocity covariance rotated into the body frame when known.
-nav_msgs::Odometry odometry(const EstimatorNodeConfig& cfg, const NavState& x, double t_s, const Vec3& gyro,
+nav_msgs::Odometry odometryMsg(const EstimatorNodeConfig& cfg, const NavState& x, double t_s, const Vec3& gyro,
                             const MatX& pose_cov, const Mat3& vel_cov) {
   nav_msgs::Odometry o;
   o.header.stamp = stampOf(t_s);
@@ -54,7 +54,6 @@ class GraphOutputs : public EstimatorOutputs {
     path_pub_ = nh.advertise<nav_msgs::Path>(cfg_.path_topic, 2, true);
     gt_path_pub_ = nh.advertise<nav_msgs::Path>(cfg_.gt_path_topic, 2, true);
     marker_pub_ = nh.advertise<visualization_msgs::MarkerArray>(cfg_.markers_topic, 20);
-    path_timer_ = nh.createTimer(ros::Duration(1.0 / cfg_.path_rate_hz), [this](const ros::TimerEvent&) { publishPaths(); });
   }
   std::shared_ptr<StreamEstimator> make() override {
     graph_ = std::make_shared<pipeline::GraphStreamEstimator>(cfg_.graph, cfg_.final_refine_iterations);
@@ -62,17 +61,28 @@ class GraphOutputs : public EstimatorOutputs {
     cov_ = MatX();
     return graph_;
   }
+  // Worker thread: markers, and the paths every 1 / path_rate_hz of estimator time.
   void update(const StreamUpdate& u, const Epoch& e) override {
-    cov_ = graph_->poseCovariance();
     if (!e.ranges.empty()) ranges_ = e.ranges;
-    if (marker_pub_.getNumSubscribers() > 0 && (u.num_ranges > 0 || !ranges_.empty())) publishMarkers(u);
+    if (marker_pub_.getNumSubscribers() > 0 && (u.num_ranges > 0 || !ranges_.empty())) {
+      cov_ = graph_->poseCovariance();
+      publishMarkers(u);
+    }
+    if (u.t_s - n_.last_path_t_ >= 1.0 / cfg_.path_rate_hz - 1e-9) {
+      n_.last_path_t_ = u.t_s;
+      publishPaths();
+    }
   }
-  void imu(const ImuSample& s) override {
-    const auto x = n_.seq_->propagated();
-    if (!x) return;
-    odom_pub_.publish(odometry(cfg_, *x, x->t_s, s.gyro_radps, cov_, Mat3::Constant(NAN)));
+  bool imuRateOdometry() const override { return true; }
+  // Input thread: the sample's odometry as it arrives (pipeline::ImuOdometry), with the propagated covariance.
+  void odometry(const pipeline::OdometryOutput& o) override {
+    const NavState& x = o.state;
+    MatX pc;
+    Mat3 vc = Mat3::Constant(NAN);
+    if (o.has_cov) pc = o.pose_cov, vc = o.vel_cov;
+    odom_pub_.publish(odometryMsg(cfg_, x, x.t_s, o.gyro_radps + x.bias.head<3>(), pc, vc));
     if (cfg_.publish_tf)
-      n_.tf_.sendTransform(toTransformMsg(pipeline::toStamped(x->t_s, x->pose), cfg_.map_frame, cfg_.base_frame));
+      n_.tf_.sendTransform(toTransformMsg(pipeline::toStamped(x.t_s, x.pose), cfg_.map_frame, cfg_.base_frame));
   }
   void finish() override {
     if (!cfg_.write_problem || cfg_.output_dir.empty() || !graph_ || !graph_->initialized()) return;
@@ -103,14 +113,16 @@ class GraphOutputs : public EstimatorOutputs {
     p->poses.push_back(ps);
     p->header.stamp = ps.header.stamp;
   }
+  // Worker thread (the sequencer is the worker's).
   void publishPaths() {
-    if (n_.seq_->initialized() && path_pub_.getNumSubscribers() > 0) {
+    const pipeline::InputSequencer& seq = n_.seq_->sequencer();
+    if (seq.initialized() && path_pub_.getNumSubscribers() > 0) {
       nav_msgs::Path p;
       p.header.frame_id = cfg_.map_frame;
-      for (const auto& s : n_.seq_->trajectory()) append(&p, s.t_s, s.pose, cfg_.map_frame);
+      for (const auto& s : seq.trajectory()) append(&p, s.t_s, s.pose, cfg_.map_frame);
       path_pub_.publish(p);
     }
-    const auto& gt = n_.seq_->groundTruth();
+    const auto& gt = seq.groundTruth();
     if (!gt.empty() && gt_path_pub_.getNumSubscribers() > 0) {
       nav_msgs::Path p;
       p.header.frame_id = cfg_.map_frame;
@@ -128,7 +140,6 @@ class GraphOutputs : public EstimatorOutputs {
   const EstimatorNodeConfig& cfg_;
   std::shared_ptr<pipeline::GraphStreamEstimator> graph_;
   ros::Publisher odom_pub_, path_pub_, gt_path_pub_, marker_pub_;
-  ros::Timer path_timer_;
   MatX cov_;
   std::vector<RangeMeasurement> ranges_;
 };
@@ -147,7 +158,7 @@ class FilterOutputs : public EstimatorOutputs {
   void update(const StreamUpdate& u, const Epoch& e) override {
     // Angular rate: the sample held over the end of the epoch's interval.
     const Vec3 gyro = e.imu.empty() ? Vec3::Constant(NAN) : e.imu.back().gyro;
-    odom_pub_.publish(odometry(cfg_, u.state, u.t_s, gyro, est_->poseCovariance(), est_->velocityCovariance()));
+    odom_pub_.publish(odometryMsg(cfg_, u.state, u.t_s, gyro, est_->poseCovariance(), est_->velocityCovariance()));
     if (cfg_.publish_tf)
       n_.tf_.sendTransform(toTransformMsg(pipeline::toStamped(u.t_s, u.state.pose), cfg_.map_frame, cfg_.base_frame));
     if (pf_ && particles_pub_.getNumSubscribers() > 0) {

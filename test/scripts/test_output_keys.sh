@@ -24,7 +24,7 @@ RECORD = ["ate_m", "rmse_xyz_m", "mean_m", "median_m", "max_m", "rot_rmse_deg", 
           "rot_rmse_yaw_deg", "rot_max_deg", "rpe_consecutive", "rpe_1s", "count", "est_poses", "unmatched", "aligned",
           "association", "max_dt_s"]
 METRICS = ["estimator", "data", "bs_file", "num_bs", "range_sigma_m", "seed", "range_source", "num_nodes", "num_range_factors",
-           "ate_smoothed_m", "ate_online_m", "rmse_xyz_smoothed_m", "rmse_xyz_online_m", "max_error_smoothed_m",
+           "ate_smoothed_m", "ate_online_m", "ate_odometry_m", "rmse_xyz_smoothed_m", "rmse_xyz_online_m", "max_error_smoothed_m",
            "timing_ms", "timing_total_s", "reeliminated_groups", "relinearized_variables", "final_refinement",
            "updates_damped", "updates_failed", "rejected_inputs", "has_orientation", "evaluation",
            "evaluation_online", "diagnostics", "cpu_s", "max_rss_kb", "ranges_skipped_gt_gap", "faults"]
@@ -56,6 +56,14 @@ if not math.isclose(ev["ate_m"], g["evaluation"]["ate_m"], abs_tol=1e-6):
     fails.append("evaluate ATE %r != metrics.json evaluation ATE %r" % (ev["ate_m"], g["evaluation"]["ate_m"]))
 if not math.isclose(g["ate_smoothed_m"], g["evaluation"]["ate_m"], abs_tol=1e-12):
     fails.append("ate_smoothed_m %r != evaluation.ate_m %r" % (g["ate_smoothed_m"], g["evaluation"]["ate_m"]))
+# The IMU-rate odometry: the graph's is a number with its TUM file beside it (one pose per IMU sample after the
+# start), the filters' null.
+if not isinstance(g["ate_odometry_m"], float) or not os.path.exists(os.path.join(tmp, "graph/odometry_tum.txt")):
+    fails.append("graph ate_odometry_m %r or odometry_tum.txt missing" % g["ate_odometry_m"])
+elif sum(1 for _ in open(os.path.join(tmp, "graph/odometry_tum.txt"))) < 10 * 200 - 100:
+    fails.append("odometry_tum.txt: fewer poses than IMU samples after the start")
+if load("ml/metrics.json")["ate_odometry_m"] is not None:
+    fails.append("multilateration ate_odometry_m is not null")
 # multilateration has no attitude: every rotation entry of its record is null, positions are numbers.
 ml = load("ml/metrics.json")["evaluation"]
 if ml["rot_rmse_deg"] is not None or ml["rpe_consecutive"]["rot_deg"] is not None or ml["ate_m"] is None:

@@ -80,6 +80,9 @@ class StreamEstimator {
   }
   /// Covariance of the newest pose in the tangent [dtheta_body, dp_world] (6x6; empty if not estimated).
   virtual MatX poseCovariance() const { return MatX(); }
+  /// Joint covariance of the newest pose and world velocity, 9x9 in [dtheta_body, dp_world, dv_world] (empty if
+  /// not estimated): the anchor of the IMU-rate odometry (pipeline/imu_odometry.h).
+  virtual MatX poseVelocityCovariance() const { return MatX(); }
   /// Covariance of the newest world velocity (NaN if not estimated).
   virtual Mat3 velocityCovariance() const { return Mat3::Constant(std::numeric_limits<double>::quiet_NaN()); }
   /// False when the estimator has no attitude (multilateration): rotation metrics are not applicable.

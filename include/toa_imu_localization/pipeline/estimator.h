@@ -99,6 +99,8 @@ class Estimator {
   std::optional<NavState> propagated(const std::vector<ImuPiece>& since_newest) const;
   /// Marginal covariance of the newest node's pose, 6x6 in the tangent [dtheta, dp] (empty before init).
   MatX newestPoseCovariance() const;
+  /// Joint marginal covariance of the newest node's pose and velocity, 9x9 in [dtheta, dp, dv] (empty before init).
+  MatX newestPoseVelocityCovariance() const;
 
   const backend::IncrementalSmoother& smoother() const { return smoother_; }
   backend::IncrementalSmoother& smoother() { return smoother_; }

@@ -62,6 +62,9 @@ PreparedFlight prepareFlight(const Dataset& data, const OfflineOptions& opt, con
 
 struct OfflineResult {
   Trajectory smoothed, online;    ///< smoothed: every node after the last update; online: newest node per update
+  /// IMU-rate odometry (pipeline/imu_odometry.h): every IMU sample after the initialisation, propagated from the
+  /// newest node available when it arrived (as the ROS node publishes /odometry).
+  Trajectory odometry;
   std::vector<NavState> smoothed_states;
   std::vector<double> update_ms;  ///< per node update (graph construction + update + newest estimate read)
   std::vector<std::string> update_status;
@@ -97,7 +100,9 @@ std::vector<RangeMeasurement> rangesFor(const Dataset& flight, const OfflineOpti
 /// Feed a flight to seq in the order its bag plays through the nodes: IMU and ground truth by stamp (IMU first on
 /// a tie, as scripts/euroc_to_bag writes them), each TOA epoch's ranges right after the first ground-truth pose
 /// past the epoch (when the generator node can publish it); then seq.finish(). The ROS nodes see the same stream.
-void feedAsBag(const Dataset& flight, const std::vector<RangeMeasurement>& ranges, InputSequencer& seq);
+/// before_imu (optional) sees each IMU sample just before the sequencer does (the IMU-rate odometry).
+void feedAsBag(const Dataset& flight, const std::vector<RangeMeasurement>& ranges, InputSequencer& seq,
+               const std::function<void(const ImuSample&)>& before_imu = {});
 
 /// Run the whole pipeline on a dataset. Warnings (rate-limited) go to warn.
 OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,

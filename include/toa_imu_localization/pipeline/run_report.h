@@ -17,6 +17,8 @@ struct RunRecord {
   Trajectory smoothed;                  ///< every node after the final refinement
   Trajectory online;                    ///< newest node right after each update
   Trajectory groundtruth;               ///< body poses received (may be empty)
+  Trajectory odometry;                  ///< IMU-rate odometry published (may be empty: filters)
+  std::vector<double> odometry_latency_ms;  ///< per odometry message: IMU message receipt to publish [ms]
   std::vector<double> update_ms;        ///< per node update
   std::map<std::string, size_t> rejected;
   std::map<std::string, double> extra;  ///< further numbers written under "run" (message counts, drops, ...)
@@ -25,6 +27,8 @@ struct RunRecord {
 struct RunSummary {
   bool has_ate = false;
   double ate_smoothed_m = 0.0, ate_online_m = 0.0;
+  bool has_ate_odometry = false;
+  double ate_odometry_m = 0.0;
   Vec3 rmse_xyz_smoothed_m = Vec3::Zero(), rmse_xyz_online_m = Vec3::Zero();
   size_t pairs_smoothed = 0, pairs_online = 0;
   double timing_mean_ms = 0, timing_median_ms = 0, timing_p95_ms = 0, timing_max_ms = 0;
@@ -32,8 +36,9 @@ struct RunSummary {
 
 /// ATE (unaligned, nearest ground truth within 20 ms: the paper's protocol) and timing statistics.
 RunSummary summarize(const RunRecord& rec);
-/// Writes DIR/smoothed_tum.txt, online_tum.txt, groundtruth_tum.txt (if any), timing.json, metrics.json
-/// (creates DIR). Throws DatasetError naming the path on a write failure.
+/// Writes DIR/smoothed_tum.txt, online_tum.txt, odometry_tum.txt and groundtruth_tum.txt (if any), timing.json,
+/// metrics.json (creates DIR; "ate_odometry_m" and "odometry_latency_ms" {p50, p99, max, count} are null without
+/// odometry). Throws DatasetError naming the path on a write failure.
 RunSummary writeRunReport(const std::string& dir, const RunRecord& rec);
 
 }  // namespace pipeline

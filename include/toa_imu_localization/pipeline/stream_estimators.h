@@ -31,6 +31,7 @@ class GraphStreamEstimator : public StreamEstimator {
   std::vector<NavState> trajectory() const override { return est_.smoothed(); }
   std::optional<NavState> propagated(const std::vector<ImuPiece>& since) const override { return est_.propagated(since); }
   MatX poseCovariance() const override { return est_.newestPoseCovariance(); }
+  MatX poseVelocityCovariance() const override { return est_.newestPoseVelocityCovariance(); }
   std::map<std::string, double> diagnostics() const override;
   Estimator& estimator() { return est_; }
   const Estimator& estimator() const { return est_; }

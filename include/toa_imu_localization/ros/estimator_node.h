@@ -6,6 +6,12 @@
 ///        estimators plugs in as an EstimatorOutputs (graph: odometry at IMU rate, smoothed path, markers; filters:
 ///        odometry per epoch, and the particle cloud for the PF).
 ///
+/// Threads (pipeline::AsyncSequencer): the ROS callbacks (one spinner thread) only convert and queue; the IMU
+/// callback also publishes the graph's odometry for its sample at once (pipeline::ImuOdometry, propagated from the
+/// newest smoother estimate). A worker thread owns the sequencer and the estimator: it runs the updates and the
+/// per-update publications (EstimatorOutputs::update, status, paths, markers). The node's counters shared by both
+/// are under stats_mu_, the odometry record under odom_mu_.
+///
 /// Failures: an exception from the estimator is counted (run.errors in metrics.json, "errors" in the status) and
 /// the estimator restarts from its last good state; past max_recoveries, or on any other exception in a callback,
 /// the node writes its outputs and shuts down. finish() always writes the outputs; its return value is the exit
@@ -16,11 +22,14 @@
 #include <sensor_msgs/Imu.h>
 #include <tf2_ros/transform_broadcaster.h>
 
+#include <atomic>
 #include <memory>
+#include <mutex>
 #include <string>
+#include <vector>
 
 #include "toa_imu_localization/ToaRangeArray.h"
-#include "toa_imu_localization/pipeline/input_sequencer.h"
+#include "toa_imu_localization/pipeline/async_sequencer.h"
 #include "toa_imu_localization/pipeline/run_report.h"
 #include "toa_imu_localization/ros/ground_truth_input.h"
 #include "toa_imu_localization/ros/conversions.h"
@@ -35,10 +44,12 @@ class EstimatorOutputs {
   virtual ~EstimatorOutputs() = default;
   /// A fresh estimator (first use, time-jump reset, restart after a failure).
   virtual std::shared_ptr<StreamEstimator> make() = 0;
-  /// After each estimator update (e: the epoch it processed).
+  /// After each estimator update (e: the epoch it processed). Worker thread.
   virtual void update(const StreamUpdate& u, const Epoch& e) = 0;
-  /// After each IMU sample the estimator has received.
-  virtual void imu(const ImuSample&) {}
+  /// True: odometry() publishes each IMU sample's odometry (and the node records it).
+  virtual bool imuRateOdometry() const { return false; }
+  /// The odometry of an IMU sample as it arrives. Input (callback) thread.
+  virtual void odometry(const pipeline::OdometryOutput&) {}
   /// At shutdown, before the report (e.g. the graph's problem dump).
   virtual void finish() {}
 };
@@ -57,26 +68,36 @@ class EstimatorNode {
   template <class F>
   void guarded(const char* where, F&& f);
   void publishStatus(const StreamUpdate& u);
+  void stop(const std::string& why);
   void checkHealth();
   pipeline::RunRecord record() const;
 
   EstimatorNodeConfig cfg_;
   std::string name_;
-  std::unique_ptr<pipeline::InputSequencer> seq_;
   std::unique_ptr<EstimatorOutputs> out_;
+  std::unique_ptr<pipeline::AsyncSequencer> seq_;  // after out_: destroyed (worker joined) before it
   std::unique_ptr<GroundTruthInput> gt_in_;
   ros::Subscriber imu_sub_, toa_sub_;
   ros::Publisher status_pub_;
   tf2_ros::TransformBroadcaster tf_;
   ros::WallTimer health_timer_;
   std::unique_ptr<TopicWatch> imu_watch_, toa_watch_, gt_watch_;
+  // Under stats_mu_ (written by the callbacks, read by the worker's status and by finish()).
+  mutable std::mutex stats_mu_;
   RejectCounter node_rejects_;
   SeqCounter imu_seq_, toa_seq_;
   double imu_cb_max_ms_ = 0.0, imu_cb_total_ms_ = 0.0;
-  size_t callback_errors_ = 0;
-  bool finished_ = false, stopping_ = false;
+  // Under odom_mu_ (written by the IMU callback): the odometry published and its latencies.
+  mutable std::mutex odom_mu_;
+  Trajectory odom_traj_;
+  std::vector<double> odom_latency_ms_;
+  double odom_latency_max_ms_ = 0.0;
+  double last_path_t_ = -1e300;  // worker: estimator time of the last path publication
+  std::atomic<size_t> callback_errors_{0};
+  std::atomic<bool> finished_{false}, stopping_{false};
+  std::mutex finish_mu_;
   int exit_code_ = 0;
-  ros::WallTime last_imu_wall_;
+  ros::WallTime last_imu_wall_;  // spinner thread only (IMU callback, health timer)
   friend class GraphOutputs;
   friend class FilterOutputs;
   friend std::unique_ptr<EstimatorOutputs> makeOutputs(EstimatorNode& node, ros::NodeHandle& nh);

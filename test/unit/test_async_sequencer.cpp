@@ -1,0 +1,342 @@
+// The real-time input path: pipeline::ImuOdometry (IMU-rate odometry from the newest estimate, with its propagated
+// covariance; a re-anchoring integrates the buffered samples again) and pipeline::AsyncSequencer (the sequencer on
+// a worker thread: the same estimator input, hence the same trajectories, as the sequencer fed directly, while
+// other threads read it). Built once more under ThreadSanitizer as test_async_sequencer_tsan (CMakeLists.txt).
+#include <gtest/gtest.h>
+
+#include "helpers/stations.h"
+
+#include <Eigen/Eigenvalues>
+#include <atomic>
+#include <thread>
+#include <type_traits>
+
+#include "toa_imu_localization/common/so3.h"
+#include "toa_imu_localization/common/synthetic.h"
+#include "toa_imu_localization/pipeline/async_sequencer.h"
+#include "toa_imu_localization/pipeline/offline_run.h"
+#include "toa_imu_localization/pipeline/stream_estimators.h"
+
+using namespace til;
+using namespace til::pipeline;
+
+namespace {
+
+const synthetic::SyntheticFlight& perfectFlight() {
+  static const synthetic::SyntheticFlight f = [] {
+    auto fo = synthetic::FlightOptions::noiseFree();
+    fo.duration_s = 6.0;
+    return synthetic::generateFlight(fo);
+  }();
+  return f;
+}
+
+NavState trueState(const synthetic::SyntheticFlight& f, size_t k) {
+  NavState x;
+  x.t_s = f.dataset.groundtruth[k].t_s;
+  x.pose = toPose3(f.dataset.groundtruth[k]);
+  x.v_world = f.v_world[k];
+  return x;
+}
+
+ImuOdometryParams params() {
+  return ImuOdometryParams{};  // gravity kGravity, as the synthetic flight's
+}
+
+}  // namespace
+
+TEST(ImuOdometry, FollowsAPerfectImuFromTheTrueState) {
+  const auto& f = perfectFlight();
+  ImuOdometry odo(params());
+  const size_t k0 = 200;  // anchor at t = 1 s
+  size_t out = 0;
+  double worst = 0.0;
+  for (size_t k = 0; k < 400; ++k) {
+    if (k == k0 + 1) {
+      OdometryAnchor a;
+      a.state = trueState(f, k0);
+      odo.reanchor(a);  // re-integrates nothing: the anchor is at the newest sample
+    }
+    const auto o = odo.addImu(f.dataset.imu[k]);
+    if (k <= k0) {
+      EXPECT_FALSE(o) << "no odometry before the first anchor";
+      continue;
+    }
+    ASSERT_TRUE(o);
+    ++out;
+    EXPECT_DOUBLE_EQ(o->state.t_s, f.dataset.imu[k].t_s);
+    worst = std::max(worst, (o->state.pose.p_body_in_world - f.dataset.groundtruth[k].p_body_in_world).norm());
+  }
+  EXPECT_EQ(out, 199u);
+  // 1 s of dead reckoning with a perfect IMU: only the zero-order hold of each 5 ms sample remains (the synthetic
+  // generator's own samples; test_preintegration bounds the same integration to millimetres over 1 s).
+  EXPECT_LT(worst, 0.01) << "1 s of a perfect IMU from the true state";
+}
+
+TEST(ImuOdometry, ReanchoringEqualsAFreshPropagationFromTheNewAnchor) {
+  const auto& f = perfectFlight();
+  ImuOdometry a(params()), b(params());
+  OdometryAnchor first;
+  first.state = trueState(f, 100);
+  a.reanchor(first);
+  for (size_t k = 0; k <= 180; ++k) a.addImu(f.dataset.imu[k]);
+  // A later anchor behind the newest sample (a smoother node at k = 150, its samples up to 180 already in): a
+  // integrates 151..180 again; b starts from that anchor with the same samples.
+  OdometryAnchor second;
+  second.state = trueState(f, 150);
+  second.state.pose.p_body_in_world += Vec3(0.3, -0.2, 0.1);  // a different estimate, visibly moved
+  a.reanchor(second);
+  for (size_t k = 140; k <= 150; ++k) b.addImu(f.dataset.imu[k]);
+  b.reanchor(second);
+  for (size_t k = 151; k <= 180; ++k) b.addImu(f.dataset.imu[k]);
+  for (size_t k = 181; k < 260; ++k) {
+    const auto oa = a.addImu(f.dataset.imu[k]), ob = b.addImu(f.dataset.imu[k]);
+    ASSERT_TRUE(oa && ob);
+    // The same pieces in the same order: identical to the last bit.
+    EXPECT_EQ(oa->state.pose.p_body_in_world, ob->state.pose.p_body_in_world);
+    EXPECT_EQ(oa->state.v_world, ob->state.v_world);
+  }
+}
+
+// The covariance propagation is the linearisation of the propagation itself: for an anchor covariance u u^T (no
+// IMU noise) the propagated covariance is (J u)(J u)^T, J the numerical Jacobian of the propagated
+// [dtheta_body, dp, dv] with respect to the anchor's.
+TEST(ImuOdometry, CovarianceIsTheLinearisedPropagation) {
+  const auto& f = perfectFlight();
+  ImuOdometryParams p = params();
+  p.imu.gyro_noise_density = p.imu.acc_noise_density = p.imu.integration_sigma = 0.0;
+  const size_t k0 = 300, k1 = 380;  // 0.4 s of propagation: the anchor's lag behind the newest sample at most
+  auto propagate = [&](const NavState& x, const Mat9& cov, OdometryOutput* o) {
+    ImuOdometry odo(p);
+    for (size_t k = k0 - 5; k <= k0; ++k) odo.addImu(f.dataset.imu[k]);
+    OdometryAnchor a;
+    a.state = x;
+    a.cov = cov;
+    a.has_cov = true;
+    odo.reanchor(a);
+    for (size_t k = k0 + 1; k <= k1; ++k) *o = *odo.addImu(f.dataset.imu[k]);
+  };
+  const NavState x0 = trueState(f, k0);
+  Vec9 u;
+  u << 0.02, -0.01, 0.03, 0.1, 0.2, -0.1, 0.05, -0.04, 0.02;
+  OdometryOutput o0, o1;
+  propagate(x0, u * u.transpose(), &o1);
+  propagate(x0, Mat9::Zero(), &o0);
+  // Numerical J u by central differences of the perturbed anchor (h small against the perturbation's scale).
+  const double h = 1e-5;
+  auto perturbed = [&](double s) {
+    NavState x = x0;
+    x.pose.R_world_body = x0.pose.R_world_body * so3::Exp(s * u.head<3>());
+    x.pose.p_body_in_world += s * u.segment<3>(3);
+    x.v_world += s * u.tail<3>();
+    OdometryOutput o;
+    propagate(x, Mat9::Zero(), &o);
+    return o;
+  };
+  const OdometryOutput op = perturbed(h), om = perturbed(-h);
+  Vec9 Ju;
+  Ju.head<3>() = so3::Log(om.state.pose.R_world_body.transpose() * op.state.pose.R_world_body) / (2 * h);
+  Ju.segment<3>(3) = (op.state.pose.p_body_in_world - om.state.pose.p_body_in_world) / (2 * h);
+  Ju.tail<3>() = (op.state.v_world - om.state.v_world) / (2 * h);
+  Mat9 P = Mat9::Zero();
+  P.topLeftCorner<6, 6>() = o1.pose_cov - o0.pose_cov;
+  P.bottomRightCorner<3, 3>() = o1.vel_cov - o0.vel_cov;
+  const Mat9 want = Ju * Ju.transpose();
+  // Pose and velocity blocks only (the output has no pose-velocity cross term); central differences are exact to
+  // O(h^2) ~ 1e-10 relative: 1e-6 of the entries' scale leaves room for the Log of a 1e-5 rotation.
+  const double scale = want.cwiseAbs().maxCoeff();
+  EXPECT_LT((P.topLeftCorner<6, 6>() - want.topLeftCorner<6, 6>()).cwiseAbs().maxCoeff(), 1e-6 * scale);
+  EXPECT_LT((P.bottomRightCorner<3, 3>() - want.bottomRightCorner<3, 3>()).cwiseAbs().maxCoeff(), 1e-6 * scale);
+  // The IMU noise adds to it: with the default densities the position variance grows beyond the anchor's.
+  ImuOdometry odo(params());
+  OdometryAnchor a;
+  a.state = x0;
+  a.cov = 1e-4 * Mat9::Identity();
+  a.has_cov = true;
+  odo.addImu(f.dataset.imu[k0]);
+  odo.reanchor(a);
+  double last = 0.0;
+  for (size_t k = k0 + 1; k <= k1; ++k) {
+    const auto o = odo.addImu(f.dataset.imu[k]);
+    ASSERT_TRUE(o && o->has_cov);
+    const double tr = o->pose_cov.bottomRightCorner<3, 3>().trace();
+    EXPECT_GT(tr, last);
+    last = tr;
+    EXPECT_GT(Eigen::SelfAdjointEigenSolver<Mat6>(o->pose_cov).eigenvalues().minCoeff(), 0.0);
+  }
+}
+
+TEST(ImuOdometry, RejectsBadSamplesAndClearsOnATimeJump) {
+  const auto& f = perfectFlight();
+  ImuOdometry odo(params());
+  OdometryAnchor a;
+  a.state = trueState(f, 10);
+  odo.addImu(f.dataset.imu[10]);
+  odo.reanchor(a);
+  ASSERT_TRUE(odo.addImu(f.dataset.imu[11]));
+  ImuSample bad = f.dataset.imu[12];
+  bad.acc_mps2.x() = NAN;
+  EXPECT_FALSE(odo.addImu(bad));
+  EXPECT_EQ(odo.rejected().count("imu_nonfinite"), 1u);
+  EXPECT_FALSE(odo.addImu(f.dataset.imu[11])) << "a repeated stamp";
+  EXPECT_EQ(odo.rejected().count("imu_not_increasing"), 1u);
+  const auto o = odo.addImu(f.dataset.imu[12]);
+  ASSERT_TRUE(o);
+  EXPECT_TRUE(o->state.pose.p_body_in_world.allFinite());
+  // The bag starts again (2 s back): no odometry until the restarted estimator's anchor.
+  ASSERT_TRUE(odo.addImu(f.dataset.imu[600]));
+  EXPECT_FALSE(odo.addImu(f.dataset.imu[100]));
+  EXPECT_FALSE(odo.anchored());
+}
+
+namespace {
+
+struct Feed {
+  Dataset flight;
+  std::vector<RangeMeasurement> ranges;
+  OfflineOptions opt;
+};
+
+const Feed& feed() {
+  static const Feed fd = [] {
+    Feed x;
+    synthetic::FlightOptions fo;
+    fo.duration_s = 12.0;
+    x.opt.stations = til::testing::paperStations(5);
+    x.flight = asPlayedFromBag(synthetic::generateFlight(fo).dataset);
+    x.ranges = rangesFor(x.flight, x.opt, gaussianRangeSource(0.18, 1), x.opt.stations);
+    return x;
+  }();
+  return fd;
+}
+
+// The bag order of feedAsBag, for any input; odometry_out collects the odometry positions, after_imu(items given
+// so far) runs before each IMU sample.
+template <class Seq>
+void feedInBagOrder(Seq& seq, std::vector<Vec3>* odometry_out, const std::function<void(size_t)>& after_imu = {}) {
+  size_t items = 0;
+  const Feed& fd = feed();
+  std::vector<std::pair<double, std::vector<RangeMeasurement>>> toa;
+  for (const auto& r : fd.ranges) {
+    if (toa.empty() || toa.back().first != r.t_s) toa.push_back({r.t_s, {}});
+    toa.back().second.push_back(r);
+  }
+  size_t i = 0, j = 0, k = 0;
+  const auto& imu = fd.flight.imu;
+  const auto& gt = fd.flight.groundtruth;
+  while (i < imu.size() || j < gt.size()) {
+    if (j >= gt.size() || (i < imu.size() && imu[i].t_s <= gt[j].t_s)) {
+      if (after_imu) after_imu(items);
+      const auto o = seq.addImu(imu[i++]);
+      ++items;
+      if constexpr (!std::is_same_v<decltype(o), const std::optional<int>>)
+        if (o && odometry_out) odometry_out->push_back(o->state.pose.p_body_in_world);
+      continue;
+    }
+    const double t = gt[j].t_s;
+    seq.addGroundTruth(gt[j++]);
+    ++items;
+    while (k < toa.size() && toa[k].first < t) {
+      seq.addRanges(toa[k].first, toa[k].second);
+      ++k, ++items;
+    }
+  }
+}
+
+struct DirectSeq {  // the plain InputSequencer behind the same calls
+  InputSequencer& s;
+  std::optional<int> addImu(const ImuSample& x) {
+    s.addImu(x);
+    return std::nullopt;
+  }
+  void addGroundTruth(const StampedPose& p) { s.addGroundTruth(p); }
+  void addRanges(double t, const std::vector<RangeMeasurement>& r) { s.addRanges(t, r); }
+};
+
+InputSequencer::Factory graphFactory() {
+  return [] { return std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", feed().opt)); };
+}
+
+}  // namespace
+
+TEST(AsyncSequencer, TheWorkerGivesTheSameTrajectoriesWhileOtherThreadsRead) {
+  // Reference: the sequencer fed directly.
+  InputSequencer direct(SequencerParams{}, graphFactory());
+  DirectSeq d{direct};
+  feedInBagOrder(d, nullptr);
+  direct.finish();
+  const auto ref = direct.trajectory();
+  ASSERT_GT(ref.size(), 100u);
+
+  AsyncSequencerOptions ao;
+  ao.threaded = true;
+  std::atomic<size_t> updates{0};
+  SequencerEvents ev;
+  ev.update = [&](const StreamUpdate&, const Epoch&) { ++updates; };
+  AsyncSequencer async(SequencerParams{}, graphFactory(), ev, ao);
+  // A reader thread, as a service or the status would read the estimator while the worker updates it.
+  std::atomic<bool> done{false};
+  size_t reads = 0;
+  std::thread reader([&] {
+    while (!done) {
+      reads += async.withSequencer([](InputSequencer& s) { return s.online().size(); }) > 0;
+      std::this_thread::yield();
+    }
+  });
+  // The input paced by the worker (each sample given once the worker is done with everything before it, as at
+  // real-time rates): then each sample sees the anchor of every update before it, as inline.
+  std::vector<Vec3> odometry;
+  feedInBagOrder(async, &odometry, [&](size_t items) {
+    while (async.processed() < items) std::this_thread::yield();
+  });
+  // A call queued after every input runs after all of it (the order of the queue).
+  const size_t online_total = direct.online().size();  // with the updates of finish()'s flush
+  size_t seen = 0;
+  async.post([&](InputSequencer& s) { seen = s.online().size(); }).get();
+  async.finish();
+  done = true;
+  reader.join();
+  EXPECT_LE(seen, online_total);
+  EXPECT_GT(seen + 5, online_total) << "the worker had processed everything queued before the call";
+  EXPECT_EQ(async.queueDropped(), 0u);
+  const auto got = async.sequencer().trajectory();
+  ASSERT_EQ(got.size(), ref.size());
+  for (size_t i = 0; i < ref.size(); ++i) {
+    EXPECT_EQ(got[i].t_s, ref[i].t_s);
+    // The same input in the same order: the same numbers (nothing depends on the thread's timing).
+    EXPECT_EQ(got[i].pose.p_body_in_world, ref[i].pose.p_body_in_world) << "node " << i;
+  }
+  EXPECT_EQ(updates.load(), async.sequencer().online().size());
+  EXPECT_FALSE(async.stopped());
+  // The odometry equals the inline path's (threaded = false: the offline runner's order) bit for bit, for every
+  // sample from the first anchor (the initial state) on.
+  AsyncSequencerOptions io;
+  io.threaded = false;
+  AsyncSequencer inl(SequencerParams{}, graphFactory(), {}, io);
+  std::vector<Vec3> odometry_inline;
+  feedInBagOrder(inl, &odometry_inline);
+  inl.finish();
+  ASSERT_EQ(odometry.size(), odometry_inline.size());
+  EXPECT_GT(odometry.size(), feed().flight.imu.size() - 60) << "all but the samples before the first TOA epoch";
+  for (size_t i = 0; i < odometry.size(); ++i) ASSERT_EQ(odometry[i], odometry_inline[i]) << "sample " << i;
+}
+
+TEST(AsyncSequencer, AConsumerExceptionStopsTheInputButFinishKeepsTheRun) {
+  AsyncSequencerOptions ao;
+  std::atomic<int> stops{0};
+  ao.on_stop = [&](const std::string&) { ++stops; };
+  SequencerEvents ev;
+  size_t n = 0;
+  ev.update = [&](const StreamUpdate&, const Epoch&) {
+    if (++n == 30) throw std::runtime_error("consumer failed");
+  };
+  AsyncSequencer async(SequencerParams{}, graphFactory(), ev, ao);
+  feedInBagOrder(async, nullptr);
+  async.finish();
+  EXPECT_TRUE(async.stopped());
+  EXPECT_EQ(stops.load(), 1);
+  EXPECT_NE(async.stopReason().find("consumer failed"), std::string::npos) << async.stopReason();
+  // The run so far is kept: 30 updates (the 30th threw after its update).
+  EXPECT_EQ(async.sequencer().online().size(), 30u);
+  EXPECT_EQ(async.sequencer().trajectory().size(), 31u);
+}

@@ -33,7 +33,7 @@ endif()
 if(TIL_WITH_ROS)
   find_package(catkin REQUIRED COMPONENTS
     roscpp rosbag std_msgs sensor_msgs nav_msgs geometry_msgs visualization_msgs diagnostic_msgs tf2 tf2_ros
-    message_generation)
+    message_generation std_srvs)
 endif()
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(mrpt-poses REQUIRED)
@@ -53,12 +53,13 @@ find_library(FFTW3_LIBRARY fftw3 REQUIRED)
 
 if(TIL_WITH_ROS)
   add_message_files(FILES ToaRange.msg ToaRangeArray.msg)
-  generate_messages(DEPENDENCIES std_msgs geometry_msgs)
+  add_service_files(FILES SetPose.srv GetState.srv)  # estimator_node's operation services
+  generate_messages(DEPENDENCIES std_msgs geometry_msgs nav_msgs)
   catkin_package(
     INCLUDE_DIRS include
     LIBRARIES til_common til_backend til_radio til_eval til_baseline til_pipeline
     CATKIN_DEPENDS roscpp std_msgs sensor_msgs nav_msgs geometry_msgs visualization_msgs diagnostic_msgs tf2 tf2_ros
-                   message_runtime)
+                   message_runtime std_srvs)
 else()
   # The same layout as catkin's devel space, so that scripts find the executables in one place.
   set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/devel/lib/${PROJECT_NAME})

@@ -24,6 +24,7 @@
   <depend>diagnostic_msgs</depend>
   <depend>tf2</depend>
   <depend>tf2_ros</depend>
+  <depend>std_srvs</depend>
   <depend>eigen</depend>
   <depend>suitesparse</depend>
   <depend>mrpt2</depend>

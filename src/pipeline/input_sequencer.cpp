@@ -201,6 +201,7 @@ void InputSequencer::reset(const std::string& why, bool keep) {
   last_toa_t_ = last_imu_t_ = -1e300;
   last_good_.reset();
   last_released_.reset();
+  forced_init_.reset();
   if (!keep) {
     archived_.clear();
     online_.clear();
@@ -267,6 +268,12 @@ std::optional<NavState> InputSequencer::initialState() {
   const InitParams& c = p_.init;
   NavState x0;
   x0.bias << c.gyro_bias_radps, c.acc_bias_mps2;
+  if (forced_init_) {  // setPose: the given state at the first TOA epoch since
+    if (toa_before_init_.empty()) return std::nullopt;
+    x0 = *forced_init_;
+    x0.t_s = toa_before_init_.front().t_s;
+    return x0;
+  }
   if (c.mode == "ground_truth") {
     if (gt_.empty()) return std::nullopt;
     while (!toa_before_init_.empty() && toa_before_init_.front().t_s < gt_.front().t_s - 1e-9) toa_before_init_.pop_front();
@@ -313,6 +320,7 @@ void InputSequencer::tryInitialize() {
   const auto x0 = initialState();
   if (!x0) return;
   est_->initialize(*x0);
+  forced_init_.reset();
   grid_->start(x0->t_s);
   first_toa_t_ = x0->t_s;
   last_good_ = *x0;
@@ -399,6 +407,23 @@ void InputSequencer::recover(const Epoch& e, const std::string& what) {
     last_error_ += std::string("; restart failed: ") + ex.what();
     failed_ = true;
   }
+}
+
+void InputSequencer::setPose(const Pose3& pose, const std::string& why) {
+  if (!pose.p_body_in_world.allFinite() || !pose.R_world_body.allFinite())
+    throw std::invalid_argument("setPose: the pose is not finite");
+  if (failed_) throw std::invalid_argument("setPose: the estimator has given up");
+  NavState x;
+  if (last_good_) x = *last_good_;
+  x.pose = pose;
+  reset(why, true);
+  forced_init_ = x;
+}
+
+void InputSequencer::restart(const std::string& why) {
+  if (failed_) throw std::invalid_argument("restart: the estimator has given up");
+  reset(why, true);
+  forced_init_.reset();
 }
 
 void InputSequencer::finish() {

@@ -2,7 +2,11 @@
 
 #include <diagnostic_msgs/DiagnosticArray.h>
 
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <algorithm>
+#include <chrono>
+#include <future>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -50,6 +54,17 @@ EstimatorNode::EstimatorNode(ros::NodeHandle& nh, ros::NodeHandle& pnh, const st
       guarded("ground truth", [&] { seq_->addGroundTruth(p); });
     });
   }
+  {
+    ros::NodeHandle op_pnh(pnh), op_nh(nh);
+    op_pnh.setCallbackQueue(&op_queue_);
+    op_nh.setCallbackQueue(&op_queue_);
+    reset_srv_ = op_pnh.advertiseService("reset", &EstimatorNode::onReset, this);
+    set_pose_srv_ = op_pnh.advertiseService("set_pose", &EstimatorNode::onSetPose, this);
+    get_state_srv_ = op_pnh.advertiseService("get_state", &EstimatorNode::onGetState, this);
+    initialpose_sub_ = op_nh.subscribe("/initialpose", 2, &EstimatorNode::onInitialPose, this);
+    op_spinner_ = std::make_unique<ros::AsyncSpinner>(1, &op_queue_);
+    op_spinner_->start();
+  }
   health_timer_ = nh.createWallTimer(ros::WallDuration(0.5), [this](const ros::WallTimerEvent&) { checkHealth(); });
   const auto g = seq_->withSequencer([](pipeline::InputSequencer& q) { return q.estimator().gridParams(); });
   ROS_INFO("%s: %s, %zu BSs, epochs at %.1f Hz, init %s, IMU %s, TOA %s, frames %s -> %s", name_.c_str(),
@@ -58,6 +73,7 @@ EstimatorNode::EstimatorNode(ros::NodeHandle& nh, ros::NodeHandle& pnh, const st
 }
 
 EstimatorNode::~EstimatorNode() {
+  if (op_spinner_) op_spinner_->stop();
   if (seq_) seq_->finish();  // the worker ends before the outputs it calls are destroyed
 }
 
@@ -122,6 +138,126 @@ void EstimatorNode::onToa(const toa_imu_localization::ToaRangeArrayConstPtr& m) 
 }
 
 // Worker thread (inside the update event: the sequencer is the worker's).
+namespace {
+
+// The pose of a PoseWithCovariance, or the problem naming the field. planar (RViz "2D Pose Estimate"): only x, y
+// and yaw are given (their 3x3 covariance is checked), z, roll and pitch are taken from current.
+std::string checkPose(const geometry_msgs::PoseWithCovarianceStamped& m, const std::string& map_frame, bool planar,
+                      const Pose3& current, Pose3* out) {
+  auto num = [](double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%g", v);
+    return std::string(b);
+  };
+  if (!m.header.frame_id.empty() && m.header.frame_id != map_frame)
+    return "pose.header.frame_id '" + m.header.frame_id + "' is not the map frame '" + map_frame + "'";
+  const auto& p = m.pose.pose.position;
+  const auto& q = m.pose.pose.orientation;
+  const std::pair<const char*, double> fields[] = {{"position.x", p.x}, {"position.y", p.y}, {"position.z", p.z},
+                                                   {"orientation.x", q.x}, {"orientation.y", q.y},
+                                                   {"orientation.z", q.z}, {"orientation.w", q.w}};
+  for (const auto& f : fields)
+    if (!std::isfinite(f.second)) return std::string("pose.pose.") + f.first + " is not finite (" + num(f.second) + ")";
+  const double qn = std::sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w);
+  // A quaternion off unit length by more than 1e-3 is not a rounding of one: refused rather than guessed.
+  if (std::abs(qn - 1.0) > 1e-3) return "pose.pose.orientation is not a unit quaternion (norm " + num(qn) + ")";
+  Mat6 C;
+  for (int i = 0; i < 36; ++i) {
+    if (!std::isfinite(m.pose.covariance[i]))
+      return "pose.covariance[" + std::to_string(i) + "] is not finite (" + num(m.pose.covariance[i]) + ")";
+    C(i / 6, i % 6) = m.pose.covariance[i];
+  }
+  for (int i = 0; i < 6; ++i)
+    for (int j = i + 1; j < 6; ++j)
+      if (std::abs(C(i, j) - C(j, i)) > 1e-9 * std::max(1.0, std::abs(C(i, j))))
+        return "pose.covariance is not symmetric ([" + std::to_string(6 * i + j) + "] != [" + std::to_string(6 * j + i) + "])";
+  const std::vector<int> idx = planar ? std::vector<int>{0, 1, 5} : std::vector<int>{0, 1, 2, 3, 4, 5};
+  MatX S(idx.size(), idx.size());
+  for (size_t i = 0; i < idx.size(); ++i)
+    for (size_t j = 0; j < idx.size(); ++j) S(i, j) = C(idx[i], idx[j]);
+  const double lmin = Eigen::SelfAdjointEigenSolver<MatX>(S).eigenvalues().minCoeff();
+  if (!(lmin > 0.0))
+    return std::string("pose.covariance") + (planar ? " (x, y, yaw block)" : "") +
+           " is not positive definite (smallest eigenvalue " + num(lmin) + ")";
+  const Mat3 R = Quat(q.w, q.x, q.y, q.z).normalized().toRotationMatrix();
+  if (!planar) {
+    *out = Pose3{R, Vec3(p.x, p.y, p.z)};
+    return "";
+  }
+  // ZYX: R = Rz(yaw) Ry(pitch) Rx(roll); the given yaw with the current roll and pitch.
+  const double yaw = std::atan2(R(1, 0), R(0, 0));
+  const Mat3& Rc = current.R_world_body;
+  const double pitch = std::asin(std::clamp(-Rc(2, 0), -1.0, 1.0)), roll = std::atan2(Rc(2, 1), Rc(2, 2));
+  out->R_world_body = (Eigen::AngleAxisd(yaw, Vec3::UnitZ()) * Eigen::AngleAxisd(pitch, Vec3::UnitY()) *
+                       Eigen::AngleAxisd(roll, Vec3::UnitX())).toRotationMatrix();
+  out->p_body_in_world = Vec3(p.x, p.y, current.p_body_in_world.z());
+  return "";
+}
+
+}  // namespace
+
+std::string EstimatorNode::operate(const std::function<void(pipeline::InputSequencer&)>& op) {
+  if (finished_ || stopping_) return "the node is shutting down";
+  auto fut = seq_->post(op);
+  // The worker takes it after the input queued before: normally within one update (milliseconds).
+  if (fut.wait_for(std::chrono::seconds(10)) != std::future_status::ready)
+    return "the estimator did not take the request within 10 s (it is still queued)";
+  try {
+    fut.get();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+bool EstimatorNode::onReset(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res) {
+  const std::string e = operate([](pipeline::InputSequencer& s) { s.restart("reset service"); });
+  res.success = e.empty();
+  res.message = e.empty() ? "restarted (init_mode " + cfg_.seq.init.mode + "), the trajectory so far kept" : e;
+  ROS_INFO("%s: ~reset: %s", name_.c_str(), res.message.c_str());
+  return true;
+}
+
+bool EstimatorNode::onSetPose(toa_imu_localization::SetPose::Request& req,
+                              toa_imu_localization::SetPose::Response& res) {
+  Pose3 pose;
+  std::string e = checkPose(req.pose, cfg_.map_frame, false, Pose3{}, &pose);
+  if (e.empty())
+    e = operate([pose](pipeline::InputSequencer& s) { s.setPose(pose, "set_pose service"); });
+  res.success = e.empty();
+  res.message = e.empty() ? "re-initialised at the given pose from the next TOA epoch" : "refused: " + e;
+  if (e.empty())
+    ROS_INFO("%s: ~set_pose: p = (%.3f, %.3f, %.3f)", name_.c_str(), pose.p_body_in_world.x(),
+             pose.p_body_in_world.y(), pose.p_body_in_world.z());
+  else
+    ROS_WARN("%s: ~set_pose %s", name_.c_str(), res.message.c_str());
+  return true;
+}
+
+void EstimatorNode::onInitialPose(const geometry_msgs::PoseWithCovarianceStampedConstPtr& m) {
+  nav_msgs::Odometry o;
+  Vec6 bias;
+  Pose3 current;
+  if (out_->lastOdometry(&o, &bias)) current = pipeline::toPose3(fromMsg(o));
+  Pose3 pose;
+  std::string e = checkPose(*m, cfg_.map_frame, true, current, &pose);
+  if (e.empty()) e = operate([pose](pipeline::InputSequencer& s) { s.setPose(pose, "/initialpose"); });
+  if (e.empty())
+    ROS_INFO("%s: /initialpose: x %.3f y %.3f (z, roll, pitch kept)", name_.c_str(), pose.p_body_in_world.x(),
+             pose.p_body_in_world.y());
+  else
+    ROS_WARN("%s: /initialpose refused: %s", name_.c_str(), e.c_str());
+}
+
+bool EstimatorNode::onGetState(toa_imu_localization::GetState::Request&,
+                               toa_imu_localization::GetState::Response& res) {
+  Vec6 bias = Vec6::Zero();
+  res.initialized = seq_->initialized() && out_->lastOdometry(&res.odometry, &bias);
+  for (int i = 0; i < 3; ++i) res.gyro_bias_radps[i] = bias[i], res.acc_bias_mps2[i] = bias[3 + i];
+  res.message = res.initialized ? "the last odometry published" : "no estimate yet";
+  return true;
+}
+
 void EstimatorNode::publishStatus(const StreamUpdate& u) {
   if (status_pub_.getNumSubscribers() == 0) return;
   pipeline::InputSequencer& seq = seq_->sequencer();
@@ -229,6 +365,7 @@ int EstimatorNode::finish() {
   std::lock_guard<std::mutex> fl(finish_mu_);
   if (finished_) return exit_code_;
   finished_ = true;
+  if (op_spinner_) op_spinner_->stop();
   try {
     seq_->finish();  // the worker drains its queue, then the sequencer's finish() (final refinement)
     out_->finish();

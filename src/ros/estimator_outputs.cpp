@@ -6,6 +6,8 @@
 #include <nav_msgs/Path.h>
 #include <visualization_msgs/MarkerArray.h>
 
+#include <mutex>
+
 #include "toa_imu_localization/baseline/eskf.h"
 #include "toa_imu_localization/baseline/particle_filter.h"
 #include "toa_imu_localization/pipeline/offline_run.h"
@@ -74,13 +76,27 @@ class GraphOutputs : public EstimatorOutputs {
     }
   }
   bool imuRateOdometry() const override { return true; }
+  bool lastOdometry(nav_msgs::Odometry* o, Vec6* bias) const override {
+    std::lock_guard<std::mutex> l(last_mu_);
+    if (!have_last_) return false;
+    *o = last_;
+    *bias = last_bias_;
+    return true;
+  }
   // Input thread: the sample's odometry as it arrives (pipeline::ImuOdometry), with the propagated covariance.
   void odometry(const pipeline::OdometryOutput& o) override {
     const NavState& x = o.state;
     MatX pc;
     Mat3 vc = Mat3::Constant(NAN);
     if (o.has_cov) pc = o.pose_cov, vc = o.vel_cov;
-    odom_pub_.publish(odometryMsg(cfg_, x, x.t_s, o.gyro_radps + x.bias.head<3>(), pc, vc));
+    const nav_msgs::Odometry msg = odometryMsg(cfg_, x, x.t_s, o.gyro_radps + x.bias.head<3>(), pc, vc);
+    odom_pub_.publish(msg);
+    {
+      std::lock_guard<std::mutex> l(last_mu_);
+      last_ = msg;
+      last_bias_ = x.bias;
+      have_last_ = true;
+    }
     if (cfg_.publish_tf)
       n_.tf_.sendTransform(toTransformMsg(pipeline::toStamped(x.t_s, x.pose), cfg_.map_frame, cfg_.base_frame));
   }
@@ -142,6 +158,10 @@ class GraphOutputs : public EstimatorOutputs {
   ros::Publisher odom_pub_, path_pub_, gt_path_pub_, marker_pub_;
   MatX cov_;
   std::vector<RangeMeasurement> ranges_;
+  mutable std::mutex last_mu_;  // the last odometry (input thread writes, the services read)
+  nav_msgs::Odometry last_;
+  Vec6 last_bias_ = Vec6::Zero();
+  bool have_last_ = false;
 };
 
 class FilterOutputs : public EstimatorOutputs {

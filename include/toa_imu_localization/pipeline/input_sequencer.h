@@ -118,6 +118,15 @@ class InputSequencer {
   void addGroundTruth(const StampedPose& p);
   /// End of input: hands over every held sample and lets the estimator finish (the graph's final refinement).
   void finish();
+  /// Operation: start over with a fresh estimator initialised at pose (the velocity and bias of the newest
+  /// estimate, zero if there is none), at the first TOA epoch from now on (the node grid starts on a TOA stamp).
+  /// The run so far is kept (trajectory() and online() go on). Throws std::invalid_argument on a non-finite pose
+  /// (nothing changed then).
+  void setPose(const Pose3& pose, const std::string& why);
+  /// Operation: start over as at the beginning (init_mode), keeping the run so far.
+  void restart(const std::string& why);
+  /// The newest estimate (the last good state), if any.
+  std::optional<NavState> newest() const { return last_good_; }
 
   bool initialized() const { return est_->initialized(); }
   /// True once the estimator failed more than max_recoveries times: input is ignored from then on.
@@ -180,6 +189,7 @@ class InputSequencer {
   bool skip_restart_point_ = true;  // trajectory(): the current estimator's first state repeats the archive's last
   std::string last_error_;
   std::optional<ImuSample> last_released_;
+  std::optional<NavState> forced_init_;  // setPose: the next initialisation's state (its stamp: the TOA epoch)
 };
 
 }  // namespace pipeline

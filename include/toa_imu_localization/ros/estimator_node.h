@@ -18,8 +18,12 @@
 /// code (0 only when no failure happened).
 #pragma once
 
+#include <geometry_msgs/PoseWithCovarianceStamped.h>
+#include <nav_msgs/Odometry.h>
+#include <ros/callback_queue.h>
 #include <ros/ros.h>
 #include <sensor_msgs/Imu.h>
+#include <std_srvs/Trigger.h>
 #include <tf2_ros/transform_broadcaster.h>
 
 #include <atomic>
@@ -28,6 +32,8 @@
 #include <string>
 #include <vector>
 
+#include "toa_imu_localization/GetState.h"
+#include "toa_imu_localization/SetPose.h"
 #include "toa_imu_localization/ToaRangeArray.h"
 #include "toa_imu_localization/pipeline/async_sequencer.h"
 #include "toa_imu_localization/pipeline/run_report.h"
@@ -50,6 +56,8 @@ class EstimatorOutputs {
   virtual bool imuRateOdometry() const { return false; }
   /// The odometry of an IMU sample as it arrives. Input (callback) thread.
   virtual void odometry(const pipeline::OdometryOutput&) {}
+  /// The last odometry published and the bias it was propagated with (false: none). Any thread.
+  virtual bool lastOdometry(nav_msgs::Odometry*, Vec6*) const { return false; }
   /// At shutdown, before the report (e.g. the graph's problem dump).
   virtual void finish() {}
 };
@@ -69,6 +77,14 @@ class EstimatorNode {
   void guarded(const char* where, F&& f);
   void publishStatus(const StreamUpdate& u);
   void stop(const std::string& why);
+  // Operation services (their own callback queue and thread, so that waiting for the worker never holds up the
+  // IMU callback): ~reset, ~set_pose, ~get_state, and /initialpose (RViz "2D Pose Estimate").
+  bool onReset(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res);
+  bool onSetPose(toa_imu_localization::SetPose::Request& req, toa_imu_localization::SetPose::Response& res);
+  bool onGetState(toa_imu_localization::GetState::Request&, toa_imu_localization::GetState::Response& res);
+  void onInitialPose(const geometry_msgs::PoseWithCovarianceStampedConstPtr& m);
+  /// Runs op on the worker and waits for it; "" or the failure.
+  std::string operate(const std::function<void(pipeline::InputSequencer&)>& op);
   void checkHealth();
   pipeline::RunRecord record() const;
 
@@ -98,6 +114,10 @@ class EstimatorNode {
   std::mutex finish_mu_;
   int exit_code_ = 0;
   ros::WallTime last_imu_wall_;  // spinner thread only (IMU callback, health timer)
+  ros::CallbackQueue op_queue_;
+  std::unique_ptr<ros::AsyncSpinner> op_spinner_;
+  ros::ServiceServer reset_srv_, set_pose_srv_, get_state_srv_;
+  ros::Subscriber initialpose_sub_;
   friend class GraphOutputs;
   friend class FilterOutputs;
   friend std::unique_ptr<EstimatorOutputs> makeOutputs(EstimatorNode& node, ros::NodeHandle& nh);

@@ -143,7 +143,8 @@ def run_offline(row_dir, data, spec, opts, duration):
         m = json.load(open(mp))
     return {"exit_code": rc, "dropped": 0, "errors": int(m.get("updates_failed", 0)) if m else None,
             "rejected_inputs": sum(m.get("rejected_inputs", {}).values()) if m else None,
-            "faults": m.get("faults"), "ranges_skipped_gt_gap": m.get("ranges_skipped_gt_gap")}
+            "faults": m.get("faults"), "ranges_skipped_gt_gap": m.get("ranges_skipped_gt_gap"),
+            "ate_odometry_m": m.get("ate_odometry_m")}
 
 
 def run_ros(row_dir, data, spec, opts, duration, bags):
@@ -201,7 +202,9 @@ def run_ros(row_dir, data, spec, opts, duration, bags):
     return {"exit_code": int(r["exit_code"]) if "exit_code" in r else None, "roslaunch_rc": rc,
             "dropped": dropped, "imu_dropped": r.get("imu_dropped"), "toa_dropped": r.get("toa_dropped"),
             "ranges_late": r.get("ranges_late"), "errors": int(r["errors"]) if "errors" in r else None,
-            "rejected_inputs": sum(m.get("rejected_inputs", {}).values()) if m else None, "wall_s": round(wall, 1)}
+            "rejected_inputs": sum(m.get("rejected_inputs", {}).values()) if m else None, "wall_s": round(wall, 1),
+            "ate_odometry_m": m.get("ate_odometry_m"), "odometry_latency_ms": m.get("odometry_latency_ms"),
+            "worker_queue_max": r.get("worker_queue_max")}
 
 
 def fmt(x, d=3):
@@ -220,11 +223,17 @@ def main():
     ap.add_argument("--quick", action="store_true", help="a few rows on 30 s of flight (~2 min)")
     ap.add_argument("--data", default=os.path.join(ROOT, "data", "euroc_V1_01_easy"))
     ap.add_argument("--report-only", action="store_true", help="rewrite the table from OUT/fault_suite.json")
+    ap.add_argument("--rows", default="", help="only the rows whose name contains one of these comma-separated "
+                    "strings (keep an offline row, e.g. --rows 'clean,100x')")
     a = ap.parse_args()
     if a.report_only:
         write_report(a, json.load(open(os.path.join(a.out, "fault_suite.json"))))
         return
     rows = QUICK if a.quick else FULL
+    if a.rows:
+        rows = [r for r in rows if any(k and k in r[0] for k in a.rows.split(","))]
+        if not rows:
+            raise SystemExit("fault_suite: no row matches --rows %r" % a.rows)
     duration = 30 if a.quick else 0
     os.makedirs(a.out, exist_ok=True)
     bags = {}
@@ -291,16 +300,17 @@ def write_report(a, doc):
     results = doc["rows"]
     with open(os.path.join(a.out, "fault_suite.json"), "w") as f:
         json.dump(doc, f, indent=1)
-    head = ("| row | path | fault spec | ATE smoothed [m] | ATE online [m] | max error online [m] | recovery [s] | "
-            "dropped msgs | errors | exit code |")
-    lines = [head, "|" + "---|" * 10]
+    head = ("| row | path | fault spec | ATE smoothed [m] | ATE online [m] | ATE odometry [m] | max error online [m] | "
+            "recovery [s] | dropped msgs | errors | exit code |")
+    lines = [head, "|" + "---|" * 11]
     for r in results:
         rec = fmt(r["recovery_s"], 1) if r["fault_end_s"] is not None else ""
         if r["fault_end_s"] is not None and r["recovery_s"] is None:
             rec = "n/a" if r.get("recovery_note") else "not recovered"
-        lines.append("| %s | %s | `%s` | %s | %s | %s | %s | %s | %s | %s |" % (
+        lines.append("| %s | %s | `%s` | %s | %s | %s | %s | %s | %s | %s | %s |" % (
             r["name"], r["path"] if r["path"] == "offline" else "ROS %gx" % r["rate"], r["fault"] or "-",
-            fmt(r["ate_smoothed_m"]), fmt(r["ate_online_m"]), fmt(r["max_error_online_m"]), rec, fmt(r["dropped"]),
+            fmt(r["ate_smoothed_m"]), fmt(r["ate_online_m"]), fmt(r.get("ate_odometry_m")),
+            fmt(r["max_error_online_m"]), rec, fmt(r["dropped"]),
             fmt(r["errors"]), fmt(r["exit_code"])))
     table = "\n".join(lines)
     with open(os.path.join(a.out, "fault_suite.md"), "w") as f:

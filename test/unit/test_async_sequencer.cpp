@@ -340,3 +340,65 @@ TEST(AsyncSequencer, AConsumerExceptionStopsTheInputButFinishKeepsTheRun) {
   EXPECT_EQ(async.sequencer().online().size(), 30u);
   EXPECT_EQ(async.sequencer().trajectory().size(), 31u);
 }
+
+// The operation path (estimator_node's ~set_pose): a non-finite pose is refused with nothing changed; a good one
+// restarts the estimator at the next TOA epoch from that pose, the odometry jumps to it, and the run so far is kept.
+TEST(AsyncSequencer, SetPoseRestartsAtTheGivenPoseAndKeepsTheRun) {
+  AsyncSequencerOptions io;
+  io.threaded = false;
+  AsyncSequencer seq(SequencerParams{}, graphFactory(), {}, io);
+  const auto& gt = feed().flight.groundtruth;
+  const Vec3 offset(0.5, 0.0, 0.0);
+  size_t n_imu = 0;
+  double t_call = 0.0;
+  Vec3 given = Vec3::Zero();
+  std::string refused;
+  std::vector<std::pair<double, Vec3>> odo;
+  struct Recording {  // the feed's calls, with the odometry kept by stamp
+    AsyncSequencer& s;
+    std::vector<std::pair<double, Vec3>>& odo;
+    std::optional<OdometryOutput> addImu(const ImuSample& x) {
+      auto o = s.addImu(x);
+      if (o) odo.push_back({o->state.t_s, o->state.pose.p_body_in_world});
+      return o;
+    }
+    void addGroundTruth(const StampedPose& p) { s.addGroundTruth(p); }
+    void addRanges(double t, const std::vector<RangeMeasurement>& r) { s.addRanges(t, r); }
+  } rec{seq, odo};
+  feedInBagOrder(rec, nullptr, [&](size_t) {
+    if (++n_imu != 1200) return;  // 6 s into the flight
+    Pose3 bad;
+    bad.p_body_in_world.y() = NAN;
+    try {
+      seq.post([&](InputSequencer& s) { s.setPose(bad, "test"); }).get();
+    } catch (const std::invalid_argument& e) {
+      refused = e.what();
+    }
+    const StampedPose& g = gt[1200];
+    t_call = g.t_s;
+    given = g.p_body_in_world + offset;
+    seq.post([&](InputSequencer& s) {
+      EXPECT_EQ(s.resets(), 0u) << "the refused call changed nothing";
+      s.setPose(Pose3{toPose3(g).R_world_body, given}, "test");
+    }).get();
+  });
+  seq.finish();
+  EXPECT_NE(refused.find("not finite"), std::string::npos) << refused;
+  const InputSequencer& s = seq.sequencer();
+  EXPECT_EQ(s.resets(), 1u);
+  EXPECT_EQ(s.errors(), 0u);
+  // The odometry: none between the call and the next TOA epoch (0.2 s grid), then from the given pose (one IMU
+  // sample of propagation: within 1 cm).
+  const auto first_after = std::find_if(odo.begin(), odo.end(), [&](const auto& o) { return o.first > t_call; });
+  ASSERT_NE(first_after, odo.end());
+  EXPECT_LE(first_after->first - t_call, 0.2 + 0.006);
+  EXPECT_LT((first_after->second - given).norm(), 0.01);
+  // The trajectory: the run before the call and the restarted one, in time order, covering the whole flight with
+  // at most the epochs between the call and the next TOA epoch missing.
+  const auto traj = s.trajectory();
+  for (size_t i = 1; i < traj.size(); ++i) {
+    ASSERT_GT(traj[i].t_s, traj[i - 1].t_s) << "node " << i;
+    EXPECT_LE(traj[i].t_s - traj[i - 1].t_s, 0.3 + 1e-9) << "node " << i;
+  }
+  EXPECT_GT(traj.back().t_s, gt.back().t_s - 0.5);
+}

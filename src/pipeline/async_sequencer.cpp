@@ -57,7 +57,7 @@ std::optional<OdometryOutput> AsyncSequencer::addImu(const ImuSample& s) {
       }
     }
     if (has) {
-      if (a) odo_.reanchor(*a);
+      if (a) odo_.offer(*a);
       else odo_.clear();
     }
   }

@@ -31,6 +31,7 @@ ImuOdometry::ImuOdometry(const ImuOdometryParams& p) : p_(p), pim_(p.imu) {}
 
 void ImuOdometry::clear() {
   anchor_.reset();
+  offered_.reset();
   buf_.clear();
 }
 
@@ -70,6 +71,14 @@ std::optional<OdometryOutput> ImuOdometry::addImu(const ImuSample& s) {
     return std::nullopt;
   }
   buf_.push_back(s);
+  if (offered_ && (!anchor_ || !(s.t_s - last_reanchor_t_ < p_.reanchor_min_s))) {
+    const OdometryAnchor a = std::move(*offered_);
+    offered_.reset();
+    last_reanchor_t_ = s.t_s;
+    buf_.pop_back();  // re-integrate up to the previous sample; this one is integrated below
+    reanchor(a);
+    buf_.push_back(s);
+  }
   const double ta = anchor_ ? anchor_->state.t_s : -1e300;
   while (buf_.size() > 1 && buf_.front().t_s < s.t_s - p_.buffer_s && buf_[1].t_s <= std::max(ta, s.t_s - p_.buffer_s))
     buf_.pop_front();

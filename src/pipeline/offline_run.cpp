@@ -214,7 +214,7 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   auto graph = std::make_shared<GraphStreamEstimator>(ep, opt.refine_iterations);
   graph->estimator().recordIntervals(opt.record_problem);
   // IMU-rate odometry as the ROS node computes it: each sample propagated from the newest anchor available when
-  // it arrives (an update re-anchors for the next sample; AsyncSequencer with threaded = false does the same).
+  // it arrives (an update is offered for the next sample; AsyncSequencer with threaded = false does the same).
   ImuOdometry odo(ImuOdometryParams::from(ep));
   std::optional<OdometryAnchor> anchor;
   SequencerEvents ev;
@@ -237,7 +237,7 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   // The final MAP estimate: Gauss-Newton refinement of the whole graph with the smoother's own factorisation
   // (the per-update relinearisation and wildfire thresholds trade exactness for speed while running), in finish().
   feedAsBag(flight, res.ranges, seq, [&](const ImuSample& s) {
-    if (anchor) odo.reanchor(*anchor), anchor.reset();
+    if (anchor) odo.offer(*anchor), anchor.reset();
     if (const auto o = odo.addImu(s)) res.odometry.push_back(toStamped(o->state));
   });
   if (!seq.initialized()) throw std::invalid_argument("the IMU stream never reaches the ground truth's start");

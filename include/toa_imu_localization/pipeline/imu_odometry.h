@@ -40,6 +40,10 @@ struct ImuOdometryParams {
   double gap_acc_noise_density = 1.0;    ///< [m/s^2/sqrt(Hz)]
   double buffer_s = 5.0;                 ///< IMU kept behind the newest sample for a re-anchoring [s]
   double reset_on_time_jump_s = 1.0;     ///< a stamp this far back clears the odometry (bag --loop) [s]
+  /// offer(): at most one re-anchoring per this much IMU time [s]. Below the node period (0.1 s), so that at
+  /// real-time rates each update re-anchors at the next sample; with an estimator far behind (anchors seconds
+  /// old, each re-integrating seconds of samples) each sample's work stays bounded.
+  double reanchor_min_s = 0.05;
   /// The estimator's settings (imu, max_imu_gap_s, imu_gap_*_noise_density).
   static ImuOdometryParams from(const EstimatorParams& p);
 };
@@ -71,6 +75,9 @@ class ImuOdometry {
   std::optional<OdometryOutput> addImu(const ImuSample& s);
   /// Propagate from a from now on: the buffered samples after a.state.t_s are integrated again.
   void reanchor(const OdometryAnchor& a);
+  /// The same at the next addImu() that is reanchor_min_s after the last re-anchoring (or at once without an
+  /// anchor); a newer offer replaces one still waiting.
+  void offer(const OdometryAnchor& a) { offered_ = a; }
   /// Forget the anchor (the estimator restarted or gave up): nothing is returned until the next anchor.
   void clear();
   bool anchored() const { return bool(anchor_); }
@@ -86,6 +93,8 @@ class ImuOdometry {
   std::optional<OdometryAnchor> anchor_;
   backend::Preintegration pim_;
   double cursor_ = 0.0;        // integrated up to this time
+  std::optional<OdometryAnchor> offered_;
+  double last_reanchor_t_ = -1e300;  // stamp of the sample at the last offered re-anchoring
   RejectCounter rejected_;
 };
 

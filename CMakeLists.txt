@@ -14,6 +14,9 @@ add_compile_definitions(TIL_DEFAULT_BS_FILE="${CMAKE_CURRENT_SOURCE_DIR}/config/
 # unit tests build alone: that is what the sanitizer run (scripts/test --sanitize) and the fuzzers (scripts/fuzz)
 # use.
 option(TIL_WITH_ROS "the ROS nodes, messages and ROS tests (catkin)" ON)
+# The unit, ROS and script tests (gtest binaries, test nodes, ctest entries); OFF builds only what is installed,
+# e.g. for a release build or the install-space test (test/scripts/test_install_space.sh).
+option(TIL_BUILD_TESTS "the test binaries and ctest entries" ON)
 set(TIL_SANITIZE "" CACHE STRING "sanitizers for every target, e.g. address,undefined (empty: none)")
 option(TIL_FUZZ "the libFuzzer harnesses of fuzz/ (clang; implies address and undefined sanitizers)" OFF)
 if(TIL_FUZZ)
@@ -32,8 +35,8 @@ endif()
 # Dependencies (all from Debian's packages: scripts/install_deps)
 if(TIL_WITH_ROS)
   find_package(catkin REQUIRED COMPONENTS
-    roscpp rosbag std_msgs sensor_msgs nav_msgs geometry_msgs visualization_msgs diagnostic_msgs tf2 tf2_ros
-    message_generation)
+    roscpp rosbag roslib std_msgs sensor_msgs nav_msgs geometry_msgs visualization_msgs diagnostic_msgs tf2 tf2_ros
+    nodelet pluginlib dynamic_reconfigure message_generation)
 endif()
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(mrpt-poses REQUIRED)
@@ -54,11 +57,12 @@ find_library(FFTW3_LIBRARY fftw3 REQUIRED)
 if(TIL_WITH_ROS)
   add_message_files(FILES ToaRange.msg ToaRangeArray.msg)
   generate_messages(DEPENDENCIES std_msgs geometry_msgs)
+  # Runtime reconfiguration of estimator_node (src/ros/reconfigure.cpp): toa_imu_localization/EstimatorConfig.h.
+  generate_dynamic_reconfigure_options(cfg/Estimator.cfg)
+  # An application package: it exports its messages (and the nodelets, package.xml), no C++ library or header.
   catkin_package(
-    INCLUDE_DIRS include
-    LIBRARIES til_common til_backend til_radio til_eval til_baseline til_pipeline
     CATKIN_DEPENDS roscpp std_msgs sensor_msgs nav_msgs geometry_msgs visualization_msgs diagnostic_msgs tf2 tf2_ros
-                   message_runtime)
+                   nodelet dynamic_reconfigure message_runtime)
 else()
   # The same layout as catkin's devel space, so that scripts find the executables in one place.
   set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/devel/lib/${PROJECT_NAME})
@@ -109,6 +113,10 @@ foreach(src ${tool_srcs})
   target_link_libraries(${name} ${TIL_CORE_LIBS})
   target_compile_definitions(${name} PRIVATE TIL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
                                              TIL_EUROC_DIR="${TIL_EUROC_DIR}")
+  # Installed beside the nodes: the tools that need nothing from the source tree.
+  if(name STREQUAL "make_synthetic" OR name STREQUAL "evaluate")
+    list(APPEND til_installed_tools ${name})
+  endif()
 endforeach()
 # The experiment sweep runs the radio layer in several threads: FFTW's planner is made thread-safe with
 # fftw_make_planner_thread_safe() from libfftw3_threads (without it the tool serialises range generation).
@@ -124,9 +132,11 @@ endif()
 file(GLOB_RECURSE ros_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/*.cpp)
 if(TIL_WITH_ROS AND ros_srcs)
   add_library(til_ros STATIC ${ros_srcs})
-  target_include_directories(til_ros PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${catkin_INCLUDE_DIRS})
+  set_target_properties(til_ros PROPERTIES POSITION_INDEPENDENT_CODE ON)  # linked into the nodelet library too
+  include_directories(${catkin_INCLUDE_DIRS})
+  target_include_directories(til_ros PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
   target_link_libraries(til_ros PUBLIC ${TIL_CORE_LIBS} ${catkin_LIBRARIES})
-  add_dependencies(til_ros ${PROJECT_NAME}_generate_messages_cpp)
+  add_dependencies(til_ros ${PROJECT_NAME}_generate_messages_cpp ${PROJECT_NAME}_gencfg)
   target_compile_definitions(til_ros PRIVATE TIL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   file(GLOB node_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/nodes/*_main.cpp)
   foreach(src ${node_srcs})
@@ -134,7 +144,13 @@ if(TIL_WITH_ROS AND ros_srcs)
     string(REGEX REPLACE "_main$" "" name ${stem})
     add_executable(${name} ${src})
     target_link_libraries(${name} til_ros)
+    list(APPEND til_ros_executables ${name})
   endforeach()
+  # The estimator and the generator as nodelets (nodelet_plugins.xml, exported in package.xml).
+  add_library(til_nodelets SHARED ${CMAKE_CURRENT_SOURCE_DIR}/src/nodelets/nodelets.cpp)
+  target_link_libraries(til_nodelets til_ros)
+endif()
+if(TIL_WITH_ROS AND ros_srcs AND TIL_BUILD_TESTS)
   # ROS interface tests: every test/ros/*.test is a rostest (own master on a random port) run by ctest through
   # test/ros/run_rostest.sh; every test/ros/test_*.cpp is a gtest node those launch files start (built into the
   # devel space so that rostest finds it by package and type).
@@ -159,7 +175,10 @@ endif()
 # Tests: every test/unit/test_*.cpp is one gtest binary, registered with ctest (no roscore needed).
 enable_testing()
 file(GLOB helper_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/helpers/*.cpp)
-file(GLOB unit_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/unit/test_*.cpp)
+set(unit_srcs)
+if(TIL_BUILD_TESTS)
+  file(GLOB unit_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/unit/test_*.cpp)
+endif()
 foreach(src ${unit_srcs})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src} ${helper_srcs})
@@ -173,7 +192,7 @@ endforeach()
 # Script-level tests (tools end to end, ROS interface tests): test/scripts/*.sh, run from the source tree, with
 # the ROS build only (they use its devel space).
 set(script_tests)
-if(TIL_WITH_ROS)
+if(TIL_WITH_ROS AND TIL_BUILD_TESTS)
   file(GLOB script_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/scripts/test_*.sh)
 endif()
 foreach(t ${script_tests})
@@ -183,6 +202,21 @@ foreach(t ${script_tests})
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "TIL_BUILD_DIR=${CMAKE_CURRENT_BINARY_DIR};TIL_EUROC_DIR=${TIL_EUROC_DIR}"
                                           SKIP_RETURN_CODE 77)
 endforeach()
+
+# ---------------------------------------------------------------------------------------------------------------
+# Install space (catkin_make install; docs/ros.md, "From an install space"): the node executables and the tools a
+# ROS user needs beside them (make_synthetic, evaluate: no source-tree defaults), the nodelet library and its
+# plugin description, launch files, parameters, deployments and scenarios, the RViz configuration, and the embedded
+# EuRoC V1_01 files. The nodes find config/ through ROS_PACKAGE_PATH (ros_layer::packageShareDir()). The other
+# offline tools and scripts/ stay in the source tree: they build on demand and read the source tree (scenarios
+# and deployments by default, tools/*.py, .venv).
+if(TIL_WITH_ROS AND ros_srcs)
+  install(TARGETS ${til_ros_executables} ${til_installed_tools} RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  install(TARGETS til_nodelets LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+  install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+  install(DIRECTORY launch config rviz DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+  install(DIRECTORY data/euroc_V1_01_easy DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION}/data)
+endif()
 
 # ---------------------------------------------------------------------------------------------------------------
 # Fuzzers: every fuzz/fuzz_*.cpp is a libFuzzer harness of the same name (scripts/fuzz builds and runs them).

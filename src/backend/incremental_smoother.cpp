@@ -10,6 +10,8 @@
 #include <set>
 #include <stdexcept>
 
+#include "toa_imu_localization/common/param_table.h"
+
 namespace til {
 namespace backend {
 
@@ -63,6 +65,11 @@ IncrementalSmoother::IncrementalSmoother(const SmootherParams& params) : params_
   }
   groups_.emplace_back();
   groups_[0].pos = LONG_MAX;  // the root group is eliminated last
+}
+
+void IncrementalSmoother::setParams(const SmootherParams& p) {
+  throwIfInvalid("smoother parameters", p.validate());
+  params_ = p;
 }
 
 bool IncrementalSmoother::before(int a, int b) const {

@@ -67,6 +67,19 @@ EpochGridParams EstimatorParams::grid() const {
   return {node_rate_hz, range_time_tolerance_s, range_sigma_floor_m, max_range_m, max_imu_gap_s, base_stations};
 }
 
+void Estimator::retune(const EstimatorParams& p) {
+  EstimatorParams next = params_;
+  next.range_robust_kernel = p.range_robust_kernel;
+  next.range_robust_threshold = p.range_robust_threshold;
+  next.range_gate_sigmas = p.range_gate_sigmas;
+  next.smoother.relinearize_threshold = p.smoother.relinearize_threshold;
+  throwIfInvalid("estimator parameters", next.validate());
+  const RobustKernel kernel = RobustKernel::fromString(next.range_robust_kernel, next.range_robust_threshold);
+  smoother_.setParams(next.smoother);  // valid: checked by next.validate() above
+  kernel_ = kernel;
+  params_ = next;
+}
+
 void Estimator::integratePiece(const ImuPiece& p, Preintegration* pim) const {
   if (p.gap)
     pim->integrate(p.gyro, p.acc, p.dt_s, params_.imu_gap_gyro_noise_density, params_.imu_gap_acc_noise_density);

@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "toa_imu_localization/ros/conversions.h"
+#include "toa_imu_localization/ros/reconfigure.h"
 
 namespace til {
 namespace ros_layer {
@@ -53,6 +54,11 @@ EstimatorNode::EstimatorNode(ros::NodeHandle& nh, ros::NodeHandle& pnh, const st
 }
 
 EstimatorNode::~EstimatorNode() = default;
+
+void EstimatorNode::applyParams(const EstimatorNodeConfig& next) {
+  copyRuntimeParams(next, &cfg_);  // estimators made later (resets, recoveries) take them from cfg_
+  out_->retune();
+}
 
 // Any exception in a callback is counted, logged, and ends the run with the outputs written (the estimator's own
 // failures are handled, and survived, inside the sequencer).
@@ -214,6 +220,7 @@ int runEstimatorNode(int argc, char** argv, const char* node_name, const std::st
     ROS_FATAL("%s cannot start: %s", node_name, e.what());
     return 1;
   }
+  const auto reconfigure = startReconfigure(*node, pnh);
   ros::spin();
   // After Ctrl-C, roslaunch's shutdown, the idle exit or a failure: final refinement and the output files.
   const int rc = node->finish();

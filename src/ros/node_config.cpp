@@ -1,15 +1,22 @@
 #include "toa_imu_localization/ros/node_config.h"
 
+#include <ros/package.h>
+
 #include <cmath>
 #include <set>
 
 namespace til {
 namespace ros_layer {
 
-std::string packageSourceDir() { return TIL_SOURCE_DIR; }
+std::string packageShareDir() {
+  // ROS_PACKAGE_PATH decides: the source tree from a devel space, <prefix>/share/toa_imu_localization from an
+  // install space. Without a ROS environment (rospack finds nothing), the source tree the package was built from.
+  const std::string dir = ros::package::getPath("toa_imu_localization");
+  return dir.empty() ? std::string(TIL_SOURCE_DIR) : dir;
+}
 
 void BaseStationSelection::read(ParamReader& r) {
-  bs_file = TIL_DEFAULT_BS_FILE;
+  bs_file = packageShareDir() + "/config/base_stations.yaml";
   r.get("bs_file", &bs_file);
   r.get("num_bs", &num_bs);
   r.get("bs_ids", &bs_ids);
@@ -44,7 +51,7 @@ std::vector<radio::RadioBaseStation> BaseStationSelection::load(ParamReader& r) 
 }
 
 std::vector<std::string> ToaGeneratorNodeConfig::read(ParamReader& r) {
-  scenario_dir = packageSourceDir() + "/config/scenarios";
+  scenario_dir = packageShareDir() + "/config/scenarios";
   r.get("scenario_dir", &scenario_dir);
   ParamTable t;
   t.add("scenario", &scenario).add("mode", &mode).add("seed", &seed).add("rate_hz", &generator.epoch_rate_hz);

@@ -101,6 +101,9 @@ class IncrementalSmoother {
   size_t numFactors() const { return factors_.size(); }
   size_t numGroups() const { return groups_.size(); }
   const SmootherParams& params() const { return params_; }
+  /// New thresholds and budgets from the next update on (runtime reconfiguration). Throws std::invalid_argument
+  /// with every problem, and changes nothing, when p is invalid.
+  void setParams(const SmootherParams& p);
 
  private:
   struct Var {

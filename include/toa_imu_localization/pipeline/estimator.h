@@ -103,6 +103,12 @@ class Estimator {
   const backend::IncrementalSmoother& smoother() const { return smoother_; }
   backend::IncrementalSmoother& smoother() { return smoother_; }
   const EstimatorParams& params() const { return params_; }
+  /// Runtime reconfiguration: takes the range robust kernel and its threshold, the innovation gate
+  /// (range_gate_sigmas) and the smoother's relinearisation threshold from p; every other field of p is ignored.
+  /// The kernel applies to range factors added from now on (factors already in the graph keep theirs). Throws
+  /// std::invalid_argument naming every bad field (EstimatorParams::validate() on the result), and then changes
+  /// nothing.
+  void retune(const EstimatorParams& p);
   size_t numNodes() const { return node_times_.size(); }
   const std::vector<double>& nodeTimes() const { return node_times_; }
   /// IMU intervals integrated between node i and i+1 (kept only when recordIntervals(true)).

@@ -41,6 +41,8 @@ class EstimatorOutputs {
   virtual void imu(const ImuSample&) {}
   /// At shutdown, before the report (e.g. the graph's problem dump).
   virtual void finish() {}
+  /// After EstimatorNode::applyParams() changed the node's config: apply it to the running estimator and timers.
+  virtual void retune() {}
 };
 
 class EstimatorNode {
@@ -50,6 +52,10 @@ class EstimatorNode {
   ~EstimatorNode();
   /// Outputs (output_dir) and a summary on stdout; idempotent. Returns the exit code: 0, or 1 after a failure.
   int finish();
+  /// Runtime reconfiguration (ros/reconfigure.h, which has validated next): takes next's runtime fields into the
+  /// config, the running estimator and the outputs, in one call.
+  void applyParams(const EstimatorNodeConfig& next);
+  const EstimatorNodeConfig& config() const { return cfg_; }
 
  private:
   void onImu(const sensor_msgs::ImuConstPtr& m);

@@ -21,7 +21,7 @@ namespace ros_layer {
 
 /// Base-station selection shared by both nodes (the same file, so that both see the same positions).
 struct BaseStationSelection {
-  std::string bs_file;             ///< deployment file; config/base_stations.yaml of the package by default
+  std::string bs_file;             ///< deployment file; config/base_stations.yaml of the package (packageShareDir()) by default
   int num_bs = 0;                  ///< the first K stations of bs_file, 0: all (ignored when bs_ids is set)
   std::vector<int> bs_ids;         ///< explicit list of ids, e.g. [1, 2, 4]
   void read(ParamReader& r);
@@ -89,8 +89,9 @@ struct EstimatorNodeConfig {
   std::vector<std::string> read(ParamReader& r, const std::string& estimator_name);
 };
 
-/// The package's source directory (compiled in) for default config paths.
-std::string packageSourceDir();
+/// The package's directory for default config paths (bs_file, scenario_dir): the installed share directory when
+/// run from an install space, the source tree from a devel space.
+std::string packageShareDir();
 
 }  // namespace ros_layer
 }  // namespace til

@@ -80,6 +80,12 @@ struct Reconfigure::Impl {
       toConfig(now, &req);  // the server publishes (and answers with) the values in force
       return;
     }
+    const bool changed = next.graph.range_robust_kernel != now.graph.range_robust_kernel ||
+                         next.graph.range_robust_threshold != now.graph.range_robust_threshold ||
+                         next.graph.range_gate_sigmas != now.graph.range_gate_sigmas ||
+                         next.graph.smoother.relinearize_threshold != now.graph.smoother.relinearize_threshold ||
+                         next.path_rate_hz != now.path_rate_hz;
+    if (!changed) return;  // e.g. the server's first call, with the values in force
     node.applyParams(next);
     ROS_INFO("%s: reconfigured: range_robust_kernel %s, range_robust_threshold %g, range_gate_sigmas %g, "
              "relinearize_threshold %g, path_rate_hz %g",

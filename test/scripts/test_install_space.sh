@@ -7,17 +7,25 @@
 #   - the installed euroc_to_bag writes the first 15 s of the installed V1_01 files as a bag;
 #   - demo.launch headless:=true (both nodes) and euroc_nodelets.launch headless:=true (both nodelets in one
 #     manager) each play it and write metrics.json with a finite ATE and exit code 0.
-# The workspace is $TIL_BUILD_DIR/install_space_ws (kept between runs, so that a rerun only rebuilds what changed;
-# a fixed path also lets ccache reuse objects, as the compiled-in source paths are part of the command lines).
-# Cold (empty ccache for this path), the build takes minutes: TIL_TEST_INSTALL_SPACE=0 skips the test (exit 77).
+# The workspace is /tmp/til_install_space_<hash of the source path> (TIL_INSTALL_SPACE_WS overrides it), kept between
+# runs, so that a rerun only rebuilds what changed (a fixed path also lets ccache reuse objects: the compiled-in
+# source paths are part of the command lines).
+# Opt-in (TIL_TEST_INSTALL_SPACE=1), as it rebuilds the whole package: measured on the shared 2-core machine, the
+# first run (cold workspace and ccache) took 860 s, of which 830 s building; a rerun takes WARM_S s. Without it the
+# test is skipped (exit 77, reported by ctest as skipped).
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 source "$root/scripts/lib/common.sh"
 fail() { echo "test_install_space: FAIL: $*" >&2; exit 1; }
-if [ "${TIL_TEST_INSTALL_SPACE:-1}" = 0 ]; then
-  echo "test_install_space: SKIP (TIL_TEST_INSTALL_SPACE=0)"; exit 77
+if [ "${TIL_TEST_INSTALL_SPACE:-0}" != 1 ]; then
+  echo "test_install_space: SKIP: opt-in, it rebuilds the package in a catkin workspace (first run about 14 min on"
+  echo "  2 shared cores, reruns WARM_S s): TIL_TEST_INSTALL_SPACE=1 scripts/test -R test_install_space"
+  exit 77
 fi
-ws="$TIL_BUILD_DIR/install_space_ws"
+# Outside the source tree: roslaunch finds a launch file by searching the whole package directory, so a copy of
+# the package inside it (build/...) would make every `roslaunch toa_imu_localization X.launch` ambiguous.
+ws="${TIL_INSTALL_SPACE_WS:-${TMPDIR:-/tmp}/til_install_space_$(printf '%s' "$root" | md5sum | cut -c1-8)}"
+case "$ws/" in "$root"/*) fail "the workspace $ws must not be inside the source tree $root" ;; esac
 t0=$(date +%s)
 mkdir -p "$ws"
 # A source tree that was hidden by an interrupted run comes back before the copy.

@@ -11,7 +11,7 @@
 # runs, so that a rerun only rebuilds what changed (a fixed path also lets ccache reuse objects: the compiled-in
 # source paths are part of the command lines).
 # Opt-in (TIL_TEST_INSTALL_SPACE=1), as it rebuilds the whole package: measured on the shared 2-core machine, the
-# first run (cold workspace and ccache) took 860 s, of which 830 s building; a rerun takes WARM_S s. Without it the
+# first run (cold workspace and ccache) took 860 s, of which 830 s building; a rerun takes 58 s (26 s building). Without it the
 # test is skipped (exit 77, reported by ctest as skipped).
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
@@ -19,7 +19,7 @@ source "$root/scripts/lib/common.sh"
 fail() { echo "test_install_space: FAIL: $*" >&2; exit 1; }
 if [ "${TIL_TEST_INSTALL_SPACE:-0}" != 1 ]; then
   echo "test_install_space: SKIP: opt-in, it rebuilds the package in a catkin workspace (first run about 14 min on"
-  echo "  2 shared cores, reruns WARM_S s): TIL_TEST_INSTALL_SPACE=1 scripts/test -R test_install_space"
+  echo "  2 shared cores, reruns about 1 min): TIL_TEST_INSTALL_SPACE=1 scripts/test -R test_install_space"
   exit 77
 fi
 # Outside the source tree: roslaunch finds a launch file by searching the whole package directory, so a copy of

@@ -12,6 +12,7 @@
 #include <stdexcept>
 
 #include "toa_imu_localization/ros/conversions.h"
+#include "toa_imu_localization/ros/reconfigure.h"
 
 namespace til {
 namespace ros_layer {
@@ -83,6 +84,11 @@ void EstimatorNode::stop(const std::string& why) {
   if (stopping_.exchange(true)) return;
   ROS_ERROR("%s: %s; writing the outputs and stopping", name_.c_str(), why.c_str());
   ros::shutdown();
+}
+
+void EstimatorNode::applyParams(const EstimatorNodeConfig& next) {
+  copyRuntimeParams(next, &cfg_);  // estimators made later (resets, recoveries) take them from cfg_
+  out_->retune();
 }
 
 // Any exception in a callback is counted, logged, and ends the run with the outputs written (the estimator's own
@@ -437,6 +443,7 @@ int runEstimatorNode(int argc, char** argv, const char* node_name, const std::st
     ROS_FATAL("%s cannot start: %s", node_name, e.what());
     return 1;
   }
+  const auto reconfigure = startReconfigure(*node, pnh);
   ros::spin();
   // After Ctrl-C, roslaunch's shutdown, the idle exit or a failure: final refinement and the output files.
   const int rc = node->finish();

@@ -8,29 +8,100 @@
 namespace til {
 namespace backend {
 
-RangeFactor::RangeFactor(Key pose, Key bs, double range_m, double sigma_m, const Vec3& lever)
-    : Factor({pose, bs}, sqrtInformationFromSigmas(VecX::Constant(1, sigma_m))), range_m_(range_m), lever_arm_body_(lever) {
+namespace {
+
+std::vector<Key> rangeKeys(Key pose, Key bs, std::optional<Key> bias, std::optional<Key> clock) {
+  std::vector<Key> k{pose, bs};
+  if (bias) k.push_back(*bias);
+  if (clock) k.push_back(*clock);
+  return k;
+}
+
+// Distance from the antenna to L, its unit direction, and d(distance)/d(pose tangent) (1 x 6).
+struct Geometry {
+  double n = 0.0;
+  Vec3 u = Vec3::UnitX();
+};
+Geometry geometry(const Variable& T, const Vec3& lever, const Vec3& L) {
+  const Vec3 d = T.x.head<3>() + T.R * lever - L;
+  Geometry g;
+  g.n = d.norm();
+  // At the singular point (antenna on the BS) any unit direction is a valid subgradient; pick x.
+  if (g.n > 1e-12) g.u = d / g.n;
+  return g;
+}
+
+}  // namespace
+
+RangeFactor::RangeFactor(Key pose, Key bs, double range_m, double sigma_m, const Vec3& lever,
+                         std::optional<Key> bias, std::optional<Key> clock)
+    : Factor(rangeKeys(pose, bs, bias, clock), sqrtInformationFromSigmas(VecX::Constant(1, sigma_m))),
+      range_m_(range_m),
+      lever_arm_body_(lever) {
   if (!std::isfinite(range_m)) throw std::invalid_argument("RangeFactor: range is not finite");
+  if (bias) bias_slot_ = 2;
+  if (clock) clock_slot_ = bias ? 3 : 2;
 }
 
 VecX RangeFactor::evaluate(const Values& x, std::vector<MatX>* J) const {
   const Variable& T = x.at(keys_[0]);
-  const Vec3 L = x.vec3(keys_[1]);
-  const Vec3 p_ant = T.x.head<3>() + T.R * lever_arm_body_;
-  const Vec3 d = p_ant - L;
-  const double n = d.norm();
+  const Geometry g = geometry(T, lever_arm_body_, x.vec3(keys_[1]));
   VecX r(1);
-  r[0] = range_m_ - n;
+  r[0] = range_m_ - g.n;
+  if (bias_slot_ >= 0) r[0] -= x.at(keys_[bias_slot_]).x[0];
+  if (clock_slot_ >= 0) r[0] -= x.at(keys_[clock_slot_]).x[0];
   if (J) {
-    J->resize(2);
-    // At the singular point (antenna on the BS) any unit direction is a valid subgradient; pick x.
-    const Vec3 u = n > 1e-12 ? Vec3(d / n) : Vec3::UnitX();
+    J->resize(keys_.size());
     MatX& JT = (*J)[0];
     JT.resize(1, 6);
     // p_ant(theta) = p + R Exp(theta) l ~= p + R l - R [l]x theta.
-    JT.block<1, 3>(0, 0) = u.transpose() * T.R * so3::hat(lever_arm_body_);
-    JT.block<1, 3>(0, 3) = -u.transpose();
-    (*J)[1] = u.transpose();
+    JT.block<1, 3>(0, 0) = g.u.transpose() * T.R * so3::hat(lever_arm_body_);
+    JT.block<1, 3>(0, 3) = -g.u.transpose();
+    (*J)[1] = g.u.transpose();
+    if (bias_slot_ >= 0) (*J)[bias_slot_] = MatX::Constant(1, 1, -1.0);
+    if (clock_slot_ >= 0) {
+      (*J)[clock_slot_] = MatX::Zero(1, 2);
+      (*J)[clock_slot_](0, 0) = -1.0;
+    }
+  }
+  return r;
+}
+
+TdoaFactor::TdoaFactor(Key pose, Key bs, Key ref, double tdoa_m, double sigma_m, const Vec3& lever,
+                       std::optional<Key> bias_bs, std::optional<Key> bias_ref)
+    : Factor({pose, bs, ref}, sqrtInformationFromSigmas(VecX::Constant(1, sigma_m))),
+      tdoa_m_(tdoa_m),
+      lever_arm_body_(lever) {
+  if (!std::isfinite(tdoa_m)) throw std::invalid_argument("TdoaFactor: range difference is not finite");
+  if (bs == ref) throw std::invalid_argument("TdoaFactor: the reference station is the station itself");
+  if (bool(bias_bs) != bool(bias_ref)) throw std::invalid_argument("TdoaFactor: give both range biases or neither");
+  if (bias_bs) {
+    keys_.push_back(*bias_bs);
+    keys_.push_back(*bias_ref);
+    biased_ = true;
+  }
+}
+
+VecX TdoaFactor::evaluate(const Values& x, std::vector<MatX>* J) const {
+  const Variable& T = x.at(keys_[0]);
+  const Geometry gb = geometry(T, lever_arm_body_, x.vec3(keys_[1]));
+  const Geometry gr = geometry(T, lever_arm_body_, x.vec3(keys_[2]));
+  VecX r(1);
+  r[0] = tdoa_m_ - (gb.n - gr.n);
+  if (biased_) r[0] -= x.at(keys_[3]).x[0] - x.at(keys_[4]).x[0];
+  if (J) {
+    J->resize(keys_.size());
+    const Vec3 du = gb.u - gr.u;  // d(d_bs - d_ref)/d(p_ant)
+    MatX& JT = (*J)[0];
+    JT.resize(1, 6);
+    JT.block<1, 3>(0, 0) = du.transpose() * T.R * so3::hat(lever_arm_body_);
+    JT.block<1, 3>(0, 3) = -du.transpose();
+    (*J)[1] = gb.u.transpose();
+    (*J)[2] = -gr.u.transpose();
+    if (biased_) {
+      (*J)[3] = MatX::Constant(1, 1, -1.0);
+      (*J)[4] = MatX::Constant(1, 1, 1.0);
+    }
   }
   return r;
 }

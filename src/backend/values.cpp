@@ -35,6 +35,21 @@ Variable Variable::bias(const Vec3& b_gyro, const Vec3& b_acc) {
   return v;
 }
 
+Variable Variable::scalar(double value) {
+  Variable v;
+  v.kind = VarKind::kScalar;
+  v.x[0] = value;
+  return v;
+}
+
+Variable Variable::clock(double offset_m, double drift_mps) {
+  Variable v;
+  v.kind = VarKind::kClock;
+  v.x[0] = offset_m;
+  v.x[1] = drift_mps;
+  return v;
+}
+
 void Variable::retract(const double* d) {
   switch (kind) {
     case VarKind::kPose:
@@ -46,6 +61,13 @@ void Variable::retract(const double* d) {
       break;
     case VarKind::kBias:
       for (int i = 0; i < 6; ++i) x[i] += d[i];
+      break;
+    case VarKind::kScalar:
+      x[0] += d[0];
+      break;
+    case VarKind::kClock:
+      x[0] += d[0];
+      x[1] += d[1];
       break;
   }
 }
@@ -62,6 +84,10 @@ VecX Variable::localCoordinates(const Variable& o) const {
       break;
     case VarKind::kBias:
       d = o.x - x;
+      break;
+    case VarKind::kScalar:
+    case VarKind::kClock:
+      d = (o.x - x).head(dim());
       break;
   }
   return d;

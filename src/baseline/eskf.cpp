@@ -76,11 +76,17 @@ void Eskf::propagate(const Vec3& gyro, const Vec3& acc, double dt) {
   t_ += dt;
 }
 
-bool Eskf::updateRange(const Vec3& bs, double range_m, double sigma_m) {
+bool Eskf::updateRange(const Vec3& bs, double range_m, double sigma_m, const Vec3* ref) {
   const Vec3 lever_w = R_ * p_.lever_arm_body_m;
   const Vec3 d = pos_ + lever_w - bs;
-  const double h = std::max(d.norm(), 1e-9);
-  const Vec3 u = d / h;
+  double h = std::max(d.norm(), 1e-9);
+  Vec3 u = d / h;
+  if (ref) {  // TDOA: h = d_bs - d_ref, dh/dp = u_bs - u_ref
+    const Vec3 dr = pos_ + lever_w - *ref;
+    const double hr = std::max(dr.norm(), 1e-9);
+    h -= hr;
+    u -= dr / hr;
+  }
   // H = dh/d(dx): dp -> u^T, dtheta -> u^T d(R Exp(dth) l)/d(dth) = -u^T R [l]x.
   Eigen::Matrix<double, 1, 15> H = Eigen::Matrix<double, 1, 15>::Zero();
   H.block<1, 3>(0, kP) = u.transpose();
@@ -126,7 +132,9 @@ std::optional<NavState> Eskf::advance(double t, const std::vector<ImuPiece>& imu
   t_ = t;
   size_t gated = 0;
   for (const auto& r : ranges)
-    if (!updateRange(stations().at(r.bs_id), r.range_m, r.sigma_m)) ++gated;
+    if (!updateRange(stations().at(r.bs_id), r.range_m, r.sigma_m,
+                     r.type == MeasurementType::kTdoa ? &stations().at(r.ref_bs_id) : nullptr))
+      ++gated;
   if (gated) {
     for (size_t i = 0; i < gated; ++i)
       reject("eskf_range_gated", "range innovation beyond the chi2 gate at t=" + std::to_string(t));

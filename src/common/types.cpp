@@ -23,4 +23,15 @@ bool parseMeasurementType(const std::string& name, MeasurementType* out) {
   return false;
 }
 
+std::string measurementTypeNames(MeasurementTypeSet set) {
+  std::string out;
+  for (MeasurementType t : {MeasurementType::kToa, MeasurementType::kPseudorange, MeasurementType::kTdoa,
+                            MeasurementType::kRtt}) {
+    if (!(set & measurementTypeBit(t))) continue;
+    if (!out.empty()) out += ", ";
+    out += measurementTypeName(t);
+  }
+  return out.empty() ? "none" : out;
+}
+
 }  // namespace til

@@ -141,7 +141,7 @@ SeedConsistency runConsistencySeed(std::uint64_t seed, const ConsistencyOptions&
   OfflineOptions oo;
   oo.stations = opt.stations;
   oo.estimator = opt.estimator;
-  oo.estimator.base_stations = positionsOf(opt.stations);
+  oo.estimator.setStations(opt.stations);
   RecordingGraph graph(oo.estimator, oo.refine_iterations);
   const StreamRunResult run = runOfflineWith(flight.dataset, oo, gaussianRangeSource(opt.range_sigma_m, seed), graph);
   if (run.failed || run.errors > 0) throw std::runtime_error("runConsistencySeed: the estimator failed on seed " + std::to_string(seed));

@@ -1,11 +1,13 @@
 #include "toa_imu_localization/pipeline/estimator.h"
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
 #include "toa_imu_localization/backend/imu_factor.h"
 #include "toa_imu_localization/backend/prior_factors.h"
+#include "toa_imu_localization/backend/range_error_factors.h"
 #include "toa_imu_localization/backend/range_factor.h"
 #include "toa_imu_localization/baseline/epoch_filter.h"
 #include "toa_imu_localization/common/so3.h"
@@ -40,7 +42,37 @@ std::vector<std::string> EstimatorParams::validate() const {
     p.push_back(std::string("range_robust_kernel: ") + e.what());
   }
   if (!lever_arm_body_m.allFinite()) p.push_back("lever_arm_body_m must be finite");
+  if (range_bias_model != "none" && range_bias_model != "constant" && range_bias_model != "random_walk" &&
+      range_bias_model != "gauss_markov")
+    p.push_back("range_bias_model '" + range_bias_model + "' is not one of none, constant, random_walk, gauss_markov");
+  positive(range_bias_sigma_m, "range_bias_sigma_m");
+  positive(range_bias_walk, "range_bias_walk");
+  positive(range_bias_tau_s, "range_bias_tau_s");
+  if (range_bias_model != "none")
+    for (const auto& bs : base_stations)
+      if (bs.id < 0 || std::uint64_t(bs.id) >= kMaxBiasBsId)
+        p.push_back("range bias states need base station ids below " + std::to_string(kMaxBiasBsId) + " (id " +
+                    std::to_string(bs.id) + ")");
+  if (clock_model != "none" && clock_model != "two_state")
+    p.push_back("clock_model '" + clock_model + "' is not one of none, two_state");
+  positive(clock_offset_psd, "clock_offset_psd");
+  positive(clock_drift_psd, "clock_drift_psd");
+  positive(clock_prior_offset_sigma_m, "clock_prior_offset_sigma_m");
+  positive(clock_prior_drift_sigma_mps, "clock_prior_drift_sigma_mps");
+  for (const auto& kv : bs_position_sigma_m) positive(kv.second, "position_sigma_m of base station");
+  for (const auto& kv : bs_range_bias_m)
+    if (!std::isfinite(kv.second)) p.push_back("range_bias_m of base station " + std::to_string(kv.first) + " must be finite");
   return p;
+}
+
+void EstimatorParams::setStations(const std::vector<StationConfig>& stations) {
+  base_stations = positionsOf(stations);
+  bs_position_sigma_m.clear();
+  bs_range_bias_m.clear();
+  for (const auto& s : stations) {
+    if (s.position_sigma_m) bs_position_sigma_m[s.bs.id] = *s.position_sigma_m;
+    if (s.range_bias_m) bs_range_bias_m[s.bs.id] = *s.range_bias_m;
+  }
 }
 
 ParamTable EstimatorParams::table() {
@@ -60,11 +92,18 @@ ParamTable EstimatorParams::table() {
   t.add("relinearize_max_depth", &smoother.relinearize_max_depth);
   t.add("relinearize_deep_factor", &smoother.relinearize_deep_factor);
   t.add("backsubstitute_max_groups", &smoother.backsubstitute_max_groups);
+  t.add("range_bias_model", &range_bias_model).add("range_bias_sigma_m", &range_bias_sigma_m);
+  t.add("range_bias_walk", &range_bias_walk).add("range_bias_tau_s", &range_bias_tau_s);
+  t.add("clock_model", &clock_model).add("clock_offset_psd", &clock_offset_psd);
+  t.add("clock_drift_psd", &clock_drift_psd).add("clock_prior_offset_sigma_m", &clock_prior_offset_sigma_m);
+  t.add("clock_prior_drift_sigma_mps", &clock_prior_drift_sigma_mps);
   return t;
 }
 
 EpochGridParams EstimatorParams::grid() const {
-  return {node_rate_hz, range_time_tolerance_s, range_sigma_floor_m, max_range_m, max_imu_gap_s, base_stations};
+  MeasurementTypeSet types = kRangeTypes | measurementTypeBit(MeasurementType::kTdoa);
+  if (clock_model != "none") types |= measurementTypeBit(MeasurementType::kPseudorange);
+  return {node_rate_hz, range_time_tolerance_s, range_sigma_floor_m, max_range_m, max_imu_gap_s, base_stations, types};
 }
 
 void Estimator::integratePiece(const ImuPiece& p, Preintegration* pim) const {
@@ -78,6 +117,21 @@ Estimator::Estimator(const EstimatorParams& params) : params_(params), smoother_
   throwIfInvalid("estimator parameters", params_.validate());
   kernel_ = RobustKernel::fromString(params_.range_robust_kernel, params_.range_robust_threshold);
   for (const auto& bs : params_.base_stations) bs_by_id_[bs.id] = bs.p_in_world;
+  const std::string& m = params_.range_bias_model;
+  bias_model_ = m == "constant"      ? BiasModel::kConstant
+                : m == "random_walk" ? BiasModel::kRandomWalk
+                : m == "gauss_markov" ? BiasModel::kGaussMarkov
+                                      : BiasModel::kNone;
+  clock_on_ = params_.clock_model == "two_state";
+}
+
+double Estimator::biasMean(int bs_id) const {
+  auto it = params_.bs_range_bias_m.find(bs_id);
+  return it == params_.bs_range_bias_m.end() ? 0.0 : it->second;
+}
+
+Key Estimator::biasKey(size_t node, int bs_id) const {
+  return RB(bias_model_ == BiasModel::kConstant ? 0 : node, std::uint64_t(bs_id));
 }
 
 void Estimator::initialize(const NavState& x0) {
@@ -96,8 +150,25 @@ void Estimator::initialize(const NavState& x0) {
   std::vector<Key> roots;
   for (const auto& kv : bs_by_id_) {
     vals.insert(L(kv.first), Variable::vec3(kv.second));
-    fs.push_back(std::make_shared<PriorFactor>(L(kv.first), vals.at(L(kv.first)), VecX::Constant(3, params_.bs_prior_sigma_m)));
+    const auto sig = params_.bs_position_sigma_m.find(kv.first);
+    const double s = sig == params_.bs_position_sigma_m.end() ? params_.bs_prior_sigma_m : sig->second;
+    fs.push_back(std::make_shared<PriorFactor>(L(kv.first), vals.at(L(kv.first)), VecX::Constant(3, s)));
     roots.push_back(L(kv.first));
+  }
+  // Range biases: a prior on each BS's first bias; a constant bias is a long-lived (root) variable like L.
+  if (bias_model_ != BiasModel::kNone)
+    for (const auto& kv : bs_by_id_) {
+      const Key b = biasKey(0, kv.first);
+      vals.insert(b, Variable::scalar(biasMean(kv.first)));
+      fs.push_back(std::make_shared<PriorFactor>(b, vals.at(b), VecX::Constant(1, params_.range_bias_sigma_m)));
+      if (bias_model_ == BiasModel::kConstant) roots.push_back(b);
+      bias_newest_[kv.first] = biasMean(kv.first);
+    }
+  if (clock_on_) {
+    vals.insert(C(0), Variable::clock(0.0, 0.0));
+    VecX sc(2);
+    sc << params_.clock_prior_offset_sigma_m, params_.clock_prior_drift_sigma_mps;
+    fs.push_back(std::make_shared<PriorFactor>(C(0), vals.at(C(0)), sc));
   }
   node_times_.push_back(x0.t_s);
   initialized_ = true;
@@ -107,10 +178,50 @@ void Estimator::initialize(const NavState& x0) {
 }
 
 FactorPtr Estimator::rangeFactor(size_t node, const RangeMeasurement& r) {
-  auto f = std::make_shared<RangeFactor>(X(node), L(r.bs_id), r.range_m, r.sigma_m, params_.lever_arm_body_m);
+  std::shared_ptr<Factor> f;
+  const bool biased = bias_model_ != BiasModel::kNone;
+  const auto bias = [&](int id) { return biased ? std::optional<Key>(biasKey(node, id)) : std::nullopt; };
+  switch (r.type) {
+    case MeasurementType::kToa:
+    case MeasurementType::kRtt:
+      f = std::make_shared<RangeFactor>(X(node), L(r.bs_id), r.range_m, r.sigma_m, params_.lever_arm_body_m, bias(r.bs_id));
+      break;
+    case MeasurementType::kPseudorange:
+      // The sequencer admits pseudoranges only with a clock model (grid().accepted_types).
+      if (!clock_on_) throw std::invalid_argument("a pseudorange needs a clock model (clock_model: two_state)");
+      f = std::make_shared<RangeFactor>(X(node), L(r.bs_id), r.range_m, r.sigma_m, params_.lever_arm_body_m,
+                                        bias(r.bs_id), C(node));
+      break;
+    case MeasurementType::kTdoa:
+      f = std::make_shared<TdoaFactor>(X(node), L(r.bs_id), L(r.ref_bs_id), r.range_m, r.sigma_m,
+                                       params_.lever_arm_body_m, bias(r.bs_id), bias(r.ref_bs_id));
+      break;
+  }
   f->setRobustKernel(kernel_);
   attached_.push_back({node, r});
   return f;
+}
+
+double Estimator::predictMeasurement(const RangeMeasurement& r, const Vec3& p_ant, Vec3* grad) const {
+  auto dist = [&](int id, Vec3* u) {
+    const Vec3 d = p_ant - bs_by_id_.at(id);
+    const double n = d.norm();
+    *u = n > 0.0 ? Vec3(d / n) : Vec3::UnitX();
+    return n;
+  };
+  auto bias = [&](int id) {
+    auto it = bias_newest_.find(id);
+    return it == bias_newest_.end() ? 0.0 : it->second;
+  };
+  double h = dist(r.bs_id, grad) + bias(r.bs_id);
+  if (r.type == MeasurementType::kTdoa) {
+    Vec3 ur;
+    h -= dist(r.ref_bs_id, &ur) + bias(r.ref_bs_id);
+    *grad -= ur;
+  } else if (r.type == MeasurementType::kPseudorange) {
+    h += clock_pred_;
+  }
+  return h;
 }
 
 std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement>& ranges, const Pose3& Tk,
@@ -132,14 +243,29 @@ std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement
   const Mat3 Jl = -Tk.R_world_body * so3::hat(params_.lever_arm_body_m);
   P += Jl * Px.block<3, 3>(0, 0) * Jl.transpose();
   const Vec3 p_ant = Tk.p_body_in_world + Tk.R_world_body * params_.lever_arm_body_m;
+  // A pseudorange's prediction also carries the clock offset's uncertainty: node k-1's clock marginal carried
+  // over the interval (Phi P Phi^T + Q, range_error_factors.h); no gate on pseudoranges before the clock is known.
+  double clock_var = 0.0;
+  bool any_pseudorange = false;
+  for (const auto& r : ranges) any_pseudorange |= r.type == MeasurementType::kPseudorange;
+  if (clock_on_ && any_pseudorange && clock_informed_) {
+    const MatX Pc = smoother_.marginalCovariance(C(k - 1));
+    Eigen::Matrix2d Phi;
+    Phi << 1.0, T, 0.0, 1.0;
+    clock_var = (Phi * Pc * Phi.transpose() + ClockFactor::processNoise(params_.clock_offset_psd, params_.clock_drift_psd, T))(0, 0);
+  }
   std::vector<RangeMeasurement> out;
   for (const auto& r : ranges) {
-    const Vec3 d = p_ant - bs_by_id_.at(r.bs_id);
-    const double dist = d.norm();
-    const Vec3 u = dist > 0.0 ? Vec3(d / dist) : Vec3::UnitX();
+    if (r.type == MeasurementType::kPseudorange && !clock_informed_) {
+      out.push_back(r);
+      continue;
+    }
+    Vec3 g;
+    const double h = predictMeasurement(r, p_ant, &g);
     const double sigma = std::max(r.sigma_m, params_.range_sigma_floor_m);
-    const double S = u.dot(P * u) + sigma * sigma;
-    const double nu = r.range_m - dist;
+    double S = g.dot(P * g) + sigma * sigma;
+    if (r.type == MeasurementType::kPseudorange) S += clock_var;
+    const double nu = r.range_m - h;
     if (nu * nu <= params_.range_gate_sigmas * params_.range_gate_sigmas * S) out.push_back(r);
   }
   if (!out.empty()) {
@@ -181,6 +307,7 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   fs.push_back(std::make_shared<ImuFactor>(X(k - 1), V(k - 1), B(k - 1), X(k), V(k), pim));
   fs.push_back(std::make_shared<BiasRandomWalkFactor>(B(k - 1), B(k), params_.imu.gyro_random_walk,
                                                       params_.imu.acc_random_walk, pim.deltaT()));
+  addRangeErrorStates(k, pim.deltaT(), e.ranges, Tk, &vals, &fs);
   for (const auto& r : gate(e.ranges, Tk, pim, k)) fs.push_back(rangeFactor(k, r));
 
   NodeUpdate u;
@@ -193,9 +320,82 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   newest_.pose = Pose3{xk.R, xk.x.head<3>()};
   newest_.v_world = smoother_.estimate(V(k)).x.head<3>();
   newest_.bias = smoother_.estimate(B(k)).x;
+  readRangeErrorStates(k);
   u.newest = newest_;
   u.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_start).count();
   return u;
+}
+
+void Estimator::addRangeErrorStates(size_t k, double dt, const std::vector<RangeMeasurement>& ranges, const Pose3& Tk,
+                                    Values* vals, FactorList* fs) {
+  // A zero-length interval (two nodes at one stamp cannot happen on the grid) would make the process factors
+  // singular; the grid's spacing is 1 / node_rate_hz > 0.
+  const double T = std::max(dt, 1e-6);
+  if (bias_model_ == BiasModel::kRandomWalk || bias_model_ == BiasModel::kGaussMarkov) {
+    for (const auto& kv : bs_by_id_) {
+      const int id = kv.first;
+      const Key a = biasKey(k - 1, id), b = biasKey(k, id);
+      const double mu = biasMean(id);
+      if (bias_model_ == BiasModel::kRandomWalk) {
+        vals->insert(b, Variable::scalar(bias_newest_[id]));
+        fs->push_back(std::make_shared<GaussMarkovFactor>(GaussMarkovFactor::randomWalk(a, b, params_.range_bias_walk, T)));
+      } else {
+        auto f = std::make_shared<GaussMarkovFactor>(
+            GaussMarkovFactor::firstOrder(a, b, params_.range_bias_sigma_m, params_.range_bias_tau_s, mu, T));
+        vals->insert(b, Variable::scalar(mu + f->phi() * (bias_newest_[id] - mu)));
+        fs->push_back(f);
+      }
+    }
+  }
+  if (clock_on_) {
+    Eigen::Vector2d c(clock_newest_[0] + T * clock_newest_[1], clock_newest_[1]);
+    if (!clock_informed_) {
+      // The first pseudoranges: start the offset at their median excess over the predicted distance, so that the
+      // first linearisation is near the solution (the clock prior is loose; the factors are linear in it).
+      std::vector<double> excess;
+      const Vec3 p_ant = Tk.p_body_in_world + Tk.R_world_body * params_.lever_arm_body_m;
+      for (const auto& r : ranges) {
+        if (r.type != MeasurementType::kPseudorange) continue;
+        Vec3 g;
+        excess.push_back(r.range_m - (predictMeasurement(r, p_ant, &g) - clock_pred_));
+      }
+      if (!excess.empty()) {
+        std::nth_element(excess.begin(), excess.begin() + excess.size() / 2, excess.end());
+        c[0] = excess[excess.size() / 2];
+        clock_informed_ = true;
+      }
+    }
+    clock_pred_ = c[0];
+    vals->insert(C(k), Variable::clock(c[0], c[1]));
+    fs->push_back(std::make_shared<ClockFactor>(C(k - 1), C(k), params_.clock_offset_psd, params_.clock_drift_psd, T));
+  }
+}
+
+void Estimator::readRangeErrorStates(size_t k) {
+  if (bias_model_ != BiasModel::kNone)
+    for (auto& kv : bias_newest_) kv.second = smoother_.estimate(biasKey(k, kv.first)).x[0];
+  if (clock_on_) clock_newest_ = smoother_.estimate(C(k)).x.head<2>();
+}
+
+std::map<int, double> Estimator::rangeBiasEstimates() const {
+  std::map<int, double> out;
+  if (bias_model_ == BiasModel::kNone || !initialized_) return out;
+  for (const auto& kv : bs_by_id_) out[kv.first] = smoother_.estimate(biasKey(node_times_.size() - 1, kv.first)).x[0];
+  return out;
+}
+
+std::map<int, Vec3> Estimator::bsPositionEstimates() const {
+  std::map<int, Vec3> out;
+  if (!initialized_) return out;
+  for (const auto& kv : bs_by_id_) out[kv.first] = smoother_.estimate(L(kv.first)).x.head<3>();
+  return out;
+}
+
+std::vector<Eigen::Vector2d> Estimator::clockEstimates() const {
+  std::vector<Eigen::Vector2d> out;
+  if (!clock_on_ || !initialized_) return out;
+  for (size_t i = 0; i < node_times_.size(); ++i) out.push_back(smoother_.estimate(C(i)).x.head<2>());
+  return out;
 }
 
 std::vector<NavState> Estimator::smoothed() const {

@@ -93,6 +93,7 @@ bool EpochSequencer::addRange(const RangeMeasurement& r0) {
   check.have_imu = bool(last_imu_);
   check.initialized = started_;
   check.t0_s = t0_;
+  check.accepted_types = g_.accepted_types;
   std::string detail;
   double kf = 0.0;
   if (const char* why = rangeRejection(r, check, &detail, &kf)) return reject(why, detail), false;

@@ -202,7 +202,7 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
     throw std::invalid_argument("no base stations given (OfflineOptions::stations; load a deployment file with loadStations)");
   OfflineResult res;
   EstimatorParams ep = opt.estimator;
-  ep.base_stations = positionsOf(opt.stations);
+  ep.setStations(opt.stations);  // positions, per-station position sigmas and range biases
   PreparedFlight prep = prepareFlight(data, opt, source);
   const Dataset& flight = prep.flight;
   res.ranges = std::move(prep.ranges);

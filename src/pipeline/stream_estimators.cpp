@@ -67,7 +67,7 @@ struct Configured {
   ParamTable table;
   Configured(const std::string& name, const OfflineOptions& opt, std::uint64_t seed) {
     graph = opt.estimator;
-    graph.base_stations = positionsOf(opt.stations);
+    graph.setStations(opt.stations);
     refine = opt.refine_iterations;
     pf.input = eskf.input = mlat.input = inputFor(opt);
     pf.seed = seed;

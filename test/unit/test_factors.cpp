@@ -7,6 +7,7 @@
 #include "helpers/factor_testing.h"
 #include "toa_imu_localization/backend/imu_factor.h"
 #include "toa_imu_localization/backend/prior_factors.h"
+#include "toa_imu_localization/backend/range_error_factors.h"
 #include "toa_imu_localization/backend/range_factor.h"
 #include "toa_imu_localization/common/so3.h"
 
@@ -105,6 +106,95 @@ TEST(RangeFactor, ResidualAndJacobiansWithAndWithoutLeverArm) {
 TEST(RangeFactor, RejectsNonFiniteRange) {
   EXPECT_THROW(RangeFactor(X(0), L(1), NAN, 0.2), std::invalid_argument);
   EXPECT_THROW(RangeFactor(X(0), L(1), 3.0, 0.0), std::invalid_argument);
+}
+
+TEST(RangeFactor, BiasAndClockTermsAndJacobians) {
+  Values x;
+  const Mat3 R = so3::Exp(Vec3(-0.2, 0.4, 1.1));
+  x.insert(X(0), Variable::pose(R, Vec3(0.5, -1, 1.2)));
+  x.insert(L(2), Variable::vec3(Vec3(4.5, 4.5, 1.0)));
+  x.insert(RB(0, 2), Variable::scalar(0.31));
+  x.insert(C(0), Variable::clock(299.79, 29.98));  // 1 us offset, 0.1 ppm drift, as ranges
+  const Vec3 lever(0.05, 0.02, -0.1);
+  const double d = (Vec3(0.5, -1, 1.2) + R * lever - Vec3(4.5, 4.5, 1.0)).norm();
+  RangeFactor biased(X(0), L(2), d + 0.5, 0.1, lever, RB(0, 2));
+  EXPECT_TRUE(biased.hasBias());
+  EXPECT_FALSE(biased.hasClock());
+  EXPECT_NEAR(biased.evaluate(x, nullptr)[0], 0.5 - 0.31, 1e-12);
+  EXPECT_TRUE(jacobiansMatch(biased, x, kJacTol));
+  RangeFactor pseudo(X(0), L(2), d + 299.79 + 0.2, 0.1, lever, std::nullopt, C(0));
+  EXPECT_EQ(pseudo.keys().size(), 3u);
+  EXPECT_NEAR(pseudo.evaluate(x, nullptr)[0], 0.2, 1e-9);
+  EXPECT_TRUE(jacobiansMatch(pseudo, x, kJacTol));
+  RangeFactor both(X(0), L(2), d + 299.79 + 0.31, 0.1, lever, RB(0, 2), C(0));
+  EXPECT_NEAR(both.evaluate(x, nullptr)[0], 0.0, 1e-9);
+  EXPECT_TRUE(jacobiansMatch(both, x, kJacTol));
+}
+
+TEST(TdoaFactor, ResidualAndJacobiansWithLeverArmAndBiases) {
+  Values x;
+  const Mat3 R = so3::Exp(Vec3(0.3, -0.1, 2.0));
+  const Vec3 p(1.0, 0.5, 1.4), lever(0.1, -0.05, 0.2), b(4.5, -4.5, 3.0), ref(-4.5, -4.5, 0.5);
+  x.insert(X(0), Variable::pose(R, p));
+  x.insert(L(2), Variable::vec3(b));
+  x.insert(L(1), Variable::vec3(ref));
+  const Vec3 a = p + R * lever;
+  const double tdoa = (a - b).norm() - (a - ref).norm();  // types.h: tdoa = d_bs - d_ref
+  TdoaFactor exact(X(0), L(2), L(1), tdoa, 0.1, lever);
+  EXPECT_NEAR(exact.evaluate(x, nullptr)[0], 0.0, 1e-12);
+  EXPECT_TRUE(jacobiansMatch(exact, x, kJacTol));
+  // Away from zero error, and without the lever arm: the residual is the measured minus the predicted difference.
+  TdoaFactor off(X(0), L(2), L(1), tdoa + 0.8, 0.1);
+  EXPECT_NEAR(off.evaluate(x, nullptr)[0], tdoa + 0.8 - ((p - b).norm() - (p - ref).norm()), 1e-12);
+  EXPECT_TRUE(jacobiansMatch(off, x, kJacTol));
+  EXPECT_NEAR(off.sqrtInformation()(0, 0), 10.0, 1e-12);
+  // Biases: r = tdoa - (d_bs - d_ref + beta_bs - beta_ref).
+  x.insert(RB(3, 2), Variable::scalar(0.4));
+  x.insert(RB(3, 1), Variable::scalar(-0.1));
+  TdoaFactor biased(X(0), L(2), L(1), tdoa + 0.5, 0.1, lever, RB(3, 2), RB(3, 1));
+  EXPECT_EQ(biased.keys().size(), 5u);
+  EXPECT_NEAR(biased.evaluate(x, nullptr)[0], 0.0, 1e-12);
+  EXPECT_TRUE(jacobiansMatch(biased, x, kJacTol));
+  EXPECT_THROW(TdoaFactor(X(0), L(1), L(1), 0.3, 0.1), std::invalid_argument);
+  EXPECT_THROW(TdoaFactor(X(0), L(2), L(1), NAN, 0.1), std::invalid_argument);
+  EXPECT_THROW(TdoaFactor(X(0), L(2), L(1), 0.3, 0.1, lever, RB(0, 2)), std::invalid_argument);
+}
+
+TEST(GaussMarkovFactor, RandomWalkAndFirstOrderDiscretisation) {
+  Values x;
+  x.insert(RB(0, 1), Variable::scalar(0.3));
+  x.insert(RB(1, 1), Variable::scalar(0.25));
+  const auto rw = GaussMarkovFactor::randomWalk(RB(0, 1), RB(1, 1), 0.02, 0.1);
+  EXPECT_NEAR(rw.evaluate(x, nullptr)[0], -0.05, 1e-15);
+  EXPECT_NEAR(rw.sqrtInformation()(0, 0), 1.0 / (0.02 * std::sqrt(0.1)), 1e-9);
+  EXPECT_TRUE(jacobiansMatch(rw, x, kJacTol));
+  // phi = exp(-T/tau); Var(w) = sigma^2 (1 - phi^2); residual around the mean mu.
+  const double phi = std::exp(-0.1 / 20.0);
+  const auto gm = GaussMarkovFactor::firstOrder(RB(0, 1), RB(1, 1), 0.5, 20.0, 0.1, 0.1);
+  EXPECT_NEAR(gm.phi(), phi, 1e-15);
+  EXPECT_NEAR(gm.evaluate(x, nullptr)[0], (0.25 - 0.1) - phi * (0.3 - 0.1), 1e-15);
+  EXPECT_NEAR(gm.sqrtInformation()(0, 0), 1.0 / (0.5 * std::sqrt(1.0 - phi * phi)), 1e-6);
+  EXPECT_TRUE(jacobiansMatch(gm, x, kJacTol));
+  EXPECT_THROW(GaussMarkovFactor::firstOrder(RB(0, 1), RB(1, 1), 0.5, 0.0, 0.0, 0.1), std::invalid_argument);
+  EXPECT_THROW(GaussMarkovFactor::randomWalk(RB(0, 1), RB(1, 1), 0.02, 0.0), std::invalid_argument);
+}
+
+TEST(ClockFactor, TwoStateModelResidualNoiseAndJacobians) {
+  Values x;
+  x.insert(C(0), Variable::clock(299.79, 29.98));
+  x.insert(C(1), Variable::clock(299.79 + 0.1 * 29.98 + 0.01, 29.98 - 0.002));
+  ClockFactor f(C(0), C(1), 0.5, 2.0, 0.1);
+  const VecX r = f.evaluate(x, nullptr);
+  EXPECT_NEAR(r[0], 0.01, 1e-9);
+  EXPECT_NEAR(r[1], -0.002, 1e-12);
+  // Q of the two-state model: W^T W = Q^-1.
+  const Eigen::Matrix2d Q = ClockFactor::processNoise(0.5, 2.0, 0.1);
+  EXPECT_NEAR(Q(0, 0), 0.5 * 0.1 + 2.0 * 1e-3 / 3.0, 1e-15);
+  EXPECT_NEAR(Q(0, 1), 2.0 * 0.01 / 2.0, 1e-15);
+  EXPECT_NEAR(Q(1, 1), 2.0 * 0.1, 1e-15);
+  const MatX info = f.sqrtInformation().transpose() * f.sqrtInformation();
+  EXPECT_LT((info * Q - MatX::Identity(2, 2)).norm(), 1e-9);
+  EXPECT_TRUE(jacobiansMatch(f, x, kJacTol));
 }
 
 TEST(PriorFactor, PoseVelocityBiasLandmark) {

@@ -1,10 +1,20 @@
 /// @file range_factor.h
-/// @brief TOA range factor between a pose and a base station position.
+/// @brief Range-type factors between a pose and base station positions: TOA / RTT ranges and pseudoranges
+///        (RangeFactor), and range differences (TdoaFactor). What each measurement type measures: common/types.h.
 ///
-/// r = d_measured - || p + R l_body - L ||, with l_body the body-to-antenna lever arm (body frame) and L the
-/// base station position (world). The paper's TOA factor (Kabiri et al. 2023, eq. (10)) with l_body = 0;
-/// compare GTSAM's RangeFactor (gtsam/sam/RangeFactor.h). Sigma = sigma_range^2.
+/// With d_i = || p + R l_body - L_i || (l_body the body-to-antenna lever arm in the body frame, L_i the base station
+/// position in the world frame):
+///  - RangeFactor:  r = rho - (d_bs + beta_bs + c dt), where the range bias beta_bs (a Scalar variable) and the
+///    receiver clock offset c dt (the first component of a Clock variable) are optional keys. Without either it is
+///    the paper's TOA factor (Kabiri et al. 2023, eq. (10)) with l_body = 0; compare GTSAM's RangeFactor
+///    (gtsam/sam/RangeFactor.h). With the clock it is the GNSS pseudorange model (e.g. Groves, "Principles of GNSS,
+///    Inertial, and Multisensor Integrated Navigation Systems", 2nd ed., eq. (8.48), the receiver clock term).
+///  - TdoaFactor:   r = tdoa - (d_bs - d_ref + beta_bs - beta_ref), the receiver clock cancels (DL-TDOA / RSTD);
+///    the two range biases are optional (both or neither).
+/// Sigma = sigma_m^2 in both.
 #pragma once
+
+#include <optional>
 
 #include "toa_imu_localization/backend/factor.h"
 
@@ -13,13 +23,32 @@ namespace backend {
 
 class RangeFactor : public Factor {
  public:
-  RangeFactor(Key pose, Key base_station, double range_m, double sigma_m, const Vec3& lever_arm_body = Vec3::Zero());
+  RangeFactor(Key pose, Key base_station, double range_m, double sigma_m, const Vec3& lever_arm_body = Vec3::Zero(),
+              std::optional<Key> range_bias = std::nullopt, std::optional<Key> clock = std::nullopt);
   VecX evaluate(const Values& x, std::vector<MatX>* J) const override;
   double range() const { return range_m_; }
+  bool hasBias() const { return bias_slot_ >= 0; }
+  bool hasClock() const { return clock_slot_ >= 0; }
 
  private:
   double range_m_;
   Vec3 lever_arm_body_;
+  int bias_slot_ = -1, clock_slot_ = -1;  // index in keys() (-1: absent)
+};
+
+class TdoaFactor : public Factor {
+ public:
+  /// tdoa_m = d(base_station) - d(reference) (types.h, MeasurementType::kTdoa).
+  TdoaFactor(Key pose, Key base_station, Key reference, double tdoa_m, double sigma_m,
+             const Vec3& lever_arm_body = Vec3::Zero(), std::optional<Key> bias_bs = std::nullopt,
+             std::optional<Key> bias_ref = std::nullopt);
+  VecX evaluate(const Values& x, std::vector<MatX>* J) const override;
+  double tdoa() const { return tdoa_m_; }
+
+ private:
+  double tdoa_m_;
+  Vec3 lever_arm_body_;
+  bool biased_ = false;
 };
 
 }  // namespace backend

@@ -6,6 +6,8 @@
 ///      R <- R * Exp(dtheta),   p <- p + dp.
 ///  - Vec3 (velocity in world [m/s], base station position in world [m]), dim 3: x <- x + dx.
 ///  - Bias (gyro [rad/s], accel [m/s^2]) as a 6-vector [b_g; b_a], dim 6: b <- b + db.
+///  - Scalar (a range bias [m]), dim 1: x <- x + dx.
+///  - Clock (receiver clock offset and drift as ranges: [c dt [m], c ddt/dt [m/s]]), dim 2: x <- x + dx.
 #pragma once
 
 #include <cstdint>
@@ -27,9 +29,14 @@ inline constexpr Key X(std::uint64_t i) { return symbol('x', i); }  ///< pose of
 inline constexpr Key V(std::uint64_t i) { return symbol('v', i); }  ///< velocity of node i
 inline constexpr Key B(std::uint64_t i) { return symbol('b', i); }  ///< IMU bias of node i
 inline constexpr Key L(std::uint64_t id) { return symbol('l', id); }  ///< base station position (by BS id)
+/// Range bias of BS id at node i (random-walk / Gauss-Markov models; a constant bias has node 0 only). BS ids are
+/// below kMaxBiasBsId.
+inline constexpr std::uint64_t kMaxBiasBsId = std::uint64_t(1) << 20;
+inline constexpr Key RB(std::uint64_t node, std::uint64_t bs_id) { return symbol('r', node * kMaxBiasBsId + bs_id); }
+inline constexpr Key C(std::uint64_t i) { return symbol('c', i); }  ///< receiver clock of node i
 std::string keyToString(Key k);
 
-enum class VarKind : std::uint8_t { kPose, kVec3, kBias };
+enum class VarKind : std::uint8_t { kPose, kVec3, kBias, kScalar, kClock };
 
 /// One variable value. Pose uses R and x.head<3>() (= p); Vec3 uses x.head<3>(); Bias uses all of x.
 struct Variable {
@@ -40,8 +47,17 @@ struct Variable {
   static Variable pose(const Mat3& R_world_body, const Vec3& p_body_in_world);
   static Variable vec3(const Vec3& v);
   static Variable bias(const Vec3& b_gyro, const Vec3& b_acc);
+  static Variable scalar(double v);
+  static Variable clock(double offset_m, double drift_mps);
 
-  int dim() const { return kind == VarKind::kVec3 ? 3 : 6; }
+  int dim() const {
+    switch (kind) {
+      case VarKind::kVec3: return 3;
+      case VarKind::kScalar: return 1;
+      case VarKind::kClock: return 2;
+      default: return 6;
+    }
+  }
   /// x <- x (+) delta (see the file comment for each kind).
   void retract(const double* delta);
   /// The tangent vector d with other = this (+) d.
@@ -63,6 +79,7 @@ class Values {
   Pose3 pose(Key k) const;
   Vec3 vec3(Key k) const;
   Vec6 bias(Key k) const;
+  double scalar(Key k) const { return at(k).x[0]; }
 
   size_t size() const { return map_.size(); }
   std::vector<Key> keys() const;

@@ -33,7 +33,15 @@ ParamTable imuNoiseTable(backend::ImuNoiseParams* imu);
 class EpochFilterBase : public StreamEstimator {
  public:
   explicit EpochFilterBase(const EpochInputParams& p);
-  EpochGridParams gridParams() const override { return in_.grid(); }
+  /// The grid of inputParams(), accepting the measurement types of acceptedTypes() (others are rejected by the
+  /// sequencer, counted as range_type_unsupported).
+  EpochGridParams gridParams() const override {
+    EpochGridParams g = in_.grid();
+    g.accepted_types = acceptedTypes();
+    return g;
+  }
+  /// The measurement types the filter models: ranges of d (TOA, RTT) unless a filter says more.
+  virtual MeasurementTypeSet acceptedTypes() const { return kRangeTypes; }
   void initialize(const NavState& x0) override;
   bool initialized() const override { return initialized_; }
   std::optional<StreamUpdate> step(const Epoch& e) override;

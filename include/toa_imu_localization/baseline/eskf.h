@@ -52,7 +52,12 @@ class Eskf : public EpochFilterBase {
   /// Propagate over one IMU sample held for dt (public for tests).
   void propagate(const Vec3& gyro, const Vec3& acc, double dt);
   /// One scalar range update; false if gated out.
-  bool updateRange(const Vec3& bs, double range_m, double sigma_m);
+  /// With ref: a TDOA update, h = ||p + R lever - bs|| - ||p + R lever - ref||.
+  bool updateRange(const Vec3& bs, double range_m, double sigma_m, const Vec3* ref = nullptr);
+  /// TOA, RTT and TDOA.
+  MeasurementTypeSet acceptedTypes() const override {
+    return kRangeTypes | measurementTypeBit(MeasurementType::kTdoa);
+  }
 
  protected:
   void start(const NavState& x0) override;

@@ -45,22 +45,36 @@ struct RangeCheck {
   bool have_imu = false;                          ///< an IMU sample has been received
   bool initialized = false;                       ///< the estimator has started (at t0_s)
   double t0_s = 0.0;
+  MeasurementTypeSet accepted_types = kRangeTypes;  ///< types the estimator models (EpochGridParams)
 };
 
 /// Reason a range must be dropped, or nullptr; on acceptance *epoch gets the epoch / node index of the range.
-/// Reasons: range_unknown_bs, range_not_detected, range_nonfinite, range_negative, range_implausible,
-/// range_before_imu, range_before_start, range_off_node_grid.
+/// Reasons: range_unknown_bs, range_type_unsupported, range_unknown_ref_bs, range_tdoa_self_reference,
+/// range_not_detected, range_nonfinite, range_negative, range_implausible, range_before_imu, range_before_start,
+/// range_off_node_grid. The checks depend on the type (types.h, MeasurementType):
+///  - toa, rtt: a distance, in [0, max_range_m];
+///  - tdoa: a difference of distances, |tdoa| <= max_range_m, against a known reference BS other than bs_id;
+///  - pseudorange: distance + c * clock offset, finite (a free-running clock makes it any size, of either sign).
 inline const char* rangeRejection(const RangeMeasurement& r, const RangeCheck& c, std::string* detail, double* epoch) {
-  const std::string where = "range to BS " + std::to_string(r.bs_id) + " at t=" + std::to_string(r.t_s);
-  auto no = [&](const char* reason, const char* why) {
+  const std::string where = std::string(measurementTypeName(r.type)) + " range to BS " + std::to_string(r.bs_id) +
+                            (r.type == MeasurementType::kTdoa ? " (reference BS " + std::to_string(r.ref_bs_id) + ")" : "") +
+                            " at t=" + std::to_string(r.t_s);
+  auto no = [&](const char* reason, const std::string& why) {
     *detail = where + ": " + why;
     return reason;
   };
   if (!c.stations || !c.stations->count(r.bs_id)) return no("range_unknown_bs", "unknown base station id");
+  if (!(c.accepted_types & measurementTypeBit(r.type)))
+    return no("range_type_unsupported", std::string("the estimator does not model ") + measurementTypeName(r.type) +
+                                            " measurements (it accepts: " + measurementTypeNames(c.accepted_types) + ")");
+  const bool tdoa = r.type == MeasurementType::kTdoa;
+  if (tdoa && !c.stations->count(r.ref_bs_id)) return no("range_unknown_ref_bs", "tdoa whose reference BS is unknown");
+  if (tdoa && r.ref_bs_id == r.bs_id) return no("range_tdoa_self_reference", "tdoa against its own station");
   if (!r.detected) return no("range_not_detected", "no detection");
   if (!std::isfinite(r.range_m) || !std::isfinite(r.t_s)) return no("range_nonfinite", "NaN/Inf");
-  if (r.range_m < 0.0) return no("range_negative", "negative range");
-  if (r.range_m > c.max_range_m) return no("range_implausible", "beyond max_range_m");
+  const bool distance = r.type == MeasurementType::kToa || r.type == MeasurementType::kRtt;
+  if (distance && r.range_m < 0.0) return no("range_negative", "negative range");
+  if ((distance || tdoa) && std::abs(r.range_m) > c.max_range_m) return no("range_implausible", "beyond max_range_m");
   if (!c.have_imu && !c.initialized) return no("range_before_imu", "before the first IMU sample");
   if (!c.initialized || r.t_s < c.t0_s - c.tolerance_s) return no("range_before_start", "before the estimator's start");
   const double k = std::round((r.t_s - c.t0_s) / c.period_s);

@@ -27,6 +27,8 @@ struct EpochGridParams {
   double max_range_m = 1000.0;             ///< ranges beyond this are rejected as implausible [m]
   double max_imu_gap_s = 0.1;              ///< an IMU gap longer than this is counted (and bridged) [s]
   std::vector<BaseStation> base_stations;  ///< known stations (a range to another id is rejected)
+  /// Measurement types the estimator models (a range of another type is rejected: range_type_unsupported).
+  MeasurementTypeSet accepted_types = kRangeTypes;
   /// Every problem found; rate_key names the rate (node_rate_hz, epoch_rate_hz), period its period in messages.
   std::vector<std::string> validate(const std::string& rate_key = "epoch_rate_hz",
                                     const std::string& period = "epoch") const;

@@ -59,6 +59,14 @@ enum class MeasurementType { kToa = 0, kPseudorange = 1, kTdoa = 2, kRtt = 3 };
 const char* measurementTypeName(MeasurementType t);
 /// The inverse of measurementTypeName; false for an unknown name.
 bool parseMeasurementType(const std::string& name, MeasurementType* out);
+/// A set of measurement types as a bit mask (bit int(t)).
+using MeasurementTypeSet = unsigned;
+constexpr MeasurementTypeSet measurementTypeBit(MeasurementType t) { return 1u << unsigned(t); }
+/// What an estimator that models neither clocks nor range differences accepts: ranges of d (TOA and RTT).
+constexpr MeasurementTypeSet kRangeTypes =
+    measurementTypeBit(MeasurementType::kToa) | measurementTypeBit(MeasurementType::kRtt);
+/// "toa, rtt" (the names of the set, in enum order).
+std::string measurementTypeNames(MeasurementTypeSet set);
 
 /// One range measurement to a base station.
 struct RangeMeasurement {

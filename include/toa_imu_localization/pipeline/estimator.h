@@ -19,6 +19,7 @@
 #include "toa_imu_localization/backend/incremental_smoother.h"
 #include "toa_imu_localization/backend/preintegration.h"
 #include "toa_imu_localization/backend/robust_kernel.h"
+#include "toa_imu_localization/common/deployment.h"
 #include "toa_imu_localization/common/nav_state.h"
 #include "toa_imu_localization/common/param_table.h"
 #include "toa_imu_localization/common/stream_estimator.h"
@@ -57,7 +58,30 @@ struct EstimatorParams {
   double range_gate_sigmas = 6.0;
   int range_gate_reopen_epochs = 10;
   Vec3 lever_arm_body_m = Vec3::Zero(); ///< body-to-antenna offset [m]
+  /// Range-error states (docs/measurement_models.md): none (the paper's graph), constant (one bias per BS),
+  /// random_walk or gauss_markov (one bias per BS and node, with a process factor per node interval;
+  /// backend/range_error_factors.h). The bias adds to every range of its BS (TOA, RTT, pseudorange; a TDOA gets
+  /// bias_bs - bias_ref). Prior: N(the deployment's range_bias_m or 0, range_bias_sigma_m^2).
+  std::string range_bias_model = "none";
+  double range_bias_sigma_m = 0.5;      ///< prior std of each bias; gauss_markov: the steady-state std [m]
+  double range_bias_walk = 0.02;        ///< random_walk: std growth [m/sqrt(s)]
+  double range_bias_tau_s = 20.0;       ///< gauss_markov: correlation time [s]
+  /// Receiver clock: none (pseudoranges are rejected) or two_state (offset c dt [m] and drift [m/s] per node,
+  /// Brown & Hwang's two-state model; backend/range_error_factors.h). PSDs are c^2 times the clock's S_f, S_g;
+  /// the defaults are a TCXO's (Brown & Hwang, 4th ed., Table 9.1: h0 = 2e-19, h-2 = 2e-20; S_f = h0 / 2,
+  /// S_g = 2 pi^2 h-2), i.e. S_f c^2 = 0.009 m^2/s and S_g c^2 = 0.036 m^2/s^3.
+  std::string clock_model = "none";
+  double clock_offset_psd = 0.009;      ///< S_f c^2 [m^2/s]
+  double clock_drift_psd = 0.036;       ///< S_g c^2 [m^2/s^3]
+  double clock_prior_offset_sigma_m = 1e4;   ///< prior on the first node's offset [m] (1e4 m: 33 us)
+  double clock_prior_drift_sigma_mps = 1e3;  ///< prior on the first node's drift [m/s] (1e3 m/s: 3.3 ppm)
   std::vector<BaseStation> base_stations;  ///< the deployment's positions (positionsOf(loadStations(file))); required
+  /// Per-station values of the deployment file, by BS id (setStations fills them): position prior std (else
+  /// bs_prior_sigma_m) and calibrated range bias (the bias states' prior mean; else 0).
+  std::map<int, double> bs_position_sigma_m;
+  std::map<int, double> bs_range_bias_m;
+  /// base_stations, bs_position_sigma_m and bs_range_bias_m from a deployment.
+  void setStations(const std::vector<StationConfig>& stations);
   /// Every problem found (empty when valid).
   std::vector<std::string> validate() const;
   /// The node grid and input checks (for the sequencer).
@@ -113,6 +137,15 @@ class Estimator {
   size_t gateReopened() const { return gate_reopened_; }
   /// Ranges attached, as (node index, measurement).
   const std::vector<std::pair<size_t, RangeMeasurement>>& attachedRanges() const { return attached_; }
+  /// Whether range-bias / clock states are in the graph.
+  bool hasRangeBias() const { return bias_model_ != BiasModel::kNone; }
+  bool hasClock() const { return clock_on_; }
+  /// Current estimate of each BS's range bias at the newest node [m] (empty without bias states).
+  std::map<int, double> rangeBiasEstimates() const;
+  /// Current estimate of each BS position [m].
+  std::map<int, Vec3> bsPositionEstimates() const;
+  /// Receiver clock [offset m, drift m/s] at every node (empty without a clock model).
+  std::vector<Eigen::Vector2d> clockEstimates() const;
 
  private:
   void integratePiece(const ImuPiece& p, backend::Preintegration* pim) const;
@@ -120,11 +153,25 @@ class Estimator {
   std::vector<RangeMeasurement> gate(const std::vector<RangeMeasurement>& ranges, const Pose3& predicted,
                                      const backend::Preintegration& pim, size_t k);
   backend::FactorPtr rangeFactor(size_t node, const RangeMeasurement& r);
+  enum class BiasModel { kNone, kConstant, kRandomWalk, kGaussMarkov };
+  backend::Key biasKey(size_t node, int bs_id) const;
+  double biasMean(int bs_id) const;
+  /// Predicted measurement of r at antenna position p_ant with the newest bias / clock estimates, and its gradient
+  /// with respect to p_ant.
+  double predictMeasurement(const RangeMeasurement& r, const Vec3& p_ant, Vec3* grad) const;
+  void addRangeErrorStates(size_t k, double dt, const std::vector<RangeMeasurement>& ranges, const Pose3& Tk,
+                           backend::Values* vals, backend::FactorList* fs);
+  void readRangeErrorStates(size_t k);
 
   EstimatorParams params_;
   backend::IncrementalSmoother smoother_;
   backend::RobustKernel kernel_;
   std::map<int, Vec3> bs_by_id_;
+  BiasModel bias_model_ = BiasModel::kNone;
+  std::map<int, double> bias_newest_;       // newest estimate per BS (the gate's prediction)
+  bool clock_on_ = false, clock_informed_ = false;
+  Eigen::Vector2d clock_newest_ = Eigen::Vector2d::Zero();
+  double clock_pred_ = 0.0;  // the new node's predicted clock offset (the gate's prediction)
   bool initialized_ = false;
   std::vector<double> node_times_;
   NavState initial_;

@@ -26,6 +26,7 @@
 #include "toa_imu_localization/common/machine_info.h"
 #include "toa_imu_localization/eval/paper_reference.h"
 #include "toa_imu_localization/common/deployment.h"
+#include "toa_imu_localization/pipeline/estimator.h"
 #include "toa_imu_localization/pipeline/sweep.h"
 #include "toa_imu_localization/pipeline/sweep_report.h"
 
@@ -50,6 +51,7 @@ Writes DIR/results.json, DIR/results.csv, DIR/errors.csv, DIR/trajectories/*.csv
   --gate SIGMAS        innovation gate on the ranges [0: none, as the paper; the estimator's default is 4]
   --robust-kernel K    none | huber | cauchy on the range factors, threshold in sigmas via --robust-threshold
                        [none, as the paper; 3]
+  --set KEY=VALUE      an estimator setting (EstimatorParams keys, e.g. range_bias_model=random_walk; repeatable)
   --threads N          worker threads [2]
   --timing-run SCENARIO/MODE/K  the configuration timed alone on one thread after the sweep
                        [mmmagic_indoor_los/paper/5]; "none" to skip
@@ -91,6 +93,7 @@ struct Args {
   std::string robust_kernel = "none";
   double robust_threshold = 3.0;
   double gate_sigmas = 0.0;
+  std::vector<std::pair<std::string, std::string>> settings;
   std::string timing_run = "mmmagic_indoor_los/paper/5";
   bool quick = false, quiet = false;
 };
@@ -138,6 +141,17 @@ Args parse(int argc, char** argv) {
       a.robust_kernel = val();
       if (a.robust_kernel != "none" && a.robust_kernel != "huber" && a.robust_kernel != "cauchy")
         usageError("--robust-kernel must be none, huber or cauchy, got '" + a.robust_kernel + "'");
+    } else if (f == "--set") {
+      const std::string v = val();
+      const auto eq = v.find('=');
+      if (eq == std::string::npos || eq == 0) usageError("--set expects KEY=VALUE, got '" + v + "'");
+      a.settings.push_back({v.substr(0, eq), v.substr(eq + 1)});
+      try {
+        pipeline::EstimatorParams probe;
+        probe.table().set(a.settings.back().first, a.settings.back().second);
+      } catch (const std::exception& e) {
+        usageError(std::string("--set: ") + e.what());
+      }
     } else if (f == "--gate") {
       a.gate_sigmas = std::stod(val());
       if (!(a.gate_sigmas >= 0.0)) usageError("--gate must be >= 0");
@@ -215,6 +229,7 @@ int main(int argc, char** argv) {
     opt.robust_kernel = a.robust_kernel;
     opt.robust_threshold = a.robust_threshold;
     opt.gate_sigmas = a.gate_sigmas;
+    opt.estimator_settings = a.settings;
     opt.serialize_radio = kSerializeRadio;
 
     const double flight_s = data.groundtruth.back().t_s - data.groundtruth.front().t_s;

@@ -467,6 +467,19 @@ int main(int argc, char** argv) {
     r.refine_ms = res.refine_ms;
     r.updates_damped = res.damped_updates;
     r.updates_failed = res.failed_updates;
+    // The graph's own estimates of the deployment (docs/measurement_models.md): range biases (only with
+    // range_bias_model) and station positions beside the deployment file's.
+    r.extra["range_bias_estimates_m"] = Json::object();
+    for (const auto& kv : res.range_bias_estimates_m)
+      r.extra["range_bias_estimates_m"][std::to_string(kv.first)] = jsonNumber(kv.second);
+    r.extra["bs_position_estimates"] = Json::object();
+    for (const auto& st : opt.stations) {
+      const auto it = res.bs_position_estimates_m.find(st.bs.id);
+      if (it == res.bs_position_estimates_m.end()) continue;
+      r.extra["bs_position_estimates"][std::to_string(st.bs.id)] = {
+          {"position_m", v3(it->second)}, {"deployed_m", v3(st.bs.p_in_world)},
+          {"shift_m", jsonNumber((it->second - st.bs.p_in_world).norm())}};
+    }
     eval::AssociationOptions ao;  // nearest ground-truth pose within 20 ms, as the paper
     if (res.batch_ran) {
       const auto eb = eval::positionErrors(eval::associate(res.batch, data.groundtruth, ao));

@@ -239,6 +239,8 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   res.update_ms = seq.updateMs();
   res.num_nodes = est.numNodes();
   res.num_range_factors = est.attachedRanges().size();
+  res.range_bias_estimates_m = est.rangeBiasEstimates();
+  res.bs_position_estimates_m = est.bsPositionEstimates();
 
   if (opt.batch_check) {
     const auto& sm = est.smoother();
@@ -274,6 +276,15 @@ void writeProblem(const std::string& dir, const Estimator& est) {
     f << std::setprecision(17);
     return f;
   };
+  // The format (docs/problem_format.md) describes the paper's graph: TOA ranges, no range-error states. Any other
+  // graph is not written, so that no other solver silently solves a different problem.
+  bool toa_only = !est.hasRangeBias() && !est.hasClock();
+  for (const auto& nr : est.attachedRanges()) toa_only &= nr.second.type == MeasurementType::kToa;
+  if (!toa_only) {
+    open("NOT_WRITTEN.txt") << "The problem format describes the paper's graph (TOA ranges, no range-bias or clock "
+                               "states); this run's graph has other measurement models, so no problem was written.\n";
+    return;
+  }
   {
     const Quat q(x0.pose.R_world_body);
     const auto vec = [](double x, double y, double z) { return Json::array({x, y, z}); };

@@ -54,6 +54,8 @@ SweepRun runSweepJob(const SweepJob& j, const Dataset& data, const SweepOptions&
     o.estimator.range_robust_kernel = opt.robust_kernel;
     o.estimator.range_gate_sigmas = opt.gate_sigmas;
     o.estimator.range_robust_threshold = opt.robust_threshold;
+    const ParamTable settings = o.estimator.table();
+    for (const auto& kv : opt.estimator_settings) settings.set(kv.first, kv.second);
     size_t warnings = 0;
     const auto res = runOffline(data, o, source, [&warnings](const std::string&) { ++warnings; });
     eval::EvaluationOptions eo;  // nearest ground-truth pose within 20 ms, unaligned: the paper's evaluation

@@ -114,6 +114,8 @@ Json sweepResultsJson(const SweepDescription& d, const std::vector<SweepRun>& ru
   f["scenario_dir"] = d.options.scenario_dir;
   f["range_robust_kernel"] = d.options.robust_kernel;
   f["range_robust_threshold"] = jsonNumber(d.options.robust_threshold);
+  f["estimator_settings"] = Json::object();
+  for (const auto& kv : d.options.estimator_settings) f["estimator_settings"][kv.first] = kv.second;
   f["duration_s"] = jsonNumber(d.duration_s);
   f["quick"] = d.quick;
   f["seeds"] = d.seeds;

@@ -10,6 +10,8 @@ trap 'rm -rf "$tmp"' EXIT
 fail() { echo "test_output_keys: FAIL: $*" >&2; exit 1; }
 
 "$tools/offline_run" --duration 10 --out "$tmp/graph" --quiet || fail "offline_run (graph)"
+"$tools/offline_run" --duration 10 --out "$tmp/graph_bias" --quiet --set range_bias_model=random_walk \
+  || fail "offline_run (graph, range_bias_model=random_walk)"
 "$tools/offline_run" --duration 10 --estimator multilateration --out "$tmp/ml" --quiet 2>/dev/null \
   || fail "offline_run --estimator multilateration"
 "$tools/evaluate" --gt "$tmp/graph/data" --est "$tmp/graph/smoothed_tum.txt" --out "$tmp/eval.json" >/dev/null \
@@ -34,7 +36,8 @@ def same(what, got, want):
         fails.append("%s: missing %s, unexpected %s" % (what, sorted(set(want) - set(got)), sorted(set(got) - set(want))))
 for run in ("graph", "ml"):
     m = load(run + "/metrics.json")
-    same(run + "/metrics.json", m, METRICS)
+    # The graph's own estimates of the deployment (docs/measurement_models.md).
+    same(run + "/metrics.json", m, METRICS + (["range_bias_estimates_m", "bs_position_estimates"] if run == "graph" else []))
     same(run + " timing_ms", m["timing_ms"], ["mean", "median", "p95", "max"])
     same(run + " final_refinement", m["final_refinement"], ["iterations", "time_ms"])
     same(run + " faults", m["faults"], ["spec", "imu_removed", "imu_swapped", "gt_removed", "ranges_outlier",
@@ -47,6 +50,14 @@ same("problem.json", load("graph/problem/problem.json"),
      ["gravity_mps2", "imu", "base_stations", "bs_prior_sigma_m", "initial", "prior_sigmas", "solver"])
 same("problem.json initial", load("graph/problem/problem.json")["initial"],
      ["t_s", "q_wxyz", "p", "v", "bias_gyro", "bias_acc"])
+g = load("graph/metrics.json")
+same("graph bs_position_estimates", g["bs_position_estimates"], [str(i) for i in range(1, g["num_bs"] + 1)])
+for k, v in g["bs_position_estimates"].items():
+    same("graph bs_position_estimates " + k, v, ["position_m", "deployed_m", "shift_m"])
+if g["range_bias_estimates_m"] != {}:
+    fails.append("range_bias_estimates_m without range_bias_model: %r" % g["range_bias_estimates_m"])
+gb = load("graph_bias/metrics.json")
+same("graph_bias range_bias_estimates_m", gb["range_bias_estimates_m"], [str(i) for i in range(1, gb["num_bs"] + 1)])
 ev = load("eval.json")
 same("evaluate's output", ev, RECORD)
 # The same numbers whichever tool wrote them: evaluate on offline_run's smoothed_tum.txt (9-digit TUM text) agrees

@@ -70,3 +70,37 @@ TEST(Eskf, BadInputIsCountedAndSurvived) {
   EXPECT_EQ(res.rejected.at("range_negative"), 1u);
   EXPECT_LT(ate(res), 0.35);
 }
+
+TEST(Eskf, TdoaUpdatesAgainstAReferenceStation) {
+  // Gaussian ranges turned into differences against BS 1 (types.h: tdoa = d_bs - d_ref); the filter uses them
+  // through its TDOA update, the others refuse them (test_measurement_models.cpp).
+  pipeline::OfflineOptions opt;
+  opt.stations = til::testing::paperStations();
+  const auto toa = pipeline::gaussianRangeSource(0.18, 1);
+  const pipeline::RangeSource tdoa = [&toa](const Trajectory& gt, const std::vector<double>& epochs,
+                                            const std::vector<StationConfig>& bss) {
+    std::vector<RangeMeasurement> out;
+    const auto rs = toa(gt, epochs, bss);
+    for (size_t i = 0; i < rs.size(); ++i) {
+      if (rs[i].bs_id != 1) continue;
+      for (size_t j = i + 1; j < rs.size() && rs[j].t_s == rs[i].t_s; ++j) {
+        RangeMeasurement d = rs[j];
+        d.type = MeasurementType::kTdoa;
+        d.ref_bs_id = 1;
+        d.range_m = rs[j].range_m - rs[i].range_m;
+        d.sigma_m = std::sqrt(2.0) * rs[j].sigma_m;
+        out.push_back(d);
+      }
+    }
+    return out;
+  };
+  auto kf = pipeline::makeStreamEstimator("eskf", opt);
+  auto dr = pipeline::makeStreamEstimator("eskf", opt, {{"range_sigma_scale", "1e6"}});
+  const auto a = pipeline::runOfflineWith(flight20().dataset, opt, tdoa, *kf);
+  const auto b = pipeline::runOfflineWith(flight20().dataset, opt, tdoa, *dr);
+  EXPECT_TRUE(a.rejected.empty());
+  EXPECT_GT(a.ranges.size(), 4u * 100u - 8u);  // 4 differences per 5 Hz epoch over 20 s
+  EXPECT_LT(ate(a), 0.4);  // TOA: < 0.25 (above); a difference carries sqrt(2) sigma: 0.25 x 1.4 + margin
+  EXPECT_GT(ate(b), 3.0 * ate(a));
+  std::printf("ESKF ATE with TDOA %.3f m, dead reckoning %.3f m\n", ate(a), ate(b));
+}

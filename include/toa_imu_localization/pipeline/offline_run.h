@@ -74,6 +74,10 @@ struct OfflineResult {
   std::map<std::string, size_t> rejected;
   size_t damped_updates = 0, failed_updates = 0;
   size_t num_nodes = 0, num_range_factors = 0;
+  /// Final estimates of the range biases at the last node (empty without range_bias_model) and of the base
+  /// station positions, by BS id (metrics.json: range_bias_estimates_m, bs_position_estimates).
+  std::map<int, double> range_bias_estimates_m;
+  std::map<int, Vec3> bs_position_estimates_m;
   NavState initial;
   int refine_iterations = 0;
   double refine_ms = 0.0;

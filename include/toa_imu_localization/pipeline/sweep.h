@@ -40,6 +40,8 @@ struct SweepOptions {
   std::string robust_kernel = "none";   ///< on the range factors: none | huber | cauchy
   double robust_threshold = 3.0;        ///< [sigmas]
   double gate_sigmas = 0.0;             ///< innovation gate (EstimatorParams::range_gate_sigmas); 0: none, as the paper
+  /// More estimator settings (EstimatorParams::table() keys, e.g. range_bias_model=random_walk), applied last.
+  std::vector<std::pair<std::string, std::string>> estimator_settings;
   /// Range generation one job at a time (FFTW's planner is not thread-safe unless fftw_make_planner_thread_safe()
   /// of libfftw3_threads was called).
   bool serialize_radio = true;

@@ -35,6 +35,19 @@ VecX GaussMarkovFactor::evaluate(const Values& x, std::vector<MatX>* J) const {
   return r;
 }
 
+MeanFactor::MeanFactor(std::vector<Key> keys, double sigma, double mean)
+    : Factor(std::move(keys), sqrtInformationFromSigmas(VecX::Constant(1, sigma))), mean_(mean) {
+  if (keys_.empty()) throw std::invalid_argument("MeanFactor: no variables");
+}
+
+VecX MeanFactor::evaluate(const Values& x, std::vector<MatX>* J) const {
+  const double w = 1.0 / double(keys_.size());
+  VecX r = VecX::Constant(1, -mean_);
+  for (Key k : keys_) r[0] += w * x.scalar(k);
+  if (J) J->assign(keys_.size(), MatX::Constant(1, 1, w));
+  return r;
+}
+
 Eigen::Matrix2d ClockFactor::processNoise(double sf, double sg, double T) {
   Eigen::Matrix2d Q;
   Q << sf * T + sg * T * T * T / 3.0, sg * T * T / 2.0, sg * T * T / 2.0, sg * T;

@@ -48,6 +48,8 @@ std::vector<std::string> EstimatorParams::validate() const {
   positive(range_bias_sigma_m, "range_bias_sigma_m");
   positive(range_bias_walk, "range_bias_walk");
   positive(range_bias_tau_s, "range_bias_tau_s");
+  if (!(range_bias_mean_sigma_m >= 0.0) || !std::isfinite(range_bias_mean_sigma_m))
+    p.push_back("range_bias_mean_sigma_m must be >= 0 and finite (0: no mean constraint)");
   if (range_bias_model != "none")
     for (const auto& bs : base_stations)
       if (bs.id < 0 || std::uint64_t(bs.id) >= kMaxBiasBsId)
@@ -94,6 +96,7 @@ ParamTable EstimatorParams::table() {
   t.add("backsubstitute_max_groups", &smoother.backsubstitute_max_groups);
   t.add("range_bias_model", &range_bias_model).add("range_bias_sigma_m", &range_bias_sigma_m);
   t.add("range_bias_walk", &range_bias_walk).add("range_bias_tau_s", &range_bias_tau_s);
+  t.add("range_bias_mean_sigma_m", &range_bias_mean_sigma_m);
   t.add("clock_model", &clock_model).add("clock_offset_psd", &clock_offset_psd);
   t.add("clock_drift_psd", &clock_drift_psd).add("clock_prior_offset_sigma_m", &clock_prior_offset_sigma_m);
   t.add("clock_prior_drift_sigma_mps", &clock_prior_drift_sigma_mps);
@@ -164,6 +167,7 @@ void Estimator::initialize(const NavState& x0) {
       if (bias_model_ == BiasModel::kConstant) roots.push_back(b);
       bias_newest_[kv.first] = biasMean(kv.first);
     }
+  if (bias_model_ != BiasModel::kNone) addBiasMeanFactor(0, &fs);
   if (clock_on_) {
     vals.insert(C(0), Variable::clock(0.0, 0.0));
     VecX sc(2);
@@ -346,6 +350,7 @@ void Estimator::addRangeErrorStates(size_t k, double dt, const std::vector<Range
         fs->push_back(f);
       }
     }
+    addBiasMeanFactor(k, fs);
   }
   if (clock_on_) {
     Eigen::Vector2d c(clock_newest_[0] + T * clock_newest_[1], clock_newest_[1]);
@@ -369,6 +374,18 @@ void Estimator::addRangeErrorStates(size_t k, double dt, const std::vector<Range
     vals->insert(C(k), Variable::clock(c[0], c[1]));
     fs->push_back(std::make_shared<ClockFactor>(C(k - 1), C(k), params_.clock_offset_psd, params_.clock_drift_psd, T));
   }
+}
+
+void Estimator::addBiasMeanFactor(size_t k, FactorList* fs) const {
+  if (!(params_.range_bias_mean_sigma_m > 0.0)) return;
+  // mean(beta_i) is held at mean(mu_i), the mean of the prior means (the deployment's range_bias_m).
+  double mu = 0.0;
+  std::vector<Key> keys;
+  for (const auto& kv : bs_by_id_) {
+    mu += biasMean(kv.first);
+    keys.push_back(biasKey(k, kv.first));
+  }
+  fs->push_back(std::make_shared<MeanFactor>(keys, params_.range_bias_mean_sigma_m, mu / double(keys.size())));
 }
 
 void Estimator::readRangeErrorStates(size_t k) {

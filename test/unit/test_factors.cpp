@@ -179,6 +179,15 @@ TEST(GaussMarkovFactor, RandomWalkAndFirstOrderDiscretisation) {
   EXPECT_THROW(GaussMarkovFactor::randomWalk(RB(0, 1), RB(1, 1), 0.02, 0.0), std::invalid_argument);
 }
 
+TEST(MeanFactor, MeanOfScalarsAboutAValue) {
+  Values x;
+  for (int i = 1; i <= 4; ++i) x.insert(RB(2, i), Variable::scalar(0.1 * i));
+  MeanFactor f({RB(2, 1), RB(2, 2), RB(2, 3), RB(2, 4)}, 0.01, 0.05);
+  EXPECT_NEAR(f.evaluate(x, nullptr)[0], 0.25 - 0.05, 1e-15);
+  EXPECT_NEAR(f.sqrtInformation()(0, 0), 100.0, 1e-12);
+  EXPECT_TRUE(jacobiansMatch(f, x, kJacTol));
+}
+
 TEST(ClockFactor, TwoStateModelResidualNoiseAndJacobians) {
   Values x;
   x.insert(C(0), Variable::clock(299.79, 29.98));

@@ -35,6 +35,17 @@ class GaussMarkovFactor : public Factor {
   double phi_, mean_;
 };
 
+/// The mean of several Scalar variables about a value: r = (1/N) sum_i x_i - mean, Sigma = sigma^2. Ties the common mode of the range
+/// biases of one node, which ranges cannot tell from the height when stations and flight are nearly coplanar.
+class MeanFactor : public Factor {
+ public:
+  MeanFactor(std::vector<Key> keys, double sigma, double mean = 0.0);
+  VecX evaluate(const Values& x, std::vector<MatX>* J) const override;
+
+ private:
+  double mean_;
+};
+
 class ClockFactor : public Factor {
  public:
   /// Between Clock variables a (node k-1) and b (node k) over dt_s > 0.

@@ -66,6 +66,9 @@ struct EstimatorParams {
   double range_bias_sigma_m = 0.5;      ///< prior std of each bias; gauss_markov: the steady-state std [m]
   double range_bias_walk = 0.02;        ///< random_walk: std growth [m/sqrt(s)]
   double range_bias_tau_s = 20.0;       ///< gauss_markov: correlation time [s]
+  /// > 0: the mean of the stations' biases (minus the mean of their prior means) is held at 0 with this std, at
+  /// every node with biases [m] (MeanFactor); only relative biases are then estimated. 0: no such factor.
+  double range_bias_mean_sigma_m = 0.0;
   /// Receiver clock: none (pseudoranges are rejected) or two_state (offset c dt [m] and drift [m/s] per node,
   /// Brown & Hwang's two-state model; backend/range_error_factors.h). PSDs are c^2 times the clock's S_f, S_g;
   /// the defaults are a TCXO's (Brown & Hwang, 4th ed., Table 9.1: h0 = 2e-19, h-2 = 2e-20; S_f = h0 / 2,
@@ -162,6 +165,7 @@ class Estimator {
   void addRangeErrorStates(size_t k, double dt, const std::vector<RangeMeasurement>& ranges, const Pose3& Tk,
                            backend::Values* vals, backend::FactorList* fs);
   void readRangeErrorStates(size_t k);
+  void addBiasMeanFactor(size_t k, backend::FactorList* fs) const;
 
   EstimatorParams params_;
   backend::IncrementalSmoother smoother_;

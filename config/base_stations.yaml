@@ -11,8 +11,13 @@
 #                     at most 11). Two stations may not share the same (prs_id, comb_offset) pair: their PRS would
 #                     not be separable [-]
 #   position_sigma_m  optional: 1-sigma uncertainty of each position coordinate, > 0 [m] [absent: exactly known]
-#   clock_offset_ns   optional: transmit clock offset of the station [ns] [absent: 0]; parsed and stored, not used yet
+#   clock_offset_ns   optional: transmit clock offset of the station [ns] [absent: 0]; added to the BS synchronisation error
+#                     of the radio layer's clock model (scenario keys bs_sync_*)
 #   range_bias_m      optional: calibrated constant range bias, measured = true + bias [m] [absent: 0]
+#   tx_power_dbm      optional: transmit power over the carrier, 0..60, used by a scenario with link_budget: true
+#                     [dBm] [absent: the scenario's tx_power_dbm]
+#   antenna_gain_dbi  optional: BS antenna gain, -40..40, used with link_budget: true [dBi] [absent: the scenario's
+#                     bs_antenna_gain_dbi]
 # Any other key is an error that names the file, line and entry.
 base_stations:
   - {id: 1, position_m: [-10.0, -7.0, 2.0], prs_id: 1, comb_offset: 0}

@@ -1,7 +1,10 @@
 // toa_generate: ground-truth trajectory -> simulated 5G NR TOA ranges (CSV) + per-BS error statistics compared
 // with the paper's Table II (stdout and FILE.stats.json); optionally one epoch's correlation profile (Fig. 2).
 #include <chrono>
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <cstdio>
 #include <fstream>
 #include <iomanip>
@@ -36,12 +39,24 @@ Simulate 5G NR DL-PRS TOA ranges from a ground-truth trajectory and compare the 
   --dump-profile T     write the correlation profile of the epoch nearest to T seconds after the start
   --profile-bs ID      BS of the profile dump [1]
   --profile-out F      profile CSV [profile.csv]
+  --los-mode M         override the scenario's los_mode: always | statistical | geometry
+  --measurement-type T override the scenario's measurement_type: toa | pseudorange | tdoa | rtt
+  --figures DIR        write DIR/ranges.csv, track.csv, stations.csv and the PNG figures of tools/plot_radio.py
+                       (room with BSs, obstacles and the track coloured by the number of LOS links; range-error
+                       histograms LOS vs NLOS; SNR over time per BS)
   --help               this text
-CSV columns: seed,t_s,bs_id,range_m,true_range_m,error_m,sigma_m,detected,first_is_strongest,peak_index,quality
+CSV columns: seed,t_s,bs_id,range_m,true_range_m,error_m,sigma_m,detected,first_is_strongest,peak_index,quality,
+  then type,ref_bs_id,los,blocking_obstacles,snr_db,path_snr_db,rsrp_dbm,path_loss_db,first_path_excess_m,
+  toa_range_m,rx_clock_offset_ns,bs_clock_offset_ns (docs/radio.md "Measurement reports")
 )";
 
+const char* kCsvHeader =
+    "seed,t_s,bs_id,range_m,true_range_m,error_m,sigma_m,detected,first_is_strongest,peak_index,quality,"
+    "type,ref_bs_id,los,blocking_obstacles,snr_db,path_snr_db,rsrp_dbm,path_loss_db,first_path_excess_m,"
+    "toa_range_m,rx_clock_offset_ns,bs_clock_offset_ns\n";
+
 struct Args {
-  std::string data, scenario, scenario_file, bs_file, out, profile_out = "profile.csv";
+  std::string data, scenario, scenario_file, bs_file, out, profile_out = "profile.csv", los_mode, mtype, figures;
   int num_bs = 0, profile_bs = 1;  // num_bs 0: all stations of the file
   std::string mode = "paper";
   std::vector<std::uint64_t> seeds{1};
@@ -77,6 +92,9 @@ Args parse(int argc, char** argv) {
     else if (s == "--dump-profile") a.dump_t = std::stod(need(i));
     else if (s == "--profile-bs") a.profile_bs = std::stoi(need(i));
     else if (s == "--profile-out") a.profile_out = need(i);
+    else if (s == "--los-mode") a.los_mode = need(i);
+    else if (s == "--measurement-type") a.mtype = need(i);
+    else if (s == "--figures") a.figures = need(i);
     else throw ConfigError("unknown option '" + s + "' (see --help)");
   }
   if (a.data.empty()) throw ConfigError("--data: required (see --help)");
@@ -93,6 +111,35 @@ struct Acc {
   double std() const { return n > 1 ? std::sqrt(std::max(0.0, (s2 - s * s / n) / (n - 1))) : NAN; }
 };
 
+// Errors of one BS in one LOS state: mean, std, 95th percentile of |error|, mean reported sigma.
+struct StateAcc {
+  Acc err;
+  std::vector<double> abs_err;
+  double sigma_sum = 0;
+  long epochs = 0;  // epochs in this state, detected or not
+  void add(double e, double sigma) { err.add(e), abs_err.push_back(std::abs(e)), sigma_sum += sigma; }
+  double p95() const {
+    if (abs_err.empty()) return NAN;
+    std::vector<double> v(abs_err);
+    const size_t k = static_cast<size_t>(std::ceil(0.95 * v.size())) - 1;
+    std::nth_element(v.begin(), v.begin() + k, v.end());
+    return v[k];
+  }
+  double meanSigma() const { return err.n ? sigma_sum / err.n : NAN; }
+  Json json() const {
+    return Json{{"epochs", epochs}, {"n", err.n}, {"missed", err.missed}, {"mean_m", jsonNumber(err.mean())},
+                {"std_m", jsonNumber(err.std())}, {"p95_abs_m", jsonNumber(p95())},
+                {"mean_sigma_m", jsonNumber(meanSigma())}};
+  }
+};
+
+std::string pythonForPlots() {
+  if (const char* e = std::getenv("TIL_PYTHON")) return e;
+  const std::string venv = std::string(TIL_SOURCE_DIR) + "/.venv/bin/python3";
+  if (std::ifstream(venv).good()) return venv;
+  return "/usr/bin/python3";
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -103,19 +150,36 @@ int main(int argc, char** argv) {
     cfg.scenario = a.scenario_file.empty() ? loadScenario(src + "/config/scenarios", a.scenario) : loadScenarioFile(a.scenario_file);
     if (a.no_multipath) cfg.scenario.channel.multipath = false;
     if (a.snr_set) cfg.scenario.snr_db = a.snr_db;  // NaN is passed on and rejected by validate()
+    if (!a.los_mode.empty() && !parseLosMode(a.los_mode, &cfg.scenario.los_mode))
+      throw ConfigError("--los-mode '" + a.los_mode + "': must be always, statistical or geometry");
+    if (!a.mtype.empty() && !parseMeasurementType(a.mtype, &cfg.scenario.measurement_type))
+      throw ConfigError("--measurement-type '" + a.mtype + "': must be toa, pseudorange, tdoa or rtt");
     cfg.mode = parseDetectionMode(a.mode);
     cfg.base_stations = loadStations(a.bs_file.empty() ? TIL_DEFAULT_BS_FILE : a.bs_file, a.num_bs);
     std::string gt_path;
     const Trajectory gt = loadGroundTruth(a.data, &gt_path);
     const auto track = sampleTrajectory(gt, cfg.epoch_rate_hz, cfg.antenna_in_body);
 
+    std::string out_csv = a.out;
+    if (!a.figures.empty()) {
+      std::filesystem::create_directories(a.figures);
+      if (out_csv.empty()) out_csv = a.figures + "/ranges.csv";
+      std::ofstream tr(a.figures + "/track.csv"), st(a.figures + "/stations.csv");
+      if (!tr || !st) throw ConfigError("--figures " + a.figures + ": cannot write");
+      tr << "t_s,x_m,y_m,z_m\n";
+      tr.precision(10);
+      for (const auto& s : track) tr << s.t_s << "," << s.p_rx_in_world.x() << "," << s.p_rx_in_world.y() << "," << s.p_rx_in_world.z() << "\n";
+      st << "bs_id,x_m,y_m,z_m\n";
+      for (const auto& b : cfg.base_stations) st << b.bs.id << "," << b.bs.p_in_world.x() << "," << b.bs.p_in_world.y() << "," << b.bs.p_in_world.z() << "\n";
+    }
     std::ofstream csv;
-    if (!a.out.empty()) {
-      csv.open(a.out);
-      if (!csv) throw ConfigError("--out " + a.out + ": cannot write");
-      csv << "seed,t_s,bs_id,range_m,true_range_m,error_m,sigma_m,detected,first_is_strongest,peak_index,quality\n";
+    if (!out_csv.empty()) {
+      csv.open(out_csv);
+      if (!csv) throw ConfigError("--out " + out_csv + ": cannot write");
+      csv << kCsvHeader;
     }
     std::map<int, Acc> acc;
+    std::map<int, StateAcc> acc_los, acc_nlos;
     std::map<int, std::vector<double>> per_seed_std;
     double elapsed = 0.0, crlb = 0.0;
     for (std::uint64_t seed : a.seeds) {
@@ -125,18 +189,28 @@ int main(int argc, char** argv) {
       crlb = gen.crlbRangeStdM();
       std::map<int, Acc> seed_acc;
       const auto t0 = std::chrono::steady_clock::now();
-      char buf[256];
+      char buf[512];
       for (const auto& s : track) {
-        for (size_t b = 0; b < cfg.base_stations.size(); ++b) {
-          const auto d = gen.generateOne(b, s.t_s, s.p_rx_in_world, s.v_rx_in_world);
+        for (const auto& d : gen.generateReports(s.t_s, s.p_rx_in_world, s.v_rx_in_world)) {
           const auto& m = d.meas;
-          if (m.detected) acc[m.bs_id].add(m.range_m - m.true_range_m), seed_acc[m.bs_id].add(m.range_m - m.true_range_m);
-          else ++acc[m.bs_id].missed;
+          StateAcc& sa = d.los ? acc_los[m.bs_id] : acc_nlos[m.bs_id];
+          ++sa.epochs;
+          if (m.detected) {
+            acc[m.bs_id].add(m.range_m - m.true_range_m), seed_acc[m.bs_id].add(m.range_m - m.true_range_m);
+            sa.add(m.range_m - m.true_range_m, m.sigma_m);
+          } else {
+            ++acc[m.bs_id].missed;
+            ++sa.err.missed;
+          }
           if (csv.is_open()) {
-            std::snprintf(buf, sizeof buf, "%llu,%.6f,%d,%.6f,%.6f,%.6f,%.6f,%d,%d,%d,%.4f\n",
+            std::snprintf(buf, sizeof buf,
+                          "%llu,%.6f,%d,%.6f,%.6f,%.6f,%.6f,%d,%d,%d,%.4f,%s,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.6f,%.6f,%.4f,%.4f\n",
                           static_cast<unsigned long long>(seed), s.t_s, m.bs_id, m.range_m, m.true_range_m,
                           m.range_m - m.true_range_m, m.sigma_m, m.detected ? 1 : 0,
-                          d.detection.first_is_strongest ? 1 : 0, d.detection.peak_index, m.quality);
+                          d.detection.first_is_strongest ? 1 : 0, d.detection.peak_index, m.quality,
+                          measurementTypeName(m.type), m.ref_bs_id, d.los ? 1 : 0, d.blocking_obstacles, d.snr_db,
+                          d.path_snr_db, d.rsrp_dbm, d.path_loss_db, d.first_path_excess_m, d.toa_range_m,
+                          d.rx_clock_offset_ns, d.bs_clock_offset_ns);
             csv << buf;
           }
         }
@@ -183,11 +257,26 @@ int main(int argc, char** argv) {
                   have ? std::to_string(t2.mean_m[id - 1]).substr(0, 7).c_str() : "-",
                   have ? std::to_string(t2.std_m[id - 1]).substr(0, 6).c_str() : "-", kv.second.missed);
     }
+    if (cfg.scenario.realistic()) {
+      std::printf("%s, los_mode %s, link budget %s, type %s\n", cfg.scenario.name.c_str(),
+                  toString(cfg.scenario.los_mode), cfg.scenario.link_budget.enabled ? "on" : "off",
+                  measurementTypeName(cfg.scenario.measurement_type));
+      std::printf("%-6s %6s | %8s %8s %8s %8s %8s %6s | %8s %8s %8s %6s\n", "BS", "LOS%", "LOS mean", "std", "p95|e|",
+                  "sigma", "sig/std", "missed", "NLOSmean", "std", "p95|e|", "missed");
+      for (const auto& kv : acc) {
+        const int id = kv.first;
+        const StateAcc &l = acc_los[id], &n = acc_nlos[id];
+        const double frac = 100.0 * l.epochs / std::max<long>(1, l.epochs + n.epochs);
+        std::printf("BS%-4d %6.1f | %8.4f %8.4f %8.4f %8.4f %8.2f %6ld | %8.4f %8.4f %8.4f %6ld\n", id, frac,
+                    l.err.mean(), l.err.std(), l.p95(), l.meanSigma(), l.meanSigma() / l.err.std(), l.err.missed,
+                    n.err.mean(), n.err.std(), n.p95(), n.err.missed);
+      }
+    }
     const double dx = cfg.scenario.prs.sampleSpacingM();
     std::printf("sample spacing %.4f m (sample/sqrt(12) = %.4f m); CRLB (LOS, %.1f dB/RE, %d REs) = %.5f m\n", dx,
                 dx / std::sqrt(12.0), cfg.scenario.snr_db, cfg.scenario.prs.numSubcarriers(), crlb);
-    if (!a.out.empty()) {
-      const std::string jpath = (a.out.size() > 4 && a.out.substr(a.out.size() - 4) == ".csv" ? a.out.substr(0, a.out.size() - 4) : a.out) + ".stats.json";
+    if (!out_csv.empty()) {
+      const std::string jpath = (out_csv.size() > 4 && out_csv.substr(out_csv.size() - 4) == ".csv" ? out_csv.substr(0, out_csv.size() - 4) : out_csv) + ".stats.json";
       Json js;
       js["scenario"] = cfg.scenario.name;
       js["mode"] = toString(cfg.mode);
@@ -206,10 +295,26 @@ int main(int argc, char** argv) {
           b["paper_mean_m"] = t2.mean_m[id - 1];
           b["paper_std_m"] = t2.std_m[id - 1];
         }
+        b["los"] = acc_los[id].json();
+        b["nlos"] = acc_nlos[id].json();
         js["per_bs"].push_back(b);
       }
+      js["los_mode"] = toString(cfg.scenario.los_mode);
+      js["link_budget"] = cfg.scenario.link_budget.enabled;
+      js["measurement_type"] = measurementTypeName(cfg.scenario.measurement_type);
       writeJsonFile(jpath, js);
-      std::fprintf(stderr, "toa_generate: wrote %s and %s\n", a.out.c_str(), jpath.c_str());
+      std::fprintf(stderr, "toa_generate: wrote %s and %s\n", out_csv.c_str(), jpath.c_str());
+    }
+    if (!a.figures.empty()) {
+      csv.close();
+      const std::string cmd = pythonForPlots() + " " + src + "/tools/plot_radio.py --dir '" + a.figures + "'" +
+                              (cfg.scenario.environment_file.empty() ? "" : " --environment '" + cfg.scenario.environment_file + "'") +
+                              " --title '" + cfg.scenario.name + "'";
+      const int rc = std::system(cmd.c_str());
+      if (rc != 0) {
+        std::cerr << "toa_generate: error: figures failed (" << cmd << ", exit " << rc << ")\n";
+        return 3;
+      }
     }
     return 0;
   } catch (const std::exception& e) {

@@ -29,6 +29,10 @@ std::vector<std::string> stationProblems(const std::vector<StationConfig>& stati
       p.push_back(n + "position_sigma_m = " + std::to_string(*b.position_sigma_m) + ": must be positive and finite");
     if (b.clock_offset_ns && !std::isfinite(*b.clock_offset_ns)) p.push_back(n + "clock_offset_ns is not finite");
     if (b.range_bias_m && !std::isfinite(*b.range_bias_m)) p.push_back(n + "range_bias_m is not finite");
+    if (b.tx_power_dbm && !(*b.tx_power_dbm >= 0.0 && *b.tx_power_dbm <= 60.0))
+      p.push_back(n + "tx_power_dbm = " + std::to_string(*b.tx_power_dbm) + ": must be in [0, 60] dBm");
+    if (b.antenna_gain_dbi && !(std::abs(*b.antenna_gain_dbi) <= 40.0))
+      p.push_back(n + "antenna_gain_dbi = " + std::to_string(*b.antenna_gain_dbi) + ": must be in [-40, 40] dBi");
   }
   return p;
 }
@@ -76,6 +80,16 @@ std::vector<StationConfig> loadDeployment(const std::string& path) {
         double v = 0.0;
         e.get("range_bias_m", v);
         s.range_bias_m = v;
+      }
+      if (e.has("tx_power_dbm")) {
+        double v = 0.0;
+        e.get("tx_power_dbm", v);
+        s.tx_power_dbm = v;
+      }
+      if (e.has("antenna_gain_dbi")) {
+        double v = 0.0;
+        e.get("antenna_gain_dbi", v);
+        s.antenna_gain_dbi = v;
       }
       const auto ep = e.problems();
       entries_ok = entries_ok && ep.empty();

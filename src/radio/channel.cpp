@@ -6,6 +6,7 @@
 #include <cmath>
 #include <numeric>
 
+#include "toa_imu_localization/radio/propagation.h"
 #include "toa_imu_localization/radio/rng.h"
 
 namespace til::radio {
@@ -33,14 +34,22 @@ std::vector<std::string> ChannelParams::validate() const {
   if (!(ds_decorrelation_m > 0.0)) p.push_back("ds_decorrelation_m must be > 0 m");
   if (!(kf_decorrelation_m > 0.0)) p.push_back("kf_decorrelation_m must be > 0 m");
   if (!(max_excess_delay_ns > 0.0)) p.push_back("max_excess_delay_ns must be > 0 ns");
+  if (nlos && !(std::isfinite(excess_delay_lg_mu) && excess_delay_lg_mu < -5.0))
+    p.push_back("nlos_excess_delay_lg_mu = " + std::to_string(excess_delay_lg_mu) + ": must be finite and < -5 (log10 of seconds)");
+  if (nlos && !(excess_delay_lg_sigma >= 0.0 && excess_delay_lg_sigma < 2.0))
+    p.push_back("nlos_excess_delay_lg_sigma must be in [0, 2)");
   return p;
 }
 
 MultipathChannel::MultipathChannel(const ChannelParams& params, const PrsConfig& prs, const Vec3& p_bs_in_world,
                                    int bs_id, std::uint64_t seed)
+    : MultipathChannel(params, prs, p_bs_in_world, bs_id, seed, Stream::kChannelClusters, Stream::kChannelLspField) {}
+
+MultipathChannel::MultipathChannel(const ChannelParams& params, const PrsConfig& prs, const Vec3& p_bs_in_world,
+                                   int bs_id, std::uint64_t seed, Stream cluster_stream, Stream lsp_stream)
     : p_(params), prs_(prs), p_bs_(p_bs_in_world), h_bs_m_(std::max(p_bs_in_world.z(), 0.1)),
-      lsp_seed_(streamSeed(seed, bs_id, Stream::kChannelLspField)) {
-  RandomStream rs(streamSeed(seed, bs_id, Stream::kChannelClusters));
+      lsp_seed_(streamSeed(seed, bs_id, lsp_stream)) {
+  RandomStream rs(streamSeed(seed, bs_id, cluster_stream));
   const int n = p_.num_clusters, m = p_.num_subpaths;
   neg_log_u_.resize(n);
   shadow_.resize(n);
@@ -65,23 +74,7 @@ MultipathChannel::MultipathChannel(const ChannelParams& params, const PrsConfig&
 }
 
 double MultipathChannel::field(const Vec3& p, double spacing_m, std::uint64_t which) const {
-  // Trilinear blend of i.i.d. N(0,1) node values, renormalised so that the field has unit variance everywhere.
-  const Vec3 q = p / spacing_m;
-  const double fx = std::floor(q.x()), fy = std::floor(q.y()), fz = std::floor(q.z());
-  const double wx = q.x() - fx, wy = q.y() - fy, wz = q.z() - fz;
-  double sum = 0.0, w2 = 0.0;
-  for (int c = 0; c < 8; ++c) {
-    const int dx = c & 1, dy = (c >> 1) & 1, dz = (c >> 2) & 1;
-    const double w = (dx ? wx : 1 - wx) * (dy ? wy : 1 - wy) * (dz ? wz : 1 - wz);
-    const auto ix = static_cast<std::int64_t>(fx) + dx, iy = static_cast<std::int64_t>(fy) + dy,
-               iz = static_cast<std::int64_t>(fz) + dz;
-    const std::uint64_t key = (static_cast<std::uint64_t>(ix & 0x1FFFFF)) |
-                              (static_cast<std::uint64_t>(iy & 0x1FFFFF) << 21) |
-                              (static_cast<std::uint64_t>(iz & 0x1FFFFF) << 42) | (which << 63);
-    sum += w * hashedNormal(lsp_seed_, key);
-    w2 += w * w;
-  }
-  return sum / std::sqrt(w2);
+  return gaussianField(lsp_seed_, p, spacing_m, which);
 }
 
 void MultipathChannel::largeScaleAt(const Vec3& p, double& ds_s, double& k_db) const {
@@ -169,6 +162,55 @@ void MultipathChannel::frequencyResponse(const PrsGrid& grid, const std::vector<
       }
     }
   }
+}
+
+std::vector<ChannelPath> MultipathChannel::nlosPaths(const Vec3& p, const Vec3& v, double direct_db) const {
+  const int L = prs_.comb_size;
+  const double lambda = p_.wavelengthM(), ts = prs_.symbolDurationS();
+  const double d = (p - p_bs_).norm();
+  double ds = 0.0, k_db = 0.0;
+  largeScaleAt(p, ds, k_db);  // K is not used in NLOS
+  // Extra delay of the first cluster (TR 38.901 §7.6.9), a spatially consistent log-normal; clamped so that the
+  // clusters stay within max_excess_delay.
+  const double cap = p_.max_excess_delay_ns * 1e-9;
+  const double dtau = std::min(std::pow(10.0, p_.excess_delay_lg_mu + p_.excess_delay_lg_sigma *
+                                                  field(p, p_.ds_decorrelation_m, 1)), 0.5 * cap);
+  const bool direct = std::isfinite(direct_db) && direct_db <= 60.0;
+  const double a_direct = direct ? std::pow(10.0, -direct_db / 10.0) : 0.0;
+  std::vector<ChannelPath> out;
+  if (direct) {
+    ChannelPath dp;
+    dp.delay_s = d / til::kSpeedOfLight;
+    const double amp = std::sqrt(a_direct / (1.0 + a_direct));
+    for (int l = 0; l < L; ++l) {
+      const double dl = (p + v * (l * ts) - p_bs_).norm();
+      dp.gain_per_symbol.push_back(std::polar(amp, -2.0 * M_PI * dl / lambda));
+    }
+    out.push_back(std::move(dp));
+  }
+  const int n = p_.num_clusters, m = p_.num_subpaths;
+  std::vector<double> tau(n), pw(n);
+  double psum = 0.0;
+  for (int i = 0; i < n; ++i) {
+    tau[i] = p_.r_tau * ds * (neg_log_u_[i] - neg_log_u_[0]);  // TR 38.901 eq. 7.5-1/7.5-2 (NLOS: no C_tau)
+    pw[i] = (dtau + tau[i] <= cap) ? std::exp(-tau[i] * (p_.r_tau - 1.0) / (p_.r_tau * ds)) * shadow_[i] : 0.0;
+    psum += pw[i];
+  }
+  for (int i = 0; i < n; ++i) {
+    if (pw[i] <= 0.0) continue;
+    ChannelPath cp;
+    cp.delay_s = d / til::kSpeedOfLight + dtau + tau[i];
+    const double a = std::sqrt(pw[i] / psum / (1.0 + a_direct) / m);
+    cp.gain_per_symbol.assign(L, cd(0.0, 0.0));
+    for (int j = 0; j < m; ++j) {
+      const Vec3& u = sub_dir_[i * m + j];
+      const double ph0 = sub_phase_[i * m + j] - 2.0 * M_PI * u.dot(p) / lambda;
+      const double dph = -2.0 * M_PI * u.dot(v) * ts / lambda;
+      for (int l = 0; l < L; ++l) cp.gain_per_symbol[l] += std::polar(a, ph0 + dph * l);
+    }
+    out.push_back(std::move(cp));
+  }
+  return out;
 }
 
 }  // namespace til::radio

@@ -17,6 +17,36 @@ DetectionMode parseDetectionMode(const std::string& s) {
 
 const char* toString(DetectionMode m) { return m == DetectionMode::kPaper ? "paper" : "refined"; }
 
+bool parseLosMode(const std::string& s, LosMode* out) {
+  for (LosMode m : {LosMode::kAlways, LosMode::kStatistical, LosMode::kGeometry})
+    if (s == toString(m)) {
+      *out = m;
+      return true;
+    }
+  return false;
+}
+
+const char* toString(LosMode m) {
+  return m == LosMode::kAlways ? "always" : m == LosMode::kStatistical ? "statistical" : "geometry";
+}
+
+std::vector<std::string> ClockConfig::validate() const {
+  std::vector<std::string> p;
+  auto check = [&](double v, const char* key, double lo, double hi, const char* unit) {
+    if (!(std::isfinite(v) && v >= lo && v <= hi))
+      p.push_back(std::string(key) + " = " + std::to_string(v) + ": must be in [" + std::to_string(lo) + ", " +
+                  std::to_string(hi) + "] " + unit);
+  };
+  check(rx_offset_ns, "rx_clock_offset_ns", -1e9, 1e9, "ns");
+  check(rx_drift_ppb, "rx_clock_drift_ppb", -1e6, 1e6, "ppb");
+  check(rx_offset_rw_ns, "rx_clock_offset_rw_ns", 0, 1e6, "ns/sqrt(s)");
+  check(rx_drift_rw_ppb, "rx_clock_drift_rw_ppb", 0, 1e6, "ppb/sqrt(s)");
+  check(bs_offset_std_ns, "bs_sync_offset_std_ns", 0, 1e6, "ns");
+  check(bs_jitter_ns, "bs_sync_jitter_ns", 0, 1e6, "ns");
+  check(rtt_turnaround_us, "rtt_turnaround_us", 0, 1e6, "us");
+  return p;
+}
+
 std::vector<std::string> DetectorConfig::validate() const {
   std::vector<std::string> p;
   if (!(threshold_rel_peak_db <= 0.0 && threshold_rel_peak_db > -60.0))
@@ -38,8 +68,37 @@ std::vector<std::string> ScenarioConfig::validate() const {
   for (const auto& s : channel.validate()) p.push_back(s);
   for (const auto& s : detector.validate()) p.push_back(s);
   if (!std::isfinite(snr_db)) p.push_back("snr_db is not a finite number");
-  else if (snr_db < 0.0)
+  else if (snr_db < 0.0 && !link_budget.enabled)
     p.push_back("snr_db = " + std::to_string(snr_db) + ": must be >= 0 dB (the detector thresholds assume a positive per-RE SNR)");
+  const LinkBudgetConfig& lb = link_budget;
+  if (!(std::isfinite(lb.tx_power_dbm) && lb.tx_power_dbm >= 0.0 && lb.tx_power_dbm <= 60.0))
+    p.push_back("tx_power_dbm = " + std::to_string(lb.tx_power_dbm) + ": must be in [0, 60] dBm");
+  if (!(std::isfinite(lb.bs_antenna_gain_dbi) && std::abs(lb.bs_antenna_gain_dbi) <= 40.0))
+    p.push_back("bs_antenna_gain_dbi = " + std::to_string(lb.bs_antenna_gain_dbi) + ": must be in [-40, 40] dBi");
+  if (!(std::isfinite(lb.ue_antenna_gain_dbi) && std::abs(lb.ue_antenna_gain_dbi) <= 40.0))
+    p.push_back("ue_antenna_gain_dbi = " + std::to_string(lb.ue_antenna_gain_dbi) + ": must be in [-40, 40] dBi");
+  if (!(std::isfinite(lb.noise_figure_db) && lb.noise_figure_db >= 0.0 && lb.noise_figure_db <= 30.0))
+    p.push_back("noise_figure_db = " + std::to_string(lb.noise_figure_db) + ": must be in [0, 30] dB");
+  if (!(lb.sf_decorrelation_los_m > 0.0) || !(lb.sf_decorrelation_nlos_m > 0.0))
+    p.push_back("sf_decorrelation_los_m / sf_decorrelation_nlos_m must be > 0 m");
+  if (lb.enabled && propagation == PropagationModel::kNone)
+    p.push_back("link_budget: true needs a propagation model (propagation: inh_office, inf_sl, inf_dl, inf_sh, inf_dh)");
+  if (los_mode == LosMode::kStatistical && propagation == PropagationModel::kNone)
+    p.push_back("los_mode: statistical needs a propagation model (its LOS probability)");
+  if (los_mode == LosMode::kGeometry && environment_file.empty())
+    p.push_back("los_mode: geometry needs an environment file (key environment)");
+  if (!(los_decorrelation_m > 0.0)) p.push_back("los_decorrelation_m must be > 0 m");
+  if (!(clutter.density >= 0.0 && clutter.density < 1.0))
+    p.push_back("inf_clutter_density = " + std::to_string(clutter.density) + ": must be in [0, 1)");
+  if (!(clutter.size_m > 0.0)) p.push_back("inf_clutter_size_m must be > 0 m");
+  if (!(clutter.height_m > 0.0)) p.push_back("inf_clutter_height_m must be > 0 m");
+  if (los_mode != LosMode::kAlways)
+    for (const auto& s : nlos_channel.validate()) p.push_back("nlos_channel: " + s);
+  if (!(nlos_multipath_sigma_m >= 0.0 && std::isfinite(nlos_multipath_sigma_m)))
+    p.push_back("nlos_multipath_sigma_m must be finite and >= 0 m");
+  if (!(nlos_direct_path_loss_db >= 0.0)) p.push_back("nlos_direct_path_loss_db must be >= 0 dB");
+  for (const auto& s : clocks.validate()) p.push_back(s);
+  if (tdoa_reference_bs < 0) p.push_back("tdoa_reference_bs must be >= 0 (0: the first BS)");
   if (!(min_range_m > 0.0)) p.push_back("min_range_m must be > 0 m");
   if (!(max_range_m > min_range_m)) p.push_back("max_range_m must be > min_range_m");
   if (prs.validate().empty() && std::isfinite(max_range_m)) {
@@ -119,7 +178,68 @@ ScenarioConfig loadScenarioFile(const std::string& path) {
   y.get("refine_iterations", d.refine_iterations);
   y.get("spectral_window", d.spectral_window);
   y.get("multipath_sigma_m", d.multipath_sigma_m);
+  std::string prop = toString(s.propagation), los_mode = toString(s.los_mode), mtype = "toa", env;
+  y.get("propagation", prop);
+  if (!parsePropagationModel(prop, &s.propagation))
+    y.problem("propagation", "'" + prop + "': must be none, inh_office, inf_sl, inf_dl, inf_sh or inf_dh");
+  y.get("inf_clutter_density", s.clutter.density);
+  y.get("inf_clutter_size_m", s.clutter.size_m);
+  y.get("inf_clutter_height_m", s.clutter.height_m);
+  LinkBudgetConfig& lb = s.link_budget;
+  y.get("link_budget", lb.enabled);
+  y.get("tx_power_dbm", lb.tx_power_dbm);
+  y.get("bs_antenna_gain_dbi", lb.bs_antenna_gain_dbi);
+  y.get("ue_antenna_gain_dbi", lb.ue_antenna_gain_dbi);
+  y.get("noise_figure_db", lb.noise_figure_db);
+  y.get("shadow_fading", lb.shadow_fading);
+  y.get("sf_decorrelation_los_m", lb.sf_decorrelation_los_m);
+  y.get("sf_decorrelation_nlos_m", lb.sf_decorrelation_nlos_m);
+  y.get("los_mode", los_mode);
+  if (!parseLosMode(los_mode, &s.los_mode))
+    y.problem("los_mode", "'" + los_mode + "': must be always, statistical or geometry");
+  y.get("los_decorrelation_m", s.los_decorrelation_m);
+  y.get("environment", env);
+  // NLOS parameter set: starts from the LOS one, no K-factor, clusters all NLOS.
+  ChannelParams& n = s.nlos_channel;
+  n = c;
+  n.nlos = true;
+  n.los_is_first_path = false;
+  y.get("nlos_ds_mu_a", n.ds_mu_a);
+  y.get("nlos_ds_mu_b", n.ds_mu_b);
+  y.get("nlos_ds_freq_offset_ghz", n.ds_freq_offset_ghz);
+  y.get("nlos_ds_sigma_a", n.ds_sigma_a);
+  y.get("nlos_ds_sigma_b", n.ds_sigma_b);
+  y.get("nlos_num_clusters", n.num_clusters);
+  y.get("nlos_num_subpaths", n.num_subpaths);
+  y.get("nlos_r_tau", n.r_tau);
+  y.get("nlos_zeta_db", n.zeta_db);
+  y.get("nlos_ds_decorrelation_m", n.ds_decorrelation_m);
+  y.get("nlos_excess_delay_lg_mu", n.excess_delay_lg_mu);
+  y.get("nlos_excess_delay_lg_sigma", n.excess_delay_lg_sigma);
+  y.get("nlos_direct_path_loss_db", s.nlos_direct_path_loss_db);
+  y.get("nlos_multipath_sigma_m", s.nlos_multipath_sigma_m);
+  ClockConfig& k = s.clocks;
+  y.get("rx_clock_offset_ns", k.rx_offset_ns);
+  y.get("rx_clock_drift_ppb", k.rx_drift_ppb);
+  y.get("rx_clock_offset_rw_ns", k.rx_offset_rw_ns);
+  y.get("rx_clock_drift_rw_ppb", k.rx_drift_rw_ppb);
+  y.get("bs_sync_offset_std_ns", k.bs_offset_std_ns);
+  y.get("bs_sync_jitter_ns", k.bs_jitter_ns);
+  y.get("rtt_turnaround_us", k.rtt_turnaround_us);
+  y.get("measurement_type", mtype);
+  if (!parseMeasurementType(mtype, &s.measurement_type))
+    y.problem("measurement_type", "'" + mtype + "': must be toa, pseudorange, tdoa or rtt");
+  y.get("tdoa_reference_bs", s.tdoa_reference_bs);
   std::vector<std::string> problems = y.problems();
+  if (!env.empty()) {
+    const fs::path ep = fs::path(env).is_absolute() ? fs::path(env) : fs::path(path).parent_path() / env;
+    s.environment_file = ep.string();
+    try {
+      s.environment = loadEnvironmentFile(s.environment_file);
+    } catch (const std::exception& e) {
+      problems.push_back(path + ": environment '" + env + "': " + e.what());
+    }
+  }
   for (const auto& v : s.validate()) problems.push_back(path + ": " + v);
   throwIfProblems("invalid scenario '" + s.name + "'", problems);
   return s;

@@ -1,6 +1,7 @@
 // TOA generator: configuration loading and errors, determinism and stream independence, geometry, channel.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -55,7 +56,8 @@ std::string errorOf(const std::function<void()>& f) {
 
 TEST(RadioGenerator, ScenarioFilesLoadWithTableIValues) {
   const auto names = knownScenarioNames(kScenarioDir);
-  ASSERT_EQ(names.size(), 3u);
+  for (const char* paper : {"quadriga_industrial_los", "3gpp_38901_indoor_los", "mmmagic_indoor_los"})
+    EXPECT_NE(std::find(names.begin(), names.end(), paper), names.end()) << paper;
   const auto ind = loadScenario(kScenarioDir, "quadriga_industrial_los");
   EXPECT_DOUBLE_EQ(ind.prs.scs_khz, 30);
   EXPECT_DOUBLE_EQ(ind.channel.carrier_ghz, 5);

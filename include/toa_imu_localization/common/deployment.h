@@ -36,6 +36,8 @@ struct StationConfig {
   /// Calibrated constant range bias [m], if known: measured range = true range + range_bias_m (a UWB anchor that
   /// reads 0.25 m short has -0.25). Stored; applying it is the estimators' input path's job.
   std::optional<double> range_bias_m;
+  std::optional<double> tx_power_dbm;      ///< transmit power over the carrier [dBm], 0..60 (radio link budget)
+  std::optional<double> antenna_gain_dbi;  ///< BS antenna gain [dBi], -40..40 (radio link budget)
 };
 
 /// Load a deployment file; throws ConfigError listing every problem, each naming the file, line and entry:

@@ -29,6 +29,7 @@
 
 #include "toa_imu_localization/common/types.h"
 #include "toa_imu_localization/radio/prs.h"
+#include "toa_imu_localization/radio/rng.h"
 
 namespace til::radio {
 
@@ -55,6 +56,12 @@ struct ChannelParams {
   double ds_decorrelation_m = 10.0;  ///< decorrelation distance of DS [m]
   double kf_decorrelation_m = 5.0;   ///< decorrelation distance of K [m]
   double max_excess_delay_ns = 250.0;  ///< cap on cluster excess delays [ns]
+  // --- NLOS parameter set (a blocked link; TR 38.901 Table 7.5-6 NLOS columns) ---
+  /// true: no K-factor; num_clusters NLOS clusters, the first at zero excess delay after an extra delay
+  /// Delta tau (§7.6.9: log10(Delta tau / s) ~ N(excess_delay_lg_mu, excess_delay_lg_sigma)), plus an optional
+  /// direct path at d / c attenuated by the obstacles' penetration loss.
+  bool nlos = false;
+  double excess_delay_lg_mu = -8.6, excess_delay_lg_sigma = 0.1;
   std::vector<std::string> validate() const;
   double wavelengthM() const { return til::kSpeedOfLight / (carrier_ghz * 1e9); }
 };
@@ -70,11 +77,17 @@ class MultipathChannel {
  public:
   MultipathChannel(const ChannelParams& params, const PrsConfig& prs, const Vec3& p_bs_in_world, int bs_id,
                    std::uint64_t seed);
+  /// The same with explicit random streams (the NLOS channel of a link uses its own).
+  MultipathChannel(const ChannelParams& params, const PrsConfig& prs, const Vec3& p_bs_in_world, int bs_id,
+                   std::uint64_t seed, Stream cluster_stream, Stream lsp_stream);
 
   /// Delay spread [s] and K-factor [dB] at receiver position p (the spatially consistent fields).
   void largeScaleAt(const Vec3& p_rx_in_world, double& ds_s, double& k_db) const;
   /// The paths at receiver position p, velocity v (t_l = l * symbol duration from the first PRS symbol).
   std::vector<ChannelPath> paths(const Vec3& p_rx_in_world, const Vec3& v_rx_in_world) const;
+  /// NLOS channel (params.nlos): the paths with a direct path attenuated by direct_path_loss_db relative to the
+  /// total cluster power (no direct path if it is infinite or above 60 dB).
+  std::vector<ChannelPath> nlosPaths(const Vec3& p_rx_in_world, const Vec3& v_rx_in_world, double direct_path_loss_db) const;
   /// H on every carried subcarrier of `grid` (index = subcarrier 0..num_sc-1; 0 where not carried).
   void frequencyResponse(const PrsGrid& grid, const std::vector<ChannelPath>& paths, std::vector<cd>& H) const;
 

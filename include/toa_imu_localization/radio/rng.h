@@ -18,7 +18,11 @@
 namespace til::radio {
 
 /// Stream ids (documented, fixed: changing them changes every output).
-enum class Stream : std::uint64_t { kChannelClusters = 1, kChannelLspField = 2, kNoise = 3 };
+enum class Stream : std::uint64_t {
+  kChannelClusters = 1, kChannelLspField = 2, kNoise = 3,
+  kNlosClusters = 4, kNlosLspField = 5, kShadowFading = 6, kLosState = 7, kRxClock = 8, kBsClock = 9,
+  kRttNoise = 10,
+};
 
 /// SplitMix64 finaliser of x + golden gamma.
 inline std::uint64_t splitmix64(std::uint64_t x) {

@@ -13,6 +13,8 @@
 #include "toa_imu_localization/common/types.h"
 #include "toa_imu_localization/common/yaml_fields.h"
 #include "toa_imu_localization/radio/channel.h"
+#include "toa_imu_localization/radio/environment.h"
+#include "toa_imu_localization/radio/propagation.h"
 #include "toa_imu_localization/radio/prs.h"
 
 namespace til::radio {
@@ -46,6 +48,46 @@ struct DetectorConfig {
   std::vector<std::string> validate() const;
 };
 
+/// How the LOS / NLOS state of each link is decided.
+enum class LosMode {
+  kAlways,       ///< every link LOS (the paper)
+  kStatistical,  ///< TR 38.901 §7.4.2 LOS probability of `propagation`, spatially consistent (§7.6.3.1)
+  kGeometry,     ///< ray casting BS antenna -> receiver antenna through the scenario's environment file
+};
+/// "always" / "statistical" / "geometry"; false for an unknown name.
+bool parseLosMode(const std::string& s, LosMode* out);
+const char* toString(LosMode m);
+
+/// Link budget -> SNR per resource element (docs/radio.md "Link budget"). Off: the fixed snr_db of the scenario.
+/// SNR_RE = P_tx - 10 log10(12 num_rb) + G_BS + G_UE - PL(d) - SF - (-174 + 10 log10(SCS) + NF) [dB].
+struct LinkBudgetConfig {
+  bool enabled = false;
+  double tx_power_dbm = 23.0;         ///< total BS transmit power over the carrier [dBm] (deployment: per BS)
+  double bs_antenna_gain_dbi = 0.0;   ///< BS antenna gain [dBi] (deployment: per BS)
+  double ue_antenna_gain_dbi = 0.0;   ///< receiver antenna gain [dBi]
+  double noise_figure_db = 9.0;       ///< receiver noise figure [dB]
+  bool shadow_fading = true;          ///< log-normal shadow fading of Table 7.4.1-1, spatially consistent
+  double sf_decorrelation_los_m = 10.0;   ///< SF decorrelation distance in LOS [m] (Table 7.5-6: InH 10, InF 10)
+  double sf_decorrelation_nlos_m = 6.0;   ///< ... in NLOS [m] (Table 7.5-6: InH 6, InF 10)
+};
+
+/// Receiver and BS clocks (docs/radio.md "Clocks"). All zero: perfect clocks.
+struct ClockConfig {
+  double rx_offset_ns = 0.0;        ///< receiver clock offset at the first epoch [ns]
+  double rx_drift_ppb = 0.0;        ///< receiver clock drift at the first epoch [ppb = ns/s]
+  double rx_offset_rw_ns = 0.0;     ///< offset random walk [ns / sqrt(s)]
+  double rx_drift_rw_ppb = 0.0;     ///< drift random walk [ppb / sqrt(s)]
+  double bs_offset_std_ns = 0.0;    ///< per-BS constant synchronisation error drawn per seed, std [ns] (added to
+                                    ///< the deployment's clock_offset_ns)
+  double bs_jitter_ns = 0.0;        ///< per-BS, per-epoch synchronisation jitter std [ns]
+  double rtt_turnaround_us = 0.0;   ///< RTT: receiver turnaround time measured with the drifting clock [us]
+  bool any() const {
+    return rx_offset_ns != 0 || rx_drift_ppb != 0 || rx_offset_rw_ns != 0 || rx_drift_rw_ppb != 0 ||
+           bs_offset_std_ns != 0 || bs_jitter_ns != 0 || rtt_turnaround_us != 0;
+  }
+  std::vector<std::string> validate() const;
+};
+
 /// One scenario: everything but the BS set.
 struct ScenarioConfig {
   std::string name = "mmmagic_indoor_los";
@@ -55,6 +97,26 @@ struct ScenarioConfig {
   DetectorConfig detector;
   double max_range_m = 60.0;  ///< largest BS-receiver distance to support; max_range/c + max excess delay < CP
   double min_range_m = 0.5;   ///< smallest BS-receiver distance accepted (a BS at the receiver is an error)
+  // --- realistic radio layer (every default reproduces the paper's LOS scenarios) ---
+  PropagationModel propagation = PropagationModel::kNone;  ///< path loss and LOS probability (TR 38.901)
+  InfClutter clutter;                                      ///< InF clutter (LOS probability of InF)
+  LinkBudgetConfig link_budget;
+  LosMode los_mode = LosMode::kAlways;
+  double los_decorrelation_m = 10.0;  ///< correlation distance of the LOS state (§7.6.3.1; InF: d_clutter / 2)
+  std::string environment_file;       ///< geometry mode: the environment file (resolved path)
+  Environment environment;            ///< geometry mode: the loaded environment
+  ChannelParams nlos_channel;         ///< channel of a blocked link (nlos = true)
+  double nlos_multipath_sigma_m = 0.0;  ///< multipath term of the sigma of an NLOS link [m]
+  double nlos_direct_path_loss_db = 30.0;  ///< statistical mode: direct path of an NLOS link, below the clusters
+                                           ///< [dB] (> 60: none); geometry mode uses the obstacles' losses
+  ClockConfig clocks;
+  MeasurementType measurement_type = MeasurementType::kToa;  ///< what the generator emits
+  int tdoa_reference_bs = 0;          ///< id of the TDOA reference BS (0: the first BS of the set)
+  /// True if any model beyond the paper's is on.
+  bool realistic() const {
+    return link_budget.enabled || los_mode != LosMode::kAlways || clocks.any() ||
+           measurement_type != MeasurementType::kToa;
+  }
   std::vector<std::string> validate() const;
 };
 

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -50,12 +51,23 @@ std::vector<ReceiverState> sampleTrajectory(const Trajectory& gt, double rate_hz
 /// docs/radio.md: unit-power channel and |x_k| = 1 give SNR = E|H_k x_k|^2 / E|w_k|^2 per resource element).
 void receivePrs(const std::vector<cd>& H, const PrsGrid& grid, double snr_db, RandomStream& noise, std::vector<cd>& y);
 
-/// Full diagnostic result of one BS at one epoch.
+/// Full diagnostic result of one BS at one epoch (one measurement report).
 struct ToaDiagnostics {
   RangeMeasurement meas;
   Detection detection;
   std::vector<ChannelPath> paths;     ///< the channel taps used
   std::vector<cd> profile;            ///< correlation profile R[n] (only if requested)
+  // Report fields (docs/radio.md "Measurement reports"); NaN where a model is off.
+  bool los = true;                    ///< true LOS state of the link
+  int blocking_obstacles = 0;         ///< geometry mode: obstacles crossed by the direct path
+  double snr_db = 0.0;                ///< SNR per resource element of the link (configured or link budget) [dB]
+  double path_snr_db = 0.0;           ///< measured SNR per RE of the detected path (|R|^2 / noise / num_sc) [dB]
+  double rsrp_dbm = std::numeric_limits<double>::quiet_NaN();      ///< received power per RE [dBm] (link budget)
+  double path_loss_db = std::numeric_limits<double>::quiet_NaN();  ///< path loss + shadow fading [dB]
+  double first_path_excess_m = 0.0;   ///< true excess delay of the first path with power, times c [m]
+  double toa_range_m = 0.0;           ///< detected c * TOA before clock errors [m]
+  double rx_clock_offset_ns = 0.0;    ///< receiver clock offset at the epoch [ns]
+  double bs_clock_offset_ns = 0.0;    ///< BS synchronisation error at the epoch (constant + jitter) [ns]
 };
 
 class ToaGenerator {
@@ -68,6 +80,10 @@ class ToaGenerator {
   /// the call order: the noise stream of (seed, BS, epoch) is seeded from t_s. Throws std::invalid_argument if a
   /// BS is closer than min_range_m or farther than max_range_m.
   std::vector<RangeMeasurement> generateEpoch(double t_s, const Vec3& p_rx_in_world, const Vec3& v_rx_in_world);
+  /// The measurement reports of one epoch, of the scenario's measurement_type: one per BS for toa / pseudorange /
+  /// rtt, one per BS other than the reference for tdoa (meas.ref_bs_id = the reference; the report's link fields
+  /// are those of the measured BS). generateEpoch returns their .meas.
+  std::vector<ToaDiagnostics> generateReports(double t_s, const Vec3& p_rx_in_world, const Vec3& v_rx_in_world);
   /// One BS (index into config().base_stations) with diagnostics; with_profile copies the correlation profile.
   ToaDiagnostics generateOne(size_t bs_index, double t_s, const Vec3& p_rx_in_world, const Vec3& v_rx_in_world,
                              bool with_profile = false);
@@ -78,6 +94,12 @@ class ToaGenerator {
   std::vector<std::string> checkTrack(const std::vector<ReceiverState>& track) const;
 
   const ToaGeneratorConfig& config() const { return cfg_; }
+  /// The LOS state of BS index bs_index at receiver position p (the los_mode of the scenario).
+  bool losState(size_t bs_index, const Vec3& p_rx_in_world, int* blocking = nullptr, double* penetration_db = nullptr) const;
+  /// Receiver clock offset at t [ns] (random walk of offset and drift anchored at the first epoch asked for).
+  double rxClockOffsetNs(double t_s);
+  /// Synchronisation error of BS index bs_index at t [ns]: its constant (deployment + drawn) plus jitter.
+  double bsClockOffsetNs(size_t bs_index, double t_s) const;
   /// CRLB of the range std [m] for this configuration in pure LOS at the configured SNR.
   double crlbRangeStdM() const;
 
@@ -87,6 +109,13 @@ class ToaGenerator {
   std::vector<std::unique_ptr<Link>> links_;
   std::unique_ptr<Correlator> corr_;
   std::vector<cd> h_, y_;
+  // Receiver clock: offset [ns] and drift [ppb] on a grid of kClockStepS from clk_t0_.
+  bool clk_init_ = false;
+  double clk_t0_ = 0.0;
+  std::vector<double> clk_off_, clk_drift_;
+  std::unique_ptr<RandomStream> clk_rs_;
+  ToaDiagnostics detectLink(size_t bs_index, double t_s, const Vec3& p, const Vec3& v, bool with_profile,
+                            std::uint64_t noise_key);
 };
 
 }  // namespace til::radio

@@ -27,6 +27,7 @@ Eigen's FFT (kissfft backend) and MRPT's fft_real (real input only).
   --bs-file FILE   deployment file [config/base_stations.yaml]
   --num-bs K       the first K base stations of --bs-file [all]
   --scenario NAME  scenario [mmmagic_indoor_los] (the 400 MHz case of the speed target)
+  --realistic NAME second scenario, with geometry + NLOS + link budget [inh_mixed_office_400mhz]; "none" skips it
 )";
 
 template <typename F>
@@ -66,7 +67,7 @@ void benchFft() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string data = TIL_EUROC_DIR, scenario = "mmmagic_indoor_los";
+  std::string data = TIL_EUROC_DIR, scenario = "mmmagic_indoor_los", realistic = "inh_mixed_office_400mhz";
   std::string bs_file = TIL_DEFAULT_BS_FILE;
   int repeat = 3, num_bs = 0;
   bool fft = true;
@@ -79,6 +80,7 @@ int main(int argc, char** argv) {
     if (s == "--help" || s == "-h") { std::cout << kUsage; return 0; }
     else if (s == "--data") data = need();
     else if (s == "--scenario") scenario = need();
+    else if (s == "--realistic") realistic = need();
     else if (s == "--bs-file") bs_file = need();
     else if (s == "--num-bs") num_bs = std::stoi(need());
     else if (s == "--repeat") repeat = std::stoi(need());
@@ -93,15 +95,26 @@ int main(int argc, char** argv) {
     const auto track = sampleTrajectory(gt, cfg.epoch_rate_hz);
     std::printf("bench_toa: %s, %zu epochs x %zu BSs (%.1f s of ground truth), single thread, best of %d\n",
                 scenario.c_str(), track.size(), cfg.base_stations.size(), gt.back().t_s - gt.front().t_s, repeat);
-    for (DetectionMode m : {DetectionMode::kPaper, DetectionMode::kRefined}) {
-      cfg.mode = m;
-      size_t count = 0;
-      const double t = bestOf(repeat, [&] {
-        ToaGenerator g(cfg);
-        count = g.generateSeries(gt).size();
-      });
-      std::printf("  %-7s mode: %6.3f s for %zu ranges (%.1f us per range)  [target <= 2 s]\n", toString(m), t, count,
-                  1e6 * t / count);
+    auto run = [&](ToaGeneratorConfig& c) {
+      for (DetectionMode m : {DetectionMode::kPaper, DetectionMode::kRefined}) {
+        c.mode = m;
+        size_t count = 0;
+        const double t = bestOf(repeat, [&] {
+          ToaGenerator g(c);
+          count = g.generateSeries(gt).size();
+        });
+        std::printf("  %-7s mode: %6.3f s for %zu ranges (%.1f us per range)  [target <= 2 s]\n", toString(m), t, count,
+                    1e6 * t / count);
+      }
+    };
+    run(cfg);
+    if (realistic != "none") {
+      ToaGeneratorConfig rc = cfg;
+      rc.scenario = loadScenario(std::string(TIL_SOURCE_DIR) + "/config/scenarios", realistic);
+      std::printf("bench_toa: %s (los_mode %s, %zu obstacles, link budget %s, NLOS channel), %zu epochs x %zu BSs\n",
+                  realistic.c_str(), toString(rc.scenario.los_mode), rc.scenario.environment.obstacles.size(),
+                  rc.scenario.link_budget.enabled ? "on" : "off", track.size(), rc.base_stations.size());
+      run(rc);
     }
     if (fft) benchFft();
   } catch (const std::exception& e) {

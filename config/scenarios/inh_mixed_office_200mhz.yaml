@@ -70,7 +70,7 @@ nlos_ds_decorrelation_m: 5  # DS decorrelation distance [m]
 nlos_excess_delay_lg_mu: -8.6    # extra delay of the first NLOS cluster, log10(dtau/s) mean (§7.6.9) [-] [-8.6]
 nlos_excess_delay_lg_sigma: 0.1  # ... std [-] [0.1]
 nlos_direct_path_loss_db: 30     # statistical mode: direct path below the clusters [dB] (> 60: none) [30]
-nlos_multipath_sigma_m: 0.5    # multipath term of the sigma of an NLOS link [m] [0]
+nlos_multipath_sigma_m: 1.3    # multipath term of the sigma of an NLOS link [m] [0]
 
 # --- clocks and measurement type (docs/radio.md "Clocks") ---
 measurement_type: toa            # toa, pseudorange, tdoa, rtt [-] [toa]
@@ -88,4 +88,4 @@ threshold_rel_peak_db: -13.0   # threshold relative to the strongest peak, ampli
 threshold_above_noise_db: 13.0 # threshold relative to the profile's noise rms, amplitude [dB] [13]
 refine_iterations: 6           # Newton steps of the refined mode [-] [6]
 spectral_window: none          # taper of the detection profile: none, hamming, blackman [-] [none]
-multipath_sigma_m: 0.07        # multipath term of the per-measurement sigma [m] [0]
+multipath_sigma_m: 0.045        # multipath term of the sigma of a LOS link [m] [0]: about the median per-BS LOS std (docs/radio.md)

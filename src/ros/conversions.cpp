@@ -106,6 +106,29 @@ toa_imu_localization::ToaRange toMsg(const RangeMeasurement& r, const Vec3& bs, 
   m.bs_position.z = bs.z();
   m.true_range_m = with_truth ? r.true_range_m : kNaN;
   m.error_m = with_truth && r.detected ? r.range_m - r.true_range_m : kNaN;
+  m.type = static_cast<uint8_t>(r.type);
+  m.ref_bs_id = r.ref_bs_id < 0 ? 0 : uint32_t(r.ref_bs_id);
+  m.snr_db = kNaN;
+  m.rsrp_dbm = kNaN;
+  m.first_is_strongest = false;
+  m.los = false;
+  m.first_path_excess_m = kNaN;
+  m.rx_clock_offset_ns = kNaN;
+  m.bs_clock_offset_ns = kNaN;
+  return m;
+}
+
+toa_imu_localization::ToaRange toMsg(const radio::ToaDiagnostics& d, const Vec3& bs, bool with_truth) {
+  toa_imu_localization::ToaRange m = toMsg(d.meas, bs, with_truth);
+  m.snr_db = d.meas.detected ? d.path_snr_db : kNaN;
+  m.rsrp_dbm = d.rsrp_dbm;
+  m.first_is_strongest = d.meas.detected && d.detection.first_is_strongest;
+  if (with_truth) {
+    m.los = d.los;
+    m.first_path_excess_m = d.first_path_excess_m;
+    m.rx_clock_offset_ns = d.rx_clock_offset_ns;
+    m.bs_clock_offset_ns = d.bs_clock_offset_ns;
+  }
   return m;
 }
 
@@ -120,6 +143,8 @@ std::vector<RangeMeasurement> fromMsg(const toa_imu_localization::ToaRangeArray&
     r.sigma_m = x.sigma_m;
     r.true_range_m = x.true_range_m;
     r.detected = x.detected;
+    if (x.type <= static_cast<uint8_t>(MeasurementType::kRtt)) r.type = static_cast<MeasurementType>(x.type);
+    r.ref_bs_id = int(x.ref_bs_id);
     r.quality = x.quality;
     out.push_back(r);
   }

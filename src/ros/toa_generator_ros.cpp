@@ -67,8 +67,10 @@ void ToaGeneratorRos::onGroundTruth(const StampedPose& body) {
       continue;
     }
     std::vector<RangeMeasurement> rs;
+    std::vector<radio::ToaDiagnostics> reports;
     try {
-      rs = gen_->generateEpoch(t, st->p_rx_in_world, st->v_rx_in_world);
+      reports = gen_->generateReports(t, st->p_rx_in_world, st->v_rx_in_world);
+      for (const auto& r : reports) rs.push_back(r.meas);
     } catch (const std::exception& e) {
       warn("geometry", std::string("epoch skipped: ") + e.what());
       continue;
@@ -88,8 +90,17 @@ void ToaGeneratorRos::onGroundTruth(const StampedPose& body) {
     for (const auto& r : rs) {  // by id: an outage removes some stations' ranges
       const auto bs = std::find_if(bss.begin(), bss.end(), [&](const radio::RadioBaseStation& b) { return b.bs.id == r.bs_id; });
       if (bs == bss.end()) continue;
-      toa.ranges.push_back(toMsg(r, bs->bs.p_in_world, false));
-      truth.ranges.push_back(toMsg(r, bs->bs.p_in_world, true));
+      // The report of the same link (faults may have changed or dropped measurements: keep their values).
+      const auto rep = std::find_if(reports.begin(), reports.end(), [&](const radio::ToaDiagnostics& d) { return d.meas.bs_id == r.bs_id; });
+      if (rep == reports.end()) {
+        toa.ranges.push_back(toMsg(r, bs->bs.p_in_world, false));
+        truth.ranges.push_back(toMsg(r, bs->bs.p_in_world, true));
+        continue;
+      }
+      radio::ToaDiagnostics d = *rep;
+      d.meas = r;
+      toa.ranges.push_back(toMsg(d, bs->bs.p_in_world, false));
+      truth.ranges.push_back(toMsg(d, bs->bs.p_in_world, true));
     }
     toa_pub_.publish(toa);
     truth_pub_.publish(truth);

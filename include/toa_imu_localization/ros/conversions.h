@@ -11,6 +11,7 @@
 
 #include "toa_imu_localization/ToaRangeArray.h"
 #include "toa_imu_localization/common/types.h"
+#include "toa_imu_localization/radio/toa_generator.h"
 #include "toa_imu_localization/pipeline/estimator.h"
 
 namespace til {
@@ -45,6 +46,9 @@ geometry_msgs::Pose toPoseMsg(const Pose3& p);
 
 /// One ToaRange per measurement; truth fields (true range, error) only if with_truth, NaN otherwise.
 toa_imu_localization::ToaRange toMsg(const RangeMeasurement& r, const Vec3& bs_position, bool with_truth);
+/// The same with the report fields of the radio layer (SNR, RSRP, first/strongest; with_truth: LOS state, true
+/// first-path excess delay, clock offsets).
+toa_imu_localization::ToaRange toMsg(const radio::ToaDiagnostics& d, const Vec3& bs_position, bool with_truth);
 /// Ranges of an array, all stamped with the array's header.stamp.
 std::vector<RangeMeasurement> fromMsg(const toa_imu_localization::ToaRangeArray& m);
 

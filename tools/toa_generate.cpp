@@ -167,8 +167,11 @@ int main(int argc, char** argv) {
       std::ofstream tr(a.figures + "/track.csv"), st(a.figures + "/stations.csv");
       if (!tr || !st) throw ConfigError("--figures " + a.figures + ": cannot write");
       tr << "t_s,x_m,y_m,z_m\n";
-      tr.precision(10);
-      for (const auto& s : track) tr << s.t_s << "," << s.p_rx_in_world.x() << "," << s.p_rx_in_world.y() << "," << s.p_rx_in_world.z() << "\n";
+      char line[160];
+      for (const auto& s : track) {  // t_s with the CSV's "%.6f", so that the plot can join the two files on it
+        std::snprintf(line, sizeof line, "%.6f,%.6f,%.6f,%.6f\n", s.t_s, s.p_rx_in_world.x(), s.p_rx_in_world.y(), s.p_rx_in_world.z());
+        tr << line;
+      }
       st << "bs_id,x_m,y_m,z_m\n";
       for (const auto& b : cfg.base_stations) st << b.bs.id << "," << b.bs.p_in_world.x() << "," << b.bs.p_in_world.y() << "," << b.bs.p_in_world.z() << "\n";
     }
@@ -271,6 +274,21 @@ int main(int argc, char** argv) {
                     l.err.mean(), l.err.std(), l.p95(), l.meanSigma(), l.meanSigma() / l.err.std(), l.err.missed,
                     n.err.mean(), n.err.std(), n.p95(), n.err.missed);
       }
+      // All BSs pooled.
+      StateAcc pl, pn;
+      for (auto* pair : {&acc_los, &acc_nlos})
+        for (const auto& kv : *pair) {
+          StateAcc& dst = pair == &acc_los ? pl : pn;
+          dst.epochs += kv.second.epochs;
+          dst.err.s += kv.second.err.s, dst.err.s2 += kv.second.err.s2, dst.err.n += kv.second.err.n;
+          dst.err.missed += kv.second.err.missed;
+          dst.sigma_sum += kv.second.sigma_sum;
+          dst.abs_err.insert(dst.abs_err.end(), kv.second.abs_err.begin(), kv.second.abs_err.end());
+        }
+      std::printf("%-6s %6.1f | %8.4f %8.4f %8.4f %8.4f %8.2f %6ld | %8.4f %8.4f %8.4f %6ld\n", "all",
+                  100.0 * pl.epochs / std::max<long>(1, pl.epochs + pn.epochs), pl.err.mean(), pl.err.std(), pl.p95(),
+                  pl.meanSigma(), pl.meanSigma() / pl.err.std(), pl.err.missed, pn.err.mean(), pn.err.std(), pn.p95(),
+                  pn.err.missed);
     }
     const double dx = cfg.scenario.prs.sampleSpacingM();
     std::printf("sample spacing %.4f m (sample/sqrt(12) = %.4f m); CRLB (LOS, %.1f dB/RE, %d REs) = %.5f m\n", dx,

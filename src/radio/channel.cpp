@@ -206,7 +206,10 @@ std::vector<ChannelPath> MultipathChannel::nlosPaths(const Vec3& p, const Vec3& 
       const Vec3& u = sub_dir_[i * m + j];
       const double ph0 = sub_phase_[i * m + j] - 2.0 * M_PI * u.dot(p) / lambda;
       const double dph = -2.0 * M_PI * u.dot(v) * ts / lambda;
-      for (int l = 0; l < L; ++l) cp.gain_per_symbol[l] += std::polar(a, ph0 + dph * l);
+      // Two sincos per sub-path, then a rotation per symbol (the Doppler phase is linear in l).
+      cd g = std::polar(a, ph0);
+      const cd rot = std::polar(1.0, dph);
+      for (int l = 0; l < L; ++l, g *= rot) cp.gain_per_symbol[l] += g;
     }
     out.push_back(std::move(cp));
   }

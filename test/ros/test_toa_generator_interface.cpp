@@ -79,6 +79,16 @@ TEST(ToaGeneratorInterface, RangesMatchTheSignalLayer) {
       EXPECT_NEAR(t.ranges[i].true_range_m, e.true_range_m, 1e-6);
       EXPECT_NEAR(t.ranges[i].error_m, e.range_m - e.true_range_m, 1e-6);
       EXPECT_NEAR(t.ranges[i].bs_position.x, til::testing::paperPositions(5)[i].p_in_world.x(), 1e-12);
+      // Report fields: the paper scenario measures TOA in LOS with perfect clocks; the truth is only on /toa_truth.
+      EXPECT_EQ(a.ranges[i].type, 0u);
+      EXPECT_EQ(a.ranges[i].ref_bs_id, 0u);
+      if (a.ranges[i].detected) EXPECT_GT(a.ranges[i].snr_db, 0.0) << "10 dB per RE before the LOS share";
+      EXPECT_TRUE(std::isnan(a.ranges[i].rsrp_dbm)) << "no link budget in the paper scenario";
+      EXPECT_TRUE(std::isnan(a.ranges[i].first_path_excess_m));
+      EXPECT_TRUE(t.ranges[i].los);
+      EXPECT_NEAR(t.ranges[i].first_path_excess_m, 0.0, 1e-9) << "the LOS tap is the first path";
+      EXPECT_EQ(t.ranges[i].rx_clock_offset_ns, 0.0);
+      EXPECT_EQ(t.ranges[i].bs_clock_offset_ns, 0.0);
       sum_err += t.ranges[i].error_m * t.ranges[i].error_m;
       ++n;
     }

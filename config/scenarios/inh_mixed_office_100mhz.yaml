@@ -38,6 +38,7 @@ zeta_db: 6.0                 # per-cluster shadowing std [dB] [6.4]
 ds_decorrelation_m: 8      # decorrelation distance of DS [m] [10]
 kf_decorrelation_m: 4      # decorrelation distance of K [m] [5]
 max_excess_delay_ns: 500    # clusters beyond this excess delay are dropped [ns] [250]
+min_path_power_db: -40         # clusters below this power share are left out (LOS and NLOS channels) [dB] [-1000: all kept]
 
 
 # --- link budget (docs/radio.md "Link budget"; TR 38.901 Table 7.4.1-1) ---

@@ -34,6 +34,7 @@ std::vector<std::string> ChannelParams::validate() const {
   if (!(ds_decorrelation_m > 0.0)) p.push_back("ds_decorrelation_m must be > 0 m");
   if (!(kf_decorrelation_m > 0.0)) p.push_back("kf_decorrelation_m must be > 0 m");
   if (!(max_excess_delay_ns > 0.0)) p.push_back("max_excess_delay_ns must be > 0 ns");
+  if (!(min_path_power_db <= 0.0)) p.push_back("min_path_power_db = " + std::to_string(min_path_power_db) + ": must be <= 0 dB");
   if (nlos && !(std::isfinite(excess_delay_lg_mu) && excess_delay_lg_mu < -5.0))
     p.push_back("nlos_excess_delay_lg_mu = " + std::to_string(excess_delay_lg_mu) + ": must be finite and < -5 (log10 of seconds)");
   if (nlos && !(excess_delay_lg_sigma >= 0.0 && excess_delay_lg_sigma < 2.0))
@@ -127,8 +128,10 @@ std::vector<ChannelPath> MultipathChannel::paths(const Vec3& p, const Vec3& v) c
     psum += pw[i];
   }
   if (!(psum > 0.0)) return out;  // every NLOS cluster beyond the cap (or none): LOS only
+  const double min_share = std::pow(10.0, p_.min_path_power_db / 10.0);
   for (int i = first; i < n; ++i) {
     if (pw[i] <= 0.0) continue;
+    if (pw[i] / psum / (k_lin + 1.0) < min_share) continue;
     ChannelPath cp;
     cp.delay_s = los.delay_s + tau[i];
     const double a = std::sqrt(pw[i] / psum / (k_lin + 1.0) / m);
@@ -146,20 +149,30 @@ std::vector<ChannelPath> MultipathChannel::paths(const Vec3& p, const Vec3& v) c
 
 void MultipathChannel::frequencyResponse(const PrsGrid& grid, const std::vector<ChannelPath>& paths,
                                          std::vector<cd>& H) const {
+  // Symbol by symbol, subcarrier-major with the paths innermost: H[k] stays in registers. Every subcarrier is
+  // carried by one symbol of the comb cycle and the paths are summed in path order, so the result is the same,
+  // bit for bit, as accumulating one path at a time.
   const int num_sc = grid.num_subcarriers, K = prs_.comb_size;
   const double scs = prs_.scs_khz * 1e3;
+  const size_t P = paths.size();
   H.assign(num_sc, cd(0.0, 0.0));
-  for (const auto& path : paths) {
-    const double w = -2.0 * M_PI * path.delay_s * scs;  // phase per subcarrier step
-    const cd step = std::polar(1.0, w * K);
-    for (int l = 0; l < static_cast<int>(grid.subcarriers_of_symbol.size()); ++l) {
-      const auto& ks = grid.subcarriers_of_symbol[l];
-      if (ks.empty()) continue;
-      cd ph = std::polar(1.0, w * (ks.front() - num_sc / 2)) * path.gain_per_symbol[l];
-      for (int k : ks) {  // ks is the arithmetic progression k0, k0 + K, ...
-        H[k] += ph;
-        ph *= step;
+  std::vector<double> w(P);
+  std::vector<cd> step(P), ph(P);
+  for (size_t q = 0; q < P; ++q) {
+    w[q] = -2.0 * M_PI * paths[q].delay_s * scs;  // phase per subcarrier step
+    step[q] = std::polar(1.0, w[q] * K);
+  }
+  for (int l = 0; l < static_cast<int>(grid.subcarriers_of_symbol.size()); ++l) {
+    const auto& ks = grid.subcarriers_of_symbol[l];
+    if (ks.empty()) continue;
+    for (size_t q = 0; q < P; ++q) ph[q] = std::polar(1.0, w[q] * (ks.front() - num_sc / 2)) * paths[q].gain_per_symbol[l];
+    for (int k : ks) {  // ks is the arithmetic progression k0, k0 + K, ...
+      cd acc = H[k];
+      for (size_t q = 0; q < P; ++q) {
+        acc += ph[q];
+        ph[q] *= step[q];
       }
+      H[k] = acc;
     }
   }
 }
@@ -196,8 +209,10 @@ std::vector<ChannelPath> MultipathChannel::nlosPaths(const Vec3& p, const Vec3& 
     pw[i] = (dtau + tau[i] <= cap) ? std::exp(-tau[i] * (p_.r_tau - 1.0) / (p_.r_tau * ds)) * shadow_[i] : 0.0;
     psum += pw[i];
   }
+  const double min_share = std::pow(10.0, p_.min_path_power_db / 10.0);
   for (int i = 0; i < n; ++i) {
     if (pw[i] <= 0.0) continue;
+    if (pw[i] / psum / (1.0 + a_direct) < min_share) continue;
     ChannelPath cp;
     cp.delay_s = d / til::kSpeedOfLight + dtau + tau[i];
     const double a = std::sqrt(pw[i] / psum / (1.0 + a_direct) / m);

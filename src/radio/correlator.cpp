@@ -131,6 +131,7 @@ Detection Correlator::detect(DetectionMode mode) {
   d.delay_samples = mode == DetectionMode::kRefined ? refine(d.peak_index) : d.peak_index;
   d.range_m = d.delay_samples * dx;
   const double a = mode == DetectionMode::kRefined ? magnitudeAt(d.delay_samples) : d.peak_magnitude;
+  d.path_magnitude = a;
   // Total SNR of the untapered correlation: noise power of the tapered profile divided by the taper's gain.
   const double crlb = crlbRangeStdFromTotalSnr(prs_, a * a * mean_w2_ / std::max(d.noise_power, 1e-300));
   double var = crlb * crlb + det_.multipath_sigma_m * det_.multipath_sigma_m;

@@ -172,6 +172,7 @@ ScenarioConfig loadScenarioFile(const std::string& path) {
   y.get("ds_decorrelation_m", c.ds_decorrelation_m);
   y.get("kf_decorrelation_m", c.kf_decorrelation_m);
   y.get("max_excess_delay_ns", c.max_excess_delay_ns);
+  y.get("min_path_power_db", c.min_path_power_db);
   DetectorConfig& d = s.detector;
   y.get("threshold_rel_peak_db", d.threshold_rel_peak_db);
   y.get("threshold_above_noise_db", d.threshold_above_noise_db);

@@ -237,8 +237,7 @@ ToaDiagnostics ToaGenerator::detectLink(size_t bs_index, double t_s, const Vec3&
   m.quality = out.detection.detected ? out.detection.peak_magnitude / out.detection.threshold : 0.0;
   if (out.detection.detected) {
     // The path's correlation magnitude at the estimated delay (refined) or at the integer peak (paper).
-    const double a = cfg_.mode == DetectionMode::kRefined ? corr_->magnitudeAt(out.detection.delay_samples)
-                                                          : out.detection.peak_magnitude;
+    const double a = out.detection.path_magnitude;
     out.path_snr_db = 10.0 * std::log10(a * a / std::max(out.detection.noise_power, 1e-300) / sc.prs.numSubcarriers());
   } else {
     out.path_snr_db = std::numeric_limits<double>::quiet_NaN();

@@ -56,6 +56,9 @@ struct ChannelParams {
   double ds_decorrelation_m = 10.0;  ///< decorrelation distance of DS [m]
   double kf_decorrelation_m = 5.0;   ///< decorrelation distance of K [m]
   double max_excess_delay_ns = 250.0;  ///< cap on cluster excess delays [ns]
+  /// Clusters whose power share is below this [dB re the total] are left out (they stay far below the detection
+  /// threshold; saves their frequency response). Default -1000: every cluster is kept.
+  double min_path_power_db = -1000.0;
   // --- NLOS parameter set (a blocked link; TR 38.901 Table 7.5-6 NLOS columns) ---
   /// true: no K-factor; num_clusters NLOS clusters, the first at zero excess delay after an extra delay
   /// Delta tau (§7.6.9: log10(Delta tau / s) ~ N(excess_delay_lg_mu, excess_delay_lg_sigma)), plus an optional

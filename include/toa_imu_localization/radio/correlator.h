@@ -20,6 +20,7 @@ struct Detection {
   double sigma_m = 0;         ///< per-measurement 1-sigma [m]
   double threshold = 0;       ///< detection threshold on |R|
   double peak_magnitude = 0;  ///< |R| at the detected peak
+  double path_magnitude = 0;  ///< |R| at the estimated delay (refined: at the sub-sample delay; paper: the peak)
   double max_magnitude = 0;   ///< strongest |R| in the search window
   double noise_power = 0;     ///< estimated noise power per profile sample (E|R_noise|^2)
   bool first_is_strongest = false;  ///< the detected peak is the strongest one in the window

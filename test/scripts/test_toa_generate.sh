@@ -24,4 +24,23 @@ grep -q '"per_bs"' "$tmp/r1.stats.json" || fail "stats.json"
 grep -q "TOA#3" "$tmp/out1" || fail "table not printed"
 "$bin" --data "$tmp/d" --scenario mmmagic_indoor_los --mode refined --no-multipath --out "$tmp/l.csv" >/dev/null
 grep -q crlb_std_m "$tmp/l.stats.json" || fail "CRLB missing with --no-multipath"
+# Realistic scenario: old CSV columns first, report columns after; TDOA gives one row per BS but the reference;
+# --figures writes the three PNGs; a bad --los-mode is named.
+old_cols="seed,t_s,bs_id,range_m,true_range_m,error_m,sigma_m,detected,first_is_strongest,peak_index,quality"
+"$bin" --data "$tmp/d" --scenario inh_mixed_office_400mhz --mode refined --out "$tmp/g.csv" >"$tmp/gout"
+head -1 "$tmp/g.csv" | grep -q "^$old_cols,type,ref_bs_id,los," || fail "CSV header: $(head -1 "$tmp/g.csv")"
+grep -q '"nlos"' "$tmp/g.stats.json" || fail "stats.json has no LOS/NLOS records"
+grep -q "^all " "$tmp/gout" || fail "pooled LOS/NLOS row not printed"
+"$bin" --data "$tmp/d" --scenario inh_mixed_office_400mhz --measurement-type tdoa --out "$tmp/t.csv" >/dev/null
+trows=$(( $(wc -l < "$tmp/t.csv") - 1 ))
+{ [ $((trows % 4)) -eq 0 ] && [ "$trows" -ge 200 ] && [ "$trows" -le 204 ]; } || fail "tdoa: expected 4 x 50-51 rows, got $trows"
+awk -F, 'NR > 1 && ($12 != "tdoa" || $13 != 1) { bad = 1 } END { exit bad }' "$tmp/t.csv" || fail "tdoa rows not typed / referenced to BS1"
+if "$bin" --data "$tmp/d" --scenario inh_mixed_office_400mhz --los-mode sometimes 2>"$tmp/err"; then fail "bad --los-mode accepted"; fi
+grep -q "sometimes" "$tmp/err" || fail "bad --los-mode not named"
+if /usr/bin/python3 -c "import matplotlib, yaml" 2>/dev/null || [ -n "${TIL_PYTHON:-}" ]; then
+  "$bin" --data "$tmp/d" --scenario inh_mixed_office_400mhz --figures "$tmp/fig" >/dev/null
+  for f in room_los range_error_hist snr_time; do [ -s "$tmp/fig/$f.png" ] || fail "--figures: no $f.png"; done
+else
+  echo "SKIP: --figures (no python3 with matplotlib and yaml)"
+fi
 echo "PASS"

@@ -10,6 +10,8 @@
 #include <numeric>
 #include <sstream>
 
+#include <yaml-cpp/yaml.h>
+
 #include "toa_imu_localization/common/dataset_io.h"
 #include "toa_imu_localization/common/json_io.h"
 #include "toa_imu_localization/common/synthetic.h"
@@ -41,11 +43,16 @@ estimator plus "estimator", "evaluation" (ATE, E_x/E_y/E_z, rotation RMSE, RPE c
 entries null without an attitude), "has_orientation", "diagnostics", "cpu_s" and "max_rss_kb" (this process).
 
 Options:
-  --data DIR          EuRoC ASL folder (mav0/ layout, or the flat imu0.csv + groundtruth files); default: the
-                      embedded synthetic flight (generated with --seed into DIR/data)
-  --bs-file FILE      deployment file: the base stations (default: config/base_stations.yaml, the paper's five)
+  --data DIR          EuRoC ASL folder (mav0/ layout, or the flat imu0.csv + groundtruth files), or a UTIL UWB
+                      folder (imu.csv, gt_pose.csv, anchors.csv, twr.csv / tdoa.csv; docs/util_uwb.md: its
+                      recorded ranges are used, the run starts at the airborne part and is evaluated on it);
+                      default: the embedded synthetic flight (generated with --seed into DIR/data)
+  --bs-file FILE      deployment file: the base stations (default: config/base_stations.yaml, the paper's five;
+                      with a UTIL folder: its anchors.csv, anchor a as station a + 1)
+  --config FILE       settings file (e.g. config/util_uwb.yaml): "key: value" lines with the keys of --set, and
+                      range_sigma_m, groundtruth_latency_s, airborne_height_m; --set and the flags win over it
   --num-bs K          use the first K base stations of --bs-file (default: all of them)
-  --range-sigma S     Gaussian range noise [m] (default 0.18)
+  --range-sigma S     Gaussian range noise [m] (default 0.18); with recorded ranges (UTIL) their assumed sigma
   --seed N            seed of the range noise (and of the synthetic flight) (default 1)
   --scenario NAME     5G NR TOA ranges from the signal layer instead of Gaussian noise: quadriga_industrial_los,
                       3gpp_38901_indoor_los or mmmagic_indoor_los (config/scenarios/NAME.yaml)
@@ -74,6 +81,10 @@ Options:
 struct Args {
   std::string data, out, scenario, mode = "paper";
   std::string bs_file = TIL_DEFAULT_BS_FILE;
+  bool bs_file_given = false, sigma_given = false;
+  std::string config;
+  double gt_latency_s = 0.004;  // UTIL: the ground truth's lag behind the IMU (UtilUwbOptions)
+  double airborne_height_m = 0.1;  // UTIL: airborne above floor + this (eval::airborneSpan)
   int num_bs = 0;  // 0: all stations of bs_file
   double sigma = 0.18;
   unsigned long long seed = 1;
@@ -84,6 +95,7 @@ struct Args {
   bool batch_check = false, quiet = false;
   std::string estimator = "graph";
   std::map<std::string, std::string> settings;
+  std::map<std::string, std::string> config_settings;  // from --config (graph / sequencer keys only)
   pipeline::FaultSpec faults;
 };
 
@@ -116,9 +128,11 @@ Args parse(int argc, char** argv) {
       const double k = toDouble(f, val());
       if (k != std::floor(k) || k < 1 || k > 1000) usageError("--num-bs must be a positive integer");
       a.num_bs = int(k);
-    } else if (f == "--bs-file") a.bs_file = val();
+    } else if (f == "--bs-file") a.bs_file = val(), a.bs_file_given = true;
+    else if (f == "--config") a.config = val();
     else if (f == "--range-sigma") {
       a.sigma = toDouble(f, val());
+      a.sigma_given = true;
       if (!(a.sigma > 0)) usageError("--range-sigma must be positive");
     } else if (f == "--seed") {
       const double s = toDouble(f, val());
@@ -154,6 +168,38 @@ Args parse(int argc, char** argv) {
     else usageError("unknown option '" + f + "'");
   }
   if (a.out.empty()) usageError("--out DIR is required");
+  if (!a.config.empty()) {
+    // Settings file: the --set keys and a few of this tool's; what the command line gives wins.
+    YAML::Node root;
+    try {
+      root = YAML::LoadFile(a.config);
+    } catch (const std::exception& e) {
+      usageError("--config " + a.config + ": " + e.what());
+    }
+    if (!root.IsMap()) usageError("--config " + a.config + ": expected a map of key: value");
+    for (const auto& kv : root) {
+      const std::string k = kv.first.as<std::string>();
+      std::string v;
+      if (kv.second.IsSequence()) {
+        for (size_t i = 0; i < kv.second.size(); ++i) v += (i ? "," : "") + kv.second[i].as<std::string>();
+      } else if (kv.second.IsScalar()) {
+        v = kv.second.as<std::string>();
+      } else {
+        usageError("--config " + a.config + ": key '" + k + "' needs a scalar or a list");
+      }
+      const std::string where = "--config " + a.config + ": " + k;
+      if (k == "range_sigma_m") {
+        if (!a.sigma_given) a.sigma = toDouble(where, v.c_str());
+      } else if (k == "groundtruth_latency_s") {
+        a.gt_latency_s = toDouble(where, v.c_str());
+      } else if (k == "airborne_height_m") {
+        a.airborne_height_m = toDouble(where, v.c_str());
+      } else if (!a.settings.count(k)) {
+        a.config_settings[k] = v;
+      }
+    }
+    if (!(a.sigma > 0)) usageError("--config: range_sigma_m must be positive");
+  }
   if (!a.settings.empty() && a.estimator == "gtsam")
     usageError("--set does not apply to --estimator gtsam (it solves the dumped problem of the default graph)");
   if (a.batch_check && a.estimator != "graph") usageError("--batch-check applies to --estimator graph only");
@@ -181,10 +227,21 @@ Json v3(const Vec3& v) { return Json::array({jsonNumber(v.x()), jsonNumber(v.y()
 
 // The evaluation record of one trajectory (eval::evaluationRecord, docs/evaluation.md): unaligned, nearest ground
 // truth in 20 ms; null without an estimate.
-Json evaluation(const Trajectory& est, const Trajectory& gt, bool has_orientation) {
+Json evaluation(const Trajectory& est, const Trajectory& gt, bool has_orientation, const eval::AssociationOptions& ao) {
   if (est.empty()) return nullptr;
-  return eval::evaluationRecord(eval::evaluateTrajectory(est, gt, eval::EvaluationOptions{}), has_orientation);
+  eval::EvaluationOptions eo;
+  eo.association = ao;
+  return eval::evaluationRecord(eval::evaluateTrajectory(est, gt, eo), has_orientation);
 }
+
+// What the trajectories are evaluated against: the whole ground truth with nearest-pose association (EuRoC and
+// synthetic flights, as the paper), or a UTIL flight's airborne part with interpolated ground truth.
+struct EvalSetup {
+  Trajectory gt;
+  eval::AssociationOptions ao;  // nearest ground-truth pose within 20 ms by default
+  double faults_t0_s = 0.0;     // the fault windows' origin: the first ground-truth pose of the run's data
+  Json extra = Json::object();  // more metrics.json keys (UTIL: airborne_s, uwb)
+};
 
 Json statsJson(const Stats& s, bool with_median = true) {
   Json j{{"mean", jsonNumber(s.mean)}};
@@ -242,10 +299,11 @@ Json faultsJson(const pipeline::FaultSpec& spec, const pipeline::FaultCounts& c)
 }
 
 // Writes smoothed_tum.txt, online_tum.txt, metrics.json and timing.json of a run into a.out.
-void writeReport(const Args& a, const std::string& data_desc, const Trajectory& gt, const RunReport& r) {
+void writeReport(const Args& a, const std::string& data_desc, const EvalSetup& ev, const RunReport& r) {
   writeTum(a.out + "/smoothed_tum.txt", r.trajectory);
   writeTum(a.out + "/online_tum.txt", r.online);
-  eval::AssociationOptions ao;
+  const Trajectory& gt = ev.gt;
+  const eval::AssociationOptions& ao = ev.ao;
   eval::PositionErrors es, eo;
   if (!r.trajectory.empty()) es = eval::positionErrors(eval::associate(r.trajectory, gt, ao));
   if (!r.online.empty()) eo = eval::positionErrors(eval::associate(r.online, gt, ao));
@@ -282,15 +340,16 @@ void writeReport(const Args& a, const std::string& data_desc, const Trajectory& 
   for (const auto& kv : r.rejected) js["rejected_inputs"][kv.first] = kv.second;
   js["ranges_skipped_gt_gap"] = r.epochs_skipped_gt_gap;  // TOA epochs without ranges (ground-truth gap)
   js["faults"] = faultsJson(a.faults, r.faults);
-  js["faults"]["t0_s"] = jsonNumber(gt.front().t_s);  // the fault windows' origin: the first ground-truth pose
+  js["faults"]["t0_s"] = jsonNumber(ev.faults_t0_s);  // the fault windows' origin: the first ground-truth pose
   if (!r.batch_check.is_null()) js["batch_check"] = r.batch_check;
   js["has_orientation"] = r.has_orientation;
-  js["evaluation"] = evaluation(no_estimate ? Trajectory{} : r.trajectory, gt, r.has_orientation);
-  js["evaluation_online"] = evaluation(r.online, gt, r.has_orientation);
+  js["evaluation"] = evaluation(no_estimate ? Trajectory{} : r.trajectory, gt, r.has_orientation, ao);
+  js["evaluation_online"] = evaluation(r.online, gt, r.has_orientation, ao);
   js["diagnostics"] = Json::object();
   for (const auto& kv : r.diagnostics) js["diagnostics"][kv.first] = jsonNumber(kv.second);
   js["cpu_s"] = jsonNumber(r.use.cpu_s);
   js["max_rss_kb"] = r.use.max_rss_kb;
+  js.update(ev.extra);
   js.update(r.extra);
   writeJsonFile(a.out + "/metrics.json", js);
   writeJsonFile(a.out + "/timing.json", Json{{"per_update_ms", r.update_ms},
@@ -302,9 +361,10 @@ void writeReport(const Args& a, const std::string& data_desc, const Trajectory& 
 }
 
 // The console summary of a baseline's (or GTSAM's) run.
-void printBaselineSummary(const Args& a, const Trajectory& gt, const RunReport& r) {
+void printBaselineSummary(const Args& a, const EvalSetup& ev, const RunReport& r) {
   if (a.quiet) return;
-  eval::AssociationOptions ao;
+  const Trajectory& gt = ev.gt;
+  const eval::AssociationOptions& ao = ev.ao;
   eval::PositionErrors es, eo;
   if (!r.trajectory.empty()) es = eval::positionErrors(eval::associate(r.trajectory, gt, ao));
   if (!r.online.empty()) eo = eval::positionErrors(eval::associate(r.online, gt, ao));
@@ -375,6 +435,7 @@ int main(int argc, char** argv) {
     fs::remove(a.out + "/.write_test");
     Dataset data;
     std::string data_desc;
+    bool util = false;
     if (a.data.empty()) {
       synthetic::FlightOptions fo;
       fo.seed = a.seed;
@@ -390,11 +451,47 @@ int main(int argc, char** argv) {
       data_desc = "synthetic flight (seed " + std::to_string(a.seed) + ", " + a.out + "/data)";
     } else {
       if (a.imu_noise_scale != 1.0) throw std::invalid_argument("--imu-noise-scale applies to the synthetic flight only");
-      data = loadDataset(a.data);
+      util = findDataset(a.data).layout == DatasetLayout::kUtilUwb;
+      if (!util) data = loadDataset(a.data);
       data_desc = a.data;
     }
     pipeline::OfflineOptions opt;
-    opt.stations = loadStations(a.bs_file, a.num_bs);
+    EvalSetup ev;
+    if (util) {
+      // A UTIL UWB flight: its IMU, ground truth (stamps minus the latency), anchors and recorded ranges. The run
+      // starts at the airborne part's first pose (initialised from the ground truth there) and is evaluated on the
+      // airborne part, against ground truth interpolated at the estimate's stamps.
+      UtilUwbOptions uo;
+      uo.range_sigma_m = a.sigma;
+      uo.groundtruth_latency_s = a.gt_latency_s;
+      const UtilUwbDataset u = loadUtilUwb(a.data, uo);
+      for (const auto& w : u.warnings) std::cerr << "offline_run: warning: " << w << "\n";
+      const auto span = eval::airborneSpan(u.data.groundtruth, a.airborne_height_m);
+      if (!span)
+        throw std::invalid_argument(a.data + ": the ground truth never rises " + std::to_string(a.airborne_height_m) +
+                                    " m above its floor level: no airborne part to run on");
+      data = pipeline::startAt(u.data, span->first);
+      opt.stations = a.bs_file_given ? loadStations(a.bs_file, a.num_bs) : firstStations(u.anchors, a.num_bs, u.anchors_path);
+      if (!a.bs_file_given) a.bs_file = u.anchors_path;
+      opt.recorded_ranges = u.twr.empty() ? u.tdoa : u.twr;
+      opt.euroc_marker_roundtrip = false;
+      ev.gt = eval::within(u.data.groundtruth, span->first, span->second);
+      ev.ao.method = eval::Association::kInterpolate;
+      ev.ao.max_dt_s = pipeline::kMaxGtGapS;  // in-flight ground-truth gaps reach 43 ms
+      Json skipped = Json::object();
+      for (const auto& kv : u.skipped) skipped[kv.first] = kv.second;
+      ev.extra["range_source"] = std::string("util_uwb/") + (u.twr.empty() ? "tdoa" : "twr");
+      ev.extra["airborne_s"] = Json::array({jsonNumber(span->first), jsonNumber(span->second)});
+      ev.extra["uwb"] = {{"measurements", u.twr.empty() ? "tdoa" : "twr"},
+                         {"ranges", opt.recorded_ranges->size()},
+                         {"range_bias_applied", !rangeBiasesOf(opt.stations).empty()},
+                         {"groundtruth_latency_s", jsonNumber(a.gt_latency_s)},
+                         {"rows_skipped", skipped}};
+    } else {
+      opt.stations = loadStations(a.bs_file, a.num_bs);
+      ev.gt = data.groundtruth;
+    }
+    ev.faults_t0_s = data.groundtruth.front().t_s;
     a.num_bs = int(opt.stations.size());
     opt.duration_s = a.duration;
     opt.batch_check = a.batch_check;
@@ -409,6 +506,17 @@ int main(int argc, char** argv) {
           t.set(kv.first, kv.second);
         } catch (const std::invalid_argument& e) {
           usageError(std::string("--set: ") + e.what());
+        }
+      }
+      // --config: the graph's keys (which also give every baseline its node grid, input checks and IMU noise) and
+      // the input sequencer's.
+      ParamTable both = opt.estimator.table();
+      both.add(opt.sequencer.table());
+      for (const auto& kv : a.config_settings) {
+        try {
+          both.set(kv.first, kv.second);
+        } catch (const std::invalid_argument& e) {
+          usageError("--config " + a.config + ": " + e.what());
         }
       }
     }
@@ -442,8 +550,8 @@ int main(int argc, char** argv) {
       r.num_nodes = sr.online.size();
       for (const auto& rm : sr.ranges) r.num_range_factors += rm.detected && std::isfinite(rm.range_m);
       r.use = usage(RUSAGE_SELF);
-      writeReport(a, data_desc, data.groundtruth, r);
-      printBaselineSummary(a, data.groundtruth, r);
+      writeReport(a, data_desc, ev, r);
+      printBaselineSummary(a, ev, r);
       return 0;
     }
     const auto res = pipeline::runOffline(data, opt, source, warn,
@@ -467,25 +575,25 @@ int main(int argc, char** argv) {
     r.refine_ms = res.refine_ms;
     r.updates_damped = res.damped_updates;
     r.updates_failed = res.failed_updates;
-    eval::AssociationOptions ao;  // nearest ground-truth pose within 20 ms, as the paper
+    const eval::AssociationOptions& ao = ev.ao;
     if (res.batch_ran) {
-      const auto eb = eval::positionErrors(eval::associate(res.batch, data.groundtruth, ao));
+      const auto eb = eval::positionErrors(eval::associate(res.batch, ev.gt, ao));
       r.batch_check = {{"status", res.batch_status},
                        {"pos_rms_diff_m", jsonNumber(res.batch_pos_rms_diff_m)},
                        {"rot_rms_diff_deg", jsonNumber(res.batch_rot_rms_diff_deg)},
                        {"ate_batch_m", jsonNumber(eb.ate_rmse_m)}};
     }
     r.use = usage(RUSAGE_SELF);
-    writeReport(a, data_desc, data.groundtruth, r);
+    writeReport(a, data_desc, ev, r);
     if (a.estimator == "gtsam") {
       const RunReport g = runGtsam(a, res.rejected, res.faults, res.epochs_skipped_gt_gap);
-      writeReport(a, data_desc, data.groundtruth, g);
-      printBaselineSummary(a, data.groundtruth, g);
+      writeReport(a, data_desc, ev, g);
+      printBaselineSummary(a, ev, g);
       return 0;
     }
     if (!a.quiet) {
-      const auto es = eval::positionErrors(eval::associate(res.smoothed, data.groundtruth, ao));
-      const auto eo = eval::positionErrors(eval::associate(res.online, data.groundtruth, ao));
+      const auto es = eval::positionErrors(eval::associate(res.smoothed, ev.gt, ao));
+      const auto eo = eval::positionErrors(eval::associate(res.online, ev.gt, ao));
       const Stats st = stats(res.update_ms);
       std::printf("nodes %zu, range factors %zu\n", res.num_nodes, res.num_range_factors);
       std::printf("ATE smoothed %.4f m  (E_x %.4f  E_y %.4f  E_z %.4f)\n", es.ate_rmse_m, es.rmse_xyz_m.x(),

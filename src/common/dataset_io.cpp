@@ -4,12 +4,14 @@
 /// the conversion rounds once.
 #include "toa_imu_localization/common/dataset_io.h"
 
+#include <algorithm>
 #include <array>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 
 namespace til {
@@ -155,6 +157,65 @@ void checkStamps(const std::string& path, const std::vector<int64_t>& stamps_ns,
 void writeGroundTruth(const std::string& path, const Trajectory& traj, const std::vector<int64_t>& stamps_ns,
                       const std::vector<Vec3>& v_world, const std::vector<ImuBiasSample>& biases);
 
+
+// ------------------------------------------------------------------------------------------------ UTIL UWB
+
+/// Throws unless t is after (strictly: IMU, ground truth) or not before (ranges) the previous stamp of the file.
+void requireOrder(double t, double* prev, bool strict, const std::string& path, size_t line) {
+  if (strict ? !(t > *prev) : t < *prev)
+    throw DatasetError(where(path, line) + "stamp " + fmtExact(t) + " s is " + (strict ? "not after" : "before") +
+                       " the previous one (" + fmtExact(*prev) + " s): the file is not sorted by time");
+  *prev = t;
+}
+
+void requireFile(const fs::path& p) {
+  if (!fs::is_regular_file(p)) throw DatasetError(p.string() + ": missing (a UTIL UWB folder needs this file)");
+}
+
+int parseAnchorId(std::string_view f, const std::string& path, size_t line) {
+  int v = 0;
+  const auto r = std::from_chars(f.data(), f.data() + f.size(), v);
+  if (f.empty() || r.ec != std::errc() || r.ptr != f.data() + f.size() || v < 0)
+    throw DatasetError(where(path, line) + "anchor id '" + std::string(f) + "' is not a non-negative integer");
+  return v;
+}
+
+std::vector<ImuSample> readUtilImuCsv(const std::string& path) {
+  std::vector<ImuSample> out;
+  double prev = -INFINITY;
+  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    requireFields(f, 7, 7, path, line);
+    ImuSample s;
+    s.t_s = parseDouble(f[0], path, line, "timestamp");
+    requireOrder(s.t_s, &prev, true, path, line);
+    for (int i = 0; i < 3; ++i) s.acc_mps2[i] = parseDouble(f[1 + i], path, line, "accel value");
+    for (int i = 0; i < 3; ++i) s.gyro_radps[i] = parseDouble(f[4 + i], path, line, "gyro value");
+    out.push_back(s);
+  });
+  if (out.empty()) throw DatasetError(path + ": no IMU samples");
+  return out;
+}
+
+Trajectory readUtilGroundTruthCsv(const std::string& path, double latency_s) {
+  if (!std::isfinite(latency_s)) throw DatasetError(path + ": ground-truth latency is not finite");
+  Trajectory out;
+  double prev = -INFINITY;
+  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    requireFields(f, 8, 8, path, line);
+    StampedPose p;
+    p.t_s = parseDouble(f[0], path, line, "timestamp");
+    requireOrder(p.t_s, &prev, true, path, line);
+    p.t_s -= latency_s;
+    for (int i = 0; i < 3; ++i) p.p_body_in_world[i] = parseDouble(f[1 + i], path, line, "position");
+    double q[4];  // x y z w
+    for (int i = 0; i < 4; ++i) q[i] = parseDouble(f[4 + i], path, line, "quaternion");
+    p.q_world_body = makeUnitQuat(q[3], q[0], q[1], q[2], path, line);
+    out.push_back(p);
+  });
+  if (out.empty()) throw DatasetError(path + ": no ground-truth poses");
+  return out;
+}
+
 }  // namespace
 
 double nsToSeconds(int64_t ns) {
@@ -247,6 +308,12 @@ DatasetPaths findDataset(const std::string& dir) {
   if (!fs::is_directory(dir)) throw DatasetError(dir + ": not a directory");
   const fs::path d(dir);
   DatasetPaths p;
+  if (isUtilUwbFolder(dir)) {
+    p.imu_path = (d / "imu.csv").string();
+    p.groundtruth_path = (d / "gt_pose.csv").string();
+    p.layout = DatasetLayout::kUtilUwb;
+    return p;
+  }
   for (const fs::path& mav0 : {d / "mav0", d}) {
     const fs::path imu = mav0 / "imu0" / "data.csv";
     const fs::path gt = mav0 / "state_groundtruth_estimate0" / "data.csv";
@@ -272,7 +339,8 @@ DatasetPaths findDataset(const std::string& dir) {
   }
   throw DatasetError(dir +
                      ": no dataset found (expected mav0/imu0/data.csv + mav0/state_groundtruth_estimate0/data.csv, "
-                     "or imu0.csv + groundtruth_ns.csv / groundtruth.csv)");
+                     "or imu0.csv + groundtruth_ns.csv / groundtruth.csv, or the UTIL UWB imu.csv + gt_pose.csv + "
+                     "anchors.csv)");
 }
 
 Trajectory loadGroundTruth(const std::string& dir_or_file, std::string* used_path) {
@@ -281,6 +349,10 @@ Trajectory loadGroundTruth(const std::string& dir_or_file, std::string* used_pat
     // The same places loadDataset looks, without requiring an IMU file beside the ground truth.
     const fs::path d(dir_or_file);
     path.clear();
+    if (isUtilUwbFolder(dir_or_file)) {
+      if (used_path) *used_path = (d / "gt_pose.csv").string();
+      return readUtilGroundTruthCsv((d / "gt_pose.csv").string(), UtilUwbOptions{}.groundtruth_latency_s);
+    }
     for (const fs::path& c : {d / "mav0/state_groundtruth_estimate0/data.csv", d / "state_groundtruth_estimate0/data.csv",
                               d / "groundtruth_ns.csv", d / "groundtruth.csv"})
       if (fs::is_regular_file(c)) {
@@ -298,6 +370,11 @@ Dataset loadDataset(const std::string& dir) {
   Dataset ds;
   ds.imu_path = p.imu_path;
   ds.groundtruth_path = p.groundtruth_path;
+  if (p.layout == DatasetLayout::kUtilUwb) {
+    ds.imu = readUtilImuCsv(p.imu_path);
+    ds.groundtruth = readUtilGroundTruthCsv(p.groundtruth_path, UtilUwbOptions{}.groundtruth_latency_s);
+    return ds;
+  }
   ds.imu = readEurocImuCsv(p.imu_path, &ds.imu_stamps_ns);
   if (p.groundtruth_format == TrajectoryFormat::kEurocAsl) {
     ds.groundtruth = readEurocGroundTruthCsv(p.groundtruth_path, &ds.groundtruth_stamps_ns);
@@ -429,6 +506,105 @@ void writeEurocFolder(const std::string& dir, const Dataset& ds) {
   writeEurocGroundTruthCsv((mav0 / "state_groundtruth_estimate0" / "data.csv").string(), ds.groundtruth,
                            usable(ds.groundtruth_stamps_ns, ds.groundtruth) ? ds.groundtruth_stamps_ns
                                                                             : std::vector<int64_t>{});
+}
+
+}  // namespace til
+
+namespace til {
+
+bool isUtilUwbFolder(const std::string& dir) {
+  const fs::path d(dir);
+  return fs::is_directory(d) && fs::is_regular_file(d / "imu.csv") && fs::is_regular_file(d / "gt_pose.csv") &&
+         fs::is_regular_file(d / "anchors.csv");
+}
+
+std::vector<StationConfig> readUtilAnchorsCsv(const std::string& path) {
+  std::vector<StationConfig> out;
+  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    requireFields(f, 4, 8, path, line);  // the orientation columns are optional (not needed for ranging)
+    StationConfig s;
+    const int a = parseAnchorId(f[0], path, line);
+    s.bs.id = utilStationId(a);
+    for (const auto& o : out)
+      if (o.bs.id == s.bs.id) throw DatasetError(where(path, line) + "anchor " + std::to_string(a) + " listed twice");
+    for (int i = 0; i < 3; ++i) s.bs.p_in_world[i] = parseDouble(f[1 + i], path, line, "anchor position");
+    for (size_t i = 4; i < f.size(); ++i) parseDouble(f[i], path, line, "anchor orientation");
+    s.prs_id = s.bs.id;  // unused by UWB; distinct, so that the deployment checks hold
+    s.comb_offset = 0;
+    out.push_back(s);
+  });
+  if (out.empty()) throw DatasetError(path + ": no anchors");
+  std::sort(out.begin(), out.end(), [](const StationConfig& a, const StationConfig& b) { return a.bs.id < b.bs.id; });
+  const auto problems = stationProblems(out, kMaxPrsCombSize, [&](size_t i) {
+    return path + ": anchor " + std::to_string(utilAnchorId(out[i].bs.id)) + ": ";
+  });
+  if (!problems.empty()) throw DatasetError(problems.front());
+  return out;
+}
+
+UtilUwbDataset loadUtilUwb(const std::string& dir, const UtilUwbOptions& opt) {
+  if (!fs::is_directory(dir)) throw DatasetError(dir + ": not a directory");
+  if (!(opt.range_sigma_m > 0.0) || !std::isfinite(opt.range_sigma_m))
+    throw DatasetError(dir + ": range sigma must be positive and finite");
+  const fs::path d(dir);
+  for (const char* f : {"imu.csv", "gt_pose.csv", "anchors.csv"}) requireFile(d / f);
+  const bool have_twr = fs::is_regular_file(d / "twr.csv"), have_tdoa = fs::is_regular_file(d / "tdoa.csv");
+  if (!have_twr && !have_tdoa) throw DatasetError((d / "twr.csv").string() + ": missing, and so is tdoa.csv (a UTIL UWB "
+                                                  "folder needs one of them)");
+  UtilUwbDataset u;
+  u.data.imu_path = (d / "imu.csv").string();
+  u.data.groundtruth_path = (d / "gt_pose.csv").string();
+  u.anchors_path = (d / "anchors.csv").string();
+  u.data.imu = readUtilImuCsv(u.data.imu_path);
+  u.data.groundtruth = readUtilGroundTruthCsv(u.data.groundtruth_path, opt.groundtruth_latency_s);
+  u.anchors = readUtilAnchorsCsv(u.anchors_path);
+  std::set<int> known;
+  for (const auto& a : u.anchors) known.insert(a.bs.id);
+  auto skip = [&](const std::string& reason, const std::string& path, size_t line, int anchor) {
+    if (++u.skipped[reason] <= 5)
+      u.warnings.push_back(where(path, line) + "anchor " + std::to_string(anchor) + " is not in " + u.anchors_path +
+                           ": row dropped (" + reason + ")");
+  };
+  if (have_twr) {
+    u.twr_path = (d / "twr.csv").string();
+    double prev = -INFINITY;
+    forEachDataLine(u.twr_path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+      requireFields(f, 3, 3, u.twr_path, line);
+      RangeMeasurement r;
+      r.t_s = parseDouble(f[0], u.twr_path, line, "timestamp");
+      requireOrder(r.t_s, &prev, false, u.twr_path, line);
+      const int a = parseAnchorId(f[1], u.twr_path, line);
+      r.range_m = parseDouble(f[2], u.twr_path, line, "range");
+      if (!known.count(utilStationId(a))) return skip("twr_unknown_anchor", u.twr_path, line, a);
+      r.type = MeasurementType::kToa;
+      r.bs_id = utilStationId(a);
+      r.sigma_m = opt.range_sigma_m;
+      r.true_range_m = NAN;
+      u.twr.push_back(r);
+    });
+  }
+  if (have_tdoa) {
+    u.tdoa_path = (d / "tdoa.csv").string();
+    double prev = -INFINITY;
+    forEachDataLine(u.tdoa_path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+      requireFields(f, 4, 4, u.tdoa_path, line);
+      RangeMeasurement r;
+      r.t_s = parseDouble(f[0], u.tdoa_path, line, "timestamp");
+      requireOrder(r.t_s, &prev, false, u.tdoa_path, line);
+      const int a = parseAnchorId(f[1], u.tdoa_path, line), b = parseAnchorId(f[2], u.tdoa_path, line);
+      if (a == b) throw DatasetError(where(u.tdoa_path, line) + "idA = idB = " + std::to_string(a));
+      r.range_m = parseDouble(f[3], u.tdoa_path, line, "tdoa");
+      for (int x : {a, b})
+        if (!known.count(utilStationId(x))) return skip("tdoa_unknown_anchor", u.tdoa_path, line, x);
+      r.type = MeasurementType::kTdoa;  // UTIL: tdoa = d_B - d_A, i.e. d_bs - d_ref
+      r.bs_id = utilStationId(b);
+      r.ref_bs_id = utilStationId(a);
+      r.sigma_m = opt.range_sigma_m;
+      r.true_range_m = NAN;
+      u.tdoa.push_back(r);
+    });
+  }
+  return u;
 }
 
 }  // namespace til

@@ -2,6 +2,8 @@
 #include "toa_imu_localization/common/deployment.h"
 
 #include <cmath>
+#include <cstdio>
+#include <fstream>
 #include <set>
 
 namespace til {
@@ -114,6 +116,45 @@ std::vector<BaseStation> positionsOf(const std::vector<StationConfig>& stations)
   std::vector<BaseStation> out;
   for (const auto& s : stations) out.push_back(s.bs);
   return out;
+}
+
+std::map<int, double> rangeBiasesOf(const std::vector<StationConfig>& stations) {
+  std::map<int, double> out;
+  for (const auto& s : stations)
+    if (s.range_bias_m) out[s.bs.id] = *s.range_bias_m;
+  return out;
+}
+
+bool removeRangeBias(const std::map<int, double>& bias_by_id, RangeMeasurement* r) {
+  if (r->type != MeasurementType::kToa || bias_by_id.empty()) return false;
+  const auto it = bias_by_id.find(r->bs_id);
+  if (it == bias_by_id.end()) return false;
+  r->range_m -= it->second;
+  return true;
+}
+
+void writeDeployment(const std::string& path, const std::vector<StationConfig>& stations,
+                     const std::vector<std::string>& comment) {
+  std::ofstream f(path, std::ios::trunc);
+  if (!f) throw ConfigError(path + ": cannot open for writing");
+  auto num = [](double v) {
+    char b[64];
+    std::snprintf(b, sizeof(b), "%.9f", v);
+    return std::string(b);
+  };
+  for (const auto& c : comment) f << "# " << c << "\n";
+  f << "base_stations:\n";
+  for (const auto& s : stations) {
+    const Vec3& p = s.bs.p_in_world;
+    f << "  - {id: " << s.bs.id << ", position_m: [" << num(p.x()) << ", " << num(p.y()) << ", " << num(p.z())
+      << "], prs_id: " << s.prs_id << ", comb_offset: " << s.comb_offset;
+    if (s.position_sigma_m) f << ", position_sigma_m: " << num(*s.position_sigma_m);
+    if (s.clock_offset_ns) f << ", clock_offset_ns: " << num(*s.clock_offset_ns);
+    if (s.range_bias_m) f << ", range_bias_m: " << num(*s.range_bias_m);
+    f << "}\n";
+  }
+  f.flush();
+  if (!f) throw ConfigError(path + ": write failed");
 }
 
 }  // namespace til

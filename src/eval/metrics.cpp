@@ -233,5 +233,28 @@ std::vector<PosePair> alignSE3(const std::vector<PosePair>& pairs) {
   return applyTransform(pairs, umeyamaAlignment(pairs));
 }
 
+std::optional<std::pair<double, double>> airborneSpan(const Trajectory& gt, double height_m, double floor_window_s) {
+  if (gt.empty()) return std::nullopt;
+  std::vector<double> z;
+  for (const auto& p : gt)
+    if (p.t_s <= gt.front().t_s + floor_window_s) z.push_back(p.p_body_in_world.z());
+  std::nth_element(z.begin(), z.begin() + long(z.size() / 2), z.end());
+  const double limit = z[z.size() / 2] + height_m;
+  std::optional<std::pair<double, double>> span;
+  for (const auto& p : gt)
+    if (p.p_body_in_world.z() > limit) {
+      if (!span) span = std::make_pair(p.t_s, p.t_s);
+      span->second = p.t_s;
+    }
+  return span;
+}
+
+Trajectory within(const Trajectory& traj, double t0, double t1) {
+  Trajectory out;
+  for (const auto& p : traj)
+    if (p.t_s >= t0 && p.t_s <= t1) out.push_back(p);
+  return out;
+}
+
 }  // namespace eval
 }  // namespace til

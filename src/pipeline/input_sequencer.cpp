@@ -5,6 +5,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "toa_imu_localization/common/deployment.h"
 #include "toa_imu_localization/common/input_checks.h"
 #include "toa_imu_localization/pipeline/static_alignment.h"
 
@@ -132,6 +133,8 @@ std::vector<std::string> SequencerParams::validate(bool have_ground_truth) const
   if (!(reset_on_time_jump_s > 0)) p.push_back("reset_on_time_jump_s: must be > 0");
   if (!(max_imu_bridge_s > 0) || !std::isfinite(max_imu_bridge_s)) p.push_back("max_imu_bridge_s: must be > 0 and finite");
   if (max_recoveries < 0) p.push_back("max_recoveries: must be >= 0");
+  for (const auto& kv : range_bias_m)
+    if (!std::isfinite(kv.second)) p.push_back("range_bias_m of BS " + std::to_string(kv.first) + ": must be finite");
   return p;
 }
 
@@ -242,8 +245,11 @@ void InputSequencer::addImu(const ImuSample& s) {
   }
 }
 
-void InputSequencer::addRanges(double t, const std::vector<RangeMeasurement>& ranges) {
+void InputSequencer::addRanges(double t, const std::vector<RangeMeasurement>& ranges_in) {
   if (failed_) return;
+  // The calibrated per-station bias (deployment range_bias_m), removed here for every estimator and caller.
+  std::vector<RangeMeasurement> ranges = ranges_in;
+  for (auto& r : ranges) removeRangeBias(p_.range_bias_m, &r);
   if (t < last_toa_t_ - p_.reset_on_time_jump_s)
     reset("TOA time jumped back by " + std::to_string(last_toa_t_ - t) + " s (bag restarted?)");
   if (!est_->initialized()) {

@@ -152,18 +152,44 @@ std::vector<RangeMeasurement> rangesFor(const Dataset& flight, const OfflineOpti
   return out;
 }
 
+SequencerParams sequencerParamsFor(const OfflineOptions& opt) {
+  SequencerParams sp = opt.sequencer;
+  sp.range_bias_m = rangeBiasesOf(opt.stations);
+  return sp;
+}
+
+Dataset startAt(const Dataset& data, double t_s) {
+  Dataset d = data;
+  auto cut = [&](auto& v, auto& ns) {
+    size_t n = 0;
+    while (n < v.size() && v[n].t_s < t_s) ++n;
+    v.erase(v.begin(), v.begin() + long(n));
+    if (ns.size() >= n) ns.erase(ns.begin(), ns.begin() + long(std::min(n, ns.size())));
+  };
+  cut(d.imu, d.imu_stamps_ns);
+  cut(d.groundtruth, d.groundtruth_stamps_ns);
+  return d;
+}
+
 PreparedFlight prepareFlight(const Dataset& data, const OfflineOptions& opt, const RangeSource& source) {
   if (data.groundtruth.empty()) throw std::invalid_argument("the dataset has no usable ground truth");
   const double t0 = data.groundtruth.front().t_s;
   PreparedFlight p;
+  auto played = [&](const Dataset& d) { return opt.euroc_marker_roundtrip ? asPlayedFromBag(d) : d; };
   if (opt.faults.empty()) {
-    p.flight = asPlayedFromBag(cutFlight(data, opt.duration_s));
+    p.flight = played(cutFlight(data, opt.duration_s));
   } else {
     Dataset faulty = data;
     p.faults = applyToDataset(opt.faults, t0, &faulty);
-    p.flight = asPlayedFromBag(cutFlight(faulty, opt.duration_s));
+    p.flight = played(cutFlight(faulty, opt.duration_s));
   }
-  p.ranges = rangesFor(p.flight, opt, source, opt.stations, &p.epochs_skipped_gt_gap);
+  if (opt.recorded_ranges) {
+    const double a = p.flight.groundtruth.front().t_s, b = p.flight.groundtruth.back().t_s;
+    for (const auto& r : *opt.recorded_ranges)
+      if (r.t_s >= a && r.t_s <= b) p.ranges.push_back(r);
+  } else {
+    p.ranges = rangesFor(p.flight, opt, source, opt.stations, &p.epochs_skipped_gt_gap);
+  }
   if (!opt.faults.empty()) applyToRanges(opt.faults, t0, &p.ranges, &p.faults);
   return p;
 }
@@ -222,7 +248,7 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
     res.damped_updates += u.result.status == backend::UpdateStatus::kDamped;
     res.failed_updates += u.result.status == backend::UpdateStatus::kFailed;
   };
-  InputSequencer seq(SequencerParams{}, graph, {}, ev);
+  InputSequencer seq(sequencerParamsFor(opt), graph, {}, ev);
   // The final MAP estimate: Gauss-Newton refinement of the whole graph with the smoother's own factorisation
   // (the per-update relinearisation and wildfire thresholds trade exactness for speed while running), in finish().
   feedAsBag(flight, res.ranges, seq);
@@ -341,7 +367,7 @@ StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, c
   ev.initialized = [&](const NavState& x0) { res.initial = x0; };
   ev.update = [&](const StreamUpdate& u, const Epoch&) { res.update_status.push_back(u.status); };
   // Not owned: the caller keeps est (and reads it afterwards); without a factory a failure ends the run.
-  InputSequencer seq(SequencerParams{}, std::shared_ptr<StreamEstimator>(&est, [](StreamEstimator*) {}), {}, ev);
+  InputSequencer seq(sequencerParamsFor(opt), std::shared_ptr<StreamEstimator>(&est, [](StreamEstimator*) {}), {}, ev);
   feedAsBag(flight, res.ranges, seq);
   if (!seq.initialized()) throw std::invalid_argument("the IMU stream never reaches the ground truth's start");
   res.diagnostics = est.diagnostics();

@@ -121,7 +121,9 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::st
   if (!(exit_when_idle_s >= 0)) r.problem("exit_when_idle_s: must be >= 0");
   if (map_frame.empty() || base_frame.empty()) r.problem("map_frame / base_frame: must not be empty");
   std::vector<BaseStation> stations;
-  for (const auto& b : bss.load(r)) stations.push_back(b.bs);
+  const auto loaded = bss.load(r);
+  for (const auto& b : loaded) stations.push_back(b.bs);
+  seq.range_bias_m = rangeBiasesOf(loaded);  // removed from every TOA range by the input sequencer
   if (name == "graph") {
     if (!(path_rate_hz > 0)) r.problem("path_rate_hz: must be > 0");
     if (final_refine_iterations < 0) r.problem("final_refine_iterations: must be >= 0");

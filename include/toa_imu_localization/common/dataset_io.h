@@ -4,14 +4,18 @@
 /// Supported inputs (see data/euroc_V1_01_easy/SOURCE.md for the flat layout):
 ///  - an official EuRoC folder: DIR/mav0/imu0/data.csv and DIR/mav0/state_groundtruth_estimate0/data.csv
 ///    (or DIR itself being the mav0 folder);
-///  - the flat layout: DIR/imu0.csv plus DIR/groundtruth_ns.csv (ASL, ns) or DIR/groundtruth.csv (TUM, seconds).
+///  - the flat layout: DIR/imu0.csv plus DIR/groundtruth_ns.csv (ASL, ns) or DIR/groundtruth.csv (TUM, seconds);
+///  - a UTIL UWB folder (docs/util_uwb.md): DIR/imu.csv, DIR/gt_pose.csv, DIR/anchors.csv and DIR/twr.csv and/or
+///    DIR/tdoa.csv (loadUtilUwb() reads the anchors and ranges as well).
 /// Every reader throws DatasetError naming the file and the 1-based line of a malformed line.
 #pragma once
 
+#include <map>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "toa_imu_localization/common/deployment.h"
 #include "toa_imu_localization/common/types.h"
 
 namespace til {
@@ -35,11 +39,18 @@ enum class TrajectoryFormat {
   kTum,       ///< blank separated, stamp in s, p xyz, q xyzw
 };
 
+/// The folder layouts findDataset() recognises.
+enum class DatasetLayout {
+  kEuroc,    ///< official mav0/ or the flat imu0.csv + groundtruth layout
+  kUtilUwb,  ///< UTIL UWB: imu.csv, gt_pose.csv, anchors.csv, twr.csv / tdoa.csv
+};
+
 /// Where loadDataset() finds the files of a dataset folder.
 struct DatasetPaths {
   std::string imu_path;
   std::string groundtruth_path;
   TrajectoryFormat groundtruth_format = TrajectoryFormat::kEurocAsl;
+  DatasetLayout layout = DatasetLayout::kEuroc;
 };
 
 /// An IMU + ground-truth recording.
@@ -76,6 +87,50 @@ Trajectory readTrajectory(const std::string& path);
 Trajectory loadGroundTruth(const std::string& dir_or_file, std::string* used_path = nullptr);
 /// Read a bias CSV written by writeImuBiasCsv().
 std::vector<ImuBiasSample> readImuBiasCsv(const std::string& path);
+
+// ------------------------------------------------------------------------------------------------ UTIL UWB
+// The layout of the UTIL dataset's CSV folders (docs/util_uwb.md; W. Zhao et al., "UTIL: An Ultra-wideband
+// Time-difference-of-arrival Indoor Localization Dataset", IJRR 2024): one header line, comma separated, t_s in
+// seconds on the vehicle's clock.
+//  imu.csv      t_s, acc_x/y/z [m/s^2], gyro_x/y/z [rad/s] (body frame, specific force)
+//  gt_pose.csv  t_s, x, y, z [m], qx, qy, qz, qw (body in the Vicon frame, z up)
+//  anchors.csv  anchor_id, x, y, z [m], qw, qx, qy, qz (orientation ignored)
+//  twr.csv      t_s, anchor_id, range_m
+//  tdoa.csv     t_s, idA, idB, tdoa_m with tdoa = d_B - d_A
+
+/// Station id of UTIL anchor a: a + 1. The anchors are numbered from 0, the project's station ids from 1 (a
+/// RangeMeasurement's ref_bs_id 0 means "no reference station"), so anchor 0 is station 1, ..., anchor 7 station 8.
+constexpr int kUtilStationIdOffset = 1;
+inline int utilStationId(int anchor_id) { return anchor_id + kUtilStationIdOffset; }
+inline int utilAnchorId(int station_id) { return station_id - kUtilStationIdOffset; }
+
+struct UtilUwbOptions {
+  /// Subtracted from every ground-truth stamp: the Vicon pose reaches the vehicle's log about 4 ms after the IMU
+  /// sample of the same instant (the dataset's SOURCE.md) [s].
+  double groundtruth_latency_s = 0.004;
+  double range_sigma_m = 0.1;  ///< sigma_m given to every two-way range and TDOA (the files carry none) [m]
+};
+
+/// A UTIL UWB folder: IMU and ground truth (as loadDataset() gives them), the anchors as a deployment and the
+/// ranges. Rows naming an anchor that anchors.csv lacks are dropped and counted (skipped, warnings); every other
+/// problem (missing file, malformed line, a stamp earlier than the previous one, a duplicate anchor) is a
+/// DatasetError naming the file and line.
+struct UtilUwbDataset {
+  Dataset data;                       ///< imu + ground truth (stamps minus groundtruth_latency_s)
+  std::string anchors_path, twr_path, tdoa_path;  ///< files read (twr / tdoa empty when absent)
+  std::vector<StationConfig> anchors; ///< id = utilStationId(anchor_id), prs_id = id, comb_offset 0; by id
+  std::vector<RangeMeasurement> twr;  ///< kToa, bs_id = utilStationId(anchor_id), in file order
+  std::vector<RangeMeasurement> tdoa; ///< kTdoa, bs_id = utilStationId(idB), ref_bs_id = utilStationId(idA)
+  std::map<std::string, size_t> skipped;  ///< rows dropped, by reason ("twr_unknown_anchor", "tdoa_unknown_anchor")
+  std::vector<std::string> warnings;      ///< the first few dropped rows, each naming file and line
+};
+
+/// True if dir holds imu.csv, gt_pose.csv and anchors.csv (the UTIL layout).
+bool isUtilUwbFolder(const std::string& dir);
+/// Read a UTIL UWB folder (see UtilUwbDataset). At least one of twr.csv and tdoa.csv must exist.
+UtilUwbDataset loadUtilUwb(const std::string& dir, const UtilUwbOptions& opt = {});
+/// Read a UTIL anchors.csv (ids mapped with utilStationId).
+std::vector<StationConfig> readUtilAnchorsCsv(const std::string& path);
 
 /// int64 ns -> s, rounding once (whole seconds are exact in a double).
 double nsToSeconds(int64_t ns);

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <functional>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -52,6 +53,20 @@ std::vector<StationConfig> loadStations(const std::string& path, int k = 0);
 
 /// The positions alone (what the estimators need).
 std::vector<BaseStation> positionsOf(const std::vector<StationConfig>& stations);
+
+/// The calibrated range biases by station id (stations without range_bias_m are left out).
+std::map<int, double> rangeBiasesOf(const std::vector<StationConfig>& stations);
+
+/// The one place a calibrated range bias is applied: a kToa range to a station with a bias becomes
+/// range_m - range_bias_m (measured = true + bias). Other types are left unchanged (a TDOA would need the difference
+/// of two stations' biases, a pseudorange its clock terms). Returns true if r was changed.
+bool removeRangeBias(const std::map<int, double>& bias_by_id, RangeMeasurement* r);
+
+/// Write stations as a deployment file that loadDeployment() reads back to the same values (every optional key
+/// that is set is written; 9 decimals). comment: lines written first, each prefixed with "# ". Throws ConfigError
+/// naming the path if it cannot be written.
+void writeDeployment(const std::string& path, const std::vector<StationConfig>& stations,
+                     const std::vector<std::string>& comment = {});
 
 /// Problems of a station set with PRS combs of size comb_size, each prefixed by name(i) of the station at index i:
 /// ids (>= 1, distinct), prs_id and comb_offset ranges, distinct PRS identities, finite positions, sigma > 0,

@@ -49,13 +49,18 @@ struct RangeCheck {
 
 /// Reason a range must be dropped, or nullptr; on acceptance *epoch gets the epoch / node index of the range.
 /// Reasons: range_unknown_bs, range_not_detected, range_nonfinite, range_negative, range_implausible,
-/// range_before_imu, range_before_start, range_off_node_grid.
+/// range_before_imu, range_before_start, range_off_node_grid, range_tdoa_unsupported.
 inline const char* rangeRejection(const RangeMeasurement& r, const RangeCheck& c, std::string* detail, double* epoch) {
   const std::string where = "range to BS " + std::to_string(r.bs_id) + " at t=" + std::to_string(r.t_s);
   auto no = [&](const char* reason, const char* why) {
     *detail = where + ": " + why;
     return reason;
   };
+  // No estimator has a TDOA measurement model yet (the graph's range factor and the filters' updates all model
+  // d_bs): a range difference would be used as a range. Refused here, the one input check of every estimator,
+  // until a TDOA factor exists.
+  if (r.type == MeasurementType::kTdoa)
+    return no("range_tdoa_unsupported", "TDOA measurement (no estimator models range differences yet)");
   if (!c.stations || !c.stations->count(r.bs_id)) return no("range_unknown_bs", "unknown base station id");
   if (!r.detected) return no("range_not_detected", "no detection");
   if (!std::isfinite(r.range_m) || !std::isfinite(r.t_s)) return no("range_nonfinite", "NaN/Inf");

@@ -6,7 +6,9 @@
 /// 1991, without scale). RPE over a delta follows the same paper.
 #pragma once
 
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "toa_imu_localization/common/types.h"
@@ -36,6 +38,14 @@ struct PosePair {
 /// Pair each estimate with ground truth. Both inputs must be sorted by time with no duplicated stamps
 /// (throws std::invalid_argument naming which input is not). Throws if no pair can be formed.
 std::vector<PosePair> associate(const Trajectory& est, const Trajectory& gt, const AssociationOptions& opt = {});
+
+/// The airborne part [t0, t1] of a flight, from its ground truth alone: the floor level is the median height of
+/// the poses in the first floor_window_s; t0 is the stamp of the first pose higher than floor + height_m, t1 that of
+/// the last one. nullopt if no pose is that high (a vehicle that never took off).
+std::optional<std::pair<double, double>> airborneSpan(const Trajectory& gt, double height_m = 0.1,
+                                                      double floor_window_s = 1.0);
+/// The poses of traj stamped within [t0, t1].
+Trajectory within(const Trajectory& traj, double t0, double t1);
 
 /// Position error statistics.
 struct PositionErrors {

@@ -84,6 +84,9 @@ struct SequencerParams {
   double max_imu_bridge_s = 10.0;     ///< an IMU gap longer than this restarts the run instead of being bridged [s]
   int max_recoveries = 10;            ///< estimator failures survived (restart from the last good state)
   int fail_at_epoch = -1;             ///< test only: throw once when epoch fail_at_epoch is processed (-1: never)
+  /// Calibrated range bias per station id (rangeBiasesOf(stations) of the deployment's range_bias_m): every kToa
+  /// range that reaches addRanges() gets it removed (removeRangeBias), before any check, for every estimator.
+  std::map<int, double> range_bias_m;
   /// ROS keys: init_mode, initial_position_m, initial_rpy_rad, initial_velocity_mps, initial_gyro_bias_radps,
   /// initial_acc_bias_mps2, static_window_s, toa_rate_hz, toa_wait_s, reset_on_time_jump_s, max_recoveries,
   /// test_fail_at_epoch, max_imu_bridge_s.

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -48,7 +49,22 @@ struct OfflineOptions {
   EstimatorParams estimator;      ///< base_stations is overwritten from stations
   FaultSpec faults;               ///< injected before the run: applyToDataset on the data, applyToRanges on the ranges
   double max_gt_gap_s = kMaxGtGapS;  ///< no ranges for an epoch whose bracketing ground-truth poses are further apart
+  /// Recorded ranges (a real flight, e.g. loadUtilUwb's twr): fed as they are, at their own stamps, instead of
+  /// ranges made by the RangeSource (which is then not called); those outside the cut flight's ground truth are
+  /// dropped. Faults apply to them as to generated ones.
+  std::optional<std::vector<RangeMeasurement>> recorded_ranges;
+  /// The ground truth goes through the EuRoC Vicon marker round trip of the bag (asPlayedFromBag); false for data
+  /// whose ground truth is the body pose with no marker extrinsic (UTIL UWB).
+  bool euroc_marker_roundtrip = true;
+  /// The input sequencer's settings (range_bias_m is replaced by rangeBiasesOf(stations)).
+  SequencerParams sequencer;
 };
+
+/// The sequencer settings a run with opt uses: opt.sequencer with the stations' calibrated range biases.
+SequencerParams sequencerParamsFor(const OfflineOptions& opt);
+
+/// The data from t_s on (IMU samples and ground-truth poses stamped before t_s dropped; int64 stamps kept in step).
+Dataset startAt(const Dataset& data, double t_s);
 
 /// A flight ready to feed: the data with the faults applied, cut, as played from its bag, and its ranges.
 struct PreparedFlight {

@@ -95,7 +95,8 @@ struct Args {
   bool batch_check = false, quiet = false;
   std::string estimator = "graph";
   std::map<std::string, std::string> settings;
-  std::map<std::string, std::string> config_settings;  // from --config (graph / sequencer keys only)
+  std::map<std::string, std::string> config_settings;
+  std::map<std::string, std::string> baseline_settings;  // the --set keys of the chosen baseline's own table  // from --config (graph / sequencer keys only)
   pipeline::FaultSpec faults;
 };
 
@@ -500,13 +501,22 @@ int main(int argc, char** argv) {
     opt.estimator.imu.integration_sigma = a.integration_sigma;
     // The graph's settings through its parameter table (the ROS node's keys), checked when the estimator is built.
     {
+      // A key may be the graph's (also the baselines' node grid, input checks and IMU noise), the input
+      // sequencer's, or the chosen baseline's own (handed to makeStreamEstimator, which checks it).
       const ParamTable t = opt.estimator.table();
+      const ParamTable seq_table = opt.sequencer.table();
+      std::vector<std::string> own;
+      if (a.estimator != "graph" && a.estimator != "gtsam") own = pipeline::settingKeys(a.estimator);
       for (const auto& kv : a.settings) {
+        const bool is_own = std::find(own.begin(), own.end(), kv.first) != own.end();
         try {
-          t.set(kv.first, kv.second);
+          if (t.has(kv.first)) t.set(kv.first, kv.second);
+          else if (seq_table.has(kv.first)) seq_table.set(kv.first, kv.second);
+          else if (!is_own) t.set(kv.first, kv.second);  // throws: lists the graph's keys
         } catch (const std::invalid_argument& e) {
           usageError(std::string("--set: ") + e.what());
         }
+        if (is_own) a.baseline_settings[kv.first] = kv.second;
       }
       // --config: the graph's keys (which also give every baseline its node grid, input checks and IMU noise) and
       // the input sequencer's.
@@ -534,7 +544,7 @@ int main(int argc, char** argv) {
                            : pipeline::toaRangeSource(std::string(TIL_SOURCE_DIR) + "/config/scenarios", a.scenario,
                                                       a.mode, a.seed);
     if (a.estimator != "graph" && a.estimator != "gtsam") {
-      auto est = pipeline::makeStreamEstimator(a.estimator, opt, a.settings, a.seed);
+      auto est = pipeline::makeStreamEstimator(a.estimator, opt, a.baseline_settings, a.seed);
       est->setWarningHandler(warn);
       const auto sr = pipeline::runOfflineWith(data, opt, source, *est);
       RunReport r;

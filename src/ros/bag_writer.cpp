@@ -15,15 +15,19 @@ namespace til {
 namespace ros_layer {
 
 namespace {
-ros::Time stamp(const std::vector<int64_t>& ns, size_t i, double t_s) {
+ros::Time stamp(const std::vector<int64_t>& ns, size_t i, double t_s, double offset_s) {
   ros::Time t;
-  if (ns.size() > i) {
+  if (ns.size() > i && offset_s == 0.0) {
     t.sec = uint32_t(ns[i] / 1000000000LL);
     t.nsec = uint32_t(ns[i] % 1000000000LL);
   } else {
-    t.fromSec(t_s);
+    t.fromSec(t_s + offset_s);
   }
   return t;
+}
+StampedPose shiftedPose(StampedPose p, double offset_s) {
+  p.t_s += offset_s;
+  return p;
 }
 }  // namespace
 
@@ -34,6 +38,28 @@ BagWriteStats writeEurocBag(const Dataset& data, const std::string& out, const B
   const double t_start = std::min(data.imu.front().t_s, data.groundtruth.front().t_s);
   // The duration counts from the first ground-truth pose (where the estimator and offline_run --duration start).
   const double t_stop = opt.duration_s > 0 ? data.groundtruth.front().t_s + opt.duration_s : 1e300;
+  // The range arrays by stamp (checked before the bag is opened, so a bad range leaves no file).
+  std::vector<toa_imu_localization::ToaRangeArray> toa;
+  {
+    std::vector<RangeMeasurement> rs = opt.ranges;
+    std::stable_sort(rs.begin(), rs.end(), [](const RangeMeasurement& a, const RangeMeasurement& b) { return a.t_s < b.t_s; });
+    for (const auto& r : rs) {
+      if (r.type != MeasurementType::kToa)
+        throw std::runtime_error(std::string("a ") + measurementTypeName(r.type) + " measurement at t=" + std::to_string(r.t_s) +
+                                 ": ToaRangeArray carries TOA ranges only");
+      const auto bs = opt.bs_positions.find(r.bs_id);
+      if (bs == opt.bs_positions.end())
+        throw std::runtime_error("range at t=" + std::to_string(r.t_s) + " to unknown station " + std::to_string(r.bs_id));
+      if (r.t_s > t_stop) break;
+      if (toa.empty() || toa.back().header.stamp != ros::Time(r.t_s + opt.time_offset_s)) {
+        toa.emplace_back();
+        toa.back().header.stamp.fromSec(r.t_s + opt.time_offset_s);
+        toa.back().header.frame_id = opt.toa_frame;
+        toa.back().header.seq = uint32_t(toa.size() - 1);
+      }
+      toa.back().ranges.push_back(toMsg(r, bs->second, false));
+    }
+  }
   rosbag::Bag bag;
   try {
     bag.open(out, rosbag::bagmode::Write);
@@ -48,14 +74,27 @@ BagWriteStats writeEurocBag(const Dataset& data, const std::string& out, const B
   // rosbag play plays by record time: keep it non-decreasing so that IMU samples out of order (a shuffle fault)
   // reach the subscriber in the order of the dataset, with their own header stamps.
   ros::Time record;
+  size_t k = 0;
   while (i < data.imu.size() || j < data.groundtruth.size()) {
+    // A range array goes in before the IMU sample and pose stamped after it.
+    const double t_next = std::min(i < data.imu.size() ? data.imu[i].t_s : 1e300,
+                                   j < data.groundtruth.size() ? data.groundtruth[j].t_s : 1e300);
+    if (k < toa.size() && toa[k].header.stamp.toSec() - opt.time_offset_s <= t_next) {
+      record = std::max(record, toa[k].header.stamp);
+      bag.write(opt.toa_topic, record, toa[k]);
+      ++st.range_arrays;
+      ++k;
+      continue;
+    }
     const bool take_imu = j >= data.groundtruth.size() ||
                           (i < data.imu.size() && data.imu[i].t_s <= data.groundtruth[j].t_s);
     if (take_imu) {
       const auto& s = data.imu[i];
       if (s.t_s > t_stop) { i = data.imu.size(); continue; }
-      sensor_msgs::Imu m = toImuMsg(s, "imu4");
-      m.header.stamp = stamp(data.imu_stamps_ns, i, s.t_s);
+      ImuSample shifted = s;  // the message converters stamp from t_s
+      shifted.t_s += opt.time_offset_s;
+      sensor_msgs::Imu m = toImuMsg(shifted, "imu4");
+      m.header.stamp = stamp(data.imu_stamps_ns, i, s.t_s, opt.time_offset_s);
       m.header.seq = imu_seq++;
       record = std::max(record, m.header.stamp);
       bag.write(opt.imu_topic, record, m);
@@ -66,8 +105,9 @@ BagWriteStats writeEurocBag(const Dataset& data, const std::string& out, const B
       const auto& g = data.groundtruth[j];
       if (g.t_s > t_stop) { j = data.groundtruth.size(); continue; }
       geometry_msgs::TransformStamped m =
-          toTransformMsg(pipeline::markerFromBody(g, *T), "world", "vicon/firefly_sbx/firefly_sbx");
-      m.header.stamp = stamp(data.groundtruth_stamps_ns, j, g.t_s);
+          toTransformMsg(pipeline::markerFromBody(shiftedPose(g, opt.time_offset_s), *T), "world",
+                         "vicon/firefly_sbx/firefly_sbx");
+      m.header.stamp = stamp(data.groundtruth_stamps_ns, j, g.t_s, opt.time_offset_s);
       m.header.seq = gt_seq++;
       record = std::max(record, m.header.stamp);
       bag.write(opt.gt_topic, record, m);

@@ -5,6 +5,7 @@
 ///        MARKER pose T_world_marker = T_world_body * T_BS (the ground truth CSV is the body pose).
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -18,10 +19,19 @@ struct BagWriteOptions {
   double duration_s = 0.0;             ///< only up to duration_s after the first ground-truth pose (0: all)
   std::string imu_topic = "/imu0";
   std::string gt_topic = "/vicon/firefly_sbx/firefly_sbx";
+  /// Recorded ranges (e.g. a UTIL UWB flight's two-way ranges), written on toa_topic as one
+  /// toa_imu_localization/ToaRangeArray per distinct stamp, interleaved by time; empty: no range messages.
+  /// Only kToa ranges can be carried (the message has no measurement type): any other type is an error.
+  std::vector<RangeMeasurement> ranges;
+  std::map<int, Vec3> bs_positions;  ///< the stations of the ranges (the messages' bs_position); every id needed
+  std::string toa_topic = "/toa";
+  /// Added to every stamp written (for data whose clock starts at 0: a bag cannot hold stamps <= 0) [s].
+  double time_offset_s = 0.0;
+  std::string toa_frame = "map";     ///< header.frame_id of the range arrays (the estimator node's map_frame)
 };
 
 struct BagWriteStats {
-  size_t imu = 0, groundtruth = 0;
+  size_t imu = 0, groundtruth = 0, range_arrays = 0;
   double t_begin = 0, t_end = 0;
 };
 

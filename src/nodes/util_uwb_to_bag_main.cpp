@@ -1,0 +1,52 @@
+// util_uwb_to_bag DIR OUT.bag [--duration S]: a UTIL UWB folder (docs/util_uwb.md) -> rosbag for the estimator node:
+// IMU, ground truth (the body pose) and the two-way ranges as ToaRangeArray messages.
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/ros/bag_writer.h"
+
+int main(int argc, char** argv) {
+  const char* usage =
+      "Usage: util_uwb_to_bag DIR OUT.bag [--duration S]\n"
+      "  DIR: a UTIL UWB folder (imu.csv, gt_pose.csv, anchors.csv, twr.csv)\n"
+      "  --duration S: only up to S seconds after the first ground-truth pose\n"
+      "  Writes /imu0 (sensor_msgs/Imu), /vicon/firefly_sbx/firefly_sbx (geometry_msgs/TransformStamped: the body\n"
+      "  pose itself, ground-truth stamps minus the 4 ms latency; run the node with ground_truth_is_marker:=false)\n"
+      "  and every stamp is the file's t_s + 1 s (a bag cannot hold the log's t = 0)\n"
+      "  and /toa (toa_imu_localization/ToaRangeArray: one array per two-way range, station id = anchor id + 1, raw\n"
+      "  ranges: the node removes the range_bias_m of its bs_file). TDOA cannot be carried by ToaRangeArray.\n";
+  if (argc >= 2 && (std::string(argv[1]) == "-h" || std::string(argv[1]) == "--help")) return std::printf("%s", usage), 0;
+  if (argc < 3 || argc % 2 == 0) return std::fprintf(stderr, "util_uwb_to_bag: expected DIR OUT.bag\n%s", usage), 2;
+  til::ros_layer::BagWriteOptions opt;
+  opt.T_BS = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};  // the ground truth is the body pose
+  // The log's clock starts at 0 (and the latency-corrected ground truth a little before): bag stamps are t_s + 1 s.
+  opt.time_offset_s = 1.0;
+  for (int i = 3; i + 1 < argc; i += 2) {
+    const std::string f = argv[i];
+    if (f == "--duration") {
+      char* end = nullptr;
+      opt.duration_s = std::strtod(argv[i + 1], &end);
+      if (end == argv[i + 1] || *end) return std::fprintf(stderr, "util_uwb_to_bag: --duration needs a number\n"), 2;
+    } else {
+      return std::fprintf(stderr, "util_uwb_to_bag: unknown option '%s'\n%s", f.c_str(), usage), 2;
+    }
+  }
+  try {
+    const auto u = til::loadUtilUwb(argv[1]);
+    for (const auto& w : u.warnings) std::fprintf(stderr, "util_uwb_to_bag: warning: %s\n", w.c_str());
+    if (u.twr.empty())
+      throw std::runtime_error(std::string(argv[1]) + ": no two-way ranges (twr.csv); TDOA cannot be written as "
+                               "ToaRangeArray");
+    opt.ranges = u.twr;
+    for (const auto& a : u.anchors) opt.bs_positions[a.bs.id] = a.bs.p_in_world;
+    const auto st = til::ros_layer::writeEurocBag(u.data, argv[2], opt);
+    std::printf("util_uwb_to_bag: wrote %s: %zu IMU, %zu ground-truth, %zu range messages, %.1f s\n", argv[2], st.imu,
+                st.groundtruth, st.range_arrays, st.t_end - st.t_begin);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "util_uwb_to_bag: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -60,6 +60,7 @@ imu_queue_size: 2000           # subscriber queue [msgs] [2000]
 toa_queue_size: 200            # [msgs] [200]
 toa_rate_hz: 5.0               # expected TOA rate, to hold IMU until its epoch's TOA has arrived [Hz] [5.0]
 toa_wait_s: 0.3                # hold an IMU sample at most this long (IMU time) for its TOA (released as soon as it arrives); 0: never [s] [0.3]
+toa_hold_extra_s: 0.0          # also hold it until ranges stamped up to this long after it arrived (asynchronous UWB ranges) [s] [0]
 # max_recoveries: 10           # estimator failures survived by a restart from the last good state; then the node stops [-] [10]
 # test_fail_at_epoch: -1       # tests only: throw once at this epoch (docs/ros.md, Failures) [-] [-1: never]
 # --- initialisation (as estimator_node) ---

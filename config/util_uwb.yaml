@@ -10,8 +10,11 @@ lever_arm_body_m: [-0.01245, 0.00127, 0.0908]
 # attached to the nearest node (at most 10 ms away: about 1 cm of motion at the flight's speeds).
 node_rate_hz: 50.0
 range_time_tolerance_s: 0.00999
-# The input sequencer holds each IMU sample for the range epoch at or before it: the node rate, not 5 Hz.
+# The input sequencer holds each IMU sample for the range epoch at or before it (the node rate, not 5 Hz), and
+# for the ranges up to 20 ms after it: those within the tolerance after a node then reach the estimator before the
+# node is updated (without it the filters drop about half the ranges as range_too_late; graph 0.070 / 0.127 m).
 toa_rate_hz: 50.0
+toa_hold_extra_s: 0.02
 # IMU white-noise densities from the static log (scripts/calibrate_uwb --data .../static_twr_log00: largest axis,
 # 3.06e-4 rad/s/sqrt(Hz) and 2.74e-3 m/s^2/sqrt(Hz)).
 gyro_noise_density: 3.1e-4

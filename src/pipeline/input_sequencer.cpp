@@ -130,6 +130,7 @@ std::vector<std::string> SequencerParams::validate(bool have_ground_truth) const
     }
   if (!(toa_rate_hz > 0) || !std::isfinite(toa_rate_hz)) p.push_back("toa_rate_hz: must be > 0");
   if (!(toa_wait_s >= 0) || !std::isfinite(toa_wait_s)) p.push_back("toa_wait_s: must be >= 0");
+  if (!(toa_hold_extra_s >= 0) || !std::isfinite(toa_hold_extra_s)) p.push_back("toa_hold_extra_s: must be >= 0");
   if (!(reset_on_time_jump_s > 0)) p.push_back("reset_on_time_jump_s: must be > 0");
   if (!(max_imu_bridge_s > 0) || !std::isfinite(max_imu_bridge_s)) p.push_back("max_imu_bridge_s: must be > 0 and finite");
   if (max_recoveries < 0) p.push_back("max_recoveries: must be >= 0");
@@ -145,7 +146,7 @@ ParamTable SequencerParams::table() {
   t.add("initial_acc_bias_mps2", &init.acc_bias_mps2).add("static_window_s", &init.static_window_s);
   t.add("toa_rate_hz", &toa_rate_hz).add("toa_wait_s", &toa_wait_s).add("reset_on_time_jump_s", &reset_on_time_jump_s);
   t.add("max_recoveries", &max_recoveries).add("test_fail_at_epoch", &fail_at_epoch);
-  t.add("max_imu_bridge_s", &max_imu_bridge_s);
+  t.add("max_imu_bridge_s", &max_imu_bridge_s).add("toa_hold_extra_s", &toa_hold_extra_s);
   return t;
 }
 
@@ -342,7 +343,8 @@ void InputSequencer::release(bool flush) {
   const double period = 1.0 / p_.toa_rate_hz;
   while (!hold_.empty() && !failed_) {
     const ImuSample s = hold_.front();
-    const bool toa_in = s.t_s < last_toa_t_ + period - 1e-4;  // every TOA epoch <= s.t_s has arrived
+    // Every TOA epoch <= s.t_s (+ toa_hold_extra_s) has arrived.
+    const bool toa_in = s.t_s + p_.toa_hold_extra_s < last_toa_t_ + period - 1e-4;
     const bool waited = last_imu_t_ - s.t_s >= p_.toa_wait_s;
     if (!(flush || toa_in || waited || !std::isfinite(s.t_s))) break;
     hold_.pop_front();

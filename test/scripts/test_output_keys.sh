@@ -15,6 +15,16 @@ fail() { echo "test_output_keys: FAIL: $*" >&2; exit 1; }
 "$tools/evaluate" --gt "$tmp/graph/data" --est "$tmp/graph/smoothed_tum.txt" --out "$tmp/eval.json" >/dev/null \
   || fail "evaluate"
 
+# A UTIL UWB flight adds "airborne_s" and "uwb" (docs/util_uwb.md); checked when the data is there (not part of the
+# repository), with a printed SKIP otherwise.
+source "$root/test/scripts/util_uwb_data.sh"
+if [ -n "$util_dir" ]; then
+  "$tools/offline_run" --data "$util_dir/flight_twr_obs1" --config "$root/config/util_uwb.yaml" --duration 10 \
+    --out "$tmp/util" --quiet 2>/dev/null || fail "offline_run (UTIL UWB)"
+else
+  echo "test_output_keys: SKIP the UTIL UWB keys: no data (TIL_UTIL_UWB_DIR or ../shared/data/util_uwb)"
+fi
+
 /usr/bin/python3 - "$tmp" <<'PY'
 import json, math, os, sys
 tmp = sys.argv[1]
@@ -57,6 +67,12 @@ if not math.isclose(ev["ate_m"], g["evaluation"]["ate_m"], abs_tol=1e-6):
 if not math.isclose(g["ate_smoothed_m"], g["evaluation"]["ate_m"], abs_tol=1e-12):
     fails.append("ate_smoothed_m %r != evaluation.ate_m %r" % (g["ate_smoothed_m"], g["evaluation"]["ate_m"]))
 # multilateration has no attitude: every rotation entry of its record is null, positions are numbers.
+if os.path.exists(os.path.join(tmp, "util")):
+    u = load("util/metrics.json")
+    same("util/metrics.json", u, METRICS + ["airborne_s", "uwb"])
+    same("util uwb", u["uwb"], ["measurements", "ranges", "range_bias_applied", "groundtruth_latency_s", "rows_skipped"])
+    if len(u["airborne_s"]) != 2 or not u["airborne_s"][0] < u["airborne_s"][1]:
+        fails.append("util airborne_s: %r" % u["airborne_s"])
 ml = load("ml/metrics.json")["evaluation"]
 if ml["rot_rmse_deg"] is not None or ml["rpe_consecutive"]["rot_deg"] is not None or ml["ate_m"] is None:
     fails.append("multilateration record: %r" % ml)

@@ -80,6 +80,10 @@ struct SequencerParams {
   InitParams init;
   double toa_rate_hz = 5.0;           ///< expected TOA rate (the IMU hold waits for epochs on this grid)
   double toa_wait_s = 0.3;            ///< hold each IMU sample at most this long (IMU time) for its TOA [s]
+  /// Also hold each IMU sample until the ranges stamped up to this long after it have arrived (0: only those at or
+  /// before it, the grid's epochs). Asynchronous ranges (UWB) attach to a node up to range_time_tolerance_s after
+  /// it: with this at least that tolerance, they reach the estimator before the node instead of late [s].
+  double toa_hold_extra_s = 0.0;
   double reset_on_time_jump_s = 1.0;  ///< a stamp this far back restarts the run (bag --loop) [s]
   double max_imu_bridge_s = 10.0;     ///< an IMU gap longer than this restarts the run instead of being bridged [s]
   int max_recoveries = 10;            ///< estimator failures survived (restart from the last good state)
@@ -89,7 +93,7 @@ struct SequencerParams {
   std::map<int, double> range_bias_m;
   /// ROS keys: init_mode, initial_position_m, initial_rpy_rad, initial_velocity_mps, initial_gyro_bias_radps,
   /// initial_acc_bias_mps2, static_window_s, toa_rate_hz, toa_wait_s, reset_on_time_jump_s, max_recoveries,
-  /// test_fail_at_epoch, max_imu_bridge_s.
+  /// test_fail_at_epoch, max_imu_bridge_s, toa_hold_extra_s.
   ParamTable table();
   /// Every problem found (empty when valid); have_ground_truth: a ground-truth stream is fed.
   std::vector<std::string> validate(bool have_ground_truth = true) const;

@@ -134,6 +134,7 @@ if(TIL_WITH_ROS AND ros_srcs)
     string(REGEX REPLACE "_main$" "" name ${stem})
     add_executable(${name} ${src})
     target_link_libraries(${name} til_ros)
+    target_compile_definitions(${name} PRIVATE TIL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   endforeach()
   # ROS interface tests: every test/ros/*.test is a rostest (own master on a random port) run by ctest through
   # test/ros/run_rostest.sh; every test/ros/test_*.cpp is a gtest node those launch files start (built into the

@@ -1,8 +1,9 @@
-# Settings of scripts/offline_run --config for the UTIL UWB flights (docs/util_uwb.md). Keys: those of --set (the
-# graph's estimator keys of config/estimator.yaml, which also give the baselines their node grid, input checks and
-# IMU noise, and the input sequencer's), plus offline_run's range_sigma_m, groundtruth_latency_s and
-# airborne_height_m. The project's global defaults stay those of the EuRoC / 5G cases; only this file changes them
-# for UWB. Tuned on flight_twr_obs1 itself (the only two-way-ranging flight): docs/util_uwb.md has the sweep.
+# Settings for the UTIL UWB flights (docs/util_uwb.md): scripts/offline_run --config FILE, and the estimator node
+# (launch/util_uwb.launch loads it). Keys: those of --set (the graph's estimator keys of config/estimator.yaml, which
+# also give the baselines their node grid, input checks and IMU noise, and the input sequencer's); offline_run's
+# own keys under offline_run: (the nodes ignore that map). The project's global defaults stay those of the EuRoC /
+# 5G cases; only this file changes them for UWB. Tuned on flight_twr_obs1 itself (the only two-way-ranging
+# flight): docs/util_uwb.md has the sweep.
 #
 # Body origin to UWB tag antenna, body frame FLU (the dataset's SOURCE.md) [m]
 lever_arm_body_m: [-0.01245, 0.00127, 0.0908]
@@ -23,8 +24,9 @@ acc_noise_density: 2.7e-3
 acc_random_walk: 1.0e-3
 # Ranges: sigma from the in-flight residual spread after the bias calibration (6-16 cm, anchor 6 about 29 cm),
 # a Cauchy kernel for the non-line-of-sight tails (Huber at 3 sigma: 0.10 m smoothed), and a loose gate.
-range_sigma_m: 0.12
 range_robust_kernel: cauchy
 range_gate_sigmas: 10.0
-groundtruth_latency_s: 0.004
-airborne_height_m: 0.1
+offline_run:
+  range_sigma_m: 0.12          # sigma_m of every recorded range (also util_uwb_to_bag's) [m]
+  groundtruth_latency_s: 0.004 # the ground truth's lag behind the IMU, removed from its stamps [s]
+  airborne_height_m: 0.1       # airborne above the floor level + this [m]

@@ -28,7 +28,7 @@ scripts/offline_run --bs-file FILE.yaml, and prints the figures.
 Options:
   --data DIR          the UTIL folder at rest (imu.csv, gt_pose.csv, anchors.csv, twr.csv)
   --out FILE.yaml     deployment file to write
-  --config FILE       read lever_arm_body_m and groundtruth_latency_s from this settings file
+  --config FILE       read lever_arm_body_m and offline_run: groundtruth_latency_s from this settings file
                       (default: config/util_uwb.yaml)
   --lever-arm X,Y,Z   body-to-antenna offset [m] (overrides --config)
   --missing mean|none an anchor without ranges in DIR: the mean bias of the others (default) or no range_bias_m
@@ -95,7 +95,8 @@ int main(int argc, char** argv) {
         if (v.size() != 3) throw std::runtime_error(config + ": lever_arm_body_m needs 3 numbers");
         lever = Vec3(v[0], v[1], v[2]);
       }
-      if (root["groundtruth_latency_s"]) uo.groundtruth_latency_s = root["groundtruth_latency_s"].as<double>();
+      if (root["offline_run"] && root["offline_run"]["groundtruth_latency_s"])
+        uo.groundtruth_latency_s = root["offline_run"]["groundtruth_latency_s"].as<double>();
     }
     const UtilUwbDataset u = loadUtilUwb(data, uo);
     for (const auto& w : u.warnings) std::cerr << "calibrate_uwb: warning: " << w << "\n";

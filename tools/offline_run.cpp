@@ -50,7 +50,8 @@ Options:
   --bs-file FILE      deployment file: the base stations (default: config/base_stations.yaml, the paper's five;
                       with a UTIL folder: its anchors.csv, anchor a as station a + 1)
   --config FILE       settings file (e.g. config/util_uwb.yaml): "key: value" lines with the keys of --set, and
-                      range_sigma_m, groundtruth_latency_s, airborne_height_m; --set and the flags win over it
+                      under "offline_run:" range_sigma_m, groundtruth_latency_s, airborne_height_m; --set and
+                      the flags win over it
   --num-bs K          use the first K base stations of --bs-file (default: all of them)
   --range-sigma S     Gaussian range noise [m] (default 0.18); with recorded ranges (UTIL) their assumed sigma
   --seed N            seed of the range noise (and of the synthetic flight) (default 1)
@@ -178,8 +179,25 @@ Args parse(int argc, char** argv) {
       usageError("--config " + a.config + ": " + e.what());
     }
     if (!root.IsMap()) usageError("--config " + a.config + ": expected a map of key: value");
+    YAML::Node own = root["offline_run"];
+    if (own && !own.IsMap()) usageError("--config " + a.config + ": offline_run: must be a map");
+    for (const auto& kv : own ? own : YAML::Node(YAML::NodeType::Map)) {
+      const std::string k = kv.first.as<std::string>();
+      const std::string v = kv.second.IsScalar() ? kv.second.as<std::string>() : std::string();
+      const std::string where = "--config " + a.config + ": offline_run: " + k;
+      if (k == "range_sigma_m") {
+        if (!a.sigma_given) a.sigma = toDouble(where, v.c_str());
+      } else if (k == "groundtruth_latency_s") {
+        a.gt_latency_s = toDouble(where, v.c_str());
+      } else if (k == "airborne_height_m") {
+        a.airborne_height_m = toDouble(where, v.c_str());
+      } else {
+        usageError(where + ": unknown key (range_sigma_m, groundtruth_latency_s, airborne_height_m)");
+      }
+    }
     for (const auto& kv : root) {
       const std::string k = kv.first.as<std::string>();
+      if (k == "offline_run") continue;
       std::string v;
       if (kv.second.IsSequence()) {
         for (size_t i = 0; i < kv.second.size(); ++i) v += (i ? "," : "") + kv.second[i].as<std::string>();
@@ -188,16 +206,7 @@ Args parse(int argc, char** argv) {
       } else {
         usageError("--config " + a.config + ": key '" + k + "' needs a scalar or a list");
       }
-      const std::string where = "--config " + a.config + ": " + k;
-      if (k == "range_sigma_m") {
-        if (!a.sigma_given) a.sigma = toDouble(where, v.c_str());
-      } else if (k == "groundtruth_latency_s") {
-        a.gt_latency_s = toDouble(where, v.c_str());
-      } else if (k == "airborne_height_m") {
-        a.airborne_height_m = toDouble(where, v.c_str());
-      } else if (!a.settings.count(k)) {
-        a.config_settings[k] = v;
-      }
+      if (!a.settings.count(k)) a.config_settings[k] = v;
     }
     if (!(a.sigma > 0)) usageError("--config: range_sigma_m must be positive");
   }

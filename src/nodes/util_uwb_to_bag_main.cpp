@@ -4,14 +4,18 @@
 #include <cstdlib>
 #include <string>
 
+#include <yaml-cpp/yaml.h>
+
 #include "toa_imu_localization/common/dataset_io.h"
 #include "toa_imu_localization/ros/bag_writer.h"
 
 int main(int argc, char** argv) {
   const char* usage =
-      "Usage: util_uwb_to_bag DIR OUT.bag [--duration S]\n"
+      "Usage: util_uwb_to_bag DIR OUT.bag [--duration S] [--config FILE]\n"
       "  DIR: a UTIL UWB folder (imu.csv, gt_pose.csv, anchors.csv, twr.csv)\n"
       "  --duration S: only up to S seconds after the first ground-truth pose\n"
+      "  --config FILE: offline_run: range_sigma_m (each range's sigma_m) and groundtruth_latency_s of this file\n"
+      "    (default: config/util_uwb.yaml of the source tree)\n"
       "  Writes /imu0 (sensor_msgs/Imu), /vicon/firefly_sbx/firefly_sbx (geometry_msgs/TransformStamped: the body\n"
       "  pose itself, ground-truth stamps minus the 4 ms latency; run the node with ground_truth_is_marker:=false)\n"
       "  and every stamp is the file's t_s + 1 s (a bag cannot hold the log's t = 0)\n"
@@ -23,9 +27,12 @@ int main(int argc, char** argv) {
   opt.T_BS = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};  // the ground truth is the body pose
   // The log's clock starts at 0 (and the latency-corrected ground truth a little before): bag stamps are t_s + 1 s.
   opt.time_offset_s = 1.0;
+  std::string config = std::string(TIL_SOURCE_DIR) + "/config/util_uwb.yaml";
   for (int i = 3; i + 1 < argc; i += 2) {
     const std::string f = argv[i];
-    if (f == "--duration") {
+    if (f == "--config") {
+      config = argv[i + 1];
+    } else if (f == "--duration") {
       char* end = nullptr;
       opt.duration_s = std::strtod(argv[i + 1], &end);
       if (end == argv[i + 1] || *end) return std::fprintf(stderr, "util_uwb_to_bag: --duration needs a number\n"), 2;
@@ -34,7 +41,15 @@ int main(int argc, char** argv) {
     }
   }
   try {
-    const auto u = til::loadUtilUwb(argv[1]);
+    til::UtilUwbOptions uo;
+    try {
+      const YAML::Node c = YAML::LoadFile(config)["offline_run"];
+      if (c["range_sigma_m"]) uo.range_sigma_m = c["range_sigma_m"].as<double>();
+      if (c["groundtruth_latency_s"]) uo.groundtruth_latency_s = c["groundtruth_latency_s"].as<double>();
+    } catch (const std::exception& e) {
+      throw std::runtime_error("--config " + config + ": " + e.what());
+    }
+    const auto u = til::loadUtilUwb(argv[1], uo);
     for (const auto& w : u.warnings) std::fprintf(stderr, "util_uwb_to_bag: warning: %s\n", w.c_str());
     if (u.twr.empty())
       throw std::runtime_error(std::string(argv[1]) + ": no two-way ranges (twr.csv); TDOA cannot be written as "

@@ -138,6 +138,9 @@ void ParamReader::checkUnknown() {
     const auto slash = rest.find('/');
     if (slash != std::string::npos) rest = rest.substr(0, slash);
     if (rest.empty() || seen.count(rest) || asked_.count(rest)) continue;
+    // A settings file shared with scripts/offline_run --config (config/util_uwb.yaml) keeps offline_run's own keys
+    // under offline_run: they are not the node's.
+    if (rest == "offline_run") continue;
     seen.insert(rest);
     problem(rest + ": unknown parameter (misspelt?)");
   }

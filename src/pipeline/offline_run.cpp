@@ -164,7 +164,7 @@ Dataset startAt(const Dataset& data, double t_s) {
     size_t n = 0;
     while (n < v.size() && v[n].t_s < t_s) ++n;
     v.erase(v.begin(), v.begin() + long(n));
-    if (ns.size() >= n) ns.erase(ns.begin(), ns.begin() + long(std::min(n, ns.size())));
+    ns.erase(ns.begin(), ns.begin() + long(std::min(n, ns.size())));  // empty, or one stamp per sample
   };
   cut(d.imu, d.imu_stamps_ns);
   cut(d.groundtruth, d.groundtruth_stamps_ns);

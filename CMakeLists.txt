@@ -146,6 +146,7 @@ if(TIL_WITH_ROS AND ros_srcs)
     add_executable(${name} ${src})
     target_link_libraries(${name} til_ros)
     list(APPEND til_ros_executables ${name})
+    target_compile_definitions(${name} PRIVATE TIL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   endforeach()
   # The estimator and the generator as nodelets (nodelet_plugins.xml, exported in package.xml).
   add_library(til_nodelets SHARED ${CMAKE_CURRENT_SOURCE_DIR}/src/nodelets/nodelets.cpp)

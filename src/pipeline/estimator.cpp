@@ -62,18 +62,14 @@ std::vector<std::string> EstimatorParams::validate() const {
   positive(clock_prior_offset_sigma_m, "clock_prior_offset_sigma_m");
   positive(clock_prior_drift_sigma_mps, "clock_prior_drift_sigma_mps");
   for (const auto& kv : bs_position_sigma_m) positive(kv.second, "position_sigma_m of base station");
-  for (const auto& kv : bs_range_bias_m)
-    if (!std::isfinite(kv.second)) p.push_back("range_bias_m of base station " + std::to_string(kv.first) + " must be finite");
   return p;
 }
 
 void EstimatorParams::setStations(const std::vector<StationConfig>& stations) {
   base_stations = positionsOf(stations);
   bs_position_sigma_m.clear();
-  bs_range_bias_m.clear();
   for (const auto& s : stations) {
     if (s.position_sigma_m) bs_position_sigma_m[s.bs.id] = *s.position_sigma_m;
-    if (s.range_bias_m) bs_range_bias_m[s.bs.id] = *s.range_bias_m;
   }
 }
 
@@ -141,11 +137,6 @@ Estimator::Estimator(const EstimatorParams& params) : params_(params), smoother_
   clock_on_ = params_.clock_model == "two_state";
 }
 
-double Estimator::biasMean(int bs_id) const {
-  auto it = params_.bs_range_bias_m.find(bs_id);
-  return it == params_.bs_range_bias_m.end() ? 0.0 : it->second;
-}
-
 Key Estimator::biasKey(size_t node, int bs_id) const {
   return RB(bias_model_ == BiasModel::kConstant ? 0 : node, std::uint64_t(bs_id));
 }
@@ -175,10 +166,10 @@ void Estimator::initialize(const NavState& x0) {
   if (bias_model_ != BiasModel::kNone)
     for (const auto& kv : bs_by_id_) {
       const Key b = biasKey(0, kv.first);
-      vals.insert(b, Variable::scalar(biasMean(kv.first)));
+      vals.insert(b, Variable::scalar(0.0));  // ranges arrive corrected by range_bias_m
       fs.push_back(std::make_shared<PriorFactor>(b, vals.at(b), VecX::Constant(1, params_.range_bias_sigma_m)));
       if (bias_model_ == BiasModel::kConstant) roots.push_back(b);
-      bias_newest_[kv.first] = biasMean(kv.first);
+      bias_newest_[kv.first] = 0.0;
     }
   if (bias_model_ != BiasModel::kNone) addBiasMeanFactor(0, &fs);
   if (clock_on_) {
@@ -352,7 +343,7 @@ void Estimator::addRangeErrorStates(size_t k, double dt, const std::vector<Range
     for (const auto& kv : bs_by_id_) {
       const int id = kv.first;
       const Key a = biasKey(k - 1, id), b = biasKey(k, id);
-      const double mu = biasMean(id);
+      const double mu = 0.0;  // the Gauss-Markov mean: what the calibration left, zero on average
       if (bias_model_ == BiasModel::kRandomWalk) {
         vals->insert(b, Variable::scalar(bias_newest_[id]));
         fs->push_back(std::make_shared<GaussMarkovFactor>(GaussMarkovFactor::randomWalk(a, b, params_.range_bias_walk, T)));
@@ -391,14 +382,10 @@ void Estimator::addRangeErrorStates(size_t k, double dt, const std::vector<Range
 
 void Estimator::addBiasMeanFactor(size_t k, FactorList* fs) const {
   if (!(params_.range_bias_mean_sigma_m > 0.0)) return;
-  // mean(beta_i) is held at mean(mu_i), the mean of the prior means (the deployment's range_bias_m).
-  double mu = 0.0;
+  // mean(beta_i) is held at 0: the input path already removed the deployment's calibrated range_bias_m.
   std::vector<Key> keys;
-  for (const auto& kv : bs_by_id_) {
-    mu += biasMean(kv.first);
-    keys.push_back(biasKey(k, kv.first));
-  }
-  fs->push_back(std::make_shared<MeanFactor>(keys, params_.range_bias_mean_sigma_m, mu / double(keys.size())));
+  for (const auto& kv : bs_by_id_) keys.push_back(biasKey(k, kv.first));
+  fs->push_back(std::make_shared<MeanFactor>(keys, params_.range_bias_mean_sigma_m, 0.0));
 }
 
 void Estimator::readRangeErrorStates(size_t k) {

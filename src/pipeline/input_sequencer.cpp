@@ -5,6 +5,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "toa_imu_localization/common/deployment.h"
 #include "toa_imu_localization/common/input_checks.h"
 #include "toa_imu_localization/pipeline/static_alignment.h"
 
@@ -130,9 +131,12 @@ std::vector<std::string> SequencerParams::validate(bool have_ground_truth) const
     }
   if (!(toa_rate_hz > 0) || !std::isfinite(toa_rate_hz)) p.push_back("toa_rate_hz: must be > 0");
   if (!(toa_wait_s >= 0) || !std::isfinite(toa_wait_s)) p.push_back("toa_wait_s: must be >= 0");
+  if (!(toa_hold_extra_s >= 0) || !std::isfinite(toa_hold_extra_s)) p.push_back("toa_hold_extra_s: must be >= 0");
   if (!(reset_on_time_jump_s > 0)) p.push_back("reset_on_time_jump_s: must be > 0");
   if (!(max_imu_bridge_s > 0) || !std::isfinite(max_imu_bridge_s)) p.push_back("max_imu_bridge_s: must be > 0 and finite");
   if (max_recoveries < 0) p.push_back("max_recoveries: must be >= 0");
+  for (const auto& kv : range_bias_m)
+    if (!std::isfinite(kv.second)) p.push_back("range_bias_m of BS " + std::to_string(kv.first) + ": must be finite");
   return p;
 }
 
@@ -143,7 +147,7 @@ ParamTable SequencerParams::table() {
   t.add("initial_acc_bias_mps2", &init.acc_bias_mps2).add("static_window_s", &init.static_window_s);
   t.add("toa_rate_hz", &toa_rate_hz).add("toa_wait_s", &toa_wait_s).add("reset_on_time_jump_s", &reset_on_time_jump_s);
   t.add("max_recoveries", &max_recoveries).add("test_fail_at_epoch", &fail_at_epoch);
-  t.add("max_imu_bridge_s", &max_imu_bridge_s);
+  t.add("max_imu_bridge_s", &max_imu_bridge_s).add("toa_hold_extra_s", &toa_hold_extra_s);
   return t;
 }
 
@@ -244,8 +248,11 @@ void InputSequencer::addImu(const ImuSample& s) {
   }
 }
 
-void InputSequencer::addRanges(double t, const std::vector<RangeMeasurement>& ranges) {
+void InputSequencer::addRanges(double t, const std::vector<RangeMeasurement>& ranges_in) {
   if (failed_) return;
+  // The calibrated per-station bias (deployment range_bias_m), removed here for every estimator and caller.
+  std::vector<RangeMeasurement> ranges = ranges_in;
+  for (auto& r : ranges) removeRangeBias(p_.range_bias_m, &r);
   if (t < last_toa_t_ - p_.reset_on_time_jump_s)
     reset("TOA time jumped back by " + std::to_string(last_toa_t_ - t) + " s (bag restarted?)");
   if (!est_->initialized()) {
@@ -345,7 +352,8 @@ void InputSequencer::release(bool flush) {
   const double period = 1.0 / p_.toa_rate_hz;
   while (!hold_.empty() && !failed_) {
     const ImuSample s = hold_.front();
-    const bool toa_in = s.t_s < last_toa_t_ + period - 1e-4;  // every TOA epoch <= s.t_s has arrived
+    // Every TOA epoch <= s.t_s (+ toa_hold_extra_s) has arrived.
+    const bool toa_in = s.t_s + p_.toa_hold_extra_s < last_toa_t_ + period - 1e-4;
     const bool waited = last_imu_t_ - s.t_s >= p_.toa_wait_s;
     if (!(flush || toa_in || waited || !std::isfinite(s.t_s))) break;
     hold_.pop_front();

@@ -79,11 +79,11 @@ struct EstimatorParams {
   double clock_prior_offset_sigma_m = 1e4;   ///< prior on the first node's offset [m] (1e4 m: 33 us)
   double clock_prior_drift_sigma_mps = 1e3;  ///< prior on the first node's drift [m/s] (1e3 m/s: 3.3 ppm)
   std::vector<BaseStation> base_stations;  ///< the deployment's positions (positionsOf(loadStations(file))); required
-  /// Per-station values of the deployment file, by BS id (setStations fills them): position prior std (else
-  /// bs_prior_sigma_m) and calibrated range bias (the bias states' prior mean; else 0).
+  /// Per-station position prior std of the deployment file, by BS id (setStations fills it; else bs_prior_sigma_m).
+  /// The deployment's calibrated range_bias_m is not here: the input path (pipeline::InputSequencer) subtracts it
+  /// from the ranges of every estimator, so the bias states model what is left, with prior mean 0.
   std::map<int, double> bs_position_sigma_m;
-  std::map<int, double> bs_range_bias_m;
-  /// base_stations, bs_position_sigma_m and bs_range_bias_m from a deployment.
+  /// base_stations and bs_position_sigma_m from a deployment.
   void setStations(const std::vector<StationConfig>& stations);
   /// Every problem found (empty when valid).
   std::vector<std::string> validate() const;
@@ -166,7 +166,6 @@ class Estimator {
   backend::FactorPtr rangeFactor(size_t node, const RangeMeasurement& r);
   enum class BiasModel { kNone, kConstant, kRandomWalk, kGaussMarkov };
   backend::Key biasKey(size_t node, int bs_id) const;
-  double biasMean(int bs_id) const;
   /// Predicted measurement of r at antenna position p_ant with the newest bias / clock estimates, and its gradient
   /// with respect to p_ant.
   double predictMeasurement(const RangeMeasurement& r, const Vec3& p_ant, Vec3* grad) const;

@@ -86,9 +86,12 @@ void EstimatorNode::stop(const std::string& why) {
   ros::shutdown();
 }
 
-void EstimatorNode::applyParams(const EstimatorNodeConfig& next) {
-  copyRuntimeParams(next, &cfg_);  // estimators made later (resets, recoveries) take them from cfg_
-  out_->retune();
+std::string EstimatorNode::applyParams(const EstimatorNodeConfig& next) {
+  // On the worker thread, between two updates: the estimator and the worker's reads of cfg_ are its own.
+  return operate([this, next](pipeline::InputSequencer&) {
+    copyRuntimeParams(next, &cfg_);  // estimators made later (resets, recoveries) take them from cfg_
+    out_->retune();
+  });
 }
 
 // Any exception in a callback is counted, logged, and ends the run with the outputs written (the estimator's own

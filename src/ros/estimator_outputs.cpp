@@ -101,8 +101,9 @@ class GraphOutputs : public EstimatorOutputs {
       n_.tf_.sendTransform(toTransformMsg(pipeline::toStamped(x.t_s, x.pose), cfg_.map_frame, cfg_.base_frame));
   }
   void retune() override {
-    if (graph_) graph_->estimator().retune(cfg_.graph);  // cfg_ holds validated values (ros/reconfigure.h)
-    path_timer_.setPeriod(ros::Duration(1.0 / cfg_.path_rate_hz));
+    // Worker thread (EstimatorNode::applyParams); cfg_ holds validated values (ros/reconfigure.h). The paths follow
+    // the new path_rate_hz at their next update.
+    if (graph_) graph_->estimator().retune(cfg_.graph);
   }
   void finish() override {
     if (!cfg_.write_problem || cfg_.output_dir.empty() || !graph_ || !graph_->initialized()) return;

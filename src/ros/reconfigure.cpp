@@ -86,7 +86,12 @@ struct Reconfigure::Impl {
                          next.graph.smoother.relinearize_threshold != now.graph.smoother.relinearize_threshold ||
                          next.path_rate_hz != now.path_rate_hz;
     if (!changed) return;  // e.g. the server's first call, with the values in force
-    node.applyParams(next);
+    const std::string failed = node.applyParams(next);
+    if (!failed.empty()) {
+      ROS_ERROR("%s: reconfiguration not applied: %s", ros::this_node::getName().c_str(), failed.c_str());
+      toConfig(now, &req);
+      return;
+    }
     ROS_INFO("%s: reconfigured: range_robust_kernel %s, range_robust_threshold %g, range_gate_sigmas %g, "
              "relinearize_threshold %g, path_rate_hz %g",
              ros::this_node::getName().c_str(), req.range_robust_kernel.c_str(), req.range_robust_threshold,

@@ -73,7 +73,8 @@ class EstimatorNode {
   int finish();
   /// Runtime reconfiguration (ros/reconfigure.h, which has validated next): takes next's runtime fields into the
   /// config, the running estimator and the outputs, in one call.
-  void applyParams(const EstimatorNodeConfig& next);
+  /// Empty on success, else why it was not applied (the estimator untouched).
+  std::string applyParams(const EstimatorNodeConfig& next);
   const EstimatorNodeConfig& config() const { return cfg_; }
 
  private:

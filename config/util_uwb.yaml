@@ -3,7 +3,7 @@
 # also give the baselines their node grid, input checks and IMU noise, and the input sequencer's); offline_run's
 # own keys under offline_run: (the nodes ignore that map). The project's global defaults stay those of the EuRoC /
 # 5G cases; only this file changes them for UWB. Tuned on flight_twr_obs1 itself (the only two-way-ranging
-# flight): docs/util_uwb.md has the sweep.
+# flight): docs/util_uwb.md has the sweep. The TDOA flights use config/util_uwb_tdoa.yaml.
 #
 # Body origin to UWB tag antenna, body frame FLU (the dataset's SOURCE.md) [m]
 lever_arm_body_m: [-0.01245, 0.00127, 0.0908]

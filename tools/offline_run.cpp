@@ -388,14 +388,35 @@ void printBaselineSummary(const Args& a, const EvalSetup& ev, const RunReport& r
   if (!r.online.empty()) eo = eval::positionErrors(eval::associate(r.online, gt, ao));
   const Stats st = stats(r.update_ms);
   std::printf("%s: %zu updates\n", r.estimator.c_str(), r.update_ms.size());
-  std::printf("ATE %.4f m  (E_x %.4f  E_y %.4f  E_z %.4f)\n", es.ate_rmse_m, es.rmse_xyz_m.x(), es.rmse_xyz_m.y(),
-              es.rmse_xyz_m.z());
-  std::printf("ATE online %.4f m\n", eo.ate_rmse_m);
+  if (es.count == 0)
+    std::printf("ATE n/a (no estimated pose matches the ground truth)\n");
+  else
+    std::printf("ATE %.4f m  (E_x %.4f  E_y %.4f  E_z %.4f)\n", es.ate_rmse_m, es.rmse_xyz_m.x(), es.rmse_xyz_m.y(),
+                es.rmse_xyz_m.z());
+  if (eo.count > 0) std::printf("ATE online %.4f m\n", eo.ate_rmse_m);
   std::printf("update time: mean %.3f ms, median %.3f ms, p95 %.3f ms, max %.3f ms, total %.3f s\n", st.mean,
               st.median, st.p95, st.max, st.total_s);
   size_t rej = 0;
   for (const auto& kv : r.rejected) rej += kv.second;
   std::printf("rejected inputs / faults: %zu; results in %s\n", rej, a.out.c_str());
+}
+
+// Exit code of a finished run: 1 (with the reason on stderr) when there is no estimate from the data to evaluate,
+// e.g. from an estimator that models none of the data's measurement types: the outputs are written, but there is
+// no result.
+int evaluatedExitCode(const EvalSetup& ev, const RunReport& r) {
+  const size_t n = r.trajectory.empty() ? 0 : eval::associate(r.trajectory, ev.gt, ev.ao).size();
+  // No update (a filter that refused every measurement: its trajectory is the initial state alone) or a graph
+  // without a single range factor (IMU dead reckoning) is not an estimate from the data either.
+  const bool used_data = !r.update_ms.empty() && (r.estimator != "graph" || r.num_range_factors > 0);
+  if (n > 0 && used_data) return 0;
+  size_t unsupported = 0;
+  const auto it = r.rejected.find("range_type_unsupported");
+  if (it != r.rejected.end()) unsupported = it->second;
+  std::cerr << "offline_run: error: " << r.estimator << " gave no estimate to evaluate";
+  if (unsupported > 0) std::cerr << " (" << unsupported << " measurements of a type it does not model were refused)";
+  std::cerr << "\n";
+  return 1;
 }
 
 // GTSAM iSAM2 (tools/gtsam_isam2.py) on the problem the graph run just dumped into OUT/problem.
@@ -579,7 +600,7 @@ int main(int argc, char** argv) {
       r.use = usage(RUSAGE_SELF);
       writeReport(a, data_desc, ev, r);
       printBaselineSummary(a, ev, r);
-      return 0;
+      return evaluatedExitCode(ev, r);
     }
     const auto res = pipeline::runOffline(data, opt, source, warn,
                                           [&](const pipeline::Estimator& est) {
@@ -626,11 +647,12 @@ int main(int argc, char** argv) {
     }
     r.use = usage(RUSAGE_SELF);
     writeReport(a, data_desc, ev, r);
+    const int graph_exit = evaluatedExitCode(ev, r);
     if (a.estimator == "gtsam") {
       const RunReport g = runGtsam(a, res.rejected, res.faults, res.epochs_skipped_gt_gap);
       writeReport(a, data_desc, ev, g);
       printBaselineSummary(a, ev, g);
-      return 0;
+      return evaluatedExitCode(ev, g);
     }
     if (!a.quiet) {
       const auto es = eval::positionErrors(eval::associate(res.smoothed, ev.gt, ao));
@@ -654,9 +676,9 @@ int main(int argc, char** argv) {
       for (const auto& kv : res.rejected) rej += kv.second;
       std::printf("rejected inputs: %zu; results in %s\n", rej, a.out.c_str());
     }
+    return graph_exit;
   } catch (const std::exception& e) {
     std::cerr << "offline_run: error: " << e.what() << "\n";
     return 1;
   }
-  return 0;
 }

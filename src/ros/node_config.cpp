@@ -135,7 +135,7 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::st
     if (!(path_rate_hz > 0)) r.problem("path_rate_hz: must be > 0");
     if (final_refine_iterations < 0) r.problem("final_refine_iterations: must be >= 0");
     if (!(covariance_sigma_scale > 0)) r.problem("covariance_sigma_scale: must be > 0");
-    graph.base_stations = stations;
+    graph.setStations(loaded);  // positions and per-station position priors, as the offline runs
     for (const auto& p : graph.validate()) r.problem(p);
   } else if (name == "pf") {
     if (particles_published < 1) r.problem("particles_published: must be >= 1");

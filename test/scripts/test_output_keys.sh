@@ -88,7 +88,7 @@ if load("ml/metrics.json")["ate_odometry_m"] is not None:
 # multilateration has no attitude: every rotation entry of its record is null, positions are numbers.
 if os.path.exists(os.path.join(tmp, "util")):
     u = load("util/metrics.json")
-    same("util/metrics.json", u, METRICS + ["airborne_s", "uwb"])
+    same("util/metrics.json", u, METRICS + ["airborne_s", "uwb", "range_bias_estimates_m", "bs_position_estimates"])
     same("util uwb", u["uwb"], ["measurements", "ranges", "range_bias_applied", "groundtruth_latency_s", "rows_skipped"])
     if len(u["airborne_s"]) != 2 or not u["airborne_s"][0] < u["airborne_s"][1]:
         fails.append("util airborne_s: %r" % u["airborne_s"])

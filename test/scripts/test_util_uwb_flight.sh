@@ -4,8 +4,11 @@
 # Asserts the ATE targets (smoothed <= 0.09 m, online <= 0.13 m; the run is deterministic: recorded ranges, no
 # random numbers, so the margin to the measured 0.070 / 0.125 m only has to absorb floating-point differences
 # between builds), that the calibration matters (without it the smoothed ATE is worse), the detected airborne span
-# against the dataset's 9.6-59.0 s, and that TDOA input is refused and counted. SKIPs (exit 77) without the data,
-# which is not part of the repository.
+# against the dataset's 9.6-59.0 s. On the TDOA flight const3_tdoa2_obs1 (config/util_uwb_tdoa.yaml) it asserts the
+# graph's smoothed ATE <= 0.13 m (measured 0.081) and online <= 0.23 m (measured 0.219; the target is 0.22: the
+# bound is 5 % above it so that floating-point differences between builds cannot fail a run that meets it), and
+# that an estimator without a TDOA model (multilateration) refuses the measurements, counts them and exits non-zero
+# instead of reporting an ATE. SKIPs (exit 77) without the data, which is not part of the repository.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 tools=${TIL_BUILD_DIR:-$root/build}/devel/lib/toa_imu_localization
@@ -23,8 +26,13 @@ fail() { echo "test_util_uwb_flight: FAIL: $*" >&2; exit 1; }
   --out "$tmp/bias" --quiet 2>/dev/null || fail "offline_run with the bias calibration"
 "$tools/offline_run" --data "$util_dir/flight_twr_obs1" --config "$root/config/util_uwb.yaml" \
   --out "$tmp/raw" --quiet 2>/dev/null || fail "offline_run without the bias calibration"
-"$tools/offline_run" --data "$util_dir/const3_tdoa2_obs1" --config "$root/config/util_uwb.yaml" --duration 5 \
+"$tools/offline_run" --data "$util_dir/const3_tdoa2_obs1" --config "$root/config/util_uwb_tdoa.yaml" \
   --out "$tmp/tdoa" --quiet 2>/dev/null || fail "offline_run on a TDOA folder"
+if "$tools/offline_run" --data "$util_dir/const3_tdoa2_obs1" --config "$root/config/util_uwb_tdoa.yaml" --duration 5 \
+  --estimator multilateration --out "$tmp/tdoa_ml" --quiet 2>"$tmp/tdoa_ml.err"; then
+  fail "multilateration on TDOA only exited 0"
+fi
+grep -q "gave no estimate to evaluate" "$tmp/tdoa_ml.err" || fail "multilateration on TDOA: no clear error: $(cat "$tmp/tdoa_ml.err")"
 
 /usr/bin/python3 - "$tmp" <<'PY'
 import json, sys
@@ -50,9 +58,12 @@ check(abs(t0 - 9.6) < 0.4 and abs(t1 - 59.0) < 0.4, "airborne span [%.2f, %.2f] 
 ev = b["evaluation"]
 check(ev["association"] == "interpolate" and ev["count"] > 2000, "interpolated ground truth, %d pairs" % ev["count"])
 check(sum(b["rejected_inputs"].values()) < 0.01 * b["uwb"]["ranges"], "under 1 %% of the ranges rejected: %s" % b["rejected_inputs"])
-n = t["rejected_inputs"].get("range_tdoa_unsupported", 0)
-check(t["uwb"]["measurements"] == "tdoa" and n > 1000, "TDOA refused and counted: %d" % n)
-check(t["num_range_factors"] == 0, "no TDOA became a range factor")
+check(t["uwb"]["measurements"] == "tdoa" and t["num_range_factors"] > 20000, "TDOA flight: %d TDOA factors" % t["num_range_factors"])
+check(t["ate_smoothed_m"] <= 0.13, "TDOA smoothed ATE %.4f <= 0.13 m" % t["ate_smoothed_m"])
+check(t["ate_online_m"] <= 0.23, "TDOA online ATE %.4f <= 0.23 m (target 0.22)" % t["ate_online_m"])
+ml = json.load(open(tmp + "/tdoa_ml/metrics.json"))
+check(ml["ate_smoothed_m"] is None and ml["rejected_inputs"].get("range_type_unsupported", 0) > 1000,
+      "multilateration refuses TDOA, counted: %s" % ml["rejected_inputs"])
 sys.exit(1 if fails else 0)
 PY
 echo "test_util_uwb_flight: ok"

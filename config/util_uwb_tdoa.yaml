@@ -1,0 +1,36 @@
+# Settings for the UTIL UWB TDOA flights (docs/util_uwb.md): config/util_uwb.yaml, the two-way-ranging settings,
+# with three changes tuned on const3_tdoa2_obs1 (docs/util_uwb.md, "TDOA"): range sigma 0.2 m (the TDOA inlier
+# spread is 0.11-0.34 m, SOURCE.md), accelerometer bias walk 1e-4 and a 6-sigma gate.
+#
+# Settings for the UTIL UWB flights (docs/util_uwb.md): scripts/offline_run --config FILE, and the estimator node
+# (launch/util_uwb.launch loads it). Keys: those of --set (the graph's estimator keys of config/estimator.yaml, which
+# also give the baselines their node grid, input checks and IMU noise, and the input sequencer's); offline_run's
+# own keys under offline_run: (the nodes ignore that map). The project's global defaults stay those of the EuRoC /
+# 5G cases; only this file changes them for UWB. Tuned on flight_twr_obs1 itself (the only two-way-ranging
+# flight): docs/util_uwb.md has the sweep.
+#
+# Body origin to UWB tag antenna, body frame FLU (the dataset's SOURCE.md) [m]
+lever_arm_body_m: [-0.01245, 0.00127, 0.0908]
+# The two-way ranges arrive asynchronously (8 anchors round robin, about 80 Hz in all): nodes at 50 Hz, each range
+# attached to the nearest node (at most 10 ms away: about 1 cm of motion at the flight's speeds).
+node_rate_hz: 50.0
+range_time_tolerance_s: 0.00999
+# The input sequencer holds each IMU sample for the range epoch at or before it (the node rate, not 5 Hz), and
+# for the ranges up to 20 ms after it: those within the tolerance after a node then reach the estimator before the
+# node is updated (without it the filters drop about half the ranges as range_too_late; graph 0.070 / 0.127 m).
+toa_rate_hz: 50.0
+toa_hold_extra_s: 0.02
+# IMU white-noise densities from the static log (scripts/calibrate_uwb --data .../static_twr_log00: largest axis,
+# 3.06e-4 rad/s/sqrt(Hz) and 2.74e-3 m/s^2/sqrt(Hz)).
+gyro_noise_density: 3.1e-4
+acc_noise_density: 2.7e-3
+# Accelerometer bias random walk: 1e-3 (the EuRoC default 3e-3 gave 0.070 / 0.150 m, 1e-2 0.076 / 0.180 m).
+acc_random_walk: 1.0e-4
+# Ranges: sigma from the in-flight residual spread after the bias calibration (6-16 cm, anchor 6 about 29 cm),
+# a Cauchy kernel for the non-line-of-sight tails (Huber at 3 sigma: 0.10 m smoothed), and a loose gate.
+range_robust_kernel: cauchy
+range_gate_sigmas: 6.0
+offline_run:
+  range_sigma_m: 0.2           # sigma_m of every recorded range (also util_uwb_to_bag's) [m]
+  groundtruth_latency_s: 0.004 # the ground truth's lag behind the IMU, removed from its stamps [s]
+  airborne_height_m: 0.1       # airborne above the floor level + this [m]

@@ -1,16 +1,18 @@
 <!-- The estimator node on a UTIL UWB bag (scripts/util_uwb_to_bag; docs/util_uwb.md), played with the bag clock.
-     The graph's and sequencer's UWB settings come from config/util_uwb.yaml (the node ignores its offline_run: map); bs_file should be the deployment written by scripts/calibrate_uwb (the node removes its
+     The graph's and sequencer's UWB settings come from config:=FILE (default config/util_uwb.yaml; TDOA bags:
+     config/util_uwb_tdoa.yaml) (the node ignores its offline_run: map); bs_file should be the deployment written by scripts/calibrate_uwb (the node removes its
      range_bias_m). headless:=true exits when the bag ends, writing the outputs to output_dir. -->
 <launch>
   <arg name="bag"/>
   <arg name="bs_file"/>
+  <arg name="config" default="$(find toa_imu_localization)/config/util_uwb.yaml"/>
   <arg name="rate" default="1.0"/>
   <arg name="output_dir" default=""/>
   <arg name="play_delay_s" default="2.0"/>
   <param name="use_sim_time" value="true"/>
   <node pkg="toa_imu_localization" type="estimator_node" name="estimator_node" output="screen" required="true">
     <rosparam command="load" file="$(find toa_imu_localization)/config/estimator.yaml"/>
-    <rosparam command="load" file="$(find toa_imu_localization)/config/util_uwb.yaml"/>
+    <rosparam command="load" file="$(arg config)"/>
     <param name="bs_file" value="$(arg bs_file)"/>
     <param name="ground_truth_is_marker" value="false"/>
     <param name="output_dir" value="$(arg output_dir)"/>

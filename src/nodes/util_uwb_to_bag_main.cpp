@@ -1,5 +1,5 @@
 // util_uwb_to_bag DIR OUT.bag [--duration S]: a UTIL UWB folder (docs/util_uwb.md) -> rosbag for the estimator node:
-// IMU, ground truth (the body pose) and the two-way ranges as ToaRangeArray messages.
+// IMU, ground truth (the body pose) and the two-way ranges or the TDOA as ToaRangeArray messages.
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -12,15 +12,16 @@
 int main(int argc, char** argv) {
   const char* usage =
       "Usage: util_uwb_to_bag DIR OUT.bag [--duration S] [--config FILE]\n"
-      "  DIR: a UTIL UWB folder (imu.csv, gt_pose.csv, anchors.csv, twr.csv)\n"
+      "  DIR: a UTIL UWB folder (imu.csv, gt_pose.csv, anchors.csv, twr.csv or tdoa.csv)\n"
       "  --duration S: only up to S seconds after the first ground-truth pose\n"
       "  --config FILE: offline_run: range_sigma_m (each range's sigma_m) and groundtruth_latency_s of this file\n"
-      "    (default: config/util_uwb.yaml of the source tree)\n"
+      "    (default: config/util_uwb.yaml of the source tree; config/util_uwb_tdoa.yaml for TDOA)\n"
       "  Writes /imu0 (sensor_msgs/Imu), /vicon/firefly_sbx/firefly_sbx (geometry_msgs/TransformStamped: the body\n"
       "  pose itself, ground-truth stamps minus the 4 ms latency; run the node with ground_truth_is_marker:=false)\n"
       "  and every stamp is the file's t_s + 1 s (a bag cannot hold the log's t = 0)\n"
       "  and /toa (toa_imu_localization/ToaRangeArray: one array per two-way range, station id = anchor id + 1, raw\n"
-      "  ranges: the node removes the range_bias_m of its bs_file). TDOA cannot be carried by ToaRangeArray.\n";
+      "  ranges: the node removes the range_bias_m of its bs_file; or, for a folder with tdoa.csv and no twr.csv, one\n"
+      "  per TDOA: type tdoa, bs_id = idB + 1, ref_bs_id = idA + 1).\n";
   if (argc >= 2 && (std::string(argv[1]) == "-h" || std::string(argv[1]) == "--help")) return std::printf("%s", usage), 0;
   if (argc < 3 || argc % 2 == 0) return std::fprintf(stderr, "util_uwb_to_bag: expected DIR OUT.bag\n%s", usage), 2;
   til::ros_layer::BagWriteOptions opt;
@@ -51,10 +52,8 @@ int main(int argc, char** argv) {
     }
     const auto u = til::loadUtilUwb(argv[1], uo);
     for (const auto& w : u.warnings) std::fprintf(stderr, "util_uwb_to_bag: warning: %s\n", w.c_str());
-    if (u.twr.empty())
-      throw std::runtime_error(std::string(argv[1]) + ": no two-way ranges (twr.csv); TDOA cannot be written as "
-                               "ToaRangeArray");
-    opt.ranges = u.twr;
+    opt.ranges = u.twr.empty() ? u.tdoa : u.twr;
+    if (opt.ranges.empty()) throw std::runtime_error(std::string(argv[1]) + ": no two-way ranges and no TDOA");
     for (const auto& a : u.anchors) opt.bs_positions[a.bs.id] = a.bs.p_in_world;
     const auto st = til::ros_layer::writeEurocBag(u.data, argv[2], opt);
     std::printf("util_uwb_to_bag: wrote %s: %zu IMU, %zu ground-truth, %zu range messages, %.1f s\n", argv[2], st.imu,

@@ -44,9 +44,10 @@ BagWriteStats writeEurocBag(const Dataset& data, const std::string& out, const B
     std::vector<RangeMeasurement> rs = opt.ranges;
     std::stable_sort(rs.begin(), rs.end(), [](const RangeMeasurement& a, const RangeMeasurement& b) { return a.t_s < b.t_s; });
     for (const auto& r : rs) {
-      if (r.type != MeasurementType::kToa)
-        throw std::runtime_error(std::string("a ") + measurementTypeName(r.type) + " measurement at t=" + std::to_string(r.t_s) +
-                                 ": ToaRangeArray carries TOA ranges only");
+      // ToaRange carries the measurement type and the TDOA reference (conversions.cpp), which must be known too.
+      if (r.type == MeasurementType::kTdoa && !opt.bs_positions.count(r.ref_bs_id))
+        throw std::runtime_error("tdoa at t=" + std::to_string(r.t_s) + " against unknown reference station " +
+                                 std::to_string(r.ref_bs_id));
       const auto bs = opt.bs_positions.find(r.bs_id);
       if (bs == opt.bs_positions.end())
         throw std::runtime_error("range at t=" + std::to_string(r.t_s) + " to unknown station " + std::to_string(r.bs_id));

@@ -80,11 +80,15 @@ FaultSpec FaultSpec::parse(const std::string& text) {
       f.shuffle_imu_fraction = number(v, item);
       if (f.shuffle_imu_fraction < 0.0 || f.shuffle_imu_fraction > 1.0)
         throw std::invalid_argument("fault spec item '" + item + "': fraction in [0, 1]");
+    } else if (k == "drop_imu") {
+      f.drop_imu_fraction = number(v, item);
+      if (f.drop_imu_fraction < 0.0 || f.drop_imu_fraction >= 1.0)
+        throw std::invalid_argument("fault spec item '" + item + "': fraction in [0, 1)");
     } else if (k == "seed") {
       f.seed = std::uint64_t(number(v, item));
     } else {
       throw std::invalid_argument("fault spec item '" + item + "': unknown key '" + k +
-                                  "' (outliers, outage, imu_gap, random_imu_gaps, gt_gap, shuffle_imu, seed)");
+                                  "' (outliers, outage, imu_gap, random_imu_gaps, gt_gap, shuffle_imu, drop_imu, seed)");
     }
   }
   return f;
@@ -92,7 +96,7 @@ FaultSpec FaultSpec::parse(const std::string& text) {
 
 bool FaultSpec::empty() const {
   return outlier_fraction == 0.0 && outage_bs.empty() && imu_gaps.empty() && gt_gaps.empty() &&
-         random_imu_gaps == 0 && shuffle_imu_fraction == 0.0;
+         random_imu_gaps == 0 && shuffle_imu_fraction == 0.0 && drop_imu_fraction == 0.0;
 }
 
 std::string FaultSpec::str() const {
@@ -109,6 +113,7 @@ std::string FaultSpec::str() const {
   if (random_imu_gaps > 0) sep(), os << "random_imu_gaps=" << random_imu_gaps << ":" << random_gap_min_s << ":" << random_gap_max_s;
   for (const auto& w : gt_gaps) sep(), os << "gt_gap=" << w.start_s << ":" << w.duration_s;
   if (shuffle_imu_fraction > 0) sep(), os << "shuffle_imu=" << shuffle_imu_fraction;
+  if (drop_imu_fraction > 0) sep(), os << "drop_imu=" << drop_imu_fraction;
   if (!empty()) sep(), os << "seed=" << seed;
   return os.str();
 }
@@ -150,6 +155,23 @@ FaultCounts applyToDataset(const FaultSpec& spec, double t0, Dataset* data) {
   };
   filter(data->imu, data->imu_stamps_ns, c.imu_gaps, &c.imu_removed);
   filter(data->groundtruth, data->groundtruth_stamps_ns, spec.gt_gaps, &c.gt_removed);
+  if (spec.drop_imu_fraction > 0.0) {
+    // After the first second (the estimator's start), like a subscriber queue overflowing under load.
+    std::bernoulli_distribution drop(spec.drop_imu_fraction);
+    const bool with_stamps = data->imu_stamps_ns.size() == data->imu.size();
+    size_t w = 0;
+    for (size_t i = 0; i < data->imu.size(); ++i) {
+      if (data->imu[i].t_s > t0 + 1.0 && drop(rng)) {
+        ++c.imu_removed;
+        continue;
+      }
+      data->imu[w] = data->imu[i];
+      if (with_stamps) data->imu_stamps_ns[w] = data->imu_stamps_ns[i];
+      ++w;
+    }
+    data->imu.resize(w);
+    if (with_stamps) data->imu_stamps_ns.resize(w);
+  }
   if (spec.shuffle_imu_fraction > 0.0) {
     std::bernoulli_distribution swap(spec.shuffle_imu_fraction);
     const bool with_stamps = data->imu_stamps_ns.size() == data->imu.size();

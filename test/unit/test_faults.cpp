@@ -107,6 +107,24 @@ TEST(Faults, RandomGapsAndShufflesAreSeeded) {
   EXPECT_EQ(disorder, ca.imu_swapped);
 }
 
+TEST(Faults, DroppedImuSamplesAreRandomSeededAndCounted) {
+  Dataset a = flight(60.0), b = flight(60.0);
+  const size_t n0 = a.imu.size();
+  const auto ca = applyToDataset(FaultSpec::parse("drop_imu=0.5,seed=2"), 100.0, &a);
+  const auto cb = applyToDataset(FaultSpec::parse("drop_imu=0.5,seed=2"), 100.0, &b);
+  EXPECT_EQ(ca.imu_removed, cb.imu_removed);
+  EXPECT_EQ(a.imu.size(), n0 - ca.imu_removed);
+  // 59 s at 200 Hz after the first second: 11,800 draws at p = 0.5, binomial std 54; +-300 is over 5 sigma.
+  EXPECT_NEAR(double(ca.imu_removed), 5900.0, 300.0);
+  ASSERT_EQ(a.imu_stamps_ns.size(), a.imu.size());
+  for (size_t i = 1; i < a.imu.size(); ++i) {
+    EXPECT_GT(a.imu[i].t_s, a.imu[i - 1].t_s);  // the order stays
+    if (a.imu[i].t_s <= 101.0) EXPECT_NEAR(a.imu[i].t_s - a.imu[i - 1].t_s, 0.005, 1e-9);  // the first second kept
+  }
+  EXPECT_EQ(FaultSpec::parse("drop_imu=0.25").str(), "drop_imu=0.25,seed=1");
+  EXPECT_THROW(FaultSpec::parse("drop_imu=1"), std::invalid_argument);
+}
+
 TEST(Faults, OutliersAndOutagesOnRanges) {
   auto rs = ranges(100.0);
   const size_t n = rs.size();

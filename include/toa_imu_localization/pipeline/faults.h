@@ -1,6 +1,7 @@
 /// @file faults.h
 /// @brief Fault injection for robustness runs (scripts/fault_suite, offline_run --fault): range outliers, base
-///        station outages, IMU gaps (fixed and random), ground-truth gaps, shuffled message order. One spec, one
+///        station outages, IMU gaps (fixed and random), dropped IMU samples, ground-truth gaps, shuffled message
+///        order. One spec, one
 ///        seeded implementation, applied to a recorded flight before it is fed to an estimator (offline) or to the
 ///        ranges a generator publishes (ROS).
 ///
@@ -11,6 +12,7 @@
 ///   random_imu_gaps=N:MIN:MAX  N gaps of U(MIN, MAX) s at uniformly drawn starts
 ///   gt_gap=START:DUR         no ground-truth poses during [START, START + DUR) (repeatable)
 ///   shuffle_imu=F            swap a fraction F of adjacent IMU sample pairs (messages out of order)
+///   drop_imu=F               drop a fraction F of the IMU samples at random (an overloaded subscriber queue)
 ///   seed=N                   the random stream (default 1)
 #pragma once
 
@@ -37,6 +39,7 @@ struct FaultSpec {
   int random_imu_gaps = 0;
   double random_gap_min_s = 0.1, random_gap_max_s = 1.65;
   double shuffle_imu_fraction = 0.0;
+  double drop_imu_fraction = 0.0;
   std::uint64_t seed = 1;
 
   /// Parse the spec text (see the file comment); throws std::invalid_argument naming the item that is wrong.

@@ -406,13 +406,16 @@ void printBaselineSummary(const Args& a, const EvalSetup& ev, const RunReport& r
 // no result.
 int evaluatedExitCode(const EvalSetup& ev, const RunReport& r) {
   const size_t n = r.trajectory.empty() ? 0 : eval::associate(r.trajectory, ev.gt, ev.ao).size();
-  // No update (a filter that refused every measurement: its trajectory is the initial state alone) or a graph
-  // without a single range factor (IMU dead reckoning) is not an estimate from the data either.
-  const bool used_data = !r.update_ms.empty() && (r.estimator != "graph" || r.num_range_factors > 0);
-  if (n > 0 && used_data) return 0;
   size_t unsupported = 0;
   const auto it = r.rejected.find("range_type_unsupported");
   if (it != r.rejected.end()) unsupported = it->second;
+  // No update (a filter that refused every measurement: its trajectory is the initial state alone), a graph
+  // without a single range factor (IMU dead reckoning), or a baseline that refused every range it was given as of a
+  // type it does not model (the PF on TDOA: its updates are IMU propagation alone; a baseline's num_range_factors
+  // counts the ranges given to it) is not an estimate from the data either.
+  const bool used_data = !r.update_ms.empty() && (r.estimator != "graph" || r.num_range_factors > 0) &&
+                         (r.estimator == "graph" || r.num_range_factors == 0 || unsupported < r.num_range_factors);
+  if (n > 0 && used_data) return 0;
   std::cerr << "offline_run: error: " << r.estimator << " gave no estimate to evaluate";
   if (unsupported > 0) std::cerr << " (" << unsupported << " measurements of a type it does not model were refused)";
   std::cerr << "\n";

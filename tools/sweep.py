@@ -11,6 +11,8 @@ Subcommands (each `tools/sweep.py SUBCOMMAND --help`):
   gtsam        GTSAM iSAM2 on problems made by make_test_problem.py, BS counts x sigmas x factorisations:
                WORK/summary.md (docs/gtsam_reference.md; run with the project's .venv)
   bench-gtsam  our smoother against GTSAM iSAM2 on one dumped problem: OUT/bench.json (scripts/bench_vs_gtsam)
+  real         the real UWB flights (UTIL) x estimators x bias handling: OUT/report.md, OUT/results.json,
+               OUT/figures/real_ate.png (scripts/experiment --suite real)
 
 Every run is a C++ tool (offline_run, or gtsam_isam2.py on a dumped problem); every trajectory error comes from
 the C++ evaluation (offline_run's metrics.json, or the evaluate tool through evaluate()), never from Python code of
@@ -62,9 +64,10 @@ def tool(name):
 def offline_run(out, estimator="graph", data=None, num_bs=5, seed=1, scenario=None, mode=None, range_sigma=None,
                 duration=0.0, settings=None, extra=(), bs_file=None):
     """Run offline_run into OUT. Returns a dict: exit (status), wall_s, cpu_s and max_rss_mb of the process (wait4),
-    metrics (its metrics.json, None if it failed)."""
-    cmd = [tool("offline_run"), "--estimator", estimator, "--num-bs", str(num_bs), "--seed", str(seed),
-           "--out", out, "--quiet"]
+    metrics (its metrics.json, None if it failed). num_bs None: every station of the deployment."""
+    cmd = [tool("offline_run"), "--estimator", estimator, "--seed", str(seed), "--out", out, "--quiet"]
+    if num_bs is not None:
+        cmd += ["--num-bs", str(num_bs)]
     if data:
         cmd += ["--data", data]
     if bs_file:
@@ -544,6 +547,166 @@ def cmd_bench_gtsam(a):
     print("written: " + os.path.join(a.out, "bench.json"))
 
 
+# ---- real: the real UWB flights (UTIL) x estimators x bias handling ---------------------------------------------
+
+REAL_ESTIMATORS = ["graph", "eskf", "pf", "multilateration"]
+# (folder, measurements, config, bias handlings): the two-way-ranging flight with the per-anchor bias none /
+# calibrated from the static log / estimated online; the TDOA flight without bias handling (the static log's
+# calibration is of two-way ranges). docs/util_uwb.md.
+REAL_FLIGHTS = [("flight_twr_obs1", "twr", "config/util_uwb.yaml", ["none", "calibrated", "online"]),
+                ("const3_tdoa2_obs1", "tdoa", "config/util_uwb_tdoa.yaml", ["none"])]
+REAL_CALIBRATION_LOG = "static_twr_log00"
+# Multilateration needs 4 ranges per epoch and a 50 Hz node holds about 1.6: 10 Hz epochs (docs/util_uwb.md).
+REAL_MULTILATERATION = {"node_rate_hz": 10, "range_time_tolerance_s": 0.0499, "toa_rate_hz": 1000,
+                        "toa_hold_extra_s": 0.05}
+REAL_KEYS = ("ate_smoothed_m", "ate_online_m", "ate_odometry_m")
+
+
+def util_uwb_dir():
+    """The UTIL folder that the tests use (test/scripts/util_uwb_data.sh: $TIL_UTIL_UWB_DIR, ../shared/data/util_uwb
+    beside the source tree or beside the main checkout of a worktree), or None."""
+    p = subprocess.run(["bash", "-c", 'root=$0; source "$0/test/scripts/util_uwb_data.sh"; echo "$util_dir"', ROOT],
+                       stdout=subprocess.PIPE, universal_newlines=True)
+    return p.stdout.strip() or None
+
+
+def real_cell(a, flight, meas, config, est, bias, bias_file):
+    """One cell of the real suite: offline_run on FLIGHT with ESTIMATOR and the bias handling. status "ok", "not
+    applicable" (the estimator cannot use the flight's measurements or has no bias states: exit non-zero with
+    offline_run's message, or not run) or "failed"."""
+    rec = {"flight": flight, "measurements": meas, "estimator": est, "bias": bias, "config": config,
+           "status": None, "exit": None, "note": ""}
+    rec.update({k: None for k in REAL_KEYS})
+    if bias == "online" and est != "graph":
+        rec.update(status="not applicable", note="range-bias states exist only in the graph")
+        return rec
+    settings = dict(REAL_MULTILATERATION) if est == "multilateration" else {}
+    if bias == "online":
+        settings["range_bias_model"] = "constant"
+    out = os.path.join(a.out, "runs", flight, "%s_%s" % (est, bias))
+    r = offline_run(out, estimator=est, data=os.path.join(a.util_dir, flight), num_bs=None,
+                    duration=a.duration, settings=settings, extra=["--config", os.path.join(ROOT, config)],
+                    bs_file=bias_file if bias == "calibrated" else None)
+    rec.update(exit=r["exit"], wall_s=r["wall_s"], run_dir=os.path.relpath(out, a.out), settings=settings)
+    metrics = r["metrics"]
+    if metrics is None and os.path.exists(os.path.join(out, "metrics.json")):
+        metrics = load_json(os.path.join(out, "metrics.json"))  # written even when the run has no result
+    refused = ((metrics or {}).get("rejected_inputs") or {}).get("range_type_unsupported", 0)
+    if metrics is not None:
+        rec.update({k: metrics.get(k) for k in REAL_KEYS})
+        rec["rejected_inputs"] = metrics.get("rejected_inputs")
+    if r["exit"] == 0 and rec["ate_smoothed_m"] is not None:
+        rec["status"] = "ok"
+    elif r["exit"] != 0 and refused > 0:
+        rec.update({k: None for k in REAL_KEYS})  # the IMU alone, not a result (offline_run says so by its exit)
+        rec.update(status="not applicable", note="%s does not model %s: %d measurements refused (%s)" % (
+            est, meas.upper(), refused, r["stderr"].strip().splitlines()[-1] if r["stderr"].strip() else "no message"))
+    else:
+        rec.update(status="failed", note=r["stderr"].strip().replace("\n", " ")[:300] or "exit %d" % r["exit"])
+    return rec
+
+
+def real_report(a, res):
+    md = ["# Real UWB flights (UTIL)", "",
+          "Command: `%s`" % res["command"], "",
+          "Data: %s (%s). Each cell is `scripts/offline_run --data FLIGHT --config CONFIG --estimator E` (runs/"
+          "FLIGHT/E_BIAS/); bias *calibrated*: `--bs-file` of `scripts/calibrate_uwb --data %s` (calibration/"
+          "bias.yaml); *online*: `--set range_bias_model=constant` on the raw ranges. Multilateration runs at 10 Hz "
+          "epochs (%s). ATE unaligned, airborne part, from offline_run's metrics.json; docs/util_uwb.md." % (
+              res["util_dir"], "whole flights" if not res["duration_s"] else "first %g s" % res["duration_s"],
+              REAL_CALIBRATION_LOG, ", ".join("%s=%s" % kv for kv in REAL_MULTILATERATION.items())), "",
+          "| flight | measurements | estimator | bias | ATE smoothed [m] | ATE online [m] | ATE odometry [m] | exit | "
+          "status |", "|---|---|---|---|---|---|---|---|---|"]
+    for c in res["cells"]:
+        status = c["status"] + (": " + c["note"] if c["note"] and c["status"] != "ok" else "")
+        md.append("| %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
+            c["flight"], c["measurements"].upper(), c["estimator"], c["bias"], fmt(c["ate_smoothed_m"], 4),
+            fmt(c["ate_online_m"], 4), fmt(c["ate_odometry_m"], 4), "-" if c["exit"] is None else c["exit"],
+            status.replace("|", "/")))
+    n = {s: sum(1 for c in res["cells"] if c["status"] == s) for s in ("ok", "not applicable", "failed")}
+    md += ["", "%d cells: %d ok, %d not applicable, %d failed." % (len(res["cells"]), n["ok"], n["not applicable"],
+                                                                  n["failed"]), "", "![ATE](figures/real_ate.png)"]
+    return md
+
+
+def real_figure(a, res):
+    """figures/real_ate.png: smoothed / online / odometry ATE of every cell with a result."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    cells = [c for c in res["cells"] if c["status"] == "ok"]
+    fig, ax = plt.subplots(figsize=(max(6, 0.7 * len(cells) + 2), 4.2))
+    w = 0.27
+    for j, (k, label) in enumerate(zip(REAL_KEYS, ("smoothed", "online", "odometry"))):
+        ys = [c[k] if c[k] is not None else float("nan") for c in cells]
+        ax.bar([i + (j - 1) * w for i in range(len(cells))], ys, w, label=label)
+    ax.set_xticks(range(len(cells)))
+    ax.set_xticklabels(["%s %s\n%s" % (c["measurements"].upper(), c["estimator"][:8], c["bias"]) for c in cells],
+                       fontsize=7)
+    ax.set_ylabel("ATE [m]")
+    ax.set_title("UTIL real UWB flights (%s)" % ("whole flights" if not res["duration_s"] else
+                                                "first %g s" % res["duration_s"]), fontsize=9)
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    os.makedirs(os.path.join(a.out, "figures"), exist_ok=True)
+    fig.savefig(os.path.join(a.out, "figures", "real_ate.png"), dpi=120)
+    plt.close(fig)
+
+
+def cmd_real(a):
+    """The UTIL flights x estimators x bias handling: OUT/report.md, OUT/results.json, OUT/figures/real_ate.png.
+    Exit 1 without the data, 3 when some cell failed (the outputs are still written)."""
+    a.util_dir = a.util_dir or util_uwb_dir()
+    if not a.util_dir:
+        raise SweepError("no UTIL UWB data (docs/util_uwb.md): set TIL_UTIL_UWB_DIR or --util-dir, or put it at "
+                         "../shared/data/util_uwb beside the source tree")
+    needed = [REAL_CALIBRATION_LOG] + [f for f, _, _, _ in REAL_FLIGHTS]
+    missing = [f for f in needed if not os.path.exists(os.path.join(a.util_dir, f, "imu.csv"))]
+    if missing:
+        raise SweepError("the UTIL folder %s lacks %s" % (a.util_dir, ", ".join(missing)))
+    ests = a.estimators.split(",")
+    unknown = [e for e in ests if e not in REAL_ESTIMATORS]
+    if unknown:
+        raise SweepError("unknown estimator(s) %s (of %s)" % (",".join(unknown), ",".join(REAL_ESTIMATORS)))
+    os.makedirs(os.path.join(a.out, "calibration"), exist_ok=True)
+    bias_file = os.path.join(a.out, "calibration", "bias.yaml")
+    cal_report = os.path.join(a.out, "calibration", "calibration.json")
+    p = subprocess.run([tool("calibrate_uwb"), "--data", os.path.join(a.util_dir, REAL_CALIBRATION_LOG),
+                        "--out", bias_file, "--report", cal_report], stdout=subprocess.DEVNULL,
+                       stderr=subprocess.PIPE, universal_newlines=True)
+    if p.returncode != 0:
+        raise SweepError("calibrate_uwb failed (exit %d): %s" % (p.returncode, p.stderr.strip()[-1000:]))
+    tool("offline_run")
+    res = {"suite": "real", "command": a.report_command or "tools/sweep.py real " + " ".join(sys.argv[2:]),
+           "util_dir": a.util_dir, "duration_s": a.duration, "estimators": ests,
+           "calibration": {"log": REAL_CALIBRATION_LOG, "bias_file": os.path.relpath(bias_file, a.out),
+                           "range_bias": load_json(cal_report).get("range_bias")},
+           "cells": []}
+    cells = [(f, m, c, e, b) for f, m, c, biases in REAL_FLIGHTS for b in biases for e in ests]
+    for f, m, c, e, b in cells:
+        rec = real_cell(a, f, m, c, e, b, bias_file)
+        res["cells"].append(rec)
+        print("[%d/%d] %-18s %-16s bias %-10s %-14s ATE %s / %s / %s m" % (
+            len(res["cells"]), len(cells), f, e, b, rec["status"], fmt(rec["ate_smoothed_m"], 4),
+            fmt(rec["ate_online_m"], 4), fmt(rec["ate_odometry_m"], 4)), flush=True)
+    with open(os.path.join(a.out, "results.json"), "w") as fh:
+        json.dump(res, fh, indent=1)
+    rc = 3 if any(c["status"] == "failed" for c in res["cells"]) else 0
+    try:
+        real_figure(a, res)
+    except ImportError:
+        print("sweep.py real: error: matplotlib missing (python3-matplotlib, scripts/install_deps): no figure",
+              file=sys.stderr)
+        rc = rc or 1
+    md = real_report(a, res)
+    with open(os.path.join(a.out, "report.md"), "w") as fh:
+        fh.write("\n".join(md) + "\n")
+    print("\n".join(md))
+    print("written: %s/report.md, results.json, figures/real_ate.png" % a.out)
+    return rc
+
+
 # ---- Command line -----------------------------------------------------------------------------------------------
 
 def parser():
@@ -645,20 +808,36 @@ def parser():
     p.add_argument("--duration", type=float, default=0.0, help="seconds of flight (0: all)")
     p.add_argument("--out", required=True)
     p.set_defaults(func=cmd_bench_gtsam)
+
+    p = sub.add_parser("real", formatter_class=raw, help="the real UWB flights (UTIL) x estimators x bias handling",
+                       description="scripts/experiment --suite real: offline_run on the UTIL two-way-ranging flight "
+                       "flight_twr_obs1 (config/util_uwb.yaml) with the per-anchor range bias none / calibrated from "
+                       "static_twr_log00 (calibrate_uwb) / estimated online (range_bias_model=constant, graph only), "
+                       "and on the TDOA flight const3_tdoa2_obs1 (config/util_uwb_tdoa.yaml), for each estimator. An "
+                       "estimator that cannot model the measurements is recorded as not applicable. Writes "
+                       "OUT/report.md, OUT/results.json and OUT/figures/real_ate.png; exit 1 without the data, 3 when "
+                       "a cell failed. docs/util_uwb.md.")
+    p.add_argument("--util-dir", default=None, help="the UTIL folder (default: $TIL_UTIL_UWB_DIR, else "
+                   "../shared/data/util_uwb beside the source tree)")
+    p.add_argument("--estimators", default=",".join(REAL_ESTIMATORS))
+    p.add_argument("--duration", type=float, default=0.0, help="seconds of each flight (offline_run --duration; 0: all)")
+    p.add_argument("--report-command", default=None, help="the command line to quote in the report")
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_real)
     return ap
 
 
 def main(argv=None):
     a = parser().parse_args(argv)
     try:
-        a.func(a)
+        rc = a.func(a)
     except SweepError as e:
         print("sweep.py %s: error: %s" % (a.command, e), file=sys.stderr)
         return 1
     except subprocess.CalledProcessError as e:
         print("sweep.py %s: error: %s" % (a.command, e), file=sys.stderr)
         return 1
-    return 0
+    return rc or 0
 
 
 if __name__ == "__main__":

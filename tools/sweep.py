@@ -13,6 +13,8 @@ Subcommands (each `tools/sweep.py SUBCOMMAND --help`):
   bench-gtsam  our smoother against GTSAM iSAM2 on one dumped problem: OUT/bench.json (scripts/bench_vs_gtsam)
   real         the real UWB flights (UTIL) x estimators x bias handling: OUT/report.md, OUT/results.json,
                OUT/figures/real_ate.png (scripts/experiment --suite real)
+  nlos         the radio layer's NLOS scenarios x robust kernels x estimators on a EuRoC flight: OUT/report.md,
+               OUT/results.json, OUT/figures/robust_ate.png (scripts/experiment --suite robust)
 
 Every run is a C++ tool (offline_run, or gtsam_isam2.py on a dumped problem); every trajectory error comes from
 the C++ evaluation (offline_run's metrics.json, or the evaluate tool through evaluate()), never from Python code of
@@ -587,7 +589,15 @@ def real_cell(a, flight, meas, config, est, bias, bias_file):
     r = offline_run(out, estimator=est, data=os.path.join(a.util_dir, flight), num_bs=None,
                     duration=a.duration, settings=settings, extra=["--config", os.path.join(ROOT, config)],
                     bs_file=bias_file if bias == "calibrated" else None)
-    rec.update(exit=r["exit"], wall_s=r["wall_s"], run_dir=os.path.relpath(out, a.out), settings=settings)
+    suite_cell_result(rec, r, out, a.out, settings, meas)
+    return rec
+
+
+def suite_cell_result(rec, r, out, root, settings, meas):
+    """Fill the suite cell REC from the offline_run() result R (run into OUT): exit, ATEs (REAL_KEYS), status "ok",
+    "not applicable" (offline_run refused the measurements as of a type the estimator does not model and exited
+    non-zero) or "failed" (with offline_run's message)."""
+    rec.update(exit=r["exit"], wall_s=r["wall_s"], run_dir=os.path.relpath(out, root), settings=settings)
     metrics = r["metrics"]
     if metrics is None and os.path.exists(os.path.join(out, "metrics.json")):
         metrics = load_json(os.path.join(out, "metrics.json"))  # written even when the run has no result
@@ -600,10 +610,15 @@ def real_cell(a, flight, meas, config, est, bias, bias_file):
     elif r["exit"] != 0 and refused > 0:
         rec.update({k: None for k in REAL_KEYS})  # the IMU alone, not a result (offline_run says so by its exit)
         rec.update(status="not applicable", note="%s does not model %s: %d measurements refused (%s)" % (
-            est, meas.upper(), refused, r["stderr"].strip().splitlines()[-1] if r["stderr"].strip() else "no message"))
+            rec["estimator"], meas.upper(), refused,
+            r["stderr"].strip().splitlines()[-1] if r["stderr"].strip() else "no message"))
     else:
-        rec.update(status="failed", note=r["stderr"].strip().replace("\n", " ")[:300] or "exit %d" % r["exit"])
-    return rec
+        rec.update({k: None for k in REAL_KEYS})
+        why = r["stderr"].strip().replace("\n", " ")[:300] or "exit %d" % r["exit"]
+        if r["exit"] == 0:  # ran to the end but gave no ATE (e.g. a filter that diverged)
+            why = "no ATE; rejected inputs: %s" % ", ".join("%s %d" % kv for kv in sorted(
+                ((metrics or {}).get("rejected_inputs") or {}).items()))
+        rec.update(status="failed", note=why)
 
 
 def real_report(a, res):
@@ -629,29 +644,35 @@ def real_report(a, res):
     return md
 
 
-def real_figure(a, res):
-    """figures/real_ate.png: smoothed / online / odometry ATE of every cell with a result."""
+def cells_figure(path, cells, labels, title):
+    """A bar chart of the smoothed / online / odometry ATE of CELLS (those with a result), LABELS[i] under cell i."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    cells = [c for c in res["cells"] if c["status"] == "ok"]
     fig, ax = plt.subplots(figsize=(max(6, 0.7 * len(cells) + 2), 4.2))
     w = 0.27
     for j, (k, label) in enumerate(zip(REAL_KEYS, ("smoothed", "online", "odometry"))):
         ys = [c[k] if c[k] is not None else float("nan") for c in cells]
         ax.bar([i + (j - 1) * w for i in range(len(cells))], ys, w, label=label)
     ax.set_xticks(range(len(cells)))
-    ax.set_xticklabels(["%s %s\n%s" % (c["measurements"].upper(), c["estimator"][:8], c["bias"]) for c in cells],
-                       fontsize=7)
+    ax.set_xticklabels(labels, fontsize=7)
     ax.set_ylabel("ATE [m]")
-    ax.set_title("UTIL real UWB flights (%s)" % ("whole flights" if not res["duration_s"] else
-                                                "first %g s" % res["duration_s"]), fontsize=9)
+    ax.set_title(title, fontsize=9)
     ax.grid(True, axis="y", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    os.makedirs(os.path.join(a.out, "figures"), exist_ok=True)
-    fig.savefig(os.path.join(a.out, "figures", "real_ate.png"), dpi=120)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def real_figure(a, res):
+    """figures/real_ate.png: smoothed / online / odometry ATE of every cell with a result."""
+    cells = [c for c in res["cells"] if c["status"] == "ok"]
+    cells_figure(os.path.join(a.out, "figures", "real_ate.png"), cells,
+                 ["%s %s\n%s" % (c["measurements"].upper(), c["estimator"][:8], c["bias"]) for c in cells],
+                 "UTIL real UWB flights (%s)" % ("whole flights" if not res["duration_s"] else
+                                                 "first %g s" % res["duration_s"]))
 
 
 def cmd_real(a):
@@ -704,6 +725,80 @@ def cmd_real(a):
         fh.write("\n".join(md) + "\n")
     print("\n".join(md))
     print("written: %s/report.md, results.json, figures/real_ate.png" % a.out)
+    return rc
+
+
+# ---- nlos: the radio layer's NLOS scenarios x robust kernels x estimators ---------------------------------------
+
+NLOS_SCENARIOS = ["inh_mixed_office_%dmhz" % b for b in (100, 200, 400)] + ["inf_dh_%dmhz" % b for b in (100, 200, 400)]
+NLOS_KERNELS = ["none", "huber", "cauchy"]  # range_robust_kernel of the graph (backend/robust_kernel.h)
+
+
+def cmd_nlos(a):
+    """scripts/experiment --suite robust: every NLOS scenario (TOA ranges of the signal layer, --mode) x the graph
+    with each robust kernel x the baselines (which have no robust kernel: one cell each). OUT/report.md,
+    OUT/results.json, OUT/figures/robust_ate.png. Exit 1 without the data, 3 when some cell failed."""
+    if not os.path.exists(a.data):
+        raise SweepError("dataset folder %s does not exist (data/euroc_V1_01_easy: scripts/install_deps; or --data)" % a.data)
+    scens, kernels, ests = a.scenarios.split(","), a.kernels.split(","), a.estimators.split(",")
+    missing = [sc for sc in scens if not os.path.exists(os.path.join(ROOT, "config", "scenarios", sc + ".yaml"))]
+    if missing:
+        raise SweepError("no scenario file config/scenarios/%s.yaml" % ", ".join(missing))
+    unknown = [e for e in ests if e not in REAL_ESTIMATORS]
+    if unknown:
+        raise SweepError("unknown estimator(s) %s (of %s)" % (",".join(unknown), ",".join(REAL_ESTIMATORS)))
+    tool("offline_run")
+    res = {"suite": "robust", "command": a.report_command or "tools/sweep.py nlos " + " ".join(sys.argv[2:]),
+           "data": a.data, "bs_file": a.bs_file, "num_bs": a.num_bs, "mode": a.mode, "seed": a.seed,
+           "duration_s": a.duration, "range_robust_threshold": a.threshold, "scenarios": scens,
+           "kernels": kernels, "estimators": ests, "cells": []}
+    todo = [(sc, e, k) for sc in scens for e in ests for k in (kernels if e == "graph" else ["-"])]
+    for sc, e, k in todo:
+        rec = {"scenario": sc, "estimator": e, "kernel": k, "status": None, "exit": None, "note": ""}
+        rec.update({m: None for m in REAL_KEYS})
+        settings = {"range_robust_kernel": k, "range_robust_threshold": a.threshold} if e == "graph" else {}
+        out = os.path.join(a.out, "runs", sc, e + ("_" + k if e == "graph" else ""))
+        r = offline_run(out, estimator=e, data=a.data, num_bs=a.num_bs, seed=a.seed, scenario=sc, mode=a.mode,
+                        duration=a.duration, settings=settings, bs_file=a.bs_file)
+        suite_cell_result(rec, r, out, a.out, settings, "toa")
+        res["cells"].append(rec)
+        print("[%d/%d] %-24s %-16s kernel %-7s %-14s ATE %s / %s / %s m" % (
+            len(res["cells"]), len(todo), sc, e, k, rec["status"], fmt(rec["ate_smoothed_m"], 4),
+            fmt(rec["ate_online_m"], 4), fmt(rec["ate_odometry_m"], 4)), flush=True)
+    with open(os.path.join(a.out, "results.json"), "w") as fh:
+        json.dump(res, fh, indent=1)
+    rc = 3 if any(c["status"] == "failed" for c in res["cells"]) else 0
+    ok = [c for c in res["cells"] if c["status"] == "ok"]
+    try:
+        cells_figure(os.path.join(a.out, "figures", "robust_ate.png"), ok,
+                     ["%s\n%s %s" % (c["scenario"].replace("inh_mixed_office_", "InH ").replace("inf_dh_", "InF-DH "),
+                                     c["estimator"][:8], "" if c["kernel"] == "-" else c["kernel"]) for c in ok],
+                     "NLOS scenarios, %s mode, %d BSs, seed %d (%s)" % (
+                         a.mode, a.num_bs, a.seed, "whole flight" if not a.duration else "first %g s" % a.duration))
+    except ImportError:
+        print("sweep.py nlos: error: matplotlib missing (python3-matplotlib, scripts/install_deps): no figure",
+              file=sys.stderr)
+        rc = rc or 1
+    md = ["# NLOS scenarios x robust kernels x estimators", "", "Command: `%s`" % res["command"], "",
+          "Data: %s (%s), %d BSs of %s, TOA ranges of the signal layer (`--scenario S --mode %s`, seed %d; "
+          "docs/radio.md). The graph with `--set range_robust_kernel=K --set range_robust_threshold=%g`; the "
+          "baselines have no robust kernel (their own gates). ATE unaligned, from offline_run's metrics.json." % (
+              a.data, "whole flight" if not a.duration else "first %g s" % a.duration, a.num_bs,
+              os.path.relpath(a.bs_file, ROOT), a.mode, a.seed, a.threshold), "",
+          "| scenario | estimator | kernel | ATE smoothed [m] | ATE online [m] | ATE odometry [m] | exit | status |",
+          "|---|---|---|---|---|---|---|---|"]
+    for c in res["cells"]:
+        md.append("| %s | %s | %s | %s | %s | %s | %s | %s |" % (
+            c["scenario"], c["estimator"], c["kernel"], fmt(c["ate_smoothed_m"], 4), fmt(c["ate_online_m"], 4),
+            fmt(c["ate_odometry_m"], 4), "-" if c["exit"] is None else c["exit"],
+            (c["status"] + (": " + c["note"] if c["note"] else "")).replace("|", "/")))
+    n = {st: sum(1 for c in res["cells"] if c["status"] == st) for st in ("ok", "not applicable", "failed")}
+    md += ["", "%d cells: %d ok, %d not applicable, %d failed." % (len(res["cells"]), n["ok"], n["not applicable"],
+                                                                  n["failed"]), "", "![ATE](figures/robust_ate.png)"]
+    with open(os.path.join(a.out, "report.md"), "w") as fh:
+        fh.write("\n".join(md) + "\n")
+    print("\n".join(md))
+    print("written: %s/report.md, results.json, figures/robust_ate.png" % a.out)
     return rc
 
 
@@ -824,6 +919,26 @@ def parser():
     p.add_argument("--report-command", default=None, help="the command line to quote in the report")
     p.add_argument("--out", required=True)
     p.set_defaults(func=cmd_real)
+
+    p = sub.add_parser("nlos", formatter_class=raw, help="NLOS scenarios x robust kernels x estimators (EuRoC)",
+                       description="scripts/experiment --suite robust: offline_run on a EuRoC flight with the TOA "
+                       "ranges of the radio layer's NLOS scenarios (config/scenarios/inh_mixed_office_*, inf_dh_*; "
+                       "docs/radio.md), the graph with each robust kernel (range_robust_kernel) and the baselines "
+                       "(no robust kernel). Writes OUT/report.md, OUT/results.json and OUT/figures/robust_ate.png; "
+                       "exit 1 without the data, 3 when a cell failed.")
+    p.add_argument("--data", default=DEFAULT_DATA)
+    p.add_argument("--bs-file", default=DEFAULT_BS_FILE)
+    p.add_argument("--num-bs", type=int, default=5)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--mode", default="refined", choices=["paper", "refined"])
+    p.add_argument("--scenarios", default=",".join(NLOS_SCENARIOS))
+    p.add_argument("--kernels", default=",".join(NLOS_KERNELS), help="the graph's range_robust_kernel values")
+    p.add_argument("--threshold", type=float, default=3.0, help="range_robust_threshold [sigmas]")
+    p.add_argument("--estimators", default=",".join(REAL_ESTIMATORS))
+    p.add_argument("--duration", type=float, default=0.0, help="seconds of flight (offline_run --duration; 0: all)")
+    p.add_argument("--report-command", default=None, help="the command line to quote in the report")
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_nlos)
     return ap
 
 

@@ -7,10 +7,28 @@
 namespace til {
 namespace backend {
 
+VecX Factor::whitenedNlosMean() const {
+  VecX m = VecX::Zero(residualDim());
+  const double sign = lateMeasurementSign();
+  if (residualDim() == 1 && sign != 0.0) m[0] = sqrt_info_(0, 0) * sign * kernel_.nlos_mean;
+  return m;
+}
+
 double Factor::linearize(const Values& x, VecX& b, std::vector<MatX>& A) const {
   const VecX r = evaluate(x, &A);
   b.noalias() = sqrt_info_ * r;
   for (auto& Ai : A) Ai = sqrt_info_ * Ai;
+  if (kernel_.type == RobustKernel::Type::kMaxMixture) {
+    // The chosen component's Gaussian (Olson and Agarwal 2013, Sec. 3): see robust_kernel.h.
+    const VecX m = whitenedNlosMean();
+    double cost = 0.0;
+    if (kernel_.mixtureChoosesNlos(b, m, &cost)) {
+      const double inv_s = 1.0 / kernel_.nlos_scale;
+      b = (b - m) * inv_s;
+      for (auto& Ai : A) Ai *= inv_s;
+    }
+    return cost;
+  }
   const double e = b.norm();
   if (kernel_.type != RobustKernel::Type::kNone) {
     const double s = std::sqrt(kernel_.weight(e));
@@ -22,7 +40,13 @@ double Factor::linearize(const Values& x, VecX& b, std::vector<MatX>& A) const {
 
 double Factor::error(const Values& x) const {
   const VecX r = evaluate(x, nullptr);
-  return kernel_.cost((sqrt_info_ * r).norm());
+  const VecX b = sqrt_info_ * r;
+  if (kernel_.type == RobustKernel::Type::kMaxMixture) {
+    double cost = 0.0;
+    kernel_.mixtureChoosesNlos(b, whitenedNlosMean(), &cost);
+    return cost;
+  }
+  return kernel_.cost(b.norm());
 }
 
 MatX sqrtInformationFromCovariance(const MatX& Sigma) {

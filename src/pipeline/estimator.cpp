@@ -36,8 +36,14 @@ std::vector<std::string> EstimatorParams::validate() const {
     p.push_back("range_gate_sigmas must be >= 0 and finite (0: no gate)");
   if (range_gate_reopen_epochs < 1) p.push_back("range_gate_reopen_epochs must be >= 1");
   positive(imu_gap_acc_noise_density, "imu_gap_acc_noise_density");
+  if (!(range_mixture_nlos_weight > 0.0 && range_mixture_nlos_weight < 1.0))
+    p.push_back("range_mixture_nlos_weight must be in (0, 1)");
+  if (!(range_mixture_nlos_scale > 1.0) || !std::isfinite(range_mixture_nlos_scale))
+    p.push_back("range_mixture_nlos_scale must be > 1 and finite");
+  if (!(range_mixture_nlos_mean_m >= 0.0) || !std::isfinite(range_mixture_nlos_mean_m))
+    p.push_back("range_mixture_nlos_mean_m must be >= 0 and finite");
   try {
-    RobustKernel::fromString(range_robust_kernel, range_robust_threshold);
+    RobustKernel::fromString(range_robust_kernel, range_robust_threshold);  // the name; mixture values above
   } catch (const std::exception& e) {
     p.push_back(std::string("range_robust_kernel: ") + e.what());
   }
@@ -85,6 +91,9 @@ ParamTable EstimatorParams::table() {
   t.add("max_imu_gap_s", &max_imu_gap_s).add("range_robust_kernel", &range_robust_kernel);
   t.add("range_robust_threshold", &range_robust_threshold).add("lever_arm_body_m", &lever_arm_body_m);
   t.add("imu_gap_gyro_noise_density", &imu_gap_gyro_noise_density);
+  t.add("range_mixture_nlos_weight", &range_mixture_nlos_weight);
+  t.add("range_mixture_nlos_scale", &range_mixture_nlos_scale);
+  t.add("range_mixture_nlos_mean_m", &range_mixture_nlos_mean_m);
   t.add("range_gate_sigmas", &range_gate_sigmas).add("range_gate_reopen_epochs", &range_gate_reopen_epochs);
   t.add("imu_gap_acc_noise_density", &imu_gap_acc_noise_density);
   t.add("relinearize_max_depth", &smoother.relinearize_max_depth);
@@ -99,6 +108,11 @@ ParamTable EstimatorParams::table() {
   return t;
 }
 
+RobustKernel EstimatorParams::rangeKernel() const {
+  return RobustKernel::fromString(range_robust_kernel, range_robust_threshold, range_mixture_nlos_weight,
+                                  range_mixture_nlos_scale, range_mixture_nlos_mean_m);
+}
+
 EpochGridParams EstimatorParams::grid() const {
   MeasurementTypeSet types = kRangeTypes | measurementTypeBit(MeasurementType::kTdoa);
   if (clock_model != "none") types |= measurementTypeBit(MeasurementType::kPseudorange);
@@ -109,10 +123,13 @@ void Estimator::retune(const EstimatorParams& p) {
   EstimatorParams next = params_;
   next.range_robust_kernel = p.range_robust_kernel;
   next.range_robust_threshold = p.range_robust_threshold;
+  next.range_mixture_nlos_weight = p.range_mixture_nlos_weight;
+  next.range_mixture_nlos_scale = p.range_mixture_nlos_scale;
+  next.range_mixture_nlos_mean_m = p.range_mixture_nlos_mean_m;
   next.range_gate_sigmas = p.range_gate_sigmas;
   next.smoother.relinearize_threshold = p.smoother.relinearize_threshold;
   throwIfInvalid("estimator parameters", next.validate());
-  const RobustKernel kernel = RobustKernel::fromString(next.range_robust_kernel, next.range_robust_threshold);
+  const RobustKernel kernel = next.rangeKernel();
   smoother_.setParams(next.smoother);  // valid: checked by next.validate() above
   kernel_ = kernel;
   params_ = next;
@@ -127,7 +144,7 @@ void Estimator::integratePiece(const ImuPiece& p, Preintegration* pim) const {
 
 Estimator::Estimator(const EstimatorParams& params) : params_(params), smoother_(params.smoother) {
   throwIfInvalid("estimator parameters", params_.validate());
-  kernel_ = RobustKernel::fromString(params_.range_robust_kernel, params_.range_robust_threshold);
+  kernel_ = params_.rangeKernel();
   for (const auto& bs : params_.base_stations) bs_by_id_[bs.id] = bs.p_in_world;
   const std::string& m = params_.range_bias_model;
   bias_model_ = m == "constant"      ? BiasModel::kConstant

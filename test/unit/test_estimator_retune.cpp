@@ -61,6 +61,9 @@ void expectSame(const EstimatorParams& a, const EstimatorParams& b) {
   EXPECT_EQ(a.range_robust_kernel, b.range_robust_kernel);
   EXPECT_EQ(a.range_robust_threshold, b.range_robust_threshold);
   EXPECT_EQ(a.range_gate_sigmas, b.range_gate_sigmas);
+  EXPECT_EQ(a.range_mixture_nlos_weight, b.range_mixture_nlos_weight);
+  EXPECT_EQ(a.range_mixture_nlos_scale, b.range_mixture_nlos_scale);
+  EXPECT_EQ(a.range_mixture_nlos_mean_m, b.range_mixture_nlos_mean_m);
   EXPECT_EQ(a.smoother.relinearize_threshold, b.smoother.relinearize_threshold);
 }
 
@@ -79,6 +82,9 @@ TEST(EstimatorRetune, RefusesABadValueNamingItAndChangesNothing) {
       {"range_robust_kernel", [](EstimatorParams* p) { p->range_robust_kernel = "tukey"; }},
       {"range_robust_threshold", [](EstimatorParams* p) { p->range_robust_threshold = -1.0; }},
       {"range_robust_threshold", [&](EstimatorParams* p) { p->range_robust_threshold = nan; }},
+      {"range_mixture_nlos_weight", [](EstimatorParams* p) { p->range_mixture_nlos_weight = 1.0; }},
+      {"range_mixture_nlos_scale", [](EstimatorParams* p) { p->range_mixture_nlos_scale = 1.0; }},
+      {"range_mixture_nlos_mean_m", [](EstimatorParams* p) { p->range_mixture_nlos_mean_m = -0.1; }},
       {"range_gate_sigmas", [](EstimatorParams* p) { p->range_gate_sigmas = -0.5; }},
       {"range_gate_sigmas", [](EstimatorParams* p) { p->range_gate_sigmas = INFINITY; }},
       {"relinearize_threshold", [](EstimatorParams* p) { p->smoother.relinearize_threshold = 0.0; }},

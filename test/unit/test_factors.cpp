@@ -2,9 +2,13 @@
 // point and at a non-zero-error point; robust kernels; whitening.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
+#include <limits>
 #include <random>
 
 #include "helpers/factor_testing.h"
+#include "toa_imu_localization/backend/batch_solver.h"
 #include "toa_imu_localization/backend/imu_factor.h"
 #include "toa_imu_localization/backend/prior_factors.h"
 #include "toa_imu_localization/backend/range_error_factors.h"
@@ -260,4 +264,190 @@ TEST(RobustKernel, HuberAndCauchyDownweightOutliers) {
   out_h.linearize(x, b, A);
   EXPECT_NEAR(std::abs(b[0]), std::sqrt(1.345 / e) * e, 1e-9);
   EXPECT_THROW(RobustKernel::fromString("tukey", 1.0), std::invalid_argument);
+}
+
+// ---- Max-mixture (Olson and Agarwal, IJRR 2013) ----
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// A range factor whose residual r (measured - predicted) is exactly r_m: BS at (10, 0, 0), pose at the origin.
+struct MixtureSetup {
+  Values x;
+  MixtureSetup() {
+    x.insert(X(0), Variable::pose(Mat3::Identity(), Vec3::Zero()));
+    x.insert(L(1), Variable::vec3(Vec3(10, 0, 0)));
+  }
+};
+
+// -log of the mixture's larger weighted density, from the Gaussian pdf written out (independent of the kernel).
+double negLogMaxMixture(double r, double sigma, double w, double s, double mu) {
+  auto pdf = [](double v, double m, double sd) {
+    return std::exp(-0.5 * (v - m) * (v - m) / (sd * sd)) / (std::sqrt(2.0 * kPi) * sd);
+  };
+  return -std::log(std::max((1.0 - w) * pdf(r, 0.0, sigma), w * pdf(r, mu, s * sigma)));
+}
+
+// Where (1 - w) N(r; 0, sigma) = w N(r; mu, s sigma), by bisection on [lo, hi] (the sign of the log ratio
+// changes there).
+double likelihoodCrossing(double lo, double hi, double sigma, double w, double s, double mu) {
+  auto f = [&](double r) {
+    const double los = std::log(1.0 - w) - std::log(sigma) - 0.5 * r * r / (sigma * sigma);
+    const double nlos = std::log(w) - std::log(s * sigma) - 0.5 * (r - mu) * (r - mu) / (s * s * sigma * sigma);
+    return los - nlos;
+  };
+  const double flo = f(lo);
+  for (int i = 0; i < 200; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    ((f(mid) > 0.0) == (flo > 0.0) ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+// The linearised (whitened, kernel-applied) factor as a factor of its own, so that the shared helper checks the
+// Jacobian the solvers see: for the max-mixture it is the chosen component's exact derivative (no IRLS weight).
+class Linearized : public Factor {
+ public:
+  explicit Linearized(const Factor& f) : Factor(f.keys(), MatX::Identity(f.residualDim(), f.residualDim())), f_(f) {}
+  VecX evaluate(const Values& x, std::vector<MatX>* J) const override {
+    VecX b;
+    std::vector<MatX> A;
+    f_.linearize(x, b, A);
+    if (J) *J = A;
+    return b;
+  }
+
+ private:
+  const Factor& f_;
+};
+
+}  // namespace
+
+TEST(MaxMixture, SwitchesWhereTheLikelihoodsCross) {
+  const double sigma = 0.1, w = 0.2, s = 10.0, mu = 1.0;
+  const auto kernel = RobustKernel::fromString("max_mixture", 3.0, w, s, mu);
+  const MixtureSetup set;
+  // The crossing on the late side and on the early side (the NLOS mean 1 m makes them asymmetric).
+  const double r_late = likelihoodCrossing(0.0, 5.0, sigma, w, s, mu);
+  const double r_early = likelihoodCrossing(-5.0, 0.0, sigma, w, s, mu);
+  ASSERT_GT(r_late, 0.0);
+  ASSERT_LT(r_early, 0.0);
+  EXPECT_LT(r_late, -r_early);  // the NLOS component sits on the late side: it takes over sooner there
+  VecX b;
+  std::vector<MatX> A;
+  const double d = 1e-6;  // 1 um either side of the crossing: far above the bisection's ~1e-15 m resolution
+  for (double r_star : {r_late, r_early}) {
+    for (double r : {r_star - d, r_star + d}) {
+      RangeFactor f(X(0), L(1), 10.0 + r, sigma);
+      f.setRobustKernel(kernel);
+      f.linearize(set.x, b, A);
+      const bool nlos = std::abs(r) > std::abs(r_star);
+      if (nlos) {
+        EXPECT_NEAR(b[0], (r - mu) / (s * sigma), 1e-9) << "r " << r;
+        EXPECT_NEAR(A[1](0, 0), -1.0 / (s * sigma), 1e-12) << "r " << r;  // d r / d bs_x = u_x = -1 here
+      } else {
+        EXPECT_NEAR(b[0], r / sigma, 1e-9) << "r " << r;
+        EXPECT_NEAR(A[1](0, 0), -1.0 / sigma, 1e-12) << "r " << r;
+      }
+    }
+  }
+  // The cost is -log of the larger weighted density, shifted so that a zero residual costs 0: continuous at
+  // the crossings and equal to the LOS quadratic inside them. 1e-9: doubles on costs of order 1..1e3.
+  const double c0 = negLogMaxMixture(0.0, sigma, w, s, mu);
+  for (double r : {-3.0, -1.0, r_early, -0.1, 0.0, 0.05, 0.2, r_late, 0.8, 1.0, 4.0, 20.0}) {
+    RangeFactor f(X(0), L(1), 10.0 + r, sigma);
+    f.setRobustKernel(kernel);
+    EXPECT_NEAR(f.error(set.x), negLogMaxMixture(r, sigma, w, s, mu) - c0, 1e-9) << "r " << r;
+    EXPECT_NEAR(f.linearize(set.x, b, A), f.error(set.x), 1e-12) << "r " << r;
+  }
+  // TDOA has no late direction: its NLOS component is zero-mean, so the crossings are symmetric.
+  const double r_sym = likelihoodCrossing(0.0, 5.0, sigma, w, s, 0.0);
+  TdoaFactor t_in(X(0), L(1), L(2), r_sym - d, sigma), t_out(X(0), L(1), L(2), -(r_sym + d), sigma);
+  Values xt = set.x;
+  xt.insert(L(2), Variable::vec3(Vec3(10, 0, 0)));  // both BSs at one place: predicted difference 0
+  t_in.setRobustKernel(kernel);
+  t_out.setRobustKernel(kernel);
+  t_in.linearize(xt, b, A);
+  EXPECT_NEAR(b[0], (r_sym - d) / sigma, 1e-9);
+  t_out.linearize(xt, b, A);
+  EXPECT_NEAR(b[0], -(r_sym + d) / (s * sigma), 1e-9);
+}
+
+TEST(MaxMixture, JacobiansOfTheChosenComponent) {
+  const auto kernel = RobustKernel::maxMixture(0.2, 10.0, 1.0);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  Values x;
+  x.insert(X(0), Variable::pose(so3::Exp(Vec3(0.3, -0.2, 0.9)), Vec3(1, 2, 1.5)));
+  x.insert(L(1), Variable::vec3(Vec3(8, -3, 4)));
+  x.insert(RB(0, 1), Variable::scalar(0.2));
+  const Vec3 lever(0.1, -0.05, 0.02);
+  const double dist = (x.at(X(0)).R * lever + Vec3(x.at(X(0)).x.head<3>()) - x.vec3(L(1))).norm();
+  // Residuals well inside the LOS region (0.05 m, 0.5 sigma) and well inside the NLOS one (3 m, -2 m); the
+  // crossings of these parameters are near +0.28 m and -0.30 m (see the test above), far from all three.
+  for (double r : {0.05, 3.0, -2.0}) {
+    for (int k = 0; k < 3; ++k) {
+      RangeFactor f(X(0), L(1), dist + 0.2 + r + 0.001 * U(rng), 0.1, lever, RB(0, 1));
+      f.setRobustKernel(kernel);
+      EXPECT_TRUE(jacobiansMatch(Linearized(f), x, kJacTol)) << "r " << r;
+    }
+  }
+}
+
+TEST(MaxMixture, RefusesBadParameters) {
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  for (double w : {0.0, 1.0, -0.1, nan}) EXPECT_THROW(RobustKernel::maxMixture(w, 10.0, 0.0), std::invalid_argument);
+  for (double s : {1.0, 0.5, nan, inf}) EXPECT_THROW(RobustKernel::maxMixture(0.2, s, 0.0), std::invalid_argument);
+  for (double mu : {-0.1, nan, inf}) EXPECT_THROW(RobustKernel::maxMixture(0.2, 10.0, mu), std::invalid_argument);
+  EXPECT_NO_THROW(RobustKernel::maxMixture(0.5, 1.5, 0.0));
+}
+
+// A static position from ranges of 8 BSs, 20 % of them +2..20 m late (docs/faults.md `outliers=0.2:2:20`), solved
+// by batch LM from 1 m off: the max-mixture's error is at least as small as Huber's (k = 3, the default).
+TEST(MaxMixture, StaticPositionWithOutliersAtLeastAsGoodAsHuber) {
+  const double sigma = 0.1;
+  const std::vector<Vec3> bs = {{-10, -10, 0}, {10, -10, 0}, {10, 10, 0}, {-10, 10, 0},
+                                {-10, 0, 5},   {10, 0, 6},   {0, -10, 4}, {0, 10, 7}};
+  const Vec3 p_true(1.0, -2.0, 1.5);
+  double err_huber = 0.0, err_mix = 0.0, err_none = 0.0;
+  const int seeds = 10;
+  for (int seed = 1; seed <= seeds; ++seed) {
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> N(0.0, sigma);
+    std::uniform_real_distribution<double> U01(0.0, 1.0), Uout(2.0, 20.0);
+    std::vector<std::pair<int, double>> ranges;
+    for (int k = 0; k < 10; ++k)
+      for (int i = 0; i < int(bs.size()); ++i) {
+        double rho = (p_true - bs[i]).norm() + N(rng);
+        if (U01(rng) < 0.2) rho += Uout(rng);
+        ranges.push_back({i, rho});
+      }
+    auto solve = [&](const RobustKernel& kernel) {
+      Values x;
+      FactorList fs;
+      x.insert(X(0), Variable::pose(Mat3::Identity(), p_true + Vec3(0.6, -0.5, 0.6)));
+      VecX sp(6);
+      sp << 1e-3, 1e-3, 1e-3, 1e3, 1e3, 1e3;  // rotation held (unobservable without a lever arm), position free
+      fs.push_back(std::make_shared<PriorFactor>(X(0), Variable::pose(Mat3::Identity(), Vec3::Zero()), sp));
+      for (size_t i = 0; i < bs.size(); ++i) {
+        x.insert(L(i), Variable::vec3(bs[i]));
+        fs.push_back(std::make_shared<PriorFactor>(L(i), Variable::vec3(bs[i]), VecX::Constant(3, 1e-6)));
+      }
+      for (const auto& m : ranges) {
+        auto f = std::make_shared<RangeFactor>(X(0), L(m.first), m.second, sigma);
+        f->setRobustKernel(kernel);
+        fs.push_back(f);
+      }
+      optimizeBatch(fs, x);
+      return (Vec3(x.at(X(0)).x.head<3>()) - p_true).norm();
+    };
+    err_none += solve(RobustKernel::none()) / seeds;
+    err_huber += solve(RobustKernel::huber(3.0)) / seeds;
+    err_mix += solve(RobustKernel::maxMixture(0.2, 50.0, 5.0)) / seeds;
+  }
+  std::printf("static position error, mean of %d seeds: none %.4f m, huber %.4f m, max_mixture %.4f m\n", seeds,
+              err_none, err_huber, err_mix);
+  EXPECT_LE(err_mix, err_huber);
+  EXPECT_LT(err_huber, err_none);  // the outliers matter: else the comparison would say nothing
 }

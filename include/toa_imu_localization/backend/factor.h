@@ -37,10 +37,17 @@ class Factor {
   /// Cost rho(||W r(x)||) (= 1/2 ||W r||^2 without a robust kernel).
   double error(const Values& x) const;
 
+  /// For a 1-D residual: +1 or -1 if a late (long, NLOS) measurement makes the residual positive or negative, 0
+  /// if there is no such direction (the max-mixture kernel then uses a zero-mean NLOS component).
+  virtual double lateMeasurementSign() const { return 0.0; }
+
   void setRobustKernel(const RobustKernel& k) { kernel_ = k; }
   const RobustKernel& robustKernel() const { return kernel_; }
 
  protected:
+  /// Max-mixture: W times the NLOS mean along lateMeasurementSign() (zero for vector residuals).
+  VecX whitenedNlosMean() const;
+
   std::vector<Key> keys_;
   MatX sqrt_info_;
   RobustKernel kernel_;

@@ -26,6 +26,8 @@ class RangeFactor : public Factor {
   RangeFactor(Key pose, Key base_station, double range_m, double sigma_m, const Vec3& lever_arm_body = Vec3::Zero(),
               std::optional<Key> range_bias = std::nullopt, std::optional<Key> clock = std::nullopt);
   VecX evaluate(const Values& x, std::vector<MatX>* J) const override;
+  /// r = measured - predicted: a late (NLOS) range makes r positive.
+  double lateMeasurementSign() const override { return 1.0; }
   double range() const { return range_m_; }
   bool hasBias() const { return bias_slot_ >= 0; }
   bool hasClock() const { return clock_slot_ >= 0; }

@@ -49,8 +49,15 @@ struct EstimatorParams {
   /// Outlier protection, on by default: a Huber kernel at 3 sigma and a 6-sigma innovation gate (README, "Outlier
   /// protection"). A 4-sigma gate is tighter on outliers but locks out valid paper-mode ranges with 4 mmMAGIC BSs
   /// (5 m ATE instead of 0.19 m on every seed); at 6 sigma the paper's sweep is as without protection or better.
-  std::string range_robust_kernel = "huber";  ///< none | huber | cauchy
-  double range_robust_threshold = 3.0;  ///< kernel threshold in sigmas
+  std::string range_robust_kernel = "huber";  ///< none | huber | cauchy | max_mixture
+  double range_robust_threshold = 3.0;  ///< kernel threshold in sigmas (huber, cauchy)
+  /// max_mixture (backend/robust_kernel.h; Olson and Agarwal 2013): NLOS component of weight w, std s sigma and
+  /// mean mu [m] on the late side (ranges; TDOA uses mean 0).
+  double range_mixture_nlos_weight = 0.05;  ///< w in (0, 1)
+  double range_mixture_nlos_scale = 1000.0;  ///< s > 1
+  double range_mixture_nlos_mean_m = 0.0;  ///< mu >= 0 [m]
+  /// The range factors' kernel from the fields above (throws std::invalid_argument on bad values).
+  backend::RobustKernel rangeKernel() const;
   /// Innovation gate: a range whose residual against the IMU prediction of its node exceeds this many standard
   /// deviations of the predicted range (the newest node's marginal covariance, carried over the interval, plus the
   /// range's own sigma) is not used (0: no gate). If every range of gate_reopen_epochs epochs in a row is gated,
@@ -132,7 +139,7 @@ class Estimator {
   const backend::IncrementalSmoother& smoother() const { return smoother_; }
   backend::IncrementalSmoother& smoother() { return smoother_; }
   const EstimatorParams& params() const { return params_; }
-  /// Runtime reconfiguration: takes the range robust kernel and its threshold, the innovation gate
+  /// Runtime reconfiguration: takes the range robust kernel, its threshold and mixture parameters, the innovation gate
   /// (range_gate_sigmas) and the smoother's relinearisation threshold from p; every other field of p is ignored.
   /// The kernel applies to range factors added from now on (factors already in the graph keep theirs). Throws
   /// std::invalid_argument naming every bad field (EstimatorParams::validate() on the result), and then changes

@@ -444,7 +444,7 @@ TEST(MaxMixture, StaticPositionWithOutliersAtLeastAsGoodAsHuber) {
     };
     err_none += solve(RobustKernel::none()) / seeds;
     err_huber += solve(RobustKernel::huber(3.0)) / seeds;
-    err_mix += solve(RobustKernel::maxMixture(0.2, 50.0, 5.0)) / seeds;
+    err_mix += solve(RobustKernel::fromString("max_mixture", 3.0)) / seeds;  // the default mixture parameters
   }
   std::printf("static position error, mean of %d seeds: none %.4f m, huber %.4f m, max_mixture %.4f m\n", seeds,
               err_none, err_huber, err_mix);

@@ -12,7 +12,8 @@ dep=$root/config/deployments/square_6bs.yaml
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 fail() { echo "test_offline_run_deployment: FAIL: $*" >&2; exit 1; }
 
-"$bin" --help | grep -q -- "--bs-file" || fail "--help does not document --bs-file"
+# grep reads the whole text (no -q): with pipefail, -q stopping early could end the writer by SIGPIPE
+"$bin" --help | grep -- "--bs-file" >/dev/null || fail "--help does not document --bs-file"
 # A bad deployment file and a K beyond the file are errors that name the file.
 printf 'base_stations:\n  - {id: 1, position_m: [0, 0, 1], prs_id: 1, comb_offset: 0, colour: red}\n' >"$tmp/bad.yaml"
 if "$bin" --bs-file "$tmp/bad.yaml" --duration 1 --out "$tmp/bad" 2>"$tmp/err"; then fail "bad --bs-file accepted"; fi

@@ -88,6 +88,10 @@ TEST(Reconfigure, RefusesBadSetsAndTakesGoodOnes) {
   // A refusal now keeps the new values in force, not the startup ones.
   c = call({{{"range_gate_sigmas", std::numeric_limits<double>::quiet_NaN()}}, {}});
   EXPECT_DOUBLE_EQ(num(c, "range_gate_sigmas"), 4.0);
+  // The max-mixture is selectable too (its mixture parameters are the node's startup ones, valid).
+  c = call({{}, {{"range_robust_kernel", "max_mixture"}}});
+  EXPECT_EQ(str(c, "range_robust_kernel"), "max_mixture");
+  EXPECT_DOUBLE_EQ(num(c, "range_gate_sigmas"), 4.0);
 }
 
 int main(int argc, char** argv) {

@@ -404,6 +404,10 @@ void printBaselineSummary(const Args& a, const EvalSetup& ev, const RunReport& r
 // Exit code of a finished run: 1 (with the reason on stderr) when there is no estimate from the data to evaluate,
 // e.g. from an estimator that models none of the data's measurement types: the outputs are written, but there is
 // no result.
+// A position error beyond this is a lost estimate, not an inaccurate one: larger than any room or hall the tools
+// are meant for (the V1_01 room is 8 m across, the factory hall environment 40 m) [m].
+constexpr double kDivergedErrorM = 1000.0;
+
 int evaluatedExitCode(const EvalSetup& ev, const RunReport& r) {
   const size_t n = r.trajectory.empty() ? 0 : eval::associate(r.trajectory, ev.gt, ev.ao).size();
   size_t unsupported = 0;
@@ -415,7 +419,14 @@ int evaluatedExitCode(const EvalSetup& ev, const RunReport& r) {
   // counts the ranges given to it) is not an estimate from the data either.
   const bool used_data = !r.update_ms.empty() && (r.estimator != "graph" || r.num_range_factors > 0) &&
                          (r.estimator == "graph" || r.num_range_factors == 0 || unsupported < r.num_range_factors);
-  if (n > 0 && used_data) return 0;
+  if (n > 0 && used_data) {
+    // A diverged estimate (e.g. the ESKF counting eskf_diverged) is written, but it is no result either.
+    const auto e = eval::positionErrors(eval::associate(r.trajectory, ev.gt, ev.ao));
+    if (std::isfinite(e.ate_rmse_m) && e.max_m < kDivergedErrorM) return 0;
+    std::cerr << "offline_run: error: " << r.estimator << " diverged: its largest position error is " << e.max_m
+              << " m (the limit for a result is " << kDivergedErrorM << " m)\n";
+    return 1;
+  }
   std::cerr << "offline_run: error: " << r.estimator << " gave no estimate to evaluate";
   if (unsupported > 0) std::cerr << " (" << unsupported << " measurements of a type it does not model were refused)";
   std::cerr << "\n";

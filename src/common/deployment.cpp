@@ -68,31 +68,18 @@ std::vector<StationConfig> loadDeployment(const std::string& path) {
       else if (pos.size() == 3) s.bs.p_in_world = Vec3(pos[0], pos[1], pos[2]);
       e.get("prs_id", s.prs_id);
       e.get("comb_offset", s.comb_offset);
-      if (e.has("position_sigma_m")) {
+      // The optional numbers: absent stays absent (std::nullopt), present is read and checked like the others.
+      auto optional = [&](const char* key, std::optional<double>* out) {
+        if (!e.has(key)) return;
         double v = 0.0;
-        e.get("position_sigma_m", v);
-        s.position_sigma_m = v;
-      }
-      if (e.has("clock_offset_ns")) {
-        double v = 0.0;
-        e.get("clock_offset_ns", v);
-        s.clock_offset_ns = v;
-      }
-      if (e.has("range_bias_m")) {
-        double v = 0.0;
-        e.get("range_bias_m", v);
-        s.range_bias_m = v;
-      }
-      if (e.has("tx_power_dbm")) {
-        double v = 0.0;
-        e.get("tx_power_dbm", v);
-        s.tx_power_dbm = v;
-      }
-      if (e.has("antenna_gain_dbi")) {
-        double v = 0.0;
-        e.get("antenna_gain_dbi", v);
-        s.antenna_gain_dbi = v;
-      }
+        e.get(key, v);
+        *out = v;
+      };
+      optional("position_sigma_m", &s.position_sigma_m);
+      optional("clock_offset_ns", &s.clock_offset_ns);
+      optional("range_bias_m", &s.range_bias_m);
+      optional("tx_power_dbm", &s.tx_power_dbm);
+      optional("antenna_gain_dbi", &s.antenna_gain_dbi);
       const auto ep = e.problems();
       entries_ok = entries_ok && ep.empty();
       problems.insert(problems.end(), ep.begin(), ep.end());

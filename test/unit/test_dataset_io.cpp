@@ -7,10 +7,13 @@
 #include <fstream>
 #include <string>
 
+#include "helpers/expect_error.h"
 #include "toa_imu_localization/common/dataset_io.h"
 
 namespace fs = std::filesystem;
 using namespace til;
+
+using til::testing::expectErrorWith;
 
 namespace {
 
@@ -26,17 +29,6 @@ fs::path tempDir(const std::string& name) {
 std::string writeFile(const fs::path& p, const std::string& text) {
   std::ofstream(p) << text;
   return p.string();
-}
-
-/// Runs fn, expects a DatasetError whose message contains every needle.
-template <typename Fn>
-void expectDatasetError(Fn fn, const std::vector<std::string>& needles) {
-  try {
-    fn();
-    ADD_FAILURE() << "no DatasetError thrown";
-  } catch (const DatasetError& e) {
-    for (const auto& n : needles) EXPECT_NE(std::string(e.what()).find(n), std::string::npos) << e.what() << " / " << n;
-  }
 }
 
 }  // namespace
@@ -161,33 +153,33 @@ TEST(DatasetIo, MalformedLinesNameFileAndLine) {
   const std::string hdr = "#timestamp [ns],wx,wy,wz,ax,ay,az\n";
   const std::string good = "1000,0.1,0.2,0.3,1,2,9.8\n";
   const std::string f1 = writeFile(d / "few.csv", hdr + good + "2000,0.1,0.2,0.3,1,2\n");
-  expectDatasetError([&] { readEurocImuCsv(f1); }, {f1 + ":3:", "expected 7 fields, found 6"});
+  expectErrorWith<DatasetError>([&] { readEurocImuCsv(f1); }, {f1 + ":3:", "expected 7 fields, found 6"});
   const std::string f2 = writeFile(d / "nan.csv", hdr + "1000,0.1,abc,0.3,1,2,9.8\n");
-  expectDatasetError([&] { readEurocImuCsv(f2); }, {f2 + ":2:", "'abc'"});
+  expectErrorWith<DatasetError>([&] { readEurocImuCsv(f2); }, {f2 + ":2:", "'abc'"});
   const std::string f3 = writeFile(d / "stamp.csv", hdr + good + good + "\n1.5e9,0.1,0.2,0.3,1,2,9.8\n");
-  expectDatasetError([&] { readEurocImuCsv(f3); }, {f3 + ":5:", "integer"});
+  expectErrorWith<DatasetError>([&] { readEurocImuCsv(f3); }, {f3 + ":5:", "integer"});
   const std::string f4 = writeFile(d / "empty_field.csv", hdr + "1000,0.1,,0.3,1,2,9.8\n");
-  expectDatasetError([&] { readEurocImuCsv(f4); }, {f4 + ":2:"});
+  expectErrorWith<DatasetError>([&] { readEurocImuCsv(f4); }, {f4 + ":2:"});
   const std::string f5 = writeFile(d / "gt.csv", "#t,x,y,z,qw,qx,qy,qz\n1000,1,2,3,1,0,0\n");
-  expectDatasetError([&] { readEurocGroundTruthCsv(f5); }, {f5 + ":2:", "expected 8 or more fields"});
+  expectErrorWith<DatasetError>([&] { readEurocGroundTruthCsv(f5); }, {f5 + ":2:", "expected 8 or more fields"});
   const std::string f6 = writeFile(d / "tum.txt", "# t x y z qx qy qz qw\n1.0 1 2 3 0 0 0 1\n2.0 1 2 3 0 0 0 1 7\n");
-  expectDatasetError([&] { readTum(f6); }, {f6 + ":3:", "expected 8 fields, found 9"});
+  expectErrorWith<DatasetError>([&] { readTum(f6); }, {f6 + ":3:", "expected 8 fields, found 9"});
   const std::string f7 = writeFile(d / "zeroq.txt", "1.0 1 2 3 0 0 0 0\n");
-  expectDatasetError([&] { readTum(f7); }, {f7 + ":1:", "quaternion"});
+  expectErrorWith<DatasetError>([&] { readTum(f7); }, {f7 + ":1:", "quaternion"});
   const std::string f8 = writeFile(d / "inf.txt", "1.0 1 2 inf 0 0 0 1\n");
-  expectDatasetError([&] { readTum(f8); }, {f8 + ":1:"});
+  expectErrorWith<DatasetError>([&] { readTum(f8); }, {f8 + ":1:"});
 }
 
 TEST(DatasetIo, MissingInputsAreNamed) {
   const fs::path d = tempDir("missing");
   const std::string f = (d / "nope.csv").string();
-  expectDatasetError([&] { readEurocImuCsv(f); }, {f, "cannot open"});
-  expectDatasetError([&] { loadDataset(d.string()); }, {d.string(), "no dataset found"});
-  expectDatasetError([&] { loadDataset((d / "absent").string()); }, {"not a directory"});
-  expectDatasetError([&] { detectTrajectoryFormat(writeFile(d / "hdr.txt", "# only a header\n")); }, {"hdr.txt"});
+  expectErrorWith<DatasetError>([&] { readEurocImuCsv(f); }, {f, "cannot open"});
+  expectErrorWith<DatasetError>([&] { loadDataset(d.string()); }, {d.string(), "no dataset found"});
+  expectErrorWith<DatasetError>([&] { loadDataset((d / "absent").string()); }, {"not a directory"});
+  expectErrorWith<DatasetError>([&] { detectTrajectoryFormat(writeFile(d / "hdr.txt", "# only a header\n")); }, {"hdr.txt"});
   // Writing below a regular file cannot create the folder: the error names it.
   writeFile(d / "file", "x");
-  expectDatasetError([&] { writeTum((d / "file" / "t.txt").string(), {}); }, {(d / "file").string()});
+  expectErrorWith<DatasetError>([&] { writeTum((d / "file" / "t.txt").string(), {}); }, {(d / "file").string()});
 }
 
 TEST(DatasetIo, DetectsFormatByContent) {

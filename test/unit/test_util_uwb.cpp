@@ -1,7 +1,7 @@
 // UTIL UWB folders (common/dataset_io.h loadUtilUwb): a synthetic folder in the dataset's layout, written here from
 // the analytic test flight, read back (columns, anchor id mapping, TDOA convention, ground-truth latency); bad input
 // (missing files, malformed and unsorted lines, unknown anchors); the bias and IMU-noise calibration
-// (pipeline/uwb_calibration.h); the one place a range bias is removed; TDOA refused by the input checks.
+// (pipeline/uwb_calibration.h); the one place a range bias is removed; TDOA only for estimators that model it.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -9,6 +9,7 @@
 #include <iomanip>
 #include <random>
 
+#include "helpers/expect_error.h"
 #include "helpers/sim_flight.h"
 #include "toa_imu_localization/common/dataset_io.h"
 #include "toa_imu_localization/common/deployment.h"
@@ -19,6 +20,8 @@
 
 namespace fs = std::filesystem;
 using namespace til;
+
+using til::testing::expectErrorWith;
 
 namespace {
 
@@ -93,16 +96,6 @@ void setLine(const fs::path& p, size_t line, const std::string& text) {
   for (const auto& l : lines) out << l << "\n";
 }
 
-template <typename Fn>
-void expectError(Fn fn, const std::vector<std::string>& needles) {
-  try {
-    fn();
-    ADD_FAILURE() << "no DatasetError thrown";
-  } catch (const DatasetError& e) {
-    for (const auto& n : needles) EXPECT_NE(std::string(e.what()).find(n), std::string::npos) << e.what() << " / " << n;
-  }
-}
-
 }  // namespace
 
 TEST(UtilUwb, DetectedAndReadBack) {
@@ -152,48 +145,48 @@ TEST(UtilUwb, MissingFiles) {
   fs::remove(d / "twr.csv");
   EXPECT_NO_THROW(loadUtilUwb(d.string()));  // TDOA alone is a UTIL folder
   fs::remove(d / "tdoa.csv");
-  expectError([&] { loadUtilUwb(d.string()); }, {"twr.csv", "missing", "tdoa.csv"});
+  expectErrorWith<DatasetError>([&] { loadUtilUwb(d.string()); }, {"twr.csv", "missing", "tdoa.csv"});
   fs::remove(d / "anchors.csv");
   EXPECT_FALSE(isUtilUwbFolder(d.string()));
-  expectError([&] { loadUtilUwb(d.string()); }, {"anchors.csv", "missing"});
-  expectError([&] { findDataset(d.string()); }, {"no dataset found", "gt_pose.csv"});
+  expectErrorWith<DatasetError>([&] { loadUtilUwb(d.string()); }, {"anchors.csv", "missing"});
+  expectErrorWith<DatasetError>([&] { findDataset(d.string()); }, {"no dataset found", "gt_pose.csv"});
 }
 
 TEST(UtilUwb, MalformedAndUnsortedLinesNameFileAndLine) {
   {
     const fs::path d = writeFolder("malformed");
     setLine(d / "twr.csv", 5, "0.05,1");
-    expectError([&] { loadUtilUwb(d.string()); }, {"twr.csv:5:", "expected 3 fields"});
+    expectErrorWith<DatasetError>([&] { loadUtilUwb(d.string()); }, {"twr.csv:5:", "expected 3 fields"});
   }
   {
     const fs::path d = writeFolder("badnumber");
     setLine(d / "imu.csv", 9, "0.04,1,2,x,4,5,6");
-    expectError([&] { loadUtilUwb(d.string()); }, {"imu.csv:9:", "'x'"});
+    expectErrorWith<DatasetError>([&] { loadUtilUwb(d.string()); }, {"imu.csv:9:", "'x'"});
   }
   {
     const fs::path d = writeFolder("badanchor");
     setLine(d / "twr.csv", 4, "0.03,-1,2.0");
-    expectError([&] { loadUtilUwb(d.string()); }, {"twr.csv:4:", "anchor id '-1'"});
+    expectErrorWith<DatasetError>([&] { loadUtilUwb(d.string()); }, {"twr.csv:4:", "anchor id '-1'"});
   }
   {
     const fs::path d = writeFolder("unsorted");
     setLine(d / "gt_pose.csv", 6, "0.0001,0,0,0,0,0,0,1");
-    expectError([&] { loadUtilUwb(d.string()); }, {"gt_pose.csv:6:", "not sorted"});
+    expectErrorWith<DatasetError>([&] { loadUtilUwb(d.string()); }, {"gt_pose.csv:6:", "not sorted"});
   }
   {
     const fs::path d = writeFolder("unsorted_tdoa");
     setLine(d / "tdoa.csv", 10, "0.0,1,2,0.5");
-    expectError([&] { loadUtilUwb(d.string()); }, {"tdoa.csv:10:", "not sorted"});
+    expectErrorWith<DatasetError>([&] { loadUtilUwb(d.string()); }, {"tdoa.csv:10:", "not sorted"});
   }
   {
     const fs::path d = writeFolder("dup_anchor");
     setLine(d / "anchors.csv", 3, "0,1,2,3,1,0,0,0");
-    expectError([&] { loadUtilUwb(d.string()); }, {"anchors.csv:3:", "anchor 0 listed twice"});
+    expectErrorWith<DatasetError>([&] { loadUtilUwb(d.string()); }, {"anchors.csv:3:", "anchor 0 listed twice"});
   }
   {
     const fs::path d = writeFolder("bad_quat");
     setLine(d / "gt_pose.csv", 3, "0.009,0,0,0,0,0,0,0");
-    expectError([&] { loadUtilUwb(d.string()); }, {"gt_pose.csv:3:", "quaternion"});
+    expectErrorWith<DatasetError>([&] { loadUtilUwb(d.string()); }, {"gt_pose.csv:3:", "quaternion"});
   }
 }
 

@@ -16,6 +16,7 @@
 #include <limits>
 #include <mutex>
 
+#include "flight_player.h"
 #include "toa_imu_localization/ToaRangeArray.h"
 #include "toa_imu_localization/common/synthetic.h"
 #include "toa_imu_localization/ros/conversions.h"
@@ -25,52 +26,7 @@ namespace baseline_interface {
 
 using namespace til;
 
-inline ros::Time st(double t) {
-  ros::Time r;
-  r.fromSec(t);
-  return r;
-}
-
-// [t_begin, t_end) of the flight at 2x real time: 200 Hz IMU and GT, 5 Hz noise-free TOA (sigma 0.1 m) from t_grid0.
-inline void play(const synthetic::SyntheticFlight& f, double t_begin, double t_end, double t_grid0, ros::Publisher& imu,
-                 ros::Publisher& toa, ros::Publisher& gt) {
-  const auto bss = til::testing::paperPositions(5);
-  ros::Rate rate(400.0);
-  const auto& ds = f.dataset;
-  for (size_t i = 0; i < ds.imu.size() && ros::ok(); ++i) {
-    const double t = ds.imu[i].t_s;
-    if (t < t_begin || t >= t_end) continue;
-    geometry_msgs::PoseStamped p;
-    p.header.stamp = st(t);
-    p.header.frame_id = "map";
-    p.pose = ros_layer::toPoseMsg(Pose3{ds.groundtruth[i].q_world_body.toRotationMatrix(), ds.groundtruth[i].p_body_in_world});
-    gt.publish(p);
-    auto m = ros_layer::toImuMsg(ds.imu[i], "imu4");
-    if (i == 300) m.angular_velocity.y = std::numeric_limits<double>::quiet_NaN();  // bad input: counted
-    imu.publish(m);
-    const double k = std::round((t - t_grid0) / 0.2);
-    if (std::abs(t - (t_grid0 + 0.2 * k)) < 1e-6) {
-      toa_imu_localization::ToaRangeArray a;
-      a.header.stamp = st(t);
-      a.header.frame_id = "map";
-      for (const auto& b : bss) {
-        RangeMeasurement r;
-        r.t_s = t;
-        r.bs_id = b.id;
-        r.range_m = (ds.groundtruth[i].p_body_in_world - b.p_in_world).norm();
-        r.sigma_m = 0.1;
-        a.ranges.push_back(ros_layer::toMsg(r, b.p_in_world, false));
-      }
-      if (k == 3) {  // bad input: a range of an unknown BS
-        auto x = a.ranges[0];
-        x.bs_id = 99;
-        a.ranges.push_back(x);
-      }
-      toa.publish(a);
-    }
-    rate.sleep();
-  }
-}
+using til::testing::st;
 
 inline void run(const std::string& name) {
   const bool pf = name == "pf";
@@ -115,7 +71,7 @@ inline void run(const std::string& name) {
   fo.duration_s = 3.0;
   const auto flight = synthetic::generateFlight(fo);
   const double t0 = flight.dataset.groundtruth.front().t_s;
-  play(flight, t0, t0 + 3.0, t0, imu, toa, gt);
+  til::testing::playFlight(flight, t0, t0 + 3.0, t0, imu, toa, gt, true);
   ros::WallDuration(0.7).sleep();
 
   std::lock_guard<std::mutex> l(mu);

@@ -13,12 +13,14 @@
 #include <mutex>
 #include <set>
 
+#include "flight_player.h"
 #include "toa_imu_localization/ToaRangeArray.h"
 #include "toa_imu_localization/common/synthetic.h"
 #include "toa_imu_localization/ros/conversions.h"
 #include "helpers/stations.h"
 
 using namespace til;
+using til::testing::st;
 
 namespace {
 std::mutex mu;
@@ -28,52 +30,6 @@ std::set<std::string> marker_ns;
 size_t statuses = 0;
 std::string last_rejected;
 
-ros::Time st(double t) {
-  ros::Time r;
-  r.fromSec(t);
-  return r;
-}
-
-// Publish [t_begin, t_end) of the flight in real time (200 Hz IMU and GT, 5 Hz TOA on the grid from t_grid0).
-void play(const synthetic::SyntheticFlight& f, double t_begin, double t_end, double t_grid0, ros::Publisher& imu,
-          ros::Publisher& toa, ros::Publisher& gt, bool bad_input) {
-  const auto bss = til::testing::paperPositions(5);
-  ros::Rate rate(400.0);  // 2x real time
-  const auto& ds = f.dataset;
-  for (size_t i = 0; i < ds.imu.size() && ros::ok(); ++i) {
-    const double t = ds.imu[i].t_s;
-    if (t < t_begin || t >= t_end) continue;
-    geometry_msgs::PoseStamped p;
-    p.header.stamp = st(t);
-    p.header.frame_id = "map";
-    p.pose = ros_layer::toPoseMsg(Pose3{ds.groundtruth[i].q_world_body.toRotationMatrix(), ds.groundtruth[i].p_body_in_world});
-    gt.publish(p);
-    auto m = ros_layer::toImuMsg(ds.imu[i], "imu4");
-    if (bad_input && i == 300) m.linear_acceleration.x = std::numeric_limits<double>::quiet_NaN();
-    imu.publish(m);
-    const double k = std::round((t - t_grid0) / 0.2);
-    if (std::abs(t - (t_grid0 + 0.2 * k)) < 1e-6) {
-      toa_imu_localization::ToaRangeArray a;
-      a.header.stamp = st(t);
-      a.header.frame_id = "map";
-      for (const auto& b : bss) {
-        RangeMeasurement r;
-        r.t_s = t;
-        r.bs_id = b.id;
-        r.range_m = (ds.groundtruth[i].p_body_in_world - b.p_in_world).norm();
-        r.sigma_m = 0.1;
-        a.ranges.push_back(ros_layer::toMsg(r, b.p_in_world, false));
-      }
-      if (bad_input && k == 3) {
-        auto x = a.ranges[0];
-        x.bs_id = 99;
-        a.ranges.push_back(x);
-      }
-      toa.publish(a);
-    }
-    rate.sleep();
-  }
-}
 }  // namespace
 
 TEST(EstimatorInterface, OdometryPathTfMarkersStatus) {
@@ -115,7 +71,7 @@ TEST(EstimatorInterface, OdometryPathTfMarkersStatus) {
   fo.duration_s = 4.0;
   const auto flight = synthetic::generateFlight(fo);
   const double t0 = flight.dataset.groundtruth.front().t_s;  // 1.0 s
-  play(flight, t0, t0 + 4.0, t0, imu, toa, gt, true);
+  til::testing::playFlight(flight, t0, t0 + 4.0, t0, imu, toa, gt, true);
   ros::WallDuration(1.5).sleep();  // the path is published at 2 Hz
 
   {
@@ -160,7 +116,7 @@ TEST(EstimatorInterface, OdometryPathTfMarkersStatus) {
     std::lock_guard<std::mutex> l(mu);
     before = odoms.size();
   }
-  play(flight, t0, t0 + 1.5, t0, imu, toa, gt, false);
+  til::testing::playFlight(flight, t0, t0 + 1.5, t0, imu, toa, gt, false);
   ros::WallDuration(0.5).sleep();
   std::lock_guard<std::mutex> l(mu);
   ASSERT_GT(odoms.size(), before + 100) << "no odometry after the time jump: the estimator did not recover";

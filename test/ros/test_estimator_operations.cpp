@@ -11,6 +11,7 @@
 
 #include <mutex>
 
+#include "flight_player.h"
 #include "toa_imu_localization/GetState.h"
 #include "toa_imu_localization/SetPose.h"
 #include "toa_imu_localization/ToaRangeArray.h"
@@ -19,57 +20,12 @@
 #include "helpers/stations.h"
 
 using namespace til;
+using til::testing::st;
 
 namespace {
 std::mutex mu;
 std::vector<nav_msgs::Odometry> odoms;
 
-ros::Time st(double t) {
-  ros::Time r;
-  r.fromSec(t);
-  return r;
-}
-
-// Publish [t_begin, t_end) of the flight in real time (200 Hz IMU and GT, 5 Hz TOA on the grid from t_grid0).
-void play(const synthetic::SyntheticFlight& f, double t_begin, double t_end, double t_grid0, ros::Publisher& imu,
-          ros::Publisher& toa, ros::Publisher& gt, bool bad_input) {
-  const auto bss = til::testing::paperPositions(5);
-  ros::Rate rate(400.0);  // 2x real time
-  const auto& ds = f.dataset;
-  for (size_t i = 0; i < ds.imu.size() && ros::ok(); ++i) {
-    const double t = ds.imu[i].t_s;
-    if (t < t_begin || t >= t_end) continue;
-    geometry_msgs::PoseStamped p;
-    p.header.stamp = st(t);
-    p.header.frame_id = "map";
-    p.pose = ros_layer::toPoseMsg(Pose3{ds.groundtruth[i].q_world_body.toRotationMatrix(), ds.groundtruth[i].p_body_in_world});
-    gt.publish(p);
-    auto m = ros_layer::toImuMsg(ds.imu[i], "imu4");
-    if (bad_input && i == 300) m.linear_acceleration.x = std::numeric_limits<double>::quiet_NaN();
-    imu.publish(m);
-    const double k = std::round((t - t_grid0) / 0.2);
-    if (std::abs(t - (t_grid0 + 0.2 * k)) < 1e-6) {
-      toa_imu_localization::ToaRangeArray a;
-      a.header.stamp = st(t);
-      a.header.frame_id = "map";
-      for (const auto& b : bss) {
-        RangeMeasurement r;
-        r.t_s = t;
-        r.bs_id = b.id;
-        r.range_m = (ds.groundtruth[i].p_body_in_world - b.p_in_world).norm();
-        r.sigma_m = 0.1;
-        a.ranges.push_back(ros_layer::toMsg(r, b.p_in_world, false));
-      }
-      if (bad_input && k == 3) {
-        auto x = a.ranges[0];
-        x.bs_id = 99;
-        a.ranges.push_back(x);
-      }
-      toa.publish(a);
-    }
-    rate.sleep();
-  }
-}
 
 Vec3 pos(const nav_msgs::Odometry& o) {
   return Vec3(o.pose.pose.position.x, o.pose.pose.position.y, o.pose.pose.position.z);
@@ -126,7 +82,7 @@ TEST(EstimatorOperations, SetPoseMidRunFollowsTheGivenPoseAndTheRunGoesOn) {
   const auto& gtr = flight.dataset.groundtruth;
   const double t0 = gtr.front().t_s;
   auto truth = [&](double t) { return gtr[size_t(std::round((t - t0) * 200.0))].p_body_in_world; };
-  play(flight, t0, t0 + 2.0, t0, imu, toa, gt, false);
+  til::testing::playFlight(flight, t0, t0 + 2.0, t0, imu, toa, gt, false);
 
   // Bad input: refused, the field named, the estimator untouched (no reset: the odometry goes on without a gap).
   {
@@ -146,7 +102,7 @@ TEST(EstimatorOperations, SetPoseMidRunFollowsTheGivenPoseAndTheRunGoesOn) {
     EXPECT_FALSE(q.response.success);
     EXPECT_NE(q.response.message.find("orientation"), std::string::npos) << q.response.message;
   }
-  play(flight, t0 + 2.0, t0 + 4.0, t0, imu, toa, gt, false);
+  til::testing::playFlight(flight, t0 + 2.0, t0 + 4.0, t0, imu, toa, gt, false);
   ros::WallDuration(0.2).sleep();
   // The refused calls changed nothing: 200 Hz without a gap, close to the truth (noise-free ranges).
   EXPECT_LT(largestGap(t0 + 1.0, t0 + 4.0), 0.011);
@@ -169,7 +125,7 @@ TEST(EstimatorOperations, SetPoseMidRunFollowsTheGivenPoseAndTheRunGoesOn) {
   auto s = goodRequest(Pose3{gtr[k4].q_world_body.toRotationMatrix(), gtr[k4].p_body_in_world + offset});
   ASSERT_TRUE(set_pose.call(s));
   EXPECT_TRUE(s.response.success) << s.response.message;
-  play(flight, t0 + 4.0, t0 + 6.0, t0, imu, toa, gt, false);
+  til::testing::playFlight(flight, t0 + 4.0, t0 + 6.0, t0, imu, toa, gt, false);
   ros::WallDuration(0.2).sleep();
   // Right after: the odometry follows the given pose, not the truth. The prior on the new first node (0.01 m)
   // outweighs the ranges (0.1 m) for these first epochs; 0.1 m leaves room for 0.3 s of IMU propagation from the
@@ -189,7 +145,7 @@ TEST(EstimatorOperations, SetPoseMidRunFollowsTheGivenPoseAndTheRunGoesOn) {
   std_srvs::Trigger r;
   ASSERT_TRUE(reset.call(r));
   EXPECT_TRUE(r.response.success) << r.response.message;
-  play(flight, t0 + 6.0, t0 + 8.0, t0, imu, toa, gt, false);
+  til::testing::playFlight(flight, t0 + 6.0, t0 + 8.0, t0, imu, toa, gt, false);
   ros::WallDuration(0.2).sleep();
   const auto late = between(t0 + 6.5, t0 + 8.0);
   ASSERT_GT(late.size(), 250u);

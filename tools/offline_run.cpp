@@ -52,6 +52,11 @@ Options:
                       default: the embedded synthetic flight (generated with --seed into DIR/data)
   --bs-file FILE      deployment file: the base stations (default: config/base_stations.yaml, the paper's five;
                       with a UTIL folder: its anchors.csv, anchor a as station a + 1)
+  --true-bs-file FILE the stations the ranges are generated from (a deployment file with the ids of --bs-file);
+                      the estimator still gets --bs-file's positions, e.g. a survey perturbed from these, with
+                      position_sigma_m for calibration. metrics.json "bs_position_estimates" then also has each
+                      station's "true_m" and "error_m", and "bs_position_rms_error_m" {"deployed", "estimated"}.
+                      Not with recorded ranges (UTIL)
   --config FILE       settings file (e.g. config/util_uwb.yaml): "key: value" lines with the keys of --set, and
                       under "offline_run:" range_sigma_m, groundtruth_latency_s, airborne_height_m; --set and
                       the flags win over it
@@ -85,6 +90,7 @@ Options:
 struct Args {
   std::string data, out, scenario, mode = "paper";
   std::string bs_file = TIL_DEFAULT_BS_FILE;
+  std::string true_bs_file;  // empty: ranges from bs_file's positions
   bool bs_file_given = false, sigma_given = false;
   std::string config;
   double gt_latency_s = 0.004;  // UTIL: the ground truth's lag behind the IMU (UtilUwbOptions)
@@ -134,6 +140,7 @@ Args parse(int argc, char** argv) {
       if (k != std::floor(k) || k < 1 || k > 1000) usageError("--num-bs must be a positive integer");
       a.num_bs = int(k);
     } else if (f == "--bs-file") a.bs_file = val(), a.bs_file_given = true;
+    else if (f == "--true-bs-file") a.true_bs_file = val();
     else if (f == "--config") a.config = val();
     else if (f == "--range-sigma") {
       a.sigma = toDouble(f, val());
@@ -510,6 +517,8 @@ int main(int argc, char** argv) {
     }
     pipeline::OfflineOptions opt;
     EvalSetup ev;
+    if (util && !a.true_bs_file.empty())
+      throw std::invalid_argument("--true-bs-file: " + a.data + " has recorded ranges; the option applies to generated ones");
     if (util) {
       // A UTIL UWB flight: its IMU, ground truth (stamps minus the latency), anchors and recorded ranges. The run
       // starts at the airborne part's first pose (initialised from the ground truth there) and is evaluated on the
@@ -546,6 +555,19 @@ int main(int argc, char** argv) {
     }
     ev.faults_t0_s = data.groundtruth.front().t_s;
     a.num_bs = int(opt.stations.size());
+    // --true-bs-file: the ranges come from these stations, the estimator gets opt.stations (same ids).
+    std::map<int, StationConfig> truth;
+    if (!a.true_bs_file.empty()) {
+      std::map<int, StationConfig> all;
+      for (const auto& s : loadStations(a.true_bs_file)) all[s.bs.id] = s;
+      for (const auto& s : opt.stations) {
+        const auto it = all.find(s.bs.id);
+        if (it == all.end())
+          throw std::invalid_argument("--true-bs-file " + a.true_bs_file + ": no station with id " +
+                                      std::to_string(s.bs.id) + " (a station of " + a.bs_file + ")");
+        truth[s.bs.id] = it->second;
+      }
+    }
     opt.duration_s = a.duration;
     opt.batch_check = a.batch_check;
     opt.record_problem = true;
@@ -591,10 +613,18 @@ int main(int argc, char** argv) {
     if (!a.quiet)
       std::cerr << "offline_run: " << data_desc << ", " << a.num_bs << " BSs, range sigma " << a.sigma << " m, seed "
                 << a.seed << (a.faults.empty() ? std::string() : ", faults " + a.faults.str()) << "\n";
-    const pipeline::RangeSource source =
+    pipeline::RangeSource source =
         a.scenario.empty() ? pipeline::gaussianRangeSource(a.sigma, a.seed)
                            : pipeline::toaRangeSource(std::string(TIL_SOURCE_DIR) + "/config/scenarios", a.scenario,
                                                       a.mode, a.seed);
+    if (!truth.empty()) {
+      std::vector<StationConfig> true_stations;
+      for (const auto& s : opt.stations) true_stations.push_back(truth.at(s.bs.id));  // the order of --bs-file
+      source = [inner = source, true_stations](const Trajectory& gt, const std::vector<double>& epochs,
+                                               const std::vector<StationConfig>&) {
+        return inner(gt, epochs, true_stations);
+      };
+    }
     if (a.estimator != "graph" && a.estimator != "gtsam") {
       auto est = pipeline::makeStreamEstimator(a.estimator, opt, a.baseline_settings, a.seed);
       est->setWarningHandler(warn);
@@ -644,12 +674,24 @@ int main(int argc, char** argv) {
     for (const auto& kv : res.range_bias_estimates_m)
       r.extra["range_bias_estimates_m"][std::to_string(kv.first)] = jsonNumber(kv.second);
     r.extra["bs_position_estimates"] = Json::object();
+    double se_deployed = 0.0, se_estimated = 0.0;
     for (const auto& st : opt.stations) {
       const auto it = res.bs_position_estimates_m.find(st.bs.id);
       if (it == res.bs_position_estimates_m.end()) continue;
-      r.extra["bs_position_estimates"][std::to_string(st.bs.id)] = {
-          {"position_m", v3(it->second)}, {"deployed_m", v3(st.bs.p_in_world)},
-          {"shift_m", jsonNumber((it->second - st.bs.p_in_world).norm())}};
+      Json& j = r.extra["bs_position_estimates"][std::to_string(st.bs.id)];
+      j = {{"position_m", v3(it->second)}, {"deployed_m", v3(st.bs.p_in_world)},
+           {"shift_m", jsonNumber((it->second - st.bs.p_in_world).norm())}};
+      if (truth.empty()) continue;
+      const Vec3 p_true = truth.at(st.bs.id).bs.p_in_world;
+      j["true_m"] = v3(p_true);
+      j["error_m"] = v3(it->second - p_true);
+      se_deployed += (st.bs.p_in_world - p_true).squaredNorm();
+      se_estimated += (it->second - p_true).squaredNorm();
+    }
+    if (!truth.empty()) {
+      const double n = double(opt.stations.size());
+      r.extra["bs_position_rms_error_m"] = {{"deployed", jsonNumber(std::sqrt(se_deployed / n))},
+                                            {"estimated", jsonNumber(std::sqrt(se_estimated / n))}};
     }
     const eval::AssociationOptions& ao = ev.ao;
     if (res.batch_ran) {

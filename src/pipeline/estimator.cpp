@@ -146,6 +146,8 @@ Estimator::Estimator(const EstimatorParams& params) : params_(params), smoother_
   throwIfInvalid("estimator parameters", params_.validate());
   kernel_ = params_.rangeKernel();
   for (const auto& bs : params_.base_stations) bs_by_id_[bs.id] = bs.p_in_world;
+  for (const auto& kv : params_.bs_position_sigma_m)
+    if (bs_by_id_.count(kv.first)) bs_calibrated_[kv.first] = bs_by_id_.at(kv.first);
   const std::string& m = params_.range_bias_model;
   bias_model_ = m == "constant"      ? BiasModel::kConstant
                 : m == "random_walk" ? BiasModel::kRandomWalk
@@ -227,9 +229,14 @@ FactorPtr Estimator::rangeFactor(size_t node, const RangeMeasurement& r) {
   return f;
 }
 
+const Vec3& Estimator::stationPosition(int bs_id) const {
+  const auto it = bs_calibrated_.find(bs_id);
+  return it != bs_calibrated_.end() ? it->second : bs_by_id_.at(bs_id);
+}
+
 double Estimator::predictMeasurement(const RangeMeasurement& r, const Vec3& p_ant, Vec3* grad) const {
   auto dist = [&](int id, Vec3* u) {
-    const Vec3 d = p_ant - bs_by_id_.at(id);
+    const Vec3 d = p_ant - stationPosition(id);
     const double n = d.norm();
     *u = n > 0.0 ? Vec3(d / n) : Vec3::UnitX();
     return n;
@@ -279,6 +286,17 @@ std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement
     Phi << 1.0, T, 0.0, 1.0;
     clock_var = (Phi * Pc * Phi.transpose() + ClockFactor::processNoise(params_.clock_offset_psd, params_.clock_drift_psd, T))(0, 0);
   }
+  // A station with position_sigma_m is uncertain too: its marginal covariance P_bs adds u^T P_bs u (u the line of
+  // sight; for a TDOA, of both stations). The stations with the default tight prior add nothing measurable.
+  std::map<int, Mat3> P_bs;
+  auto stationVar = [&](int id) {
+    if (!bs_calibrated_.count(id)) return 0.0;
+    auto it = P_bs.find(id);
+    if (it == P_bs.end()) it = P_bs.emplace(id, Mat3(smoother_.marginalCovariance(L(id)))).first;
+    const Vec3 d = p_ant - stationPosition(id);
+    const double n = d.norm();
+    return n > 0.0 ? d.dot(it->second * d) / (n * n) : it->second.trace();
+  };
   std::vector<RangeMeasurement> out;
   for (const auto& r : ranges) {
     if (r.type == MeasurementType::kPseudorange && !clock_informed_) {
@@ -290,6 +308,8 @@ std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement
     const double sigma = std::max(r.sigma_m, params_.range_sigma_floor_m);
     double S = g.dot(P * g) + sigma * sigma;
     if (r.type == MeasurementType::kPseudorange) S += clock_var;
+    S += stationVar(r.bs_id);
+    if (r.type == MeasurementType::kTdoa) S += stationVar(r.ref_bs_id);
     const double nu = r.range_m - h;
     if (nu * nu <= params_.range_gate_sigmas * params_.range_gate_sigmas * S) out.push_back(r);
   }
@@ -346,6 +366,7 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   newest_.v_world = smoother_.estimate(V(k)).x.head<3>();
   newest_.bias = smoother_.estimate(B(k)).x;
   readRangeErrorStates(k);
+  for (auto& kv : bs_calibrated_) kv.second = smoother_.estimate(L(kv.first)).x.head<3>();
   u.newest = newest_;
   u.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_start).count();
   return u;

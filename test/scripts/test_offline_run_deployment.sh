@@ -63,4 +63,50 @@ for f in ("smoothed_tum.txt", "online_tum.txt", "timing.json"):
     check(os.path.getsize(os.path.join(run, f)) > 0, f + " written")
 sys.exit(1 if fails else 0)
 PYEOF
+# --true-bs-file: ranges from the true stations, the estimator on a perturbed survey of them
+# (config/deployments/paper_5bs_perturbed.yaml, 0.549 m RMS off, position_sigma_m 0.3). A station missing from the
+# true file is an error naming both files and the id.
+pert=$root/config/deployments/paper_5bs_perturbed.yaml
+truef=$root/config/base_stations.yaml
+printf 'base_stations:\n  - {id: 1, position_m: [-10, -7, 2], prs_id: 1, comb_offset: 0}\n' >"$tmp/one.yaml"
+if "$bin" --bs-file "$pert" --true-bs-file "$tmp/one.yaml" --duration 1 --out "$tmp/bad" 2>"$tmp/err"; then
+  fail "--true-bs-file without station 2 accepted"
+fi
+grep -q -- "--true-bs-file $tmp/one.yaml: no station with id 2 (a station of $pert)" "$tmp/err" ||
+  fail "missing true station not explained: $(cat "$tmp/err")"
+"$bin" --data "$data" --bs-file "$pert" --true-bs-file "$truef" --duration 20 --range-sigma 0.001 --seed 1 \
+  --out "$tmp/cal" --quiet
+/usr/bin/python3 - "$tmp/cal" <<'PYEOF'
+import json, math, os, sys
+run = sys.argv[1]
+fails = []
+def check(cond, what):
+    print(("ok   " if cond else "FAIL ") + what)
+    if not cond:
+        fails.append(what)
+m = json.load(open(os.path.join(run, "metrics.json")))
+prob = json.load(open(os.path.join(run, "problem", "problem.json")))
+true = {1: (-10.0, -7.0, 2.0), 2: (7.0, 13.0, 3.0), 3: (25.0, -35.0, 4.0), 4: (-6.0, 9.0, 5.0), 5: (-4.0, -14.0, 6.0)}
+dep = {b["id"]: tuple(b["p"]) for b in prob["base_stations"]}
+check(all(math.dist(dep[i], true[i]) > 0.2 for i in true), "the estimator gets the perturbed positions: %s" % dep)
+# Range noise 1 mm: at node 0 each range is the distance to the true station (within 1 cm), not to the deployed one
+# (0.3-0.8 m away, so a range from it would be off by decimetres for some station).
+rows = [l.strip().split(",") for l in open(os.path.join(run, "problem", "ranges.csv"))][1:]
+p0 = prob["initial"]["p"]
+node0 = [r for r in rows if int(r[0]) == 0]
+check(len(node0) == 5, "5 ranges at node 0 (got %d)" % len(node0))
+check(all(abs(float(r[2]) - math.dist(p0, true[int(r[1])])) < 0.01 for r in node0), "node 0 ranges from the true stations")
+check(max(abs(float(r[2]) - math.dist(p0, dep[int(r[1])])) for r in node0) > 0.1, "... not from the deployed ones")
+est = m["bs_position_estimates"]
+for i, p in true.items():
+    e = est[str(i)]
+    check(e["true_m"] == list(p), "BS%d true_m %s" % (i, e["true_m"]))
+    check(all(abs(a - b - c) < 1e-9 for a, b, c in zip(e["position_m"], p, e["error_m"])), "BS%d error_m = position_m - true_m" % i)
+rms = m["bs_position_rms_error_m"]
+want = math.sqrt(sum(math.dist(dep[i], true[i]) ** 2 for i in true) / 5)
+check(abs(rms["deployed"] - want) < 1e-9, "deployed RMS error %.4f m (%.4f)" % (rms["deployed"], want))
+# The estimate moves towards the truth (on the whole flight and the test's analytic flight it is 1.5x closer).
+check(rms["estimated"] < rms["deployed"], "estimated RMS error %.4f m < deployed" % rms["estimated"])
+sys.exit(1 if fails else 0)
+PYEOF
 echo "test_offline_run_deployment: PASS"

@@ -176,6 +176,8 @@ class Estimator {
   /// Predicted measurement of r at antenna position p_ant with the newest bias / clock estimates, and its gradient
   /// with respect to p_ant.
   double predictMeasurement(const RangeMeasurement& r, const Vec3& p_ant, Vec3* grad) const;
+  /// The newest estimate of a station with position_sigma_m, the deployed position of any other.
+  const Vec3& stationPosition(int bs_id) const;
   void addRangeErrorStates(size_t k, double dt, const std::vector<RangeMeasurement>& ranges, const Pose3& Tk,
                            backend::Values* vals, backend::FactorList* fs);
   void readRangeErrorStates(size_t k);
@@ -185,6 +187,7 @@ class Estimator {
   backend::IncrementalSmoother smoother_;
   backend::RobustKernel kernel_;
   std::map<int, Vec3> bs_by_id_;
+  std::map<int, Vec3> bs_calibrated_;       // newest estimate of each station with position_sigma_m (the gate's)
   BiasModel bias_model_ = BiasModel::kNone;
   std::map<int, double> bias_newest_;       // newest estimate per BS (the gate's prediction)
   bool clock_on_ = false, clock_informed_ = false;

@@ -10,6 +10,7 @@
 #include <iomanip>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -17,6 +18,7 @@
 #include "toa_imu_localization/common/dataset_io.h"
 #include "toa_imu_localization/common/json_io.h"
 #include "toa_imu_localization/eval/paper_reference.h"
+#include "toa_imu_localization/eval/range_geometry.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 
 using namespace til;
@@ -45,6 +47,9 @@ Simulate 5G NR DL-PRS TOA ranges from a ground-truth trajectory and compare the 
                        (room with BSs, obstacles and the track coloured by the number of LOS links; range-error
                        histograms LOS vs NLOS; SNR over time per BS)
   --help               this text
+Besides the per-BS error table it prints (and writes under "geometry" in FILE.stats.json) the DOP at the track's
+centroid and, per seed, the position offset that each BS's mean error causes in a least-squares range fix there:
+what a constant error per BS does to the height in a near-planar deployment (toa and rtt only).
 CSV columns: seed,t_s,bs_id,range_m,true_range_m,error_m,sigma_m,detected,first_is_strongest,peak_index,quality,
   then type,ref_bs_id,los,blocking_obstacles,snr_db,path_snr_db,rsrp_dbm,path_loss_db,first_path_excess_m,
   toa_range_m,rx_clock_offset_ns,bs_clock_offset_ns (docs/radio.md "Measurement reports")
@@ -185,12 +190,18 @@ int main(int argc, char** argv) {
     std::map<int, StateAcc> acc_los, acc_nlos;
     std::map<int, std::vector<double>> per_seed_std;
     double elapsed = 0.0, crlb = 0.0;
+    // Geometry: what each seed's constant part of the errors (mean per BS) does to a range fix at the track's centroid.
+    Vec3 centroid = Vec3::Zero();
+    for (const auto& s : track) centroid += s.p_rx_in_world / double(track.size());
+    Json geometry_seeds = Json::array();
+    std::optional<eval::RangeGeometry> geometry_dop;
     for (std::uint64_t seed : a.seeds) {
       cfg.seed = seed;
       ToaGenerator gen(cfg);  // validates everything (throws listing all problems)
       throwIfProblems("receiver track incompatible with the configuration", gen.checkTrack(track));
       crlb = gen.crlbRangeStdM();
       std::map<int, Acc> seed_acc;
+      std::map<int, double> seed_sigma_sum;
       const auto t0 = std::chrono::steady_clock::now();
       char buf[512];
       for (const auto& s : track) {
@@ -200,6 +211,7 @@ int main(int argc, char** argv) {
           ++sa.epochs;
           if (m.detected) {
             acc[m.bs_id].add(m.range_m - m.true_range_m), seed_acc[m.bs_id].add(m.range_m - m.true_range_m);
+            seed_sigma_sum[m.bs_id] += m.sigma_m;
             sa.add(m.range_m - m.true_range_m, m.sigma_m);
           } else {
             ++acc[m.bs_id].missed;
@@ -220,6 +232,21 @@ int main(int argc, char** argv) {
       }
       elapsed += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       for (auto& kv : seed_acc) per_seed_std[kv.first].push_back(kv.second.std());
+      if (cfg.scenario.measurement_type == MeasurementType::kToa || cfg.scenario.measurement_type == MeasurementType::kRtt) {
+        std::vector<Vec3> st;
+        std::vector<double> mean_err, mean_sigma;
+        for (const auto& b : cfg.base_stations) {
+          const auto it = seed_acc.find(b.bs.id);
+          if (it == seed_acc.end() || it->second.n == 0) continue;
+          st.push_back(b.bs.p_in_world);
+          mean_err.push_back(it->second.mean());
+          mean_sigma.push_back(seed_sigma_sum[b.bs.id] / it->second.n);
+        }
+        if (const auto g = eval::rangeGeometry(centroid, st, mean_err, mean_sigma)) {
+          geometry_seeds.push_back(Json{{"seed", seed}, {"mean_error_offset_m", {g->offset_m.x(), g->offset_m.y(), g->offset_m.z()}}});
+          if (!geometry_dop) geometry_dop = eval::rangeGeometry(centroid, st, std::vector<double>(st.size(), 0.0));
+        }
+      }
 
       if (!std::isnan(a.dump_t) && seed == a.seeds.front()) {
         const ReceiverState* best = &track.front();
@@ -290,6 +317,15 @@ int main(int argc, char** argv) {
                   pl.meanSigma(), pl.meanSigma() / pl.err.std(), pl.err.missed, pn.err.mean(), pn.err.std(), pn.p95(),
                   pn.err.missed);
     }
+    if (geometry_dop) {
+      std::printf("geometry at the track's centroid (%.2f, %.2f, %.2f) m: DOP x %.2f y %.2f z %.2f; position offset of a\n"
+                  "  fix from each seed's mean error per BS (weighted least squares, eval/range_geometry.h):\n",
+                  centroid.x(), centroid.y(), centroid.z(), geometry_dop->dop.x(), geometry_dop->dop.y(), geometry_dop->dop.z());
+      for (const auto& g : geometry_seeds)
+        std::printf("  seed %-4llu dx %7.3f  dy %7.3f  dz %7.3f m\n", static_cast<unsigned long long>(g["seed"].get<std::uint64_t>()),
+                    g["mean_error_offset_m"][0].get<double>(), g["mean_error_offset_m"][1].get<double>(),
+                    g["mean_error_offset_m"][2].get<double>());
+    }
     const double dx = cfg.scenario.prs.sampleSpacingM();
     std::printf("sample spacing %.4f m (sample/sqrt(12) = %.4f m); CRLB (LOS, %.1f dB/RE, %d REs) = %.5f m\n", dx,
                 dx / std::sqrt(12.0), cfg.scenario.snr_db, cfg.scenario.prs.numSubcarriers(), crlb);
@@ -317,6 +353,10 @@ int main(int argc, char** argv) {
         b["nlos"] = acc_nlos[id].json();
         js["per_bs"].push_back(b);
       }
+      if (geometry_dop)
+        js["geometry"] = Json{{"point_m", {centroid.x(), centroid.y(), centroid.z()}},
+                              {"dop", {geometry_dop->dop.x(), geometry_dop->dop.y(), geometry_dop->dop.z()}},
+                              {"per_seed", geometry_seeds}};
       js["los_mode"] = toString(cfg.scenario.los_mode);
       js["link_budget"] = cfg.scenario.link_budget.enabled;
       js["measurement_type"] = measurementTypeName(cfg.scenario.measurement_type);

@@ -651,6 +651,17 @@ int main(int argc, char** argv) {
           {"position_m", v3(it->second)}, {"deployed_m", v3(st.bs.p_in_world)},
           {"shift_m", jsonNumber((it->second - st.bs.p_in_world).norm())}};
     }
+    // NLOS detection against the signal layer's LOS truth (docs/measurement_models.md, "NLOS detection"): the
+    // flags at the final estimate, and "online" at the update that added each range. Without truth (Gaussian
+    // ranges, recorded data) the counts are 0 and precision / recall null.
+    const auto nlosJson = [](const pipeline::NlosDetection& d) {
+      return Json{{"ranges_with_truth", d.ranges_with_truth}, {"true_positive", d.true_positive},
+                  {"false_positive", d.false_positive},       {"false_negative", d.false_negative},
+                  {"true_negative", d.true_negative},         {"precision", jsonNumber(d.precision())},
+                  {"recall", jsonNumber(d.recall())}};
+    };
+    r.extra["nlos_detection"] = nlosJson(res.nlos_final);
+    r.extra["nlos_detection"]["online"] = nlosJson(res.nlos_online);
     const eval::AssociationOptions& ao = ev.ao;
     if (res.batch_ran) {
       const auto eb = eval::positionErrors(eval::associate(res.batch, ev.gt, ao));

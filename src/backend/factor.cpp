@@ -49,6 +49,13 @@ double Factor::error(const Values& x) const {
   return kernel_.cost(b.norm());
 }
 
+bool Factor::downweighted(const Values& x) const {
+  if (kernel_.type == RobustKernel::Type::kNone) return false;
+  const VecX b = sqrt_info_ * evaluate(x, nullptr);
+  if (kernel_.type == RobustKernel::Type::kMaxMixture) return kernel_.mixtureChoosesNlos(b, whitenedNlosMean(), nullptr);
+  return b.norm() > kernel_.k;
+}
+
 MatX sqrtInformationFromCovariance(const MatX& Sigma) {
   Eigen::LLT<MatX> llt(Sigma);
   if (llt.info() != Eigen::Success) throw std::invalid_argument("covariance is not positive definite");

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "toa_imu_localization/backend/imu_factor.h"
@@ -224,6 +225,8 @@ FactorPtr Estimator::rangeFactor(size_t node, const RangeMeasurement& r) {
   }
   f->setRobustKernel(kernel_);
   attached_.push_back({node, r});
+  attached_factors_.push_back(f);
+  attached_flagged_online_.push_back(false);  // set after the update that adds it (addEpoch)
   return f;
 }
 
@@ -250,7 +253,8 @@ double Estimator::predictMeasurement(const RangeMeasurement& r, const Vec3& p_an
 }
 
 std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement>& ranges, const Pose3& Tk,
-                                              const Preintegration& pim, size_t k) {
+                                              const Preintegration& pim, size_t k,
+                                              std::vector<RangeMeasurement>* left_out) {
   if (!(params_.range_gate_sigmas > 0.0) || ranges.empty() || k == 0) return ranges;
   if (gate_open_left_ > 0) {  // reopened after a lock-out: every range until the estimate has caught up
     --gate_open_left_;
@@ -292,6 +296,7 @@ std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement
     if (r.type == MeasurementType::kPseudorange) S += clock_var;
     const double nu = r.range_m - h;
     if (nu * nu <= params_.range_gate_sigmas * params_.range_gate_sigmas * S) out.push_back(r);
+    else left_out->push_back(r);
   }
   if (!out.empty()) {
     gate_closed_run_ = 0;
@@ -305,6 +310,7 @@ std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement
   gate_closed_run_ = 0;
   ++gate_reopened_;
   gate_open_left_ = size_t(params_.range_gate_reopen_epochs);
+  left_out->clear();
   return ranges;
 }
 
@@ -328,12 +334,15 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   // Late ranges first (ranges for existing nodes, added with this update), then the IMU and bias factors, then the
   // ranges of the new node.
   FactorList fs;
+  const size_t first_new_range = attached_.size();
   for (const auto& kr : e.late) fs.push_back(rangeFactor(kr.first, kr.second));
   fs.push_back(std::make_shared<ImuFactor>(X(k - 1), V(k - 1), B(k - 1), X(k), V(k), pim));
   fs.push_back(std::make_shared<BiasRandomWalkFactor>(B(k - 1), B(k), params_.imu.gyro_random_walk,
                                                       params_.imu.acc_random_walk, pim.deltaT()));
   addRangeErrorStates(k, pim.deltaT(), e.ranges, Tk, &vals, &fs);
-  for (const auto& r : gate(e.ranges, Tk, pim, k)) fs.push_back(rangeFactor(k, r));
+  std::vector<RangeMeasurement> left_out;
+  for (const auto& r : gate(e.ranges, Tk, pim, k, &left_out)) fs.push_back(rangeFactor(k, r));
+  for (const auto& r : left_out) gated_ranges_.push_back({k, r});
 
   NodeUpdate u;
   u.node = k;
@@ -348,6 +357,13 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   readRangeErrorStates(k);
   u.newest = newest_;
   u.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_start).count();
+  // The online NLOS decision of the ranges added now (outside the timed work: evaluation, not estimation).
+  for (size_t i = first_new_range; i < attached_.size(); ++i) {
+    const FactorPtr& f = attached_factors_[i];
+    Values at;
+    for (const Key key : f->keys()) at.insert(key, smoother_.estimate(key));
+    attached_flagged_online_[i] = f->downweighted(at);
+  }
   return u;
 }
 
@@ -409,6 +425,51 @@ void Estimator::readRangeErrorStates(size_t k) {
   if (bias_model_ != BiasModel::kNone)
     for (auto& kv : bias_newest_) kv.second = smoother_.estimate(biasKey(k, kv.first)).x[0];
   if (clock_on_) clock_newest_ = smoother_.estimate(C(k)).x.head<2>();
+}
+
+std::vector<RangeVerdict> Estimator::rangeVerdicts() const {
+  std::vector<RangeVerdict> out;
+  out.reserve(attached_.size() + gated_ranges_.size());
+  const Values est = attached_.empty() ? Values() : smoother_.estimate();
+  for (size_t i = 0; i < attached_.size(); ++i) {
+    RangeVerdict v;
+    v.node = attached_[i].first;
+    v.meas = attached_[i].second;
+    v.flagged_online = attached_flagged_online_[i];
+    v.flagged_final = attached_factors_[i]->downweighted(est);
+    out.push_back(v);
+  }
+  for (const auto& g : gated_ranges_) {
+    RangeVerdict v;
+    v.node = g.first;
+    v.meas = g.second;
+    v.gated = v.flagged_online = v.flagged_final = true;
+    out.push_back(v);
+  }
+  return out;
+}
+
+double NlosDetection::precision() const {
+  const size_t flagged = true_positive + false_positive;
+  return flagged == 0 ? std::numeric_limits<double>::quiet_NaN() : double(true_positive) / double(flagged);
+}
+
+double NlosDetection::recall() const {
+  const size_t nlos = true_positive + false_negative;
+  return nlos == 0 ? std::numeric_limits<double>::quiet_NaN() : double(true_positive) / double(nlos);
+}
+
+NlosDetection nlosDetection(const std::vector<RangeVerdict>& verdicts, bool final_estimate) {
+  NlosDetection d;
+  for (const auto& v : verdicts) {
+    if (v.meas.los_truth == LosTruth::kUnknown) continue;
+    ++d.ranges_with_truth;
+    const bool flagged = final_estimate ? v.flagged_final : v.flagged_online;
+    const bool nlos = v.meas.los_truth == LosTruth::kNlos;
+    if (nlos) ++(flagged ? d.true_positive : d.false_negative);
+    else ++(flagged ? d.false_positive : d.true_negative);
+  }
+  return d;
 }
 
 std::map<int, double> Estimator::rangeBiasEstimates() const {

@@ -281,6 +281,11 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   res.num_range_factors = est.attachedRanges().size();
   res.range_bias_estimates_m = est.rangeBiasEstimates();
   res.bs_position_estimates_m = est.bsPositionEstimates();
+  {
+    const auto verdicts = est.rangeVerdicts();
+    res.nlos_final = nlosDetection(verdicts, true);
+    res.nlos_online = nlosDetection(verdicts, false);
+  }
 
   if (opt.batch_check) {
     const auto& sm = est.smoother();

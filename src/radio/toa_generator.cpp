@@ -227,6 +227,7 @@ ToaDiagnostics ToaGenerator::detectLink(size_t bs_index, double t_s, const Vec3&
   m.t_s = t_s;
   m.bs_id = L.bs.bs.id;
   m.true_range_m = d;
+  m.los_truth = out.los ? LosTruth::kLos : LosTruth::kNlos;
   m.detected = out.detection.detected;
   m.range_m = out.detection.range_m;
   m.sigma_m = out.detection.sigma_m;
@@ -286,6 +287,7 @@ std::vector<ToaDiagnostics> ToaGenerator::generateReports(double t_s, const Vec3
       o.meas.detected = a.detected && b.detected;
       o.meas.range_m = o.meas.detected ? a.range_m - b.range_m : nan;
       o.meas.true_range_m = a.true_range_m - b.true_range_m;
+      o.meas.los_truth = r[i].los && r[ref].los ? LosTruth::kLos : LosTruth::kNlos;  // NLOS if either link is
       o.meas.sigma_m = std::hypot(a.sigma_m, b.sigma_m);
       o.meas.quality = std::min(a.quality, b.quality);
       out.push_back(std::move(o));

@@ -146,6 +146,10 @@ std::vector<RangeMeasurement> fromMsg(const toa_imu_localization::ToaRangeArray&
     if (x.type <= static_cast<uint8_t>(MeasurementType::kRtt)) r.type = static_cast<MeasurementType>(x.type);
     r.ref_bs_id = int(x.ref_bs_id);
     r.quality = x.quality;
+    // The LOS truth where the message carries the truth fields (/toa_truth: first_path_excess_m is set; NaN on
+    // /toa, where los is false without meaning). A TDOA's report has its own link's state only: left unknown.
+    if (std::isfinite(x.first_path_excess_m) && r.type != MeasurementType::kTdoa)
+      r.los_truth = x.los ? LosTruth::kLos : LosTruth::kNlos;
     out.push_back(r);
   }
   return out;

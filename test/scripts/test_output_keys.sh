@@ -47,7 +47,8 @@ def same(what, got, want):
 for run in ("graph", "ml"):
     m = load(run + "/metrics.json")
     # The graph's own estimates of the deployment (docs/measurement_models.md).
-    same(run + "/metrics.json", m, METRICS + (["range_bias_estimates_m", "bs_position_estimates"] if run == "graph" else []))
+    same(run + "/metrics.json", m, METRICS + (["range_bias_estimates_m", "bs_position_estimates", "nlos_detection"]
+                                              if run == "graph" else []))
     same(run + " timing_ms", m["timing_ms"], ["mean", "median", "p95", "max"])
     same(run + " final_refinement", m["final_refinement"], ["iterations", "time_ms"])
     same(run + " faults", m["faults"], ["spec", "imu_removed", "imu_swapped", "gt_removed", "ranges_outlier",
@@ -66,6 +67,14 @@ for k, v in g["bs_position_estimates"].items():
     same("graph bs_position_estimates " + k, v, ["position_m", "deployed_m", "shift_m"])
 if g["range_bias_estimates_m"] != {}:
     fails.append("range_bias_estimates_m without range_bias_model: %r" % g["range_bias_estimates_m"])
+# NLOS detection (docs/measurement_models.md): Gaussian ranges carry no LOS truth, so nothing is counted and
+# precision / recall are null.
+NLOS = ["ranges_with_truth", "true_positive", "false_positive", "false_negative", "true_negative", "precision", "recall"]
+same("graph nlos_detection", g["nlos_detection"], NLOS + ["online"])
+same("graph nlos_detection online", g["nlos_detection"]["online"], NLOS)
+for d in (g["nlos_detection"], g["nlos_detection"]["online"]):
+    if d["ranges_with_truth"] != 0 or d["precision"] is not None or d["recall"] is not None:
+        fails.append("nlos_detection without LOS truth: %r" % d)
 gb = load("graph_bias/metrics.json")
 same("graph_bias range_bias_estimates_m", gb["range_bias_estimates_m"], [str(i) for i in range(1, gb["num_bs"] + 1)])
 ev = load("eval.json")

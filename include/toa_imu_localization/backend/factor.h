@@ -37,6 +37,11 @@ class Factor {
   /// Cost rho(||W r(x)||) (= 1/2 ||W r||^2 without a robust kernel).
   double error(const Values& x) const;
 
+  /// Whether the robust kernel treats the factor as an outlier at x: Huber or Cauchy with ||W r(x)|| > k (Huber
+  /// down-weights it; for Cauchy this is where its weight drops below 1/2), max-mixture choosing the NLOS
+  /// component; never without a kernel.
+  bool downweighted(const Values& x) const;
+
   /// For a 1-D residual: +1 or -1 if a late (long, NLOS) measurement makes the residual positive or negative, 0
   /// if there is no such direction (the max-mixture kernel then uses a zero-mean NLOS component).
   virtual double lateMeasurementSign() const { return 0.0; }

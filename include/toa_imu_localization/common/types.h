@@ -68,6 +68,12 @@ constexpr MeasurementTypeSet kRangeTypes =
 /// "toa, rtt" (the names of the set, in enum order).
 std::string measurementTypeNames(MeasurementTypeSet set);
 
+/// The true line-of-sight state of a measurement's link(s), where the source knows it: the 5G signal layer
+/// (radio::ToaGenerator) sets kLos / kNlos; recorded data (UTIL UWB) and the Gaussian source leave kUnknown.
+/// A TDOA is kNlos if either of its two links is NLOS. Only evaluation reads it (docs/measurement_models.md,
+/// "NLOS detection"); no estimator uses it.
+enum class LosTruth : std::int8_t { kUnknown = -1, kNlos = 0, kLos = 1 };
+
 /// One range measurement to a base station.
 struct RangeMeasurement {
   double t_s = 0.0;           ///< epoch time [s]
@@ -79,6 +85,7 @@ struct RangeMeasurement {
   double true_range_m = 0.0;  ///< true distance (NaN if unknown) [m]
   bool detected = true;       ///< false if the detector found no peak (range_m is then NaN)
   double quality = 1.0;       ///< detection quality: peak / threshold [-]
+  LosTruth los_truth = LosTruth::kUnknown;  ///< true LOS state of the link (evaluation only; see LosTruth)
 };
 
 /// Continuous-time IMU noise densities (Kalibr / EuRoC sensor.yaml convention); defaults: EuRoC's ADIS16448

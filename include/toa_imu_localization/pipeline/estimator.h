@@ -110,6 +110,31 @@ struct NodeUpdate {
   NavState newest;       ///< estimate of the new node right after the update (the online estimate)
 };
 
+/// How the estimator treated one range it was given (docs/measurement_models.md, "NLOS detection"). A range is
+/// flagged (as NLOS / outlier) if the innovation gate left it out, or if the robust kernel of its factor treats it
+/// as an outlier (backend::Factor::downweighted: a Huber / Cauchy whitened residual beyond range_robust_threshold
+/// sigmas, or max-mixture choosing the NLOS component). Without a kernel and a gate nothing is flagged.
+struct RangeVerdict {
+  size_t node = 0;
+  RangeMeasurement meas;
+  bool gated = false;           ///< left out by the innovation gate when its node was added (it has no factor)
+  bool flagged_online = false;  ///< gated, or down-weighted at the estimate right after the update that added it
+  bool flagged_final = false;   ///< gated, or down-weighted at the estimate when rangeVerdicts() is called
+};
+
+/// The flags against the ranges' LOS truth, positive = NLOS. Ranges with LosTruth::kUnknown are not counted.
+struct NlosDetection {
+  size_t ranges_with_truth = 0;  ///< = true_positive + false_positive + false_negative + true_negative
+  size_t true_positive = 0;      ///< NLOS, flagged
+  size_t false_positive = 0;     ///< LOS, flagged
+  size_t false_negative = 0;     ///< NLOS, accepted
+  size_t true_negative = 0;      ///< LOS, accepted
+  double precision() const;      ///< tp / (tp + fp); NaN when nothing with truth is flagged
+  double recall() const;         ///< tp / (tp + fn); NaN when no range is NLOS
+};
+/// Counts flagged_final (final_estimate) or flagged_online.
+NlosDetection nlosDetection(const std::vector<RangeVerdict>& verdicts, bool final_estimate);
+
 class Estimator {
  public:
   explicit Estimator(const EstimatorParams& params);
@@ -155,6 +180,9 @@ class Estimator {
   size_t gateReopened() const { return gate_reopened_; }
   /// Ranges attached, as (node index, measurement).
   const std::vector<std::pair<size_t, RangeMeasurement>>& attachedRanges() const { return attached_; }
+  /// Every range given to addEpoch: the attached ones (in attachedRanges() order), then those the gate left out;
+  /// flagged_final at the current estimate (after the run's final refinement, the final one).
+  std::vector<RangeVerdict> rangeVerdicts() const;
   /// Whether range-bias / clock states are in the graph.
   bool hasRangeBias() const { return bias_model_ != BiasModel::kNone; }
   bool hasClock() const { return clock_on_; }
@@ -167,9 +195,10 @@ class Estimator {
 
  private:
   void integratePiece(const ImuPiece& p, backend::Preintegration* pim) const;
-  /// The ranges of node k that pass the innovation gate (all of them without a gate).
+  /// The ranges of node k that pass the innovation gate (all of them without a gate); the others go to *left_out.
   std::vector<RangeMeasurement> gate(const std::vector<RangeMeasurement>& ranges, const Pose3& predicted,
-                                     const backend::Preintegration& pim, size_t k);
+                                     const backend::Preintegration& pim, size_t k,
+                                     std::vector<RangeMeasurement>* left_out);
   backend::FactorPtr rangeFactor(size_t node, const RangeMeasurement& r);
   enum class BiasModel { kNone, kConstant, kRandomWalk, kGaussMarkov };
   backend::Key biasKey(size_t node, int bs_id) const;
@@ -195,6 +224,9 @@ class Estimator {
   NavState initial_;
   NavState newest_;
   std::vector<std::pair<size_t, RangeMeasurement>> attached_;
+  std::vector<backend::FactorPtr> attached_factors_;  // the factor of each attached range (parallel to attached_)
+  std::vector<bool> attached_flagged_online_;         // parallel to attached_
+  std::vector<std::pair<size_t, RangeMeasurement>> gated_ranges_;  // left out by the gate, as (node, measurement)
   size_t gated_ = 0, gate_reopened_ = 0, gate_closed_run_ = 0, gate_open_left_ = 0;
   bool record_ = false;
   std::vector<std::vector<ImuPiece>> intervals_;

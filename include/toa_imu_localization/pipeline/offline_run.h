@@ -97,6 +97,10 @@ struct OfflineResult {
   /// station positions, by BS id (metrics.json: range_bias_estimates_m, bs_position_estimates).
   std::map<int, double> range_bias_estimates_m;
   std::map<int, Vec3> bs_position_estimates_m;
+  /// NLOS detection against the ranges' LOS truth (Estimator::rangeVerdicts; metrics.json nlos_detection): at the
+  /// final estimate and online (at the update that added each range). The final estimator's ranges only: a
+  /// restart begins a new estimator.
+  NlosDetection nlos_final, nlos_online;
   NavState initial;
   int refine_iterations = 0;
   double refine_ms = 0.0;

@@ -70,6 +70,14 @@ TEST(ToaGeneratorInterface, RangesMatchTheSignalLayer) {
     EXPECT_EQ(a.header.frame_id, "map");
     EXPECT_NEAR(a.header.stamp.toSec(), body.front().t_s + 0.2 * k, 1e-8) << "epoch " << k << " is off the 5 Hz grid";
     ASSERT_EQ(a.ranges.size(), 5u);
+    // The LOS truth reaches the estimator's input type from /toa_truth only (docs/measurement_models.md).
+    const auto from_toa = ros_layer::fromMsg(a), from_truth = ros_layer::fromMsg(t);
+    ASSERT_EQ(from_truth.size(), 5u);
+    for (size_t i = 0; i < 5; ++i) {
+      EXPECT_EQ(from_toa[i].los_truth, LosTruth::kUnknown);
+      EXPECT_EQ(from_truth[i].los_truth, expected.at(k * 5 + i).los_truth);
+      EXPECT_EQ(from_truth[i].los_truth, LosTruth::kLos);  // the paper scenario is LOS throughout
+    }
     for (size_t i = 0; i < 5; ++i) {
       const auto& e = expected.at(k * 5 + i);
       EXPECT_EQ(a.ranges[i].bs_id, uint32_t(e.bs_id));

@@ -97,7 +97,10 @@ if load("ml/metrics.json")["ate_odometry_m"] is not None:
 # multilateration has no attitude: every rotation entry of its record is null, positions are numbers.
 if os.path.exists(os.path.join(tmp, "util")):
     u = load("util/metrics.json")
-    same("util/metrics.json", u, METRICS + ["airborne_s", "uwb", "range_bias_estimates_m", "bs_position_estimates"])
+    same("util/metrics.json", u, METRICS + ["airborne_s", "uwb", "range_bias_estimates_m", "bs_position_estimates",
+                                            "nlos_detection"])
+    if u["nlos_detection"]["ranges_with_truth"] != 0 or u["nlos_detection"]["precision"] is not None:
+        fails.append("util nlos_detection: recorded ranges carry no LOS truth: %r" % u["nlos_detection"])
     same("util uwb", u["uwb"], ["measurements", "ranges", "range_bias_applied", "groundtruth_latency_s", "rows_skipped"])
     if len(u["airborne_s"]) != 2 or not u["airborne_s"][0] < u["airborne_s"][1]:
         fails.append("util airborne_s: %r" % u["airborne_s"])

@@ -116,18 +116,20 @@ int main(int argc, char** argv) {
       return 1;
     }
     const auto& r = runs.back();
-    std::printf("seed %2d: NEES smoothed %.3f online %.3f, ATE %.4f m, sqrt(PCRB) %.4f m, ratio %.3f\n", s,
-                r.mean_nees_smoothed, r.mean_nees_online, r.ate_smoothed_m, r.sqrt_pcrb_m, r.ate_smoothed_m / r.sqrt_pcrb_m);
+    std::printf("seed %2d: NEES smoothed %.3f online %.3f, ATE %.4f m, sqrt(PCRB) %.4f m, ratio %.3f; height: RMSE %.4f m, "
+                "sqrt(PCRB) %.4f m\n", s, r.mean_nees_smoothed, r.mean_nees_online, r.ate_smoothed_m, r.sqrt_pcrb_m,
+                r.ate_smoothed_m / r.sqrt_pcrb_m, r.rmse_z_smoothed_m, r.sqrt_pcrb_z_m);
   }
   const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
 
   // Pooled over seeds and nodes (every sample weighs the same).
   struct Pool {
-    double nees = 0, err2 = 0, trace = 0, pcrb = 0;
+    double nees = 0, err2 = 0, trace = 0, pcrb = 0, err2_z = 0, pcrb_z = 0;
     size_t n = 0;
   } ps, po;
   for (const auto& r : runs) {
-    for (const auto& x : r.smoothed) ps.nees += x.nees, ps.err2 += x.err2_m2, ps.trace += x.trace_m2, ps.pcrb += x.pcrb_trace_m2, ++ps.n;
+    for (const auto& x : r.smoothed) ps.nees += x.nees, ps.err2 += x.err2_m2, ps.trace += x.trace_m2, ps.pcrb += x.pcrb_trace_m2,
+          ps.err2_z += x.err_z_m2, ps.pcrb_z += x.pcrb_z_m2, ++ps.n;
     for (const auto& x : r.online) po.nees += x.nees, po.err2 += x.err2_m2, po.trace += x.trace_m2, ++po.n;
   }
   std::map<std::string, std::pair<double, double>> chi2;
@@ -136,6 +138,7 @@ int main(int argc, char** argv) {
   const double nees_s = ps.nees / ps.n, nees_o = po.nees / po.n;
   const double ate_s = std::sqrt(ps.err2 / ps.n), ate_o = std::sqrt(po.err2 / po.n);
   const double sqrt_pcrb = std::sqrt(ps.pcrb / ps.n);
+  const double rmse_z = std::sqrt(ps.err2_z / ps.n), sqrt_pcrb_z = std::sqrt(ps.pcrb_z / ps.n);
   const double sig_s = std::sqrt(ps.trace / ps.n), sig_o = std::sqrt(po.trace / po.n);
   const auto band_s = pipeline::neesAverageInterval(ps.n, 3, 0.95), band_o = pipeline::neesAverageInterval(po.n, 3, 0.95);
   // Seeds are the independent draws; nodes within one seed are correlated. The band of the mean over seeds of
@@ -152,6 +155,7 @@ int main(int argc, char** argv) {
   std::printf("  NEES online   %.3f (chi2 95%% of %zu samples [%.3f, %.3f])\n", nees_o, po.n, band_o.lo, band_o.hi);
   std::printf("  ATE smoothed %.4f m, sqrt(PCRB) %.4f m, ratio %.3f (target <= 1.2); ATE online %.4f m\n", ate_s, sqrt_pcrb,
               ate_s / sqrt_pcrb, ate_o);
+  std::printf("  height: RMSE smoothed %.4f m, sqrt(PCRB) %.4f m\n", rmse_z, sqrt_pcrb_z);
 
   namespace fs = std::filesystem;
   try {
@@ -178,6 +182,8 @@ int main(int argc, char** argv) {
                    {"ate_online_m", ate_o},
                    {"sqrt_pcrb_m", sqrt_pcrb},
                    {"ate_over_sqrt_pcrb", ate_s / sqrt_pcrb},
+                   {"rmse_z_smoothed_m", rmse_z},
+                   {"sqrt_pcrb_z_m", sqrt_pcrb_z},
                    {"sqrt_trace_smoothed_m", sig_s},
                    {"sqrt_trace_online_m", sig_o}};
     j["whitened_residual_at_truth"] = Json::object();
@@ -194,6 +200,8 @@ int main(int argc, char** argv) {
                             {"ate_online_m", r.ate_online_m},
                             {"sqrt_pcrb_m", r.sqrt_pcrb_m},
                             {"ate_over_sqrt_pcrb", r.ate_smoothed_m / r.sqrt_pcrb_m},
+                            {"rmse_z_smoothed_m", r.rmse_z_smoothed_m},
+                            {"sqrt_pcrb_z_m", r.sqrt_pcrb_z_m},
                             {"sqrt_trace_smoothed_m", r.sqrt_trace_smoothed_m},
                             {"sqrt_trace_online_m", r.sqrt_trace_online_m}});
     writeJsonFile(out + "/consistency.json", j);

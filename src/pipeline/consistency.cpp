@@ -94,36 +94,50 @@ Interval neesAverageInterval(size_t samples, int dof, double confidence) {
   return {chiSquareQuantile(alpha / 2, k) / double(samples), chiSquareQuantile(1.0 - alpha / 2, k) / double(samples)};
 }
 
+namespace {
+
+// The node a variable belongs to: a range bias RB(node, bs) carries the node in its index (values.h); the other
+// per-node symbols (x, v, b, c) are indexed by the node itself. Base stations ('l') belong to none (the root group).
+size_t nodeOfKey(Key k) {
+  const std::uint64_t i = backend::symbolIndex(k);
+  return backend::symbolTag(k) == 'r' ? size_t(i / backend::kMaxBiasBsId) : size_t(i);
+}
+
+}  // namespace
+
 std::vector<Mat3> pcrbPositionCovariances(const Estimator& est, const backend::Values& truth, int stride) {
   if (stride < 1) throw std::invalid_argument("pcrbPositionCovariances: stride must be >= 1");
   const size_t n = est.numNodes();
   // The same factors, fed node by node as the estimator fed them (same elimination order: one group per node,
-  // base stations in the root group), each with its newest node. Never relinearised, so every linearisation, and
-  // so the information matrix, is taken at the truth.
+  // base stations and constant range biases in the root group), each with its newest node. Never relinearised, so
+  // every linearisation, and so the information matrix, is taken at the truth.
   std::vector<backend::FactorList> by_node(n);
   for (const auto& f : est.smoother().factors()) {
     size_t newest = 0;
     for (Key k : f->keys())
-      if (backend::symbolTag(k) != 'l') newest = std::max<size_t>(newest, backend::symbolIndex(k));
+      if (backend::symbolTag(k) != 'l') newest = std::max(newest, nodeOfKey(k));
     if (newest >= n) throw std::logic_error("pcrbPositionCovariances: a factor refers to a node past the graph");
     by_node[newest].push_back(f);
+  }
+  // Every variable of the graph at its true value, grouped by node.
+  std::vector<backend::Values> vals_by_node(n);
+  std::vector<Key> roots;
+  const bool constant_bias = est.params().range_bias_model == "constant";
+  for (const auto& kv : est.smoother().linearizationPoint()) {
+    const Key k = kv.first;
+    if (!truth.exists(k))
+      throw std::invalid_argument("pcrbPositionCovariances: no true value of variable " + backend::keyToString(k));
+    const bool root = backend::symbolTag(k) == 'l' || (constant_bias && backend::symbolTag(k) == 'r');
+    const size_t node = backend::symbolTag(k) == 'l' ? 0 : nodeOfKey(k);
+    if (node >= n) throw std::logic_error("pcrbPositionCovariances: a variable refers to a node past the graph");
+    vals_by_node[node].insert(k, truth.at(k));
+    if (root) roots.push_back(k);
   }
   backend::SmootherParams sp = est.smoother().params();
   sp.relinearize_threshold = 1e300;
   sp.relinearize_max_depth = 0;
   backend::IncrementalSmoother bound(sp);
-  for (size_t i = 0; i < n; ++i) {
-    backend::Values vals;
-    std::vector<Key> roots;
-    for (Key k : {backend::X(i), backend::V(i), backend::B(i)}) vals.insert(k, truth.at(k));
-    if (i == 0)
-      for (const auto& kv : truth)
-        if (backend::symbolTag(kv.first) == 'l') {
-          vals.insert(kv.first, kv.second);
-          roots.push_back(kv.first);
-        }
-    bound.update(by_node[i], vals, roots);
-  }
+  for (size_t i = 0; i < n; ++i) bound.update(by_node[i], vals_by_node[i], i == 0 ? roots : std::vector<Key>{});
   std::vector<Mat3> out;
   for (size_t i = 0; i < n; i += size_t(stride)) out.push_back(bound.marginalCovariance(backend::X(i)).block<3, 3>(3, 3));
   return out;
@@ -164,6 +178,9 @@ SeedConsistency runConsistencySeed(std::uint64_t seed, const ConsistencyOptions&
     truth.insert(backend::B(i), backend::Variable::bias(flight.biases[k].gyro_radps, flight.biases[k].acc_mps2));
   }
   for (const auto& s : opt.stations) truth.insert(backend::L(std::uint64_t(s.bs.id)), backend::Variable::vec3(s.bs.p_in_world));
+  // Range-bias states: the Gaussian ranges carry no bias, so every bias is truly 0.
+  for (const auto& kv : est.smoother().linearizationPoint())
+    if (backend::symbolTag(kv.first) == 'r') truth.insert(kv.first, backend::Variable::scalar(0.0));
 
   SeedConsistency out;
   out.seed = seed;
@@ -193,15 +210,20 @@ SeedConsistency runConsistencySeed(std::uint64_t seed, const ConsistencyOptions&
   }
   const std::vector<Mat3> pcrb = pcrbPositionCovariances(est, truth, opt.node_stride);
   const std::vector<NavState> sm = est.smoothed();
-  double pcrb_sum = 0;
+  double pcrb_sum = 0, pcrb_z_sum = 0, err_z_sum = 0;
   for (size_t i = 0, j = 0; i < n; i += size_t(opt.node_stride), ++j) {
     const Mat3 P = est.smoother().marginalCovariance(backend::X(i)).block<3, 3>(3, 3);
     const Vec3 e = sm[i].pose.p_body_in_world - truth.pose(backend::X(i)).p_body_in_world;
-    out.smoothed.push_back({i, est.nodeTimes()[i] - est.nodeTimes()[0], neesOf(e, P), e.squaredNorm(), P.trace(), pcrb[j].trace()});
+    out.smoothed.push_back({i, est.nodeTimes()[i] - est.nodeTimes()[0], neesOf(e, P), e.squaredNorm(), P.trace(), pcrb[j].trace(),
+                            e.z() * e.z(), pcrb[j](2, 2)});
     pcrb_sum += pcrb[j].trace();
+    pcrb_z_sum += pcrb[j](2, 2);
+    err_z_sum += e.z() * e.z();
   }
   summarise(out.smoothed, &out.mean_nees_smoothed, &out.ate_smoothed_m, &out.sqrt_trace_smoothed_m);
   out.sqrt_pcrb_m = std::sqrt(pcrb_sum / double(std::max<size_t>(1, out.smoothed.size())));
+  out.sqrt_pcrb_z_m = std::sqrt(pcrb_z_sum / double(std::max<size_t>(1, out.smoothed.size())));
+  out.rmse_z_smoothed_m = std::sqrt(err_z_sum / double(std::max<size_t>(1, out.smoothed.size())));
   // Cross-check against the evaluation's association (nearest ground truth within 20 ms): the same ATE.
   Trajectory st;
   for (const auto& s : sm) st.push_back(toStamped(s.t_s, s.pose));

@@ -44,6 +44,8 @@ struct NeesSample {
   double err2_m2 = 0.0;      ///< |e|^2
   double trace_m2 = 0.0;     ///< trace P
   double pcrb_trace_m2 = 0.0;  ///< trace of the PCRB position block (smoothed samples only; 0 otherwise)
+  double err_z_m2 = 0.0;       ///< squared height error (smoothed samples only; 0 otherwise)
+  double pcrb_z_m2 = 0.0;      ///< the PCRB's height variance (smoothed samples only; 0 otherwise)
 };
 
 struct SeedConsistency {
@@ -55,6 +57,8 @@ struct SeedConsistency {
   double ate_smoothed_m = 0.0;  ///< RMS |e| over the smoothed samples
   double ate_online_m = 0.0;    ///< RMS |e| over the online samples
   double sqrt_pcrb_m = 0.0;     ///< sqrt(mean trace PCRB) over the smoothed samples
+  double sqrt_pcrb_z_m = 0.0;   ///< sqrt(mean PCRB height variance) over the smoothed samples
+  double rmse_z_smoothed_m = 0.0;  ///< RMS height error over the smoothed samples
   double sqrt_trace_smoothed_m = 0.0;  ///< sqrt(mean trace P) of the smoothed covariance
   double sqrt_trace_online_m = 0.0;    ///< sqrt(mean trace P) of the online covariance
   /// The noise models against the data: per factor kind (imu, bias_walk, range, prior), the sum of the whitened
@@ -69,7 +73,8 @@ struct SeedConsistency {
 SeedConsistency runConsistencySeed(std::uint64_t seed, const ConsistencyOptions& opt);
 
 /// Position marginals (3x3, world) of nodes 0, stride, 2 stride, ... of the estimator's graph, from the
-/// information matrix linearised at truth (the PCRB). truth holds every variable of the graph.
+/// information matrix linearised at truth (the PCRB). truth holds every variable of the graph (range biases included;
+/// std::invalid_argument naming the variable otherwise).
 std::vector<Mat3> pcrbPositionCovariances(const Estimator& est, const backend::Values& truth, int stride);
 
 /// p-quantile of chi2(k): bisection on its CDF, the regularised incomplete gamma function P(k/2, x/2) (series and

@@ -25,7 +25,7 @@ lever_arm_body_m: [0.0, 0.0, 0.0]  # body-to-antenna offset [m] [0 0 0]
 # --- measurement models (docs/measurement_models.md); the defaults leave the paper's graph ---
 range_bias_model: none         # none | constant | random_walk | gauss_markov: per-BS range-bias states [-] [none]
 range_bias_sigma_m: 0.5        # prior std of each bias; gauss_markov: its steady-state std [m] [0.5]
-range_bias_walk: 0.02          # random_walk: std growth [m/sqrt(s)] [0.02]
+range_bias_walk: 0.002         # random_walk: std growth [m/sqrt(s)] [0.002]
 range_bias_tau_s: 20.0         # gauss_markov: correlation time [s] [20]
 range_bias_mean_sigma_m: 0.0   # > 0: hold the mean of the stations' biases at the mean of their range_bias_m [m] [0: off]
 clock_model: none              # none | two_state: receiver clock offset + drift per node (pseudoranges need it) [-] [none]

@@ -48,6 +48,11 @@ def main():
     ap.add_argument('--max-dt', type=float, default=0.02, help='ground truth within this of the node [s] (0.02)')
     ap.add_argument('--average', action='store_true', help='average -u.e over all nodes (constant biases)')
     a = ap.parse_args()
+    for name in ('metrics.json', 'smoothed_tum.txt'):
+        if not os.path.isfile(os.path.join(a.run, name)):
+            sys.exit(f"{a.run}: no {name} (not an offline_run --out folder?)")
+    if not os.path.isfile(a.groundtruth):
+        sys.exit(f"{a.groundtruth}: no such file")
     with open(os.path.join(a.run, 'metrics.json')) as f:
         m = json.load(f)
     biases = {int(k): v for k, v in m.get('range_bias_estimates_m', {}).items()}

@@ -24,12 +24,13 @@ struct Pooled {
 
 constexpr int kSeeds = 5;
 
-Pooled run(const std::string& model, double sigma_m = 0.5) {
+Pooled run(const std::string& model, double sigma_m = 0.5, double walk = 0.002) {
   ConsistencyOptions opt;
   opt.stations = til::testing::paperStations(5);
   opt.duration_s = 10.0;
   opt.estimator.range_bias_model = model;
   opt.estimator.range_bias_sigma_m = sigma_m;
+  opt.estimator.range_bias_walk = walk;
   Pooled p;
   for (int s = 1; s <= kSeeds; ++s) {
     const SeedConsistency r = runConsistencySeed(std::uint64_t(s), opt);
@@ -61,12 +62,12 @@ TEST(RangeBiasObservability, PinnedBiasStatesChangeNeitherBoundNorEstimate) {
 }
 
 TEST(RangeBiasObservability, WalkingBiasesLowerTheBoundMostlyInHeightAndTheEstimatorStaysAtIt) {
-  // A random walk per station (default 0.02 m/sqrt(s)) lets the biases follow beta_i = -u_i . dp of a slowly
+  // A random walk per station (0.02 m/sqrt(s), the default before 0.002) lets the biases follow beta_i = -u_i . dp of a slowly
   // moving position offset dp (u_i the line-of-sight unit vectors, nearly constant over the flight), so the ranges
   // stop holding the position. The bound with the states is above the one without: measured 0.137 m against
   // 0.075 m (x 1.82) after 10 s, x 3.5 after 60 s (docs/measurement_models.md); 1.4 leaves room for the seeds.
   const Pooled& none = noBiasStates();
-  const Pooled walk = run("random_walk");
+  const Pooled walk = run("random_walk", 0.5, 0.02);
   EXPECT_GT(walk.sqrtPcrb(), 1.4 * none.sqrtPcrb()) << walk.sqrtPcrb() << " vs " << none.sqrtPcrb();
   // Height carries most of it: the stations' line-of-sight vectors have vertical components of 0.07-0.39 only
   // (stations 1-5 m above the flight, 10-40 m away), so a height offset costs the bias walk least. Measured: the

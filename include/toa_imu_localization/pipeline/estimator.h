@@ -71,7 +71,7 @@ struct EstimatorParams {
   /// bias_bs - bias_ref). Prior: N(the deployment's range_bias_m or 0, range_bias_sigma_m^2).
   std::string range_bias_model = "none";
   double range_bias_sigma_m = 0.5;      ///< prior std of each bias; gauss_markov: the steady-state std [m]
-  double range_bias_walk = 0.02;        ///< random_walk: std growth [m/sqrt(s)]
+  double range_bias_walk = 0.002;       ///< random_walk: std growth [m/sqrt(s)] (docs/measurement_models.md: 0.02 costs 4x on white ranges)
   double range_bias_tau_s = 20.0;       ///< gauss_markov: correlation time [s]
   /// > 0: the mean of the stations' biases (minus the mean of their prior means) is held at 0 with this std, at
   /// every node with biases [m] (MeanFactor); only relative biases are then estimated. 0: no such factor.

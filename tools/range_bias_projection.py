@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Range-bias estimates against the position error they absorb (docs/measurement_models.md, "Range-bias states").
+"""Range-bias estimates against the position error they absorb (docs/measurement_models.md, "What bias states cost").
 
 A position offset dp changes the distance to station i by u_i . dp (u_i the unit vector from the station to the
 antenna); a bias beta_i = -u_i . dp puts every range back where it was, so the ranges alone cannot tell the two
@@ -9,7 +9,7 @@ nearest ground-truth pose, stamps in seconds); with --average (constant biases),
 every node that has ground truth. The comparison only; errors of a whole trajectory come from the C++
 evaluation (metrics.json).
 
-Usage: tools/range_bias_projection.py --run DIR --groundtruth FILE [--bs-file config/base_stations.yaml] [--average]
+Usage: scripts/range_bias_projection --run DIR --groundtruth FILE [--bs-file config/base_stations.yaml] [--average]
   DIR          an offline_run --out folder with range bias states (metrics.json, smoothed_tum.txt)
   FILE         TUM ground truth ("t x y z qx qy qz qw", '#' comments), e.g. data/euroc_V1_01_easy/groundtruth.csv
 Runs with Debian's /usr/bin/python3 (python3-yaml).

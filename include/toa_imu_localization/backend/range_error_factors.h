@@ -36,7 +36,8 @@ class GaussMarkovFactor : public Factor {
 };
 
 /// The mean of several Scalar variables about a value: r = (1/N) sum_i x_i - mean, Sigma = sigma^2. Ties the common mode of the range
-/// biases of one node, which ranges cannot tell from the height when stations and flight are nearly coplanar.
+/// biases of one node. That is one of the directions ranges cannot see: biases beta_i = -u_i . dp (u_i the line-of-sight
+/// unit vectors) hide any position offset dp (docs/measurement_models.md, "What bias states cost").
 class MeanFactor : public Factor {
  public:
   MeanFactor(std::vector<Key> keys, double sigma, double mean = 0.0);

@@ -178,9 +178,14 @@ SeedConsistency runConsistencySeed(std::uint64_t seed, const ConsistencyOptions&
     truth.insert(backend::B(i), backend::Variable::bias(flight.biases[k].gyro_radps, flight.biases[k].acc_mps2));
   }
   for (const auto& s : opt.stations) truth.insert(backend::L(std::uint64_t(s.bs.id)), backend::Variable::vec3(s.bs.p_in_world));
-  // Range-bias states: the Gaussian ranges carry no bias, so every bias is truly 0.
+  // Range-bias states: the Gaussian ranges carry no bias, but the input path subtracts a station's calibrated
+  // range_bias_m (if the deployment has one), so what the states see is truly -range_bias_m (0 without one).
+  const auto calibrated = rangeBiasesOf(opt.stations);
   for (const auto& kv : est.smoother().linearizationPoint())
-    if (backend::symbolTag(kv.first) == 'r') truth.insert(kv.first, backend::Variable::scalar(0.0));
+    if (backend::symbolTag(kv.first) == 'r') {
+      const auto c = calibrated.find(int(backend::symbolIndex(kv.first) % backend::kMaxBiasBsId));
+      truth.insert(kv.first, backend::Variable::scalar(c == calibrated.end() ? 0.0 : -c->second));
+    }
 
   SeedConsistency out;
   out.seed = seed;

@@ -24,7 +24,7 @@ struct Pooled {
 
 constexpr int kSeeds = 5;
 
-Pooled run(const std::string& model, double sigma_m = 0.5, double walk = 0.002) {
+Pooled run(const std::string& model, double sigma_m = 0.5, double walk = EstimatorParams{}.range_bias_walk) {
   ConsistencyOptions opt;
   opt.stations = til::testing::paperStations(5);
   opt.duration_s = 10.0;
@@ -79,4 +79,16 @@ TEST(RangeBiasObservability, WalkingBiasesLowerTheBoundMostlyInHeightAndTheEstim
   // The truth (no bias at all) is a favourable draw of the bias prior, so the ratio may well be lower (measured
   // 0.81); a solver that mishandled the bias variables (relinearisation, ordering) would exceed it.
   EXPECT_LT(walk.ate() / walk.sqrtPcrb(), std::sqrt(chiSquareQuantile(0.975, 3.0 * kSeeds) / (3.0 * kSeeds)));
+}
+
+TEST(RangeBiasObservability, DefaultWalkCostsNoMoreThanConstantBiases) {
+  // The default walk (EstimatorParams::range_bias_walk) is slow enough that the biases cannot follow a drifting
+  // position within the flight: its bound is within 5 % of constant biases (measured after 10 s: 0.1125 against
+  // 0.1122 m, 0.3 %; after 60 s 2.5 %, docs/measurement_models.md). The former default, 0.02 m/sqrt(s), is 22 % above
+  // after 10 s (0.137 m) and 2.2x after 60 s, and fails this.
+  const double walk = EstimatorParams{}.range_bias_walk;
+  const Pooled constant = run("constant");
+  const Pooled walking = run("random_walk", 0.5, walk);
+  EXPECT_LT(walking.sqrtPcrb(), 1.05 * constant.sqrtPcrb()) << "walk " << walk << ": " << walking.sqrtPcrb() << " vs "
+                                                             << constant.sqrtPcrb();
 }

@@ -90,7 +90,9 @@ TEST(ToaGeneratorInterface, RangesMatchTheSignalLayer) {
       // Report fields: the paper scenario measures TOA in LOS with perfect clocks; the truth is only on /toa_truth.
       EXPECT_EQ(a.ranges[i].type, 0u);
       EXPECT_EQ(a.ranges[i].ref_bs_id, 0u);
-      if (a.ranges[i].detected) EXPECT_GT(a.ranges[i].snr_db, 0.0) << "10 dB per RE before the LOS share";
+      if (a.ranges[i].detected) {
+        EXPECT_GT(a.ranges[i].snr_db, 0.0) << "10 dB per RE before the LOS share";
+      }
       EXPECT_TRUE(std::isnan(a.ranges[i].rsrp_dbm)) << "no link budget in the paper scenario";
       EXPECT_TRUE(std::isnan(a.ranges[i].first_path_excess_m));
       EXPECT_TRUE(t.ranges[i].los);

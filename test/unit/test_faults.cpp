@@ -119,7 +119,9 @@ TEST(Faults, DroppedImuSamplesAreRandomSeededAndCounted) {
   ASSERT_EQ(a.imu_stamps_ns.size(), a.imu.size());
   for (size_t i = 1; i < a.imu.size(); ++i) {
     EXPECT_GT(a.imu[i].t_s, a.imu[i - 1].t_s);  // the order stays
-    if (a.imu[i].t_s <= 101.0) EXPECT_NEAR(a.imu[i].t_s - a.imu[i - 1].t_s, 0.005, 1e-9);  // the first second kept
+    if (a.imu[i].t_s <= 101.0) {  // the first second kept
+      EXPECT_NEAR(a.imu[i].t_s - a.imu[i - 1].t_s, 0.005, 1e-9);
+    }
   }
   EXPECT_EQ(FaultSpec::parse("drop_imu=0.25").str(), "drop_imu=0.25,seed=1");
   EXPECT_THROW(FaultSpec::parse("drop_imu=1"), std::invalid_argument);

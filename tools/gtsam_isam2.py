@@ -1,15 +1,29 @@
 #!/usr/bin/env python3
 """GTSAM iSAM2 reference solver for a dumped problem folder (docs/problem_format.md).
 
-Builds the paper's factor graph with GTSAM and solves it incrementally, one iSAM2 update per node:
-  variables  X(i) Pose3, V(i) velocity, B(i) imuBias.ConstantBias, L(id) Point3 per base station
+Builds the problem's factor graph with GTSAM and solves it incrementally, one iSAM2 update per node:
+  variables  X(i) Pose3, V(i) velocity, B(i) imuBias.ConstantBias, L(id) Point3 per base station; with range-bias
+             states r(id) (constant) or r(i * 100000 + id) (per node) doubles, with the clock c(i) 2-vectors
+             [offset m, drift m/s]
   node 0     priors on X0 ([rot, trans] sigmas, GTSAM's Pose3 tangent order), V0, B0; every L(id) with an isotropic
-             prior of bs_prior_sigma_m; node 0's ranges
+             prior of its prior_sigma_m (format 1: bs_prior_sigma_m); PriorFactorDouble on each first bias,
+             PriorFactorVector on c(0); node 0's ranges
   node j>0   ImuFactor(X(j-1), V(j-1), X(j), V(j), B(j-1)) preintegrating interval j-1 (MakeSharedU(gravity),
              gyro/acc covariance = density^2 I, integration covariance = integration_sigma^2 I), linearised at the
              latest estimate of B(j-1); BetweenFactorConstantBias(B(j-1), B(j), 0) with sigmas
              acc_rw*sqrt(T) x3, gyro_rw*sqrt(T) x3 (GTSAM's bias order is [acc, gyro]); RangeFactor3D(X(j), L(id))
              for node j's ranges. New X(j), V(j) start at pim.predict() from the latest estimate, B(j) at B(j-1)'s.
+  range-error process between nodes j-1 and j (T = the interval's length): BetweenFactorDouble (random walk,
+             sigma walk sqrt(T)), a CustomFactor (Gauss-Markov: r = b_j - phi b_{j-1}, phi = exp(-T / tau)), a
+             CustomFactor (clock: r = c_j - Phi c_{j-1}, covariance Q; docs/measurement_models.md)
+  ranges     toa / rtt: RangeFactor3D, or RangeFactorWithTransform3D with a lever arm, or
+             RangeFactorWithTransformBias3D with a bias state (error d + b - rho); pseudorange (d + b + c dt - rho)
+             and tdoa (d_bs - d_ref + b_bs - b_ref - tdoa) and the biases' mean constraint: CustomFactor, i.e. an
+             error function and Jacobians in Python, called back by GTSAM's C++ at every linearisation
+             (--custom-ranges also makes the toa factors CustomFactors, to measure what the callbacks cost).
+
+Not modelled here: the problem's robust kernel (problem.json "range_robust_kernel"; every range is Gaussian, a
+warning says so when the kernel is not "none").
 
 Each update is timed with time.perf_counter() together with the calculateEstimate() that follows it (iSAM2 defers
 part of its back-substitution to that call). An exception (e.g. IndeterminantLinearSystemException, which the
@@ -19,12 +33,15 @@ Outputs in --out DIR:
   estimate_tum.txt  final estimate of every node, TUM `t tx ty tz qx qy qz qw` (on failure: the estimate after the
                     last successful update)
   online_tum.txt    the newest node's pose right after each update
+  estimate_batch_tum.txt  with --batch-refine: the whole graph's MAP (Gauss-Newton from the final estimate)
   timing.json       per_update_ms, mean_ms, median_ms, p95_ms, max_ms, total_s, failed, failure, failed_at_node,
-                    factorization, gtsam_version, num_nodes, num_updates, relinearize_threshold, relinearize_skip;
-                    with --gt also ate_m, rmse_xyz_m, ate_online_m, rmse_xyz_online_m, gt_file, gt_matched
+                    factorization, gtsam_version, num_nodes, num_updates, relinearize_threshold, relinearize_skip,
+                    format_version, factors (count per kind), custom_ranges, range_bias_estimates_m (last node),
+                    clock_final, batch_refine; with --gt also ate_m, rmse_xyz_m, ate_online_m, rmse_xyz_online_m, gt_file, gt_matched
 
-Usage: gtsam_isam2.py PROBLEM_DIR --out DIR [--factorization CHOLESKY|QR] [--gt FILE] [--max-nodes N] [--quiet]
-Exit status: 0 on success, 3 if iSAM2 threw (outputs still written, timing.json "failed": true), other on errors.
+Usage: gtsam_isam2.py PROBLEM_DIR --out DIR [--factorization CHOLESKY|QR] [--gt FILE] [--max-nodes N]
+                      [--custom-ranges] [--quiet]
+Exit status: 0 on success, 3 if iSAM2 (or the --batch-refine Gauss-Newton) threw (outputs still written, timing.json "failed": true), other on errors.
 """
 import argparse
 import csv
@@ -42,7 +59,7 @@ import sweep  # noqa: E402  (evaluate(): the C++ evaluation tool)
 
 try:
     import gtsam
-    from gtsam.symbol_shorthand import B, L, V, X
+    from gtsam.symbol_shorthand import B, C, L, V, X
 except ImportError as e:  # pragma: no cover
     sys.exit("gtsam_isam2: cannot import gtsam (%s); run it with the project's .venv/bin/python "
              "(scripts/install_deps creates it)" % e)
@@ -71,9 +88,41 @@ def read_csv(path):
         return [row for row in csv.DictReader(f)]
 
 
+FORMAT_VERSION = 2          # the newest problem format this reader knows (docs/problem_format.md)
+RANGE_TYPES = ("toa", "rtt", "pseudorange", "tdoa")
+BIAS_MODELS = ("none", "constant", "random_walk", "gauss_markov")
+MAX_BIAS_BS_ID = 100000     # bias keys r(node * MAX_BIAS_BS_ID + bs_id)
+
+
+class ProblemError(ValueError):
+    pass
+
+
 class Problem:
     def __init__(self, folder):
-        self.cfg = load_json_lenient(os.path.join(folder, "problem.json"))
+        path = os.path.join(folder, "problem.json")
+        self.cfg = load_json_lenient(path)
+        cfg = self.cfg
+        self.version = int(cfg.get("format_version", 1))
+        if self.version > FORMAT_VERSION:
+            raise ProblemError("%s: format_version %d is newer than this reader (%d)" % (path, self.version,
+                                                                                         FORMAT_VERSION))
+        self.bias = dict({"model": "none"}, **cfg.get("range_bias", {}))
+        self.clock = dict({"model": "none"}, **cfg.get("clock", {}))
+        self.lever = np.array(cfg.get("lever_arm_body_m", [0.0, 0.0, 0.0]), dtype=float)
+        if self.bias["model"] not in BIAS_MODELS:
+            raise ProblemError("%s: range_bias.model '%s' is not one of %s" % (path, self.bias["model"],
+                                                                              ", ".join(BIAS_MODELS)))
+        if self.clock["model"] not in ("none", "two_state"):
+            raise ProblemError("%s: clock.model '%s' is not one of none, two_state" % (path, self.clock["model"]))
+        if self.lever.shape != (3,) or not np.all(np.isfinite(self.lever)):
+            raise ProblemError("%s: lever_arm_body_m must be 3 finite numbers" % path)
+        self.bs_ids = [int(b["id"]) for b in cfg["base_stations"]]
+        if self.bias["model"] != "none":
+            for i in self.bs_ids:
+                if not 0 <= i < MAX_BIAS_BS_ID:
+                    raise ProblemError("%s: range-bias states need base station ids in [0, %d) (id %d)" % (
+                        path, MAX_BIAS_BS_ID, i))
         nodes = read_csv(os.path.join(folder, "nodes.csv"))
         nodes.sort(key=lambda r: int(r["index"]))
         self.node_t = [float(r["t_s"]) for r in nodes]
@@ -84,11 +133,28 @@ class Problem:
             self.intervals[int(r["interval"])].append(
                 (float(r["dt_s"]), np.array([float(r["wx"]), float(r["wy"]), float(r["wz"])]),
                  np.array([float(r["ax"]), float(r["ay"]), float(r["az"])])))
-        self.ranges = defaultdict(list)      # node -> [(bs_id, range, sigma)]
+        self.ranges = defaultdict(list)      # node -> [(bs_id, range, sigma, type, ref_bs_id)]
         rpath = os.path.join(folder, "ranges.csv")
         if os.path.exists(rpath):
-            for r in read_csv(rpath):
-                self.ranges[int(r["node"])].append((int(r["bs_id"]), float(r["range_m"]), float(r["sigma_m"])))
+            known = set(self.bs_ids)
+            for line, r in enumerate(read_csv(rpath), start=2):
+                where = "%s:%d" % (rpath, line)
+                typ = r.get("type") or "toa"          # format 1 has no type column: TOA
+                ref = int(r.get("ref_bs_id") or 0)
+                bs_id = int(r["bs_id"])
+                if typ not in RANGE_TYPES:
+                    raise ProblemError("%s: type '%s' is not one of %s" % (where, typ, ", ".join(RANGE_TYPES)))
+                if bs_id not in known:
+                    raise ProblemError("%s: unknown bs_id %d" % (where, bs_id))
+                if typ == "tdoa" and (ref not in known or ref == bs_id):
+                    raise ProblemError("%s: tdoa needs a reference station other than %d, got ref_bs_id %d" % (
+                        where, bs_id, ref))
+                if typ == "pseudorange" and self.clock["model"] == "none":
+                    raise ProblemError("%s: a pseudorange needs clock.model two_state in problem.json" % where)
+                sigma = float(r["sigma_m"])
+                if not (sigma > 0 and np.isfinite(sigma)) or not np.isfinite(float(r["range_m"])):
+                    raise ProblemError("%s: range_m and a positive sigma_m must be finite" % where)
+                self.ranges[int(r["node"])].append((bs_id, float(r["range_m"]), sigma, typ, ref))
         for i in range(len(self.node_t) - 1):
             if not self.intervals.get(i):
                 raise ValueError("imu_intervals.csv: interval %d has no samples" % i)
@@ -108,12 +174,130 @@ def stats_ms(per_update_ms):
             "max_ms": float(a.max()), "total_s": float(a.sum() / 1000.0)}
 
 
-def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print):
+# ---- Factors GTSAM has no native class for: CustomFactor error functions with analytic Jacobians -------------
+# Conventions: error = predicted - measured (GTSAM's h(x) - z; the project's factors use the opposite sign, which a
+# Gaussian does not see). Pose3 tangent [dtheta, dt] with the body-frame retraction R Exp(dtheta), t + R dt, so the
+# antenna a = t + R l moves by -R [l]x dtheta + R dt. Formulas: docs/measurement_models.md,
+# include/toa_imu_localization/backend/range_factor.h and range_error_factors.h.
+
+def _hat(v):
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _antenna(pose, lever):
+    """Antenna position in the world and its 3x6 Jacobian in the pose's tangent."""
+    R = pose.rotation().matrix()
+    a = pose.translation() + R @ lever
+    Ja = np.hstack([-R @ _hat(lever), R])
+    return a, Ja
+
+
+def _distance(a, Ja, bs):
+    """|a - bs|, its 1x6 Jacobian in the pose and 1x3 in the station."""
+    d = a - bs
+    n = float(np.linalg.norm(d))
+    u = d / n if n > 0 else np.array([1.0, 0.0, 0.0])
+    return n, (u @ Ja).reshape(1, 6), -u.reshape(1, 3)
+
+
+def range_error(measured, lever, with_bias, with_clock):
+    """keys [X, L, (bias), (clock)]: e = |p + R l - L| + b + c dt - measured (TOA, RTT, pseudorange)."""
+    def f(this, v, H):
+        ks = this.keys()
+        a, Ja = _antenna(v.atPose3(ks[0]), lever)
+        d, Jx, Jl = _distance(a, Ja, v.atPoint3(ks[1]))
+        e = d - measured
+        k = 2
+        if with_bias:
+            e += v.atDouble(ks[k])
+            k += 1
+        if with_clock:
+            e += v.atVector(ks[k])[0]
+        if H is not None:
+            H[0] = Jx
+            H[1] = Jl
+            k = 2
+            if with_bias:
+                H[k] = np.ones((1, 1))
+                k += 1
+            if with_clock:
+                H[k] = np.array([[1.0, 0.0]])
+        return np.array([e])
+    return f
+
+
+def tdoa_error(measured, lever, with_bias):
+    """keys [X, L_bs, L_ref, (b_bs, b_ref)]: e = d_bs - d_ref + b_bs - b_ref - measured."""
+    def f(this, v, H):
+        ks = this.keys()
+        a, Ja = _antenna(v.atPose3(ks[0]), lever)
+        d1, Jx1, Jl1 = _distance(a, Ja, v.atPoint3(ks[1]))
+        d2, Jx2, Jl2 = _distance(a, Ja, v.atPoint3(ks[2]))
+        e = d1 - d2 - measured
+        if with_bias:
+            e += v.atDouble(ks[3]) - v.atDouble(ks[4])
+        if H is not None:
+            H[0] = Jx1 - Jx2
+            H[1] = Jl1
+            H[2] = -Jl2
+            if with_bias:
+                H[3] = np.ones((1, 1))
+                H[4] = -np.ones((1, 1))
+        return np.array([e])
+    return f
+
+
+def gauss_markov_error(phi, mean):
+    """keys [b_{k-1}, b_k]: e = (b_k - mean) - phi (b_{k-1} - mean)."""
+    def f(this, v, H):
+        ks = this.keys()
+        if H is not None:
+            H[0] = np.array([[-phi]])
+            H[1] = np.ones((1, 1))
+        return np.array([(v.atDouble(ks[1]) - mean) - phi * (v.atDouble(ks[0]) - mean)])
+    return f
+
+
+def clock_error(T):
+    """keys [c_{k-1}, c_k] (2-vectors [offset, drift]): e = c_k - Phi c_{k-1}, Phi = [1 T; 0 1]."""
+    Phi = np.array([[1.0, T], [0.0, 1.0]])
+
+    def f(this, v, H):
+        ks = this.keys()
+        if H is not None:
+            H[0] = -Phi
+            H[1] = np.eye(2)
+        return v.atVector(ks[1]) - Phi @ v.atVector(ks[0])
+    return f
+
+
+def mean_error(n, mean):
+    """keys [b_1 .. b_n]: e = (1/n) sum b_i - mean."""
+    def f(this, v, H):
+        ks = this.keys()
+        if H is not None:
+            for i in range(n):
+                H[i] = np.full((1, 1), 1.0 / n)
+        return np.array([sum(v.atDouble(k) for k in ks) / n - mean])
+    return f
+
+
+def clock_process_noise(offset_psd, drift_psd, T):
+    """Q of the two-state clock over T (Brown & Hwang, 4th ed., Sec. 9.3; docs/measurement_models.md)."""
+    return np.array([[offset_psd * T + drift_psd * T ** 3 / 3.0, drift_psd * T ** 2 / 2.0],
+                     [drift_psd * T ** 2 / 2.0, drift_psd * T]])
+
+
+def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print, custom_ranges=False, batch=False):
     cfg = prob.cfg
     imu = cfg["imu"]
     ps = cfg["prior_sigmas"]
     ini = cfg["initial"]
     solver = cfg.get("solver", {})
+    kernel = cfg.get("range_robust_kernel", {}).get("name", "none")
+    if kernel != "none":
+        log("gtsam_isam2: warning: the problem's range_robust_kernel '%s' is not applied; every range factor is "
+            "Gaussian" % kernel)
 
     params = gtsam.ISAM2Params()
     params.setRelinearizeThreshold(float(solver.get("relinearize_threshold", 0.1)))
@@ -127,16 +311,67 @@ def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print):
     pim_params.setIntegrationCovariance(float(imu["integration_sigma"]) ** 2 * np.eye(3))
 
     bs_pos = {int(b["id"]): np.array(b["p"], dtype=float) for b in cfg["base_stations"]}
-    bs_noise = gtsam.noiseModel.Isotropic.Sigma(3, float(cfg["bs_prior_sigma_m"]))
-    range_noise = {}
+    bs_sigma = {int(b["id"]): float(b.get("prior_sigma_m", cfg["bs_prior_sigma_m"])) for b in cfg["base_stations"]}
+    lever = prob.lever
+    has_lever = bool(np.any(lever != 0.0))
+    T_body_sensor = gtsam.Pose3(gtsam.Rot3(), lever)
+    bmodel = prob.bias["model"]
+    biased = bmodel != "none"
+    clock_on = prob.clock["model"] == "two_state"
+    mean_sigma = float(prob.bias.get("mean_sigma_m", 0.0)) if biased else 0.0
+    counts = defaultdict(int)
+    noise_cache = {}
+
+    def sigma1(s):
+        if s not in noise_cache:
+            noise_cache[s] = gtsam.noiseModel.Isotropic.Sigma(1, s)
+        return noise_cache[s]
+
+    def bkey(node, bs_id):
+        return gtsam.symbol("r", (0 if bmodel == "constant" else node) * MAX_BIAS_BS_ID + bs_id)
+
+    def add(graph, kind, factor):
+        graph.add(factor)
+        counts[kind] += 1
+
+    def add_custom(graph, kind, noise, keys, fn):
+        add(graph, kind, gtsam.CustomFactor(noise, gtsam.KeyVector(keys), fn))
+
+    def add_mean(graph, i):
+        if mean_sigma > 0:
+            keys = [bkey(i, b) for b in prob.bs_ids]
+            add_custom(graph, "bias_mean(CustomFactor)", sigma1(mean_sigma), keys, mean_error(len(keys), 0.0))
 
     def add_ranges(graph, i):
-        for bs_id, rng, sigma in prob.ranges.get(i, []):
-            if bs_id not in bs_pos:
-                raise ValueError("ranges.csv: unknown bs_id %d" % bs_id)
-            if sigma not in range_noise:
-                range_noise[sigma] = gtsam.noiseModel.Isotropic.Sigma(1, sigma)
-            graph.add(gtsam.RangeFactor3D(X(i), L(bs_id), rng, range_noise[sigma]))
+        for bs_id, rng, sigma, typ, ref in prob.ranges.get(i, []):
+            noise = sigma1(sigma)
+            if typ == "tdoa":
+                keys = [X(i), L(bs_id), L(ref)] + ([bkey(i, bs_id), bkey(i, ref)] if biased else [])
+                add_custom(graph, "tdoa(CustomFactor)", noise, keys, tdoa_error(rng, lever, biased))
+            elif typ == "pseudorange":
+                keys = [X(i), L(bs_id)] + ([bkey(i, bs_id)] if biased else []) + [C(i)]
+                add_custom(graph, "pseudorange(CustomFactor)", noise, keys, range_error(rng, lever, biased, True))
+            elif custom_ranges:
+                keys = [X(i), L(bs_id)] + ([bkey(i, bs_id)] if biased else [])
+                add_custom(graph, "range(CustomFactor)", noise, keys, range_error(rng, lever, biased, False))
+            elif biased:
+                add(graph, "RangeFactorWithTransformBias3D",
+                    gtsam.RangeFactorWithTransformBias3D(X(i), L(bs_id), bkey(i, bs_id), rng, noise, T_body_sensor))
+            elif has_lever:
+                add(graph, "RangeFactorWithTransform3D",
+                    gtsam.RangeFactorWithTransform3D(X(i), L(bs_id), rng, noise, T_body_sensor))
+            else:
+                add(graph, "RangeFactor3D", gtsam.RangeFactor3D(X(i), L(bs_id), rng, noise))
+
+    clock_informed = False
+
+    def first_clock_offset(i, pose, biases):
+        """The median excess of node i's pseudoranges over the predicted distance (+ bias), as the estimator starts
+        the clock (pipeline/estimator.cpp); None without pseudoranges. The upper median for an even count."""
+        a = pose.translation() + pose.rotation().matrix() @ lever
+        ex = sorted(rng - (np.linalg.norm(a - bs_pos[b]) + biases.get(b, 0.0))
+                    for b, rng, _, typ, _ in prob.ranges.get(i, []) if typ == "pseudorange")
+        return ex[len(ex) // 2] if ex else None
 
     n = len(prob.node_t) if max_nodes is None else min(max_nodes, len(prob.node_t))
     per_update_ms, online = [], []
@@ -156,14 +391,32 @@ def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print):
             values.insert(X(0), pose0)
             values.insert(V(0), v0)
             values.insert(B(0), b0)
-            graph.add(gtsam.PriorFactorPose3(X(0), pose0, gtsam.noiseModel.Diagonal.Sigmas(
+            add(graph, "PriorFactorPose3", gtsam.PriorFactorPose3(X(0), pose0, gtsam.noiseModel.Diagonal.Sigmas(
                 np.array([ps["rot_rad"]] * 3 + [ps["pos_m"]] * 3, dtype=float))))
-            graph.add(gtsam.PriorFactorVector(V(0), v0, gtsam.noiseModel.Isotropic.Sigma(3, ps["vel_mps"])))
-            graph.add(gtsam.PriorFactorConstantBias(B(0), b0, gtsam.noiseModel.Diagonal.Sigmas(
-                np.array([ps["bias_acc"]] * 3 + [ps["bias_gyro"]] * 3, dtype=float))))
+            add(graph, "PriorFactorVector", gtsam.PriorFactorVector(
+                V(0), v0, gtsam.noiseModel.Isotropic.Sigma(3, ps["vel_mps"])))
+            add(graph, "PriorFactorConstantBias", gtsam.PriorFactorConstantBias(
+                B(0), b0, gtsam.noiseModel.Diagonal.Sigmas(
+                    np.array([ps["bias_acc"]] * 3 + [ps["bias_gyro"]] * 3, dtype=float))))
             for bs_id, p in bs_pos.items():
                 values.insert(L(bs_id), p)
-                graph.add(gtsam.PriorFactorPoint3(L(bs_id), p, bs_noise))
+                add(graph, "PriorFactorPoint3", gtsam.PriorFactorPoint3(
+                    L(bs_id), p, gtsam.noiseModel.Isotropic.Sigma(3, bs_sigma[bs_id])))
+            if biased:   # ranges arrive corrected by the deployment's range_bias_m: prior mean 0
+                for bs_id in prob.bs_ids:
+                    values.insert(bkey(0, bs_id), 0.0)
+                    add(graph, "PriorFactorDouble", gtsam.PriorFactorDouble(
+                        bkey(0, bs_id), 0.0, sigma1(float(prob.bias["prior_sigma_m"]))))
+                add_mean(graph, 0)
+            if clock_on:
+                c0 = np.zeros(2)
+                off = first_clock_offset(0, pose0, {})
+                if off is not None:
+                    c0[0] = off
+                    clock_informed = True
+                values.insert(C(0), c0)
+                add(graph, "PriorFactorVector", gtsam.PriorFactorVector(C(0), np.zeros(2), gtsam.noiseModel.Diagonal.Sigmas(
+                    np.array([prob.clock["prior_offset_sigma_m"], prob.clock["prior_drift_sigma_mps"]], dtype=float))))
         else:
             i = j - 1
             x_i = estimate.atPose3(X(i))
@@ -174,15 +427,43 @@ def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print):
             for dt, w, acc in prob.intervals[i]:
                 pim.integrateMeasurement(acc, w, dt)   # note the argument order: acc, omega, dt
                 T += dt
-            graph.add(gtsam.ImuFactor(X(i), V(i), X(j), V(j), B(i), pim))
+            add(graph, "ImuFactor", gtsam.ImuFactor(X(i), V(i), X(j), V(j), B(i), pim))
             bias_sigmas = np.array([imu["acc_random_walk"] * np.sqrt(T)] * 3 +
                                    [imu["gyro_random_walk"] * np.sqrt(T)] * 3, dtype=float)
-            graph.add(gtsam.BetweenFactorConstantBias(B(i), B(j), gtsam.imuBias.ConstantBias(),
-                                                      gtsam.noiseModel.Diagonal.Sigmas(bias_sigmas)))
+            add(graph, "BetweenFactorConstantBias", gtsam.BetweenFactorConstantBias(
+                B(i), B(j), gtsam.imuBias.ConstantBias(), gtsam.noiseModel.Diagonal.Sigmas(bias_sigmas)))
             pred = pim.predict(gtsam.NavState(x_i, v_i), b_i)
             values.insert(X(j), pred.pose())
             values.insert(V(j), pred.velocity())
             values.insert(B(j), b_i)
+            # The range-error processes over the interval, as the estimator discretises them (T >= 1e-6 s).
+            Tp = max(T, 1e-6)
+            newest_bias = {b: estimate.atDouble(bkey(i, b)) for b in prob.bs_ids} if biased else {}
+            if bmodel in ("random_walk", "gauss_markov"):
+                for bs_id in prob.bs_ids:
+                    a, b = bkey(i, bs_id), bkey(j, bs_id)
+                    if bmodel == "random_walk":
+                        values.insert(b, newest_bias[bs_id])
+                        add(graph, "BetweenFactorDouble", gtsam.BetweenFactorDouble(
+                            a, b, 0.0, sigma1(float(prob.bias["walk_m_per_sqrt_s"]) * np.sqrt(Tp))))
+                    else:
+                        phi = float(np.exp(-Tp / float(prob.bias["tau_s"])))
+                        sw = float(prob.bias["prior_sigma_m"]) * np.sqrt(1.0 - phi * phi)
+                        values.insert(b, phi * newest_bias[bs_id])
+                        add_custom(graph, "gauss_markov(CustomFactor)", sigma1(sw), [a, b], gauss_markov_error(phi, 0.0))
+                add_mean(graph, j)
+            if clock_on:
+                c = estimate.atVector(C(i))
+                cj = np.array([c[0] + Tp * c[1], c[1]])
+                if not clock_informed:
+                    off = first_clock_offset(j, pred.pose(), newest_bias)
+                    if off is not None:
+                        cj[0] = off
+                        clock_informed = True
+                values.insert(C(j), cj)
+                Q = clock_process_noise(float(prob.clock["offset_psd"]), float(prob.clock["drift_psd"]), Tp)
+                add_custom(graph, "clock(CustomFactor)", gtsam.noiseModel.Gaussian.Covariance(Q), [C(i), C(j)],
+                           clock_error(Tp))
         add_ranges(graph, j)
 
         try:
@@ -201,6 +482,32 @@ def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print):
 
     done = len(per_update_ms)
     final = [pose_to_tum(prob.node_t[k], estimate.atPose3(X(k))) for k in range(done)] if estimate else []
+    batch_info, batch_final = None, None
+    if batch and estimate is not None:
+        # The MAP of the whole graph iSAM2 holds: Gauss-Newton from iSAM2's estimate (not timed), the counterpart
+        # of the estimator's final refinement; two solvers of the same problem must agree here.
+        gn = gtsam.GaussNewtonParams()
+        gn.setMaxIterations(20)
+        gn.setRelativeErrorTol(1e-10)
+        gn.setAbsoluteErrorTol(1e-12)
+        gn.setLinearSolverType("MULTIFRONTAL_QR" if factorization == "QR" else "MULTIFRONTAL_CHOLESKY")
+        graph_all = isam.getFactorsUnsafe()
+        opt = gtsam.GaussNewtonOptimizer(graph_all, estimate, gn)
+        t0 = time.perf_counter()
+        try:
+            result = opt.optimize()
+        except Exception as e:  # an indeterminate system, as in iSAM2
+            result = None
+            batch_info = {"failed": True, "failure": "%s: %s" % (type(e).__name__, str(e).strip())}
+            log("gtsam_isam2: batch refinement failed: " + batch_info["failure"])
+        if result is not None:
+            batch_info = {"failed": False, "iterations": int(opt.iterations()),
+                          "error_before": float(graph_all.error(estimate)),
+                          "error_after": float(graph_all.error(result)), "time_s": time.perf_counter() - t0,
+                          "range_bias_estimates_m": {str(b): result.atDouble(bkey(done - 1, b)) for b in prob.bs_ids}
+                          if biased else {},
+                          "clock_final": list(map(float, result.atVector(C(done - 1)))) if clock_on else None}
+            batch_final = [pose_to_tum(prob.node_t[k], result.atPose3(X(k))) for k in range(done)]
     timing = {"per_update_ms": per_update_ms}
     timing.update(stats_ms(per_update_ms))
     timing.update({"failed": failure is not None, "failure": failure, "failed_at_node": failed_at,
@@ -208,8 +515,14 @@ def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print):
                    "num_updates": done,
                    "relinearize_threshold": float(solver.get("relinearize_threshold", 0.1)),
                    "relinearize_skip": int(solver.get("relinearize_skip", 1)),
+                   "format_version": prob.version, "factors": dict(sorted(counts.items())),
+                   "custom_ranges": bool(custom_ranges),
+                   "range_bias_estimates_m": ({str(b): estimate.atDouble(bkey(done - 1, b)) for b in prob.bs_ids}
+                                              if biased and estimate else {}),
+                   "clock_final": list(map(float, estimate.atVector(C(done - 1)))) if clock_on and estimate else None,
+                   "batch_refine": batch_info,
                    "timed": "isam.update + isam.calculateEstimate() (all variables), time.perf_counter"})
-    return final, online, timing
+    return final, online, timing, batch_final
 
 
 def main(argv=None):
@@ -222,16 +535,31 @@ def main(argv=None):
     ap.add_argument("--gt", help="ground truth (TUM or EuRoC ASL CSV): adds ATE / per-axis RMSE to timing.json")
     ap.add_argument("--max-dt", type=float, default=0.02, help="ground-truth association tolerance, s (0.02)")
     ap.add_argument("--max-nodes", type=int, default=None, help="only the first N nodes")
+    ap.add_argument("--custom-ranges", action="store_true",
+                    help="TOA / RTT ranges as CustomFactor (Python error function) instead of GTSAM's native range "
+                         "factors: the same graph, to measure what the Python callbacks cost")
+    ap.add_argument("--batch-refine", action="store_true",
+                    help="after the last update, Gauss-Newton on the whole graph from iSAM2's estimate (untimed): "
+                         "estimate_batch_tum.txt and timing.json batch_refine (the MAP, to compare solvers)")
     ap.add_argument("--quiet", action="store_true", help="no summary line")
     a = ap.parse_args(argv)
 
-    prob = Problem(a.problem)
-    final, online, timing = solve(prob, a.factorization, a.max_nodes, log=lambda s: print(s, file=sys.stderr))
+    try:
+        prob = Problem(a.problem)
+    except (ProblemError, OSError, KeyError, ValueError) as e:
+        print("gtsam_isam2: %s: %s" % (a.problem, e), file=sys.stderr)
+        return 2
+    final, online, timing, batch_final = solve(prob, a.factorization, a.max_nodes,
+                                               log=lambda s: print(s, file=sys.stderr),
+                                               custom_ranges=a.custom_ranges, batch=a.batch_refine)
     os.makedirs(a.out, exist_ok=True)
     with open(os.path.join(a.out, "estimate_tum.txt"), "w") as f:
         f.writelines(final)
     with open(os.path.join(a.out, "online_tum.txt"), "w") as f:
         f.writelines(online)
+    if batch_final is not None:
+        with open(os.path.join(a.out, "estimate_batch_tum.txt"), "w") as f:
+            f.writelines(batch_final)
 
     if a.gt:
         # Position errors from the C++ evaluation (scripts/evaluate, docs/evaluation.md): unaligned, nearest
@@ -263,7 +591,7 @@ def main(argv=None):
         if timing["failed"]:
             msg += ", FAILED at node %d" % timing["failed_at_node"]
         print(msg)
-    return 3 if timing["failed"] else 0
+    return 3 if timing["failed"] or (timing["batch_refine"] or {}).get("failed") else 0
 
 
 if __name__ == "__main__":

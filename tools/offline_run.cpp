@@ -61,6 +61,12 @@ Options:
   --scenario NAME     5G NR TOA ranges from the signal layer instead of Gaussian noise: quadriga_industrial_los,
                       3gpp_38901_indoor_los or mmmagic_indoor_los (config/scenarios/NAME.yaml)
   --mode paper|refined  TOA detector with --scenario (default paper)
+  --measurement-type T  Gaussian ranges only (with --scenario: its measurement_type): toa (default), tdoa (each
+                      station but the first against the first: the difference of the two noisy ranges, sigma
+                      sqrt(2) S) or pseudorange (the range plus a receiver clock of --rx-clock); the graph needs
+                      --set clock_model=two_state for pseudoranges (docs/measurement_models.md)
+  --rx-clock OFF,DRIFT  pseudoranges: the receiver clock at the first epoch [m] and its drift [m/s], without clock
+                      noise (default 300,0.03: 1 us and 0.1 ppm)
   --duration S        use only the first S seconds of the flight (default: all)
   --imu-noise-scale X synthetic flight only: its IMU white noise and bias random walks are X times the ADIS16448
                       densities (default 1; the estimators keep their own noise settings)
@@ -91,6 +97,8 @@ struct Args {
   double airborne_height_m = 0.1;  // UTIL: airborne above floor + this (eval::airborneSpan)
   int num_bs = 0;  // 0: all stations of bs_file
   double sigma = 0.18;
+  std::string mtype;  // --measurement-type (Gaussian ranges)
+  double rx_clock_offset_m = 300.0, rx_clock_drift_mps = 0.03;
   unsigned long long seed = 1;
   double duration = 0.0;
   double imu_noise_scale = 1.0;
@@ -144,6 +152,18 @@ Args parse(int argc, char** argv) {
       if (s < 0 || s != std::floor(s)) usageError("--seed must be a non-negative integer");
       a.seed = (unsigned long long)s;
     } else if (f == "--scenario") a.scenario = val();
+    else if (f == "--measurement-type") {
+      a.mtype = val();
+      MeasurementType t;
+      if (!parseMeasurementType(a.mtype, &t) || t == MeasurementType::kRtt)
+        usageError("--measurement-type must be toa, tdoa or pseudorange, got '" + a.mtype + "'");
+    } else if (f == "--rx-clock") {
+      const std::string v = val();
+      const auto c = v.find(',');
+      if (c == std::string::npos) usageError("--rx-clock needs OFFSET_M,DRIFT_MPS, got '" + v + "'");
+      a.rx_clock_offset_m = toDouble(f, v.substr(0, c).c_str());
+      a.rx_clock_drift_mps = toDouble(f, v.substr(c + 1).c_str());
+    }
     else if (f == "--mode") {
       a.mode = val();
       if (a.mode != "paper" && a.mode != "refined") usageError("--mode must be paper or refined");
@@ -173,6 +193,8 @@ Args parse(int argc, char** argv) {
     else usageError("unknown option '" + f + "'");
   }
   if (a.out.empty()) usageError("--out DIR is required");
+  if (!a.mtype.empty() && !a.scenario.empty())
+    usageError("--measurement-type applies to Gaussian ranges; with --scenario the scenario's measurement_type is used");
   if (!a.config.empty()) {
     // Settings file: the --set keys and a few of this tool's; what the command line gives wins.
     YAML::Node root;
@@ -333,7 +355,8 @@ void writeReport(const Args& a, const std::string& data_desc, const EvalSetup& e
   js["num_bs"] = a.num_bs;
   js["range_sigma_m"] = a.sigma;
   js["seed"] = a.seed;
-  js["range_source"] = a.scenario.empty() ? std::string("gaussian") : a.scenario + "/" + a.mode;
+  js["range_source"] = a.scenario.empty() ? std::string("gaussian") + (a.mtype.empty() || a.mtype == "toa" ? "" : "/" + a.mtype)
+                                          : a.scenario + "/" + a.mode;
   js["num_nodes"] = r.num_nodes;
   js["num_range_factors"] = r.num_range_factors;
   js["ate_smoothed_m"] = jsonNumber(no_estimate ? NAN : es.ate_rmse_m);
@@ -475,6 +498,54 @@ RunReport runGtsam(const Args& a, const std::map<std::string, size_t>& rejected,
   r.extra["gtsam_factorization"] = fact;
   return r;
 }
+MeasurementType mtypeOf(const Args& a) {
+  MeasurementType t = MeasurementType::kToa;
+  if (!a.mtype.empty()) parseMeasurementType(a.mtype, &t);  // checked by parse()
+  return t;
+}
+
+// Gaussian ranges of another measurement type, from the TOA ranges of gaussianRangeSource (same draws): a TDOA of
+// each station but the first against the first station of the epoch (d_bs - d_ref, the convention of types.h), or a
+// pseudorange rho = d + c dt(t) with c dt(t) = offset + drift (t - t_first) (the clock model of
+// docs/measurement_models.md, without its process noise).
+pipeline::RangeSource asMeasurementType(pipeline::RangeSource toa, MeasurementType type, double offset_m,
+                                        double drift_mps) {
+  if (type == MeasurementType::kToa) return toa;
+  return [=](const Trajectory& gt, const std::vector<double>& epochs, const std::vector<StationConfig>& stations) {
+    std::vector<RangeMeasurement> in = toa(gt, epochs, stations), out;
+    if (in.empty()) return out;
+    if (type == MeasurementType::kPseudorange) {
+      const double t0 = in.front().t_s;
+      for (auto r : in) {
+        r.type = MeasurementType::kPseudorange;
+        r.range_m += offset_m + drift_mps * (r.t_s - t0);
+        out.push_back(r);
+      }
+      return out;
+    }
+    const int ref_id = stations.front().bs.id;
+    for (size_t i = 0; i < in.size();) {  // gaussianRangeSource: the ranges of one epoch are consecutive
+      size_t j = i;
+      while (j < in.size() && in[j].t_s == in[i].t_s) ++j;
+      const RangeMeasurement* ref = nullptr;
+      for (size_t k = i; k < j; ++k)
+        if (in[k].bs_id == ref_id) ref = &in[k];
+      for (size_t k = i; ref && k < j; ++k) {
+        if (in[k].bs_id == ref_id) continue;
+        RangeMeasurement r = in[k];
+        r.type = MeasurementType::kTdoa;
+        r.ref_bs_id = ref_id;
+        r.range_m = in[k].range_m - ref->range_m;
+        r.true_range_m = in[k].true_range_m - ref->true_range_m;
+        r.sigma_m = std::hypot(in[k].sigma_m, ref->sigma_m);
+        out.push_back(r);
+      }
+      i = j;
+    }
+    return out;
+  };
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -592,7 +663,8 @@ int main(int argc, char** argv) {
       std::cerr << "offline_run: " << data_desc << ", " << a.num_bs << " BSs, range sigma " << a.sigma << " m, seed "
                 << a.seed << (a.faults.empty() ? std::string() : ", faults " + a.faults.str()) << "\n";
     const pipeline::RangeSource source =
-        a.scenario.empty() ? pipeline::gaussianRangeSource(a.sigma, a.seed)
+        a.scenario.empty() ? asMeasurementType(pipeline::gaussianRangeSource(a.sigma, a.seed), mtypeOf(a),
+                                               a.rx_clock_offset_m, a.rx_clock_drift_mps)
                            : pipeline::toaRangeSource(std::string(TIL_SOURCE_DIR) + "/config/scenarios", a.scenario,
                                                       a.mode, a.seed);
     if (a.estimator != "graph" && a.estimator != "gtsam") {

@@ -316,19 +316,24 @@ void writeProblem(const std::string& dir, const Estimator& est) {
     f << std::setprecision(17);
     return f;
   };
-  // The format (docs/problem_format.md) describes the paper's graph: TOA ranges, no range-error states. Any other
-  // graph is not written, so that no other solver silently solves a different problem.
-  bool toa_only = !est.hasRangeBias() && !est.hasClock();
-  for (const auto& nr : est.attachedRanges()) toa_only &= nr.second.type == MeasurementType::kToa;
-  if (!toa_only) {
-    open("NOT_WRITTEN.txt") << "The problem format describes the paper's graph (TOA ranges, no range-bias or clock "
-                               "states); this run's graph has other measurement models, so no problem was written.\n";
+  // Format version 2 (docs/problem_format.md) describes every factor the estimator adds: TOA / RTT ranges,
+  // pseudoranges, TDOA, range-bias and receiver clock states, the lever arm. What it cannot describe is not
+  // written, so that no other solver silently solves a different problem: IMU pieces held across a gap (integrated
+  // with the gap densities, which a solver with one covariance per interval cannot reproduce).
+  size_t gap_pieces = 0;
+  for (const auto& iv : est.intervals())
+    for (const auto& s : iv) gap_pieces += s.gap;
+  if (gap_pieces > 0) {
+    open("NOT_WRITTEN.txt") << "The problem format has one IMU noise density per interval; this run bridged "
+                            << gap_pieces << " IMU piece(s) across a gap with imu_gap_*_noise_density, so no "
+                            << "problem was written.\n";
     return;
   }
   {
     const Quat q(x0.pose.R_world_body);
     const auto vec = [](double x, double y, double z) { return Json::array({x, y, z}); };
     Json j;
+    j["format_version"] = kProblemFormatVersion;
     j["gravity_mps2"] = -p.imu.gravity_world.z();
     j["imu"] = {{"gyro_noise_density", p.imu.gyro_noise_density},
                 {"acc_noise_density", p.imu.acc_noise_density},
@@ -336,9 +341,26 @@ void writeProblem(const std::string& dir, const Estimator& est) {
                 {"acc_random_walk", p.imu.acc_random_walk},
                 {"integration_sigma", p.imu.integration_sigma}};
     j["base_stations"] = Json::array();
-    for (const auto& b : p.base_stations)
-      j["base_stations"].push_back({{"id", b.id}, {"p", vec(b.p_in_world.x(), b.p_in_world.y(), b.p_in_world.z())}});
+    for (const auto& b : p.base_stations) {
+      const auto sig = p.bs_position_sigma_m.find(b.id);  // the deployment's position_sigma_m, as Estimator::initialize
+      j["base_stations"].push_back({{"id", b.id},
+                                    {"p", vec(b.p_in_world.x(), b.p_in_world.y(), b.p_in_world.z())},
+                                    {"prior_sigma_m", sig == p.bs_position_sigma_m.end() ? p.bs_prior_sigma_m : sig->second}});
+    }
     j["bs_prior_sigma_m"] = p.bs_prior_sigma_m;
+    const Vec3& l = p.lever_arm_body_m;
+    j["lever_arm_body_m"] = vec(l.x(), l.y(), l.z());
+    j["range_bias"] = {{"model", p.range_bias_model},
+                       {"prior_sigma_m", p.range_bias_sigma_m},
+                       {"walk_m_per_sqrt_s", p.range_bias_walk},
+                       {"tau_s", p.range_bias_tau_s},
+                       {"mean_sigma_m", p.range_bias_mean_sigma_m}};
+    j["clock"] = {{"model", p.clock_model},
+                  {"offset_psd", p.clock_offset_psd},
+                  {"drift_psd", p.clock_drift_psd},
+                  {"prior_offset_sigma_m", p.clock_prior_offset_sigma_m},
+                  {"prior_drift_sigma_mps", p.clock_prior_drift_sigma_mps}};
+    j["range_robust_kernel"] = {{"name", p.range_robust_kernel}, {"threshold_sigmas", p.range_robust_threshold}};
     const Vec3& p0 = x0.pose.p_body_in_world;
     j["initial"] = {{"t_s", x0.t_s},
                     {"q_wxyz", Json::array({q.w(), q.x(), q.y(), q.z()})},
@@ -371,9 +393,12 @@ void writeProblem(const std::string& dir, const Estimator& est) {
   }
   {
     std::ofstream f = open("ranges.csv");
-    f << "node,bs_id,range_m,sigma_m\n";
-    for (const auto& nr : est.attachedRanges())
-      f << nr.first << "," << nr.second.bs_id << "," << nr.second.range_m << "," << nr.second.sigma_m << "\n";
+    f << "node,bs_id,range_m,sigma_m,type,ref_bs_id\n";
+    for (const auto& nr : est.attachedRanges()) {
+      const RangeMeasurement& r = nr.second;
+      f << nr.first << "," << r.bs_id << "," << r.range_m << "," << r.sigma_m << "," << measurementTypeName(r.type)
+        << "," << (r.type == MeasurementType::kTdoa ? r.ref_bs_id : 0) << "\n";
+    }
   }
 }
 

@@ -129,8 +129,13 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
                          const std::function<void(const std::string&)>& warn = {},
                          const std::function<void(const Estimator&)>& after = {});
 
+/// The "format_version" writeProblem writes (docs/problem_format.md; a problem.json without it is version 1).
+constexpr int kProblemFormatVersion = 2;
+
 /// Write the estimator's exact problem (docs/problem_format.md) to dir (created): its parameters, initial state
-/// (the prior of node 0), node times, IMU intervals (recordIntervals(true)) and attached ranges.
+/// (the prior of node 0), node times, IMU intervals (recordIntervals(true)) and attached ranges of every type,
+/// with the range-bias and clock models. A graph the format cannot describe (IMU pieces across a gap) gets
+/// dir/NOT_WRITTEN.txt, saying why, instead.
 void writeProblem(const std::string& dir, const Estimator& est);
 
 }  // namespace pipeline

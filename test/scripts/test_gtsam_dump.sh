@@ -1,0 +1,120 @@
+#!/usr/bin/env bash
+# The problem dump (docs/problem_format.md, format 2) with range-bias states, the receiver clock, pseudoranges, TDOA
+# and a lever arm, solved by GTSAM (tools/gtsam_isam2.py): both solvers must reach the same MAP estimate of the
+# same dumped problem. For each graph below, offline_run (10 s of V1_01, Gaussian ranges, no robust kernel, since
+# the format's ranges are Gaussian) dumps its problem; gtsam_isam2.py solves it with iSAM2 (QR) and then
+# Gauss-Newton on the whole graph (--batch-refine), which is compared with offline_run's final estimate (its own
+# Gauss-Newton refinement of the whole graph). Also: a graph the format cannot describe (an IMU gap) is not
+# written, and bad problem files are errors that name the file / line.
+# Needs the project's .venv (gtsam 4.3.0) and the EuRoC V1_01 files ($TIL_EUROC_DIR).
+set -euo pipefail
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
+BIN=${TIL_BUILD_DIR:-$ROOT/build}/devel/lib/toa_imu_localization
+PY="$ROOT/.venv/bin/python"
+fail() { echo "test_gtsam_dump: FAIL: $*" >&2; exit 1; }
+if [ ! -x "$PY" ] || ! "$PY" -c "import gtsam, numpy" 2>/dev/null; then
+  fail "no usable Python environment at $ROOT/.venv (gtsam, numpy); run scripts/install_deps to create it"
+fi
+for t in offline_run evaluate; do [ -x "$BIN/$t" ] || fail "$BIN/$t not built"; done
+EUROC=${TIL_EUROC_DIR:-$ROOT/data/euroc_V1_01_easy}
+[ -f "$EUROC/imu0.csv" ] || fail "$EUROC/imu0.csv missing (set TIL_EUROC_DIR)"
+work=$(mktemp -d "${TMPDIR:-/tmp}/til_gtsam_dump.XXXXXX")
+trap 'rm -rf "$work"' EXIT
+
+# name | offline_run arguments beyond the common ones
+cases=(
+  "toa|"
+  "constant_mean|--set range_bias_model=constant --set range_bias_mean_sigma_m=0.05"
+  "random_walk_lever|--set range_bias_model=random_walk --set lever_arm_body_m=0.1,-0.05,0.08"
+  "tdoa_gauss_markov_mean|--measurement-type tdoa --set range_bias_model=gauss_markov --set range_bias_mean_sigma_m=0.05"
+  "pseudorange_clock|--measurement-type pseudorange --set clock_model=two_state"
+)
+for c in "${cases[@]}"; do
+  name=${c%%|*}; args=${c#*|}
+  # shellcheck disable=SC2086
+  "$BIN/offline_run" --data "$EUROC" --duration 10 --seed 1 --set range_robust_kernel=none $args \
+    --out "$work/$name" --quiet
+  [ -f "$work/$name/problem/problem.json" ] || fail "$name: no problem.json ($(cat "$work/$name/problem/NOT_WRITTEN.txt" 2>/dev/null))"
+  "$PY" "$ROOT/tools/gtsam_isam2.py" "$work/$name/problem" --out "$work/$name/gtsam" --factorization QR \
+    --batch-refine --quiet
+  "$BIN/evaluate" --gt "$work/$name/smoothed_tum.txt" --est "$work/$name/gtsam/estimate_batch_tum.txt" \
+    >"$work/$name/diff.json"
+done
+
+# Not describable: an IMU gap longer than max_imu_gap_s (pieces integrated with the gap densities).
+"$BIN/offline_run" --data "$EUROC" --duration 10 --seed 1 --fault imu_gap=5:0.5 --out "$work/gap" --quiet || true
+[ -f "$work/gap/problem/NOT_WRITTEN.txt" ] && [ ! -f "$work/gap/problem/problem.json" ] ||
+  fail "a run with an IMU gap wrote a problem (or no NOT_WRITTEN.txt)"
+grep -q "gap" "$work/gap/problem/NOT_WRITTEN.txt" || fail "NOT_WRITTEN.txt does not say why"
+
+# Bad problem files: a newer format, an unknown measurement type.
+cp -r "$work/toa/problem" "$work/bad_version"
+sed -i 's/"format_version": 2/"format_version": 3/' "$work/bad_version/problem.json"
+if "$PY" "$ROOT/tools/gtsam_isam2.py" "$work/bad_version" --out "$work/bad_out" --quiet 2>"$work/err"; then
+  fail "format_version 3 accepted"
+fi
+grep -q "bad_version/problem.json: format_version 3 is newer" "$work/err" || fail "newer format not explained: $(cat "$work/err")"
+cp -r "$work/toa/problem" "$work/bad_type"
+sed -i '3s/,toa,0$/,laser,0/' "$work/bad_type/ranges.csv"
+if "$PY" "$ROOT/tools/gtsam_isam2.py" "$work/bad_type" --out "$work/bad_out" --quiet 2>"$work/err"; then
+  fail "measurement type 'laser' accepted"
+fi
+grep -q "bad_type/ranges.csv:3: type 'laser'" "$work/err" || fail "bad type not named: $(cat "$work/err")"
+
+/usr/bin/python3 - "$work" <<'PYEOF'
+import csv, json, os, sys
+work = sys.argv[1]
+fails = []
+def check(cond, what):
+    print(("ok   " if cond else "FAIL ") + what)
+    if not cond:
+        fails.append(what)
+
+# Tolerances. Measured (10 s, seed 1): the two MAP estimates differ by 0.31-0.36 mm RMS in position on every graph
+# here, the plain TOA graph (native GTSAM factors only) included, and the range biases by <= 1.6e-4 m: what the two
+# libraries' IMU preintegration and convergence leave. 2 mm (about 5x) and 1 mm leave room for numeric drift across
+# GTSAM / compiler versions. A wrong model in problem.json (GTSAM solving it, compared with ours) gives: the lever
+# arm's sign flipped 167 mm, the random walk 10x 217 mm, the Gauss-Markov tau 10x 289 mm, the TDOA graph without its
+# bias states 455 mm, the constant biases without their mean constraint 3.8 mm (biases 2.0e-3 m), the clock PSDs
+# 1e-4x 24 mm. Not caught: the clock PSDs 100x (0.46 mm): five pseudoranges per 0.2 s pin the clock down, so its
+# process noise hardly matters here (docs/gtsam_reference.md, "Same estimate").
+POS_TOL_M, BIAS_TOL_M = 2e-3, 1e-3
+expect = {  # name -> factor kinds GTSAM must have built, with the ranges.csv type they come from
+    "toa": {"RangeFactor3D": "toa"},
+    "constant_mean": {"RangeFactorWithTransformBias3D": "toa", "PriorFactorDouble": None,
+                      "bias_mean(CustomFactor)": None},
+    "random_walk_lever": {"RangeFactorWithTransformBias3D": "toa", "BetweenFactorDouble": None},
+    "tdoa_gauss_markov_mean": {"tdoa(CustomFactor)": "tdoa", "gauss_markov(CustomFactor)": None,
+                               "bias_mean(CustomFactor)": None},
+    "pseudorange_clock": {"pseudorange(CustomFactor)": "pseudorange", "clock(CustomFactor)": None},
+}
+for name, kinds in expect.items():
+    d = os.path.join(work, name)
+    print("-- " + name)
+    prob = json.load(open(os.path.join(d, "problem", "problem.json")))
+    check(prob.get("format_version") == 2, "problem.json format_version 2")
+    rows = list(csv.DictReader(open(os.path.join(d, "problem", "ranges.csv"))))
+    t = json.load(open(os.path.join(d, "gtsam", "timing.json")))
+    m = json.load(open(os.path.join(d, "metrics.json")))
+    check(not t["failed"] and t["num_updates"] == t["num_nodes"] == m["num_nodes"] > 90,
+          "iSAM2 ran every node (%d of %d; ours %d)" % (t["num_updates"], t["num_nodes"], m["num_nodes"]))
+    for kind, typ in kinds.items():
+        n = t["factors"].get(kind, 0)
+        if typ:
+            want = sum(r["type"] == typ for r in rows)
+            check(n == want and n > 0, "%d %s factors for %d %s rows" % (n, kind, want, typ))
+        else:
+            check(n > 0, "%d %s factors" % (n, kind))
+    b = t["batch_refine"]
+    check(b is not None and b["error_after"] <= b["error_before"], "batch refinement ran and lowered the error")
+    diff = json.load(open(os.path.join(d, "diff.json")))
+    check(diff["count"] == m["num_nodes"] and diff["ate_m"] < POS_TOL_M,
+          "GTSAM MAP vs ours: %.5f m RMS over %d poses (< %.3f m)" % (diff["ate_m"], diff["count"], POS_TOL_M))
+    ours_b = m.get("range_bias_estimates_m") or {}
+    if ours_b:
+        worst = max(abs(ours_b[k] - b["range_bias_estimates_m"][k]) for k in ours_b)
+        check(set(ours_b) == set(b["range_bias_estimates_m"]) and worst < BIAS_TOL_M,
+              "range biases at the last node agree: worst %.2e m (< %.0e m)" % (worst, BIAS_TOL_M))
+sys.exit(1 if fails else 0)
+PYEOF
+echo "test_gtsam_dump: PASS"

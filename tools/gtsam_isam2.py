@@ -37,10 +37,10 @@ Outputs in --out DIR:
   timing.json       per_update_ms, mean_ms, median_ms, p95_ms, max_ms, total_s, failed, failure, failed_at_node,
                     factorization, gtsam_version, num_nodes, num_updates, relinearize_threshold, relinearize_skip,
                     format_version, factors (count per kind), custom_ranges, range_bias_estimates_m (last node),
-                    clock_final, batch_refine; with --gt also ate_m, rmse_xyz_m, ate_online_m, rmse_xyz_online_m, gt_file, gt_matched
+                    clock_final, batch_refine, linearize_ranges; with --gt also ate_m, rmse_xyz_m, ate_online_m, rmse_xyz_online_m, gt_file, gt_matched
 
 Usage: gtsam_isam2.py PROBLEM_DIR --out DIR [--factorization CHOLESKY|QR] [--gt FILE] [--max-nodes N]
-                      [--custom-ranges] [--quiet]
+                      [--custom-ranges] [--batch-refine] [--time-linearize] [--quiet]
 Exit status: 0 on success, 3 if iSAM2 (or the --batch-refine Gauss-Newton) threw (outputs still written, timing.json "failed": true), other on errors.
 """
 import argparse
@@ -288,7 +288,8 @@ def clock_process_noise(offset_psd, drift_psd, T):
                      [drift_psd * T ** 2 / 2.0, drift_psd * T]])
 
 
-def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print, custom_ranges=False, batch=False):
+def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print, custom_ranges=False, batch=False,
+          time_linearize=False):
     cfg = prob.cfg
     imu = cfg["imu"]
     ps = cfg["prior_sigmas"]
@@ -330,38 +331,42 @@ def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print, custom_rang
     def bkey(node, bs_id):
         return gtsam.symbol("r", (0 if bmodel == "constant" else node) * MAX_BIAS_BS_ID + bs_id)
 
-    def add(graph, kind, factor):
+    def add(graph, kind, factor, count=True):
         graph.add(factor)
-        counts[kind] += 1
+        if count:
+            counts[kind] += 1
 
-    def add_custom(graph, kind, noise, keys, fn):
-        add(graph, kind, gtsam.CustomFactor(noise, gtsam.KeyVector(keys), fn))
+    def add_custom(graph, kind, noise, keys, fn, count=True):
+        add(graph, kind, gtsam.CustomFactor(noise, gtsam.KeyVector(keys), fn), count)
 
     def add_mean(graph, i):
         if mean_sigma > 0:
             keys = [bkey(i, b) for b in prob.bs_ids]
             add_custom(graph, "bias_mean(CustomFactor)", sigma1(mean_sigma), keys, mean_error(len(keys), 0.0))
 
-    def add_ranges(graph, i):
+    def add_ranges(graph, i, custom=custom_ranges, types=RANGE_TYPES, count=True):
         for bs_id, rng, sigma, typ, ref in prob.ranges.get(i, []):
+            if typ not in types:
+                continue
             noise = sigma1(sigma)
             if typ == "tdoa":
                 keys = [X(i), L(bs_id), L(ref)] + ([bkey(i, bs_id), bkey(i, ref)] if biased else [])
-                add_custom(graph, "tdoa(CustomFactor)", noise, keys, tdoa_error(rng, lever, biased))
+                add_custom(graph, "tdoa(CustomFactor)", noise, keys, tdoa_error(rng, lever, biased), count)
             elif typ == "pseudorange":
                 keys = [X(i), L(bs_id)] + ([bkey(i, bs_id)] if biased else []) + [C(i)]
-                add_custom(graph, "pseudorange(CustomFactor)", noise, keys, range_error(rng, lever, biased, True))
-            elif custom_ranges:
+                add_custom(graph, "pseudorange(CustomFactor)", noise, keys, range_error(rng, lever, biased, True), count)
+            elif custom:
                 keys = [X(i), L(bs_id)] + ([bkey(i, bs_id)] if biased else [])
-                add_custom(graph, "range(CustomFactor)", noise, keys, range_error(rng, lever, biased, False))
+                add_custom(graph, "range(CustomFactor)", noise, keys, range_error(rng, lever, biased, False), count)
             elif biased:
                 add(graph, "RangeFactorWithTransformBias3D",
-                    gtsam.RangeFactorWithTransformBias3D(X(i), L(bs_id), bkey(i, bs_id), rng, noise, T_body_sensor))
+                    gtsam.RangeFactorWithTransformBias3D(X(i), L(bs_id), bkey(i, bs_id), rng, noise, T_body_sensor),
+                    count)
             elif has_lever:
                 add(graph, "RangeFactorWithTransform3D",
-                    gtsam.RangeFactorWithTransform3D(X(i), L(bs_id), rng, noise, T_body_sensor))
+                    gtsam.RangeFactorWithTransform3D(X(i), L(bs_id), rng, noise, T_body_sensor), count)
             else:
-                add(graph, "RangeFactor3D", gtsam.RangeFactor3D(X(i), L(bs_id), rng, noise))
+                add(graph, "RangeFactor3D", gtsam.RangeFactor3D(X(i), L(bs_id), rng, noise), count)
 
     clock_informed = False
 
@@ -508,6 +513,27 @@ def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print, custom_rang
                           if biased else {},
                           "clock_final": list(map(float, result.atVector(C(done - 1)))) if clock_on else None}
             batch_final = [pose_to_tum(prob.node_t[k], result.atPose3(X(k))) for k in range(done)]
+    linearize = None
+    if time_linearize and estimate is not None:
+        # The cost of one linearisation of each TOA / RTT range factor at the final estimate, GTSAM's native class
+        # against the same factor as a CustomFactor (Python error function): the best of 5 passes over all of them.
+        linearize = {}
+        for name, custom in (("native", False), ("custom_factor", True)):
+            g = gtsam.NonlinearFactorGraph()
+            for k in range(done):
+                add_ranges(g, k, custom=custom, types=("toa", "rtt"), count=False)
+            if g.size() == 0:
+                linearize = None
+                break
+            best = float("inf")
+            for _ in range(5):
+                t0 = time.perf_counter()
+                g.linearize(estimate)
+                best = min(best, time.perf_counter() - t0)
+            linearize[name + "_us_per_factor"] = best / g.size() * 1e6
+            linearize["factors"] = int(g.size())
+        if linearize:
+            linearize["ratio"] = linearize["custom_factor_us_per_factor"] / linearize["native_us_per_factor"]
     timing = {"per_update_ms": per_update_ms}
     timing.update(stats_ms(per_update_ms))
     timing.update({"failed": failure is not None, "failure": failure, "failed_at_node": failed_at,
@@ -520,7 +546,7 @@ def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print, custom_rang
                    "range_bias_estimates_m": ({str(b): estimate.atDouble(bkey(done - 1, b)) for b in prob.bs_ids}
                                               if biased and estimate else {}),
                    "clock_final": list(map(float, estimate.atVector(C(done - 1)))) if clock_on and estimate else None,
-                   "batch_refine": batch_info,
+                   "batch_refine": batch_info, "linearize_ranges": linearize,
                    "timed": "isam.update + isam.calculateEstimate() (all variables), time.perf_counter"})
     return final, online, timing, batch_final
 
@@ -541,6 +567,9 @@ def main(argv=None):
     ap.add_argument("--batch-refine", action="store_true",
                     help="after the last update, Gauss-Newton on the whole graph from iSAM2's estimate (untimed): "
                          "estimate_batch_tum.txt and timing.json batch_refine (the MAP, to compare solvers)")
+    ap.add_argument("--time-linearize", action="store_true",
+                    help="after the run, time one linearisation of every TOA / RTT range factor at the final "
+                         "estimate, native against CustomFactor: timing.json linearize_ranges")
     ap.add_argument("--quiet", action="store_true", help="no summary line")
     a = ap.parse_args(argv)
 
@@ -551,7 +580,8 @@ def main(argv=None):
         return 2
     final, online, timing, batch_final = solve(prob, a.factorization, a.max_nodes,
                                                log=lambda s: print(s, file=sys.stderr),
-                                               custom_ranges=a.custom_ranges, batch=a.batch_refine)
+                                               custom_ranges=a.custom_ranges, batch=a.batch_refine,
+                                               time_linearize=a.time_linearize)
     os.makedirs(a.out, exist_ok=True)
     with open(os.path.join(a.out, "estimate_tum.txt"), "w") as f:
         f.writelines(final)

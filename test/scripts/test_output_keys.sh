@@ -57,7 +57,13 @@ for run in ("graph", "ml"):
     same(run + "/timing.json", load(run + "/timing.json"), ["per_update_ms", "mean_ms", "median_ms", "p95_ms",
                                                             "max_ms", "total_s"])
 same("problem.json", load("graph/problem/problem.json"),
-     ["gravity_mps2", "imu", "base_stations", "bs_prior_sigma_m", "initial", "prior_sigmas", "solver"])
+     ["gravity_mps2", "imu", "base_stations", "bs_prior_sigma_m", "initial", "prior_sigmas", "solver",
+      "format_version", "lever_arm_body_m", "range_bias", "clock", "range_robust_kernel"])
+same("problem.json base_stations[0]", load("graph/problem/problem.json")["base_stations"][0], ["id", "p", "prior_sigma_m"])
+same("problem.json range_bias", load("graph/problem/problem.json")["range_bias"],
+     ["model", "prior_sigma_m", "walk_m_per_sqrt_s", "tau_s", "mean_sigma_m"])
+same("problem.json clock", load("graph/problem/problem.json")["clock"],
+     ["model", "offset_psd", "drift_psd", "prior_offset_sigma_m", "prior_drift_sigma_mps"])
 same("problem.json initial", load("graph/problem/problem.json")["initial"],
      ["t_s", "q_wxyz", "p", "v", "bias_gyro", "bias_acc"])
 g = load("graph/metrics.json")

@@ -5,7 +5,8 @@
 # the format's ranges are Gaussian) dumps its problem; gtsam_isam2.py solves it with iSAM2 (QR) and then
 # Gauss-Newton on the whole graph (--batch-refine), which is compared with offline_run's final estimate (its own
 # Gauss-Newton refinement of the whole graph). Also: a graph the format cannot describe (an IMU gap) is not
-# written, and bad problem files are errors that name the file / line.
+# written, bad problem files are errors that name the file / line, and the CustomFactor Jacobians match central
+# differences.
 # Needs the project's .venv (gtsam 4.3.0) and the EuRoC V1_01 files ($TIL_EUROC_DIR).
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
@@ -20,6 +21,53 @@ EUROC=${TIL_EUROC_DIR:-$ROOT/data/euroc_V1_01_easy}
 [ -f "$EUROC/imu0.csv" ] || fail "$EUROC/imu0.csv missing (set TIL_EUROC_DIR)"
 work=$(mktemp -d "${TMPDIR:-/tmp}/til_gtsam_dump.XXXXXX")
 trap 'rm -rf "$work"' EXIT
+
+# The CustomFactor Jacobians of gtsam_isam2.py against central differences on GTSAM's manifolds (retract), at a
+# random point with a lever arm. Measured: <= 2.4e-9 (step 1e-6: rounding ~1e-10 per unit of error); a wrong or
+# missing term is of order 0.1-1, so 1e-6 separates them.
+"$PY" - "$ROOT/tools" <<'PYEOF' || fail "a CustomFactor Jacobian differs from central differences"
+import sys, numpy as np
+sys.path.insert(0, sys.argv[1])
+import gtsam
+import gtsam_isam2 as G
+from gtsam.symbol_shorthand import X, L, C
+rng = np.random.default_rng(3)
+v = gtsam.Values()
+v.insert(X(0), gtsam.Pose3(gtsam.Rot3.RzRyRx(*rng.normal(size=3)), rng.normal(size=3)))
+v.insert(L(1), rng.normal(size=3) * 5); v.insert(L(2), rng.normal(size=3) * 5)
+rb1, rb2, rb3 = (gtsam.symbol("r", i) for i in (1, 2, 3))
+for k in (rb1, rb2, rb3): v.insert(k, float(rng.normal()))
+v.insert(C(0), rng.normal(size=2)); v.insert(C(1), rng.normal(size=2))
+lever = np.array([0.1, -0.2, 0.05])
+u1, u2 = gtsam.noiseModel.Unit.Create(1), gtsam.noiseModel.Unit.Create(2)
+cases = [("range+bias+clock", u1, [X(0), L(1), rb1, C(0)], G.range_error(3.0, lever, True, True)),
+         ("range", u1, [X(0), L(1)], G.range_error(3.0, lever, False, False)),
+         ("tdoa+bias", u1, [X(0), L(1), L(2), rb1, rb2], G.tdoa_error(0.5, lever, True)),
+         ("gauss_markov", u1, [rb1, rb2], G.gauss_markov_error(0.8, 0.0)),
+         ("clock", u2, [C(0), C(1)], G.clock_error(0.1)),
+         ("mean", u1, [rb1, rb2, rb3], G.mean_error(3, 0.0))]
+def dim(k):
+    return 6 if k == X(0) else (3 if k in (L(1), L(2)) else (2 if k in (C(0), C(1)) else 1))
+worst = 0
+for name, noise, keys, fn in cases:
+    f = gtsam.CustomFactor(noise, gtsam.KeyVector(keys), fn)
+    A = f.linearize(v).jacobian()[0]
+    cols = []
+    for k in keys:
+        for i in range(dim(k)):
+            d = np.zeros(dim(k)); d[i] = 1e-6
+            def err(s):
+                vv = gtsam.VectorValues()
+                for kk in v.keys():
+                    vv.insert(kk, s * d if kk == k else np.zeros(dim(kk)))
+                return f.unwhitenedError(v.retract(vv))
+            cols.append((err(1) - err(-1)) / 2e-6)
+    N = np.array(cols).T
+    e = np.abs(A - N).max()
+    worst = max(worst, e)
+    print(("ok   " if e < 1e-6 else "FAIL ") + "%s CustomFactor Jacobian: max |analytic - numeric| = %.2e" % (name, e))
+sys.exit(0 if worst < 1e-6 else 1)
+PYEOF
 
 # name | offline_run arguments beyond the common ones
 cases=(

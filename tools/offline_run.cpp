@@ -581,6 +581,9 @@ int main(int argc, char** argv) {
     }
     pipeline::OfflineOptions opt;
     EvalSetup ev;
+    if (util && !a.mtype.empty())
+      usageError("--measurement-type applies to generated Gaussian ranges; " + a.data +
+                 " is a UTIL UWB folder with recorded ranges");
     if (util) {
       // A UTIL UWB flight: its IMU, ground truth (stamps minus the latency), anchors and recorded ranges. The run
       // starts at the airborne part's first pose (initialised from the ground truth there) and is evaluated on the

@@ -163,6 +163,16 @@ for name, kinds in expect.items():
         worst = max(abs(ours_b[k] - b["range_bias_estimates_m"][k]) for k in ours_b)
         check(set(ours_b) == set(b["range_bias_estimates_m"]) and worst < BIAS_TOL_M,
               "range biases at the last node agree: worst %.2e m (< %.0e m)" % (worst, BIAS_TOL_M))
+# The pseudoranges carry offline_run's receiver clock (--rx-clock default: 300 m + 0.03 m/s from the first epoch,
+# node 0's stamp): the clock offset GTSAM estimates at the last node must be that clock. Measured: 0.14 m off on
+# these 10 s (the offset trades against the height in this near-coplanar geometry, docs/measurement_models.md),
+# 0.007 m on the whole flight (144.5 s). 0.5 m checks the offset's sign and size (a generator or model without it is
+# 300 m off, with its sign flipped 600 m), not the drift (0.3 m over 10 s).
+nodes = [float(r["t_s"]) for r in csv.DictReader(open(os.path.join(work, "pseudorange_clock", "problem", "nodes.csv")))]
+clock = json.load(open(os.path.join(work, "pseudorange_clock", "gtsam", "timing.json")))["batch_refine"]["clock_final"]
+want = 300.0 + 0.03 * (nodes[-1] - nodes[0])
+check(clock is not None and abs(clock[0] - want) < 0.5,
+      "clock offset at the last node %.4f m, generated %.4f m (|diff| < 0.5 m)" % (clock[0] if clock else float("nan"), want))
 sys.exit(1 if fails else 0)
 PYEOF
 echo "test_gtsam_dump: PASS"

@@ -151,6 +151,9 @@ class Problem:
                         where, bs_id, ref))
                 if typ == "pseudorange" and self.clock["model"] == "none":
                     raise ProblemError("%s: a pseudorange needs clock.model two_state in problem.json" % where)
+                if not 0 <= int(r["node"]) < len(self.node_t):
+                    raise ProblemError("%s: node %s is not in nodes.csv (0..%d)" % (where, r["node"],
+                                                                                   len(self.node_t) - 1))
                 sigma = float(r["sigma_m"])
                 if not (sigma > 0 and np.isfinite(sigma)) or not np.isfinite(float(r["range_m"])):
                     raise ProblemError("%s: range_m and a positive sigma_m must be finite" % where)

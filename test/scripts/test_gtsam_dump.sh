@@ -108,6 +108,12 @@ if "$PY" "$ROOT/tools/gtsam_isam2.py" "$work/bad_type" --out "$work/bad_out" --q
   fail "measurement type 'laser' accepted"
 fi
 grep -q "bad_type/ranges.csv:3: type 'laser'" "$work/err" || fail "bad type not named: $(cat "$work/err")"
+cp -r "$work/toa/problem" "$work/bad_node"
+sed -i '2s/^0,/999,/' "$work/bad_node/ranges.csv"
+if "$PY" "$ROOT/tools/gtsam_isam2.py" "$work/bad_node" --out "$work/bad_out" --quiet 2>"$work/err"; then
+  fail "a range at node 999 of 101 accepted"
+fi
+grep -q "bad_node/ranges.csv:2: node 999 is not in nodes.csv" "$work/err" || fail "bad node not named: $(cat "$work/err")"
 
 /usr/bin/python3 - "$work" <<'PYEOF'
 import csv, json, os, sys

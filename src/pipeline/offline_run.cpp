@@ -320,6 +320,9 @@ void writeProblem(const std::string& dir, const Estimator& est) {
   // pseudoranges, TDOA, range-bias and receiver clock states, the lever arm. What it cannot describe is not
   // written, so that no other solver silently solves a different problem: IMU pieces held across a gap (integrated
   // with the gap densities, which a solver with one covariance per interval cannot reproduce).
+  // A folder reused from an earlier run must not keep that run's files.
+  for (const char* name : {"NOT_WRITTEN.txt", "problem.json", "nodes.csv", "imu_intervals.csv", "ranges.csv"})
+    fs::remove(dir + "/" + name);
   size_t gap_pieces = 0;
   for (const auto& iv : est.intervals())
     for (const auto& s : iv) gap_pieces += s.gap;

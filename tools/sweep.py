@@ -836,6 +836,13 @@ NLOS_SCENARIOS = ["inh_mixed_office_%dmhz" % b for b in (100, 200, 400)] + ["inf
 NLOS_KERNELS = ["none", "huber", "cauchy"]  # range_robust_kernel of the graph (backend/robust_kernel.h)
 
 
+def nlos_detection_of(run_dir):
+    """The graph's NLOS flags against the signal layer's LOS truth (metrics.json "nlos_detection", the final
+    estimate; docs/measurement_models.md "NLOS detection"), or None when the run wrote none."""
+    path = os.path.join(run_dir, "metrics.json")
+    return (load_json(path) or {}).get("nlos_detection") if os.path.exists(path) else None
+
+
 def cmd_nlos(a):
     """scripts/experiment --suite robust: every NLOS scenario (TOA ranges of the signal layer, --mode) x the graph
     with each robust kernel x the baselines (which have no robust kernel: one cell each). OUT/report.md,
@@ -863,6 +870,7 @@ def cmd_nlos(a):
         r = offline_run(out, estimator=e, data=a.data, num_bs=a.num_bs, seed=a.seed, scenario=sc, mode=a.mode,
                         duration=a.duration, settings=settings, bs_file=a.bs_file)
         suite_cell_result(rec, r, out, a.out, settings, "toa")
+        rec["nlos_detection"] = nlos_detection_of(out) if e == "graph" else None
         res["cells"].append(rec)
         print("[%d/%d] %-24s %-16s kernel %-7s %-14s ATE %s / %s / %s m" % (
             len(res["cells"]), len(todo), sc, e, k, rec["status"], fmt(rec["ate_smoothed_m"], 4),
@@ -887,12 +895,17 @@ def cmd_nlos(a):
           "baselines have no robust kernel (their own gates). ATE unaligned, from offline_run's metrics.json." % (
               a.data, "whole flight" if not a.duration else "first %g s" % a.duration, a.num_bs,
               os.path.relpath(a.bs_file, ROOT), a.mode, a.seed, a.threshold), "",
-          "| scenario | estimator | kernel | ATE smoothed [m] | ATE online [m] | ATE odometry [m] | exit | status |",
-          "|---|---|---|---|---|---|---|---|"]
+          "NLOS precision / recall: the graph's flags (gate or robust kernel, at the final estimate) against the "
+          "signal layer's LOS truth (metrics.json `nlos_detection`); n/a for the baselines and where not defined.", "",
+          "| scenario | estimator | kernel | ATE smoothed [m] | ATE online [m] | ATE odometry [m] | NLOS precision | "
+          "NLOS recall | exit | status |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
     for c in res["cells"]:
-        md.append("| %s | %s | %s | %s | %s | %s | %s | %s |" % (
+        nd = c.get("nlos_detection") or {}
+        md.append("| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
             c["scenario"], c["estimator"], c["kernel"], fmt(c["ate_smoothed_m"], 4), fmt(c["ate_online_m"], 4),
-            fmt(c["ate_odometry_m"], 4), "-" if c["exit"] is None else c["exit"],
+            fmt(c["ate_odometry_m"], 4), fmt(nd.get("precision"), 3), fmt(nd.get("recall"), 3),
+            "-" if c["exit"] is None else c["exit"],
             (c["status"] + (": " + c["note"] if c["note"] else "")).replace("|", "/")))
     n = {st: sum(1 for c in res["cells"] if c["status"] == st) for st in ("ok", "not applicable", "failed")}
     md += ["", "%d cells: %d ok, %d not applicable, %d failed." % (len(res["cells"]), n["ok"], n["not applicable"],

@@ -51,6 +51,17 @@ none, cauchy = cells[("graph", "none")]["ate_smoothed_m"], cells[("graph", "cauc
 # docs/radio.md). Seeded ranges: only floating-point differences between builds, so 0.8x is a wide margin that
 # still fails if the kernel stops down-weighting the late ranges.
 check(cauchy < 0.8 * none, "graph smoothed ATE: Cauchy %.4f m < 0.8 x no kernel %.4f m" % (cauchy, none))
+# NLOS detection of the graph's cells against the signal layer's LOS truth: InH 400 MHz has 40 % NLOS links
+# (docs/radio.md), so every cell has truth and NLOS ranges; the counts add up; the baselines report none.
+for k in ("none", "huber", "cauchy"):
+    nd = cells[("graph", k)].get("nlos_detection") or {}
+    n = nd.get("ranges_with_truth") or 0
+    parts = sum(nd.get(f, 0) for f in ("true_positive", "false_positive", "false_negative", "true_negative"))
+    check(n > 0 and parts == n and nd["true_positive"] + nd["false_negative"] > 0,
+          "graph %s: nlos_detection counts %s" % (k, nd))
+    check(nd.get("recall") is not None and 0.0 <= nd["recall"] <= 1.0, "graph %s: recall %s" % (k, nd.get("recall")))
+check(all(cells[(e, "-")]["nlos_detection"] is None for e in ("eskf", "pf", "multilateration")),
+      "the baselines have no nlos_detection")
 rows = [l for l in open(out + "/report.md") if l.startswith("| inh_mixed_office_400mhz ")]
 check(len(rows) == 6, "report.md table has 6 rows (%d)" % len(rows))
 sys.exit(1 if fails else 0)

@@ -459,23 +459,37 @@ FactorList IncrementalSmoother::factors() const {
 // Joint covariance of a set of variables from the factorisation. For group g with conditional
 // L^T d_g = y - Kt d_S, d_g = -A d_S + e with A = L^-T Kt and Cov(e) = (L L^T)^-1, so
 //   Cov(g) = A Cov(S) A^T + (L L^T)^-1,  Cov(g, W) = -A Cov(S, W) for any W above g.
-// The recursion walks from the earliest requested group towards the root.
+// Step i takes the earliest group g_i of its set R_i and leaves R_{i+1} = (R_i outside g_i) + g_i's separator, up
+// to the root; Cov(R_i) then follows from Cov(R_{i+1}) on the way back. A loop, not a recursion: the path from a
+// long-lived variable (a station, a constant bias) to the root can be as long as the trajectory.
 MatX IncrementalSmoother::jointCovarianceOfVars(const std::vector<int>& req) const {
-  if (req.empty()) return MatX();
-  // Earliest group among the requested variables.
-  int g = vars_[req[0]].group;
-  for (int v : req)
-    if (groups_[vars_[v].group].pos < groups_[g].pos) g = vars_[v].group;
+  std::vector<std::vector<int>> sets{req};
+  std::vector<int> group_of;
+  while (!sets.back().empty()) {
+    const std::vector<int>& R = sets.back();
+    int g = vars_[R[0]].group;
+    for (int v : R)
+      if (groups_[vars_[v].group].pos < groups_[g].pos) g = vars_[v].group;
+    const Group& G = groups_[g];
+    if (!G.eliminated) throw std::logic_error("jointMarginalCovariance: variable not eliminated yet");
+    std::vector<int> W;
+    std::set<int> inW;
+    for (int v : R)
+      if (vars_[v].group != g && inW.insert(v).second) W.push_back(v);
+    for (int v : G.sep)
+      if (inW.insert(v).second) W.push_back(v);
+    group_of.push_back(g);
+    sets.push_back(std::move(W));
+  }
+  MatX cov;  // Cov(R_{i+1}), empty at the root
+  for (size_t i = group_of.size(); i-- > 0;) cov = conditionalCovariance(sets[i], group_of[i], sets[i + 1], cov);
+  return cov;
+}
+
+// Cov(R) from Cov(W) (W = R outside group g, plus g's separator, in that order), by the relations above.
+MatX IncrementalSmoother::conditionalCovariance(const std::vector<int>& req, int g, const std::vector<int>& W,
+                                                const MatX& covW) const {
   const Group& G = groups_[g];
-  if (!G.eliminated) throw std::logic_error("jointMarginalCovariance: variable not eliminated yet");
-  // Remaining set W = requested variables outside g, plus g's separator.
-  std::vector<int> W;
-  std::set<int> inW;
-  for (int v : req)
-    if (vars_[v].group != g && inW.insert(v).second) W.push_back(v);
-  for (int v : G.sep)
-    if (inW.insert(v).second) W.push_back(v);
-  MatX covW = jointCovarianceOfVars(W);
   // Offsets in W.
   std::unordered_map<int, int> offW;
   int o = 0;

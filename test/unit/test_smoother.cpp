@@ -2,11 +2,18 @@
 // covariances against a dense inverse, its behaviour on ill-conditioned graphs, and its per-update structure.
 #include <gtest/gtest.h>
 
+#include <pthread.h>
+
 #include <algorithm>
+#include <cmath>
+#include <string>
 
 #include "helpers/sim_flight.h"
 #include "toa_imu_localization/backend/batch_solver.h"
 #include "toa_imu_localization/backend/imu_factor.h"
+#include "toa_imu_localization/backend/incremental_smoother.h"
+#include "toa_imu_localization/backend/prior_factors.h"
+#include "toa_imu_localization/backend/range_error_factors.h"
 #include "toa_imu_localization/common/so3.h"
 #include "toa_imu_localization/pipeline/estimator.h"
 #include "helpers/stations.h"
@@ -338,4 +345,50 @@ TEST(Estimator, RejectsAndCountsBadInputs) {
   badp.bs_prior_sigma_m = 0;
   EXPECT_GE(badp.validate().size(), 2u);
   EXPECT_THROW(Estimator{badp}, std::invalid_argument);
+}
+
+TEST(IncrementalSmoother, MarginalCovarianceAtTheEndOfALongPath) {
+  // A 20,000-node chain of scalars (prior N(0, 1) on the first, random walk 0.1 per step), one update per node, like
+  // a long-lived variable below a long trajectory. The first variable's covariance walks every group up to the root.
+  // Asked on a thread with a 256 KiB stack: a walk that used the stack per group (a recursion) overflows it by far
+  // at this depth. Closed forms: Var(x_0) = 1 (nothing after it informs it), Var(x_N) = 1 + N 0.1^2.
+  constexpr int kN = 20000;
+  IncrementalSmoother sm;
+  {
+    Values v;
+    v.insert(RB(0, 1), Variable::scalar(0.0));
+    FactorList f{std::make_shared<PriorFactor>(RB(0, 1), Variable::scalar(0.0), VecX::Constant(1, 1.0))};
+    sm.update(f, v);
+  }
+  for (int i = 1; i <= kN; ++i) {
+    Values v;
+    v.insert(RB(i, 1), Variable::scalar(0.0));
+    sm.update({std::make_shared<GaussMarkovFactor>(GaussMarkovFactor::randomWalk(RB(i - 1, 1), RB(i, 1), 0.1, 1.0))}, v);
+  }
+  struct Job {
+    const IncrementalSmoother* sm;
+    double var_first = NAN, var_last = NAN;
+    std::string error;
+  } job;
+  job.sm = &sm;
+  pthread_attr_t attr;
+  ASSERT_EQ(pthread_attr_init(&attr), 0);
+  ASSERT_EQ(pthread_attr_setstacksize(&attr, 256 * 1024), 0);
+  pthread_t th;
+  ASSERT_EQ(pthread_create(&th, &attr, [](void* p) -> void* {
+              auto* j = static_cast<Job*>(p);
+              try {
+                j->var_first = j->sm->marginalCovariance(RB(0, 1))(0, 0);
+                j->var_last = j->sm->marginalCovariance(RB(kN, 1))(0, 0);
+              } catch (const std::exception& e) {
+                j->error = e.what();
+              }
+              return nullptr;
+            }, &job), 0);
+  ASSERT_EQ(pthread_join(th, nullptr), 0);
+  pthread_attr_destroy(&attr);
+  ASSERT_TRUE(job.error.empty()) << job.error;
+  // Tolerances: the chain's Cholesky factors are exact to rounding; 20,000 steps of it leave ~1e-12 relative.
+  EXPECT_NEAR(job.var_first, 1.0, 1e-9);
+  EXPECT_NEAR(job.var_last, 1.0 + kN * 0.01, 1e-9 * kN);
 }

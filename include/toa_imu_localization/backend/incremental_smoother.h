@@ -147,6 +147,7 @@ class IncrementalSmoother {
   void solveGroup(int g, double* max_change);
   void assignFactorGroup(int fi);
   MatX jointCovarianceOfVars(const std::vector<int>& vars) const;
+  MatX conditionalCovariance(const std::vector<int>& req, int g, const std::vector<int>& W, const MatX& covW) const;
 
   SmootherParams params_;
   Values lin_;

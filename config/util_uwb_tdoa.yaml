@@ -20,10 +20,21 @@ range_time_tolerance_s: 0.00999
 # node is updated (without it the filters drop about half the ranges as range_too_late; graph 0.070 / 0.127 m).
 toa_rate_hz: 50.0
 toa_hold_extra_s: 0.02
-# IMU white-noise densities from the static log (scripts/calibrate_uwb --data .../static_twr_log00: largest axis,
-# 3.06e-4 rad/s/sqrt(Hz) and 2.74e-3 m/s^2/sqrt(Hz)).
-gyro_noise_density: 3.1e-4
-acc_noise_density: 2.7e-3
+# Self-initialisation (init_mode auto, docs/util_uwb.md "No ground truth at run time"): the first 0.5 s in
+# which the vehicle is still gives roll, pitch and the gyro bias, the ranges of that window the position, and the
+# heading is searched over 8 hypotheses; no ground truth and no heading from the user. The ground truth, when the
+# folder has it, only evaluates the run.
+init_mode: auto
+static_window_s: 0.5
+# IMU white noise: the static log's densities (gyro 3.1e-4 rad/s/sqrt(Hz), acc 2.7e-3 m/s^2/sqrt(Hz), largest
+# axis) describe the sensor at rest, not a vibrating vehicle: pilot flights of the same vehicle read up to 3 m/s^2
+# rms of vibration above 5 Hz. The floor is raised to 0.1 m/s^2/sqrt(Hz) and 3e-3 rad/s/sqrt(Hz) for every flight,
+# and the online adaptation (imu_noise_adaptation) raises it further, up to 10x, while the range innovations are
+# larger than predicted (docs/util_uwb.md, "What is estimated from the flight").
+gyro_noise_density: 3.0e-3
+acc_noise_density: 0.1
+imu_noise_adaptation: true
+imu_noise_max_scale: 10.0
 # Accelerometer bias random walk: 1e-3 (the EuRoC default 3e-3 gave 0.070 / 0.150 m, 1e-2 0.076 / 0.180 m).
 acc_random_walk: 1.0e-4
 # Ranges: sigma from the in-flight residual spread after the bias calibration (6-16 cm, anchor 6 about 29 cm),

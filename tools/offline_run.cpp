@@ -8,6 +8,7 @@
 #include <iomanip>
 #include <iostream>
 #include <numeric>
+#include <optional>
 #include <sstream>
 
 #include <yaml-cpp/yaml.h>
@@ -202,6 +203,12 @@ Args parse(int argc, char** argv) {
   if (a.out.empty()) usageError("--out DIR is required");
   if (!a.mtype.empty() && !a.scenario.empty())
     usageError("--measurement-type applies to Gaussian ranges; with --scenario the scenario's measurement_type is used");
+  if (a.config.empty() && !a.data.empty() && isUtilUwbFolder(a.data)) {
+    // A UTIL UWB folder: the shipped settings of its ranging kind, the same for every flight (docs/util_uwb.md).
+    const bool twr = fs::is_regular_file(fs::path(a.data) / "twr.csv");
+    a.config = std::string(TIL_SOURCE_DIR) + "/config/" + (twr ? "util_uwb.yaml" : "util_uwb_tdoa.yaml");
+    if (!a.quiet) std::cerr << "offline_run: " << (twr ? "two-way ranges" : "TDOA") << ": settings " << a.config << "\n";
+  }
   if (!a.config.empty()) {
     // Settings file: the --set keys and a few of this tool's; what the command line gives wins.
     YAML::Node root;
@@ -265,12 +272,33 @@ Stats stats(const std::vector<double>& v) {
   return s;
 }
 
+// Pairs of est with the ground truth; none when either is empty or they do not overlap in time (e.g. an estimator
+// that refused every range has its initial state alone, before a self-initialised flight's airborne part).
+std::vector<eval::PosePair> pairsOf(const Trajectory& est, const Trajectory& gt, const eval::AssociationOptions& ao) {
+  if (est.empty() || gt.empty()) return {};
+  try {
+    return eval::associate(est, gt, ao);
+  } catch (const std::invalid_argument&) {
+    return {};
+  }
+}
+// Position errors of est (count 0 and NaN ATE without pairs).
+eval::PositionErrors errorsOf(const Trajectory& est, const Trajectory& gt, const eval::AssociationOptions& ao) {
+  const auto pairs = pairsOf(est, gt, ao);
+  if (pairs.empty()) {
+    eval::PositionErrors e;
+    e.ate_rmse_m = e.max_m = NAN;
+    return e;
+  }
+  return eval::positionErrors(pairs);
+}
+
 Json v3(const Vec3& v) { return Json::array({jsonNumber(v.x()), jsonNumber(v.y()), jsonNumber(v.z())}); }
 
 // The evaluation record of one trajectory (eval::evaluationRecord, docs/evaluation.md): unaligned, nearest ground
 // truth in 20 ms; null without an estimate.
 Json evaluation(const Trajectory& est, const Trajectory& gt, bool has_orientation, const eval::AssociationOptions& ao) {
-  if (est.empty()) return nullptr;
+  if (pairsOf(est, gt, ao).empty()) return nullptr;
   eval::EvaluationOptions eo;
   eo.association = ao;
   return eval::evaluationRecord(eval::evaluateTrajectory(est, gt, eo), has_orientation);
@@ -324,8 +352,61 @@ struct RunReport {
   Usage use;
   pipeline::FaultCounts faults;
   size_t epochs_skipped_gt_gap = 0;
+  std::vector<pipeline::IntegrityRow> integrity;  // after each update (empty: no verdict)
+  size_t reinitialisations = 0;
+  std::vector<int> suspect_stations;
   Json extra = Json::object();  // more keys at the end (gtsam_factorization)
 };
+
+// metrics.json "integrity" (null without a verdict), and with ground truth how the verdict held against it: the
+// share of the airborne time in ok, and the online poses more than 1 m off that no non-ok state preceded within
+// 2 s (the integrity targets).
+Json integrityJson(const EvalSetup& ev, const RunReport& r) {
+  if (r.integrity.empty()) return nullptr;
+  const double t_end = r.online.empty() ? r.integrity.back().t_s : r.online.back().t_s;
+  const pipeline::IntegritySummary s = pipeline::summarizeIntegrity(r.integrity, t_end);
+  Json j{{"time_s", s.time_s},
+         {"alarms", s.alarms},
+         {"final_state", s.final_state},
+         {"ever_ok", s.ever_ok},
+         {"reinitialisations", r.reinitialisations},
+         {"suspect_stations", r.suspect_stations}};
+  j["ok_fraction_airborne"] = nullptr;
+  j["errors_over_1m"] = nullptr;
+  j["unflagged_errors_over_1m"] = nullptr;
+  if (ev.gt.size() < 2) return j;
+  const double a = ev.gt.front().t_s, b = ev.gt.back().t_s;
+  double ok = 0.0;
+  for (size_t i = 0; i < r.integrity.size(); ++i) {
+    const double t0 = std::max(a, r.integrity[i].t_s);
+    const double t1 = std::min(b, i + 1 < r.integrity.size() ? r.integrity[i + 1].t_s : t_end);
+    if (t1 > t0 && r.integrity[i].state == pipeline::IntegrityState::kOk) ok += t1 - t0;
+  }
+  j["ok_fraction_airborne"] = jsonNumber(b > a ? ok / (b - a) : NAN);
+  size_t unflagged = 0, over = 0;
+  if (!r.online.empty()) {
+    for (const auto& pp : pairsOf(r.online, ev.gt, ev.ao)) {
+      if ((pp.est.p_body_in_world - pp.gt.p_body_in_world).norm() <= 1.0) continue;
+      ++over;
+      bool flagged = false;
+      for (const auto& row : r.integrity)
+        if (row.t_s >= pp.t_s - 2.0 && row.t_s <= pp.t_s && row.state != pipeline::IntegrityState::kOk) flagged = true;
+      // The state in force at t - 2 s counts too (the row before the window).
+      unflagged += !flagged;
+    }
+  }
+  j["errors_over_1m"] = over;
+  j["unflagged_errors_over_1m"] = unflagged;
+  return j;
+}
+
+void writeIntegrityCsv(const std::string& path, const std::vector<pipeline::IntegrityRow>& rows) {
+  std::ofstream f(path);
+  if (!f) throw std::runtime_error("cannot write " + path);
+  f << "t_s,state,statistic\n";
+  f << std::setprecision(10);
+  for (const auto& r : rows) f << r.t_s << "," << pipeline::toString(r.state) << "," << r.statistic << "\n";
+}
 
 // metrics.json "faults": the spec as text, the counts and every IMU gap applied (relative to the first
 // ground-truth pose, t0_s; the windows scripts/fault_suite measures recovery from).
@@ -346,15 +427,17 @@ void writeReport(const Args& a, const std::string& data_desc, const EvalSetup& e
   writeTum(a.out + "/smoothed_tum.txt", r.trajectory);
   writeTum(a.out + "/online_tum.txt", r.online);
   if (!r.odometry.empty()) writeTum(a.out + "/odometry_tum.txt", r.odometry);
+  if (!r.integrity.empty()) writeIntegrityCsv(a.out + "/integrity.csv", r.integrity);
   const Trajectory& gt = ev.gt;
+  const bool have_gt = !gt.empty();  // a flight without ground truth: no evaluation
   const eval::AssociationOptions& ao = ev.ao;
   eval::PositionErrors es, eo;
-  if (!r.trajectory.empty()) es = eval::positionErrors(eval::associate(r.trajectory, gt, ao));
-  if (!r.online.empty()) eo = eval::positionErrors(eval::associate(r.online, gt, ao));
+  if (have_gt && !r.trajectory.empty()) es = errorsOf(r.trajectory, gt, ao);
+  if (have_gt && !r.online.empty()) eo = errorsOf(r.online, gt, ao);
   const Stats st = stats(r.update_ms);
   // An estimator that produced nothing beyond the given initial state (e.g. multilateration with too few BSs)
   // has no ATE: null, not the zero error of the initial state.
-  const bool no_estimate = r.online.empty();
+  const bool no_estimate = r.online.empty() || !have_gt;
   Json js;
   js["estimator"] = r.estimator;
   js["data"] = data_desc;
@@ -369,8 +452,8 @@ void writeReport(const Args& a, const std::string& data_desc, const EvalSetup& e
   js["ate_smoothed_m"] = jsonNumber(no_estimate ? NAN : es.ate_rmse_m);
   js["ate_online_m"] = jsonNumber(no_estimate ? NAN : eo.ate_rmse_m);
   js["ate_odometry_m"] = nullptr;
-  if (!r.odometry.empty())
-    js["ate_odometry_m"] = jsonNumber(eval::positionErrors(eval::associate(r.odometry, gt, ao)).ate_rmse_m);
+  if (have_gt && !r.odometry.empty())
+    js["ate_odometry_m"] = jsonNumber(errorsOf(r.odometry, gt, ao).ate_rmse_m);
   js["rmse_xyz_smoothed_m"] = v3(es.rmse_xyz_m);
   js["rmse_xyz_online_m"] = v3(eo.rmse_xyz_m);
   js["max_error_smoothed_m"] = jsonNumber(es.max_m);
@@ -392,7 +475,8 @@ void writeReport(const Args& a, const std::string& data_desc, const EvalSetup& e
   if (!r.batch_check.is_null()) js["batch_check"] = r.batch_check;
   js["has_orientation"] = r.has_orientation;
   js["evaluation"] = evaluation(no_estimate ? Trajectory{} : r.trajectory, gt, r.has_orientation, ao);
-  js["evaluation_online"] = evaluation(r.online, gt, r.has_orientation, ao);
+  js["evaluation_online"] = evaluation(have_gt ? r.online : Trajectory{}, gt, r.has_orientation, ao);
+  js["integrity"] = integrityJson(ev, r);
   js["diagnostics"] = Json::object();
   for (const auto& kv : r.diagnostics) js["diagnostics"][kv.first] = jsonNumber(kv.second);
   js["cpu_s"] = jsonNumber(r.use.cpu_s);
@@ -414,8 +498,8 @@ void printBaselineSummary(const Args& a, const EvalSetup& ev, const RunReport& r
   const Trajectory& gt = ev.gt;
   const eval::AssociationOptions& ao = ev.ao;
   eval::PositionErrors es, eo;
-  if (!r.trajectory.empty()) es = eval::positionErrors(eval::associate(r.trajectory, gt, ao));
-  if (!r.online.empty()) eo = eval::positionErrors(eval::associate(r.online, gt, ao));
+  if (!gt.empty() && !r.trajectory.empty()) es = errorsOf(r.trajectory, gt, ao);
+  if (!gt.empty() && !r.online.empty()) eo = errorsOf(r.online, gt, ao);
   const Stats st = stats(r.update_ms);
   std::printf("%s: %zu updates\n", r.estimator.c_str(), r.update_ms.size());
   if (es.count == 0)
@@ -438,8 +522,30 @@ void printBaselineSummary(const Args& a, const EvalSetup& ev, const RunReport& r
 // are meant for (the V1_01 room is 8 m across, the factory hall environment 40 m) [m].
 constexpr double kDivergedErrorM = 1000.0;
 
+// An estimate the estimator itself does not trust is no result either: lost at the end, or never ok.
+int integrityExitCode(const RunReport& r) {
+  if (r.integrity.empty()) return 0;
+  const auto s = pipeline::summarizeIntegrity(r.integrity, r.integrity.back().t_s);
+  if (s.final_state == "lost") {
+    std::cerr << "offline_run: error: " << r.estimator << ": the estimate was lost at the end of the run (integrity)\n";
+    return 1;
+  }
+  if (!s.ever_ok) {
+    std::cerr << "offline_run: error: " << r.estimator << ": the estimate was never trusted (integrity never ok)\n";
+    return 1;
+  }
+  return 0;
+}
+
 int evaluatedExitCode(const EvalSetup& ev, const RunReport& r) {
-  const size_t n = r.trajectory.empty() ? 0 : eval::associate(r.trajectory, ev.gt, ev.ao).size();
+  if (integrityExitCode(r) != 0) return 1;
+  if (ev.gt.empty()) {
+    // No ground truth: the estimate cannot be evaluated, only its own integrity (above) and its use of the data.
+    if (!r.update_ms.empty() && r.num_range_factors > 0) return 0;
+    std::cerr << "offline_run: error: " << r.estimator << " gave no estimate from the ranges\n";
+    return 1;
+  }
+  const size_t n = pairsOf(r.trajectory, ev.gt, ev.ao).size();
   size_t unsupported = 0;
   const auto it = r.rejected.find("range_type_unsupported");
   if (it != r.rejected.end()) unsupported = it->second;
@@ -451,7 +557,7 @@ int evaluatedExitCode(const EvalSetup& ev, const RunReport& r) {
                          (r.estimator == "graph" || r.num_range_factors == 0 || unsupported < r.num_range_factors);
   if (n > 0 && used_data) {
     // A diverged estimate (e.g. the ESKF counting eskf_diverged) is written, but it is no result either.
-    const auto e = eval::positionErrors(eval::associate(r.trajectory, ev.gt, ev.ao));
+    const auto e = errorsOf(r.trajectory, ev.gt, ev.ao);
     if (std::isfinite(e.ate_rmse_m) && e.max_m < kDivergedErrorM) return 0;
     std::cerr << "offline_run: error: " << r.estimator << " diverged: its largest position error is " << e.max_m
               << " m (the limit for a result is " << kDivergedErrorM << " m)\n";
@@ -602,22 +708,42 @@ int main(int argc, char** argv) {
       uo.groundtruth_latency_s = a.gt_latency_s;
       const UtilUwbDataset u = loadUtilUwb(a.data, uo);
       for (const auto& w : u.warnings) std::cerr << "offline_run: warning: " << w << "\n";
-      const auto span = eval::airborneSpan(u.data.groundtruth, a.airborne_height_m);
-      if (!span)
-        throw std::invalid_argument(a.data + ": the ground truth never rises " + std::to_string(a.airborne_height_m) +
-                                    " m above its floor level: no airborne part to run on");
-      data = pipeline::startAt(u.data, span->first);
+      // init_mode auto (the shipped UWB settings): the whole recording from its first IMU sample, no ground truth
+      // at run time; the ground truth, when the folder has it, only evaluates the airborne part. Otherwise (e.g.
+      // --set init_mode=ground_truth) the run starts at the airborne part from the ground truth, as before.
+      const auto setting = [&](const std::string& k) {
+        return a.settings.count(k) ? a.settings.at(k) : a.config_settings.count(k) ? a.config_settings.at(k) : "";
+      };
+      const bool self_init = setting("init_mode") == "auto";
+      std::optional<std::pair<double, double>> span;
+      if (!u.data.groundtruth.empty()) span = eval::airborneSpan(u.data.groundtruth, a.airborne_height_m);
+      if (!self_init && !span)
+        throw std::invalid_argument(a.data + (u.data.groundtruth.empty() ? std::string(": no gt_pose.csv, and init_mode ") +
+                                                                               "is not auto"
+                                                                         : ": the ground truth never rises " +
+                                                                               std::to_string(a.airborne_height_m) +
+                                                                               " m above its floor level: no airborne part to run on"));
+      if (self_init && !u.data.groundtruth.empty() && !span)
+        std::cerr << "offline_run: warning: " << a.data << ": the ground truth never leaves the floor: no airborne "
+                  << "part to evaluate\n";
+      if (self_init) {
+        data = u.data;
+        data.groundtruth.clear();
+        data.groundtruth_stamps_ns.clear();
+      } else {
+        data = pipeline::startAt(u.data, span->first);
+      }
       opt.stations = a.bs_file_given ? loadStations(a.bs_file, a.num_bs) : firstStations(u.anchors, a.num_bs, u.anchors_path);
       if (!a.bs_file_given) a.bs_file = u.anchors_path;
       opt.recorded_ranges = u.twr.empty() ? u.tdoa : u.twr;
       opt.euroc_marker_roundtrip = false;
-      ev.gt = eval::within(u.data.groundtruth, span->first, span->second);
+      if (span) ev.gt = eval::within(u.data.groundtruth, span->first, span->second);
       ev.ao.method = eval::Association::kInterpolate;
       ev.ao.max_dt_s = pipeline::kMaxGtGapS;  // in-flight ground-truth gaps reach 43 ms
       Json skipped = Json::object();
       for (const auto& kv : u.skipped) skipped[kv.first] = kv.second;
       ev.extra["range_source"] = std::string("util_uwb/") + (u.twr.empty() ? "tdoa" : "twr");
-      ev.extra["airborne_s"] = Json::array({jsonNumber(span->first), jsonNumber(span->second)});
+      ev.extra["airborne_s"] = span ? Json::array({jsonNumber(span->first), jsonNumber(span->second)}) : Json(nullptr);
       ev.extra["uwb"] = {{"measurements", u.twr.empty() ? "tdoa" : "twr"},
                          {"ranges", opt.recorded_ranges->size()},
                          {"range_bias_applied", !rangeBiasesOf(opt.stations).empty()},
@@ -627,7 +753,7 @@ int main(int argc, char** argv) {
       opt.stations = loadStations(a.bs_file, a.num_bs);
       ev.gt = data.groundtruth;
     }
-    ev.faults_t0_s = data.groundtruth.front().t_s;
+    ev.faults_t0_s = pipeline::startOf(data);
     a.num_bs = int(opt.stations.size());
     // --true-bs-file: the ranges come from these stations, the estimator gets opt.stations (same ids).
     std::map<int, StationConfig> truth;
@@ -743,6 +869,10 @@ int main(int argc, char** argv) {
     r.refine_ms = res.refine_ms;
     r.updates_damped = res.damped_updates;
     r.updates_failed = res.failed_updates;
+    r.integrity = res.integrity;
+    r.reinitialisations = res.reinitialisations;
+    r.suspect_stations = res.suspect_stations;
+    r.diagnostics = res.diagnostics;
     // The graph's own estimates of the deployment (docs/measurement_models.md): range biases (only with
     // range_bias_model) and station positions beside the deployment file's.
     r.extra["range_bias_estimates_m"] = Json::object();
@@ -781,7 +911,7 @@ int main(int argc, char** argv) {
     r.extra["nlos_detection"]["online"] = nlosJson(res.nlos_online);
     const eval::AssociationOptions& ao = ev.ao;
     if (res.batch_ran) {
-      const auto eb = eval::positionErrors(eval::associate(res.batch, ev.gt, ao));
+      const auto eb = errorsOf(res.batch, ev.gt, ao);
       r.batch_check = {{"status", res.batch_status},
                        {"pos_rms_diff_m", jsonNumber(res.batch_pos_rms_diff_m)},
                        {"rot_rms_diff_deg", jsonNumber(res.batch_rot_rms_diff_deg)},
@@ -797,17 +927,27 @@ int main(int argc, char** argv) {
       return evaluatedExitCode(ev, g);
     }
     if (!a.quiet) {
-      const auto es = eval::positionErrors(eval::associate(res.smoothed, ev.gt, ao));
-      const auto eo = eval::positionErrors(eval::associate(res.online, ev.gt, ao));
       const Stats st = stats(res.update_ms);
       std::printf("nodes %zu, range factors %zu\n", res.num_nodes, res.num_range_factors);
+      if (!r.integrity.empty()) {
+        const auto is = pipeline::summarizeIntegrity(r.integrity, res.online.empty() ? 0.0 : res.online.back().t_s);
+        std::printf("integrity: ok %.1f s, degraded %.1f s, lost %.1f s; %zu alarm(s), %zu re-initialisation(s), "
+                    "final %s\n", is.time_s.at("ok"), is.time_s.at("degraded"), is.time_s.at("lost"), is.alarms,
+                    res.reinitialisations, is.final_state.c_str());
+      }
+      if (ev.gt.empty()) {
+        std::printf("no ground truth: not evaluated; results in %s\n", a.out.c_str());
+        return graph_exit;
+      }
+      const auto es = errorsOf(res.smoothed, ev.gt, ao);
+      const auto eo = errorsOf(res.online, ev.gt, ao);
       std::printf("ATE smoothed %.4f m  (E_x %.4f  E_y %.4f  E_z %.4f)\n", es.ate_rmse_m, es.rmse_xyz_m.x(),
                   es.rmse_xyz_m.y(), es.rmse_xyz_m.z());
       std::printf("ATE online   %.4f m  (E_x %.4f  E_y %.4f  E_z %.4f)\n", eo.ate_rmse_m, eo.rmse_xyz_m.x(),
                   eo.rmse_xyz_m.y(), eo.rmse_xyz_m.z());
       if (!res.odometry.empty())
         std::printf("ATE odometry %.4f m  (IMU rate, %zu poses)\n",
-                    eval::positionErrors(eval::associate(res.odometry, ev.gt, ao)).ate_rmse_m,
+                    errorsOf(res.odometry, ev.gt, ao).ate_rmse_m,
                     res.odometry.size());
       std::printf("update time: mean %.3f ms, median %.3f ms, p95 %.3f ms, max %.3f ms, total %.3f s\n", st.mean,
                   st.median, st.p95, st.max, st.total_s);

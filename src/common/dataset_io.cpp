@@ -339,8 +339,8 @@ DatasetPaths findDataset(const std::string& dir) {
   }
   throw DatasetError(dir +
                      ": no dataset found (expected mav0/imu0/data.csv + mav0/state_groundtruth_estimate0/data.csv, "
-                     "or imu0.csv + groundtruth_ns.csv / groundtruth.csv, or the UTIL UWB imu.csv + gt_pose.csv + "
-                     "anchors.csv)");
+                     "or imu0.csv + groundtruth_ns.csv / groundtruth.csv, or the UTIL UWB imu.csv + anchors.csv + "
+                     "twr.csv / tdoa.csv)");
 }
 
 Trajectory loadGroundTruth(const std::string& dir_or_file, std::string* used_path) {
@@ -372,7 +372,8 @@ Dataset loadDataset(const std::string& dir) {
   ds.groundtruth_path = p.groundtruth_path;
   if (p.layout == DatasetLayout::kUtilUwb) {
     ds.imu = readUtilImuCsv(p.imu_path);
-    ds.groundtruth = readUtilGroundTruthCsv(p.groundtruth_path, UtilUwbOptions{}.groundtruth_latency_s);
+    if (fs::is_regular_file(p.groundtruth_path))  // optional in this layout
+      ds.groundtruth = readUtilGroundTruthCsv(p.groundtruth_path, UtilUwbOptions{}.groundtruth_latency_s);
     return ds;
   }
   ds.imu = readEurocImuCsv(p.imu_path, &ds.imu_stamps_ns);
@@ -514,8 +515,10 @@ namespace til {
 
 bool isUtilUwbFolder(const std::string& dir) {
   const fs::path d(dir);
-  return fs::is_directory(d) && fs::is_regular_file(d / "imu.csv") && fs::is_regular_file(d / "gt_pose.csv") &&
-         fs::is_regular_file(d / "anchors.csv");
+  // The ground truth is optional (a user's own flight has none): IMU, anchors and ranges make the layout.
+  return fs::is_directory(d) && fs::is_regular_file(d / "imu.csv") && fs::is_regular_file(d / "anchors.csv") &&
+         (fs::is_regular_file(d / "twr.csv") || fs::is_regular_file(d / "tdoa.csv") ||
+          fs::is_regular_file(d / "gt_pose.csv"));
 }
 
 std::vector<StationConfig> readUtilAnchorsCsv(const std::string& path) {
@@ -547,16 +550,18 @@ UtilUwbDataset loadUtilUwb(const std::string& dir, const UtilUwbOptions& opt) {
   if (!(opt.range_sigma_m > 0.0) || !std::isfinite(opt.range_sigma_m))
     throw DatasetError(dir + ": range sigma must be positive and finite");
   const fs::path d(dir);
-  for (const char* f : {"imu.csv", "gt_pose.csv", "anchors.csv"}) requireFile(d / f);
+  for (const char* f : {"imu.csv", "anchors.csv"}) requireFile(d / f);
   const bool have_twr = fs::is_regular_file(d / "twr.csv"), have_tdoa = fs::is_regular_file(d / "tdoa.csv");
   if (!have_twr && !have_tdoa) throw DatasetError((d / "twr.csv").string() + ": missing, and so is tdoa.csv (a UTIL UWB "
                                                   "folder needs one of them)");
   UtilUwbDataset u;
   u.data.imu_path = (d / "imu.csv").string();
-  u.data.groundtruth_path = (d / "gt_pose.csv").string();
   u.anchors_path = (d / "anchors.csv").string();
   u.data.imu = readUtilImuCsv(u.data.imu_path);
-  u.data.groundtruth = readUtilGroundTruthCsv(u.data.groundtruth_path, opt.groundtruth_latency_s);
+  if (fs::is_regular_file(d / "gt_pose.csv")) {
+    u.data.groundtruth_path = (d / "gt_pose.csv").string();
+    u.data.groundtruth = readUtilGroundTruthCsv(u.data.groundtruth_path, opt.groundtruth_latency_s);
+  }
   u.anchors = readUtilAnchorsCsv(u.anchors_path);
   std::set<int> known;
   for (const auto& a : u.anchors) known.insert(a.bs.id);

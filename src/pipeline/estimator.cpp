@@ -69,6 +69,10 @@ std::vector<std::string> EstimatorParams::validate() const {
   positive(clock_prior_offset_sigma_m, "clock_prior_offset_sigma_m");
   positive(clock_prior_drift_sigma_mps, "clock_prior_drift_sigma_mps");
   for (const auto& kv : bs_position_sigma_m) positive(kv.second, "position_sigma_m of base station");
+  if (!(imu_noise_max_scale >= 1.0) || !std::isfinite(imu_noise_max_scale)) p.push_back("imu_noise_max_scale must be >= 1 and finite");
+  positive(imu_noise_window_s, "imu_noise_window_s");
+  if (imu_noise_adaptation && !(range_gate_sigmas > 0.0))
+    p.push_back("imu_noise_adaptation needs the innovation gate (range_gate_sigmas > 0)");
   return p;
 }
 
@@ -106,6 +110,8 @@ ParamTable EstimatorParams::table() {
   t.add("clock_model", &clock_model).add("clock_offset_psd", &clock_offset_psd);
   t.add("clock_drift_psd", &clock_drift_psd).add("clock_prior_offset_sigma_m", &clock_prior_offset_sigma_m);
   t.add("clock_prior_drift_sigma_mps", &clock_prior_drift_sigma_mps);
+  t.add("imu_noise_adaptation", &imu_noise_adaptation).add("imu_noise_max_scale", &imu_noise_max_scale);
+  t.add("imu_noise_window_s", &imu_noise_window_s);
   return t;
 }
 
@@ -117,7 +123,9 @@ RobustKernel EstimatorParams::rangeKernel() const {
 EpochGridParams EstimatorParams::grid() const {
   MeasurementTypeSet types = kRangeTypes | measurementTypeBit(MeasurementType::kTdoa);
   if (clock_model != "none") types |= measurementTypeBit(MeasurementType::kPseudorange);
-  return {node_rate_hz, range_time_tolerance_s, range_sigma_floor_m, max_range_m, max_imu_gap_s, base_stations, types};
+  EpochGridParams g{node_rate_hz, range_time_tolerance_s, range_sigma_floor_m, max_range_m, max_imu_gap_s, base_stations, types};
+  g.lever_arm_body_m = lever_arm_body_m;
+  return g;
 }
 
 void Estimator::retune(const EstimatorParams& p) {
@@ -162,17 +170,28 @@ Key Estimator::biasKey(size_t node, int bs_id) const {
 }
 
 void Estimator::initialize(const NavState& x0) {
+  InitialSigmas s;
+  s.rot_rad = Vec3::Constant(params_.prior_rot_sigma_rad);
+  s.pos_m = Vec3::Constant(params_.prior_pos_sigma_m);
+  s.vel_mps = params_.prior_vel_sigma_mps;
+  initialize(x0, s);
+}
+
+void Estimator::initialize(const NavState& x0, const InitialSigmas& sig) {
   if (initialized_) throw std::logic_error("Estimator::initialize called twice");
+  if (!(sig.rot_rad.minCoeff() > 0.0) || !(sig.pos_m.minCoeff() > 0.0) || !(sig.vel_mps > 0.0) ||
+      !sig.rot_rad.allFinite() || !sig.pos_m.allFinite() || !std::isfinite(sig.vel_mps))
+    throw std::invalid_argument("Estimator::initialize: initial sigmas must be positive and finite");
   Values vals;
   FactorList fs;
   vals.insert(X(0), Variable::pose(x0.pose.R_world_body, x0.pose.p_body_in_world));
   vals.insert(V(0), Variable::vec3(x0.v_world));
   vals.insert(B(0), Variable::bias(x0.bias.head<3>(), x0.bias.tail<3>()));
   VecX sp(6), sb(6);
-  sp << Vec3::Constant(params_.prior_rot_sigma_rad), Vec3::Constant(params_.prior_pos_sigma_m);
+  sp << sig.rot_rad, sig.pos_m;
   sb << Vec3::Constant(params_.prior_bias_gyro_sigma), Vec3::Constant(params_.prior_bias_acc_sigma);
   fs.push_back(std::make_shared<PriorFactor>(X(0), vals.at(X(0)), sp));
-  fs.push_back(std::make_shared<PriorFactor>(V(0), vals.at(V(0)), VecX::Constant(3, params_.prior_vel_sigma_mps)));
+  fs.push_back(std::make_shared<PriorFactor>(V(0), vals.at(V(0)), VecX::Constant(3, sig.vel_mps)));
   fs.push_back(std::make_shared<PriorFactor>(B(0), vals.at(B(0)), sb));
   std::vector<Key> roots;
   for (const auto& kv : bs_by_id_) {
@@ -262,11 +281,8 @@ double Estimator::predictMeasurement(const RangeMeasurement& r, const Vec3& p_an
 std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement>& ranges, const Pose3& Tk,
                                               const Preintegration& pim, size_t k,
                                               std::vector<RangeMeasurement>* left_out) {
+  innovations_.clear();
   if (!(params_.range_gate_sigmas > 0.0) || ranges.empty() || k == 0) return ranges;
-  if (gate_open_left_ > 0) {  // reopened after a lock-out: every range until the estimate has caught up
-    --gate_open_left_;
-    return ranges;
-  }
   // Predicted position covariance of node k: node k-1's marginal position and velocity covariances carried over
   // the interval (p_k = p_{k-1} + v_{k-1} T + R_{k-1} dp), plus the preintegrated position noise rotated into the
   // world frame, plus the attitude uncertainty moving the antenna (lever arm). Cross-covariances are left out: a
@@ -301,12 +317,11 @@ std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement
     const double n = d.norm();
     return n > 0.0 ? d.dot(it->second * d) / (n * n) : it->second.trace();
   };
-  std::vector<RangeMeasurement> out;
-  for (const auto& r : ranges) {
-    if (r.type == MeasurementType::kPseudorange && !clock_informed_) {
-      out.push_back(r);
-      continue;
-    }
+  // The normalised innovation of every range (the integrity monitor's input, pipeline/integrity.h), then the gate.
+  std::vector<bool> pass(ranges.size(), true);
+  for (size_t i = 0; i < ranges.size(); ++i) {
+    const RangeMeasurement& r = ranges[i];
+    if (r.type == MeasurementType::kPseudorange && !clock_informed_) continue;  // no prediction yet
     Vec3 g;
     const double h = predictMeasurement(r, p_ant, &g);
     const double sigma = std::max(r.sigma_m, params_.range_sigma_floor_m);
@@ -315,9 +330,19 @@ std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement
     S += stationVar(r.bs_id);
     if (r.type == MeasurementType::kTdoa) S += stationVar(r.ref_bs_id);
     const double nu = r.range_m - h;
-    if (nu * nu <= params_.range_gate_sigmas * params_.range_gate_sigmas * S) out.push_back(r);
-    else left_out->push_back(r);
+    pass[i] = nu * nu <= params_.range_gate_sigmas * params_.range_gate_sigmas * S;
+    innovations_.push_back({r.bs_id, r.type == MeasurementType::kTdoa ? r.ref_bs_id : 0, nu / std::sqrt(S), pass[i]});
   }
+  auto allUsed = [&] {
+    for (auto& in : innovations_) in.used = true;
+    return ranges;
+  };
+  if (gate_open_left_ > 0) {  // reopened after a lock-out: every range until the estimate has caught up
+    --gate_open_left_;
+    return allUsed();
+  }
+  std::vector<RangeMeasurement> out;
+  for (size_t i = 0; i < ranges.size(); ++i) (pass[i] ? out : *left_out).push_back(ranges[i]);
   if (!out.empty()) {
     gate_closed_run_ = 0;
     gated_ += ranges.size() - out.size();
@@ -331,7 +356,7 @@ std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement
   ++gate_reopened_;
   gate_open_left_ = size_t(params_.range_gate_reopen_epochs);
   left_out->clear();
-  return ranges;
+  return allUsed();
 }
 
 NodeUpdate Estimator::addEpoch(const Epoch& e) {
@@ -339,7 +364,10 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   const size_t k = node_times_.size();
   if (e.index != k) throw std::logic_error("Estimator::addEpoch: epoch " + std::to_string(e.index) + ", expected " + std::to_string(k));
   const auto t_start = std::chrono::steady_clock::now();
-  Preintegration pim(params_.imu);
+  ImuNoiseParams imu = params_.imu;
+  imu.acc_noise_density *= imu_scale_;
+  imu.gyro_noise_density *= imu_scale_;
+  Preintegration pim(imu);
   pim.reset(newest_.bias);
   for (const auto& p : e.imu) integratePiece(p, &pim);
   if (record_) intervals_.push_back(e.imu);
@@ -363,11 +391,13 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   std::vector<RangeMeasurement> left_out;
   for (const auto& r : gate(e.ranges, Tk, pim, k, &left_out)) fs.push_back(rangeFactor(k, r));
   for (const auto& r : left_out) gated_ranges_.push_back({k, r});
+  if (params_.imu_noise_adaptation) adaptImuNoise(e.t_s, pim.deltaT());
 
   NodeUpdate u;
   u.node = k;
   u.t_s = e.t_s;
   u.num_ranges = e.ranges.size();
+  u.innovations = innovations_;
   u.result = smoother_.update(fs, vals);
   const Variable xk = smoother_.estimate(X(k));
   newest_.t_s = e.t_s;
@@ -386,6 +416,25 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
     attached_flagged_online_[i] = f->downweighted(at);
   }
   return u;
+}
+
+void Estimator::adaptImuNoise(double t, double dt) {
+  for (const auto& in : innovations_)
+    if (std::isfinite(in.z)) z2_window_.push_back({t, in.z * in.z});
+  while (!z2_window_.empty() && z2_window_.front().first < t - params_.imu_noise_window_s) z2_window_.pop_front();
+  if (z2_window_.size() >= 20) {
+    std::vector<double> z2;
+    z2.reserve(z2_window_.size());
+    for (const auto& p : z2_window_) z2.push_back(p.second);
+    std::nth_element(z2.begin(), z2.begin() + long(z2.size() / 2), z2.end());
+    const double ratio = z2[z2.size() / 2] / 0.4549;  // 0.4549: the median of chi-square(1)
+    if (ratio > 1.5) imu_scale_ *= std::exp(std::log(4.0) * dt);
+    else if (ratio < 0.67) imu_scale_ *= std::exp(-std::log(2.0) * dt);
+    imu_scale_ = std::min(params_.imu_noise_max_scale, std::max(1.0, imu_scale_));
+  }
+  imu_scale_max_ = std::max(imu_scale_max_, imu_scale_);
+  imu_scale_sum_ += imu_scale_;
+  ++imu_scale_n_;
 }
 
 void Estimator::addRangeErrorStates(size_t k, double dt, const std::vector<RangeMeasurement>& ranges, const Pose3& Tk,

@@ -1,12 +1,15 @@
 #include "toa_imu_localization/pipeline/input_sequencer.h"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
 #include "toa_imu_localization/common/deployment.h"
 #include "toa_imu_localization/common/input_checks.h"
+#include "toa_imu_localization/baseline/range_fix.h"
 #include "toa_imu_localization/pipeline/static_alignment.h"
 
 namespace til {
@@ -120,8 +123,8 @@ bool EpochSequencer::addRange(const RangeMeasurement& r0) {
 std::vector<std::string> SequencerParams::validate(bool have_ground_truth) const {
   std::vector<std::string> p;
   const auto& m = init.mode;
-  if (m != "ground_truth" && m != "config" && m != "static_imu")
-    p.push_back("init_mode: '" + m + "' is not one of ground_truth, config, static_imu");
+  if (m != "ground_truth" && m != "config" && m != "static_imu" && m != "auto")
+    p.push_back("init_mode: '" + m + "' is not one of ground_truth, config, static_imu, auto");
   if (m == "ground_truth" && !have_ground_truth) p.push_back("init_mode: ground_truth needs use_ground_truth: true");
   if (!(init.static_window_s > 0)) p.push_back("static_window_s: must be > 0");
   for (const Vec3* v : {&init.position_m, &init.rpy_rad, &init.velocity_mps, &init.gyro_bias_radps, &init.acc_bias_mps2})
@@ -135,6 +138,13 @@ std::vector<std::string> SequencerParams::validate(bool have_ground_truth) const
   if (!(reset_on_time_jump_s > 0)) p.push_back("reset_on_time_jump_s: must be > 0");
   if (!(max_imu_bridge_s > 0) || !std::isfinite(max_imu_bridge_s)) p.push_back("max_imu_bridge_s: must be > 0 and finite");
   if (max_recoveries < 0) p.push_back("max_recoveries: must be >= 0");
+  if (init.heading_hypotheses < 1 || init.heading_hypotheses > 36) p.push_back("heading_hypotheses: must be in 1..36");
+  if (!(init.auto_position_sigma_m > 0) || !std::isfinite(init.auto_position_sigma_m))
+    p.push_back("auto_position_sigma_m: must be > 0 and finite");
+  if (!(init.auto_tilt_sigma_rad > 0) || !std::isfinite(init.auto_tilt_sigma_rad))
+    p.push_back("auto_tilt_sigma_rad: must be > 0 and finite");
+  if (!(reinit_window_s > 0) || !std::isfinite(reinit_window_s)) p.push_back("reinit_window_s: must be > 0 and finite");
+  for (const auto& q : integrity.validate()) p.push_back(q);
   for (const auto& kv : range_bias_m)
     if (!std::isfinite(kv.second)) p.push_back("range_bias_m of BS " + std::to_string(kv.first) + ": must be finite");
   return p;
@@ -148,6 +158,14 @@ ParamTable SequencerParams::table() {
   t.add("toa_rate_hz", &toa_rate_hz).add("toa_wait_s", &toa_wait_s).add("reset_on_time_jump_s", &reset_on_time_jump_s);
   t.add("max_recoveries", &max_recoveries).add("test_fail_at_epoch", &fail_at_epoch);
   t.add("max_imu_bridge_s", &max_imu_bridge_s).add("toa_hold_extra_s", &toa_hold_extra_s);
+  t.add("heading_hypotheses", &init.heading_hypotheses).add("auto_position_sigma_m", &init.auto_position_sigma_m);
+  t.add("auto_tilt_sigma_rad", &init.auto_tilt_sigma_rad).add("reinit_on_lost", &reinit_on_lost);
+  t.add("reinit_window_s", &reinit_window_s);
+  t.add("integrity_window_s", &integrity.window_s).add("integrity_outlier_z", &integrity.outlier_z);
+  t.add("integrity_degraded_fraction", &integrity.degraded_fraction);
+  t.add("integrity_lost_fraction", &integrity.lost_fraction).add("integrity_lost_after_s", &integrity.lost_after_s);
+  t.add("integrity_station_window_s", &integrity.station_window_s);
+  t.add("integrity_station_fraction", &integrity.station_fraction);
   return t;
 }
 
@@ -156,8 +174,7 @@ InputSequencer::InputSequencer(const SequencerParams& p, Factory make, Sequencer
 
 InputSequencer::InputSequencer(const SequencerParams& p, std::shared_ptr<StreamEstimator> first, Factory make,
                                SequencerEvents events)
-    : p_(p), make_(std::move(make)), ev_(std::move(events)) {
-  throwIfInvalid("input sequencer parameters", p_.validate());
+    : p_(p), make_(std::move(make)), ev_(std::move(events)), monitor_((throwIfInvalid("input sequencer parameters", p.validate()), p.integrity)) {
   if (!first && !make_) throw std::invalid_argument("InputSequencer needs an estimator or a factory");
   if (first && first->initialized()) throw std::invalid_argument("InputSequencer needs an estimator that is not initialised");
   est_ = first ? first : fresh();
@@ -207,6 +224,10 @@ void InputSequencer::reset(const std::string& why, bool keep) {
   last_good_.reset();
   last_released_.reset();
   forced_init_.reset();
+  init_sigmas_.reset();
+  reinit_from_.reset();
+  next_auto_try_t_ = -1e300;
+  monitor_.clear();
   if (!keep) {
     archived_.clear();
     online_.clear();
@@ -241,6 +262,16 @@ void InputSequencer::addImu(const ImuSample& s) {
   hold_.push_back(s);
   if (!est_->initialized()) {
     if (p_.init.mode == "static_imu") static_window_.push_back(s);
+    if (p_.init.mode == "auto" && std::isfinite(s.t_s) && s.acc_mps2.allFinite() && s.gyro_radps.allFinite()) {
+      static_window_.push_back(s);
+      // Keep about the last window (trimmed in chunks: the window is a vector).
+      const double w = std::max(p_.init.static_window_s, p_.reinit_window_s);
+      if (static_window_.back().t_s - static_window_.front().t_s > 2.0 * w) {
+        size_t n = 0;
+        while (n < static_window_.size() && static_window_[n].t_s < static_window_.back().t_s - w) ++n;
+        static_window_.erase(static_window_.begin(), static_window_.begin() + long(n));
+      }
+    }
     while (!hold_.empty() && hold_.front().t_s < last_imu_t_ - 10.0) hold_.pop_front();
     tryInitialize();
   } else {
@@ -258,7 +289,12 @@ void InputSequencer::addRanges(double t, const std::vector<RangeMeasurement>& ra
   if (!est_->initialized()) {
     if (first_toa_t_ < 0) first_toa_t_ = t;
     for (const auto& r : ranges) toa_before_init_.push_back(r);
-    while (toa_before_init_.size() > 500) toa_before_init_.pop_front();
+    // auto: the ranges of the rest window (TDOA about 400 per second); the other modes need the newest only.
+    if (p_.init.mode == "auto") {
+      const double w = std::max(p_.init.static_window_s, p_.reinit_window_s);
+      while (!toa_before_init_.empty() && toa_before_init_.front().t_s < t - 2.0 * w) toa_before_init_.pop_front();
+    }
+    while (toa_before_init_.size() > 20000) toa_before_init_.pop_front();
     tryInitialize();
     return;
   }
@@ -302,6 +338,8 @@ std::optional<NavState> InputSequencer::initialState() {
                             Eigen::AngleAxisd(rpy.x(), Vec3::UnitX())).toRotationMatrix();
     x0.pose.p_body_in_world = c.position_m;
     x0.v_world = c.velocity_mps;
+  } else if (c.mode == "auto") {
+    return autoInitialState();
   } else {  // static_imu
     if (static_window_.empty() || static_window_.back().t_s - static_window_.front().t_s < c.static_window_s)
       return std::nullopt;
@@ -323,11 +361,101 @@ std::optional<NavState> InputSequencer::initialState() {
   return x0;
 }
 
+std::optional<NavState> InputSequencer::autoInitialState() {
+  const InitParams& c = p_.init;
+  const double w = reinit_from_ ? p_.reinit_window_s : c.static_window_s;
+  if (static_window_.empty() || toa_before_init_.empty()) return std::nullopt;
+  const double t_end = static_window_.back().t_s;
+  if (t_end - static_window_.front().t_s < w || t_end < next_auto_try_t_) return std::nullopt;
+  if (reinit_from_ && t_end - reinit_since_t_ < w) return std::nullopt;
+  next_auto_try_t_ = t_end + 0.1;  // a failed window is tried again 0.1 s later
+  const double t_begin = t_end - w;
+  std::vector<RangeMeasurement> rs;
+  for (const auto& r : toa_before_init_)
+    if (r.t_s >= t_begin && r.t_s <= t_end) rs.push_back(r);
+  if (rs.empty()) return std::nullopt;
+  NavState x0;
+  InitialSigmas sig;
+  const double n = double(std::max(1, c.heading_hypotheses));
+  // The heading's prior: half the spacing of the hypotheses (one of them is that close to the truth), or
+  // unknown (pi) with a single hypothesis.
+  const double yaw_sigma = c.heading_hypotheses > 1 ? M_PI / n : M_PI;
+  if (reinit_from_) {
+    // In flight after a loss: the last attitude and biases (roll and pitch stay observable from the IMU), the
+    // heading searched again around the last one, the velocity unknown.
+    x0 = *reinit_from_;
+    x0.v_world.setZero();
+    sig.rot_rad = Vec3(c.auto_tilt_sigma_rad, c.auto_tilt_sigma_rad, yaw_sigma);
+    sig.vel_mps = 2.0;
+  } else {
+    std::vector<ImuSample> win;
+    for (const auto& s : static_window_)
+      if (s.t_s >= t_begin) win.push_back(s);
+    const auto al = alignStatic(win, c.rpy_rad.z(), 20, std::numeric_limits<double>::infinity(),
+                                std::numeric_limits<double>::infinity());
+    Vec3 fm = Vec3::Zero();
+    for (const auto& s : win) fm += s.acc_mps2;
+    fm /= double(std::max<size_t>(1, win.size()));
+    if (!al.ok || std::abs(fm.norm() - kGravity) > 0.4 || al.gyro_bias_radps.norm() > 0.1) {
+      warn("auto_init_moving", "init_mode auto: waiting for the vehicle to be still (window ending at t=" +
+                                   std::to_string(t_end) + ": mean specific force " + std::to_string(fm.norm()) +
+                                   " m/s^2, mean rate " + std::to_string(al.gyro_bias_radps.norm()) + " rad/s" +
+                                   (al.ok ? std::string() : ", " + al.problem) + ")");
+      return std::nullopt;
+    }
+    x0.pose.R_world_body = al.R_world_body;
+    x0.bias.head<3>() = al.gyro_bias_radps;
+    x0.bias.tail<3>() = c.acc_bias_mps2;
+    x0.v_world.setZero();
+    sig.rot_rad = Vec3(c.auto_tilt_sigma_rad, c.auto_tilt_sigma_rad, yaw_sigma);
+    sig.vel_mps = 0.1;  // still (a vibrating vehicle on the floor or a hover)
+  }
+  const EpochGridParams g = est_->gridParams();
+  std::map<int, Vec3> bs;
+  for (const auto& b : g.base_stations) bs[b.id] = b.p_in_world;
+  const auto fix = baseline::fixPosition(rs, bs);
+  if (!fix.ok) {
+    warn("auto_init_no_fix", "init_mode auto: no position from the " + std::to_string(rs.size()) +
+                                 " ranges of the window ending at t=" + std::to_string(t_end) + ": " + fix.problem);
+    return std::nullopt;
+  }
+  const double fix_sigma = std::sqrt(std::max(0.0, fix.covariance.diagonal().maxCoeff()));
+  // In flight the window's fix is smeared by the motion over it (about 1 m/s x w / 2).
+  const double extra = c.auto_position_sigma_m + (reinit_from_ ? 0.5 * w : 0.0);
+  sig.pos_m = Vec3::Constant(std::hypot(fix_sigma, extra));
+  x0.t_s = rs.back().t_s;
+  x0.pose.p_body_in_world = fix.p - x0.pose.R_world_body * g.lever_arm_body_m;
+  init_sigmas_ = sig;
+  if (ev_.warn)
+    ev_.warn(std::string("init_mode auto: ") + (reinit_from_ ? "re-initialised" : "initialised") + " at t=" +
+             std::to_string(x0.t_s) + " from " + std::to_string(fix.inliers) + " of " + std::to_string(fix.used) +
+             " ranges (position std " + std::to_string(fix_sigma) + " m), heading searched over " +
+             std::to_string(c.heading_hypotheses) + " hypotheses");
+  return x0;
+}
+
 void InputSequencer::tryInitialize() {
   if (first_toa_t_ < 0 || est_->initialized()) return;
+  init_sigmas_.reset();
   const auto x0 = initialState();
   if (!x0) return;
-  est_->initialize(*x0);
+  if (init_sigmas_) {
+    // Self-initialised: the heading is searched over hypotheses, each an estimator of its own.
+    const int n = p_.init.heading_hypotheses;
+    if (n > 1 && make_) {
+      std::vector<std::shared_ptr<StreamEstimator>> inner{est_};
+      for (int i = 1; i < n; ++i) inner.push_back(fresh());
+      HeadingSearchParams hp;
+      hp.hypotheses = n;
+      est_ = std::make_shared<HeadingSearch>(inner, hp);
+      if (ev_.warn) est_->setWarningHandler(ev_.warn);
+    }
+    est_->initializeWith(*x0, *init_sigmas_);
+    if (reinit_from_) ++reinits_;
+    reinit_from_.reset();
+  } else {
+    est_->initialize(*x0);
+  }
   forced_init_.reset();
   grid_->start(x0->t_s);
   first_toa_t_ = x0->t_s;
@@ -381,7 +509,33 @@ void InputSequencer::deliver(const Epoch& e) {
   if (u->state.pose.p_body_in_world.allFinite() && u->state.v_world.allFinite()) last_good_ = u->state;
   online_.push_back(toStamped(u->t_s, u->state.pose));
   update_ms_.push_back(u->time_ms);
+  const bool lost = checkIntegrity(*u);
   if (ev_.update) ev_.update(*u, e);  // outside the try: a failing consumer is the caller's error, not the estimator's
+  if (lost) reinitialise();
+}
+
+bool InputSequencer::checkIntegrity(const StreamUpdate& u) {
+  integrity_active_ |= !u.innovations.empty();
+  if (!integrity_active_) return false;  // an estimator that gives no innovations has no integrity verdict
+  const IntegrityState before = monitor_.state();
+  const IntegrityState now = monitor_.add(u.t_s, u.innovations);
+  integrity_rows_.push_back({u.t_s, now, monitor_.statistic()});
+  for (const int id : monitor_.suspects())
+    if (std::find(suspects_ever_.begin(), suspects_ever_.end(), id) == suspects_ever_.end()) suspects_ever_.push_back(id);
+  if (now != before && now != IntegrityState::kOk)
+    warn(std::string("integrity_") + toString(now),
+         std::string("integrity ") + toString(now) + " at t=" + std::to_string(u.t_s) + ": " + monitor_.reason());
+  return now == IntegrityState::kLost && p_.reinit_on_lost && p_.init.mode == "auto" && make_;
+}
+
+void InputSequencer::reinitialise() {
+  if (!last_good_) return;
+  const NavState from = *last_good_;
+  const std::string why = "integrity lost at t=" + std::to_string(from.t_s) + " (" + monitor_.reason() +
+                          "): re-initialising from the ranges";
+  reset(why, true);
+  reinit_from_ = from;
+  reinit_since_t_ = from.t_s;
 }
 
 void InputSequencer::recover(const Epoch& e, const std::string& what) {
@@ -481,6 +635,9 @@ RunRecord InputSequencer::record() const {
   rec.extra["failed"] = failed_ ? 1.0 : 0.0;
   rec.extra["resets"] = double(resets_);
   rec.extra["ranges_late"] = double(lateRanges());
+  rec.integrity = integrity_rows_;
+  rec.reinitialisations = reinits_;
+  rec.suspect_stations = suspects_ever_;
   for (const auto& kv : est_->diagnostics()) rec.extra[est_->name() + "_" + kv.first] = kv.second;
   return rec;
 }

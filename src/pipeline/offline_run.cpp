@@ -98,11 +98,17 @@ std::vector<std::pair<double, std::vector<RangeMeasurement>>> byEpoch(std::vecto
 
 }  // namespace
 
-Dataset cutFlight(const Dataset& data, double duration_s) {
-  if (data.groundtruth.size() < 3) throw std::invalid_argument("the dataset has no usable ground truth");
+double startOf(const Dataset& data) {
+  if (!data.groundtruth.empty()) return data.groundtruth.front().t_s;
+  if (!data.imu.empty()) return data.imu.front().t_s;
+  throw std::invalid_argument("the dataset has neither ground truth nor IMU samples");
+}
+
+Dataset cutFlight(const Dataset& data, double duration_s, bool need_groundtruth) {
+  if (need_groundtruth && data.groundtruth.size() < 3) throw std::invalid_argument("the dataset has no usable ground truth");
   if (data.imu.size() < 2) throw std::invalid_argument("the dataset has no usable IMU stream");
   if (!(duration_s > 0.0)) return data;
-  const double t_stop = data.groundtruth.front().t_s + duration_s;
+  const double t_stop = startOf(data) + duration_s;
   Dataset d = data;
   auto cut = [&](auto& v, auto& ns) {
     size_t n = 0;
@@ -173,19 +179,24 @@ Dataset startAt(const Dataset& data, double t_s) {
 }
 
 PreparedFlight prepareFlight(const Dataset& data, const OfflineOptions& opt, const RangeSource& source) {
-  if (data.groundtruth.empty()) throw std::invalid_argument("the dataset has no usable ground truth");
-  const double t0 = data.groundtruth.front().t_s;
+  // Recorded ranges need no ground truth (a flight without it starts at its first IMU sample); generated ones
+  // are made from it.
+  const bool need_gt = !opt.recorded_ranges;
+  if (need_gt && data.groundtruth.empty()) throw std::invalid_argument("the dataset has no usable ground truth");
+  const double t0 = startOf(data);
   PreparedFlight p;
   auto played = [&](const Dataset& d) { return opt.euroc_marker_roundtrip ? asPlayedFromBag(d) : d; };
   if (opt.faults.empty()) {
-    p.flight = played(cutFlight(data, opt.duration_s));
+    p.flight = played(cutFlight(data, opt.duration_s, need_gt));
   } else {
     Dataset faulty = data;
     p.faults = applyToDataset(opt.faults, t0, &faulty);
-    p.flight = played(cutFlight(faulty, opt.duration_s));
+    p.flight = played(cutFlight(faulty, opt.duration_s, need_gt));
   }
   if (opt.recorded_ranges) {
-    const double a = p.flight.groundtruth.front().t_s, b = p.flight.groundtruth.back().t_s;
+    const bool gt = !p.flight.groundtruth.empty();
+    const double a = gt ? p.flight.groundtruth.front().t_s : p.flight.imu.front().t_s;
+    const double b = gt ? p.flight.groundtruth.back().t_s : p.flight.imu.back().t_s;
     for (const auto& r : *opt.recorded_ranges)
       if (r.t_s >= a && r.t_s <= b) p.ranges.push_back(r);
   } else {
@@ -201,6 +212,21 @@ void feedAsBag(const Dataset& flight, const std::vector<RangeMeasurement>& range
   size_t i = 0, j = 0, k = 0;
   const auto& imu = flight.imu;
   const auto& gt = flight.groundtruth;
+  if (gt.empty()) {
+    // No ground truth (a real flight as recorded): every message at its own stamp, ranges before the IMU sample
+    // of the same stamp.
+    for (; i < imu.size(); ++i) {
+      while (k < toa.size() && toa[k].first <= imu[i].t_s) {
+        seq.addRanges(toa[k].first, toa[k].second);
+        ++k;
+      }
+      if (before_imu) before_imu(imu[i]);
+      seq.addImu(imu[i]);
+    }
+    for (; k < toa.size(); ++k) seq.addRanges(toa[k].first, toa[k].second);
+    seq.finish();
+    return;
+  }
   while (i < imu.size() || j < gt.size()) {
     if (j >= gt.size() || (i < imu.size() && imu[i].t_s <= gt[j].t_s)) {
       if (before_imu) before_imu(imu[i]);
@@ -237,8 +263,16 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   res.ranges = std::move(prep.ranges);
   res.faults = prep.faults;
   res.epochs_skipped_gt_gap = prep.epochs_skipped_gt_gap;
-  auto graph = std::make_shared<GraphStreamEstimator>(ep, opt.refine_iterations);
-  graph->estimator().recordIntervals(opt.record_problem);
+  auto make = [&] {
+    auto g = std::make_shared<GraphStreamEstimator>(ep, opt.refine_iterations);
+    g->estimator().recordIntervals(opt.record_problem);
+    return g;
+  };
+  InputSequencer* seqp = nullptr;
+  // The graph that gives the outputs: the one estimator, or a heading search's current best.
+  auto graph = [&]() -> GraphStreamEstimator& {
+    return dynamic_cast<GraphStreamEstimator&>(seqp->estimator().active());
+  };
   // IMU-rate odometry as the ROS node computes it: each sample propagated from the newest anchor available when
   // it arrives (an update is offered for the next sample; AsyncSequencer with threaded = false does the same).
   ImuOdometry odo(ImuOdometryParams::from(ep));
@@ -247,11 +281,11 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   ev.warn = warn;
   ev.initialized = [&](const NavState& x0) {
     res.initial = x0;
-    anchor = anchorOf(*graph, x0);
+    anchor = anchorOf(graph(), x0);
   };
   ev.update = [&](const StreamUpdate& su, const Epoch&) {
-    anchor = anchorOf(*graph, su.state);
-    const NodeUpdate& u = graph->lastNodeUpdate();
+    anchor = anchorOf(graph(), su.state);
+    const NodeUpdate& u = graph().lastNodeUpdate();
     res.update_status.push_back(backend::toString(u.result.status));
     res.update_groups.push_back(u.result.reeliminated_groups);
     res.update_relinearized.push_back(u.result.relinearized_variables);
@@ -259,21 +293,35 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
     res.damped_updates += u.result.status == backend::UpdateStatus::kDamped;
     res.failed_updates += u.result.status == backend::UpdateStatus::kFailed;
   };
-  InputSequencer seq(sequencerParamsFor(opt), graph, {}, ev);
+  // Self-initialised runs build estimators as they need them (heading hypotheses, re-initialisation after a
+  // loss); the others run one estimator, and a failure that needs a restart ends the run (outputs kept).
+  const SequencerParams sp = sequencerParamsFor(opt);
+  InputSequencer seq = sp.init.mode == "auto" ? InputSequencer(sp, make, ev) : InputSequencer(sp, make(), {}, ev);
+  seqp = &seq;
   // The final MAP estimate: Gauss-Newton refinement of the whole graph with the smoother's own factorisation
   // (the per-update relinearisation and wildfire thresholds trade exactness for speed while running), in finish().
   feedAsBag(flight, res.ranges, seq, [&](const ImuSample& s) {
     if (anchor) odo.offer(*anchor), anchor.reset();
     if (const auto o = odo.addImu(s)) res.odometry.push_back(toStamped(o->state));
   });
-  if (!seq.initialized()) throw std::invalid_argument("the IMU stream never reaches the ground truth's start");
+  if (!seq.initialized() && seq.trajectory().empty())
+    throw std::invalid_argument(sp.init.mode == "auto"
+                                    ? "init_mode auto never initialised: no window of " +
+                                          std::to_string(sp.init.static_window_s) +
+                                          " s with the vehicle still and ranges that fix its position"
+                                    : "the IMU stream never reaches the ground truth's start");
   if (seq.failed()) throw std::runtime_error("the estimator failed: " + seq.lastError());
-  const Estimator& est = graph->estimator();
-  const auto diag = graph->diagnostics();
+  const Estimator& est = graph().estimator();
+  const auto diag = seq.estimator().diagnostics();
   res.refine_iterations = int(diag.at("refine_iterations"));
   res.refine_ms = diag.at("refine_ms");
   res.smoothed_states = est.smoothed();
-  for (const auto& st : res.smoothed_states) res.smoothed.push_back(toStamped(st));
+  // The whole run: the trajectories of estimators before a re-initialisation, then the current one's.
+  for (const auto& st : seq.trajectory()) res.smoothed.push_back(toStamped(st));
+  res.integrity = seq.integrity();
+  res.reinitialisations = seq.reinitialisations();
+  res.suspect_stations = seq.suspectStations();
+  res.diagnostics = diag;
   res.rejected = seq.rejected();
   res.online = seq.online();
   res.update_ms = seq.updateMs();
@@ -307,7 +355,7 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
     res.batch_pos_rms_diff_m = std::sqrt(dp / res.num_nodes);
     res.batch_rot_rms_diff_deg = std::sqrt(dr / res.num_nodes);
   }
-  if (after) after(est);
+  if (after && est.initialized()) after(est);
   return res;
 }
 

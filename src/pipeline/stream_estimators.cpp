@@ -18,6 +18,7 @@ std::optional<StreamUpdate> GraphStreamEstimator::step(const Epoch& e) {
   su.state = last_.newest;
   su.time_ms = last_.time_ms;
   su.num_ranges = last_.num_ranges;
+  su.innovations = last_.innovations;
   su.status = backend::toString(last_.result.status);
   damped_ += last_.result.status == backend::UpdateStatus::kDamped;
   failed_ += last_.result.status == backend::UpdateStatus::kFailed;
@@ -35,7 +36,9 @@ std::map<std::string, double> GraphStreamEstimator::diagnostics() const {
   return {{"nodes", double(est_.numNodes())}, {"range_factors", double(est_.attachedRanges().size())},
           {"updates_damped", double(damped_)}, {"updates_failed", double(failed_)},
           {"refine_iterations", double(refined_)}, {"refine_ms", refine_ms_},
-          {"ranges_gated", double(est_.rangesGated())}, {"gate_reopened", double(est_.gateReopened())}};
+          {"ranges_gated", double(est_.rangesGated())}, {"gate_reopened", double(est_.gateReopened())},
+          {"imu_noise_scale_final", est_.imuNoiseScale()}, {"imu_noise_scale_max", est_.imuNoiseScaleMax()},
+          {"imu_noise_scale_mean", est_.imuNoiseScaleMean()}};
 }
 
 const std::vector<std::string>& streamEstimatorNames() {

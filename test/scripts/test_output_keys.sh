@@ -39,7 +39,7 @@ METRICS = ["estimator", "data", "bs_file", "num_bs", "range_sigma_m", "seed", "r
            "ate_smoothed_m", "ate_online_m", "ate_odometry_m", "rmse_xyz_smoothed_m", "rmse_xyz_online_m", "max_error_smoothed_m",
            "timing_ms", "timing_total_s", "reeliminated_groups", "relinearized_variables", "final_refinement",
            "updates_damped", "updates_failed", "rejected_inputs", "has_orientation", "evaluation",
-           "evaluation_online", "diagnostics", "cpu_s", "max_rss_kb", "ranges_skipped_gt_gap", "faults"]
+           "evaluation_online", "diagnostics", "cpu_s", "max_rss_kb", "ranges_skipped_gt_gap", "faults", "integrity"]
 fails = []
 def same(what, got, want):
     if set(got) != set(want):
@@ -108,6 +108,13 @@ if os.path.exists(os.path.join(tmp, "util")):
     if u["nlos_detection"]["ranges_with_truth"] != 0 or u["nlos_detection"]["precision"] is not None:
         fails.append("util nlos_detection: recorded ranges carry no LOS truth: %r" % u["nlos_detection"])
     same("util uwb", u["uwb"], ["measurements", "ranges", "range_bias_applied", "groundtruth_latency_s", "rows_skipped"])
+    # The shipped UWB settings self-initialise and keep an integrity state (docs/util_uwb.md).
+    same("util integrity", u["integrity"], ["time_s", "alarms", "final_state", "ever_ok", "reinitialisations",
+                                            "suspect_stations", "ok_fraction_airborne", "errors_over_1m",
+                                            "unflagged_errors_over_1m"])
+    same("util integrity time_s", u["integrity"]["time_s"], ["ok", "degraded", "lost"])
+    if not os.path.exists(os.path.join(tmp, "util", "integrity.csv")):
+        fails.append("util: no integrity.csv")
     if len(u["airborne_s"]) != 2 or not u["airborne_s"][0] < u["airborne_s"][1]:
         fails.append("util airborne_s: %r" % u["airborne_s"])
 ml = load("ml/metrics.json")["evaluation"]

@@ -116,7 +116,7 @@ struct UtilUwbOptions {
 /// problem (missing file, malformed line, a stamp earlier than the previous one, a duplicate anchor) is a
 /// DatasetError naming the file and line.
 struct UtilUwbDataset {
-  Dataset data;                       ///< imu + ground truth (stamps minus groundtruth_latency_s)
+  Dataset data;                       ///< imu + ground truth (stamps minus groundtruth_latency_s; empty without gt_pose.csv)
   std::string anchors_path, twr_path, tdoa_path;  ///< files read (twr / tdoa empty when absent)
   std::vector<StationConfig> anchors; ///< id = utilStationId(anchor_id), prs_id = id, comb_offset 0; by id
   std::vector<RangeMeasurement> twr;  ///< kToa, bs_id = utilStationId(anchor_id), in file order
@@ -125,7 +125,8 @@ struct UtilUwbDataset {
   std::vector<std::string> warnings;      ///< the first few dropped rows, each naming file and line
 };
 
-/// True if dir holds imu.csv, gt_pose.csv and anchors.csv (the UTIL layout).
+/// True if dir holds imu.csv, anchors.csv and twr.csv, tdoa.csv or gt_pose.csv (the UTIL layout; gt_pose.csv is
+/// optional, for evaluation).
 bool isUtilUwbFolder(const std::string& dir);
 /// Read a UTIL UWB folder (see UtilUwbDataset). At least one of twr.csv and tdoa.csv must exist.
 UtilUwbDataset loadUtilUwb(const std::string& dir, const UtilUwbOptions& opt = {});

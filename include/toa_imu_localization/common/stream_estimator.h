@@ -29,6 +29,9 @@ struct EpochGridParams {
   std::vector<BaseStation> base_stations;  ///< known stations (a range to another id is rejected)
   /// Measurement types the estimator models (a range of another type is rejected: range_type_unsupported).
   MeasurementTypeSet accepted_types = kRangeTypes;
+  /// Body-to-antenna offset the estimator models [m] (the self-initialisation turns a range fix of the antenna
+  /// into the body's position with it).
+  Vec3 lever_arm_body_m = Vec3::Zero();
   /// Every problem found; rate_key names the rate (node_rate_hz, epoch_rate_hz), period its period in messages.
   std::vector<std::string> validate(const std::string& rate_key = "epoch_rate_hz",
                                     const std::string& period = "epoch") const;
@@ -45,6 +48,23 @@ struct Epoch {
   std::vector<std::pair<size_t, RangeMeasurement>> late;
 };
 
+/// One range's innovation against the estimator's prediction, before it was used: z = (measured - predicted) /
+/// sqrt(predicted variance + sigma^2), the normalised innovation (pipeline/integrity.h reads them).
+struct RangeInnovation {
+  int bs_id = 0;
+  int ref_bs_id = 0;   ///< the reference station of a TDOA (0 otherwise)
+  double z = 0.0;
+  bool used = true;    ///< false: the innovation gate left it out
+};
+
+/// Prior standard deviations of an initial state (what the self-initialisation knows): attitude in the body
+/// tangent (x, y: roll and pitch; z: heading, for a vehicle near level) [rad], position [m], velocity [m/s].
+struct InitialSigmas {
+  Vec3 rot_rad = Vec3::Constant(0.01);
+  Vec3 pos_m = Vec3::Constant(0.01);
+  double vel_mps = 0.01;
+};
+
 /// One output of an estimator: its state at an epoch right after processing it (the online estimate).
 struct StreamUpdate {
   size_t epoch = 0;
@@ -53,6 +73,8 @@ struct StreamUpdate {
   double time_ms = 0.0;     ///< compute time of this update (propagation over the interval + measurement update)
   size_t num_ranges = 0;    ///< ranges used by this update
   std::string status = "ok";
+  /// The normalised innovations of this epoch's ranges (empty when the estimator does not compute them).
+  std::vector<RangeInnovation> innovations;
 };
 
 class StreamEstimator {
@@ -64,6 +86,11 @@ class StreamEstimator {
   virtual EpochGridParams gridParams() const = 0;
   /// Start at x0 (epoch 0 at x0.t_s).
   virtual void initialize(const NavState& x0) = 0;
+  /// Start at x0 with these prior standard deviations (an estimator without such priors ignores them).
+  virtual void initializeWith(const NavState& x0, const InitialSigmas& s) {
+    (void)s;
+    initialize(x0);
+  }
   virtual bool initialized() const = 0;
   /// Process one epoch; nothing if the estimator has no estimate at it (a failed multilateration fix). May throw
   /// (a numerical failure): the sequencer counts it and restarts a fresh estimator from the last good state.
@@ -93,6 +120,9 @@ class StreamEstimator {
   const RejectCounter& faults() const { return faults_; }
   /// Estimator-specific numbers for the report (e.g. particle count, weight collapses, failed fixes).
   virtual std::map<std::string, double> diagnostics() const { return {}; }
+  /// The estimator that gives the outputs (a search over hypotheses: its current best; otherwise this one).
+  virtual StreamEstimator& active() { return *this; }
+  virtual const StreamEstimator& active() const { return *this; }
   /// Rate-limited warnings (RejectCounter::add decides).
   void setWarningHandler(std::function<void(const std::string&)> h) { warn_ = std::move(h); }
 

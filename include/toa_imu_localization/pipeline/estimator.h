@@ -65,6 +65,16 @@ struct EstimatorParams {
   double range_gate_sigmas = 6.0;
   int range_gate_reopen_epochs = 10;
   Vec3 lever_arm_body_m = Vec3::Zero(); ///< body-to-antenna offset [m]
+  /// Online IMU noise level (docs/util_uwb.md, "What is estimated from the flight"): the IMU white-noise densities
+  /// of new IMU factors are scaled by s >= 1, driven by the range innovations so that their median z^2 stays
+  /// at that of a consistent estimate (0.455, the median of chi-square with one degree of freedom): s grows
+  /// 4x per second while the median over imu_noise_window_s exceeds 1.5 times it, and shrinks 2x per second
+  /// while it is below 0.67 times it. Vibration that the static densities do not describe shows as innovations
+  /// larger than predicted (an innovation-based adaptive filter: Mehra, "Approaches to adaptive filtering", IEEE
+  /// TAC 17(5), 1972). Needs the innovation gate (range_gate_sigmas > 0). Off: s = 1.
+  bool imu_noise_adaptation = false;
+  double imu_noise_max_scale = 100.0;   ///< upper bound of s
+  double imu_noise_window_s = 2.0;      ///< innovations over this window drive s [s]
   /// Range-error states (docs/measurement_models.md): none (the paper's graph), constant (one bias per BS),
   /// random_walk or gauss_markov (one bias per BS and node, with a process factor per node interval;
   /// backend/range_error_factors.h). The bias adds to every range of its BS (TOA, RTT, pseudorange; a TDOA gets
@@ -108,6 +118,9 @@ struct NodeUpdate {
   backend::UpdateResult result;
   double time_ms = 0.0;  ///< graph construction + update + reading the newest estimate [ms]
   NavState newest;       ///< estimate of the new node right after the update (the online estimate)
+  /// Normalised innovations of the node's ranges against the IMU prediction (computed with the gate; empty
+  /// without it).
+  std::vector<RangeInnovation> innovations;
 };
 
 /// How the estimator treated one range it was given (docs/measurement_models.md, "NLOS detection"). A range is
@@ -141,6 +154,8 @@ class Estimator {
 
   /// Start at t0 with the given state as prior mean (the paper: the first ground-truth pose and velocity).
   void initialize(const NavState& x0);
+  /// The same with these prior standard deviations instead of the prior_*_sigma fields (the self-initialisation).
+  void initialize(const NavState& x0, const InitialSigmas& sigmas);
   bool initialized() const { return initialized_; }
   /// The state given to initialize() (the prior mean of node 0).
   const NavState& initialState() const { return initial_; }
@@ -175,6 +190,10 @@ class Estimator {
   /// IMU intervals integrated between node i and i+1 (kept only when recordIntervals(true)).
   void recordIntervals(bool on) { record_ = on; }
   const std::vector<std::vector<ImuPiece>>& intervals() const { return intervals_; }
+  /// The IMU noise scale s in force (imu_noise_adaptation), its largest and mean value so far.
+  double imuNoiseScale() const { return imu_scale_; }
+  double imuNoiseScaleMax() const { return imu_scale_max_; }
+  double imuNoiseScaleMean() const { return imu_scale_n_ ? imu_scale_sum_ / double(imu_scale_n_) : 1.0; }
   /// Ranges left out by the innovation gate, and epochs where the gate was opened after a lock-out.
   size_t rangesGated() const { return gated_; }
   size_t gateReopened() const { return gate_reopened_; }
@@ -230,6 +249,11 @@ class Estimator {
   std::vector<backend::FactorPtr> attached_factors_;  // the factor of each attached range (parallel to attached_)
   std::vector<bool> attached_flagged_online_;         // parallel to attached_
   std::vector<std::pair<size_t, RangeMeasurement>> gated_ranges_;  // left out by the gate, as (node, measurement)
+  std::vector<RangeInnovation> innovations_;  // of the last gate() call
+  void adaptImuNoise(double t_s, double dt_s);
+  double imu_scale_ = 1.0, imu_scale_max_ = 1.0, imu_scale_sum_ = 0.0;
+  size_t imu_scale_n_ = 0;
+  std::deque<std::pair<double, double>> z2_window_;  // (t, z^2) of recent innovations
   size_t gated_ = 0, gate_reopened_ = 0, gate_closed_run_ = 0, gate_open_left_ = 0;
   bool record_ = false;
   std::vector<std::vector<ImuPiece>> intervals_;

@@ -21,6 +21,8 @@
 #include "toa_imu_localization/common/reject_counter.h"
 #include "toa_imu_localization/common/stream_estimator.h"
 #include "toa_imu_localization/pipeline/ground_truth_buffer.h"
+#include "toa_imu_localization/pipeline/heading_search.h"
+#include "toa_imu_localization/pipeline/integrity.h"
 #include "toa_imu_localization/pipeline/run_report.h"
 
 namespace til {
@@ -67,13 +69,22 @@ class EpochSequencer {
 
 /// How the initial state is found (ROS keys init_mode, initial_*, static_window_s).
 struct InitParams {
-  std::string mode = "ground_truth";  ///< ground_truth | config | static_imu
+  /// ground_truth | config | static_imu | auto. auto (no ground truth, no user input): the first window of
+  /// static_window_s in which the vehicle is still (mean specific force within 0.4 m/s^2 of gravity, i.e. under
+  /// 0.2 m/s of velocity change over 0.5 s, and mean rate under 0.1 rad/s; vibration is allowed) gives roll, pitch
+  /// and the gyro bias (static_alignment.h); the ranges of that window give the position (baseline/range_fix.h);
+  /// the heading is searched from the data (heading_search.h, heading_hypotheses yaws).
+  std::string mode = "ground_truth";
   Vec3 position_m = Vec3::Zero();     ///< config / static_imu
   Vec3 rpy_rad = Vec3::Zero();        ///< config: roll pitch yaw (ZYX); static_imu uses only the yaw
   Vec3 velocity_mps = Vec3::Zero();   ///< config / static_imu
   Vec3 gyro_bias_radps = Vec3::Zero();
   Vec3 acc_bias_mps2 = Vec3::Zero();
-  double static_window_s = 1.0;       ///< static_imu: length of the rest window [s]
+  double static_window_s = 1.0;       ///< static_imu, auto: length of the rest window [s]
+  int heading_hypotheses = 8;         ///< auto: initial yaws searched (1: the heading initial_rpy_rad.z)
+  /// auto: prior std of the self-initialised position beyond the range fix's own [m], and of roll / pitch [rad].
+  double auto_position_sigma_m = 0.1;
+  double auto_tilt_sigma_rad = 0.05;
 };
 
 struct SequencerParams {
@@ -91,9 +102,15 @@ struct SequencerParams {
   /// Calibrated range bias per station id (rangeBiasesOf(stations) of the deployment's range_bias_m): every kToa
   /// range that reaches addRanges() gets it removed (removeRangeBias), before any check, for every estimator.
   std::map<int, double> range_bias_m;
+  /// Integrity from the estimator's innovations (integrity.h); with init_mode auto, lost re-initialises from the
+  /// ranges (reinit_on_lost), keeping the run so far.
+  IntegrityParams integrity;
+  bool reinit_on_lost = true;
+  double reinit_window_s = 0.5;       ///< ranges over this long after a loss give the new position [s]
   /// ROS keys: init_mode, initial_position_m, initial_rpy_rad, initial_velocity_mps, initial_gyro_bias_radps,
   /// initial_acc_bias_mps2, static_window_s, toa_rate_hz, toa_wait_s, reset_on_time_jump_s, max_recoveries,
-  /// test_fail_at_epoch, max_imu_bridge_s, toa_hold_extra_s.
+  /// test_fail_at_epoch, max_imu_bridge_s, toa_hold_extra_s, heading_hypotheses, auto_position_sigma_m,
+  /// auto_tilt_sigma_rad, reinit_on_lost, reinit_window_s, integrity_*.
   ParamTable table();
   /// Every problem found (empty when valid); have_ground_truth: a ground-truth stream is fed.
   std::vector<std::string> validate(bool have_ground_truth = true) const;
@@ -162,6 +179,12 @@ class InputSequencer {
   /// Ranges that reached the estimator after their epoch (see EpochSequencer::lateRanges).
   size_t lateRanges() const { return late_before_ + grid_->lateRanges(); }
   const std::string& lastError() const { return last_error_; }
+  /// Integrity after each update (empty when the estimator gives no innovations), and re-initialisations.
+  const std::vector<IntegrityRow>& integrity() const { return integrity_rows_; }
+  IntegrityState integrityState() const { return monitor_.state(); }
+  const std::string& integrityReason() const { return monitor_.reason(); }
+  size_t reinitialisations() const { return reinits_; }
+  const std::vector<int>& suspectStations() const { return suspects_ever_; }
 
  private:
   /// Start over with a fresh estimator. keep: the run so far stays part of this run's trajectory and online
@@ -169,6 +192,10 @@ class InputSequencer {
   void reset(const std::string& why, bool keep = false);
   void tryInitialize();
   std::optional<NavState> initialState();
+  std::optional<NavState> autoInitialState();
+  /// Integrity after an update; true when it is lost and the run should re-initialise.
+  bool checkIntegrity(const StreamUpdate& u);
+  void reinitialise();
   void release(bool flush);
   void deliver(const Epoch& e);
   void recover(const Epoch& e, const std::string& what);
@@ -197,6 +224,15 @@ class InputSequencer {
   std::string last_error_;
   std::optional<ImuSample> last_released_;
   std::optional<NavState> forced_init_;  // setPose: the next initialisation's state (its stamp: the TOA epoch)
+  // init_mode auto
+  std::optional<InitialSigmas> init_sigmas_;  // of the state initialState() returned
+  std::optional<NavState> reinit_from_;       // lost: the last good state (attitude, biases) to restart from
+  double reinit_since_t_ = -1e300, next_auto_try_t_ = -1e300;
+  IntegrityMonitor monitor_;
+  bool integrity_active_ = false;
+  std::vector<IntegrityRow> integrity_rows_;
+  std::vector<int> suspects_ever_;
+  size_t reinits_ = 0;
 };
 
 }  // namespace pipeline

@@ -102,6 +102,11 @@ struct OfflineResult {
   /// restart begins a new estimator.
   NlosDetection nlos_final, nlos_online;
   NavState initial;
+  /// Integrity after each update (pipeline/integrity.h), re-initialisations after a loss, stations named.
+  std::vector<IntegrityRow> integrity;
+  size_t reinitialisations = 0;
+  std::vector<int> suspect_stations;
+  std::map<std::string, double> diagnostics;  ///< the estimator's (heading search: heading_*)
   int refine_iterations = 0;
   double refine_ms = 0.0;
   // Batch comparison (batch_check).
@@ -113,7 +118,9 @@ struct OfflineResult {
 
 /// The flight up to duration_s after the first ground-truth pose (0: all), as scripts/euroc_to_bag --duration cuts
 /// it. Throws std::invalid_argument if there is no usable ground truth or IMU stream.
-Dataset cutFlight(const Dataset& data, double duration_s);
+Dataset cutFlight(const Dataset& data, double duration_s, bool need_groundtruth = true);
+/// The start of a flight: its first ground-truth pose, else (no ground truth) its first IMU sample.
+double startOf(const Dataset& data);
 /// The flight with its ground truth as the nodes receive it from the flight's bag (viaViconMarker).
 Dataset asPlayedFromBag(const Dataset& data);
 /// The ranges the generator node would publish for this flight: epochs first ground-truth stamp + k / rate, each

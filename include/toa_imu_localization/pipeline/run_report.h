@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "toa_imu_localization/common/types.h"
+#include "toa_imu_localization/pipeline/integrity.h"
 
 namespace til {
 namespace pipeline {
@@ -22,6 +23,9 @@ struct RunRecord {
   std::vector<double> update_ms;        ///< per node update
   std::map<std::string, size_t> rejected;
   std::map<std::string, double> extra;  ///< further numbers written under "run" (message counts, drops, ...)
+  std::vector<IntegrityRow> integrity;  ///< after each update (integrity.csv; empty: no verdict)
+  size_t reinitialisations = 0;         ///< restarts from the ranges after lost
+  std::vector<int> suspect_stations;    ///< stations the integrity monitor named
 };
 
 struct RunSummary {

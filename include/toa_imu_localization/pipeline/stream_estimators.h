@@ -25,6 +25,7 @@ class GraphStreamEstimator : public StreamEstimator {
   std::string name() const override { return "graph"; }
   EpochGridParams gridParams() const override { return est_.params().grid(); }
   void initialize(const NavState& x0) override { est_.initialize(x0); }
+  void initializeWith(const NavState& x0, const InitialSigmas& s) override { est_.initialize(x0, s); }
   bool initialized() const override { return est_.initialized(); }
   std::optional<StreamUpdate> step(const Epoch& e) override;
   void finish() override;

@@ -553,8 +553,10 @@ int evaluatedExitCode(const EvalSetup& ev, const RunReport& r) {
   // without a single range factor (IMU dead reckoning), or a baseline that refused every range it was given as of a
   // type it does not model (the PF on TDOA: its updates are IMU propagation alone; a baseline's num_range_factors
   // counts the ranges given to it) is not an estimate from the data either.
+  // (A baseline that refused most of the ranges it was given as unsupported ran on the IMU: the ranges before a
+  // self-initialised start are given but never reach it, so "all refused" is "at least half refused".)
   const bool used_data = !r.update_ms.empty() && (r.estimator != "graph" || r.num_range_factors > 0) &&
-                         (r.estimator == "graph" || r.num_range_factors == 0 || unsupported < r.num_range_factors);
+                         (r.estimator == "graph" || r.num_range_factors == 0 || 2 * unsupported < r.num_range_factors);
   if (n > 0 && used_data) {
     // A diverged estimate (e.g. the ESKF counting eskf_diverged) is written, but it is no result either.
     const auto e = errorsOf(r.trajectory, ev.gt, ev.ao);

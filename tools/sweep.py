@@ -685,6 +685,13 @@ def real_cell(a, flight, meas, config, est, bias, bias_file):
         rec.update(status="not applicable", note="range-bias states exist only in the graph")
         return rec
     settings = dict(REAL_MULTILATERATION) if est == "multilateration" else {}
+    if est != "graph":
+        # The baselines have no heading search and no self-initialised prior yet (docs/util_uwb.md): they start
+        # from the ground truth at take-off, as before the shipped settings became self-initialising.
+        # They also keep the static log's IMU densities: the ESKF diverges on const3_tdoa2_obs1 with the graph's
+        # raised floor (0.1 m/s^2/sqrt(Hz)), and the online adaptation is the graph's.
+        settings.update(init_mode="ground_truth", acc_noise_density=2.7e-3, gyro_noise_density=3.1e-4)
+        rec["note"] = "initialised from the ground truth, static IMU densities"
     if bias == "online":
         settings["range_bias_model"] = "constant"
     out = os.path.join(a.out, "runs", flight, "%s_%s" % (est, bias))

@@ -142,6 +142,15 @@ TEST(UtilUwb, DetectedAndReadBack) {
 
 TEST(UtilUwb, MissingFiles) {
   const fs::path d = writeFolder("missing");
+  // No ground truth: a user's own flight. The folder is still this layout; the ground truth is empty.
+  fs::remove(d / "gt_pose.csv");
+  EXPECT_TRUE(isUtilUwbFolder(d.string()));
+  {
+    const UtilUwbDataset u = loadUtilUwb(d.string());
+    EXPECT_TRUE(u.data.groundtruth.empty());
+    EXPECT_FALSE(u.data.imu.empty());
+    EXPECT_FALSE(u.twr.empty());
+  }
   fs::remove(d / "twr.csv");
   EXPECT_NO_THROW(loadUtilUwb(d.string()));  // TDOA alone is a UTIL folder
   fs::remove(d / "tdoa.csv");
@@ -149,7 +158,7 @@ TEST(UtilUwb, MissingFiles) {
   fs::remove(d / "anchors.csv");
   EXPECT_FALSE(isUtilUwbFolder(d.string()));
   expectErrorWith<DatasetError>([&] { loadUtilUwb(d.string()); }, {"anchors.csv", "missing"});
-  expectErrorWith<DatasetError>([&] { findDataset(d.string()); }, {"no dataset found", "gt_pose.csv"});
+  expectErrorWith<DatasetError>([&] { findDataset(d.string()); }, {"no dataset found", "anchors.csv"});
 }
 
 TEST(UtilUwb, MalformedAndUnsortedLinesNameFileAndLine) {

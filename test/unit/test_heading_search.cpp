@@ -1,0 +1,104 @@
+// pipeline::HeadingSearch, the heading of a self-initialised start: hypotheses whose innovations grow with their
+// heading error once the vehicle moves; the search keeps the one nearest the true heading, waits while the data
+// cannot tell them apart (at rest), and ends after max_search_s in any case; a failing hypothesis drops out.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <random>
+
+#include "toa_imu_localization/pipeline/heading_search.h"
+
+using namespace til;
+using namespace til::pipeline;
+
+namespace {
+
+// A stand-in estimator: its heading stays where it started; each epoch gives 8 innovations, N(0, 1) at rest
+// (t < t_move) and N(0, 1) + 4 |heading error| in flight (below the score cap of 5 sigma for errors under 70 deg), as a wrong heading turns the IMU's acceleration away.
+class FakeEstimator : public StreamEstimator {
+ public:
+  FakeEstimator(double true_yaw, double t_move, std::uint64_t seed, bool fail = false)
+      : true_yaw_(true_yaw), t_move_(t_move), rng_(seed), fail_(fail) {}
+  std::string name() const override { return "fake"; }
+  EpochGridParams gridParams() const override { return {}; }
+  void initialize(const NavState& x0) override { x_ = x0, init_ = true; }
+  bool initialized() const override { return init_; }
+  std::optional<StreamUpdate> step(const Epoch& e) override {
+    if (fail_ && e.t_s > 1.0) throw std::runtime_error("numerical failure");
+    StreamUpdate u;
+    u.t_s = e.t_s;
+    u.state = x_;
+    const double yaw = std::atan2(x_.pose.R_world_body(1, 0), x_.pose.R_world_body(0, 0));
+    const double err = std::abs(std::remainder(yaw - true_yaw_, 2 * M_PI));
+    std::normal_distribution<double> n(0.0, 1.0);
+    for (int i = 0; i < 8; ++i) u.innovations.push_back({1 + i, 0, n(rng_) + (e.t_s > t_move_ ? 4.0 * err : 0.0), true});
+    traj_.push_back(x_);
+    return u;
+  }
+  std::vector<NavState> trajectory() const override { return traj_; }
+
+ private:
+  double true_yaw_, t_move_;
+  std::mt19937_64 rng_;
+  bool fail_, init_ = false;
+  NavState x_;
+  std::vector<NavState> traj_;
+};
+
+double runSearch(double true_yaw, double t_move, double t_end, HeadingSearch** out_search, std::vector<double>* t_dec,
+                 int failing = -1) {
+  HeadingSearchParams p;
+  std::vector<std::shared_ptr<StreamEstimator>> inner;
+  for (int i = 0; i < p.hypotheses; ++i) inner.push_back(std::make_shared<FakeEstimator>(true_yaw, t_move, 10 + i, i == failing));
+  static std::unique_ptr<HeadingSearch> keep;
+  keep = std::make_unique<HeadingSearch>(inner, p);
+  NavState x0;  // yaw 0
+  keep->initialize(x0);
+  for (double t = 0.02; t < t_end; t += 0.02) {
+    Epoch e;
+    e.t_s = t;
+    keep->step(e);
+    if (keep->decided() && t_dec->empty()) t_dec->push_back(t);
+  }
+  *out_search = keep.get();
+  return keep->chosenOffsetRad();
+}
+
+}  // namespace
+
+TEST(HeadingSearch, KeepsTheHypothesisNearestTheTrueHeading) {
+  for (const double true_deg : {0.0, 100.0, -150.0, 200.0}) {
+    HeadingSearch* s = nullptr;
+    std::vector<double> t_dec;
+    const double off = runSearch(true_deg * M_PI / 180.0, 5.0, 12.0, &s, &t_dec);
+    ASSERT_TRUE(s->decided()) << true_deg;
+    // 8 hypotheses 45 deg apart: the kept one is within 22.5 deg of the truth.
+    EXPECT_LE(std::abs(std::remainder(off - true_deg * M_PI / 180.0, 2 * M_PI)), 22.5 * M_PI / 180.0 + 1e-9) << true_deg;
+    // Not before the vehicle moves (5 s): at rest the scores are alike. Then within 5 s: the scores include the
+    // rest period's (about 2000 here), so the 20 % lead (decide_ratio) takes a few seconds of motion.
+    ASSERT_EQ(t_dec.size(), 1u);
+    EXPECT_GT(t_dec[0], 5.0);
+    EXPECT_LT(t_dec[0], 10.0);
+    EXPECT_EQ(s->hypothesesLeft(), 1u);
+  }
+}
+
+TEST(HeadingSearch, WaitsAtRestThenEndsAfterMaxSearch) {
+  HeadingSearch* s = nullptr;
+  std::vector<double> t_dec;
+  runSearch(0.3, 1e9, 40.0, &s, &t_dec);  // never moves
+  ASSERT_EQ(t_dec.size(), 1u);
+  EXPECT_NEAR(t_dec[0], HeadingSearchParams{}.max_search_s, 0.05);
+}
+
+TEST(HeadingSearch, AFailingHypothesisDropsOut) {
+  HeadingSearch* s = nullptr;
+  std::vector<double> t_dec;
+  // True heading 10 deg; the hypothesis at 0 deg (the nearest) fails: the one at 45 deg (35 deg off) is kept,
+  // not the one at -45 deg (55 deg off).
+  const double off = runSearch(10.0 * M_PI / 180.0, 5.0, 12.0, &s, &t_dec, /*failing=*/0);
+  ASSERT_TRUE(s->decided());
+  EXPECT_NEAR(std::remainder(off, 2 * M_PI), M_PI / 4, 1e-9);
+  EXPECT_EQ(s->faults().count("heading_hypothesis_failed"), 1u);
+}

@@ -2,7 +2,9 @@
 // IMU, ground truth (the body pose) and the two-way ranges or the TDOA as ToaRangeArray messages.
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <string>
+#include <vector>
 
 #include <yaml-cpp/yaml.h>
 
@@ -11,9 +13,11 @@
 
 int main(int argc, char** argv) {
   const char* usage =
-      "Usage: util_uwb_to_bag DIR OUT.bag [--duration S] [--config FILE]\n"
-      "  DIR: a UTIL UWB folder (imu.csv, gt_pose.csv, anchors.csv, twr.csv or tdoa.csv)\n"
-      "  --duration S: only up to S seconds after the first ground-truth pose\n"
+      "Usage: util_uwb_to_bag DIR OUT.bag [--duration S] [--config FILE] [--no-groundtruth]\n"
+      "  DIR: a UTIL UWB folder (imu.csv, anchors.csv, twr.csv or tdoa.csv; gt_pose.csv optional)\n"
+      "  --duration S: only up to S seconds after the first ground-truth pose (without one: the first IMU sample)\n"
+      "  --no-groundtruth: leave the ground-truth topic out (as a user's flight without Vicon; also without\n"
+      "    gt_pose.csv)\n"
       "  --config FILE: offline_run: range_sigma_m (each range's sigma_m) and groundtruth_latency_s of this file\n"
       "    (default: config/util_uwb.yaml of the source tree; config/util_uwb_tdoa.yaml for TDOA)\n"
       "  Writes /imu0 (sensor_msgs/Imu), /vicon/firefly_sbx/firefly_sbx (geometry_msgs/TransformStamped: the body\n"
@@ -23,23 +27,34 @@ int main(int argc, char** argv) {
       "  ranges: the node removes the range_bias_m of its bs_file; or, for a folder with tdoa.csv and no twr.csv, one\n"
       "  per TDOA: type tdoa, bs_id = idB + 1, ref_bs_id = idA + 1).\n";
   if (argc >= 2 && (std::string(argv[1]) == "-h" || std::string(argv[1]) == "--help")) return std::printf("%s", usage), 0;
-  if (argc < 3 || argc % 2 == 0) return std::fprintf(stderr, "util_uwb_to_bag: expected DIR OUT.bag\n%s", usage), 2;
+  if (argc < 3) return std::fprintf(stderr, "util_uwb_to_bag: expected DIR OUT.bag\n%s", usage), 2;
   til::ros_layer::BagWriteOptions opt;
   opt.T_BS = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};  // the ground truth is the body pose
   // The log's clock starts at 0 (and the latency-corrected ground truth a little before): bag stamps are t_s + 1 s.
   opt.time_offset_s = 1.0;
-  std::string config = std::string(TIL_SOURCE_DIR) + "/config/util_uwb.yaml";
-  for (int i = 3; i + 1 < argc; i += 2) {
-    const std::string f = argv[i];
+  std::string config;
+  bool no_gt = false;
+  std::vector<std::string> args(argv + 3, argv + argc);
+  for (auto it = args.begin(); it != args.end();)
+    if (*it == "--no-groundtruth") no_gt = true, it = args.erase(it);
+    else ++it;
+  if (args.size() % 2) return std::fprintf(stderr, "util_uwb_to_bag: an option needs a value\n%s", usage), 2;
+  for (size_t i = 0; i + 1 < args.size(); i += 2) {
+    const std::string f = args[i];
+    const char* v = args[i + 1].c_str();
     if (f == "--config") {
-      config = argv[i + 1];
+      config = v;
     } else if (f == "--duration") {
       char* end = nullptr;
-      opt.duration_s = std::strtod(argv[i + 1], &end);
-      if (end == argv[i + 1] || *end) return std::fprintf(stderr, "util_uwb_to_bag: --duration needs a number\n"), 2;
+      opt.duration_s = std::strtod(v, &end);
+      if (end == v || *end) return std::fprintf(stderr, "util_uwb_to_bag: --duration needs a number\n"), 2;
     } else {
       return std::fprintf(stderr, "util_uwb_to_bag: unknown option '%s'\n%s", f.c_str(), usage), 2;
     }
+  }
+  if (config.empty()) {  // the shipped settings of the folder's ranging kind, as offline_run picks them
+    const bool twr = std::ifstream(std::string(argv[1]) + "/twr.csv").good();
+    config = std::string(TIL_SOURCE_DIR) + "/config/" + (twr ? "util_uwb.yaml" : "util_uwb_tdoa.yaml");
   }
   try {
     til::UtilUwbOptions uo;
@@ -50,7 +65,9 @@ int main(int argc, char** argv) {
     } catch (const std::exception& e) {
       throw std::runtime_error("--config " + config + ": " + e.what());
     }
-    const auto u = til::loadUtilUwb(argv[1], uo);
+    auto u = til::loadUtilUwb(argv[1], uo);
+    if (no_gt) u.data.groundtruth.clear(), u.data.groundtruth_stamps_ns.clear();
+    opt.ranges_only_ok = true;
     for (const auto& w : u.warnings) std::fprintf(stderr, "util_uwb_to_bag: warning: %s\n", w.c_str());
     opt.ranges = u.twr.empty() ? u.tdoa : u.twr;
     if (opt.ranges.empty()) throw std::runtime_error(std::string(argv[1]) + ": no two-way ranges and no TDOA");

@@ -34,10 +34,13 @@ StampedPose shiftedPose(StampedPose p, double offset_s) {
 BagWriteStats writeEurocBag(const Dataset& data, const std::string& out, const BagWriteOptions& opt) {
   const auto T = pipeline::poseFromRowMajor4x4(opt.T_BS.empty() ? eurocViconTBS() : opt.T_BS);
   if (!T) throw std::runtime_error("T_BS is not a rigid 4x4 transform");
-  if (data.imu.empty() || data.groundtruth.empty()) throw std::runtime_error("the dataset has no IMU or no ground truth");
-  const double t_start = std::min(data.imu.front().t_s, data.groundtruth.front().t_s);
-  // The duration counts from the first ground-truth pose (where the estimator and offline_run --duration start).
-  const double t_stop = opt.duration_s > 0 ? data.groundtruth.front().t_s + opt.duration_s : 1e300;
+  if (data.imu.empty()) throw std::runtime_error("the dataset has no IMU samples");
+  if (data.groundtruth.empty() && !opt.ranges_only_ok) throw std::runtime_error("the dataset has no ground truth");
+  const bool gt = !data.groundtruth.empty();
+  const double t_start = gt ? std::min(data.imu.front().t_s, data.groundtruth.front().t_s) : data.imu.front().t_s;
+  // The duration counts from the first ground-truth pose (where the estimator and offline_run --duration start),
+  // or from the first IMU sample of a flight without ground truth.
+  const double t_stop = opt.duration_s > 0 ? (gt ? data.groundtruth.front().t_s : t_start) + opt.duration_s : 1e300;
   // The range arrays by stamp (checked before the bag is opened, so a bad range leaves no file).
   std::vector<toa_imu_localization::ToaRangeArray> toa;
   {

@@ -327,6 +327,31 @@ void EstimatorNode::publishStatus(const StreamUpdate& u) {
   }
   for (const auto& e : seq.estimator().diagnostics()) kv(e.first, std::to_string(e.second));
   d.status.push_back(st);
+  // Integrity from the estimator's own innovations (pipeline/integrity.h): OK / WARN (degraded) / ERROR (lost).
+  if (!seq.integrity().empty()) {
+    diagnostic_msgs::DiagnosticStatus is;
+    is.name = name_ + ": integrity";
+    is.hardware_id = "toa_imu_localization";
+    const pipeline::IntegrityState s = seq.integrityState();
+    is.level = s == pipeline::IntegrityState::kOk         ? diagnostic_msgs::DiagnosticStatus::OK
+               : s == pipeline::IntegrityState::kDegraded ? diagnostic_msgs::DiagnosticStatus::WARN
+                                                          : diagnostic_msgs::DiagnosticStatus::ERROR;
+    is.message = pipeline::toString(s);
+    auto ikv = [&](const std::string& k, const std::string& v) {
+      diagnostic_msgs::KeyValue e;
+      e.key = k;
+      e.value = v;
+      is.values.push_back(e);
+    };
+    ikv("state", pipeline::toString(s));
+    ikv("statistic", std::to_string(seq.integrity().back().statistic));
+    ikv("reason", seq.integrityReason());
+    ikv("reinitialisations", std::to_string(seq.reinitialisations()));
+    std::string sus;
+    for (const int id : seq.suspectStations()) sus += (sus.empty() ? "" : ",") + std::to_string(id);
+    ikv("suspect_stations", sus);
+    d.status.push_back(is);
+  }
   status_pub_.publish(d);
 }
 

@@ -67,7 +67,7 @@ class GraphOutputs : public EstimatorOutputs {
   void update(const StreamUpdate& u, const Epoch& e) override {
     if (!e.ranges.empty()) ranges_ = e.ranges;
     if (marker_pub_.getNumSubscribers() > 0 && (u.num_ranges > 0 || !ranges_.empty())) {
-      cov_ = graph_->poseCovariance();
+      cov_ = n_.seq_->sequencer().estimator().poseCovariance();  // a heading search: its best hypothesis
       publishMarkers(u);
     }
     if (u.t_s - n_.last_path_t_ >= 1.0 / cfg_.path_rate_hz - 1e-9) {
@@ -103,14 +103,22 @@ class GraphOutputs : public EstimatorOutputs {
   void retune() override {
     // Worker thread (EstimatorNode::applyParams); cfg_ holds validated values (ros/reconfigure.h). The paths follow
     // the new path_rate_hz at their next update.
-    if (graph_) graph_->estimator().retune(cfg_.graph);
+    if (pipeline::GraphStreamEstimator* g = active()) g->estimator().retune(cfg_.graph);
   }
   void finish() override {
-    if (!cfg_.write_problem || cfg_.output_dir.empty() || !graph_ || !graph_->initialized()) return;
-    pipeline::writeProblem(cfg_.output_dir + "/problem", graph_->estimator());
+    pipeline::GraphStreamEstimator* g = active();
+    if (!cfg_.write_problem || cfg_.output_dir.empty() || !g || !g->initialized()) return;
+    pipeline::writeProblem(cfg_.output_dir + "/problem", g->estimator());
   }
 
  private:
+  // The graph that gives the outputs: the sequencer's estimator, or a heading search's current best hypothesis
+  // (graph_ is the one built last).
+  pipeline::GraphStreamEstimator* active() {
+    if (!n_.seq_) return graph_.get();
+    auto* g = dynamic_cast<pipeline::GraphStreamEstimator*>(&n_.seq_->sequencer().estimator().active());
+    return g ? g : graph_.get();
+  }
   void publishMarkers(const StreamUpdate& u) {
     const ros::Time stamp = stampOf(u.t_s);
     const auto& bss = cfg_.graph.base_stations;
@@ -118,10 +126,32 @@ class GraphOutputs : public EstimatorOutputs {
     const auto& x = u.state;
     const Vec3 p_ant = x.pose.p_body_in_world + x.pose.R_world_body * cfg_.graph.lever_arm_body_m;
     std::vector<RangeRay> rays;
-    for (const auto& r : ranges_)
-      for (const auto& b : bss)
-        if (b.id == r.bs_id) rays.push_back({b.p_in_world, (r.range_m - (p_ant - b.p_in_world).norm()) / r.sigma_m});
+    if (!u.innovations.empty()) {
+      // Each range of the update by how the estimator treated it (its innovations): used, down-weighted by the
+      // kernel (|z| beyond its threshold), or rejected by the gate. A TDOA is drawn to its station.
+      const bool kernel = cfg_.graph.range_robust_kernel != "none";
+      for (const auto& in : u.innovations)
+        for (const auto& b : bss)
+          if (b.id == in.bs_id) {
+            RangeRay ray{b.p_in_world, in.z};
+            ray.use = !in.used ? RangeRay::Use::kRejected
+                      : kernel && std::abs(in.z) > cfg_.graph.range_robust_threshold ? RangeRay::Use::kDownweighted
+                                                                                     : RangeRay::Use::kUsed;
+            rays.push_back(ray);
+          }
+    } else {
+      for (const auto& r : ranges_)
+        for (const auto& b : bss)
+          if (b.id == r.bs_id && r.type != MeasurementType::kTdoa)
+            rays.push_back({b.p_in_world, (r.range_m - (p_ant - b.p_in_world).norm()) / r.sigma_m});
+    }
     ma.markers.push_back(rangeRayMarker(p_ant, rays, cfg_.map_frame, stamp));
+    const pipeline::InputSequencer& seq = n_.seq_->sequencer();
+    if (!seq.integrity().empty()) {
+      const pipeline::IntegrityState st = seq.integrityState();
+      ma.markers.push_back(statusTextMarker(x.pose.p_body_in_world, std::string("integrity: ") + pipeline::toString(st),
+                                            int(st), cfg_.map_frame, stamp));
+    }
     ma.markers.push_back(covarianceMarker(x.pose.p_body_in_world, positionCovariance(cov_), cfg_.covariance_sigma_scale,
                                           cfg_.map_frame, stamp));
     marker_pub_.publish(ma);
@@ -183,13 +213,16 @@ class FilterOutputs : public EstimatorOutputs {
   void update(const StreamUpdate& u, const Epoch& e) override {
     // Angular rate: the sample held over the end of the epoch's interval.
     const Vec3 gyro = e.imu.empty() ? Vec3::Constant(NAN) : e.imu.back().gyro;
-    odom_pub_.publish(odometryMsg(cfg_, u.state, u.t_s, gyro, est_->poseCovariance(), est_->velocityCovariance()));
+    // The sequencer's estimator: a heading search answers with its best hypothesis (est_ is the one built last).
+    const StreamEstimator& est = n_.seq_->sequencer().estimator();
+    odom_pub_.publish(odometryMsg(cfg_, u.state, u.t_s, gyro, est.poseCovariance(), est.velocityCovariance()));
     if (cfg_.publish_tf)
       n_.tf_.sendTransform(toTransformMsg(pipeline::toStamped(u.t_s, u.state.pose), cfg_.map_frame, cfg_.base_frame));
     if (pf_ && particles_pub_.getNumSubscribers() > 0) {
       // An evenly strided subsample of at most particles_published particles (after resampling the weights are
       // nearly uniform, so a stride is a fair picture of the cloud).
-      const auto ps = pf_->particles();
+      const auto* pf = dynamic_cast<const baseline::ParticleFilter*>(&est.active());
+      const auto ps = pf ? pf->particles() : pf_->particles();
       const size_t k = size_t(cfg_.particles_published);
       const size_t stride = std::max<size_t>(1, (ps.size() + k - 1) / k);
       geometry_msgs::PoseArray a;

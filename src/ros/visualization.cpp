@@ -58,7 +58,10 @@ visualization_msgs::Marker rangeRayMarker(const Vec3& p, const std::vector<Range
     geometry_msgs::Point a, b;
     a.x = p.x(), a.y = p.y(), a.z = p.z();
     b.x = r.p_bs.x(), b.y = r.p_bs.y(), b.z = r.p_bs.z();
-    const Vec3 c = residualColour(r.normalized_residual);
+    const Vec3 c = r.use == RangeRay::Use::kUsed           ? Vec3(0.0, 1.0, 0.0)
+                   : r.use == RangeRay::Use::kDownweighted ? Vec3(1.0, 1.0, 0.0)
+                   : r.use == RangeRay::Use::kRejected     ? Vec3(1.0, 0.0, 0.0)
+                                                           : residualColour(r.normalized_residual);
     std_msgs::ColorRGBA col;
     col.r = float(c.x()), col.g = float(c.y()), col.b = float(c.z()), col.a = 0.9f;
     m.points.push_back(a);
@@ -67,6 +70,20 @@ visualization_msgs::Marker rangeRayMarker(const Vec3& p, const std::vector<Range
     m.colors.push_back(col);
   }
   if (rays.empty()) m.action = visualization_msgs::Marker::DELETE;
+  return m;
+}
+
+visualization_msgs::Marker statusTextMarker(const Vec3& p, const std::string& text, int level, const std::string& frame,
+                                            const ros::Time& stamp) {
+  auto m = base(frame, stamp, "status", 0, visualization_msgs::Marker::TEXT_VIEW_FACING);
+  m.pose.position.x = p.x(), m.pose.position.y = p.y(), m.pose.position.z = p.z() + 0.5;
+  m.pose.orientation.w = 1.0;
+  m.scale.z = 0.3;  // text height [m]
+  m.color.r = level >= 1 ? 1.0f : 0.0f;
+  m.color.g = level <= 1 ? 1.0f : 0.0f;
+  m.color.b = 0.0f;
+  m.color.a = 1.0f;
+  m.text = text;
   return m;
 }
 

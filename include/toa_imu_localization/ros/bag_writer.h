@@ -28,6 +28,9 @@ struct BagWriteOptions {
   /// Added to every stamp written (for data whose clock starts at 0: a bag cannot hold stamps <= 0) [s].
   double time_offset_s = 0.0;
   std::string toa_frame = "map";     ///< header.frame_id of the range arrays (the estimator node's map_frame)
+  /// A flight without ground truth (a real flight as recorded, with ranges) is written without the ground-truth
+  /// topic; false: no ground truth is an error.
+  bool ranges_only_ok = false;
 };
 
 struct BagWriteStats {

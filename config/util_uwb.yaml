@@ -31,6 +31,15 @@ gyro_noise_density: 3.0e-3
 acc_noise_density: 0.1
 imu_noise_adaptation: true
 imu_noise_max_scale: 10.0
+# The downward laser (tof.csv, about 23 Hz): a height factor over the floor (backend/height_factor.h), ranges up to
+# 4 m (the ranger's reach), sigma 2 cm, Cauchy at 3 sigma against obstacles under the vehicle.
+max_height_range_m: 4.0
+# Two-way ranges of these radios read short by an antenna delay common to every anchor (0.24-0.39 m in the
+# static log, docs/util_uwb.md): one constant offset state for all of them (range_bias_model common, prior std
+# 0.5 m), so that a flight needs no calibration file. A calibrated deployment (--bs-file) removes range_bias_m
+# first; the offset then estimates what is left.
+range_bias_model: common
+range_bias_sigma_m: 0.5
 # Accelerometer bias random walk: 1e-3 (the EuRoC default 3e-3 gave 0.070 / 0.150 m, 1e-2 0.076 / 0.180 m).
 acc_random_walk: 1.0e-3
 # Ranges: sigma from the in-flight residual spread after the bias calibration (6-16 cm, anchor 6 about 29 cm),

@@ -35,6 +35,9 @@ gyro_noise_density: 3.0e-3
 acc_noise_density: 0.1
 imu_noise_adaptation: true
 imu_noise_max_scale: 10.0
+# The downward laser (tof.csv, about 23 Hz): a height factor over the floor (backend/height_factor.h), ranges up to
+# 4 m (the ranger's reach), sigma 2 cm, Cauchy at 3 sigma against obstacles under the vehicle.
+max_height_range_m: 4.0
 # Accelerometer bias random walk: 1e-3 (the EuRoC default 3e-3 gave 0.070 / 0.150 m, 1e-2 0.076 / 0.180 m).
 acc_random_walk: 1.0e-4
 # Ranges: sigma from the in-flight residual spread after the bias calibration (6-16 cm, anchor 6 about 29 cm),

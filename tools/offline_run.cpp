@@ -746,7 +746,10 @@ int main(int argc, char** argv) {
       for (const auto& kv : u.skipped) skipped[kv.first] = kv.second;
       ev.extra["range_source"] = std::string("util_uwb/") + (u.twr.empty() ? "tdoa" : "twr");
       ev.extra["airborne_s"] = span ? Json::array({jsonNumber(span->first), jsonNumber(span->second)}) : Json(nullptr);
+      if (u.data.heights_path.empty() && !a.quiet)
+        std::cerr << "offline_run: " << a.data << " has no tof.csv: the run goes on without downward ranges\n";
       ev.extra["uwb"] = {{"measurements", u.twr.empty() ? "tdoa" : "twr"},
+                         {"heights", u.data.heights.size()},
                          {"ranges", opt.recorded_ranges->size()},
                          {"range_bias_applied", !rangeBiasesOf(opt.stations).empty()},
                          {"groundtruth_latency_s", jsonNumber(a.gt_latency_s)},

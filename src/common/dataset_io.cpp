@@ -588,6 +588,32 @@ UtilUwbDataset loadUtilUwb(const std::string& dir, const UtilUwbOptions& opt) {
       u.twr.push_back(r);
     });
   }
+  if (fs::is_regular_file(d / "tof.csv")) {
+    u.data.heights_path = (d / "tof.csv").string();
+    const std::string& path = u.data.heights_path;
+    double prev = -INFINITY;
+    forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+      requireFields(f, 1, 2, path, line);
+      HeightMeasurement h;
+      h.t_s = parseDouble(f[0], path, line, "timestamp");
+      requireOrder(h.t_s, &prev, false, path, line);
+      h.sigma_m = opt.tof_sigma_m;
+      bool ok = f.size() == 2;
+      if (ok) {
+        try {
+          h.range_m = parseDouble(f[1], path, line, "range");
+        } catch (const DatasetError&) {
+          ok = false;
+        }
+      }
+      if (!ok || !std::isfinite(h.range_m) || h.range_m < 0.0) {
+        if (++u.skipped["tof_invalid"] <= 5)
+          u.warnings.push_back(where(path, line) + "downward range absent, negative or not a number: row dropped (tof_invalid)");
+        return;
+      }
+      u.data.heights.push_back(h);
+    });
+  }
   if (have_tdoa) {
     u.tdoa_path = (d / "tdoa.csv").string();
     double prev = -INFINITY;

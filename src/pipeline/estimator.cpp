@@ -6,6 +6,7 @@
 #include <limits>
 #include <sstream>
 
+#include "toa_imu_localization/backend/height_factor.h"
 #include "toa_imu_localization/backend/imu_factor.h"
 #include "toa_imu_localization/backend/prior_factors.h"
 #include "toa_imu_localization/backend/range_error_factors.h"
@@ -49,9 +50,10 @@ std::vector<std::string> EstimatorParams::validate() const {
     p.push_back(std::string("range_robust_kernel: ") + e.what());
   }
   if (!lever_arm_body_m.allFinite()) p.push_back("lever_arm_body_m must be finite");
-  if (range_bias_model != "none" && range_bias_model != "constant" && range_bias_model != "random_walk" &&
-      range_bias_model != "gauss_markov")
-    p.push_back("range_bias_model '" + range_bias_model + "' is not one of none, constant, random_walk, gauss_markov");
+  if (range_bias_model != "none" && range_bias_model != "common" && range_bias_model != "constant" &&
+      range_bias_model != "random_walk" && range_bias_model != "gauss_markov")
+    p.push_back("range_bias_model '" + range_bias_model +
+                "' is not one of none, common, constant, random_walk, gauss_markov");
   positive(range_bias_sigma_m, "range_bias_sigma_m");
   positive(range_bias_walk, "range_bias_walk");
   positive(range_bias_tau_s, "range_bias_tau_s");
@@ -71,6 +73,10 @@ std::vector<std::string> EstimatorParams::validate() const {
   for (const auto& kv : bs_position_sigma_m) positive(kv.second, "position_sigma_m of base station");
   if (!(imu_noise_max_scale >= 1.0) || !std::isfinite(imu_noise_max_scale)) p.push_back("imu_noise_max_scale must be >= 1 and finite");
   positive(imu_noise_window_s, "imu_noise_window_s");
+  if (!(max_height_range_m >= 0.0) || !std::isfinite(max_height_range_m)) p.push_back("max_height_range_m must be >= 0 and finite");
+  positive(height_sigma_m, "height_sigma_m");
+  positive(height_robust_threshold, "height_robust_threshold");
+  positive(floor_prior_sigma_m, "floor_prior_sigma_m");
   if (imu_noise_adaptation && !(range_gate_sigmas > 0.0))
     p.push_back("imu_noise_adaptation needs the innovation gate (range_gate_sigmas > 0)");
   return p;
@@ -112,6 +118,8 @@ ParamTable EstimatorParams::table() {
   t.add("clock_prior_drift_sigma_mps", &clock_prior_drift_sigma_mps);
   t.add("imu_noise_adaptation", &imu_noise_adaptation).add("imu_noise_max_scale", &imu_noise_max_scale);
   t.add("imu_noise_window_s", &imu_noise_window_s);
+  t.add("max_height_range_m", &max_height_range_m).add("height_sigma_m", &height_sigma_m);
+  t.add("height_robust_threshold", &height_robust_threshold).add("floor_prior_sigma_m", &floor_prior_sigma_m);
   return t;
 }
 
@@ -125,6 +133,7 @@ EpochGridParams EstimatorParams::grid() const {
   if (clock_model != "none") types |= measurementTypeBit(MeasurementType::kPseudorange);
   EpochGridParams g{node_rate_hz, range_time_tolerance_s, range_sigma_floor_m, max_range_m, max_imu_gap_s, base_stations, types};
   g.lever_arm_body_m = lever_arm_body_m;
+  g.max_height_range_m = max_height_range_m;
   return g;
 }
 
@@ -158,7 +167,8 @@ Estimator::Estimator(const EstimatorParams& params) : params_(params), smoother_
   for (const auto& kv : params_.bs_position_sigma_m)
     if (bs_by_id_.count(kv.first)) bs_calibrated_[kv.first] = bs_by_id_.at(kv.first);
   const std::string& m = params_.range_bias_model;
-  bias_model_ = m == "constant"      ? BiasModel::kConstant
+  bias_model_ = m == "common"        ? BiasModel::kCommon
+                : m == "constant"    ? BiasModel::kConstant
                 : m == "random_walk" ? BiasModel::kRandomWalk
                 : m == "gauss_markov" ? BiasModel::kGaussMarkov
                                       : BiasModel::kNone;
@@ -166,6 +176,8 @@ Estimator::Estimator(const EstimatorParams& params) : params_(params), smoother_
 }
 
 Key Estimator::biasKey(size_t node, int bs_id) const {
+  // common: one offset for every station (key RB(0, 0); station ids start at 1).
+  if (bias_model_ == BiasModel::kCommon) return RB(0, 0);
   return RB(bias_model_ == BiasModel::kConstant ? 0 : node, std::uint64_t(bs_id));
 }
 
@@ -205,12 +217,13 @@ void Estimator::initialize(const NavState& x0, const InitialSigmas& sig) {
   if (bias_model_ != BiasModel::kNone)
     for (const auto& kv : bs_by_id_) {
       const Key b = biasKey(0, kv.first);
+      bias_newest_[kv.first] = 0.0;
+      if (vals.exists(b)) continue;  // common: the one offset, shared
       vals.insert(b, Variable::scalar(0.0));  // ranges arrive corrected by range_bias_m
       fs.push_back(std::make_shared<PriorFactor>(b, vals.at(b), VecX::Constant(1, params_.range_bias_sigma_m)));
-      if (bias_model_ == BiasModel::kConstant) roots.push_back(b);
-      bias_newest_[kv.first] = 0.0;
+      if (bias_model_ == BiasModel::kConstant || bias_model_ == BiasModel::kCommon) roots.push_back(b);
     }
-  if (bias_model_ != BiasModel::kNone) addBiasMeanFactor(0, &fs);
+  if (bias_model_ != BiasModel::kNone && bias_model_ != BiasModel::kCommon) addBiasMeanFactor(0, &fs);
   if (clock_on_) {
     vals.insert(C(0), Variable::clock(0.0, 0.0));
     VecX sc(2);
@@ -240,8 +253,13 @@ FactorPtr Estimator::rangeFactor(size_t node, const RangeMeasurement& r) {
                                         bias(r.bs_id), C(node));
       break;
     case MeasurementType::kTdoa:
-      f = std::make_shared<TdoaFactor>(X(node), L(r.bs_id), L(r.ref_bs_id), r.range_m, r.sigma_m,
-                                       params_.lever_arm_body_m, bias(r.bs_id), bias(r.ref_bs_id));
+      // A common offset cancels in a range difference.
+      if (bias_model_ == BiasModel::kCommon)
+        f = std::make_shared<TdoaFactor>(X(node), L(r.bs_id), L(r.ref_bs_id), r.range_m, r.sigma_m,
+                                         params_.lever_arm_body_m);
+      else
+        f = std::make_shared<TdoaFactor>(X(node), L(r.bs_id), L(r.ref_bs_id), r.range_m, r.sigma_m,
+                                         params_.lever_arm_body_m, bias(r.bs_id), bias(r.ref_bs_id));
       break;
   }
   f->setRobustKernel(kernel_);
@@ -392,13 +410,19 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   for (const auto& r : gate(e.ranges, Tk, pim, k, &left_out)) fs.push_back(rangeFactor(k, r));
   for (const auto& r : left_out) gated_ranges_.push_back({k, r});
   if (params_.imu_noise_adaptation) adaptImuNoise(e.t_s, pim.deltaT());
+  std::vector<Key> new_roots;
+  if (params_.max_height_range_m > 0.0) {
+    std::vector<std::pair<size_t, HeightMeasurement>> hs = e.late_heights;
+    for (const auto& h : e.heights) hs.push_back({k, h});
+    addHeights(hs, Tk, &vals, &fs, &new_roots);
+  }
 
   NodeUpdate u;
   u.node = k;
   u.t_s = e.t_s;
   u.num_ranges = e.ranges.size();
   u.innovations = innovations_;
-  u.result = smoother_.update(fs, vals);
+  u.result = smoother_.update(fs, vals, new_roots);
   const Variable xk = smoother_.estimate(X(k));
   newest_.t_s = e.t_s;
   newest_.pose = Pose3{xk.R, xk.x.head<3>()};
@@ -416,6 +440,32 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
     attached_flagged_online_[i] = f->downweighted(at);
   }
   return u;
+}
+
+void Estimator::addHeights(const std::vector<std::pair<size_t, HeightMeasurement>>& hs, const Pose3& Tk,
+                           Values* vals, FactorList* fs, std::vector<Key>* roots) {
+  const double c = (Tk.R_world_body * Vec3::UnitZ()).z();  // cos(tilt) of the predicted pose
+  for (const auto& kh : hs) {
+    const size_t k = kh.first;
+    const HeightMeasurement& h = kh.second;
+    if (!(c > 0.5) || k >= node_times_.size()) continue;  // tilted over 60 deg: the ray leaves the floor model
+    if (!floor_init_) {
+      // The floor under the first range: the node's predicted height minus the vertical part of the ray.
+      const double f0 = Tk.p_body_in_world.z() - h.range_m * c;
+      vals->insert(F(0), Variable::scalar(f0));
+      fs->push_back(std::make_shared<PriorFactor>(F(0), vals->at(F(0)), VecX::Constant(1, params_.floor_prior_sigma_m)));
+      roots->push_back(F(0));
+      floor_init_ = true;
+    }
+    auto f = std::make_shared<HeightFactor>(X(k), F(0), h.range_m, std::max(h.sigma_m, params_.height_sigma_m));
+    f->setRobustKernel(RobustKernel::fromString("cauchy", params_.height_robust_threshold));
+    fs->push_back(f);
+    ++heights_used_;
+  }
+}
+
+double Estimator::floorEstimate() const {
+  return floor_init_ ? smoother_.estimate(F(0)).x[0] : std::numeric_limits<double>::quiet_NaN();
 }
 
 void Estimator::adaptImuNoise(double t, double dt) {

@@ -41,6 +41,7 @@ void EpochSequencer::start(double t0) {
 void EpochSequencer::rebase() {
   base_ = next_ - 1;
   late_.clear();
+  late_heights_.clear();
 }
 
 std::vector<Epoch> EpochSequencer::addImu(const ImuSample& s) {
@@ -78,6 +79,12 @@ std::vector<Epoch> EpochSequencer::addImu(const ImuSample& s) {
     }
     e.late = std::move(late_);
     late_.clear();
+    while (!pending_heights_.empty() && pending_heights_.front().t_s <= t_next + g_.range_time_tolerance_s) {
+      e.heights.push_back(pending_heights_.front());  // on the grid (addHeight): within the tolerance of t_next
+      pending_heights_.pop_front();
+    }
+    e.late_heights = std::move(late_heights_);
+    late_heights_.clear();
     ++next_;
     out.push_back(std::move(e));
   }
@@ -85,6 +92,35 @@ std::vector<Epoch> EpochSequencer::addImu(const ImuSample& s) {
   cursor_ = s.t_s;
   last_imu_ = s;
   return out;
+}
+
+bool EpochSequencer::addHeight(const HeightMeasurement& h) {
+  if (!(g_.max_height_range_m > 0.0) || !started_) return false;  // not used by this estimator / before the start
+  if (!std::isfinite(h.t_s) || !std::isfinite(h.range_m) || h.range_m < 0.0 || h.range_m > g_.max_height_range_m ||
+      !(h.sigma_m > 0.0)) {
+    reject("height_invalid", "downward range " + std::to_string(h.range_m) + " m at t=" + std::to_string(h.t_s) +
+                                 " (valid: 0.." + std::to_string(g_.max_height_range_m) + " m, sigma > 0)");
+    return false;
+  }
+  const double kf = std::round((h.t_s - t0_) * g_.rate_hz);
+  if (!(kf >= 0.0) || std::abs(h.t_s - epochTime(size_t(kf))) > g_.range_time_tolerance_s) {
+    reject("height_off_node_grid", "downward range at t=" + std::to_string(h.t_s) + ": no node within " +
+                                       std::to_string(g_.range_time_tolerance_s) + " s");
+    return false;
+  }
+  const size_t k = size_t(kf);
+  if (k < next_) {  // its node exists: attached with the next update (a late measurement)
+    if (k < base_ || k == 0) {
+      reject("height_too_late", "downward range at t=" + std::to_string(h.t_s) + ": at or before the estimator's start");
+      return false;
+    }
+    late_heights_.push_back({k - base_, h});
+    return true;
+  }
+  auto it = pending_heights_.end();
+  while (it != pending_heights_.begin() && (it - 1)->t_s > h.t_s) --it;
+  pending_heights_.insert(it, h);
+  return true;
 }
 
 bool EpochSequencer::addRange(const RangeMeasurement& r0) {
@@ -277,6 +313,12 @@ void InputSequencer::addImu(const ImuSample& s) {
   } else {
     release(false);
   }
+}
+
+void InputSequencer::addHeight(const HeightMeasurement& h) {
+  if (failed_ || !est_->initialized()) return;
+  grid_->addHeight(h);
+  release(false);
 }
 
 void InputSequencer::addRanges(double t, const std::vector<RangeMeasurement>& ranges_in) {

@@ -118,6 +118,8 @@ Dataset cutFlight(const Dataset& data, double duration_s, bool need_groundtruth)
   };
   cut(d.imu, d.imu_stamps_ns);
   cut(d.groundtruth, d.groundtruth_stamps_ns);
+  std::vector<int64_t> no_stamps;
+  cut(d.heights, no_stamps);
   return d;
 }
 
@@ -175,6 +177,8 @@ Dataset startAt(const Dataset& data, double t_s) {
   };
   cut(d.imu, d.imu_stamps_ns);
   cut(d.groundtruth, d.groundtruth_stamps_ns);
+  std::vector<int64_t> no_stamps;
+  cut(d.heights, no_stamps);
   return d;
 }
 
@@ -209,9 +213,13 @@ PreparedFlight prepareFlight(const Dataset& data, const OfflineOptions& opt, con
 void feedAsBag(const Dataset& flight, const std::vector<RangeMeasurement>& ranges, InputSequencer& seq,
                const std::function<void(const ImuSample&)>& before_imu) {
   const auto toa = byEpoch(ranges);
-  size_t i = 0, j = 0, k = 0;
+  size_t i = 0, j = 0, k = 0, h = 0;
   const auto& imu = flight.imu;
   const auto& gt = flight.groundtruth;
+  const auto& hs = flight.heights;  // other onboard sensors: at their own stamps, before the IMU sample after them
+  auto heightsUpTo = [&](double t) {
+    for (; h < hs.size() && hs[h].t_s <= t; ++h) seq.addHeight(hs[h]);
+  };
   if (gt.empty()) {
     // No ground truth (a real flight as recorded): every message at its own stamp, ranges before the IMU sample
     // of the same stamp.
@@ -220,6 +228,7 @@ void feedAsBag(const Dataset& flight, const std::vector<RangeMeasurement>& range
         seq.addRanges(toa[k].first, toa[k].second);
         ++k;
       }
+      heightsUpTo(imu[i].t_s);
       if (before_imu) before_imu(imu[i]);
       seq.addImu(imu[i]);
     }
@@ -229,6 +238,7 @@ void feedAsBag(const Dataset& flight, const std::vector<RangeMeasurement>& range
   }
   while (i < imu.size() || j < gt.size()) {
     if (j >= gt.size() || (i < imu.size() && imu[i].t_s <= gt[j].t_s)) {
+      heightsUpTo(imu[i].t_s);
       if (before_imu) before_imu(imu[i]);
       seq.addImu(imu[i++]);
       continue;
@@ -379,6 +389,16 @@ void writeProblem(const std::string& dir, const Estimator& est) {
   size_t gap_pieces = 0;
   for (const auto& iv : est.intervals())
     for (const auto& s : iv) gap_pieces += s.gap;
+  if (p.range_bias_model == "common") {
+    open("NOT_WRITTEN.txt") << "The problem format has no common range offset (range_bias_model: common), so no "
+                            << "problem was written.\n";
+    return;
+  }
+  if (est.heightsUsed() > 0) {
+    open("NOT_WRITTEN.txt") << "The problem format has no height factors; this run used " << est.heightsUsed()
+                            << " downward ranges (max_height_range_m > 0), so no problem was written.\n";
+    return;
+  }
   if (gap_pieces > 0) {
     open("NOT_WRITTEN.txt") << "The problem format has one IMU noise density per interval; this run bridged "
                             << gap_pieces << " IMU piece(s) across a gap with imu_gap_*_noise_density, so no "

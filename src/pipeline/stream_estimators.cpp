@@ -38,7 +38,8 @@ std::map<std::string, double> GraphStreamEstimator::diagnostics() const {
           {"refine_iterations", double(refined_)}, {"refine_ms", refine_ms_},
           {"ranges_gated", double(est_.rangesGated())}, {"gate_reopened", double(est_.gateReopened())},
           {"imu_noise_scale_final", est_.imuNoiseScale()}, {"imu_noise_scale_max", est_.imuNoiseScaleMax()},
-          {"imu_noise_scale_mean", est_.imuNoiseScaleMean()}};
+          {"imu_noise_scale_mean", est_.imuNoiseScaleMean()}, {"heights_used", double(est_.heightsUsed())},
+          {"floor_height_m", est_.floorEstimate()}};
 }
 
 const std::vector<std::string>& streamEstimatorNames() {

@@ -107,7 +107,7 @@ if os.path.exists(os.path.join(tmp, "util")):
                                             "nlos_detection"])
     if u["nlos_detection"]["ranges_with_truth"] != 0 or u["nlos_detection"]["precision"] is not None:
         fails.append("util nlos_detection: recorded ranges carry no LOS truth: %r" % u["nlos_detection"])
-    same("util uwb", u["uwb"], ["measurements", "ranges", "range_bias_applied", "groundtruth_latency_s", "rows_skipped"])
+    same("util uwb", u["uwb"], ["measurements", "heights", "ranges", "range_bias_applied", "groundtruth_latency_s", "rows_skipped"])
     # The shipped UWB settings self-initialise and keep an integrity state (docs/util_uwb.md).
     same("util integrity", u["integrity"], ["time_s", "alarms", "final_state", "ever_ok", "reinitialisations",
                                             "suspect_stations", "ok_fraction_airborne", "errors_over_1m",

@@ -2,10 +2,12 @@
 # The estimator on the real UWB flights (UTIL, docs/util_uwb.md) with the shipped settings, picked by
 # scripts/offline_run from each folder's content, and no ground truth at run time (init_mode auto: the run starts
 # at the first IMU sample, the heading is searched from the data). Asserts:
-# - every flight folder of the data (two-way ranging and TDOA): exit code 0, no divergence: online ATE <= 0.45 m
-#   (the real-flight issue's limit) and smoothed ATE <= 0.35 m (its limit is 0.30 m; the worst measured flight is
-#   0.316 m, docs/util_uwb.md: the bound keeps that known miss from hiding a divergence). The runs are
-#   deterministic (recorded data, no random numbers), so the margins only absorb floating-point differences;
+# - every flight folder of the data (two-way ranging and TDOA): exit code 0, smoothed ATE <= 0.30 m and online
+#   ATE <= 0.45 m (the real-flight issue's limits; the worst measured is 0.250 / 0.316 m, docs/util_uwb.md). The
+#   runs are deterministic (recorded data, no random numbers), so margins only absorb floating-point differences;
+# - const3_tdoa2_obs1 within its targets, 0.10 / 0.20 m (measured 0.076 / 0.107 m); flight_twr_obs1 without a
+#   calibration file within 0.13 / 0.16 m (measured 0.116 / 0.147 m against targets of 0.10 / 0.15 m: the bounds
+#   guard the measured figures, about 10 % above them);
 # - the ground truth is not used at run time: const3_tdoa2_obs1 without its gt_pose.csv gives the same trajectory
 #   to 1e-9 m, writes integrity.csv and exits 0 with no ATE;
 # - no heading is assumed: the same flight with the anchors and the ground truth turned 120 deg about z stays
@@ -82,12 +84,19 @@ def check(cond, what):
 def load(n): return json.load(open("%s/%s/metrics.json" % (tmp, n)))
 for f in flights + ["rot"]:
     m = load(f)
-    check(m["ate_smoothed_m"] is not None and m["ate_smoothed_m"] <= 0.35, "%s: smoothed ATE %s <= 0.35 m" % (f, m["ate_smoothed_m"]))
+    check(m["ate_smoothed_m"] is not None and m["ate_smoothed_m"] <= 0.30, "%s: smoothed ATE %s <= 0.30 m" % (f, m["ate_smoothed_m"]))
     check(m["ate_online_m"] is not None and m["ate_online_m"] <= 0.45, "%s: online ATE %s <= 0.45 m" % (f, m["ate_online_m"]))
     i = m["integrity"]
     check(i is not None and i["ever_ok"] and i["final_state"] != "lost", "%s: integrity %s" % (f, i and i["final_state"]))
     check(m["diagnostics"].get("heading_hypotheses_left") == 1.0, "%s: the heading search decided" % f)
 c3 = load("const3_tdoa2_obs1"); ng = load("nogt")
+check(c3["ate_smoothed_m"] <= 0.10 and c3["ate_online_m"] <= 0.20, "const3_tdoa2_obs1: %.4f / %.4f m <= 0.10 / 0.20 m"
+      % (c3["ate_smoothed_m"], c3["ate_online_m"]))
+check(c3["diagnostics"]["heights_used"] > 1000, "const3_tdoa2_obs1: %d downward ranges used" % c3["diagnostics"]["heights_used"])
+if "flight_twr_obs1" in flights:
+    tw = load("flight_twr_obs1")
+    check(tw["ate_smoothed_m"] <= 0.13 and tw["ate_online_m"] <= 0.16, "flight_twr_obs1, no calibration: %.4f / %.4f m "
+          "<= 0.13 / 0.16 m" % (tw["ate_smoothed_m"], tw["ate_online_m"]))
 check(ng["ate_smoothed_m"] is None and ng["evaluation"] is None and ng["airborne_s"] is None, "no ground truth: not evaluated")
 def tum(p): return [list(map(float, l.split())) for l in open(p) if l.strip() and not l.startswith("#")]
 a, b = tum(tmp + "/const3_tdoa2_obs1/smoothed_tum.txt"), tum(tmp + "/nogt/smoothed_tum.txt")

@@ -9,6 +9,7 @@
 
 #include "helpers/factor_testing.h"
 #include "toa_imu_localization/backend/batch_solver.h"
+#include "toa_imu_localization/backend/height_factor.h"
 #include "toa_imu_localization/backend/imu_factor.h"
 #include "toa_imu_localization/backend/prior_factors.h"
 #include "toa_imu_localization/backend/range_error_factors.h"
@@ -105,6 +106,28 @@ TEST(RangeFactor, ResidualAndJacobiansWithAndWithoutLeverArm) {
   // A lever arm moves the antenna: the residual changes by the projection of R l on the line of sight.
   const Vec3 p_ant = Vec3(1, 2, 1.5) + so3::Exp(Vec3(0.3, 0.2, -0.5)) * Vec3(0.1, -0.05, 0.2);
   EXPECT_NEAR(off.evaluate(x, nullptr)[0], d_true + 0.7 - (p_ant - Vec3(-10, -7, 2)).norm(), 1e-12);
+}
+
+TEST(HeightFactor, RangeOverTheFloorTiltedAndJacobians) {
+  // Level at 1.5 m over a floor at 0.1 m: the range is 1.4 m; tilted, the ray is 1.4 / cos(tilt) long.
+  Values x;
+  x.insert(X(0), Variable::pose(Mat3::Identity(), Vec3(1, 2, 1.5)));
+  x.insert(F(0), Variable::scalar(0.1));
+  HeightFactor level(X(0), F(0), 1.4, 0.02);
+  EXPECT_NEAR(level.evaluate(x, nullptr)[0], 0.0, 1e-12);
+  EXPECT_TRUE(jacobiansMatch(level, x, kJacTol));
+  Values t;
+  t.insert(X(0), Variable::pose(so3::Exp(Vec3(0.3, 0.0, 0.7)), Vec3(1, 2, 1.5)));
+  t.insert(F(0), Variable::scalar(0.1));
+  const double cos_tilt = (so3::Exp(Vec3(0.3, 0.0, 0.7)) * Vec3::UnitZ()).z();  // the body z axis' tilt
+  EXPECT_LT(cos_tilt, 0.99);
+  HeightFactor tilted(X(0), F(0), 1.4 / cos_tilt, 0.02);
+  EXPECT_NEAR(tilted.evaluate(t, nullptr)[0], 0.0, 1e-12);
+  HeightFactor off(X(0), F(0), 1.2, 0.02);  // an obstacle 0.2 m high: r < 0
+  EXPECT_LT(off.evaluate(t, nullptr)[0], -0.2);
+  EXPECT_TRUE(jacobiansMatch(off, t, kJacTol));
+  EXPECT_NEAR(off.sqrtInformation()(0, 0), 50.0, 1e-12);
+  EXPECT_THROW(HeightFactor(X(0), F(0), NAN, 0.02), std::invalid_argument);
 }
 
 TEST(RangeFactor, RejectsNonFiniteRange) {

@@ -34,6 +34,7 @@ inline constexpr Key L(std::uint64_t id) { return symbol('l', id); }  ///< base 
 inline constexpr std::uint64_t kMaxBiasBsId = std::uint64_t(1) << 20;
 inline constexpr Key RB(std::uint64_t node, std::uint64_t bs_id) { return symbol('r', node * kMaxBiasBsId + bs_id); }
 inline constexpr Key C(std::uint64_t i) { return symbol('c', i); }  ///< receiver clock of node i
+inline constexpr Key F(std::uint64_t i) { return symbol('f', i); }  ///< floor height under the vehicle (one, i = 0)
 std::string keyToString(Key k);
 
 enum class VarKind : std::uint8_t { kPose, kVec3, kBias, kScalar, kClock };

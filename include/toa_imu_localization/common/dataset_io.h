@@ -63,6 +63,10 @@ struct Dataset {
   /// writeEurocFolder() prefers them over t_s when they have one entry per sample. May be left empty.
   std::vector<int64_t> imu_stamps_ns;
   std::vector<int64_t> groundtruth_stamps_ns;
+  /// Other onboard sensors, in time order (empty when the recording has none): downward ranges to the floor
+  /// (UTIL tof.csv).
+  std::vector<HeightMeasurement> heights;
+  std::string heights_path;       ///< file the heights came from (empty: none)
 };
 
 /// Read an EuRoC ASL IMU CSV (`#timestamp [ns],w_x,w_y,w_z,a_x,a_y,a_z`, header lines start with '#').
@@ -97,6 +101,8 @@ std::vector<ImuBiasSample> readImuBiasCsv(const std::string& path);
 //  anchors.csv  anchor_id, x, y, z [m], qw, qx, qy, qz (orientation ignored)
 //  twr.csv      t_s, anchor_id, range_m
 //  tdoa.csv     t_s, idA, idB, tdoa_m with tdoa = d_B - d_A
+//  tof.csv      t_s, zrange_m (downward laser range; optional): rows with a negative, non-finite or absent range
+//               are dropped and counted (skipped["tof_invalid"], warnings naming file and line)
 
 /// Station id of UTIL anchor a: a + 1. The anchors are numbered from 0, the project's station ids from 1 (a
 /// RangeMeasurement's ref_bs_id 0 means "no reference station"), so anchor 0 is station 1, ..., anchor 7 station 8.
@@ -109,6 +115,9 @@ struct UtilUwbOptions {
   /// sample of the same instant (the dataset's SOURCE.md) [s].
   double groundtruth_latency_s = 0.004;
   double range_sigma_m = 0.1;  ///< sigma_m given to every two-way range and TDOA (the files carry none) [m]
+  /// sigma_m of every downward range of tof.csv: about 2 cm, the ranging accuracy of the VL53L1x class of
+  /// laser rangers on such decks [m]
+  double tof_sigma_m = 0.02;
 };
 
 /// A UTIL UWB folder: IMU and ground truth (as loadDataset() gives them), the anchors as a deployment and the

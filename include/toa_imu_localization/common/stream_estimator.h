@@ -29,6 +29,9 @@ struct EpochGridParams {
   std::vector<BaseStation> base_stations;  ///< known stations (a range to another id is rejected)
   /// Measurement types the estimator models (a range of another type is rejected: range_type_unsupported).
   MeasurementTypeSet accepted_types = kRangeTypes;
+  /// Downward ranges accepted in [0, max_height_range_m] (others: height_invalid); 0: the estimator uses none
+  /// (they are not counted then) [m].
+  double max_height_range_m = 0.0;
   /// Body-to-antenna offset the estimator models [m] (the self-initialisation turns a range fix of the antenna
   /// into the body's position with it).
   Vec3 lever_arm_body_m = Vec3::Zero();
@@ -46,6 +49,11 @@ struct Epoch {
   /// Accepted ranges that arrived after their epoch had been handed over: (epoch index, range). The graph attaches
   /// them to their node; a filter cannot go back and counts them (range_too_late; epoch 0: unused at the start).
   std::vector<std::pair<size_t, RangeMeasurement>> late;
+  /// Downward ranges to the floor within range_time_tolerance_s of the epoch (estimators without a height model
+  /// ignore them).
+  std::vector<HeightMeasurement> heights;
+  /// Downward ranges that arrived after their epoch had been handed over: (epoch index, measurement).
+  std::vector<std::pair<size_t, HeightMeasurement>> late_heights;
 };
 
 /// One range's innovation against the estimator's prediction, before it was used: z = (measured - predicted) /

@@ -88,6 +88,13 @@ struct RangeMeasurement {
   LosTruth los_truth = LosTruth::kUnknown;  ///< true LOS state of the link (evaluation only; see LosTruth)
 };
 
+/// A downward range to the floor (a laser time-of-flight ranger along the body's -z axis, e.g. UTIL's tof.csv).
+struct HeightMeasurement {
+  double t_s = 0.0;
+  double range_m = 0.0;  ///< [m]
+  double sigma_m = 0.0;  ///< 1-sigma [m]
+};
+
 /// Continuous-time IMU noise densities (Kalibr / EuRoC sensor.yaml convention); defaults: EuRoC's ADIS16448
 /// (imu0/sensor.yaml). Discrete white-noise std = density / sqrt(dt); bias random-walk step std = walk * sqrt(dt).
 struct ImuNoiseDensities {

@@ -73,9 +73,19 @@ struct EstimatorParams {
   /// larger than predicted (an innovation-based adaptive filter: Mehra, "Approaches to adaptive filtering", IEEE
   /// TAC 17(5), 1972). Needs the innovation gate (range_gate_sigmas > 0). Off: s = 1.
   bool imu_noise_adaptation = false;
+  /// Downward ranges to the floor (backend/height_factor.h; Epoch::heights): used when max_height_range_m > 0,
+  /// each with sigma height_sigma_m and a Cauchy kernel at height_robust_threshold sigmas (an obstacle under the
+  /// vehicle shortens the range by decimetres: it is down-weighted, not fitted). The floor height is one state,
+  /// started from the first range and the node's height, with prior std floor_prior_sigma_m.
+  double max_height_range_m = 0.0;      ///< [m]; 0: heights are not used
+  double height_sigma_m = 0.02;         ///< [m]
+  double height_robust_threshold = 3.0; ///< [sigmas]
+  double floor_prior_sigma_m = 1.0;     ///< [m]
   double imu_noise_max_scale = 100.0;   ///< upper bound of s
   double imu_noise_window_s = 2.0;      ///< innovations over this window drive s [s]
-  /// Range-error states (docs/measurement_models.md): none (the paper's graph), constant (one bias per BS),
+  /// Range-error states (docs/measurement_models.md): none (the paper's graph), common (one constant offset added
+  /// to every TOA / RTT range of every station, e.g. a UWB antenna delay left uncalibrated; it cancels in TDOA),
+  /// constant (one bias per BS),
   /// random_walk or gauss_markov (one bias per BS and node, with a process factor per node interval;
   /// backend/range_error_factors.h). The bias adds to every range of its BS (TOA, RTT, pseudorange; a TDOA gets
   /// bias_bs - bias_ref). Prior: N(the deployment's range_bias_m or 0, range_bias_sigma_m^2).
@@ -190,6 +200,9 @@ class Estimator {
   /// IMU intervals integrated between node i and i+1 (kept only when recordIntervals(true)).
   void recordIntervals(bool on) { record_ = on; }
   const std::vector<std::vector<ImuPiece>>& intervals() const { return intervals_; }
+  /// Downward ranges turned into height factors, and the floor height's estimate (NaN before the first).
+  size_t heightsUsed() const { return heights_used_; }
+  double floorEstimate() const;
   /// The IMU noise scale s in force (imu_noise_adaptation), its largest and mean value so far.
   double imuNoiseScale() const { return imu_scale_; }
   double imuNoiseScaleMax() const { return imu_scale_max_; }
@@ -219,7 +232,7 @@ class Estimator {
                                      const backend::Preintegration& pim, size_t k,
                                      std::vector<RangeMeasurement>* left_out);
   backend::FactorPtr rangeFactor(size_t node, const RangeMeasurement& r);
-  enum class BiasModel { kNone, kConstant, kRandomWalk, kGaussMarkov };
+  enum class BiasModel { kNone, kCommon, kConstant, kRandomWalk, kGaussMarkov };
   backend::Key biasKey(size_t node, int bs_id) const;
   /// Predicted measurement of r at antenna position p_ant with the newest bias / clock estimates, and its gradient
   /// with respect to p_ant.
@@ -250,6 +263,10 @@ class Estimator {
   std::vector<bool> attached_flagged_online_;         // parallel to attached_
   std::vector<std::pair<size_t, RangeMeasurement>> gated_ranges_;  // left out by the gate, as (node, measurement)
   std::vector<RangeInnovation> innovations_;  // of the last gate() call
+  void addHeights(const std::vector<std::pair<size_t, HeightMeasurement>>& hs, const Pose3& Tk,
+                  backend::Values* vals, backend::FactorList* fs, std::vector<backend::Key>* roots);
+  bool floor_init_ = false;
+  size_t heights_used_ = 0;
   void adaptImuNoise(double t_s, double dt_s);
   double imu_scale_ = 1.0, imu_scale_max_ = 1.0, imu_scale_sum_ = 0.0;
   size_t imu_scale_n_ = 0;

@@ -39,6 +39,10 @@ class EpochSequencer {
   std::vector<Epoch> addImu(const ImuSample& s);
   /// Checks r; false if rejected (counted by reason in rejected()).
   bool addRange(const RangeMeasurement& r);
+  /// A downward range: attached to the epoch within range_time_tolerance_s; false if rejected (height_invalid:
+  /// not finite, negative or beyond max_height_range_m; height_off_node_grid: no node within the tolerance;
+  /// height_too_late: before the estimator's start or restart). One for a handed-over epoch goes to late_heights.
+  bool addHeight(const HeightMeasurement& h);
   /// From now on number epochs from the next one (as epoch 1 of a restarted estimator); late ranges for earlier
   /// epochs are rejected (range_too_late).
   void rebase();
@@ -61,6 +65,8 @@ class EpochSequencer {
   std::optional<ImuSample> last_imu_;
   std::vector<ImuPiece> pieces_;
   std::deque<RangeMeasurement> pending_;
+  std::deque<HeightMeasurement> pending_heights_;
+  std::vector<std::pair<size_t, HeightMeasurement>> late_heights_;
   std::vector<std::pair<size_t, RangeMeasurement>> late_;
   RejectCounter rejected_;
   size_t late_count_ = 0;
@@ -138,6 +144,8 @@ class InputSequencer {
   void addImu(const ImuSample& s);
   /// One TOA epoch (a ToaRangeArray): its stamp and ranges.
   void addRanges(double stamp_s, const std::vector<RangeMeasurement>& ranges);
+  /// A downward range to the floor (after initialisation; earlier ones are not used).
+  void addHeight(const HeightMeasurement& h);
   /// A ground-truth body pose (initial state in ground_truth mode).
   void addGroundTruth(const StampedPose& p);
   /// End of input: hands over every held sample and lets the estimator finish (the graph's final refinement).

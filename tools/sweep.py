@@ -657,9 +657,24 @@ REAL_ESTIMATORS = ["graph", "eskf", "pf", "multilateration"]
 # (folder, measurements, config, bias handlings): the two-way-ranging flight with the per-anchor bias none /
 # calibrated from the static log / estimated online; the TDOA flight without bias handling (the static log's
 # calibration is of two-way ranges). docs/util_uwb.md.
-REAL_FLIGHTS = [("flight_twr_obs1", "twr", "config/util_uwb.yaml", ["none", "calibrated", "online"]),
-                ("const3_tdoa2_obs1", "tdoa", "config/util_uwb_tdoa.yaml", ["none"])]
 REAL_CALIBRATION_LOG = "static_twr_log00"
+REAL_TWR_BIASES = ["none", "calibrated", "online"]
+
+
+def real_flights(util_dir):
+    """Every flight folder under UTIL_DIR (imu.csv, anchors.csv and twr.csv or tdoa.csv; not the calibration log),
+    sorted, as (folder, measurements, config, bias handlings): the shipped settings of its ranging kind, as
+    offline_run picks them; two-way-ranging flights also with the calibrated and the online bias."""
+    out = []
+    for f in sorted(os.listdir(util_dir)):
+        d = os.path.join(util_dir, f)
+        if f == REAL_CALIBRATION_LOG or not all(os.path.exists(os.path.join(d, x)) for x in ("imu.csv", "anchors.csv")):
+            continue
+        if os.path.exists(os.path.join(d, "twr.csv")):
+            out.append((f, "twr", "config/util_uwb.yaml", REAL_TWR_BIASES))
+        elif os.path.exists(os.path.join(d, "tdoa.csv")):
+            out.append((f, "tdoa", "config/util_uwb_tdoa.yaml", ["none"]))
+    return out
 # Multilateration needs 4 ranges per epoch and a 50 Hz node holds about 1.6: 10 Hz epochs (docs/util_uwb.md).
 REAL_MULTILATERATION = {"node_rate_hz": 10, "range_time_tolerance_s": 0.0499, "toa_rate_hz": 1000,
                         "toa_hold_extra_s": 0.05}
@@ -705,7 +720,8 @@ def real_cell(a, flight, meas, config, est, bias, bias_file):
 def suite_cell_result(rec, r, out, root, settings, meas):
     """Fill the suite cell REC from the offline_run() result R (run into OUT): exit, ATEs (REAL_KEYS), status "ok",
     "not applicable" (offline_run refused the measurements as of a type the estimator does not model and exited
-    non-zero) or "failed" (with offline_run's message)."""
+    non-zero), "diverged" (offline_run wrote the outputs and exited 1: the estimator lost the flight) or "failed"
+    (with offline_run's message)."""
     rec.update(exit=r["exit"], wall_s=r["wall_s"], run_dir=os.path.relpath(out, root), settings=settings)
     metrics = r["metrics"]
     if metrics is None and os.path.exists(os.path.join(out, "metrics.json")):
@@ -721,6 +737,10 @@ def suite_cell_result(rec, r, out, root, settings, meas):
         rec.update(status="not applicable", note="%s does not model %s: %d measurements refused (%s)" % (
             rec["estimator"], meas.upper(), refused,
             r["stderr"].strip().splitlines()[-1] if r["stderr"].strip() else "no message"))
+    elif r["exit"] != 0 and " diverged: " in r["stderr"]:
+        # A result of its own (offline_run wrote the outputs and said so): the estimator lost the flight.
+        rec.update({k: None for k in REAL_KEYS})
+        rec.update(status="diverged", note=r["stderr"].strip().splitlines()[-1][:300])
     else:
         rec.update({k: None for k in REAL_KEYS})
         why = r["stderr"].strip().replace("\n", " ")[:300] or "exit %d" % r["exit"]
@@ -728,6 +748,29 @@ def suite_cell_result(rec, r, out, root, settings, meas):
             why = "no ATE; rejected inputs: %s" % ", ".join("%s %d" % kv for kv in sorted(
                 ((metrics or {}).get("rejected_inputs") or {}).items()))
         rec.update(status="failed", note=why)
+
+
+# A run whose smoothed ATE exceeds this has diverged (offline_run exits 1 beyond a 1 km error; the summary counts
+# anything beyond a room-size error) [m].
+REAL_DIVERGED_M = 1.0
+
+
+def real_summary(cells):
+    """Per estimator, over the flights without bias handling (bias "none"): flights, with a result, diverged
+    (failed, or smoothed ATE over REAL_DIVERGED_M), and the median / maximum smoothed and online ATE of those with
+    a result."""
+    out = {}
+    for e in sorted({c["estimator"] for c in cells}):
+        cs = [c for c in cells if c["estimator"] == e and c["bias"] == "none" and c["status"] != "not applicable"]
+        ok = [c for c in cs if c["status"] == "ok"]
+        div = [c["flight"] for c in cs if c["status"] in ("failed", "diverged") or
+               (c["ate_smoothed_m"] or 0.0) > REAL_DIVERGED_M]
+        row = {"flights": len(cs), "with_result": len(ok), "diverged": div}
+        for k in ("ate_smoothed_m", "ate_online_m"):
+            v = sorted(c[k] for c in ok if c[k] is not None)
+            row[k] = {"median": statistics.median(v) if v else None, "max": v[-1] if v else None}
+        out[e] = row
+    return out
 
 
 def real_report(a, res):
@@ -747,9 +790,17 @@ def real_report(a, res):
             c["flight"], c["measurements"].upper(), c["estimator"], c["bias"], fmt(c["ate_smoothed_m"], 4),
             fmt(c["ate_online_m"], 4), fmt(c["ate_odometry_m"], 4), "-" if c["exit"] is None else c["exit"],
             status.replace("|", "/")))
-    n = {s: sum(1 for c in res["cells"] if c["status"] == s) for s in ("ok", "not applicable", "failed")}
-    md += ["", "%d cells: %d ok, %d not applicable, %d failed." % (len(res["cells"]), n["ok"], n["not applicable"],
-                                                                  n["failed"]), "", "![ATE](figures/real_ate.png)"]
+    n = {s: sum(1 for c in res["cells"] if c["status"] == s) for s in ("ok", "not applicable", "diverged", "failed")}
+    md += ["", "%d cells: %d ok, %d not applicable, %d diverged, %d failed." % (
+        len(res["cells"]), n["ok"], n["not applicable"], n["diverged"], n["failed"]), ""]
+    md += ["Per estimator, flights without bias handling (diverged: failed, or smoothed ATE over %g m):" % REAL_DIVERGED_M,
+           "", "| estimator | flights | with a result | median smoothed [m] | max smoothed [m] | median online [m] | "
+           "max online [m] | diverged |", "|---|---|---|---|---|---|---|---|"]
+    for e, r in sorted(res.get("summary", {}).items()):
+        md.append("| %s | %d | %d | %s | %s | %s | %s | %s |" % (
+            e, r["flights"], r["with_result"], fmt(r["ate_smoothed_m"]["median"], 3), fmt(r["ate_smoothed_m"]["max"], 3),
+            fmt(r["ate_online_m"]["median"], 3), fmt(r["ate_online_m"]["max"], 3), ", ".join(r["diverged"]) or "none"))
+    md += ["", "![ATE](figures/real_ate.png)"]
     return md
 
 
@@ -776,10 +827,12 @@ def cells_figure(path, cells, labels, title):
 
 
 def real_figure(a, res):
-    """figures/real_ate.png: smoothed / online / odometry ATE of every cell with a result."""
-    cells = [c for c in res["cells"] if c["status"] == "ok"]
+    """figures/real_ate.png: smoothed / online / odometry ATE of every cell with a result, diverged or failed (those
+    have no bar and are labelled DIVERGED / FAILED)."""
+    cells = [c for c in res["cells"] if c["status"] in ("ok", "diverged", "failed")]
     cells_figure(os.path.join(a.out, "figures", "real_ate.png"), cells,
-                 ["%s %s\n%s" % (c["measurements"].upper(), c["estimator"][:8], c["bias"]) for c in cells],
+                 ["%s\n%s %s%s" % (c["flight"].replace("pilot", "p")[:14], c["estimator"][:8], c["bias"],
+                                    "\n" + c["status"].upper() if c["status"] != "ok" else "") for c in cells],
                  "UTIL real UWB flights (%s)" % ("whole flights" if not res["duration_s"] else
                                                  "first %g s" % res["duration_s"]))
 
@@ -791,10 +844,11 @@ def cmd_real(a):
     if not a.util_dir:
         raise SweepError("no UTIL UWB data (docs/util_uwb.md): set TIL_UTIL_UWB_DIR or --util-dir, or put it at "
                          "../shared/data/util_uwb beside the source tree")
-    needed = [REAL_CALIBRATION_LOG] + [f for f, _, _, _ in REAL_FLIGHTS]
-    missing = [f for f in needed if not os.path.exists(os.path.join(a.util_dir, f, "imu.csv"))]
-    if missing:
-        raise SweepError("the UTIL folder %s lacks %s" % (a.util_dir, ", ".join(missing)))
+    if not os.path.exists(os.path.join(a.util_dir, REAL_CALIBRATION_LOG, "imu.csv")):
+        raise SweepError("the UTIL folder %s lacks %s" % (a.util_dir, REAL_CALIBRATION_LOG))
+    flights = real_flights(a.util_dir)
+    if not flights:
+        raise SweepError("the UTIL folder %s has no flight folder (imu.csv, anchors.csv, twr.csv or tdoa.csv)" % a.util_dir)
     ests = a.estimators.split(",")
     unknown = [e for e in ests if e not in REAL_ESTIMATORS]
     if unknown:
@@ -813,13 +867,14 @@ def cmd_real(a):
            "calibration": {"log": REAL_CALIBRATION_LOG, "bias_file": os.path.relpath(bias_file, a.out),
                            "range_bias": load_json(cal_report).get("range_bias")},
            "cells": []}
-    cells = [(f, m, c, e, b) for f, m, c, biases in REAL_FLIGHTS for b in biases for e in ests]
+    cells = [(f, m, c, e, b) for f, m, c, biases in flights for b in biases for e in ests]
     for f, m, c, e, b in cells:
         rec = real_cell(a, f, m, c, e, b, bias_file)
         res["cells"].append(rec)
         print("[%d/%d] %-18s %-16s bias %-10s %-14s ATE %s / %s / %s m" % (
             len(res["cells"]), len(cells), f, e, b, rec["status"], fmt(rec["ate_smoothed_m"], 4),
             fmt(rec["ate_online_m"], 4), fmt(rec["ate_odometry_m"], 4)), flush=True)
+    res["summary"] = real_summary(res["cells"])
     with open(os.path.join(a.out, "results.json"), "w") as fh:
         json.dump(res, fh, indent=1)
     rc = 3 if any(c["status"] == "failed" for c in res["cells"]) else 0
@@ -914,9 +969,9 @@ def cmd_nlos(a):
             fmt(c["ate_odometry_m"], 4), fmt(nd.get("precision"), 3), fmt(nd.get("recall"), 3),
             "-" if c["exit"] is None else c["exit"],
             (c["status"] + (": " + c["note"] if c["note"] else "")).replace("|", "/")))
-    n = {st: sum(1 for c in res["cells"] if c["status"] == st) for st in ("ok", "not applicable", "failed")}
-    md += ["", "%d cells: %d ok, %d not applicable, %d failed." % (len(res["cells"]), n["ok"], n["not applicable"],
-                                                                  n["failed"]), "", "![ATE](figures/robust_ate.png)"]
+    n = {st: sum(1 for c in res["cells"] if c["status"] == st) for st in ("ok", "not applicable", "diverged", "failed")}
+    md += ["", "%d cells: %d ok, %d not applicable, %d diverged, %d failed." % (
+        len(res["cells"]), n["ok"], n["not applicable"], n["diverged"], n["failed"]), "", "![ATE](figures/robust_ate.png)"]
     with open(os.path.join(a.out, "report.md"), "w") as fh:
         fh.write("\n".join(md) + "\n")
     print("\n".join(md))
@@ -1039,13 +1094,16 @@ def parser():
     p.set_defaults(func=cmd_bench_gtsam)
 
     p = sub.add_parser("real", formatter_class=raw, help="the real UWB flights (UTIL) x estimators x bias handling",
-                       description="scripts/experiment --suite real: offline_run on the UTIL two-way-ranging flight "
-                       "flight_twr_obs1 (config/util_uwb.yaml) with the per-anchor range bias none / calibrated from "
-                       "static_twr_log00 (calibrate_uwb) / estimated online (range_bias_model=constant, graph only), "
-                       "and on the TDOA flight const3_tdoa2_obs1 (config/util_uwb_tdoa.yaml), for each estimator. An "
-                       "estimator that cannot model the measurements is recorded as not applicable. Writes "
-                       "OUT/report.md, OUT/results.json and OUT/figures/real_ate.png; exit 1 without the data, 3 when "
-                       "a cell failed. docs/util_uwb.md.")
+                       description="scripts/experiment --suite real: offline_run on every UTIL flight folder under "
+                       "--util-dir (imu.csv, anchors.csv, twr.csv or tdoa.csv; not the static log), with the shipped "
+                       "settings of its ranging kind (config/util_uwb.yaml, config/util_uwb_tdoa.yaml: the graph "
+                       "self-initialises, no ground truth at run time), for each estimator; two-way-ranging flights "
+                       "also with the per-anchor range bias calibrated from static_twr_log00 (calibrate_uwb) and "
+                       "estimated online (range_bias_model=constant, graph only). The baselines start from the "
+                       "ground truth with the static IMU densities. An estimator that cannot model the measurements "
+                       "is recorded as not applicable. Reports each flight, and per estimator the median, the maximum "
+                       "and the diverged flights. Writes OUT/report.md, OUT/results.json and OUT/figures/real_ate.png; "
+                       "exit 1 without the data, 3 when a cell failed. docs/util_uwb.md.")
     p.add_argument("--util-dir", default=None, help="the UTIL folder (default: $TIL_UTIL_UWB_DIR, else "
                    "../shared/data/util_uwb beside the source tree)")
     p.add_argument("--estimators", default=",".join(REAL_ESTIMATORS))

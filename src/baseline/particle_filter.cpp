@@ -152,26 +152,35 @@ class PfCloud : public mrpt::bayes::CParticleFilterData<PfParticle, particle_sto
         x.bg += sbg * nvec();
       }
     }
-    // 2) Weighting by the TOA range likelihood (robust floor), in MRPT's log-weights; rao_blackwellized: each
+    // 2) Weighting by the TOA / TDOA likelihood (robust floor), in MRPT's log-weights; rao_blackwellized: each
     //    range also updates the particle's EKF (sequential scalar updates, relinearised after each).
     collapsed = false;
     kld_resampled = false;
     if (!ranges || ranges->empty()) return;
     const double floor2 = P.likelihood_floor_sigmas * P.likelihood_floor_sigmas;
-    std::vector<std::tuple<Vec3, double, double>> obs;  // bs, range, sigma^2
+    // bs, reference bs (a TDOA's; NaN otherwise), range or range difference, sigma^2.
+    std::vector<std::tuple<Vec3, Vec3, double, double>> obs;
     for (const auto& r : *ranges) {
       const double sig = r.sigma_m * P.range_sigma_scale;
-      obs.emplace_back(owner_->stations().at(r.bs_id), r.range_m, sig * sig);
+      const Vec3 ref = r.type == MeasurementType::kTdoa ? owner_->stations().at(r.ref_bs_id) : Vec3::Constant(NAN);
+      obs.emplace_back(owner_->stations().at(r.bs_id), ref, r.range_m, sig * sig);
     }
     std::vector<double> ll(m_particles.size());
     bool any_inlier = false;  // any range within the floor for any particle (only those update the EKFs)
     for (size_t i = 0; i < m_particles.size(); ++i) {
       PfParticle& x = m_particles[i].d;
       double s = 0.0;
-      for (const auto& [bs, r, var] : obs) {
+      for (const auto& [bs, ref, r, var] : obs) {
+        // TOA: h = |p - bs|, H = [u^T 0 0]; TDOA: h = |p - bs| - |p - ref|, H = [(u_bs - u_ref)^T 0 0].
         const Vec3 d = x.p - bs;
-        const double h = d.norm();
-        const Vec3 u = h > 1e-9 ? Vec3(d / h) : Vec3::UnitX();
+        double h = d.norm();
+        Vec3 u = h > 1e-9 ? Vec3(d / h) : Vec3::UnitX();
+        if (ref.allFinite()) {
+          const Vec3 dr = x.p - ref;
+          const double hr = dr.norm();
+          h -= hr;
+          u -= hr > 1e-9 ? Vec3(dr / hr) : Vec3::UnitX();
+        }
         const Vec9 PHt = x.P.leftCols<3>() * u;  // P H^T, H = [u^T 0 0]
         const double S = u.dot(PHt.head<3>()) + var;
         const double y = r - h, e2 = y * y / S;

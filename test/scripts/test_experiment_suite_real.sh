@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # scripts/experiment --suite real (tools/sweep.py real, docs/util_uwb.md) on the first 20 s of the UTIL flights:
-# results.json has its keys and every cell of flights x estimators x bias handling, the estimators that cannot use a
-# flight's measurements (PF and multilateration on TDOA) or have no bias states (online bias, baselines) are "not
-# applicable" rather than failures, report.md has the table and the figure is a PNG; on the two-way-ranging flight
-# the graph with the static log's bias calibration beats the graph without it. Without the data the suite stops
+# results.json has its keys and every cell of every flight folder x estimators x bias handling, the estimators that
+# cannot use a flight's measurements (multilateration on TDOA) or have no bias states (online bias, baselines) are
+# "not applicable" rather than failures, the particle filter gives a result on TDOA, the summary has each
+# estimator's median, maximum and diverged flights (the graph: none), report.md has the table and the figure is a
+# PNG; on the two-way-ranging flight the graph with the static log's bias calibration beats the graph without it. Without the data the suite stops
 # with exit 1 and a message naming the folder; the rest SKIPs (exit 77): the data is not part of the repository.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
@@ -46,19 +47,37 @@ cell_keys = {"flight", "measurements", "estimator", "bias", "config", "status", 
 check(all(set(c) >= cell_keys for c in res["cells"]), "every cell has %s" % sorted(cell_keys))
 cells = {(c["flight"], c["estimator"], c["bias"]): c for c in res["cells"]}
 ests = ["graph", "eskf", "pf", "multilateration"]
-want = [("flight_twr_obs1", e, b) for b in ("none", "calibrated", "online") for e in ests] + \
-       [("const3_tdoa2_obs1", e, "none") for e in ests]
-check(sorted(cells) == sorted(want), "the 16 cells (2 flights x 4 estimators x bias handling)")
+# Every flight folder of the data (the static log is the calibration's): two-way ranging with three bias handlings.
+import os
+flights = sorted(f for f in os.listdir(res["util_dir"]) if f != "static_twr_log00" and
+                 os.path.exists(os.path.join(res["util_dir"], f, "imu.csv")) and
+                 (os.path.exists(os.path.join(res["util_dir"], f, "twr.csv")) or
+                  os.path.exists(os.path.join(res["util_dir"], f, "tdoa.csv"))))
+twr = [f for f in flights if os.path.exists(os.path.join(res["util_dir"], f, "twr.csv"))]
+tdoa = [f for f in flights if f not in twr]
+want = [(f, e, b) for f in twr for b in ("none", "calibrated", "online") for e in ests] + \
+       [(f, e, "none") for f in tdoa for e in ests]
+check(sorted(cells) == sorted(want) and "flight_twr_obs1" in twr and "const3_tdoa2_obs1" in tdoa,
+      "the %d cells (%d flights x 4 estimators x bias handling)" % (len(want), len(flights)))
 status = {k: c["status"] for k, c in cells.items()}
 na = sorted(k for k, s in status.items() if s == "not applicable")
-check(na == sorted([("const3_tdoa2_obs1", "multilateration", "none"), ("const3_tdoa2_obs1", "pf", "none")] +
-                   [("flight_twr_obs1", e, "online") for e in ("eskf", "pf", "multilateration")]),
+check(na == sorted([(f, "multilateration", "none") for f in tdoa] +
+                   [(f, e, "online") for f in twr for e in ("eskf", "pf", "multilateration")]),
       "not applicable: %s" % na)
-check(all(s in ("ok", "not applicable") for s in status.values()), "no failed cell: %s" % status)
-for k in [("const3_tdoa2_obs1", "multilateration", "none"), ("const3_tdoa2_obs1", "pf", "none")]:
-    c = cells[k]
+# A baseline may lose a flight (marked diverged, a result); the graph may not, and nothing may fail otherwise.
+check(all(s in ("ok", "not applicable") or (s == "diverged" and k[1] != "graph") for k, s in status.items()),
+      "no failed cell, no diverged graph: %s" % {k: s for k, s in status.items() if s not in ("ok", "not applicable")})
+for f in tdoa:
+    c = cells[(f, "multilateration", "none")]
     check(c["exit"] not in (None, 0) and "does not model TDOA" in c["note"] and c["ate_smoothed_m"] is None,
-          "%s on TDOA: exit %s, %s" % (k[1], c["exit"], c["note"][:60]))
+          "multilateration on TDOA (%s): exit %s, %s" % (f, c["exit"], c["note"][:60]))
+    # The particle filter has a TDOA likelihood: a result on every TDOA flight.
+    check(cells[(f, "pf", "none")]["status"] == "ok", "pf on TDOA (%s): %s" % (f, cells[(f, "pf", "none")]["status"]))
+summ = res["summary"]
+check(set(summ) == set(ests) and all(set(summ[e]) >= {"flights", "with_result", "diverged", "ate_smoothed_m",
+                                                        "ate_online_m"} for e in ests), "summary per estimator")
+check(summ["graph"]["flights"] == len(flights) and summ["graph"]["diverged"] == [],
+      "graph: every flight, none diverged: %s" % summ["graph"])
 for k, c in cells.items():
     if c["status"] == "ok":
         check(c["exit"] == 0 and all(isinstance(c[m], float) and 0 < c[m] < 5 for m in ("ate_smoothed_m", "ate_online_m")),
@@ -72,8 +91,8 @@ cal, raw = cells[("flight_twr_obs1", "graph", "calibrated")], cells[("flight_twr
 check(cal["ate_smoothed_m"] < 0.7 * raw["ate_smoothed_m"], "graph, TWR: calibrated %.4f m < 0.7 x uncalibrated %.4f m"
       % (cal["ate_smoothed_m"], raw["ate_smoothed_m"]))
 check(len(res["calibration"]["range_bias"]) == 6, "calibration of the 6 anchors of the static log")
-rows = [l for l in open(out + "/report.md") if l.startswith("| flight_twr_obs1 ") or l.startswith("| const3_tdoa2_obs1 ")]
-check(len(rows) == 16, "report.md table has 16 rows (%d)" % len(rows))
+rows = [l for l in open(out + "/report.md") if any(l.startswith("| %s | " % f) for f in flights)]
+check(len(rows) == len(want), "report.md table has %d rows (%d)" % (len(want), len(rows)))
 sys.exit(1 if fails else 0)
 PY
 echo "test_experiment_suite_real: ok"

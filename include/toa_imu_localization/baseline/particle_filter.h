@@ -105,6 +105,8 @@ class ParticleFilter : public EpochFilterBase {
   explicit ParticleFilter(const PfParams& p);
   ~ParticleFilter() override;
   std::string name() const override { return "pf"; }
+  /// TOA / RTT ranges and TDOA range differences (the likelihood of each at a particle's position).
+  MeasurementTypeSet acceptedTypes() const override { return kRangeTypes | measurementTypeBit(MeasurementType::kTdoa); }
   std::map<std::string, double> diagnostics() const override;
   /// Current particles and their normalised linear weights (for the ROS node's PoseArray and the tests).
   std::vector<PfParticle> particles() const;

@@ -15,6 +15,7 @@ struct Row {
   Vec3 a, b;      // station, reference station (TDOA)
   bool tdoa;
   double z, sigma;
+  int id_a = 0, id_b = 0;
 };
 
 double predict(const Row& r, const Vec3& p, Vec3* grad) {
@@ -78,12 +79,12 @@ RangeFix fixPosition(const std::vector<RangeMeasurement>& ranges, const std::map
     const auto a = bs.find(r.bs_id);
     if (a == bs.end()) continue;
     if (r.type == MeasurementType::kToa || r.type == MeasurementType::kRtt) {
-      rows.push_back({a->second, Vec3::Zero(), false, r.range_m, r.sigma_m});
+      rows.push_back({a->second, Vec3::Zero(), false, r.range_m, r.sigma_m, r.bs_id, 0});
       ids.insert(r.bs_id);
     } else if (r.type == MeasurementType::kTdoa) {
       const auto b = bs.find(r.ref_bs_id);
       if (b == bs.end() || r.ref_bs_id == r.bs_id) continue;
-      rows.push_back({a->second, b->second, true, r.range_m, r.sigma_m});
+      rows.push_back({a->second, b->second, true, r.range_m, r.sigma_m, r.bs_id, r.ref_bs_id});
       ids.insert(r.bs_id);
       ids.insert(r.ref_bs_id);
     }
@@ -128,6 +129,11 @@ RangeFix fixPosition(const std::vector<RangeMeasurement>& ranges, const std::map
     Vec3 J;
     const double e = r.z - predict(r, f.p, &J);
     az.push_back(std::abs(e) / r.sigma);
+    for (const int id : {r.id_a, r.id_b})
+      if (id != 0) {
+        ++f.per_station[id].first;
+        f.per_station[id].second += std::abs(e) > prm.inlier_sigmas * r.sigma;
+      }
     if (std::abs(e) <= prm.inlier_sigmas * r.sigma) {
       ++f.inliers;
       se += e * e;
@@ -148,6 +154,30 @@ RangeFix fixPosition(const std::vector<RangeMeasurement>& ranges, const std::map
   }
   f.ok = true;
   return f;
+}
+
+int findFaultyStation(const std::vector<RangeMeasurement>& ranges, const std::map<int, Vec3>& bs, const RangeFix& fix,
+                      RangeFix* without, const RangeFixParams& p, double max_outlier_share) {
+  if (!(fix.used > 0)) return 0;
+  const double share = 1.0 - double(fix.inliers) / double(fix.used);
+  if (share <= max_outlier_share) return 0;
+  int best = 0;
+  double best_share = share;
+  for (const auto& kv : bs) {
+    std::vector<RangeMeasurement> rest;
+    for (const auto& r : ranges)
+      if (r.bs_id != kv.first && !(r.type == MeasurementType::kTdoa && r.ref_bs_id == kv.first)) rest.push_back(r);
+    if (rest.size() == ranges.size()) continue;  // the station has no measurement here
+    const RangeFix f = fixPosition(rest, bs, p);
+    if (!f.ok || f.used == 0) continue;
+    const double s = 1.0 - double(f.inliers) / double(f.used);
+    if (s < best_share) {
+      best_share = s;
+      best = kv.first;
+      if (without) *without = f;
+    }
+  }
+  return best != 0 && best_share <= share / 3.0 && best_share <= max_outlier_share ? best : 0;
 }
 
 }  // namespace baseline

@@ -455,13 +455,39 @@ std::optional<NavState> InputSequencer::autoInitialState() {
   const EpochGridParams g = est_->gridParams();
   std::map<int, Vec3> bs;
   for (const auto& b : g.base_stations) bs[b.id] = b.p_in_world;
-  const auto fix = baseline::fixPosition(rs, bs);
+  auto fix = baseline::fixPosition(rs, bs);
+  // One station that the others contradict (e.g. moved since the survey): left out of the fix, named, and the
+  // integrity degraded from the start (below).
+  int faulty = 0;
+  {
+    baseline::RangeFix without;
+    faulty = baseline::findFaultyStation(rs, bs, fix, &without);
+    if (faulty) fix = without;
+  }
   if (!fix.ok) {
     warn("auto_init_no_fix", "init_mode auto: no position from the " + std::to_string(rs.size()) +
                                  " ranges of the window ending at t=" + std::to_string(t_end) + ": " + fix.problem);
     return std::nullopt;
   }
   const double fix_sigma = std::sqrt(std::max(0.0, fix.covariance.diagonal().maxCoeff()));
+  // A station whose measurements the fix of all the others does not explain (most beyond 3 sigma; e.g. one
+  // moved since the survey): named, and the integrity degraded for the monitor's station window from the start.
+  std::vector<int> odd;
+  if (faulty) odd.push_back(faulty);
+  for (const auto& kv : fix.per_station)
+    if (kv.second.first >= p_.integrity.station_min &&
+        double(kv.second.second) >= p_.integrity.station_fraction * double(kv.second.first))
+      odd.push_back(kv.first);
+  if (!odd.empty() && fix.per_station.size() >= odd.size() + 2) {
+    std::string ids;
+    for (const int id : odd) ids += (ids.empty() ? "" : ", ") + std::to_string(id);
+    const std::string why = "station" + std::string(odd.size() > 1 ? "s " : " ") + ids +
+                            " inconsistent with the others at the start (the range fix leaves most of its ranges "
+                            "beyond 3 sigma)";
+    warn("integrity_station_at_start", "integrity degraded: " + why);
+    init_flagged_ = odd;
+    init_flagged_why_ = why;
+  }
   // In flight the window's fix is smeared by the motion over it (about 1 m/s x w / 2).
   const double extra = c.auto_position_sigma_m + (reinit_from_ ? 0.5 * w : 0.0);
   sig.pos_m = Vec3::Constant(std::hypot(fix_sigma, extra));
@@ -493,6 +519,12 @@ void InputSequencer::tryInitialize() {
       if (ev_.warn) est_->setWarningHandler(ev_.warn);
     }
     est_->initializeWith(*x0, *init_sigmas_);
+    if (!init_flagged_.empty()) {
+      monitor_.flagStations(init_flagged_, x0->t_s + p_.integrity.station_window_s, init_flagged_why_);
+      for (const int id : init_flagged_)
+        if (std::find(suspects_ever_.begin(), suspects_ever_.end(), id) == suspects_ever_.end()) suspects_ever_.push_back(id);
+      init_flagged_.clear();
+    }
     if (reinit_from_) ++reinits_;
     reinit_from_.reset();
   } else {

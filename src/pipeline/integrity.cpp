@@ -39,7 +39,15 @@ IntegrityMonitor::IntegrityMonitor(const IntegrityParams& p) : p_(p) {
   throwIfInvalid("integrity parameters", p_.validate());
 }
 
+void IntegrityMonitor::flagStations(const std::vector<int>& ids, double until_t_s, const std::string& why) {
+  flagged_ = ids;
+  flagged_until_ = until_t_s;
+  flagged_why_ = why;
+}
+
 void IntegrityMonitor::clear() {
+  flagged_.clear();
+  flagged_until_ = -1e300;
   win_.clear();
   state_ = IntegrityState::kOk;
   stat_ = 0.0;
@@ -104,6 +112,25 @@ IntegrityState IntegrityMonitor::add(double t, const std::vector<RangeInnovation
         << p_.station_window_s << " s)";
   } else {
     suspects_.clear();
+  }
+  // A flagged station stays so past until_t_s while over a quarter of its innovations are outliers (it has not
+  // been shown consistent since).
+  if (!flagged_.empty() && t > flagged_until_) {
+    std::vector<int> still;
+    for (const int id : flagged_) {
+      const auto it = per.find(id);
+      if (it != per.end() && it->second.first >= p_.station_min && 4 * it->second.second >= it->second.first)
+        still.push_back(id);
+    }
+    flagged_ = still;
+    if (!flagged_.empty()) flagged_until_ = t;
+  }
+  if (!flagged_.empty() && t <= flagged_until_) {
+    if (s == IntegrityState::kOk) s = IntegrityState::kDegraded;
+    for (const int id : flagged_)
+      if (std::find(suspects_.begin(), suspects_.end(), id) == suspects_.end()) suspects_.push_back(id);
+    if (!why.str().empty()) why << "; ";
+    why << flagged_why_;
   }
   state_ = s;
   reason_ = why.str();

@@ -12,6 +12,7 @@
 #   to 1e-9 m, writes integrity.csv and exits 0 with no ATE;
 # - no heading is assumed: the same flight with the anchors and the ground truth turned 120 deg about z stays
 #   within the same limits;
+# - one anchor moved 1.5 m in the anchors file: that station named and the integrity degraded from the start;
 # - the integrity keys, and that multilateration (no TDOA model) refuses TDOA, counts it and exits non-zero.
 # SKIPs (exit 77) without the data, which is not part of the repository.
 set -euo pipefail
@@ -68,6 +69,14 @@ for name in os.listdir(src):
     open(os.path.join(dst, name), "w").write("\n".join(out) + "\n")
 PY
 "$tools/offline_run" --data "$tmp/rot_data" --out "$tmp/rot" --quiet 2>"$tmp/rot.err" || fail "offline_run, world turned: $(tail -3 "$tmp/rot.err")"
+# Anchor 3 (station 4) moved 1.5 m in the anchors file: named, and the integrity degraded from the start.
+mkdir -p "$tmp/moved_data"
+for x in "$util_dir/const3_tdoa2_obs1"/*; do
+  [ "$(basename "$x")" = anchors.csv ] || ln -s "$x" "$tmp/moved_data/"
+done
+awk -F, 'BEGIN{OFS=","} NR>1 && $1==3 {$2=$2+1.5} {print}' "$util_dir/const3_tdoa2_obs1/anchors.csv" >"$tmp/moved_data/anchors.csv"
+"$tools/offline_run" --data "$tmp/moved_data" --duration 10 --out "$tmp/moved" --quiet 2>"$tmp/moved.err" || true
+grep -q "station 4 inconsistent" "$tmp/moved.err" || fail "a moved anchor is not named: $(grep -i integrity "$tmp/moved.err" | head -3)"
 if "$tools/offline_run" --data "$util_dir/const3_tdoa2_obs1" --duration 5 --estimator multilateration \
   --out "$tmp/tdoa_ml" --quiet 2>"$tmp/tdoa_ml.err"; then
   fail "multilateration on TDOA only exited 0"
@@ -104,6 +113,10 @@ d = max(max(abs(x - y) for x, y in zip(r, s)) for r, s in zip(a, b)) if len(a) =
 check(len(a) == len(b) and d < 1e-9, "the same trajectory without gt_pose.csv (%d poses, largest difference %g)" % (len(a), d))
 rows = open(tmp + "/nogt/integrity.csv").read().splitlines()
 check(rows[0] == "t_s,state,statistic" and len(rows) > 1000, "integrity.csv without ground truth: %d rows" % (len(rows) - 1))
+mv = load("moved")
+rows = [l.split(",") for l in open(tmp + "/moved/integrity.csv").read().splitlines()[1:]]
+check(mv["integrity"]["suspect_stations"] == [4] and rows[0][1] == "degraded",
+      "moved anchor: station 4 named %s, first state %s" % (mv["integrity"]["suspect_stations"], rows[0][1]))
 ml = json.load(open(tmp + "/tdoa_ml/metrics.json"))
 check(ml["ate_smoothed_m"] is None and ml["rejected_inputs"].get("range_type_unsupported", 0) > 1000,
       "multilateration refuses TDOA, counted: %s" % ml["rejected_inputs"])

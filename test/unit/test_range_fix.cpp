@@ -102,3 +102,21 @@ TEST(RangeFix, TooFewStations) {
   rs.back().range_m = NAN;
   EXPECT_EQ(fixPosition(rs, room()).used, 3u);
 }
+
+TEST(RangeFix, AMovedStationIsFoundAndLeftOut) {
+  // Station 4's survey is 1.5 m off (it was moved): the fix of all the others contradicts its ranges; leaving it
+  // out explains the rest; leaving out any other station does not.
+  const Vec3 p(1.5, 0.0, 0.1);
+  auto stations = room();
+  const auto rs = ranges(p, true, 0.2, 0.0, 200, 11);  // generated with the true station positions
+  stations[4].x() += 1.5;                                // the estimator's survey
+  const auto all = fixPosition(rs, stations);
+  RangeFix without;
+  const int faulty = findFaultyStation(rs, stations, all, &without);
+  EXPECT_EQ(faulty, 4);
+  ASSERT_TRUE(without.ok) << without.problem;
+  EXPECT_LT((without.p - p).norm(), 0.25);
+  // A consistent set has no faulty station.
+  const auto good = fixPosition(rs, room());
+  EXPECT_EQ(findFaultyStation(rs, room(), good, &without), 0);
+}

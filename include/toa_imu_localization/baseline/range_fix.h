@@ -40,7 +40,17 @@ struct RangeFix {
   size_t inliers = 0;           ///< of those, within inlier_sigmas of the fix
   double rms_inlier_m = 0.0;    ///< RMS residual of the inliers [m]
   double robust_scale = 0.0;    ///< 1.4826 median(|e| / sigma) at the fix (1 for measurements as noisy as their sigma)
+  /// Per station: (measurements involving it, of those beyond inlier_sigmas). A TDOA counts for both stations.
+  std::map<int, std::pair<size_t, size_t>> per_station;
 };
+
+/// Fault exclusion (the receiver-autonomous integrity monitoring idea: Parkinson and Axelrad, "Autonomous GPS
+/// integrity monitoring using the pseudorange residual", Navigation 35(2), 1988): when more than
+/// max_outlier_share of the fix's measurements are outliers, each station is left out in turn; a station whose
+/// removal leaves at most a third of that share of outliers (and under max_outlier_share) is the faulty one.
+/// Returns its id (0: none found) and, in *without, the fix without it.
+int findFaultyStation(const std::vector<RangeMeasurement>& ranges, const std::map<int, Vec3>& bs, const RangeFix& fix,
+                      RangeFix* without, const RangeFixParams& p = {}, double max_outlier_share = 0.1);
 
 /// The antenna position that best explains ranges (kToa, kRtt, kTdoa; others are ignored) to the stations of bs.
 /// ok is false when fewer than min_stations distinct stations are involved, when no solution lies within the

@@ -237,6 +237,8 @@ class InputSequencer {
   std::optional<NavState> reinit_from_;       // lost: the last good state (attitude, biases) to restart from
   double reinit_since_t_ = -1e300, next_auto_try_t_ = -1e300;
   IntegrityMonitor monitor_;
+  std::vector<int> init_flagged_;  // stations the self-initialisation's fix found inconsistent
+  std::string init_flagged_why_;
   bool integrity_active_ = false;
   std::vector<IntegrityRow> integrity_rows_;
   std::vector<int> suspects_ever_;

@@ -59,6 +59,10 @@ class IntegrityMonitor {
   const std::string& reason() const { return reason_; }
   /// Start over (after a re-initialisation): the window is emptied and the state is ok.
   void clear();
+  /// Stations found inconsistent elsewhere (the self-initialisation's range fix): degraded and named until
+  /// until_t_s whatever the innovations say, and after it while over a quarter of the station's innovations over
+  /// station_window_s are outliers.
+  void flagStations(const std::vector<int>& ids, double until_t_s, const std::string& why);
 
  private:
   struct Entry {
@@ -72,6 +76,9 @@ class IntegrityMonitor {
   double stat_ = 0.0, lost_since_ = -1.0, last_range_t_ = -1e300, first_t_ = -1e300;
   std::vector<int> suspects_;
   std::string reason_;
+  std::vector<int> flagged_;
+  double flagged_until_ = -1e300;
+  std::string flagged_why_;
 };
 
 /// What a run's integrity rows add up to (metrics.json "integrity").

@@ -226,6 +226,10 @@ std::shared_ptr<StreamEstimator> InputSequencer::fresh() {
   return e;
 }
 
+void InputSequencer::note(const std::string& reason, const std::string& what) {
+  if (notes_.add(reason) && ev_.warn) ev_.warn(what + " (" + reason + ", " + std::to_string(notes_.count(reason)) + " so far)");
+}
+
 void InputSequencer::warn(const std::string& reason, const std::string& what) {
   if (own_.add(reason) && ev_.warn) ev_.warn(what + " (" + reason + ", " + std::to_string(own_.count(reason)) + " so far)");
 }
@@ -439,7 +443,7 @@ std::optional<NavState> InputSequencer::autoInitialState() {
     for (const auto& s : win) fm += s.acc_mps2;
     fm /= double(std::max<size_t>(1, win.size()));
     if (!al.ok || std::abs(fm.norm() - kGravity) > 0.4 || al.gyro_bias_radps.norm() > 0.1) {
-      warn("auto_init_moving", "init_mode auto: waiting for the vehicle to be still (window ending at t=" +
+      note("auto_init_moving", "init_mode auto: waiting for the vehicle to be still (window ending at t=" +
                                    std::to_string(t_end) + ": mean specific force " + std::to_string(fm.norm()) +
                                    " m/s^2, mean rate " + std::to_string(al.gyro_bias_radps.norm()) + " rad/s" +
                                    (al.ok ? std::string() : ", " + al.problem) + ")");
@@ -465,7 +469,7 @@ std::optional<NavState> InputSequencer::autoInitialState() {
     if (faulty) fix = without;
   }
   if (!fix.ok) {
-    warn("auto_init_no_fix", "init_mode auto: no position from the " + std::to_string(rs.size()) +
+    note("auto_init_no_fix", "init_mode auto: no position from the " + std::to_string(rs.size()) +
                                  " ranges of the window ending at t=" + std::to_string(t_end) + ": " + fix.problem);
     return std::nullopt;
   }
@@ -484,7 +488,7 @@ std::optional<NavState> InputSequencer::autoInitialState() {
     const std::string why = "station" + std::string(odd.size() > 1 ? "s " : " ") + ids +
                             " inconsistent with the others at the start (the range fix leaves most of its ranges "
                             "beyond 3 sigma)";
-    warn("integrity_station_at_start", "integrity degraded: " + why);
+    note("integrity_station_at_start", "integrity degraded: " + why);
     init_flagged_ = odd;
     init_flagged_why_ = why;
   }
@@ -597,7 +601,7 @@ bool InputSequencer::checkIntegrity(const StreamUpdate& u) {
   for (const int id : monitor_.suspects())
     if (std::find(suspects_ever_.begin(), suspects_ever_.end(), id) == suspects_ever_.end()) suspects_ever_.push_back(id);
   if (now != before && now != IntegrityState::kOk)
-    warn(std::string("integrity_") + toString(now),
+    note(std::string("integrity_") + toString(now),
          std::string("integrity ") + toString(now) + " at t=" + std::to_string(u.t_s) + ": " + monitor_.reason());
   return now == IntegrityState::kLost && p_.reinit_on_lost && p_.init.mode == "auto" && make_;
 }

@@ -208,6 +208,8 @@ class InputSequencer {
   void deliver(const Epoch& e);
   void recover(const Epoch& e, const std::string& what);
   void warn(const std::string& reason, const std::string& what);
+  /// A rate-limited warning that is not an input rejection (self-initialisation, integrity): not in rejected().
+  void note(const std::string& reason, const std::string& what);
   std::shared_ptr<StreamEstimator> fresh();
 
   SequencerParams p_;
@@ -225,7 +227,7 @@ class InputSequencer {
   Trajectory online_;
   std::vector<double> update_ms_;
   std::vector<NavState> archived_;
-  RejectCounter archived_faults_, own_;
+  RejectCounter archived_faults_, own_, notes_;
   size_t errors_ = 0, resets_ = 0, late_before_ = 0;
   bool failed_ = false, injected_ = false;
   bool skip_restart_point_ = true;  // trajectory(): the current estimator's first state repeats the archive's last

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <cmath>
 #include <cstdio>
+#include <map>
 
 #include "toa_imu_localization/baseline/particle_filter.h"
 #include "toa_imu_localization/common/synthetic.h"
@@ -52,6 +54,36 @@ TEST(ParticleFilter, ConvergesOnShortSyntheticFlight) {
   std::printf("sir ATE %.3f m\n", ate(s.trajectory));
   EXPECT_LT(ate(s.trajectory), 1.0);
   EXPECT_THROW(runPf({{"model", "bogus"}}), std::invalid_argument);
+}
+
+// TDOA: the same flight with each epoch's ranges turned into differences against BS 1 (four per epoch, sigma
+// sqrt(2) x 0.18 m): the filter weights by the range-difference likelihood and tracks within the TOA bound's 1.5x
+// (four differences carry less than five ranges: the common-mode direction is gone). Without the TDOA model every
+// difference would be refused (range_type_unsupported) and the filter would dead-reckon the IMU.
+TEST(ParticleFilter, TracksOnRangeDifferences) {
+  const pipeline::RangeSource toa = pipeline::gaussianRangeSource(0.18, 1);
+  const pipeline::RangeSource tdoa = [toa](const Trajectory& gt, const std::vector<double>& epochs,
+                                           const std::vector<StationConfig>& st) {
+    std::vector<RangeMeasurement> in = toa(gt, epochs, st), out;
+    std::map<double, const RangeMeasurement*> ref;  // BS 1's range of each epoch
+    for (const auto& r : in)
+      if (r.bs_id == 1) ref[r.t_s] = &r;
+    for (const auto& r : in) {
+      const auto it = ref.find(r.t_s);
+      if (r.bs_id == 1 || it == ref.end()) continue;
+      RangeMeasurement d = r;
+      d.type = MeasurementType::kTdoa;
+      d.ref_bs_id = 1;
+      d.range_m = r.range_m - it->second->range_m;
+      d.sigma_m = std::hypot(r.sigma_m, it->second->sigma_m);
+      out.push_back(d);
+    }
+    return out;
+  };
+  const auto r = runPf({}, 1, tdoa);
+  EXPECT_EQ(r.rejected.count("range_type_unsupported"), 0u);
+  std::printf("TDOA ATE %.3f m\n", ate(r.trajectory));
+  EXPECT_LT(ate(r.trajectory), 1.5 * RB_TOL);
 }
 
 // The Rao-Blackwellised particles carry a proper Gaussian over position, velocity and accelerometer bias: symmetric

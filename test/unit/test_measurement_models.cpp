@@ -248,8 +248,11 @@ TEST(MeasurementChecks, BaselinesRefuseWhatTheyDoNotModel) {
     return ok;
   };
   std::string why;
-  EXPECT_FALSE(accepts(baseline::ParticleFilter(pf), td, &why));
+  EXPECT_TRUE(accepts(baseline::ParticleFilter(pf), td, &why));  // the PF has a TDOA likelihood
+  why.clear();
+  EXPECT_FALSE(accepts(baseline::ParticleFilter(pf), pr, &why));
   EXPECT_EQ(why, "range_type_unsupported");
+  why.clear();
   EXPECT_FALSE(accepts(baseline::MultilaterationEstimator(ml), td, &why));
   EXPECT_EQ(why, "range_type_unsupported");
   EXPECT_TRUE(accepts(baseline::Eskf(ek), td, &why));  // the ESKF has a TDOA update

@@ -205,9 +205,8 @@ Args parse(int argc, char** argv) {
     usageError("--measurement-type applies to Gaussian ranges; with --scenario the scenario's measurement_type is used");
   if (a.config.empty() && !a.data.empty() && isUtilUwbFolder(a.data)) {
     // A UTIL UWB folder: the shipped settings of its ranging kind, the same for every flight (docs/util_uwb.md).
-    const bool twr = fs::is_regular_file(fs::path(a.data) / "twr.csv");
-    a.config = std::string(TIL_SOURCE_DIR) + "/config/" + (twr ? "util_uwb.yaml" : "util_uwb_tdoa.yaml");
-    if (!a.quiet) std::cerr << "offline_run: " << (twr ? "two-way ranges" : "TDOA") << ": settings " << a.config << "\n";
+    a.config = std::string(TIL_SOURCE_DIR) + "/config/" + utilUwbSettingsFile(a.data);
+    if (!a.quiet) std::cerr << "offline_run: settings " << a.config << "\n";
   }
   if (!a.config.empty()) {
     // Settings file: the --set keys and a few of this tool's; what the command line gives wins.
@@ -391,7 +390,6 @@ Json integrityJson(const EvalSetup& ev, const RunReport& r) {
       bool flagged = false;
       for (const auto& row : r.integrity)
         if (row.t_s >= pp.t_s - 2.0 && row.t_s <= pp.t_s && row.state != pipeline::IntegrityState::kOk) flagged = true;
-      // The state in force at t - 2 s counts too (the row before the window).
       unflagged += !flagged;
     }
   }

@@ -521,6 +521,10 @@ bool isUtilUwbFolder(const std::string& dir) {
           fs::is_regular_file(d / "gt_pose.csv"));
 }
 
+std::string utilUwbSettingsFile(const std::string& dir) {
+  return fs::is_regular_file(fs::path(dir) / "twr.csv") ? "util_uwb.yaml" : "util_uwb_tdoa.yaml";
+}
+
 std::vector<StationConfig> readUtilAnchorsCsv(const std::string& path) {
   std::vector<StationConfig> out;
   forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {

@@ -2,7 +2,6 @@
 // IMU, ground truth (the body pose) and the two-way ranges or the TDOA as ToaRangeArray messages.
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
 #include <string>
 #include <vector>
 
@@ -52,10 +51,8 @@ int main(int argc, char** argv) {
       return std::fprintf(stderr, "util_uwb_to_bag: unknown option '%s'\n%s", f.c_str(), usage), 2;
     }
   }
-  if (config.empty()) {  // the shipped settings of the folder's ranging kind, as offline_run picks them
-    const bool twr = std::ifstream(std::string(argv[1]) + "/twr.csv").good();
-    config = std::string(TIL_SOURCE_DIR) + "/config/" + (twr ? "util_uwb.yaml" : "util_uwb_tdoa.yaml");
-  }
+  // The shipped settings of the folder's ranging kind, as offline_run picks them.
+  if (config.empty()) config = std::string(TIL_SOURCE_DIR) + "/config/" + til::utilUwbSettingsFile(argv[1]);
   try {
     til::UtilUwbOptions uo;
     try {

@@ -163,6 +163,7 @@ void Estimator::integratePiece(const ImuPiece& p, Preintegration* pim) const {
 Estimator::Estimator(const EstimatorParams& params) : params_(params), smoother_(params.smoother) {
   throwIfInvalid("estimator parameters", params_.validate());
   kernel_ = params_.rangeKernel();
+  height_kernel_ = RobustKernel::fromString("cauchy", params_.height_robust_threshold);
   for (const auto& bs : params_.base_stations) bs_by_id_[bs.id] = bs.p_in_world;
   for (const auto& kv : params_.bs_position_sigma_m)
     if (bs_by_id_.count(kv.first)) bs_calibrated_[kv.first] = bs_by_id_.at(kv.first);
@@ -241,6 +242,8 @@ FactorPtr Estimator::rangeFactor(size_t node, const RangeMeasurement& r) {
   std::shared_ptr<Factor> f;
   const bool biased = bias_model_ != BiasModel::kNone;
   const auto bias = [&](int id) { return biased ? std::optional<Key>(biasKey(node, id)) : std::nullopt; };
+  // A common offset cancels in a range difference: no bias keys on a TDOA then.
+  const auto tdoaBias = [&](int id) { return bias_model_ == BiasModel::kCommon ? std::nullopt : bias(id); };
   switch (r.type) {
     case MeasurementType::kToa:
     case MeasurementType::kRtt:
@@ -253,13 +256,8 @@ FactorPtr Estimator::rangeFactor(size_t node, const RangeMeasurement& r) {
                                         bias(r.bs_id), C(node));
       break;
     case MeasurementType::kTdoa:
-      // A common offset cancels in a range difference.
-      if (bias_model_ == BiasModel::kCommon)
-        f = std::make_shared<TdoaFactor>(X(node), L(r.bs_id), L(r.ref_bs_id), r.range_m, r.sigma_m,
-                                         params_.lever_arm_body_m);
-      else
-        f = std::make_shared<TdoaFactor>(X(node), L(r.bs_id), L(r.ref_bs_id), r.range_m, r.sigma_m,
-                                         params_.lever_arm_body_m, bias(r.bs_id), bias(r.ref_bs_id));
+      f = std::make_shared<TdoaFactor>(X(node), L(r.bs_id), L(r.ref_bs_id), r.range_m, r.sigma_m,
+                                       params_.lever_arm_body_m, tdoaBias(r.bs_id), tdoaBias(r.ref_bs_id));
       break;
   }
   f->setRobustKernel(kernel_);
@@ -458,7 +456,7 @@ void Estimator::addHeights(const std::vector<std::pair<size_t, HeightMeasurement
       floor_init_ = true;
     }
     auto f = std::make_shared<HeightFactor>(X(k), F(0), h.range_m, std::max(h.sigma_m, params_.height_sigma_m));
-    f->setRobustKernel(RobustKernel::fromString("cauchy", params_.height_robust_threshold));
+    f->setRobustKernel(height_kernel_);
     fs->push_back(f);
     ++heights_used_;
   }

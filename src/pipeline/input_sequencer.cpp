@@ -439,9 +439,7 @@ std::optional<NavState> InputSequencer::autoInitialState() {
       if (s.t_s >= t_begin) win.push_back(s);
     const auto al = alignStatic(win, c.rpy_rad.z(), 20, std::numeric_limits<double>::infinity(),
                                 std::numeric_limits<double>::infinity());
-    Vec3 fm = Vec3::Zero();
-    for (const auto& s : win) fm += s.acc_mps2;
-    fm /= double(std::max<size_t>(1, win.size()));
+    const Vec3& fm = al.mean_specific_force_mps2;
     if (!al.ok || std::abs(fm.norm() - kGravity) > 0.4 || al.gyro_bias_radps.norm() > 0.1) {
       note("auto_init_moving", "init_mode auto: waiting for the vehicle to be still (window ending at t=" +
                                    std::to_string(t_end) + ": mean specific force " + std::to_string(fm.norm()) +
@@ -525,8 +523,7 @@ void InputSequencer::tryInitialize() {
     est_->initializeWith(*x0, *init_sigmas_);
     if (!init_flagged_.empty()) {
       monitor_.flagStations(init_flagged_, x0->t_s + p_.integrity.station_window_s, init_flagged_why_);
-      for (const int id : init_flagged_)
-        if (std::find(suspects_ever_.begin(), suspects_ever_.end(), id) == suspects_ever_.end()) suspects_ever_.push_back(id);
+      rememberSuspects(init_flagged_);
       init_flagged_.clear();
     }
     if (reinit_from_) ++reinits_;
@@ -598,12 +595,16 @@ bool InputSequencer::checkIntegrity(const StreamUpdate& u) {
   const IntegrityState before = monitor_.state();
   const IntegrityState now = monitor_.add(u.t_s, u.innovations);
   integrity_rows_.push_back({u.t_s, now, monitor_.statistic()});
-  for (const int id : monitor_.suspects())
-    if (std::find(suspects_ever_.begin(), suspects_ever_.end(), id) == suspects_ever_.end()) suspects_ever_.push_back(id);
+  rememberSuspects(monitor_.suspects());
   if (now != before && now != IntegrityState::kOk)
     note(std::string("integrity_") + toString(now),
          std::string("integrity ") + toString(now) + " at t=" + std::to_string(u.t_s) + ": " + monitor_.reason());
   return now == IntegrityState::kLost && p_.reinit_on_lost && p_.init.mode == "auto" && make_;
+}
+
+void InputSequencer::rememberSuspects(const std::vector<int>& ids) {
+  for (const int id : ids)
+    if (std::find(suspects_ever_.begin(), suspects_ever_.end(), id) == suspects_ever_.end()) suspects_ever_.push_back(id);
 }
 
 void InputSequencer::reinitialise() {

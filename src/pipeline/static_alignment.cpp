@@ -32,6 +32,7 @@ StaticAlignmentResult alignStatic(const std::vector<ImuSample>& w, double yaw_ra
   r.acc_std_mps2 = std::sqrt(fv.maxCoeff() / double(w.size()));
   r.gyro_std_radps = std::sqrt(gv.maxCoeff() / double(w.size()));
   r.gyro_bias_radps = gm;
+  r.mean_specific_force_mps2 = fm;
   if (std::abs(fm.norm() - kGravity) > 1.0) {
     r.problem = "mean specific force " + std::to_string(fm.norm()) + " m/s^2 is not gravity: not at rest";
     return r;

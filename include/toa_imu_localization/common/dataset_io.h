@@ -137,6 +137,9 @@ struct UtilUwbDataset {
 /// True if dir holds imu.csv, anchors.csv and twr.csv, tdoa.csv or gt_pose.csv (the UTIL layout; gt_pose.csv is
 /// optional, for evaluation).
 bool isUtilUwbFolder(const std::string& dir);
+/// The shipped settings of a UTIL folder's ranging kind, a file name under config/: util_uwb.yaml with twr.csv
+/// (loadUtilUwb uses the two-way ranges when there are both), else util_uwb_tdoa.yaml.
+std::string utilUwbSettingsFile(const std::string& dir);
 /// Read a UTIL UWB folder (see UtilUwbDataset). At least one of twr.csv and tdoa.csv must exist.
 UtilUwbDataset loadUtilUwb(const std::string& dir, const UtilUwbOptions& opt = {});
 /// Read a UTIL anchors.csv (ids mapped with utilStationId).

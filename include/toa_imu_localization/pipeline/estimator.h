@@ -247,6 +247,7 @@ class Estimator {
   EstimatorParams params_;
   backend::IncrementalSmoother smoother_;
   backend::RobustKernel kernel_;
+  backend::RobustKernel height_kernel_;  // Cauchy at height_robust_threshold
   std::map<int, Vec3> bs_by_id_;
   std::map<int, Vec3> bs_calibrated_;       // newest estimate of each station with position_sigma_m (the gate's)
   BiasModel bias_model_ = BiasModel::kNone;

@@ -204,6 +204,7 @@ class InputSequencer {
   /// Integrity after an update; true when it is lost and the run should re-initialise.
   bool checkIntegrity(const StreamUpdate& u);
   void reinitialise();
+  void rememberSuspects(const std::vector<int>& ids);  // into suspects_ever_, each once
   void release(bool flush);
   void deliver(const Epoch& e);
   void recover(const Epoch& e, const std::string& what);

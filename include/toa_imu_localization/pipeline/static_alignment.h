@@ -20,6 +20,7 @@ struct StaticAlignmentResult {
   std::string problem;         ///< why ok is false (too few samples, moving, non-finite)
   Mat3 R_world_body = Mat3::Identity();
   Vec3 gyro_bias_radps = Vec3::Zero();
+  Vec3 mean_specific_force_mps2 = Vec3::Zero();  ///< mean accelerometer reading of the window
   double acc_std_mps2 = 0.0;   ///< largest per-axis standard deviation of the specific force in the window
   double gyro_std_radps = 0.0; ///< largest per-axis standard deviation of the angular rate
 };

@@ -29,8 +29,10 @@ static_window_s: 0.5
 # IMU white noise: the static log's densities (gyro 3.1e-4 rad/s/sqrt(Hz), acc 2.7e-3 m/s^2/sqrt(Hz), largest
 # axis) describe the sensor at rest, not a vibrating vehicle: pilot flights of the same vehicle read up to 3 m/s^2
 # rms of vibration above 5 Hz. The floor is raised to 0.1 m/s^2/sqrt(Hz) and 3e-3 rad/s/sqrt(Hz) for every flight,
-# and the online adaptation (imu_noise_adaptation) raises it further, up to 10x, while the range innovations are
-# larger than predicted (docs/util_uwb.md, "What is estimated from the flight").
+# and the online adaptation (imu_noise_adaptation) raises the accelerometer's further, up to 10x, while the range
+# innovations are larger than predicted (docs/util_uwb.md, "What is estimated from the flight"). The gyro's stays:
+# vibration rectifies on the accelerometer, not on the gyro, and the gyro bias measured over the still window is
+# held by a 0.005 rad/s prior (auto_gyro_bias_sigma_radps).
 gyro_noise_density: 3.0e-3
 acc_noise_density: 0.1
 imu_noise_adaptation: true

@@ -353,7 +353,7 @@ struct RunReport {
   size_t epochs_skipped_gt_gap = 0;
   std::vector<pipeline::IntegrityRow> integrity;  // after each update (empty: no verdict)
   size_t reinitialisations = 0;
-  std::vector<int> suspect_stations;
+  std::vector<int> suspect_stations, excluded_stations;
   Json extra = Json::object();  // more keys at the end (gtsam_factorization)
 };
 
@@ -369,12 +369,17 @@ Json integrityJson(const EvalSetup& ev, const RunReport& r) {
          {"final_state", s.final_state},
          {"ever_ok", s.ever_ok},
          {"reinitialisations", r.reinitialisations},
-         {"suspect_stations", r.suspect_stations}};
+         {"suspect_stations", r.suspect_stations},
+         {"excluded_stations", r.excluded_stations}};
+  // A searched heading that the data did not decide (heading_search.h): null without a search.
+  const auto hd = r.diagnostics.find("heading_determined");
+  j["heading_determined"] = hd == r.diagnostics.end() ? Json(nullptr) : Json(hd->second > 0.5);
   j["ok_fraction_airborne"] = nullptr;
   j["errors_over_1m"] = nullptr;
   j["unflagged_errors_over_1m"] = nullptr;
   if (ev.gt.size() < 2) return j;
-  const double a = ev.gt.front().t_s, b = ev.gt.back().t_s;
+  // The airborne part the run covered (a --duration run ends before the flight does).
+  const double a = ev.gt.front().t_s, b = std::min(ev.gt.back().t_s, t_end);
   double ok = 0.0;
   for (size_t i = 0; i < r.integrity.size(); ++i) {
     const double t0 = std::max(a, r.integrity[i].t_s);
@@ -875,6 +880,7 @@ int main(int argc, char** argv) {
     r.integrity = res.integrity;
     r.reinitialisations = res.reinitialisations;
     r.suspect_stations = res.suspect_stations;
+    r.excluded_stations = res.excluded_stations;
     r.diagnostics = res.diagnostics;
     // The graph's own estimates of the deployment (docs/measurement_models.md): range biases (only with
     // range_bias_model) and station positions beside the deployment file's.

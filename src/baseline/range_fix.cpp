@@ -29,6 +29,22 @@ double predict(const Row& r, const Vec3& p, Vec3* grad) {
   return na - nb;
 }
 
+// The row of one measurement (false: a type the fix does not use, an unknown station, or no value).
+bool rowOf(const RangeMeasurement& r, const std::map<int, Vec3>& bs, Row* row) {
+  if (!std::isfinite(r.range_m) || !(r.sigma_m > 0.0)) return false;
+  const auto a = bs.find(r.bs_id);
+  if (a == bs.end()) return false;
+  if (r.type == MeasurementType::kToa || r.type == MeasurementType::kRtt) {
+    *row = {a->second, Vec3::Zero(), false, r.range_m, r.sigma_m, r.bs_id, 0};
+    return true;
+  }
+  if (r.type != MeasurementType::kTdoa) return false;
+  const auto b = bs.find(r.ref_bs_id);
+  if (b == bs.end() || r.ref_bs_id == r.bs_id) return false;
+  *row = {a->second, b->second, true, r.range_m, r.sigma_m, r.bs_id, r.ref_bs_id};
+  return true;
+}
+
 struct Solution {
   Vec3 p;
   double cost = std::numeric_limits<double>::infinity();
@@ -75,19 +91,11 @@ RangeFix fixPosition(const std::vector<RangeMeasurement>& ranges, const std::map
   std::vector<Row> rows;
   std::set<int> ids;
   for (const auto& r : ranges) {
-    if (!std::isfinite(r.range_m) || !(r.sigma_m > 0.0)) continue;
-    const auto a = bs.find(r.bs_id);
-    if (a == bs.end()) continue;
-    if (r.type == MeasurementType::kToa || r.type == MeasurementType::kRtt) {
-      rows.push_back({a->second, Vec3::Zero(), false, r.range_m, r.sigma_m, r.bs_id, 0});
-      ids.insert(r.bs_id);
-    } else if (r.type == MeasurementType::kTdoa) {
-      const auto b = bs.find(r.ref_bs_id);
-      if (b == bs.end() || r.ref_bs_id == r.bs_id) continue;
-      rows.push_back({a->second, b->second, true, r.range_m, r.sigma_m, r.bs_id, r.ref_bs_id});
-      ids.insert(r.bs_id);
-      ids.insert(r.ref_bs_id);
-    }
+    Row row;
+    if (!rowOf(r, bs, &row)) continue;
+    rows.push_back(row);
+    ids.insert(row.id_a);
+    if (row.tdoa) ids.insert(row.id_b);
   }
   f.used = rows.size();
   if (int(ids.size()) < prm.min_stations || rows.size() < 4) {
@@ -178,6 +186,13 @@ int findFaultyStation(const std::vector<RangeMeasurement>& ranges, const std::ma
     }
   }
   return best != 0 && best_share <= share / 3.0 && best_share <= max_outlier_share ? best : 0;
+}
+
+double rangeResidual(const RangeMeasurement& r, const std::map<int, Vec3>& bs, const Vec3& p) {
+  Row row;
+  if (!rowOf(r, bs, &row)) return std::numeric_limits<double>::quiet_NaN();
+  Vec3 J;
+  return row.z - predict(row, p, &J);
 }
 
 }  // namespace baseline

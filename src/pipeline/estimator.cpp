@@ -117,7 +117,7 @@ ParamTable EstimatorParams::table() {
   t.add("clock_drift_psd", &clock_drift_psd).add("clock_prior_offset_sigma_m", &clock_prior_offset_sigma_m);
   t.add("clock_prior_drift_sigma_mps", &clock_prior_drift_sigma_mps);
   t.add("imu_noise_adaptation", &imu_noise_adaptation).add("imu_noise_max_scale", &imu_noise_max_scale);
-  t.add("imu_noise_window_s", &imu_noise_window_s);
+  t.add("imu_noise_window_s", &imu_noise_window_s).add("imu_noise_adapt_gyro", &imu_noise_adapt_gyro);
   t.add("max_height_range_m", &max_height_range_m).add("height_sigma_m", &height_sigma_m);
   t.add("height_robust_threshold", &height_robust_threshold).add("floor_prior_sigma_m", &floor_prior_sigma_m);
   return t;
@@ -193,8 +193,9 @@ void Estimator::initialize(const NavState& x0) {
 void Estimator::initialize(const NavState& x0, const InitialSigmas& sig) {
   if (initialized_) throw std::logic_error("Estimator::initialize called twice");
   if (!(sig.rot_rad.minCoeff() > 0.0) || !(sig.pos_m.minCoeff() > 0.0) || !(sig.vel_mps > 0.0) ||
-      !sig.rot_rad.allFinite() || !sig.pos_m.allFinite() || !std::isfinite(sig.vel_mps))
-    throw std::invalid_argument("Estimator::initialize: initial sigmas must be positive and finite");
+      !sig.rot_rad.allFinite() || !sig.pos_m.allFinite() || !std::isfinite(sig.vel_mps) ||
+      !(sig.gyro_bias_radps >= 0.0) || !std::isfinite(sig.gyro_bias_radps))
+    throw std::invalid_argument("Estimator::initialize: initial sigmas must be positive and finite (the gyro bias's: 0 or positive)");
   Values vals;
   FactorList fs;
   vals.insert(X(0), Variable::pose(x0.pose.R_world_body, x0.pose.p_body_in_world));
@@ -202,7 +203,8 @@ void Estimator::initialize(const NavState& x0, const InitialSigmas& sig) {
   vals.insert(B(0), Variable::bias(x0.bias.head<3>(), x0.bias.tail<3>()));
   VecX sp(6), sb(6);
   sp << sig.rot_rad, sig.pos_m;
-  sb << Vec3::Constant(params_.prior_bias_gyro_sigma), Vec3::Constant(params_.prior_bias_acc_sigma);
+  const double gyro_bias_sigma = sig.gyro_bias_radps > 0.0 ? sig.gyro_bias_radps : params_.prior_bias_gyro_sigma;
+  sb << Vec3::Constant(gyro_bias_sigma), Vec3::Constant(params_.prior_bias_acc_sigma);
   fs.push_back(std::make_shared<PriorFactor>(X(0), vals.at(X(0)), sp));
   fs.push_back(std::make_shared<PriorFactor>(V(0), vals.at(V(0)), VecX::Constant(3, sig.vel_mps)));
   fs.push_back(std::make_shared<PriorFactor>(B(0), vals.at(B(0)), sb));
@@ -382,7 +384,7 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   const auto t_start = std::chrono::steady_clock::now();
   ImuNoiseParams imu = params_.imu;
   imu.acc_noise_density *= imu_scale_;
-  imu.gyro_noise_density *= imu_scale_;
+  if (params_.imu_noise_adapt_gyro) imu.gyro_noise_density *= imu_scale_;
   Preintegration pim(imu);
   pim.reset(newest_.bias);
   for (const auto& p : e.imu) integratePiece(p, &pim);

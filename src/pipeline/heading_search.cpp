@@ -63,7 +63,10 @@ void HeadingSearch::start(const NavState& x0, const InitialSigmas* s) {
   t0_ = x0.t_s;
   initialized_ = true;
   best_ = 0;
-  if (n == 1) decided_after_s_ = 0.0;
+  if (n == 1) {
+    decided_after_s_ = 0.0;
+    determined_ = true;  // one hypothesis: the given heading
+  }
 }
 
 void HeadingSearch::drop(size_t i) {
@@ -118,6 +121,9 @@ std::optional<StreamUpdate> HeadingSearch::step(const Epoch& e) {
     if (i != best_) second = std::min(second, score_[i]);
   const bool lead = second - score_[best_] > p_.decide_margin && second >= p_.decide_ratio * score_[best_];
   if (lead || e.t_s - t0_ > p_.max_search_s || inner_.size() == 1) {
+    // At the time limit with several hypotheses still apart, the data did not tell the heading: the one kept is
+    // a guess (the positions do not depend on it when the ranges carry them; the yaw may be wrong).
+    determined_ = lead || inner_.size() == 1;
     if (warn_) {
       std::ostringstream os;
       os << "heading search: kept the hypothesis turned " << std::lround(offset_[best_] * 180.0 / M_PI)
@@ -125,6 +131,7 @@ std::optional<StreamUpdate> HeadingSearch::step(const Epoch& e) {
       for (size_t i = 0; i < inner_.size(); ++i)
         os << " " << std::lround(offset_[i] * 180.0 / M_PI) << " deg " << std::lround(score_[i]);
       os << ")";
+      if (!determined_) os << "; the heading is NOT determined by the data (no hypothesis led): the yaw is a guess";
       warn_(os.str());
     }
     const std::shared_ptr<StreamEstimator> keep = inner_[best_];
@@ -147,6 +154,7 @@ std::map<std::string, double> HeadingSearch::diagnostics() const {
   d["heading_hypotheses_left"] = double(inner_.size());
   d["heading_offset_deg"] = offset_[best_] * 180.0 / M_PI;
   d["heading_decided_after_s"] = decided_after_s_;
+  d["heading_determined"] = decided() && !std::isnan(decided_after_s_) ? (determined_ ? 1.0 : 0.0) : 0.0;
   return d;
 }
 

@@ -179,6 +179,8 @@ std::vector<std::string> SequencerParams::validate(bool have_ground_truth) const
     p.push_back("auto_position_sigma_m: must be > 0 and finite");
   if (!(init.auto_tilt_sigma_rad > 0) || !std::isfinite(init.auto_tilt_sigma_rad))
     p.push_back("auto_tilt_sigma_rad: must be > 0 and finite");
+  if (!(init.auto_gyro_bias_sigma_radps > 0) || !std::isfinite(init.auto_gyro_bias_sigma_radps))
+    p.push_back("auto_gyro_bias_sigma_radps: must be > 0 and finite");
   if (!(reinit_window_s > 0) || !std::isfinite(reinit_window_s)) p.push_back("reinit_window_s: must be > 0 and finite");
   for (const auto& q : integrity.validate()) p.push_back(q);
   for (const auto& kv : range_bias_m)
@@ -196,12 +198,14 @@ ParamTable SequencerParams::table() {
   t.add("max_imu_bridge_s", &max_imu_bridge_s).add("toa_hold_extra_s", &toa_hold_extra_s);
   t.add("heading_hypotheses", &init.heading_hypotheses).add("auto_position_sigma_m", &init.auto_position_sigma_m);
   t.add("auto_tilt_sigma_rad", &init.auto_tilt_sigma_rad).add("reinit_on_lost", &reinit_on_lost);
+  t.add("auto_gyro_bias_sigma_radps", &init.auto_gyro_bias_sigma_radps);
   t.add("reinit_window_s", &reinit_window_s);
   t.add("integrity_window_s", &integrity.window_s).add("integrity_outlier_z", &integrity.outlier_z);
   t.add("integrity_degraded_fraction", &integrity.degraded_fraction);
   t.add("integrity_lost_fraction", &integrity.lost_fraction).add("integrity_lost_after_s", &integrity.lost_after_s);
   t.add("integrity_station_window_s", &integrity.station_window_s);
   t.add("integrity_station_fraction", &integrity.station_fraction);
+  t.add("integrity_exclude_stations", &integrity.exclude_stations);
   return t;
 }
 
@@ -210,7 +214,8 @@ InputSequencer::InputSequencer(const SequencerParams& p, Factory make, Sequencer
 
 InputSequencer::InputSequencer(const SequencerParams& p, std::shared_ptr<StreamEstimator> first, Factory make,
                                SequencerEvents events)
-    : p_(p), make_(std::move(make)), ev_(std::move(events)), monitor_((throwIfInvalid("input sequencer parameters", p.validate()), p.integrity)) {
+    : p_(p), make_(std::move(make)), ev_(std::move(events)), monitor_((throwIfInvalid("input sequencer parameters", p.validate()), p.integrity)),
+      excluded_(p.integrity) {
   if (!first && !make_) throw std::invalid_argument("InputSequencer needs an estimator or a factory");
   if (first && first->initialized()) throw std::invalid_argument("InputSequencer needs an estimator that is not initialised");
   est_ = first ? first : fresh();
@@ -344,9 +349,60 @@ void InputSequencer::addRanges(double t, const std::vector<RangeMeasurement>& ra
     tryInitialize();
     return;
   }
-  for (const auto& r : ranges) grid_->addRange(r);
+  for (const auto& r : ranges) {
+    if (excluded_.involves(r)) {
+      compareExcluded(r);
+      continue;
+    }
+    grid_->addRange(r);
+  }
   last_toa_t_ = std::max(last_toa_t_, t);
   release(false);
+}
+
+void InputSequencer::compareExcluded(const RangeMeasurement& r) {
+  if (!last_good_) return;
+  const NavState& x = *last_good_;
+  const EpochGridParams& g = est_->gridParams();
+  std::map<int, Vec3> bs;
+  for (const auto& b : g.base_stations) bs[b.id] = b.p_in_world;
+  // The antenna at the measurement's time, carried from the newest state at its velocity.
+  const Vec3 p = x.pose.p_body_in_world + x.v_world * (r.t_s - x.t_s) + x.pose.R_world_body * g.lever_arm_body_m;
+  const double z = baseline::rangeResidual(r, bs, p) / r.sigma_m;
+  for (const int id : {r.bs_id, r.ref_bs_id})
+    if (id != 0 && excluded_.excluded(id)) excluded_.addResidual(id, r.t_s, z);
+}
+
+void InputSequencer::exclude(int id, double t_s, const std::string& why) {
+  if (!p_.integrity.exclude_stations || excluded_.excluded(id)) return;
+  excluded_.exclude(id, t_s);
+  if (std::find(excluded_ever_.begin(), excluded_ever_.end(), id) == excluded_ever_.end()) excluded_ever_.push_back(id);
+  // Its innovations so far judged the estimate with it; from here the others judge the estimate without it (the
+  // RAIM/FDE sense: once the faulty measurement is excluded, the solution of the rest is usable). A station left
+  // out at the start stays flagged for its window (tryInitialize).
+  monitor_.forget(id);
+  note("station_excluded", "station " + std::to_string(id) + " left out of the estimator at t=" + std::to_string(t_s) +
+                               " (" + why + "); its measurements are compared with the estimate until they agree again");
+}
+
+void InputSequencer::excludeStations(double t_s) {
+  if (!p_.integrity.exclude_stations) return;
+  for (const int id : excluded_.readmit(t_s))
+    note("station_readmitted", "station " + std::to_string(id) + " taken back at t=" + std::to_string(t_s) +
+                                   ": its measurements agree with the estimate again");
+  // One station at a time (the single-fault assumption of RAIM/FDE), and only while the others agree with the
+  // estimate: their outlier fraction under half the degraded fraction. An estimate gone off makes its stations
+  // look faulty one after the other; leaving them out would only fit the estimate (and hide that it is off).
+  // Several suspected at once point at the estimate too: none is left out. Enough stations must remain to fix a
+  // position (4) besides the one left out.
+  // (Its own innovations, not a flag: a station just taken back is still flagged for the rest of its window.)
+  if (!excluded_.empty()) return;
+  std::vector<int> fresh_suspects;
+  for (const int id : monitor_.inconsistent()) fresh_suspects.push_back(id);
+  const size_t stations = est_->gridParams().base_stations.size();
+  if (fresh_suspects.size() == 1 && stations >= 1 + 4 &&
+      monitor_.statisticWithout(fresh_suspects[0]) < 0.5 * p_.integrity.degraded_fraction)
+    exclude(fresh_suspects[0], t_s, "most of its measurements are outliers");
 }
 
 // The initial state from the data received so far, or nothing yet:
@@ -453,6 +509,7 @@ std::optional<NavState> InputSequencer::autoInitialState() {
     x0.v_world.setZero();
     sig.rot_rad = Vec3(c.auto_tilt_sigma_rad, c.auto_tilt_sigma_rad, yaw_sigma);
     sig.vel_mps = 0.1;  // still (a vibrating vehicle on the floor or a hover)
+    sig.gyro_bias_radps = c.auto_gyro_bias_sigma_radps;  // measured over the still window
   }
   const EpochGridParams g = est_->gridParams();
   std::map<int, Vec3> bs;
@@ -521,7 +578,10 @@ void InputSequencer::tryInitialize() {
       if (ev_.warn) est_->setWarningHandler(ev_.warn);
     }
     est_->initializeWith(*x0, *init_sigmas_);
+    // The stations this start found inconsistent are those left out (a re-initialisation judges them again).
+    excluded_.clear();
     if (!init_flagged_.empty()) {
+      for (const int id : init_flagged_) exclude(id, x0->t_s, "inconsistent with the others at the start");
       monitor_.flagStations(init_flagged_, x0->t_s + p_.integrity.station_window_s, init_flagged_why_);
       rememberSuspects(init_flagged_);
       init_flagged_.clear();
@@ -542,6 +602,7 @@ void InputSequencer::tryInitialize() {
   const double tol = est_->gridParams().range_time_tolerance_s;
   for (const auto& r : toa_before_init_) {
     if (r.t_s < x0->t_s - tol) continue;  // epochs before the start are not part of this run
+    if (excluded_.involves(r)) continue;
     grid_->addRange(r);
     last_toa_t_ = std::max(last_toa_t_, r.t_s);
   }
@@ -593,6 +654,7 @@ bool InputSequencer::checkIntegrity(const StreamUpdate& u) {
   integrity_active_ |= !u.innovations.empty();
   if (!integrity_active_) return false;  // an estimator that gives no innovations has no integrity verdict
   const IntegrityState before = monitor_.state();
+  excludeStations(u.t_s);
   const IntegrityState now = monitor_.add(u.t_s, u.innovations);
   integrity_rows_.push_back({u.t_s, now, monitor_.statistic()});
   rememberSuspects(monitor_.suspects());
@@ -717,6 +779,7 @@ RunRecord InputSequencer::record() const {
   rec.integrity = integrity_rows_;
   rec.reinitialisations = reinits_;
   rec.suspect_stations = suspects_ever_;
+  rec.excluded_stations = excluded_ever_;
   for (const auto& kv : est_->diagnostics()) rec.extra[est_->name() + "_" + kv.first] = kv.second;
   return rec;
 }

@@ -45,6 +45,19 @@ void IntegrityMonitor::flagStations(const std::vector<int>& ids, double until_t_
   flagged_why_ = why;
 }
 
+double IntegrityMonitor::statisticWithout(int id) const {
+  size_t n = 0, out = 0;
+  for (const auto& e : win_)
+    if (e.t >= last_t_ - p_.window_s && e.a != id && e.b != id) ++n, out += e.outlier;
+  return n ? double(out) / double(n) : std::numeric_limits<double>::quiet_NaN();
+}
+
+void IntegrityMonitor::forget(int id) {
+  win_.erase(std::remove_if(win_.begin(), win_.end(), [id](const Entry& e) { return e.a == id || e.b == id; }),
+             win_.end());
+  for (auto* v : {&suspects_, &inconsistent_}) v->erase(std::remove(v->begin(), v->end(), id), v->end());
+}
+
 void IntegrityMonitor::clear() {
   flagged_.clear();
   flagged_until_ = -1e300;
@@ -52,13 +65,15 @@ void IntegrityMonitor::clear() {
   state_ = IntegrityState::kOk;
   stat_ = 0.0;
   lost_since_ = -1.0;
-  last_range_t_ = first_t_ = -1e300;
+  last_range_t_ = first_t_ = last_t_ = -1e300;
   suspects_.clear();
+  inconsistent_.clear();
   reason_.clear();
 }
 
 IntegrityState IntegrityMonitor::add(double t, const std::vector<RangeInnovation>& in) {
   if (first_t_ < -1e299) first_t_ = t;
+  last_t_ = t;
   for (const auto& r : in)
     if (std::isfinite(r.z)) win_.push_back({t, r.bs_id, r.ref_bs_id, std::abs(r.z) > p_.outlier_z});
   if (!in.empty()) last_range_t_ = t;
@@ -113,6 +128,7 @@ IntegrityState IntegrityMonitor::add(double t, const std::vector<RangeInnovation
   } else {
     suspects_.clear();
   }
+  inconsistent_ = suspects_;
   // A flagged station stays so past until_t_s while over a quarter of its innovations are outliers (it has not
   // been shown consistent since).
   if (!flagged_.empty() && t > flagged_until_) {
@@ -135,6 +151,41 @@ IntegrityState IntegrityMonitor::add(double t, const std::vector<RangeInnovation
   state_ = s;
   reason_ = why.str();
   return state_;
+}
+
+void StationExclusion::exclude(int id, double t_s) {
+  if (!out_.count(id)) out_[id] = Out{t_s, {}};
+}
+
+void StationExclusion::addResidual(int id, double t_s, double z) {
+  const auto it = out_.find(id);
+  if (it == out_.end() || !std::isfinite(z)) return;
+  auto& q = it->second.seen;
+  q.push_back({t_s, std::abs(z) > p_.outlier_z});
+  while (!q.empty() && q.front().first < t_s - p_.station_window_s) q.pop_front();
+}
+
+std::vector<int> StationExclusion::readmit(double t_s) {
+  std::vector<int> back;
+  for (auto it = out_.begin(); it != out_.end();) {
+    const auto& o = it->second;
+    size_t n = 0, bad = 0;
+    for (const auto& e : o.seen)
+      if (e.first >= t_s - p_.station_window_s) ++n, bad += e.second;
+    if (t_s - o.since >= p_.station_window_s && n >= p_.station_min && 4 * bad < n) {
+      back.push_back(it->first);
+      it = out_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  return back;
+}
+
+std::vector<int> StationExclusion::ids() const {
+  std::vector<int> v;
+  for (const auto& kv : out_) v.push_back(kv.first);
+  return v;
 }
 
 IntegritySummary summarizeIntegrity(const std::vector<IntegrityRow>& rows, double t_end) {

@@ -331,6 +331,7 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   res.integrity = seq.integrity();
   res.reinitialisations = seq.reinitialisations();
   res.suspect_stations = seq.suspectStations();
+  res.excluded_stations = seq.excludedStations();
   res.diagnostics = diag;
   res.rejected = seq.rejected();
   res.online = seq.online();

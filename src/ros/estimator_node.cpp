@@ -350,6 +350,13 @@ void EstimatorNode::publishStatus(const StreamUpdate& u) {
     std::string sus;
     for (const int id : seq.suspectStations()) sus += (sus.empty() ? "" : ",") + std::to_string(id);
     ikv("suspect_stations", sus);
+    std::string exc;
+    for (const int id : seq.excludedStations()) exc += (exc.empty() ? "" : ",") + std::to_string(id);
+    ikv("excluded_stations", exc);
+    // A searched heading that the data has not (yet) determined (pipeline/heading_search.h).
+    const auto diag = seq.estimator().diagnostics();
+    const auto hd = diag.find("heading_determined");
+    if (hd != diag.end()) ikv("heading_determined", hd->second > 0.5 ? "true" : "false");
     d.status.push_back(is);
   }
   status_pub_.publish(d);

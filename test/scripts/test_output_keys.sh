@@ -110,8 +110,8 @@ if os.path.exists(os.path.join(tmp, "util")):
     same("util uwb", u["uwb"], ["measurements", "heights", "ranges", "range_bias_applied", "groundtruth_latency_s", "rows_skipped"])
     # The shipped UWB settings self-initialise and keep an integrity state (docs/util_uwb.md).
     same("util integrity", u["integrity"], ["time_s", "alarms", "final_state", "ever_ok", "reinitialisations",
-                                            "suspect_stations", "ok_fraction_airborne", "errors_over_1m",
-                                            "unflagged_errors_over_1m"])
+                                            "suspect_stations", "excluded_stations", "heading_determined", "ok_fraction_airborne",
+                                            "errors_over_1m", "unflagged_errors_over_1m"])
     same("util integrity time_s", u["integrity"]["time_s"], ["ok", "degraded", "lost"])
     if not os.path.exists(os.path.join(tmp, "util", "integrity.csv")):
         fails.append("util: no integrity.csv")

@@ -3,16 +3,19 @@
 # scripts/offline_run from each folder's content, and no ground truth at run time (init_mode auto: the run starts
 # at the first IMU sample, the heading is searched from the data). Asserts:
 # - every flight folder of the data (two-way ranging and TDOA): exit code 0, smoothed ATE <= 0.30 m and online
-#   ATE <= 0.45 m (the real-flight issue's limits; the worst measured is 0.250 / 0.316 m, docs/util_uwb.md). The
+#   ATE <= 0.45 m (the real-flight issue's limits; the worst measured is 0.247 / 0.323 m, docs/util_uwb.md). The
 #   runs are deterministic (recorded data, no random numbers), so margins only absorb floating-point differences;
-# - const3_tdoa2_obs1 within its targets, 0.10 / 0.20 m (measured 0.076 / 0.107 m); flight_twr_obs1 without a
-#   calibration file within 0.13 / 0.16 m (measured 0.116 / 0.147 m against targets of 0.10 / 0.15 m: the bounds
-#   guard the measured figures, about 10 % above them);
+# - const3_tdoa2_obs1 within its targets, 0.10 / 0.20 m (measured 0.076 / 0.105 m), its heading determined by the
+#   data and its yaw within 10 deg; flight_twr_obs1 without a calibration file within 0.13 / 0.16 m (measured
+#   0.125 / 0.149 m against targets of 0.10 / 0.15 m: the bounds guard the measured figures);
 # - the ground truth is not used at run time: const3_tdoa2_obs1 without its gt_pose.csv gives the same trajectory
 #   to 1e-9 m, writes integrity.csv and exits 0 with no ATE;
 # - no heading is assumed: the same flight with the anchors and the ground truth turned 120 deg about z stays
 #   within the same limits;
-# - one anchor moved 1.5 m in the anchors file: that station named and the integrity degraded from the start;
+# - one anchor moved 1.5 m in the anchors file: that station named, the integrity degraded from the start, the
+#   station left out of the estimator (excluded_stations) so that the run is ok again within 5 s and its ATE stays
+#   within the flights' limits (measured 0.097 / 0.136 m on its first 10 s, against 0.785 / 0.734 m with
+#   integrity_exclude_stations false);
 # - the integrity keys, and that multilateration (no TDOA model) refuses TDOA, counts it and exits non-zero.
 # SKIPs (exit 77) without the data, which is not part of the repository.
 set -euo pipefail
@@ -69,13 +72,14 @@ for name in os.listdir(src):
     open(os.path.join(dst, name), "w").write("\n".join(out) + "\n")
 PY
 "$tools/offline_run" --data "$tmp/rot_data" --out "$tmp/rot" --quiet 2>"$tmp/rot.err" || fail "offline_run, world turned: $(tail -3 "$tmp/rot.err")"
-# Anchor 3 (station 4) moved 1.5 m in the anchors file: named, and the integrity degraded from the start.
+# Anchor 3 (station 4) moved 1.5 m in the anchors file: named, degraded from the start, then left out.
 mkdir -p "$tmp/moved_data"
 for x in "$util_dir/const3_tdoa2_obs1"/*; do
   [ "$(basename "$x")" = anchors.csv ] || ln -s "$x" "$tmp/moved_data/"
 done
 awk -F, 'BEGIN{OFS=","} NR>1 && $1==3 {$2=$2+1.5} {print}' "$util_dir/const3_tdoa2_obs1/anchors.csv" >"$tmp/moved_data/anchors.csv"
-"$tools/offline_run" --data "$tmp/moved_data" --duration 10 --out "$tmp/moved" --quiet 2>"$tmp/moved.err" || true
+"$tools/offline_run" --data "$tmp/moved_data" --duration 10 --out "$tmp/moved" --quiet 2>"$tmp/moved.err" ||
+  fail "offline_run with a moved anchor: $(tail -3 "$tmp/moved.err")"
 grep -q "station 4 inconsistent" "$tmp/moved.err" || fail "a moved anchor is not named: $(grep -i integrity "$tmp/moved.err" | head -3)"
 if "$tools/offline_run" --data "$util_dir/const3_tdoa2_obs1" --duration 5 --estimator multilateration \
   --out "$tmp/tdoa_ml" --quiet 2>"$tmp/tdoa_ml.err"; then
@@ -97,7 +101,13 @@ for f in flights + ["rot"]:
     check(m["ate_online_m"] is not None and m["ate_online_m"] <= 0.45, "%s: online ATE %s <= 0.45 m" % (f, m["ate_online_m"]))
     i = m["integrity"]
     check(i is not None and i["ever_ok"] and i["final_state"] != "lost", "%s: integrity %s" % (f, i and i["final_state"]))
-    check(m["diagnostics"].get("heading_hypotheses_left") == 1.0, "%s: the heading search decided" % f)
+    # Whether the data decided the heading is reported on every flight (on the pilot flights it often does not:
+    # docs/util_uwb.md); on the obstacle flight, turned or not, it does and the yaw is right.
+    check(isinstance(i["heading_determined"], bool), "%s: heading_determined %s" % (f, i["heading_determined"]))
+    if f in ("const3_tdoa2_obs1", "rot"):
+        yaw = m["evaluation"]["rot_rmse_yaw_deg"]
+        check(i["heading_determined"] and yaw <= 10.0, "%s: heading determined, yaw error %.1f deg <= 10 deg (measured "
+              "4.1 deg; a wrong hypothesis is 45 deg or more off)" % (f, yaw))
 c3 = load("const3_tdoa2_obs1"); ng = load("nogt")
 check(c3["ate_smoothed_m"] <= 0.10 and c3["ate_online_m"] <= 0.20, "const3_tdoa2_obs1: %.4f / %.4f m <= 0.10 / 0.20 m"
       % (c3["ate_smoothed_m"], c3["ate_online_m"]))
@@ -117,6 +127,13 @@ mv = load("moved")
 rows = [l.split(",") for l in open(tmp + "/moved/integrity.csv").read().splitlines()[1:]]
 check(mv["integrity"]["suspect_stations"] == [4] and rows[0][1] == "degraded",
       "moved anchor: station 4 named %s, first state %s" % (mv["integrity"]["suspect_stations"], rows[0][1]))
+# Left out, the station no longer spoils the estimate: ok again once its station window (3 s) has passed.
+ok_t = [float(r[0]) for r in rows if r[1] == "ok"]
+check(mv["integrity"]["excluded_stations"] == [4] and ok_t and ok_t[0] - float(rows[0][0]) <= 5.0,
+      "moved anchor: station 4 left out %s, ok %s s after the start" % (mv["integrity"]["excluded_stations"],
+                                                                      ok_t and ok_t[0] - float(rows[0][0])))
+check(mv["ate_smoothed_m"] <= 0.30 and mv["ate_online_m"] <= 0.45,
+      "moved anchor: %.3f / %.3f m <= 0.30 / 0.45 m" % (mv["ate_smoothed_m"], mv["ate_online_m"]))
 ml = json.load(open(tmp + "/tdoa_ml/metrics.json"))
 check(ml["ate_smoothed_m"] is None and ml["rejected_inputs"].get("range_type_unsupported", 0) > 1000,
       "multilateration refuses TDOA, counted: %s" % ml["rejected_inputs"])

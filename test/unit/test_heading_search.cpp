@@ -81,6 +81,8 @@ TEST(HeadingSearch, KeepsTheHypothesisNearestTheTrueHeading) {
     EXPECT_GT(t_dec[0], 5.0);
     EXPECT_LT(t_dec[0], 10.0);
     EXPECT_EQ(s->hypothesesLeft(), 1u);
+    EXPECT_TRUE(s->headingDetermined()) << true_deg;  // decided by a lead
+    EXPECT_EQ(s->diagnostics().at("heading_determined"), 1.0);
   }
 }
 
@@ -90,6 +92,10 @@ TEST(HeadingSearch, WaitsAtRestThenEndsAfterMaxSearch) {
   runSearch(0.3, 1e9, 40.0, &s, &t_dec);  // never moves
   ASSERT_EQ(t_dec.size(), 1u);
   EXPECT_NEAR(t_dec[0], HeadingSearchParams{}.max_search_s, 0.05);
+  // The time limit kept one hypothesis, but the data did not tell the heading: said so.
+  EXPECT_TRUE(s->decided());
+  EXPECT_FALSE(s->headingDetermined());
+  EXPECT_EQ(s->diagnostics().at("heading_determined"), 0.0);
 }
 
 TEST(HeadingSearch, AFailingHypothesisDropsOut) {

@@ -75,6 +75,33 @@ TEST(Integrity, OneInconsistentStationIsNamed) {
   EXPECT_NE(m.state(), IntegrityState::kLost);  // 2 of 8 pairs bad: the estimate is not lost
 }
 
+// Left out of the estimator, the station's innovations no longer judge the estimate: forgotten, the rest (all
+// consistent) are ok at the next update. A flagged station is named (suspects) but is not inconsistent by its
+// own innovations.
+TEST(Integrity, AStationForgottenNoLongerDegrades) {
+  IntegrityMonitor m;
+  std::mt19937_64 rng(5);
+  double t = 0.0;
+  for (; t < 5.0; t += 0.02) m.add(t, epoch(rng, 0.0, 3, 10.0));
+  ASSERT_EQ(m.inconsistent(), std::vector<int>{3});
+  // 2 of the 8 pairs involve station 3 and are all outliers; the other 6 are N(0, 1): 0.3 % beyond 3 sigma.
+  EXPECT_GT(m.statistic(), 0.2);
+  EXPECT_LT(m.statisticWithout(3), 0.05);
+  EXPECT_GT(m.statisticWithout(5), 0.2);  // station 5's pairs are consistent: leaving them aside changes little
+  m.forget(3);
+  EXPECT_TRUE(m.suspects().empty());
+  // Its pairs no longer arrive (the estimator does not get them): the others' innovations only.
+  std::vector<RangeInnovation> rest;
+  for (const auto& in : epoch(rng, 0.0))
+    if (in.bs_id != 3 && in.ref_bs_id != 3) rest.push_back(in);
+  EXPECT_EQ(m.add(t, rest), IntegrityState::kOk) << m.reason();
+  m.flagStations({5}, t + 3.0, "station 5 left out");
+  m.add(t + 0.02, rest);
+  EXPECT_EQ(m.state(), IntegrityState::kDegraded);
+  EXPECT_EQ(m.suspects(), std::vector<int>{5});
+  EXPECT_TRUE(m.inconsistent().empty());
+}
+
 TEST(Integrity, NoRangesIsDegraded) {
   IntegrityMonitor m;
   std::mt19937_64 rng(3);
@@ -90,4 +117,40 @@ TEST(Integrity, BadParametersAreRefused) {
   p.degraded_fraction = 0.9;
   p.lost_fraction = 0.5;
   EXPECT_THROW(IntegrityMonitor{p}, std::invalid_argument);
+}
+
+TEST(StationExclusion, TakenBackOnlyOnceItsMeasurementsAgreeForAWindow) {
+  IntegrityParams p;  // station_window_s 3 s, station_min 15, outlier_z 3
+  StationExclusion x(p);
+  x.exclude(4, 10.0);
+  RangeMeasurement r;
+  r.bs_id = 5;
+  r.ref_bs_id = 4;
+  r.type = MeasurementType::kTdoa;
+  EXPECT_TRUE(x.involves(r));  // either end of a TDOA
+  r.ref_bs_id = 3;
+  EXPECT_FALSE(x.involves(r));
+  std::mt19937_64 rng(4);
+  std::normal_distribution<double> n(0.0, 1.0);
+  // Still 5 sigma off (the moved anchor): never taken back.
+  double t = 10.0;
+  for (; t < 16.0; t += 0.02) {
+    x.addResidual(4, t, 5.0 + n(rng));
+    EXPECT_TRUE(x.readmit(t).empty()) << "t=" << t;
+  }
+  // Consistent from t = 16 s: taken back once the window holds under a quarter of outliers, not before.
+  double back = -1.0;
+  for (; t < 22.0 && back < 0; t += 0.02) {
+    x.addResidual(4, t, n(rng));
+    if (!x.readmit(t).empty()) back = t;
+  }
+  EXPECT_GT(back, 16.0 + 0.75 * 3.0 - 0.1);  // three quarters of the 3 s window must have turned consistent
+  EXPECT_LT(back, 19.1);
+  EXPECT_FALSE(x.excluded(4));
+  // Consistent from the start, but out for less than a window: kept out until the window has passed.
+  x.exclude(2, 30.0);
+  for (t = 30.0; t < 32.9; t += 0.02) {
+    x.addResidual(2, t, n(rng));
+    EXPECT_TRUE(x.readmit(t).empty()) << "t=" << t;
+  }
 }

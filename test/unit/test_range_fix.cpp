@@ -120,3 +120,22 @@ TEST(RangeFix, AMovedStationIsFoundAndLeftOut) {
   const auto good = fixPosition(rs, room());
   EXPECT_EQ(findFaultyStation(rs, room(), good, &without), 0);
 }
+
+TEST(RangeFix, ResidualOfEachKind) {
+  const std::map<int, Vec3> bs{{1, Vec3(0, 0, 0)}, {2, Vec3(3, 0, 0)}};
+  const Vec3 p(0, 4, 0);  // 4 m from station 1, 5 m from station 2
+  RangeMeasurement r;
+  r.sigma_m = 0.1;
+  r.bs_id = 2;
+  r.range_m = 5.25;
+  EXPECT_NEAR(rangeResidual(r, bs, p), 0.25, 1e-12);  // TOA: measured minus predicted
+  r.type = MeasurementType::kTdoa;
+  r.ref_bs_id = 1;
+  r.range_m = 0.5;
+  EXPECT_NEAR(rangeResidual(r, bs, p), 0.5 - (5.0 - 4.0), 1e-12);  // |p - station| - |p - reference|
+  r.ref_bs_id = 7;  // unknown station
+  EXPECT_TRUE(std::isnan(rangeResidual(r, bs, p)));
+  r.ref_bs_id = 1;
+  r.type = MeasurementType::kPseudorange;
+  EXPECT_TRUE(std::isnan(rangeResidual(r, bs, p)));
+}

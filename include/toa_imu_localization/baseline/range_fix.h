@@ -52,6 +52,10 @@ struct RangeFix {
 int findFaultyStation(const std::vector<RangeMeasurement>& ranges, const std::map<int, Vec3>& bs, const RangeFix& fix,
                       RangeFix* without, const RangeFixParams& p = {}, double max_outlier_share = 0.1);
 
+/// Measured minus predicted for one measurement at the antenna position p: the range (kToa, kRtt) or the range
+/// difference |p - station| - |p - reference station| (kTdoa). NaN for other types, unknown stations or no value.
+double rangeResidual(const RangeMeasurement& r, const std::map<int, Vec3>& bs, const Vec3& p);
+
 /// The antenna position that best explains ranges (kToa, kRtt, kTdoa; others are ignored) to the stations of bs.
 /// ok is false when fewer than min_stations distinct stations are involved, when no solution lies within the
 /// stations' box (box_margin_m), when the normal matrix is singular, when fewer than half of the measurements are

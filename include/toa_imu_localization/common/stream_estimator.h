@@ -71,6 +71,8 @@ struct InitialSigmas {
   Vec3 rot_rad = Vec3::Constant(0.01);
   Vec3 pos_m = Vec3::Constant(0.01);
   double vel_mps = 0.01;
+  /// Prior std of the initial gyro bias [rad/s]; 0: the estimator's own (EstimatorParams::prior_bias_gyro_sigma).
+  double gyro_bias_radps = 0.0;
 };
 
 /// One output of an estimator: its state at an epoch right after processing it (the online estimate).

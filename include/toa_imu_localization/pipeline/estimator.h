@@ -65,14 +65,19 @@ struct EstimatorParams {
   double range_gate_sigmas = 6.0;
   int range_gate_reopen_epochs = 10;
   Vec3 lever_arm_body_m = Vec3::Zero(); ///< body-to-antenna offset [m]
-  /// Online IMU noise level (docs/util_uwb.md, "What is estimated from the flight"): the IMU white-noise densities
-  /// of new IMU factors are scaled by s >= 1, driven by the range innovations so that their median z^2 stays
+  /// Online IMU noise level (docs/util_uwb.md, "What is estimated from the flight"): the accelerometer's white-noise
+  /// density (and the gyro's with imu_noise_adapt_gyro) of new IMU factors is scaled by s >= 1, driven by the range innovations so that their median z^2 stays
   /// at that of a consistent estimate (0.455, the median of chi-square with one degree of freedom): s grows
   /// 4x per second while the median over imu_noise_window_s exceeds 1.5 times it, and shrinks 2x per second
   /// while it is below 0.67 times it. Vibration that the static densities do not describe shows as innovations
   /// larger than predicted (an innovation-based adaptive filter: Mehra, "Approaches to adaptive filtering", IEEE
   /// TAC 17(5), 1972). Needs the innovation gate (range_gate_sigmas > 0). Off: s = 1.
   bool imu_noise_adaptation = false;
+  /// Whether s also scales the gyroscope's density. Default: the accelerometer's only. Vibration rectifies on the
+  /// accelerometer (pilot0425 flights: a body-frame offset of 2-5 m/s^2 that comes and goes with the vibration,
+  /// where the motion explains 0.2 m/s^2), while the gyro's in-flight mean stays at the rates the ground truth
+  /// gives; scaling the gyro too lets the attitude wander to absorb the accelerometer's errors.
+  bool imu_noise_adapt_gyro = false;
   /// Downward ranges to the floor (backend/height_factor.h; Epoch::heights): used when max_height_range_m > 0,
   /// each with sigma height_sigma_m and a Cauchy kernel at height_robust_threshold sigmas (an obstacle under the
   /// vehicle shortens the range by decimetres: it is down-weighted, not fitted). The floor height is one state,

@@ -60,6 +60,9 @@ class HeadingSearch : public StreamEstimator {
   double chosenOffsetRad() const { return offset_[best_]; }
   /// Seconds from the start to the decision (NaN while undecided).
   double decidedAfterS() const { return decided_after_s_; }
+  /// True when the decision came from the data (a clear lead, or the hypotheses merged into one), false while
+  /// undecided or when max_search_s ran out with hypotheses apart (diagnostics "heading_determined").
+  bool headingDetermined() const { return decided() && determined_; }
 
  private:
   StreamEstimator& best() { return *inner_[best_]; }
@@ -72,6 +75,7 @@ class HeadingSearch : public StreamEstimator {
   std::vector<Vec3> pos_;
   size_t best_ = 0;
   bool initialized_ = false;
+  bool determined_ = false;
   double t0_ = 0.0, decided_after_s_ = std::numeric_limits<double>::quiet_NaN();
 };
 

@@ -91,6 +91,11 @@ struct InitParams {
   /// auto: prior std of the self-initialised position beyond the range fix's own [m], and of roll / pitch [rad].
   double auto_position_sigma_m = 0.1;
   double auto_tilt_sigma_rad = 0.05;
+  /// auto: prior std of the gyro bias the still window measured [rad/s]. The mean rate over 0.5 s at rest is
+  /// known to about 1e-3 rad/s; this allows for the bias shift of a MEMS gyro once the motors run (vibration and
+  /// warm-up). A loose prior (the estimator's 0.1 rad/s) lets the graph turn the heading at up to 0.6 rad/s against
+  /// a gyro that reads zero, to explain accelerometer errors by a rotation (pilot0425 flights, docs/util_uwb.md).
+  double auto_gyro_bias_sigma_radps = 0.005;
 };
 
 struct SequencerParams {
@@ -116,7 +121,7 @@ struct SequencerParams {
   /// ROS keys: init_mode, initial_position_m, initial_rpy_rad, initial_velocity_mps, initial_gyro_bias_radps,
   /// initial_acc_bias_mps2, static_window_s, toa_rate_hz, toa_wait_s, reset_on_time_jump_s, max_recoveries,
   /// test_fail_at_epoch, max_imu_bridge_s, toa_hold_extra_s, heading_hypotheses, auto_position_sigma_m,
-  /// auto_tilt_sigma_rad, reinit_on_lost, reinit_window_s, integrity_*.
+  /// auto_tilt_sigma_rad, auto_gyro_bias_sigma_radps, reinit_on_lost, reinit_window_s, integrity_*.
   ParamTable table();
   /// Every problem found (empty when valid); have_ground_truth: a ground-truth stream is fed.
   std::vector<std::string> validate(bool have_ground_truth = true) const;
@@ -193,6 +198,8 @@ class InputSequencer {
   const std::string& integrityReason() const { return monitor_.reason(); }
   size_t reinitialisations() const { return reinits_; }
   const std::vector<int>& suspectStations() const { return suspects_ever_; }
+  /// Stations left out of the estimator at some time of the run (IntegrityParams::exclude_stations), each once.
+  const std::vector<int>& excludedStations() const { return excluded_ever_; }
 
  private:
   /// Start over with a fresh estimator. keep: the run so far stays part of this run's trajectory and online
@@ -205,6 +212,13 @@ class InputSequencer {
   bool checkIntegrity(const StreamUpdate& u);
   void reinitialise();
   void rememberSuspects(const std::vector<int>& ids);  // into suspects_ever_, each once
+  /// Fault exclusion (integrity.h StationExclusion): leave out the station suspected now; take back those whose
+  /// measurements agree with the estimate again. The integrity is degraded for a station window after a station
+  /// is left out.
+  void excludeStations(double t_s);
+  void exclude(int id, double t_s, const std::string& why);
+  /// A measurement of an excluded station, compared with the newest estimate instead of being fused.
+  void compareExcluded(const RangeMeasurement& r);
   void release(bool flush);
   void deliver(const Epoch& e);
   void recover(const Epoch& e, const std::string& what);
@@ -245,6 +259,8 @@ class InputSequencer {
   bool integrity_active_ = false;
   std::vector<IntegrityRow> integrity_rows_;
   std::vector<int> suspects_ever_;
+  StationExclusion excluded_;
+  std::vector<int> excluded_ever_;
   size_t reinits_ = 0;
 };
 

@@ -106,6 +106,7 @@ struct OfflineResult {
   std::vector<IntegrityRow> integrity;
   size_t reinitialisations = 0;
   std::vector<int> suspect_stations;
+  std::vector<int> excluded_stations;  // left out of the estimator at some time (fault exclusion)
   std::map<std::string, double> diagnostics;  ///< the estimator's (heading search: heading_*)
   int refine_iterations = 0;
   double refine_ms = 0.0;

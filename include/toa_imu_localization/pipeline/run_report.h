@@ -26,6 +26,7 @@ struct RunRecord {
   std::vector<IntegrityRow> integrity;  ///< after each update (integrity.csv; empty: no verdict)
   size_t reinitialisations = 0;         ///< restarts from the ranges after lost
   std::vector<int> suspect_stations;    ///< stations the integrity monitor named
+  std::vector<int> excluded_stations;   ///< stations left out of the estimator at some time (fault exclusion)
 };
 
 struct RunSummary {

@@ -397,12 +397,10 @@ void InputSequencer::excludeStations(double t_s) {
   // position (4) besides the one left out.
   // (Its own innovations, not a flag: a station just taken back is still flagged for the rest of its window.)
   if (!excluded_.empty()) return;
-  std::vector<int> fresh_suspects;
-  for (const int id : monitor_.inconsistent()) fresh_suspects.push_back(id);
-  const size_t stations = est_->gridParams().base_stations.size();
-  if (fresh_suspects.size() == 1 && stations >= 1 + 4 &&
-      monitor_.statisticWithout(fresh_suspects[0]) < 0.5 * p_.integrity.degraded_fraction)
-    exclude(fresh_suspects[0], t_s, "most of its measurements are outliers");
+  const std::vector<int>& suspects = monitor_.inconsistent();
+  if (suspects.size() == 1 && est_->gridParams().base_stations.size() >= 1 + 4 &&
+      monitor_.statisticWithout(suspects[0]) < 0.5 * p_.integrity.degraded_fraction)
+    exclude(suspects[0], t_s, "most of its measurements are outliers");
 }
 
 // The initial state from the data received so far, or nothing yet:

@@ -212,9 +212,10 @@ class InputSequencer {
   bool checkIntegrity(const StreamUpdate& u);
   void reinitialise();
   void rememberSuspects(const std::vector<int>& ids);  // into suspects_ever_, each once
-  /// Fault exclusion (integrity.h StationExclusion): leave out the station suspected now; take back those whose
-  /// measurements agree with the estimate again. The integrity is degraded for a station window after a station
-  /// is left out.
+  /// Fault exclusion (integrity.h StationExclusion): leave out the one station suspected now while the others
+  /// agree with the estimate; take back those whose measurements agree with the estimate again. A station left
+  /// out in flight no longer degrades the integrity (IntegrityMonitor::forget); one left out at the start stays
+  /// flagged for its station window.
   void excludeStations(double t_s);
   void exclude(int id, double t_s, const std::string& why);
   /// A measurement of an excluded station, compared with the newest estimate instead of being fused.

@@ -222,6 +222,7 @@ InputSequencer::InputSequencer(const SequencerParams& p, std::shared_ptr<StreamE
   if (first && ev_.warn) est_->setWarningHandler(ev_.warn);
   grid_ = std::make_unique<EpochSequencer>(est_->gridParams());
   grid_->setWarningHandler(ev_.warn);
+  for (const auto& b : est_->gridParams().base_stations) station_p_[b.id] = b.p_in_world;
 }
 
 std::shared_ptr<StreamEstimator> InputSequencer::fresh() {
@@ -364,11 +365,9 @@ void InputSequencer::compareExcluded(const RangeMeasurement& r) {
   if (!last_good_) return;
   const NavState& x = *last_good_;
   const EpochGridParams& g = est_->gridParams();
-  std::map<int, Vec3> bs;
-  for (const auto& b : g.base_stations) bs[b.id] = b.p_in_world;
   // The antenna at the measurement's time, carried from the newest state at its velocity.
   const Vec3 p = x.pose.p_body_in_world + x.v_world * (r.t_s - x.t_s) + x.pose.R_world_body * g.lever_arm_body_m;
-  const double z = baseline::rangeResidual(r, bs, p) / r.sigma_m;
+  const double z = baseline::rangeResidual(r, station_p_, p) / r.sigma_m;
   for (const int id : {r.bs_id, r.ref_bs_id})
     if (id != 0 && excluded_.excluded(id)) excluded_.addResidual(id, r.t_s, z);
 }
@@ -510,8 +509,7 @@ std::optional<NavState> InputSequencer::autoInitialState() {
     sig.gyro_bias_radps = c.auto_gyro_bias_sigma_radps;  // measured over the still window
   }
   const EpochGridParams g = est_->gridParams();
-  std::map<int, Vec3> bs;
-  for (const auto& b : g.base_stations) bs[b.id] = b.p_in_world;
+  const std::map<int, Vec3>& bs = station_p_;
   auto fix = baseline::fixPosition(rs, bs);
   // One station that the others contradict (e.g. moved since the survey): left out of the fix, named, and the
   // integrity degraded from the start (below).

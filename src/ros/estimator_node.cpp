@@ -347,12 +347,13 @@ void EstimatorNode::publishStatus(const StreamUpdate& u) {
     ikv("statistic", std::to_string(seq.integrity().back().statistic));
     ikv("reason", seq.integrityReason());
     ikv("reinitialisations", std::to_string(seq.reinitialisations()));
-    std::string sus;
-    for (const int id : seq.suspectStations()) sus += (sus.empty() ? "" : ",") + std::to_string(id);
-    ikv("suspect_stations", sus);
-    std::string exc;
-    for (const int id : seq.excludedStations()) exc += (exc.empty() ? "" : ",") + std::to_string(id);
-    ikv("excluded_stations", exc);
+    const auto ids = [](const std::vector<int>& v) {
+      std::string out;
+      for (const int id : v) out += (out.empty() ? "" : ",") + std::to_string(id);
+      return out;
+    };
+    ikv("suspect_stations", ids(seq.suspectStations()));
+    ikv("excluded_stations", ids(seq.excludedStations()));
     // A searched heading that the data has not (yet) determined (pipeline/heading_search.h).
     const auto diag = seq.estimator().diagnostics();
     const auto hd = diag.find("heading_determined");

@@ -262,6 +262,7 @@ class InputSequencer {
   std::vector<int> suspects_ever_;
   StationExclusion excluded_;
   std::vector<int> excluded_ever_;
+  std::map<int, Vec3> station_p_;  // the stations' positions by id (the estimator's grid; fixed for the run)
   size_t reinits_ = 0;
 };
 

@@ -45,7 +45,7 @@ find_package(mrpt-bayes REQUIRED)
 find_package(mrpt-random REQUIRED)
 find_package(GTest REQUIRED)
 find_package(Threads REQUIRED)
-find_package(nlohmann_json 3.2 REQUIRED)  # every JSON file the tools write or read (common/json_io.h)
+find_package(nlohmann_json 3.2 REQUIRED)  # every JSON file the tools write or read (io/json_io.h)
 find_package(yaml-cpp REQUIRED)  # every YAML file (common/deployment.h, the scenarios); Debian 0.7: target yaml-cpp
 # SuiteSparse 5.x ships no CMake config: find CHOLMOD by hand.
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
@@ -72,7 +72,7 @@ endif()
 
 # ---------------------------------------------------------------------------------------------------------------
 # ROS-free core libraries: one per folder of src/, sources picked up by glob so that adding a file needs no edit
-# here. None of them links or includes ROS (test/unit/test_no_ros_in_core.cpp checks the includes).
+# here. None of them links or includes ROS (test/unit/test_layers.cpp checks the includes and links).
 function(til_core_library name dir)
   cmake_parse_arguments(arg "" "" "LIBS;INCLUDES" ${ARGN})
   file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${dir}/*.cpp)
@@ -88,14 +88,23 @@ function(til_core_library name dir)
   target_link_libraries(${name} ${scope} ${arg_LIBS})
 endfunction()
 
-til_core_library(til_common common LIBS Eigen3::Eigen nlohmann_json::nlohmann_json yaml-cpp)
+# One library per job, each linking only the layers below it (test/unit/test_layers.cpp checks the includes):
+#   common < io < sim; common < backend; common < radio; io, backend < estimation < input < eval < experiment;
+#   the ROS layer sits on input, eval, sim and radio, never on experiment.
+til_core_library(til_common common LIBS Eigen3::Eigen yaml-cpp)
+til_core_library(til_io io LIBS til_common nlohmann_json::nlohmann_json)
+til_core_library(til_sim sim LIBS til_io)
 til_core_library(til_backend backend LIBS til_common ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY}
                  INCLUDES ${CHOLMOD_INCLUDE_DIR})
 til_core_library(til_radio radio LIBS til_common mrpt::poses mrpt::math ${FFTW3_LIBRARY} INCLUDES ${FFTW3_INCLUDE_DIR})
-til_core_library(til_eval eval LIBS til_common)
-til_core_library(til_baseline baseline LIBS til_backend mrpt::bayes mrpt::random mrpt::poses)
-til_core_library(til_pipeline pipeline LIBS til_backend til_radio til_eval til_baseline)
-set(TIL_CORE_LIBS til_pipeline til_baseline til_eval til_radio til_backend til_common Threads::Threads)
+til_core_library(til_estimation estimation LIBS til_backend til_io mrpt::bayes mrpt::random mrpt::poses)
+til_core_library(til_input input LIBS til_estimation)
+til_core_library(til_eval eval LIBS til_input til_io)
+til_core_library(til_experiment experiment LIBS til_eval til_input til_sim til_radio)
+set(TIL_CORE_LIBS til_experiment til_eval til_input til_estimation til_radio til_sim til_backend til_io til_common
+    Threads::Threads)
+# What the ROS layer may link: everything but the experiments.
+set(TIL_ROS_CORE_LIBS til_eval til_input til_estimation til_radio til_sim til_backend til_io til_common Threads::Threads)
 
 # Where tests and benchmarks find the real EuRoC V1_01 files: the copy in data/ (data/euroc_V1_01_easy/SOURCE.md);
 # TIL_EUROC_DIR in the environment overrides it.
@@ -129,20 +138,29 @@ if(FFTW3_THREADS_LIBRARY AND TARGET experiment)
 endif()
 
 # ---------------------------------------------------------------------------------------------------------------
-# ROS layer: a library of thin node classes plus tiny mains in src/nodes/.
+# ROS layer: a library of thin node classes plus tiny mains in src/nodes/ and the bag converters in tools/ros/.
 file(GLOB_RECURSE ros_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/*.cpp)
 if(TIL_WITH_ROS AND ros_srcs)
   add_library(til_ros STATIC ${ros_srcs})
   set_target_properties(til_ros PROPERTIES POSITION_INDEPENDENT_CODE ON)  # linked into the nodelet library too
   include_directories(${catkin_INCLUDE_DIRS})
   target_include_directories(til_ros PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-  target_link_libraries(til_ros PUBLIC ${TIL_CORE_LIBS} ${catkin_LIBRARIES})
+  target_link_libraries(til_ros PUBLIC ${TIL_ROS_CORE_LIBS} ${catkin_LIBRARIES})
   add_dependencies(til_ros ${PROJECT_NAME}_generate_messages_cpp ${PROJECT_NAME}_gencfg)
   target_compile_definitions(til_ros PRIVATE TIL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   file(GLOB node_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/nodes/*_main.cpp)
   foreach(src ${node_srcs})
     get_filename_component(stem ${src} NAME_WE)
     string(REGEX REPLACE "_main$" "" name ${stem})
+    add_executable(${name} ${src})
+    target_link_libraries(${name} til_ros)
+    list(APPEND til_ros_executables ${name})
+    target_compile_definitions(${name} PRIVATE TIL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+  endforeach()
+  # The bag converters: every tools/ros/*.cpp is an executable of the same name over the ROS layer's bag writer.
+  file(GLOB ros_tool_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/ros/*.cpp)
+  foreach(src ${ros_tool_srcs})
+    get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
     target_link_libraries(${name} til_ros)
     list(APPEND til_ros_executables ${name})
@@ -161,7 +179,7 @@ if(TIL_WITH_ROS AND ros_srcs AND TIL_BUILD_TESTS)
     get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
     target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/test)
-    target_link_libraries(${name} til_ros GTest::gtest)
+    target_link_libraries(${name} til_ros til_experiment GTest::gtest)  # tests may use any layer
     target_compile_definitions(${name} PRIVATE TIL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   endforeach()
   file(GLOB ros_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/*.test)
@@ -199,9 +217,10 @@ check_cxx_source_compiles("int main() { return 0; }" TIL_HAVE_TSAN)
 unset(CMAKE_REQUIRED_FLAGS)
 if(TIL_HAVE_TSAN AND NOT TIL_SANITIZE AND NOT TIL_FUZZ)
   add_executable(test_async_sequencer_tsan ${CMAKE_CURRENT_SOURCE_DIR}/test/unit/test_async_sequencer.cpp ${helper_srcs}
-                 ${CMAKE_CURRENT_SOURCE_DIR}/src/pipeline/async_sequencer.cpp
-                 ${CMAKE_CURRENT_SOURCE_DIR}/src/pipeline/imu_odometry.cpp
-                 ${CMAKE_CURRENT_SOURCE_DIR}/src/pipeline/input_sequencer.cpp)
+                 ${CMAKE_CURRENT_SOURCE_DIR}/src/input/async_sequencer.cpp
+                 ${CMAKE_CURRENT_SOURCE_DIR}/src/estimation/imu_odometry.cpp
+                 ${CMAKE_CURRENT_SOURCE_DIR}/src/input/epoch_sequencer.cpp
+                 ${CMAKE_CURRENT_SOURCE_DIR}/src/input/input_sequencer.cpp)
   target_include_directories(test_async_sequencer_tsan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/test)
   target_compile_options(test_async_sequencer_tsan PRIVATE -fsanitize=thread -fno-omit-frame-pointer)
   target_link_options(test_async_sequencer_tsan PRIVATE -fsanitize=thread)

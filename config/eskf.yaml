@@ -1,6 +1,6 @@
 # eskf_node parameters (private namespace). Every key is optional; the value shown is the default.
 # Units in [brackets], defaults after them. Unknown keys and wrong types stop the node with the list of every bad parameter.
-# --- error-state Kalman filter (baseline::EskfParams, include/toa_imu_localization/baseline/eskf.h) ---
+# --- error-state Kalman filter (baseline::EskfParams, include/toa_imu_localization/estimation/eskf.h) ---
 acc_noise_scale: 50.0          # process noise = acc_noise_density x this [-] [50, tuned]
 gyro_noise_scale: 1.0          # process noise = gyro_noise_density x this [-] [1]
 acc_rw_scale: 1.0              # accelerometer bias walk = acc_random_walk x this [-] [1]

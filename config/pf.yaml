@@ -1,6 +1,6 @@
 # pf_node parameters (private namespace). Every key is optional; the value shown is the default.
 # Units in [brackets], defaults after them. Unknown keys and wrong types stop the node with the list of every bad parameter.
-# --- particle filter (baseline::PfParams, include/toa_imu_localization/baseline/particle_filter.h) ---
+# --- particle filter (baseline::PfParams, include/toa_imu_localization/estimation/particle_filter.h) ---
 model: rao_blackwellized       # rao_blackwellized (per-particle EKF over position, velocity, accel bias) | sir (plain 16-D bootstrap) [-] [rao_blackwellized]
 particles: 1000                # particle count [-] [1000]
 resampling: systematic         # multinomial | residual | stratified | systematic (MRPT's schemes) [-] [systematic]

@@ -7,7 +7,7 @@
 #include <stdexcept>
 
 #include "fuzz_util.h"
-#include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/io/dataset_io.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;

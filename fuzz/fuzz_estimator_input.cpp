@@ -11,8 +11,8 @@
 #include <stdexcept>
 
 #include "fuzz_util.h"
-#include "toa_imu_localization/pipeline/input_sequencer.h"
-#include "toa_imu_localization/pipeline/stream_estimators.h"
+#include "toa_imu_localization/input/input_sequencer.h"
+#include "toa_imu_localization/experiment/offline_run.h"
 
 using namespace til;
 

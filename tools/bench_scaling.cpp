@@ -10,10 +10,10 @@
 #include <iostream>
 #include <string>
 
-#include "toa_imu_localization/common/synthetic.h"
+#include "toa_imu_localization/sim/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
-#include "toa_imu_localization/common/json_io.h"
-#include "toa_imu_localization/pipeline/offline_run.h"
+#include "toa_imu_localization/io/json_io.h"
+#include "toa_imu_localization/experiment/offline_run.h"
 
 using namespace til;
 

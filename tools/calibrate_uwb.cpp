@@ -7,9 +7,9 @@
 #include <numeric>
 #include <sstream>
 
-#include "toa_imu_localization/common/dataset_io.h"
-#include "toa_imu_localization/common/json_io.h"
-#include "toa_imu_localization/pipeline/uwb_calibration.h"
+#include "toa_imu_localization/io/dataset_io.h"
+#include "toa_imu_localization/io/json_io.h"
+#include "toa_imu_localization/experiment/uwb_calibration.h"
 
 using namespace til;
 

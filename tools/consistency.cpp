@@ -1,6 +1,6 @@
 // consistency: Monte-Carlo covariance consistency of the graph estimator on the synthetic flight. For seeds
 // 1..N it measures the NEES of the online (newest node) and smoothed position covariances and compares the
-// smoothed error with the posterior Cramer-Rao bound (pipeline/consistency.h). Writes DIR/consistency.json,
+// smoothed error with the posterior Cramer-Rao bound (experiment/consistency.h). Writes DIR/consistency.json,
 // DIR/consistency.md, DIR/nees_over_time.csv and (with Debian's python3-matplotlib) DIR/consistency.png.
 #include <chrono>
 #include <cmath>
@@ -13,8 +13,8 @@
 #include <sstream>
 #include <string>
 
-#include "toa_imu_localization/common/json_io.h"
-#include "toa_imu_localization/pipeline/consistency.h"
+#include "toa_imu_localization/io/json_io.h"
+#include "toa_imu_localization/experiment/consistency.h"
 
 using namespace til;
 

@@ -9,7 +9,7 @@
 #include <fstream>
 #include <string>
 
-#include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/io/dataset_io.h"
 #include "toa_imu_localization/eval/report.h"
 
 namespace {

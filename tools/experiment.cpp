@@ -3,8 +3,8 @@
 // once, runs spread over worker threads), evaluated against the ground truth. Writes results.json (one record per
 // configuration, mode and seed, the paper's value beside ours), results.csv, errors.csv (per-node errors of the
 // smoothed trajectory, for box plots), trajectories/ (first seed) and a single-thread timing run.
-// This file is the command line only: the job grid and the worker pool are pipeline/sweep.h, the statistics
-// eval/statistics.h, the output files pipeline/sweep_report.h.
+// This file is the command line only: the job grid and the worker pool are experiment/sweep.h, the statistics
+// eval/statistics.h, the output files experiment/sweep_report.h.
 // tools/experiment_report.py and tools/plot_experiment.py turn those into report.md and figures/ (scripts/experiment
 // runs all three).
 #include <algorithm>
@@ -22,13 +22,13 @@
 #include <fftw3.h>
 #endif
 
-#include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/io/dataset_io.h"
 #include "toa_imu_localization/common/machine_info.h"
 #include "toa_imu_localization/eval/paper_reference.h"
 #include "toa_imu_localization/common/deployment.h"
-#include "toa_imu_localization/pipeline/estimator.h"
-#include "toa_imu_localization/pipeline/sweep.h"
-#include "toa_imu_localization/pipeline/sweep_report.h"
+#include "toa_imu_localization/estimation/estimator.h"
+#include "toa_imu_localization/experiment/sweep.h"
+#include "toa_imu_localization/experiment/sweep_report.h"
 
 using namespace til;
 namespace fs = std::filesystem;

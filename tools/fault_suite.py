@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Fault injection suite (scripts/fault_suite): the estimator under the faults of pipeline/faults.h, offline and
+"""Fault injection suite (scripts/fault_suite): the estimator under the faults of sim/faults.h, offline and
 through the ROS nodes, on EuRoC V1_01 (mmMAGIC, 5 BSs, paper TOA mode, seed 1). Writes OUT/fault_suite.json and
 OUT/fault_suite.md and prints the table. Every ATE and per-pose error comes from the C++ evaluate tool against the
 complete (unfaulted) ground truth of the dataset: unaligned, nearest ground-truth pose within 20 ms.

@@ -375,7 +375,7 @@ def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print, custom_rang
 
     def first_clock_offset(i, pose, biases):
         """The median excess of node i's pseudoranges over the predicted distance (+ bias), as the estimator starts
-        the clock (pipeline/estimator.cpp); None without pseudoranges. The upper median for an even count."""
+        the clock (estimation/estimator.cpp); None without pseudoranges. The upper median for an even count."""
         a = pose.translation() + pose.rotation().matrix() @ lever
         ex = sorted(rng - (np.linalg.norm(a - bs_pos[b]) + biases.get(b, 0.0))
                     for b, rng, _, typ, _ in prob.ranges.get(i, []) if typ == "pseudorange")

@@ -6,7 +6,7 @@
 #include <exception>
 #include <string>
 
-#include "toa_imu_localization/common/synthetic.h"
+#include "toa_imu_localization/sim/synthetic.h"
 
 namespace {
 

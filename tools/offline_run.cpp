@@ -13,14 +13,15 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include "toa_imu_localization/common/dataset_io.h"
-#include "toa_imu_localization/common/json_io.h"
-#include "toa_imu_localization/common/synthetic.h"
+#include "toa_imu_localization/io/dataset_io.h"
+#include "toa_imu_localization/io/json_io.h"
+#include "toa_imu_localization/sim/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
 #include "toa_imu_localization/eval/report.h"
 #include "toa_imu_localization/eval/statistics.h"
-#include "toa_imu_localization/pipeline/offline_run.h"
-#include "toa_imu_localization/pipeline/stream_estimators.h"
+#include "toa_imu_localization/estimation/problem_writer.h"
+#include "toa_imu_localization/experiment/offline_run.h"
+#include "toa_imu_localization/estimation/stream_estimators.h"
 #include <sys/resource.h>
 
 using namespace til;
@@ -84,7 +85,7 @@ Options:
   --set KEY=VALUE     an estimator setting (repeatable; the keys of its ROS parameters), e.g. --set particles=2000
                       or, for the graph, --set range_gate_sigmas=4; an unknown
                       key is an error that lists the valid ones
-  --fault SPEC        inject faults (pipeline/faults.h; docs/faults.md): e.g. outliers=0.2:2:20,
+  --fault SPEC        inject faults (sim/faults.h; docs/faults.md): e.g. outliers=0.2:2:20,
                       outage=1+2@30:40, imu_gap=50:1, random_imu_gaps=30:0.1:1.65, gt_gap=60:5, shuffle_imu=0.01,
                       seed=N; applied to the data before the flight is cut and fed, and to the generated ranges.
                       metrics.json gets "faults" (the spec, what was removed or changed, every IMU gap applied);

@@ -15,8 +15,8 @@
 #include <string>
 #include <vector>
 
-#include "toa_imu_localization/common/dataset_io.h"
-#include "toa_imu_localization/common/json_io.h"
+#include "toa_imu_localization/io/dataset_io.h"
+#include "toa_imu_localization/io/json_io.h"
 #include "toa_imu_localization/eval/paper_reference.h"
 #include "toa_imu_localization/eval/range_geometry.h"
 #include "toa_imu_localization/radio/toa_generator.h"

@@ -7,7 +7,7 @@
 #include <algorithm>
 #include <stdexcept>
 
-#include "toa_imu_localization/pipeline/ground_truth_buffer.h"
+#include "toa_imu_localization/input/ground_truth_buffer.h"
 #include "toa_imu_localization/ros/conversions.h"
 #include "toa_imu_localization/ros/ground_truth_input.h"
 

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <limits>
 
-#include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/io/dataset_io.h"
 
 namespace til {
 namespace ros_layer {

@@ -327,7 +327,7 @@ void EstimatorNode::publishStatus(const StreamUpdate& u) {
   }
   for (const auto& e : seq.estimator().diagnostics()) kv(e.first, std::to_string(e.second));
   d.status.push_back(st);
-  // Integrity from the estimator's own innovations (pipeline/integrity.h): OK / WARN (degraded) / ERROR (lost).
+  // Integrity from the estimator's own innovations (estimation/integrity.h): OK / WARN (degraded) / ERROR (lost).
   if (!seq.integrity().empty()) {
     diagnostic_msgs::DiagnosticStatus is;
     is.name = name_ + ": integrity";
@@ -354,7 +354,7 @@ void EstimatorNode::publishStatus(const StreamUpdate& u) {
     };
     ikv("suspect_stations", ids(seq.suspectStations()));
     ikv("excluded_stations", ids(seq.excludedStations()));
-    // A searched heading that the data has not (yet) determined (pipeline/heading_search.h).
+    // A searched heading that the data has not (yet) determined (estimation/heading_search.h).
     const auto diag = seq.estimator().diagnostics();
     const auto hd = diag.find("heading_determined");
     if (hd != diag.end()) ikv("heading_determined", hd->second > 0.5 ? "true" : "false");

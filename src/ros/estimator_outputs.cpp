@@ -8,10 +8,10 @@
 
 #include <mutex>
 
-#include "toa_imu_localization/baseline/eskf.h"
-#include "toa_imu_localization/baseline/particle_filter.h"
-#include "toa_imu_localization/pipeline/offline_run.h"
-#include "toa_imu_localization/pipeline/stream_estimators.h"
+#include "toa_imu_localization/estimation/eskf.h"
+#include "toa_imu_localization/estimation/particle_filter.h"
+#include "toa_imu_localization/estimation/problem_writer.h"
+#include "toa_imu_localization/estimation/stream_estimators.h"
 #include "toa_imu_localization/ros/conversions.h"
 #include "toa_imu_localization/ros/estimator_node.h"
 #include "toa_imu_localization/ros/visualization.h"

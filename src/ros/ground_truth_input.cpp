@@ -6,7 +6,7 @@
 
 #include <stdexcept>
 
-#include "toa_imu_localization/pipeline/ground_truth_buffer.h"
+#include "toa_imu_localization/input/ground_truth_buffer.h"
 #include "toa_imu_localization/ros/conversions.h"
 
 namespace til {

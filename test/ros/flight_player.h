@@ -12,7 +12,7 @@
 
 #include "helpers/stations.h"
 #include "toa_imu_localization/ToaRangeArray.h"
-#include "toa_imu_localization/common/synthetic.h"
+#include "toa_imu_localization/sim/synthetic.h"
 #include "toa_imu_localization/ros/conversions.h"
 
 namespace til {

@@ -15,7 +15,7 @@
 
 #include "flight_player.h"
 #include "toa_imu_localization/ToaRangeArray.h"
-#include "toa_imu_localization/common/synthetic.h"
+#include "toa_imu_localization/sim/synthetic.h"
 #include "toa_imu_localization/ros/conversions.h"
 #include "helpers/stations.h"
 

@@ -9,9 +9,9 @@
 #include <mutex>
 
 #include "toa_imu_localization/ToaRangeArray.h"
-#include "toa_imu_localization/common/synthetic.h"
-#include "toa_imu_localization/pipeline/ground_truth_buffer.h"
-#include "toa_imu_localization/pipeline/offline_run.h"
+#include "toa_imu_localization/sim/synthetic.h"
+#include "toa_imu_localization/input/ground_truth_buffer.h"
+#include "toa_imu_localization/experiment/offline_run.h"
 #include "toa_imu_localization/ros/conversions.h"
 #include "toa_imu_localization/ros/ground_truth_input.h"
 #include "helpers/stations.h"

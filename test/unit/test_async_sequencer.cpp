@@ -12,10 +12,10 @@
 #include <type_traits>
 
 #include "toa_imu_localization/common/so3.h"
-#include "toa_imu_localization/common/synthetic.h"
-#include "toa_imu_localization/pipeline/async_sequencer.h"
-#include "toa_imu_localization/pipeline/offline_run.h"
-#include "toa_imu_localization/pipeline/stream_estimators.h"
+#include "toa_imu_localization/sim/synthetic.h"
+#include "toa_imu_localization/input/async_sequencer.h"
+#include "toa_imu_localization/experiment/offline_run.h"
+#include "toa_imu_localization/estimation/stream_estimators.h"
 
 using namespace til;
 using namespace til::pipeline;

@@ -1,10 +1,10 @@
 // ESKF: convergence on a short synthetic flight, agreement with dead reckoning when ranges carry no weight, bad input.
 #include <gtest/gtest.h>
 
-#include "toa_imu_localization/baseline/eskf.h"
-#include "toa_imu_localization/common/synthetic.h"
+#include "toa_imu_localization/estimation/eskf.h"
+#include "toa_imu_localization/sim/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
-#include "toa_imu_localization/pipeline/stream_estimators.h"
+#include "toa_imu_localization/experiment/offline_run.h"
 #include "helpers/stations.h"
 
 using namespace til;

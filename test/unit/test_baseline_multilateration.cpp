@@ -2,12 +2,12 @@
 // the stream form on a short synthetic flight, bad input counted like the graph estimator.
 #include <gtest/gtest.h>
 
-#include "toa_imu_localization/baseline/multilateration.h"
-#include "toa_imu_localization/common/synthetic.h"
+#include "toa_imu_localization/estimation/multilateration.h"
+#include "toa_imu_localization/sim/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
-#include "toa_imu_localization/pipeline/stream_estimators.h"
+#include "toa_imu_localization/experiment/offline_run.h"
 #include "helpers/stations.h"
-#include "toa_imu_localization/pipeline/input_sequencer.h"
+#include "toa_imu_localization/input/input_sequencer.h"
 
 using namespace til;
 using namespace til::baseline;

@@ -7,10 +7,10 @@
 #include <cstdio>
 #include <map>
 
-#include "toa_imu_localization/baseline/particle_filter.h"
-#include "toa_imu_localization/common/synthetic.h"
+#include "toa_imu_localization/estimation/particle_filter.h"
+#include "toa_imu_localization/sim/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
-#include "toa_imu_localization/pipeline/stream_estimators.h"
+#include "toa_imu_localization/experiment/offline_run.h"
 #include "helpers/stations.h"
 
 using namespace til;

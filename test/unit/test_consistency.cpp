@@ -1,4 +1,4 @@
-// Covariance consistency of the graph estimator (pipeline/consistency.h) on short synthetic flights: the chi-square
+// Covariance consistency of the graph estimator (experiment/consistency.h) on short synthetic flights: the chi-square
 // quantiles, the smoothed NEES and the ATE against the posterior Cramer-Rao bound over 5 seeds x 10 s.
 #include <gtest/gtest.h>
 
@@ -7,7 +7,7 @@
 #include <string>
 
 #include "helpers/stations.h"
-#include "toa_imu_localization/pipeline/consistency.h"
+#include "toa_imu_localization/experiment/consistency.h"
 
 using namespace til;
 using namespace til::pipeline;

@@ -8,7 +8,7 @@
 #include <string>
 
 #include "helpers/expect_error.h"
-#include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/io/dataset_io.h"
 
 namespace fs = std::filesystem;
 using namespace til;

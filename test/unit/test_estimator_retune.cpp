@@ -9,8 +9,8 @@
 
 #include "helpers/sim_flight.h"
 #include "helpers/stations.h"
-#include "toa_imu_localization/pipeline/estimator.h"
-#include "toa_imu_localization/pipeline/input_sequencer.h"
+#include "toa_imu_localization/estimation/estimator.h"
+#include "toa_imu_localization/input/input_sequencer.h"
 
 using til::NavState;
 using til::pipeline::Estimator;

@@ -6,7 +6,7 @@
 
 #include "toa_imu_localization/eval/paper_reference.h"
 #include "toa_imu_localization/eval/statistics.h"
-#include "toa_imu_localization/pipeline/sweep.h"
+#include "toa_imu_localization/experiment/sweep.h"
 
 using namespace til;
 

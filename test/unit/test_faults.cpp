@@ -1,12 +1,12 @@
-// Fault injection (pipeline/faults.h): the spec parser's errors, and that each fault does exactly what it says
+// Fault injection (sim/faults.h): the spec parser's errors, and that each fault does exactly what it says
 // on a synthetic stream (gaps remove the samples inside them and no others, outliers hit the requested fraction
 // within its binomial spread, outages remove only the named stations in the window, the draws are seeded).
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-#include "toa_imu_localization/pipeline/faults.h"
-#include "toa_imu_localization/pipeline/offline_run.h"
+#include "toa_imu_localization/sim/faults.h"
+#include "toa_imu_localization/experiment/offline_run.h"
 
 using namespace til;
 using namespace til::pipeline;

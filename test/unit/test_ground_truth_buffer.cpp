@@ -2,9 +2,9 @@
 // the initial state, and the static IMU alignment.
 #include <gtest/gtest.h>
 
-#include "toa_imu_localization/common/synthetic.h"
-#include "toa_imu_localization/pipeline/ground_truth_buffer.h"
-#include "toa_imu_localization/pipeline/static_alignment.h"
+#include "toa_imu_localization/sim/synthetic.h"
+#include "toa_imu_localization/input/ground_truth_buffer.h"
+#include "toa_imu_localization/estimation/static_alignment.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 
 using namespace til;

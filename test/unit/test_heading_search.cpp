@@ -7,7 +7,7 @@
 #include <cmath>
 #include <random>
 
-#include "toa_imu_localization/pipeline/heading_search.h"
+#include "toa_imu_localization/estimation/heading_search.h"
 
 using namespace til;
 using namespace til::pipeline;

@@ -8,10 +8,10 @@
 
 #include <algorithm>
 
-#include "toa_imu_localization/common/synthetic.h"
+#include "toa_imu_localization/sim/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
-#include "toa_imu_localization/pipeline/offline_run.h"
-#include "toa_imu_localization/pipeline/stream_estimators.h"
+#include "toa_imu_localization/experiment/offline_run.h"
+#include "toa_imu_localization/estimation/stream_estimators.h"
 
 using namespace til;
 using namespace til::pipeline;

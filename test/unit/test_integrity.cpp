@@ -5,7 +5,7 @@
 
 #include <random>
 
-#include "toa_imu_localization/pipeline/integrity.h"
+#include "toa_imu_localization/estimation/integrity.h"
 
 using namespace til;
 using namespace til::pipeline;

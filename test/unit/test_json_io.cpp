@@ -8,8 +8,8 @@
 #include <set>
 #include <string>
 
-#include "toa_imu_localization/common/dataset_io.h"
-#include "toa_imu_localization/common/json_io.h"
+#include "toa_imu_localization/io/dataset_io.h"
+#include "toa_imu_localization/io/json_io.h"
 #include "toa_imu_localization/eval/report.h"
 
 using namespace til;

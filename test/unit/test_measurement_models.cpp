@@ -9,13 +9,13 @@
 #include "helpers/sim_flight.h"
 #include "helpers/stations.h"
 #include "toa_imu_localization/backend/batch_solver.h"
-#include "toa_imu_localization/baseline/eskf.h"
-#include "toa_imu_localization/baseline/multilateration.h"
-#include "toa_imu_localization/baseline/particle_filter.h"
-#include "toa_imu_localization/pipeline/estimator.h"
-#include "toa_imu_localization/pipeline/input_sequencer.h"
-#include "toa_imu_localization/pipeline/offline_run.h"
-#include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/estimation/eskf.h"
+#include "toa_imu_localization/estimation/multilateration.h"
+#include "toa_imu_localization/estimation/particle_filter.h"
+#include "toa_imu_localization/estimation/estimator.h"
+#include "toa_imu_localization/input/input_sequencer.h"
+#include "toa_imu_localization/experiment/offline_run.h"
+#include "toa_imu_localization/io/dataset_io.h"
 
 using namespace til;
 using til::pipeline::Estimator;

@@ -5,7 +5,7 @@
 #include <string>
 
 #include "toa_imu_localization/common/so3.h"
-#include "toa_imu_localization/common/synthetic.h"
+#include "toa_imu_localization/sim/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
 #include "toa_imu_localization/eval/report.h"
 

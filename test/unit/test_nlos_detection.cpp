@@ -8,8 +8,8 @@
 #include <random>
 
 #include "toa_imu_localization/backend/range_factor.h"
-#include "toa_imu_localization/common/synthetic.h"
-#include "toa_imu_localization/pipeline/offline_run.h"
+#include "toa_imu_localization/sim/synthetic.h"
+#include "toa_imu_localization/experiment/offline_run.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 #include "helpers/stations.h"
 

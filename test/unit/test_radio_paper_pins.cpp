@@ -10,7 +10,7 @@
 #include <map>
 #include <string>
 
-#include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/io/dataset_io.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 #include "helpers/stations.h"
 

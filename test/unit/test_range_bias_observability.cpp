@@ -1,13 +1,13 @@
 // Range-bias states on white Gaussian ranges (docs/measurement_models.md, "Range-bias states"): what they cost is
 // the information the model takes away, not an estimator defect. The posterior Cramer-Rao bound of the graph with
-// the bias states (pipeline/consistency.h, now covering them) against the bound without; the estimator against
+// the bias states (experiment/consistency.h, now covering them) against the bound without; the estimator against
 // its bound. Short synthetic flights (5 seeds x 10 s, the five stations of config/base_stations.yaml).
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "helpers/stations.h"
-#include "toa_imu_localization/pipeline/consistency.h"
+#include "toa_imu_localization/experiment/consistency.h"
 
 using namespace til;
 using namespace til::pipeline;

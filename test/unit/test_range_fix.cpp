@@ -5,7 +5,7 @@
 
 #include <random>
 
-#include "toa_imu_localization/baseline/range_fix.h"
+#include "toa_imu_localization/estimation/range_fix.h"
 
 using namespace til;
 using namespace til::baseline;

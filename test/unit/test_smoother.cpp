@@ -15,9 +15,9 @@
 #include "toa_imu_localization/backend/prior_factors.h"
 #include "toa_imu_localization/backend/range_error_factors.h"
 #include "toa_imu_localization/common/so3.h"
-#include "toa_imu_localization/pipeline/estimator.h"
+#include "toa_imu_localization/estimation/estimator.h"
 #include "helpers/stations.h"
-#include "toa_imu_localization/pipeline/input_sequencer.h"
+#include "toa_imu_localization/input/input_sequencer.h"
 
 using namespace til;
 using namespace til::backend;

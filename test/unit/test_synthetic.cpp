@@ -8,7 +8,7 @@
 #include <sstream>
 
 #include "toa_imu_localization/common/so3.h"
-#include "toa_imu_localization/common/synthetic.h"
+#include "toa_imu_localization/sim/synthetic.h"
 
 namespace fs = std::filesystem;
 using namespace til;

@@ -1,7 +1,7 @@
-// UTIL UWB folders (common/dataset_io.h loadUtilUwb): a synthetic folder in the dataset's layout, written here from
+// UTIL UWB folders (io/dataset_io.h loadUtilUwb): a synthetic folder in the dataset's layout, written here from
 // the analytic test flight, read back (columns, anchor id mapping, TDOA convention, ground-truth latency); bad input
 // (missing files, malformed and unsorted lines, unknown anchors); the bias and IMU-noise calibration
-// (pipeline/uwb_calibration.h); the one place a range bias is removed; TDOA only for estimators that model it.
+// (experiment/uwb_calibration.h); the one place a range bias is removed; TDOA only for estimators that model it.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -11,12 +11,12 @@
 
 #include "helpers/expect_error.h"
 #include "helpers/sim_flight.h"
-#include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/io/dataset_io.h"
 #include "toa_imu_localization/common/deployment.h"
 #include "toa_imu_localization/common/input_checks.h"
 #include "toa_imu_localization/eval/metrics.h"
-#include "toa_imu_localization/pipeline/offline_run.h"
-#include "toa_imu_localization/pipeline/uwb_calibration.h"
+#include "toa_imu_localization/experiment/offline_run.h"
+#include "toa_imu_localization/experiment/uwb_calibration.h"
 
 namespace fs = std::filesystem;
 using namespace til;

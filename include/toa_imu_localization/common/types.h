@@ -41,6 +41,13 @@ struct StampedPose {
 };
 using Trajectory = std::vector<StampedPose>;
 
+/// Receiver antenna state at one range epoch (what the radio layer generates ranges from).
+struct ReceiverState {
+  double t_s = 0.0;
+  Vec3 p_rx_in_world = Vec3::Zero();  ///< antenna position [m]
+  Vec3 v_rx_in_world = Vec3::Zero();  ///< antenna velocity [m/s] (differenced ground truth)
+};
+
 /// A base station (radio anchor) in the world frame.
 struct BaseStation {
   int id = 0;                        ///< id from the deployment file (>= 1; the paper's BS1..BS5 are 1..5)

@@ -7,7 +7,7 @@
 
 #include <string>
 
-#include "toa_imu_localization/common/json_io.h"
+#include "toa_imu_localization/io/json_io.h"
 #include "toa_imu_localization/eval/metrics.h"
 
 namespace til {

@@ -35,12 +35,8 @@ struct ToaGeneratorConfig {
   std::vector<std::string> validate() const;
 };
 
-/// Receiver antenna state at one TOA epoch.
-struct ReceiverState {
-  double t_s = 0.0;
-  Vec3 p_rx_in_world = Vec3::Zero();  ///< antenna position [m]
-  Vec3 v_rx_in_world = Vec3::Zero();  ///< antenna velocity [m/s] (differenced ground truth)
-};
+/// Receiver antenna state at one TOA epoch (common/types.h).
+using til::ReceiverState;
 
 /// Epoch stamps t0 + k / rate_hz within the trajectory; positions interpolated linearly between the bracketing
 /// ground-truth samples, velocity = difference of those two consecutive poses over their time step (as the

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "toa_imu_localization/common/dataset_io.h"
+#include "toa_imu_localization/io/dataset_io.h"
 
 namespace til {
 namespace ros_layer {

@@ -12,7 +12,7 @@
 #include "toa_imu_localization/ToaRangeArray.h"
 #include "toa_imu_localization/common/types.h"
 #include "toa_imu_localization/radio/toa_generator.h"
-#include "toa_imu_localization/pipeline/estimator.h"
+#include "toa_imu_localization/estimation/estimator.h"
 
 namespace til {
 namespace ros_layer {

@@ -6,12 +6,12 @@
 #include <string>
 #include <vector>
 
-#include "toa_imu_localization/pipeline/faults.h"
-#include "toa_imu_localization/pipeline/ground_truth_buffer.h"
-#include "toa_imu_localization/baseline/eskf.h"
-#include "toa_imu_localization/baseline/particle_filter.h"
-#include "toa_imu_localization/pipeline/estimator.h"
-#include "toa_imu_localization/pipeline/input_sequencer.h"
+#include "toa_imu_localization/sim/faults.h"
+#include "toa_imu_localization/input/ground_truth_buffer.h"
+#include "toa_imu_localization/estimation/eskf.h"
+#include "toa_imu_localization/estimation/particle_filter.h"
+#include "toa_imu_localization/estimation/estimator.h"
+#include "toa_imu_localization/input/input_sequencer.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 #include "toa_imu_localization/ros/ground_truth_input.h"
 #include "toa_imu_localization/ros/param_reader.h"
@@ -43,7 +43,7 @@ struct ToaGeneratorNodeConfig {
   double max_gt_gap_s = pipeline::kMaxGtGapS;         ///< an epoch whose bracketing ground-truth poses are further apart is skipped
   double reset_on_time_jump_s = 1.0;  ///< a ground-truth stamp this far back restarts the epoch grid
   double missing_topic_warn_s = 5.0;
-  std::string faults;                 ///< fault spec (pipeline/faults.h) applied to the published ranges; "" none
+  std::string faults;                 ///< fault spec (sim/faults.h) applied to the published ranges; "" none
   pipeline::FaultSpec fault_spec;     ///< parsed from faults
   /// Reads every key; returns the problems (empty: ready).
   std::vector<std::string> read(ParamReader& r);

@@ -8,8 +8,8 @@
 #include <memory>
 
 #include "toa_imu_localization/common/reject_counter.h"
-#include "toa_imu_localization/pipeline/faults.h"
-#include "toa_imu_localization/pipeline/ground_truth_buffer.h"
+#include "toa_imu_localization/sim/faults.h"
+#include "toa_imu_localization/input/ground_truth_buffer.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 #include "toa_imu_localization/ros/ground_truth_input.h"
 #include "toa_imu_localization/ros/node_config.h"

@@ -1,0 +1,83 @@
+/// @file heading_search.h
+/// @brief The heading of a self-initialised start, found from the data: hypotheses of the initial yaw, spread
+///        evenly over the circle, each an estimator of its own fed the same epochs; each is scored by the robust
+///        sum of its range innovations, min(z^2, z_cap^2), and the search keeps the best. At rest the heading
+///        does not show in the ranges and the scores stay together; once the vehicle accelerates horizontally, a
+///        wrong heading turns the IMU's acceleration the wrong way and its innovations grow. Hypotheses that
+///        converge to the same state merge; the search ends when the best one leads every other by
+///        decide_margin (a likelihood ratio of exp(decide_margin / 2) for Gaussian innovations), or after
+///        max_search_s with the best one then. (Multiple-hypothesis initialisation of this kind: Bar-Shalom, Li,
+///        Kirubarajan, "Estimation with Applications to Tracking and Navigation", 2001, ch. 11, the multiple-model
+///        approach with hypothesis pruning.)
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "toa_imu_localization/estimation/stream_estimator.h"
+
+namespace til {
+namespace pipeline {
+
+struct HeadingSearchParams {
+  int hypotheses = 8;            ///< initial yaws 2 pi i / hypotheses added to the given one
+  double z_cap = 5.0;            ///< a range adds min(z^2, z_cap^2) to its hypothesis' score
+  double decide_margin = 50.0;   ///< the best leads every other hypothesis by this much ...
+  double decide_ratio = 1.2;     ///< ... and every other scores at least this many times the best: the search ends
+  double merge_yaw_rad = 0.1745; ///< two hypotheses this close in yaw ...
+  double merge_pos_m = 0.3;      ///< ... and position are one (the worse-scored is dropped)
+  double max_search_s = 30.0;    ///< the best hypothesis is kept after this long in any case [s]
+  std::vector<std::string> validate() const;
+};
+
+class HeadingSearch : public StreamEstimator {
+ public:
+  /// inner: one fresh estimator per hypothesis (p.hypotheses of them, none initialised).
+  HeadingSearch(std::vector<std::shared_ptr<StreamEstimator>> inner, const HeadingSearchParams& p);
+  std::string name() const override { return inner_.front()->name(); }
+  EpochGridParams gridParams() const override { return inner_.front()->gridParams(); }
+  void initialize(const NavState& x0) override;
+  void initializeWith(const NavState& x0, const InitialSigmas& s) override;
+  bool initialized() const override { return initialized_; }
+  std::optional<StreamUpdate> step(const Epoch& e) override;
+  void finish() override { best().finish(); }
+  std::vector<NavState> trajectory() const override { return best().trajectory(); }
+  std::optional<NavState> propagated(const std::vector<ImuPiece>& since) const override {
+    return best().propagated(since);
+  }
+  MatX poseCovariance() const override { return best().poseCovariance(); }
+  MatX poseVelocityCovariance() const override { return best().poseVelocityCovariance(); }
+  Mat3 velocityCovariance() const override { return best().velocityCovariance(); }
+  bool hasOrientation() const override { return best().hasOrientation(); }
+  std::map<std::string, double> diagnostics() const override;
+  StreamEstimator& active() override { return best().active(); }
+  const StreamEstimator& active() const override { return best().active(); }
+  /// True once one hypothesis is left.
+  bool decided() const { return inner_.size() == 1; }
+  size_t hypothesesLeft() const { return inner_.size(); }
+  /// The yaw offset [rad] of the kept (or currently best) hypothesis from the given initial yaw.
+  double chosenOffsetRad() const { return offset_[best_]; }
+  /// Seconds from the start to the decision (NaN while undecided).
+  double decidedAfterS() const { return decided_after_s_; }
+  /// True when the decision came from the data (a clear lead, or the hypotheses merged into one), false while
+  /// undecided or when max_search_s ran out with hypotheses apart (diagnostics "heading_determined").
+  bool headingDetermined() const { return decided() && determined_; }
+
+ private:
+  StreamEstimator& best() { return *inner_[best_]; }
+  const StreamEstimator& best() const { return *inner_[best_]; }
+  void start(const NavState& x0, const InitialSigmas* s);
+  void drop(size_t i);
+  HeadingSearchParams p_;
+  std::vector<std::shared_ptr<StreamEstimator>> inner_;
+  std::vector<double> score_, offset_, yaw_;
+  std::vector<Vec3> pos_;
+  size_t best_ = 0;
+  bool initialized_ = false;
+  bool determined_ = false;
+  double t0_ = 0.0, decided_after_s_ = std::numeric_limits<double>::quiet_NaN();
+};
+
+}  // namespace pipeline
+}  // namespace til

@@ -1,0 +1,129 @@
+/// @file async_sequencer.h
+/// @brief The real-time input path, ROS-free: an InputSequencer (with its estimator) run by a worker thread, fed
+///        through a queue, and an ImuOdometry on the input thread that answers every IMU sample at once.
+///
+/// Ownership:
+///  - the input thread (one thread: the ROS node's callbacks) calls addImu / addRanges / addGroundTruth / post and
+///    owns the ImuOdometry; addImu takes a pending anchor, propagates to the sample, queues the sample and returns;
+///    it never waits for the estimator;
+///  - the worker thread owns the InputSequencer: it takes the queue in order, feeds the sequencer (holding
+///    seqMutex() for each item) and, after each update (and the initialisation), leaves the new anchor in a
+///    one-slot mailbox for the input thread; SequencerEvents run on the worker thread;
+///  - other threads read the sequencer through withSequencer() (under the same mutex), and anything cheap through
+///    the atomics (initialized(), stopped(), queue figures).
+/// The TOA wait (toa_wait_s) stays inside the sequencer: only the smoother's input waits for it.
+///
+/// threaded = false runs the same path inline (each item processed when given, the anchor taken at the next
+/// sample): the offline runner's order, deterministic.
+///
+/// Stop: an exception from an event (a consumer's error) or the sequencer giving up (failed()) stops the worker
+/// from feeding further input (on_stop is called once, on the worker thread); finish() still drains the queue,
+/// runs the sequencer's finish() (the final refinement) unless stopped, and joins the worker.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <future>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "toa_imu_localization/estimation/imu_odometry.h"
+#include "toa_imu_localization/input/input_sequencer.h"
+
+namespace til {
+namespace pipeline {
+
+struct AsyncSequencerOptions {
+  bool threaded = true;
+  size_t max_queue = 20000;            ///< items waiting for the worker; more are dropped and counted (queueDropped)
+  ImuOdometryParams odometry;
+  std::function<void(const std::string& why)> on_stop;  ///< the worker stopped feeding input (worker thread)
+};
+
+class AsyncSequencer {
+ public:
+  /// As InputSequencer(p, make, events); events run on the worker thread.
+  AsyncSequencer(const SequencerParams& p, InputSequencer::Factory make, SequencerEvents events,
+                 const AsyncSequencerOptions& o);
+  ~AsyncSequencer();
+  AsyncSequencer(const AsyncSequencer&) = delete;
+  AsyncSequencer& operator=(const AsyncSequencer&) = delete;
+
+  // --- input thread
+  /// The odometry at s (nothing before the first anchor or for a rejected sample); s is queued for the worker.
+  std::optional<OdometryOutput> addImu(const ImuSample& s);
+  void addRanges(double stamp_s, std::vector<RangeMeasurement> ranges);
+  void addGroundTruth(const StampedPose& p);
+  /// Run f on the worker with the sequencer, after every item queued before (e.g. an operation service). The
+  /// future holds f's exception, if any. After finish(), f runs at once on the calling thread.
+  std::future<void> post(std::function<void(InputSequencer&)> f);
+  const ImuOdometry& odometry() const { return odo_; }
+
+  // --- any thread but the worker
+  /// Drain the queue, let the sequencer finish (final refinement) unless stopped, join the worker. Idempotent.
+  void finish();
+  /// f(sequencer) under the sequencer's mutex (never from inside an event: the worker holds it there).
+  template <class F>
+  auto withSequencer(F&& f) {
+    std::lock_guard<std::mutex> l(seq_mu_);
+    return f(*seq_);
+  }
+  bool initialized() const { return initialized_.load(); }
+  bool stopped() const { return stopped_.load(); }
+  bool finished() const { return finished_.load(); }
+  size_t queueDropped() const { return dropped_.load(); }
+  size_t queueMax() const { return queue_max_.load(); }
+  /// Items the worker has finished (inputs, dropped ones excepted, and calls).
+  size_t processed() const { return processed_.load(); }
+  /// Why the worker stopped ("" if it did not).
+  std::string stopReason() const;
+  /// Worker thread only (inside events or post()), or after finish(): the sequencer without the lock.
+  InputSequencer& sequencer() { return *seq_; }
+  const InputSequencer& sequencer() const { return *seq_; }
+
+ private:
+  struct Item {
+    enum Kind { kImu, kToa, kGt, kCall } kind = kImu;
+    ImuSample imu;
+    double t_s = 0.0;
+    std::vector<RangeMeasurement> ranges;
+    StampedPose gt;
+    std::function<void(InputSequencer&)> fn;
+    std::shared_ptr<std::promise<void>> done;
+  };
+  void push(Item&& it);
+  void process(Item& it);
+  void run();
+  void stop(const std::string& why);
+  void postAnchor(std::optional<OdometryAnchor> a);
+
+  AsyncSequencerOptions o_;
+  std::unique_ptr<InputSequencer> seq_;
+  std::mutex seq_mu_;
+  // Queue to the worker.
+  std::mutex q_mu_;
+  std::condition_variable q_cv_;
+  std::deque<Item> q_;
+  bool closing_ = false;
+  std::thread worker_;
+  // Anchor mailbox to the input thread: has_ = a new anchor (or a clear, when anchor_ is empty) is waiting.
+  std::mutex a_mu_;
+  bool a_has_ = false;
+  std::optional<OdometryAnchor> a_;
+  // Input thread.
+  ImuOdometry odo_;
+  // Shared flags.
+  std::atomic<bool> initialized_{false}, stopped_{false}, finished_{false};
+  std::atomic<size_t> dropped_{0}, queue_max_{0}, processed_{0};
+  mutable std::mutex stop_mu_;
+  std::string stop_reason_;
+  std::mutex finish_mu_;
+};
+
+}  // namespace pipeline
+}  // namespace til

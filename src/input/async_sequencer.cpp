@@ -1,0 +1,201 @@
+#include "toa_imu_localization/input/async_sequencer.h"
+
+#include <stdexcept>
+
+namespace til {
+namespace pipeline {
+
+AsyncSequencer::AsyncSequencer(const SequencerParams& p, InputSequencer::Factory make, SequencerEvents ev,
+                               const AsyncSequencerOptions& o)
+    : o_(o), odo_(o.odometry) {
+  // The anchor follows the estimator: its initial state, each update's newest node; a reset clears it.
+  auto user_init = ev.initialized;
+  ev.initialized = [this, user_init](const NavState& x0) {
+    initialized_ = true;
+    postAnchor(anchorOf(seq_->estimator(), x0));
+    if (user_init) user_init(x0);
+  };
+  auto user_update = ev.update;
+  ev.update = [this, user_update](const StreamUpdate& u, const Epoch& e) {
+    postAnchor(anchorOf(seq_->estimator(), u.state));
+    if (user_update) user_update(u, e);
+  };
+  auto user_reset = ev.reset;
+  ev.reset = [this, user_reset](const std::string& why) {
+    initialized_ = false;
+    postAnchor(std::nullopt);
+    if (user_reset) user_reset(why);
+  };
+  seq_ = std::make_unique<InputSequencer>(p, std::move(make), std::move(ev));
+  if (o_.threaded) worker_ = std::thread([this] { run(); });
+}
+
+AsyncSequencer::~AsyncSequencer() {
+  try {
+    finish();
+  } catch (...) {
+  }
+}
+
+void AsyncSequencer::postAnchor(std::optional<OdometryAnchor> a) {
+  std::lock_guard<std::mutex> l(a_mu_);
+  a_ = std::move(a);
+  a_has_ = true;
+}
+
+std::optional<OdometryOutput> AsyncSequencer::addImu(const ImuSample& s) {
+  {
+    std::optional<OdometryAnchor> a;
+    bool has = false;
+    {
+      std::lock_guard<std::mutex> l(a_mu_);
+      if (a_has_) {
+        has = true;
+        a = std::move(a_);
+        a_.reset();
+        a_has_ = false;
+      }
+    }
+    if (has) {
+      if (a) odo_.offer(*a);
+      else odo_.clear();
+    }
+  }
+  auto out = odo_.addImu(s);
+  Item it;
+  it.kind = Item::kImu;
+  it.imu = s;
+  push(std::move(it));
+  return out;
+}
+
+void AsyncSequencer::addRanges(double t, std::vector<RangeMeasurement> ranges) {
+  Item it;
+  it.kind = Item::kToa;
+  it.t_s = t;
+  it.ranges = std::move(ranges);
+  push(std::move(it));
+}
+
+void AsyncSequencer::addGroundTruth(const StampedPose& p) {
+  Item it;
+  it.kind = Item::kGt;
+  it.gt = p;
+  push(std::move(it));
+}
+
+std::future<void> AsyncSequencer::post(std::function<void(InputSequencer&)> f) {
+  Item it;
+  it.kind = Item::kCall;
+  it.fn = std::move(f);
+  it.done = std::make_shared<std::promise<void>>();
+  auto fut = it.done->get_future();
+  push(std::move(it));
+  return fut;
+}
+
+void AsyncSequencer::push(Item&& it) {
+  if (!o_.threaded || finished_) {
+    // Inline (or after the worker ended: then only calls run, under the lock).
+    if (finished_ && it.kind != Item::kCall) return;
+    std::lock_guard<std::mutex> l(seq_mu_);
+    process(it);
+    return;
+  }
+  {
+    std::lock_guard<std::mutex> l(q_mu_);
+    if (closing_ && it.kind != Item::kCall) return;
+    if (it.kind != Item::kCall && q_.size() >= o_.max_queue) {
+      ++dropped_;
+      return;
+    }
+    q_.push_back(std::move(it));
+    if (q_.size() > queue_max_) queue_max_ = q_.size();
+  }
+  q_cv_.notify_one();
+}
+
+void AsyncSequencer::stop(const std::string& why) {
+  if (stopped_.exchange(true)) return;
+  {
+    std::lock_guard<std::mutex> l(stop_mu_);
+    stop_reason_ = why;
+  }
+  postAnchor(std::nullopt);
+  if (o_.on_stop) o_.on_stop(why);
+}
+
+std::string AsyncSequencer::stopReason() const {
+  std::lock_guard<std::mutex> l(stop_mu_);
+  return stop_reason_;
+}
+
+// Caller holds seq_mu_.
+void AsyncSequencer::process(Item& it) {
+  struct Count {  // counted when done (processed() then says the item's effects, e.g. its anchor, are in)
+    std::atomic<size_t>& n;
+    ~Count() { ++n; }
+  } count{processed_};
+  if (it.kind == Item::kCall) {
+    try {
+      it.fn(*seq_);
+      it.done->set_value();
+    } catch (...) {
+      it.done->set_exception(std::current_exception());
+    }
+    return;
+  }
+  if (stopped_) return;
+  try {
+    switch (it.kind) {
+      case Item::kImu: seq_->addImu(it.imu); break;
+      case Item::kToa: seq_->addRanges(it.t_s, it.ranges); break;
+      case Item::kGt: seq_->addGroundTruth(it.gt); break;
+      default: break;
+    }
+  } catch (const std::exception& e) {
+    const char* what = it.kind == Item::kImu ? "IMU" : it.kind == Item::kToa ? "TOA" : "ground truth";
+    return stop(std::string(what) + " input failed: " + e.what());
+  }
+  if (seq_->failed()) stop("the estimator cannot go on (" + seq_->lastError() + ")");
+}
+
+void AsyncSequencer::run() {
+  for (;;) {
+    Item it;
+    {
+      std::unique_lock<std::mutex> l(q_mu_);
+      q_cv_.wait(l, [this] { return !q_.empty() || closing_; });
+      if (q_.empty()) break;  // closing and drained
+      it = std::move(q_.front());
+      q_.pop_front();
+    }
+    std::lock_guard<std::mutex> l(seq_mu_);
+    process(it);
+  }
+}
+
+void AsyncSequencer::finish() {
+  std::lock_guard<std::mutex> fl(finish_mu_);
+  if (finished_) return;
+  if (worker_.joinable()) {
+    {
+      std::lock_guard<std::mutex> l(q_mu_);
+      closing_ = true;
+    }
+    q_cv_.notify_one();
+    worker_.join();
+  }
+  std::lock_guard<std::mutex> l(seq_mu_);
+  if (!stopped_) {
+    try {
+      seq_->finish();
+    } catch (const std::exception& e) {
+      stop(std::string("finishing failed: ") + e.what());
+    }
+  }
+  finished_ = true;
+}
+
+}  // namespace pipeline
+}  // namespace til

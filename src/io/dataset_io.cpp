@@ -1,0 +1,645 @@
+/// @file dataset_io.cpp
+/// @brief EuRoC ASL and TUM readers/writers. Stamps in ASL files are parsed as int64 nanoseconds first (a double
+/// cannot hold 1.4e18 ns exactly) and only then turned into seconds, split into whole and fractional seconds so that
+/// the conversion rounds once.
+#include "toa_imu_localization/io/dataset_io.h"
+
+#include <algorithm>
+#include <array>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+namespace til {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr int64_t kNsPerS = 1000000000LL;
+
+std::string where(const std::string& path, size_t line) { return path + ":" + std::to_string(line) + ": "; }
+
+std::ifstream openForRead(const std::string& path) {
+  if (fs::is_directory(path)) throw DatasetError(path + ": is a directory, expected a file");
+  std::ifstream in(path);
+  if (!in) throw DatasetError(path + ": cannot open for reading");
+  return in;
+}
+
+std::ofstream openForWrite(const std::string& path) {
+  std::ofstream out(path, std::ios::trunc);
+  if (!out) throw DatasetError(path + ": cannot open for writing");
+  return out;
+}
+
+std::string_view trim(std::string_view s) {
+  const char* ws = " \t\r\n";
+  const size_t b = s.find_first_not_of(ws);
+  if (b == std::string_view::npos) return {};
+  const size_t e = s.find_last_not_of(ws);
+  return s.substr(b, e - b + 1);
+}
+
+/// Split on commas (ASL) or on runs of blanks (TUM); empty fields between commas are kept so they get reported.
+std::vector<std::string_view> splitFields(std::string_view line, bool comma) {
+  std::vector<std::string_view> out;
+  if (comma) {
+    size_t start = 0;
+    while (true) {
+      const size_t pos = line.find(',', start);
+      out.push_back(trim(line.substr(start, pos == std::string_view::npos ? std::string_view::npos : pos - start)));
+      if (pos == std::string_view::npos) break;
+      start = pos + 1;
+    }
+  } else {
+    size_t i = 0;
+    while (i < line.size()) {
+      while (i < line.size() && (line[i] == ' ' || line[i] == '\t' || line[i] == ',' || line[i] == '\r')) ++i;
+      if (i >= line.size()) break;
+      size_t j = i;
+      while (j < line.size() && line[j] != ' ' && line[j] != '\t' && line[j] != ',' && line[j] != '\r') ++j;
+      out.push_back(line.substr(i, j - i));
+      i = j;
+    }
+  }
+  return out;
+}
+
+int64_t parseNs(std::string_view f, const std::string& path, size_t line) {
+  int64_t v = 0;
+  const auto r = std::from_chars(f.data(), f.data() + f.size(), v);
+  if (f.empty() || r.ec != std::errc() || r.ptr != f.data() + f.size())
+    throw DatasetError(where(path, line) + "timestamp '" + std::string(f) + "' is not an integer number of ns");
+  return v;
+}
+
+double parseDouble(std::string_view f, const std::string& path, size_t line, const char* what) {
+  // strtod needs a terminated string; fields are short.
+  const std::string s(f);
+  char* end = nullptr;
+  const double v = s.empty() ? 0.0 : std::strtod(s.c_str(), &end);
+  if (s.empty() || end != s.c_str() + s.size() || !std::isfinite(v))
+    throw DatasetError(where(path, line) + what + " '" + s + "' is not a finite number");
+  return v;
+}
+
+Quat makeUnitQuat(double w, double x, double y, double z, const std::string& path, size_t line) {
+  Quat q(w, x, y, z);
+  const double n = q.norm();
+  // Files store 6 decimals, so |q| is 1 to ~1e-6; anything far off is a wrong column, not rounding.
+  if (!(n > 0.5 && n < 1.5))
+    throw DatasetError(where(path, line) + "quaternion norm " + std::to_string(n) + " is not close to 1");
+  q.coeffs() /= n;
+  return q;
+}
+
+/// Calls fn(fields, line_number) for every data line; '#' lines and blank lines are skipped.
+template <typename Fn>
+void forEachDataLine(const std::string& path, bool comma, Fn fn) {
+  std::ifstream in = openForRead(path);
+  std::string line;
+  size_t n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    const std::string_view t = trim(line);
+    if (t.empty() || t.front() == '#') continue;
+    if (n == 1 && std::isalpha(static_cast<unsigned char>(t.front()))) continue;  // header without '#'
+    fn(splitFields(t, comma), n);
+  }
+}
+
+void requireFields(const std::vector<std::string_view>& f, size_t min, size_t max, const std::string& path,
+                   size_t line) {
+  if (f.size() < min || f.size() > max) {
+    const std::string expect = min == max ? std::to_string(min) : std::to_string(min) + " or more";
+    throw DatasetError(where(path, line) + "expected " + expect + " fields, found " + std::to_string(f.size()));
+  }
+}
+
+/// Shortest decimal text that reads back to exactly the same double (more than 9 significant digits when needed).
+std::string fmtExact(double v) {
+  std::array<char, 64> buf{};
+  const auto r = std::to_chars(buf.data(), buf.data() + buf.size(), v);
+  return std::string(buf.data(), r.ptr);
+}
+
+std::string fmtFixed9(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "%.9f", v);
+  return buf;
+}
+
+void ensureParent(const std::string& path) {
+  const fs::path p = fs::path(path).parent_path();
+  if (!p.empty()) {
+    std::error_code ec;
+    fs::create_directories(p, ec);
+    if (ec) throw DatasetError(p.string() + ": cannot create directory: " + ec.message());
+  }
+}
+
+void finish(std::ofstream& out, const std::string& path) {
+  out.flush();
+  if (!out) throw DatasetError(path + ": write failed");
+}
+
+void checkStamps(const std::string& path, const std::vector<int64_t>& stamps_ns, size_t rows) {
+  if (!stamps_ns.empty() && stamps_ns.size() != rows)
+    throw DatasetError(path + ": " + std::to_string(stamps_ns.size()) + " ns stamps for " + std::to_string(rows) +
+                       " rows");
+}
+
+void writeGroundTruth(const std::string& path, const Trajectory& traj, const std::vector<int64_t>& stamps_ns,
+                      const std::vector<Vec3>& v_world, const std::vector<ImuBiasSample>& biases);
+
+
+// ------------------------------------------------------------------------------------------------ UTIL UWB
+
+/// Throws unless t is after (strictly: IMU, ground truth) or not before (ranges) the previous stamp of the file.
+void requireOrder(double t, double* prev, bool strict, const std::string& path, size_t line) {
+  if (strict ? !(t > *prev) : t < *prev)
+    throw DatasetError(where(path, line) + "stamp " + fmtExact(t) + " s is " + (strict ? "not after" : "before") +
+                       " the previous one (" + fmtExact(*prev) + " s): the file is not sorted by time");
+  *prev = t;
+}
+
+void requireFile(const fs::path& p) {
+  if (!fs::is_regular_file(p)) throw DatasetError(p.string() + ": missing (a UTIL UWB folder needs this file)");
+}
+
+int parseAnchorId(std::string_view f, const std::string& path, size_t line) {
+  int v = 0;
+  const auto r = std::from_chars(f.data(), f.data() + f.size(), v);
+  if (f.empty() || r.ec != std::errc() || r.ptr != f.data() + f.size() || v < 0)
+    throw DatasetError(where(path, line) + "anchor id '" + std::string(f) + "' is not a non-negative integer");
+  return v;
+}
+
+std::vector<ImuSample> readUtilImuCsv(const std::string& path) {
+  std::vector<ImuSample> out;
+  double prev = -INFINITY;
+  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    requireFields(f, 7, 7, path, line);
+    ImuSample s;
+    s.t_s = parseDouble(f[0], path, line, "timestamp");
+    requireOrder(s.t_s, &prev, true, path, line);
+    for (int i = 0; i < 3; ++i) s.acc_mps2[i] = parseDouble(f[1 + i], path, line, "accel value");
+    for (int i = 0; i < 3; ++i) s.gyro_radps[i] = parseDouble(f[4 + i], path, line, "gyro value");
+    out.push_back(s);
+  });
+  if (out.empty()) throw DatasetError(path + ": no IMU samples");
+  return out;
+}
+
+Trajectory readUtilGroundTruthCsv(const std::string& path, double latency_s) {
+  if (!std::isfinite(latency_s)) throw DatasetError(path + ": ground-truth latency is not finite");
+  Trajectory out;
+  double prev = -INFINITY;
+  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    requireFields(f, 8, 8, path, line);
+    StampedPose p;
+    p.t_s = parseDouble(f[0], path, line, "timestamp");
+    requireOrder(p.t_s, &prev, true, path, line);
+    p.t_s -= latency_s;
+    for (int i = 0; i < 3; ++i) p.p_body_in_world[i] = parseDouble(f[1 + i], path, line, "position");
+    double q[4];  // x y z w
+    for (int i = 0; i < 4; ++i) q[i] = parseDouble(f[4 + i], path, line, "quaternion");
+    p.q_world_body = makeUnitQuat(q[3], q[0], q[1], q[2], path, line);
+    out.push_back(p);
+  });
+  if (out.empty()) throw DatasetError(path + ": no ground-truth poses");
+  return out;
+}
+
+}  // namespace
+
+double nsToSeconds(int64_t ns) {
+  // Whole seconds are exact in a double; the fraction then rounds once.
+  int64_t s = ns / kNsPerS, r = ns % kNsPerS;
+  if (r < 0) {
+    r += kNsPerS;
+    s -= 1;
+  }
+  return static_cast<double>(s) + static_cast<double>(r) * 1e-9;
+}
+
+int64_t secondsToNs(double t_s) {
+  const double whole = std::floor(t_s);
+  const double frac = t_s - whole;  // exact (Sterbenz)
+  return static_cast<int64_t>(whole) * kNsPerS + static_cast<int64_t>(std::llround(frac * 1e9));
+}
+
+std::vector<ImuSample> readEurocImuCsv(const std::string& path) { return readEurocImuCsv(path, nullptr); }
+
+std::vector<ImuSample> readEurocImuCsv(const std::string& path, std::vector<int64_t>* stamps_ns) {
+  std::vector<ImuSample> out;
+  if (stamps_ns) stamps_ns->clear();
+  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    requireFields(f, 7, 7, path, line);
+    ImuSample s;
+    const int64_t ns = parseNs(f[0], path, line);
+    if (stamps_ns) stamps_ns->push_back(ns);
+    s.t_s = nsToSeconds(ns);
+    for (int i = 0; i < 3; ++i) s.gyro_radps[i] = parseDouble(f[1 + i], path, line, "gyro value");
+    for (int i = 0; i < 3; ++i) s.acc_mps2[i] = parseDouble(f[4 + i], path, line, "accel value");
+    out.push_back(s);
+  });
+  return out;
+}
+
+Trajectory readEurocGroundTruthCsv(const std::string& path) { return readEurocGroundTruthCsv(path, nullptr); }
+
+Trajectory readEurocGroundTruthCsv(const std::string& path, std::vector<int64_t>* stamps_ns) {
+  Trajectory out;
+  if (stamps_ns) stamps_ns->clear();
+  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    requireFields(f, 8, 1000, path, line);
+    StampedPose p;
+    const int64_t ns = parseNs(f[0], path, line);
+    if (stamps_ns) stamps_ns->push_back(ns);
+    p.t_s = nsToSeconds(ns);
+    for (int i = 0; i < 3; ++i) p.p_body_in_world[i] = parseDouble(f[1 + i], path, line, "position");
+    double q[4];
+    for (int i = 0; i < 4; ++i) q[i] = parseDouble(f[4 + i], path, line, "quaternion");
+    for (size_t i = 8; i < f.size(); ++i) parseDouble(f[i], path, line, "value");  // extra columns must be numbers
+    p.q_world_body = makeUnitQuat(q[0], q[1], q[2], q[3], path, line);
+    out.push_back(p);
+  });
+  return out;
+}
+
+Trajectory readTum(const std::string& path) {
+  Trajectory out;
+  forEachDataLine(path, false, [&](const std::vector<std::string_view>& f, size_t line) {
+    requireFields(f, 8, 8, path, line);
+    StampedPose p;
+    p.t_s = parseDouble(f[0], path, line, "timestamp");
+    for (int i = 0; i < 3; ++i) p.p_body_in_world[i] = parseDouble(f[1 + i], path, line, "position");
+    double q[4];  // x y z w
+    for (int i = 0; i < 4; ++i) q[i] = parseDouble(f[4 + i], path, line, "quaternion");
+    p.q_world_body = makeUnitQuat(q[3], q[0], q[1], q[2], path, line);
+    out.push_back(p);
+  });
+  return out;
+}
+
+TrajectoryFormat detectTrajectoryFormat(const std::string& path) {
+  std::ifstream in = openForRead(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    const std::string_view t = trim(line);
+    if (t.empty() || t.front() == '#' || std::isalpha(static_cast<unsigned char>(t.front()))) continue;
+    if (t.find(',') != std::string_view::npos) return TrajectoryFormat::kEurocAsl;
+    return TrajectoryFormat::kTum;
+  }
+  throw DatasetError(path + ": no data lines, cannot tell TUM from EuRoC ASL");
+}
+
+Trajectory readTrajectory(const std::string& path) {
+  return detectTrajectoryFormat(path) == TrajectoryFormat::kEurocAsl ? readEurocGroundTruthCsv(path) : readTum(path);
+}
+
+DatasetPaths findDataset(const std::string& dir) {
+  if (!fs::is_directory(dir)) throw DatasetError(dir + ": not a directory");
+  const fs::path d(dir);
+  DatasetPaths p;
+  if (isUtilUwbFolder(dir)) {
+    p.imu_path = (d / "imu.csv").string();
+    p.groundtruth_path = (d / "gt_pose.csv").string();
+    p.layout = DatasetLayout::kUtilUwb;
+    return p;
+  }
+  for (const fs::path& mav0 : {d / "mav0", d}) {
+    const fs::path imu = mav0 / "imu0" / "data.csv";
+    const fs::path gt = mav0 / "state_groundtruth_estimate0" / "data.csv";
+    if (fs::is_regular_file(imu) && fs::is_regular_file(gt)) {
+      p.imu_path = imu.string();
+      p.groundtruth_path = gt.string();
+      p.groundtruth_format = TrajectoryFormat::kEurocAsl;
+      return p;
+    }
+  }
+  if (fs::is_regular_file(d / "imu0.csv")) {
+    p.imu_path = (d / "imu0.csv").string();
+    if (fs::is_regular_file(d / "groundtruth_ns.csv")) {
+      p.groundtruth_path = (d / "groundtruth_ns.csv").string();
+      p.groundtruth_format = TrajectoryFormat::kEurocAsl;
+      return p;
+    }
+    if (fs::is_regular_file(d / "groundtruth.csv")) {
+      p.groundtruth_path = (d / "groundtruth.csv").string();
+      p.groundtruth_format = TrajectoryFormat::kTum;
+      return p;
+    }
+  }
+  throw DatasetError(dir +
+                     ": no dataset found (expected mav0/imu0/data.csv + mav0/state_groundtruth_estimate0/data.csv, "
+                     "or imu0.csv + groundtruth_ns.csv / groundtruth.csv, or the UTIL UWB imu.csv + anchors.csv + "
+                     "twr.csv / tdoa.csv)");
+}
+
+Trajectory loadGroundTruth(const std::string& dir_or_file, std::string* used_path) {
+  std::string path = dir_or_file;
+  if (fs::is_directory(dir_or_file)) {
+    // The same places loadDataset looks, without requiring an IMU file beside the ground truth.
+    const fs::path d(dir_or_file);
+    path.clear();
+    if (isUtilUwbFolder(dir_or_file)) {
+      if (used_path) *used_path = (d / "gt_pose.csv").string();
+      return readUtilGroundTruthCsv((d / "gt_pose.csv").string(), UtilUwbOptions{}.groundtruth_latency_s);
+    }
+    for (const fs::path& c : {d / "mav0/state_groundtruth_estimate0/data.csv", d / "state_groundtruth_estimate0/data.csv",
+                              d / "groundtruth_ns.csv", d / "groundtruth.csv"})
+      if (fs::is_regular_file(c)) {
+        path = c.string();
+        break;
+      }
+    if (path.empty()) throw DatasetError(dir_or_file + ": no ground-truth file found (mav0/state_groundtruth_estimate0/data.csv, groundtruth_ns.csv or groundtruth.csv)");
+  }
+  if (used_path) *used_path = path;
+  return readTrajectory(path);
+}
+
+Dataset loadDataset(const std::string& dir) {
+  const DatasetPaths p = findDataset(dir);
+  Dataset ds;
+  ds.imu_path = p.imu_path;
+  ds.groundtruth_path = p.groundtruth_path;
+  if (p.layout == DatasetLayout::kUtilUwb) {
+    ds.imu = readUtilImuCsv(p.imu_path);
+    if (fs::is_regular_file(p.groundtruth_path))  // optional in this layout
+      ds.groundtruth = readUtilGroundTruthCsv(p.groundtruth_path, UtilUwbOptions{}.groundtruth_latency_s);
+    return ds;
+  }
+  ds.imu = readEurocImuCsv(p.imu_path, &ds.imu_stamps_ns);
+  if (p.groundtruth_format == TrajectoryFormat::kEurocAsl) {
+    ds.groundtruth = readEurocGroundTruthCsv(p.groundtruth_path, &ds.groundtruth_stamps_ns);
+  } else {
+    ds.groundtruth = readTum(p.groundtruth_path);
+    for (const StampedPose& q : ds.groundtruth) ds.groundtruth_stamps_ns.push_back(secondsToNs(q.t_s));
+  }
+  return ds;
+}
+
+void writeEurocImuCsv(const std::string& path, const std::vector<ImuSample>& imu) { writeEurocImuCsv(path, imu, {}); }
+
+void writeEurocImuCsv(const std::string& path, const std::vector<ImuSample>& imu,
+                      const std::vector<int64_t>& stamps_ns) {
+  checkStamps(path, stamps_ns, imu.size());
+  ensureParent(path);
+  std::ofstream out = openForWrite(path);
+  out << "#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],"
+         "a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]\n";
+  for (size_t k = 0; k < imu.size(); ++k) {
+    const ImuSample& s = imu[k];
+    out << (stamps_ns.empty() ? secondsToNs(s.t_s) : stamps_ns[k]);
+    for (int i = 0; i < 3; ++i) out << ',' << fmtExact(s.gyro_radps[i]);
+    for (int i = 0; i < 3; ++i) out << ',' << fmtExact(s.acc_mps2[i]);
+    out << '\n';
+  }
+  finish(out, path);
+}
+
+void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj) {
+  writeGroundTruth(path, traj, {}, {}, {});
+}
+
+void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj, const std::vector<int64_t>& stamps_ns) {
+  writeGroundTruth(path, traj, stamps_ns, {}, {});
+}
+
+void writeEurocGroundTruthCsv(const std::string& path, const Trajectory& traj, const std::vector<Vec3>& v_world,
+                              const std::vector<ImuBiasSample>& biases, const std::vector<int64_t>& stamps_ns) {
+  writeGroundTruth(path, traj, stamps_ns, v_world, biases);
+}
+
+namespace {
+void writeGroundTruth(const std::string& path, const Trajectory& traj, const std::vector<int64_t>& stamps_ns,
+                      const std::vector<Vec3>& v_world, const std::vector<ImuBiasSample>& biases) {
+  checkStamps(path, stamps_ns, traj.size());
+  const bool full = !v_world.empty() || !biases.empty();
+  if (full && (v_world.size() != traj.size() || biases.size() != traj.size()))
+    throw DatasetError(path + ": velocity/bias columns must have one row per pose (" + std::to_string(traj.size()) +
+                       "), got " + std::to_string(v_world.size()) + " and " + std::to_string(biases.size()));
+  ensureParent(path);
+  std::ofstream out = openForWrite(path);
+  out << "#timestamp [ns],p_RS_R_x [m],p_RS_R_y [m],p_RS_R_z [m],q_RS_w [],q_RS_x [],q_RS_y [],q_RS_z []";
+  if (full)
+    out << ",v_RS_R_x [m s^-1],v_RS_R_y [m s^-1],v_RS_R_z [m s^-1],b_w_RS_S_x [rad s^-1],b_w_RS_S_y [rad s^-1],"
+           "b_w_RS_S_z [rad s^-1],b_a_RS_S_x [m s^-2],b_a_RS_S_y [m s^-2],b_a_RS_S_z [m s^-2]";
+  out << '\n';
+  for (size_t k = 0; k < traj.size(); ++k) {
+    const StampedPose& p = traj[k];
+    out << (stamps_ns.empty() ? secondsToNs(p.t_s) : stamps_ns[k]);
+    for (int i = 0; i < 3; ++i) out << ',' << fmtExact(p.p_body_in_world[i]);
+    const Quat& q = p.q_world_body;
+    out << ',' << fmtExact(q.w()) << ',' << fmtExact(q.x()) << ',' << fmtExact(q.y()) << ',' << fmtExact(q.z());
+    if (full) {
+      for (int i = 0; i < 3; ++i) out << ',' << fmtExact(v_world[k][i]);
+      for (int i = 0; i < 3; ++i) out << ',' << fmtExact(biases[k].gyro_radps[i]);
+      for (int i = 0; i < 3; ++i) out << ',' << fmtExact(biases[k].acc_mps2[i]);
+    }
+    out << '\n';
+  }
+  finish(out, path);
+}
+}  // namespace
+
+void writeTum(const std::string& path, const Trajectory& traj) {
+  ensureParent(path);
+  std::ofstream out = openForWrite(path);
+  out << "# timestamp(s) tx ty tz qx qy qz qw\n";
+  for (const StampedPose& p : traj) {
+    const Quat& q = p.q_world_body;
+    out << fmtFixed9(p.t_s) << ' ' << fmtFixed9(p.p_body_in_world.x()) << ' ' << fmtFixed9(p.p_body_in_world.y())
+        << ' ' << fmtFixed9(p.p_body_in_world.z()) << ' ' << fmtFixed9(q.x()) << ' ' << fmtFixed9(q.y()) << ' '
+        << fmtFixed9(q.z()) << ' ' << fmtFixed9(q.w()) << '\n';
+  }
+  finish(out, path);
+}
+
+void writeImuBiasCsv(const std::string& path, const std::vector<ImuBiasSample>& biases,
+                     const std::vector<int64_t>& stamps_ns) {
+  checkStamps(path, stamps_ns, biases.size());
+  ensureParent(path);
+  std::ofstream out = openForWrite(path);
+  out << "#timestamp [ns],b_w_RS_S_x [rad s^-1],b_w_RS_S_y [rad s^-1],b_w_RS_S_z [rad s^-1],"
+         "b_a_RS_S_x [m s^-2],b_a_RS_S_y [m s^-2],b_a_RS_S_z [m s^-2]\n";
+  for (size_t k = 0; k < biases.size(); ++k) {
+    const ImuBiasSample& b = biases[k];
+    out << (stamps_ns.empty() ? secondsToNs(b.t_s) : stamps_ns[k]);
+    for (int i = 0; i < 3; ++i) out << ',' << fmtExact(b.gyro_radps[i]);
+    for (int i = 0; i < 3; ++i) out << ',' << fmtExact(b.acc_mps2[i]);
+    out << '\n';
+  }
+  finish(out, path);
+}
+
+std::vector<ImuBiasSample> readImuBiasCsv(const std::string& path) {
+  std::vector<ImuBiasSample> out;
+  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    requireFields(f, 7, 7, path, line);
+    ImuBiasSample b;
+    b.t_s = nsToSeconds(parseNs(f[0], path, line));
+    for (int i = 0; i < 3; ++i) b.gyro_radps[i] = parseDouble(f[1 + i], path, line, "gyro bias");
+    for (int i = 0; i < 3; ++i) b.acc_mps2[i] = parseDouble(f[4 + i], path, line, "accel bias");
+    out.push_back(b);
+  });
+  return out;
+}
+
+void writeEurocFolder(const std::string& dir, const Dataset& ds) {
+  const fs::path mav0 = fs::path(dir) / "mav0";
+  // Exact stamps are used only if they belong to these samples (same count, within 1 us of t_s).
+  const auto usable = [](const std::vector<int64_t>& ns, const auto& rows) {
+    if (ns.size() != rows.size()) return false;
+    for (size_t k = 0; k < ns.size(); ++k)
+      if (std::llabs(ns[k] - secondsToNs(rows[k].t_s)) > 1000) return false;
+    return true;
+  };
+  writeEurocImuCsv((mav0 / "imu0" / "data.csv").string(), ds.imu,
+                   usable(ds.imu_stamps_ns, ds.imu) ? ds.imu_stamps_ns : std::vector<int64_t>{});
+  writeEurocGroundTruthCsv((mav0 / "state_groundtruth_estimate0" / "data.csv").string(), ds.groundtruth,
+                           usable(ds.groundtruth_stamps_ns, ds.groundtruth) ? ds.groundtruth_stamps_ns
+                                                                            : std::vector<int64_t>{});
+}
+
+}  // namespace til
+
+namespace til {
+
+bool isUtilUwbFolder(const std::string& dir) {
+  const fs::path d(dir);
+  // The ground truth is optional (a user's own flight has none): IMU, anchors and ranges make the layout.
+  return fs::is_directory(d) && fs::is_regular_file(d / "imu.csv") && fs::is_regular_file(d / "anchors.csv") &&
+         (fs::is_regular_file(d / "twr.csv") || fs::is_regular_file(d / "tdoa.csv") ||
+          fs::is_regular_file(d / "gt_pose.csv"));
+}
+
+std::string utilUwbSettingsFile(const std::string& dir) {
+  return fs::is_regular_file(fs::path(dir) / "twr.csv") ? "util_uwb.yaml" : "util_uwb_tdoa.yaml";
+}
+
+std::vector<StationConfig> readUtilAnchorsCsv(const std::string& path) {
+  std::vector<StationConfig> out;
+  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    requireFields(f, 4, 8, path, line);  // the orientation columns are optional (not needed for ranging)
+    StationConfig s;
+    const int a = parseAnchorId(f[0], path, line);
+    s.bs.id = utilStationId(a);
+    for (const auto& o : out)
+      if (o.bs.id == s.bs.id) throw DatasetError(where(path, line) + "anchor " + std::to_string(a) + " listed twice");
+    for (int i = 0; i < 3; ++i) s.bs.p_in_world[i] = parseDouble(f[1 + i], path, line, "anchor position");
+    for (size_t i = 4; i < f.size(); ++i) parseDouble(f[i], path, line, "anchor orientation");
+    s.prs_id = s.bs.id;  // unused by UWB; distinct, so that the deployment checks hold
+    s.comb_offset = 0;
+    out.push_back(s);
+  });
+  if (out.empty()) throw DatasetError(path + ": no anchors");
+  std::sort(out.begin(), out.end(), [](const StationConfig& a, const StationConfig& b) { return a.bs.id < b.bs.id; });
+  const auto problems = stationProblems(out, kMaxPrsCombSize, [&](size_t i) {
+    return path + ": anchor " + std::to_string(utilAnchorId(out[i].bs.id)) + ": ";
+  });
+  if (!problems.empty()) throw DatasetError(problems.front());
+  return out;
+}
+
+UtilUwbDataset loadUtilUwb(const std::string& dir, const UtilUwbOptions& opt) {
+  if (!fs::is_directory(dir)) throw DatasetError(dir + ": not a directory");
+  if (!(opt.range_sigma_m > 0.0) || !std::isfinite(opt.range_sigma_m))
+    throw DatasetError(dir + ": range sigma must be positive and finite");
+  const fs::path d(dir);
+  for (const char* f : {"imu.csv", "anchors.csv"}) requireFile(d / f);
+  const bool have_twr = fs::is_regular_file(d / "twr.csv"), have_tdoa = fs::is_regular_file(d / "tdoa.csv");
+  if (!have_twr && !have_tdoa) throw DatasetError((d / "twr.csv").string() + ": missing, and so is tdoa.csv (a UTIL UWB "
+                                                  "folder needs one of them)");
+  UtilUwbDataset u;
+  u.data.imu_path = (d / "imu.csv").string();
+  u.anchors_path = (d / "anchors.csv").string();
+  u.data.imu = readUtilImuCsv(u.data.imu_path);
+  if (fs::is_regular_file(d / "gt_pose.csv")) {
+    u.data.groundtruth_path = (d / "gt_pose.csv").string();
+    u.data.groundtruth = readUtilGroundTruthCsv(u.data.groundtruth_path, opt.groundtruth_latency_s);
+  }
+  u.anchors = readUtilAnchorsCsv(u.anchors_path);
+  std::set<int> known;
+  for (const auto& a : u.anchors) known.insert(a.bs.id);
+  auto skip = [&](const std::string& reason, const std::string& path, size_t line, int anchor) {
+    if (++u.skipped[reason] <= 5)
+      u.warnings.push_back(where(path, line) + "anchor " + std::to_string(anchor) + " is not in " + u.anchors_path +
+                           ": row dropped (" + reason + ")");
+  };
+  if (have_twr) {
+    u.twr_path = (d / "twr.csv").string();
+    double prev = -INFINITY;
+    forEachDataLine(u.twr_path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+      requireFields(f, 3, 3, u.twr_path, line);
+      RangeMeasurement r;
+      r.t_s = parseDouble(f[0], u.twr_path, line, "timestamp");
+      requireOrder(r.t_s, &prev, false, u.twr_path, line);
+      const int a = parseAnchorId(f[1], u.twr_path, line);
+      r.range_m = parseDouble(f[2], u.twr_path, line, "range");
+      if (!known.count(utilStationId(a))) return skip("twr_unknown_anchor", u.twr_path, line, a);
+      r.type = MeasurementType::kToa;
+      r.bs_id = utilStationId(a);
+      r.sigma_m = opt.range_sigma_m;
+      r.true_range_m = NAN;
+      u.twr.push_back(r);
+    });
+  }
+  if (fs::is_regular_file(d / "tof.csv")) {
+    u.data.heights_path = (d / "tof.csv").string();
+    const std::string& path = u.data.heights_path;
+    double prev = -INFINITY;
+    forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+      requireFields(f, 1, 2, path, line);
+      HeightMeasurement h;
+      h.t_s = parseDouble(f[0], path, line, "timestamp");
+      requireOrder(h.t_s, &prev, false, path, line);
+      h.sigma_m = opt.tof_sigma_m;
+      bool ok = f.size() == 2;
+      if (ok) {
+        try {
+          h.range_m = parseDouble(f[1], path, line, "range");
+        } catch (const DatasetError&) {
+          ok = false;
+        }
+      }
+      if (!ok || !std::isfinite(h.range_m) || h.range_m < 0.0) {
+        if (++u.skipped["tof_invalid"] <= 5)
+          u.warnings.push_back(where(path, line) + "downward range absent, negative or not a number: row dropped (tof_invalid)");
+        return;
+      }
+      u.data.heights.push_back(h);
+    });
+  }
+  if (have_tdoa) {
+    u.tdoa_path = (d / "tdoa.csv").string();
+    double prev = -INFINITY;
+    forEachDataLine(u.tdoa_path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+      requireFields(f, 4, 4, u.tdoa_path, line);
+      RangeMeasurement r;
+      r.t_s = parseDouble(f[0], u.tdoa_path, line, "timestamp");
+      requireOrder(r.t_s, &prev, false, u.tdoa_path, line);
+      const int a = parseAnchorId(f[1], u.tdoa_path, line), b = parseAnchorId(f[2], u.tdoa_path, line);
+      if (a == b) throw DatasetError(where(u.tdoa_path, line) + "idA = idB = " + std::to_string(a));
+      r.range_m = parseDouble(f[3], u.tdoa_path, line, "tdoa");
+      for (int x : {a, b})
+        if (!known.count(utilStationId(x))) return skip("tdoa_unknown_anchor", u.tdoa_path, line, x);
+      r.type = MeasurementType::kTdoa;  // UTIL: tdoa = d_B - d_A, i.e. d_bs - d_ref
+      r.bs_id = utilStationId(b);
+      r.ref_bs_id = utilStationId(a);
+      r.sigma_m = opt.range_sigma_m;
+      r.true_range_m = NAN;
+      u.tdoa.push_back(r);
+    });
+  }
+  return u;
+}
+
+}  // namespace til

@@ -14,7 +14,7 @@ init_bias_gyro_sigma: 0.1      # gyro bias [rad/s] [0.1]
 init_bias_acc_sigma: 0.1       # accelerometer bias [m/s^2] [0.1]
 lever_arm_body_m: [0.0, 0.0, 0.0]  # body-to-antenna offset [m] [0 0 0]
 # --- epoch grid, input checks, IMU noise (baseline::EpochInputParams; the estimator's keys and defaults) ---
-epoch_rate_hz: 10.0            # update / output grid t0 + k / rate, t0 = first TOA epoch [Hz] [10, the graph's node rate]
+node_rate_hz: 10.0             # update / output grid t0 + k / rate, t0 = first TOA epoch [Hz] [10, the graph's node rate]
 range_time_tolerance_s: 0.0026 # max |t_range - t_epoch| to attach a range to an epoch [s] [0.0026]
 range_sigma_floor_m: 0.01      # smaller or missing range sigmas are raised to this [m] [0.01]
 max_range_m: 1000.0            # ranges beyond this are rejected as implausible [m] [1000]

@@ -33,7 +33,7 @@ seed: 1                        # propagation / resampling random stream [-] [1]
 particles_topic: pf/particles  # geometry_msgs/PoseArray of the cloud per epoch [-] [pf/particles]
 particles_published: 500       # at most this many particles in the PoseArray (an evenly strided subsample) [-] [500]
 # --- epoch grid, input checks, IMU noise (baseline::EpochInputParams; the estimator's keys and defaults) ---
-epoch_rate_hz: 10.0            # update / output grid t0 + k / rate, t0 = first TOA epoch [Hz] [10, the graph's node rate]
+node_rate_hz: 10.0             # update / output grid t0 + k / rate, t0 = first TOA epoch [Hz] [10, the graph's node rate]
 range_time_tolerance_s: 0.0026 # max |t_range - t_epoch| to attach a range to an epoch [s] [0.0026]
 range_sigma_floor_m: 0.01      # smaller or missing range sigmas are raised to this [m] [0.01]
 max_range_m: 1000.0            # ranges beyond this are rejected as implausible [m] [1000]

@@ -10,7 +10,7 @@ namespace baseline {
 
 std::vector<std::string> EpochInputParams::validate() const {
   std::vector<std::string> p = imu.validate();
-  for (const auto& s : grid().validate("epoch_rate_hz", "epoch")) p.push_back(s);
+  for (const auto& s : grid().validate("node_rate_hz", "epoch")) p.push_back(s);
   return p;
 }
 
@@ -27,7 +27,7 @@ ParamTable imuNoiseTable(backend::ImuNoiseParams* imu) {
 
 ParamTable EpochInputParams::table() {
   ParamTable t = imuNoiseTable(&imu);
-  t.add("epoch_rate_hz", &epoch_rate_hz)
+  t.add("node_rate_hz", &epoch_rate_hz)
       .add("range_time_tolerance_s", &range_time_tolerance_s)
       .add("range_sigma_floor_m", &range_sigma_floor_m)
       .add("max_range_m", &max_range_m)

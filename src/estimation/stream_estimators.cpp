@@ -47,71 +47,89 @@ const std::vector<std::string>& streamEstimatorNames() {
   return n;
 }
 
-namespace {
-
-baseline::EpochInputParams inputFor(const EstimatorSpec& opt) {
-  baseline::EpochInputParams in;
-  in.imu = opt.graph.imu;
-  in.epoch_rate_hz = opt.graph.node_rate_hz;
-  in.range_time_tolerance_s = opt.graph.range_time_tolerance_s;
-  in.range_sigma_floor_m = opt.graph.range_sigma_floor_m;
-  in.max_range_m = opt.graph.max_range_m;
-  in.max_imu_gap_s = opt.graph.max_imu_gap_s;
-  in.base_stations = positionsOf(opt.stations);
-  return in;
+void EstimatorSettings::setStations(const std::vector<StationConfig>& stations) {
+  graph.setStations(stations);
+  pf.input.base_stations = eskf.input.base_stations = mlat.input.base_stations = positionsOf(stations);
 }
 
-// The parameters of an estimator by name, with its table (the ROS nodes read the same tables).
-struct Configured {
-  EstimatorParams graph;
-  int refine = 10;
-  baseline::PfParams pf;
-  baseline::EskfParams eskf;
-  baseline::MultilaterationParams mlat;
-  ParamTable table;
-  Configured(const std::string& name, const EstimatorSpec& opt, std::uint64_t seed) {
-    graph = opt.graph;
-    graph.setStations(opt.stations);
-    refine = opt.refine_iterations;
-    pf.input = eskf.input = mlat.input = inputFor(opt);
-    pf.seed = seed;
-    eskf.lever_arm_body_m = opt.graph.lever_arm_body_m;
-    if (name == "graph") table = graph.table().add("refine_iterations", &refine);
-    else if (name == "pf") table = pf.table();
-    else if (name == "eskf") table = eskf.table();
-    else if (name == "multilateration") table = mlat.table();
-    else
-      throw std::invalid_argument("unknown estimator '" + name + "' (graph, pf, eskf, multilateration; gtsam runs "
-                                  "through scripts/offline_run)");
-  }
-  Configured(const Configured&) = delete;  // the table points into this object
-};
+void EstimatorSettings::shareGraphInput() {
+  baseline::EpochInputParams in;
+  in.imu = graph.imu;
+  in.epoch_rate_hz = graph.node_rate_hz;
+  in.range_time_tolerance_s = graph.range_time_tolerance_s;
+  in.range_sigma_floor_m = graph.range_sigma_floor_m;
+  in.max_range_m = graph.max_range_m;
+  in.max_imu_gap_s = graph.max_imu_gap_s;
+  in.base_stations = pf.input.base_stations;
+  pf.input = eskf.input = mlat.input = in;
+  eskf.lever_arm_body_m = graph.lever_arm_body_m;
+}
 
+ParamTable EstimatorSettings::table(const std::string& name) {
+  if (name == "graph") return graph.table();
+  if (name == "pf") return pf.table();
+  if (name == "eskf") return eskf.table();
+  if (name == "multilateration") return mlat.table();
+  throw std::invalid_argument("unknown estimator '" + name + "' (graph, pf, eskf, multilateration; gtsam runs "
+                              "through scripts/offline_run)");
+}
+
+std::vector<std::string> EstimatorSettings::validate(const std::string& name) const {
+  if (name == "graph") return graph.validate();
+  if (name == "pf") return pf.validate();
+  if (name == "eskf") return eskf.validate();
+  if (name == "multilateration") return mlat.validate();
+  return {"unknown estimator '" + name + "'"};
+}
+
+EstimatorSettings settingsFor(const EstimatorSpec& spec, std::uint64_t seed) {
+  EstimatorSettings s;
+  s.graph = spec.graph;
+  s.refine_iterations = spec.refine_iterations;
+  s.setStations(spec.stations);
+  s.shareGraphInput();
+  s.pf.seed = seed;
+  return s;
+}
+
+std::unique_ptr<StreamEstimator> makeEstimator(const std::string& name, const EstimatorSettings& s) {
+  if (name == "graph") return std::make_unique<GraphStreamEstimator>(s.graph, s.refine_iterations);
+  if (name == "pf") return std::make_unique<baseline::ParticleFilter>(s.pf);
+  if (name == "eskf") return std::make_unique<baseline::Eskf>(s.eskf);
+  if (name == "multilateration") return std::make_unique<baseline::MultilaterationEstimator>(s.mlat);
+  throw std::invalid_argument("unknown estimator '" + name + "' (graph, pf, eskf, multilateration)");
+}
+
+namespace {
+// The named estimator's keys in s, with the graph's final refinement for the graph.
+ParamTable settingsTable(const std::string& name, EstimatorSettings* s) {
+  ParamTable t = s->table(name);
+  if (name == "graph") t.add("refine_iterations", &s->refine_iterations);
+  return t;
+}
 }  // namespace
 
 std::vector<std::string> settingKeys(const std::string& name) {
-  const Configured c(name, EstimatorSpec{}, 1);
+  EstimatorSettings s;
   std::vector<std::string> out;
-  for (const auto& kv : c.table.fields()) out.push_back(kv.first);
+  const ParamTable t = settingsTable(name, &s);
+  for (const auto& kv : t.fields()) out.push_back(kv.first);
   return out;
 }
 
 std::unique_ptr<StreamEstimator> makeStreamEstimator(const std::string& name, const EstimatorSpec& spec,
                                                      const std::map<std::string, std::string>& settings,
                                                      std::uint64_t seed) {
-  Configured c(name, spec, seed);
+  EstimatorSettings s = settingsFor(spec, seed);
+  const ParamTable t = settingsTable(name, &s);
   for (const auto& kv : settings) {
     try {
-      c.table.set(kv.first, kv.second);
+      t.set(kv.first, kv.second);
     } catch (const std::invalid_argument& e) {
       throw std::invalid_argument("estimator " + name + ": " + e.what());
     }
   }
-  // Checked as the ROS nodes check them (the constructors throw with every problem listed).
-  if (name == "graph") return std::make_unique<GraphStreamEstimator>(c.graph, c.refine);
-  if (name == "pf") return std::make_unique<baseline::ParticleFilter>(c.pf);
-  if (name == "eskf") return std::make_unique<baseline::Eskf>(c.eskf);
-  return std::make_unique<baseline::MultilaterationEstimator>(c.mlat);
+  return makeEstimator(name, s);
 }
 
 }  // namespace pipeline

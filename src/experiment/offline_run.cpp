@@ -274,15 +274,15 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   if (opt.stations.empty())
     throw std::invalid_argument("no base stations given (OfflineOptions::stations; load a deployment file with loadStations)");
   OfflineResult res;
-  EstimatorParams ep = opt.estimator;
-  ep.setStations(opt.stations);  // positions, per-station position sigmas and range biases
+  const EstimatorSettings settings = settingsFor(estimatorSpecOf(opt));  // the stations wired in
   PreparedFlight prep = prepareFlight(data, opt, source);
   const Dataset& flight = prep.flight;
   res.ranges = std::move(prep.ranges);
   res.faults = prep.faults;
   res.epochs_skipped_gt_gap = prep.epochs_skipped_gt_gap;
   auto make = [&] {
-    auto g = std::make_shared<GraphStreamEstimator>(ep, opt.refine_iterations);
+    std::shared_ptr<GraphStreamEstimator> g(
+        static_cast<GraphStreamEstimator*>(makeEstimator("graph", settings).release()));
     g->estimator().recordIntervals(opt.record_problem);
     return g;
   };
@@ -293,7 +293,7 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   };
   // IMU-rate odometry as the ROS node computes it: each sample propagated from the newest anchor available when
   // it arrives (an update is offered for the next sample; AsyncSequencer with threaded = false does the same).
-  ImuOdometry odo(ImuOdometryParams::from(ep));
+  ImuOdometry odo(ImuOdometryParams::from(settings.graph));
   std::optional<OdometryAnchor> anchor;
   SequencerEvents ev;
   ev.warn = warn;

@@ -37,7 +37,7 @@ EstimatorNode::EstimatorNode(ros::NodeHandle& nh, ros::NodeHandle& pnh, const st
     publishStatus(u);
   };
   pipeline::AsyncSequencerOptions ao;
-  ao.odometry = pipeline::ImuOdometryParams::from(cfg_.graph);
+  ao.odometry = pipeline::ImuOdometryParams::from(cfg_.est.graph);
   ao.odometry.reset_on_time_jump_s = cfg_.seq.reset_on_time_jump_s;
   ao.on_stop = [this](const std::string& why) { stop(why); };
   seq_ = std::make_unique<pipeline::AsyncSequencer>(cfg_.seq, [this] { return out_->make(); }, ev, ao);

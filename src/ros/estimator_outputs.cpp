@@ -58,7 +58,7 @@ class GraphOutputs : public EstimatorOutputs {
     marker_pub_ = nh.advertise<visualization_msgs::MarkerArray>(cfg_.markers_topic, 20);
   }
   std::shared_ptr<StreamEstimator> make() override {
-    graph_ = std::make_shared<pipeline::GraphStreamEstimator>(cfg_.graph, cfg_.final_refine_iterations);
+    graph_.reset(static_cast<pipeline::GraphStreamEstimator*>(pipeline::makeEstimator("graph", cfg_.est).release()));
     graph_->estimator().recordIntervals(cfg_.write_problem);
     cov_ = MatX();
     return graph_;
@@ -103,7 +103,7 @@ class GraphOutputs : public EstimatorOutputs {
   void retune() override {
     // Worker thread (EstimatorNode::applyParams); cfg_ holds validated values (ros/reconfigure.h). The paths follow
     // the new path_rate_hz at their next update.
-    if (pipeline::GraphStreamEstimator* g = active()) g->estimator().retune(cfg_.graph);
+    if (pipeline::GraphStreamEstimator* g = active()) g->estimator().retune(cfg_.est.graph);
   }
   void finish() override {
     pipeline::GraphStreamEstimator* g = active();
@@ -121,21 +121,21 @@ class GraphOutputs : public EstimatorOutputs {
   }
   void publishMarkers(const StreamUpdate& u) {
     const ros::Time stamp = stampOf(u.t_s);
-    const auto& bss = cfg_.graph.base_stations;
+    const auto& bss = cfg_.est.graph.base_stations;
     auto ma = baseStationMarkers(bss, cfg_.map_frame, stamp);
     const auto& x = u.state;
-    const Vec3 p_ant = x.pose.p_body_in_world + x.pose.R_world_body * cfg_.graph.lever_arm_body_m;
+    const Vec3 p_ant = x.pose.p_body_in_world + x.pose.R_world_body * cfg_.est.graph.lever_arm_body_m;
     std::vector<RangeRay> rays;
     if (!u.innovations.empty()) {
       // Each range of the update by how the estimator treated it (its innovations): used, down-weighted by the
       // kernel (|z| beyond its threshold), or rejected by the gate. A TDOA is drawn to its station.
-      const bool kernel = cfg_.graph.range_robust_kernel != "none";
+      const bool kernel = cfg_.est.graph.range_robust_kernel != "none";
       for (const auto& in : u.innovations)
         for (const auto& b : bss)
           if (b.id == in.bs_id) {
             RangeRay ray{b.p_in_world, in.z};
             ray.use = !in.used ? RangeRay::Use::kRejected
-                      : kernel && std::abs(in.z) > cfg_.graph.range_robust_threshold ? RangeRay::Use::kDownweighted
+                      : kernel && std::abs(in.z) > cfg_.est.graph.range_robust_threshold ? RangeRay::Use::kDownweighted
                                                                                      : RangeRay::Use::kUsed;
             rays.push_back(ray);
           }
@@ -206,9 +206,9 @@ class FilterOutputs : public EstimatorOutputs {
     if (cfg_.estimator == "pf") particles_pub_ = nh.advertise<geometry_msgs::PoseArray>(cfg_.particles_topic, 10);
   }
   std::shared_ptr<StreamEstimator> make() override {
-    if (cfg_.estimator == "eskf") return est_ = std::make_shared<baseline::Eskf>(cfg_.eskf);
-    pf_ = std::make_shared<baseline::ParticleFilter>(cfg_.pf);
-    return est_ = pf_;
+    est_ = pipeline::makeEstimator(cfg_.estimator, cfg_.est);
+    pf_ = std::dynamic_pointer_cast<baseline::ParticleFilter>(est_);
+    return est_;
   }
   void update(const StreamUpdate& u, const Epoch& e) override {
     // Angular rate: the sample held over the end of the epoch's interval.

@@ -102,7 +102,7 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::st
     if (name == "pf") particles_topic = "pf/particles";
   }
   // The estimator's own table (the one offline_run --set uses), then the sequencer's, then the node's.
-  r.read(name == "graph" ? graph.table() : name == "pf" ? pf.table() : eskf.table());
+  r.read(est.table(name));
   r.read(seq.table());
   ParamTable t;
   t.add("use_ground_truth", &use_ground_truth).add("imu_topic", &imu_topic).add("toa_topic", &toa_topic);
@@ -112,7 +112,7 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::st
   t.add("exit_when_idle_s", &exit_when_idle_s).add("output_dir", &output_dir);
   if (name == "graph") {
     t.add("path_topic", &path_topic).add("ground_truth_path_topic", &gt_path_topic).add("markers_topic", &markers_topic);
-    t.add("path_rate_hz", &path_rate_hz).add("final_refine_iterations", &final_refine_iterations);
+    t.add("path_rate_hz", &path_rate_hz).add("final_refine_iterations", &est.refine_iterations);
     t.add("write_problem", &write_problem).add("covariance_sigma_scale", &covariance_sigma_scale);
   } else if (name == "pf") {
     t.add("particles_topic", &particles_topic).add("particles_published", &particles_published);
@@ -127,24 +127,17 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::st
   if (!(missing_topic_warn_s > 0)) r.problem("missing_topic_warn_s: must be > 0");
   if (!(exit_when_idle_s >= 0)) r.problem("exit_when_idle_s: must be >= 0");
   if (map_frame.empty() || base_frame.empty()) r.problem("map_frame / base_frame: must not be empty");
-  std::vector<BaseStation> stations;
   const auto loaded = bss.load(r);
-  for (const auto& b : loaded) stations.push_back(b.bs);
+  est.setStations(loaded);  // positions (and the graph's per-station position priors), as the offline runs
   seq.range_bias_m = rangeBiasesOf(loaded);  // removed from every TOA range by the input sequencer
   if (name == "graph") {
     if (!(path_rate_hz > 0)) r.problem("path_rate_hz: must be > 0");
-    if (final_refine_iterations < 0) r.problem("final_refine_iterations: must be >= 0");
+    if (est.refine_iterations < 0) r.problem("final_refine_iterations: must be >= 0");
     if (!(covariance_sigma_scale > 0)) r.problem("covariance_sigma_scale: must be > 0");
-    graph.setStations(loaded);  // positions and per-station position priors, as the offline runs
-    for (const auto& p : graph.validate()) r.problem(p);
   } else if (name == "pf") {
     if (particles_published < 1) r.problem("particles_published: must be >= 1");
-    pf.input.base_stations = stations;
-    for (const auto& p : pf.validate()) r.problem(p);
-  } else {
-    eskf.input.base_stations = stations;
-    for (const auto& p : eskf.validate()) r.problem(p);
   }
+  for (const auto& p : est.validate(name)) r.problem(p);
   return r.problems();
 }
 

@@ -34,8 +34,8 @@ const std::vector<std::string>& runtimeParamKeys() {
 }
 
 void copyRuntimeParams(const EstimatorNodeConfig& from, EstimatorNodeConfig* to) {
-  pipeline::EstimatorParams src = from.graph;  // table() needs a mutable struct
-  ParamTable a = src.table(), b = to->graph.table();
+  pipeline::EstimatorParams src = from.est.graph;  // table() needs a mutable struct
+  ParamTable a = src.table(), b = to->est.graph.table();
   *field<std::string>(b, "range_robust_kernel") = *field<std::string>(a, "range_robust_kernel");
   for (const char* k : {"range_robust_threshold", "range_gate_sigmas", "relinearize_threshold"})
     *field<double>(b, k) = *field<double>(a, k);
@@ -43,7 +43,7 @@ void copyRuntimeParams(const EstimatorNodeConfig& from, EstimatorNodeConfig* to)
 }
 
 std::vector<std::string> runtimeParamProblems(const EstimatorNodeConfig& c) {
-  std::vector<std::string> p = c.graph.validate();
+  std::vector<std::string> p = c.est.graph.validate();
   nodeProblems(c, &p);
   return p;
 }
@@ -56,17 +56,17 @@ struct Reconfigure::Impl {
   Impl(EstimatorNode& n, const ros::NodeHandle& pnh) : node(n), server(mutex, pnh) {}
 
   static void toConfig(const EstimatorNodeConfig& c, toa_imu_localization::EstimatorConfig* out) {
-    out->range_robust_kernel = c.graph.range_robust_kernel;
-    out->range_robust_threshold = c.graph.range_robust_threshold;
-    out->range_gate_sigmas = c.graph.range_gate_sigmas;
-    out->relinearize_threshold = c.graph.smoother.relinearize_threshold;
+    out->range_robust_kernel = c.est.graph.range_robust_kernel;
+    out->range_robust_threshold = c.est.graph.range_robust_threshold;
+    out->range_gate_sigmas = c.est.graph.range_gate_sigmas;
+    out->relinearize_threshold = c.est.graph.smoother.relinearize_threshold;
     out->path_rate_hz = c.path_rate_hz;
   }
 
   void onSet(toa_imu_localization::EstimatorConfig& req, uint32_t) {
     const EstimatorNodeConfig& now = node.config();
     EstimatorNodeConfig next = now;
-    ParamTable t = next.graph.table();
+    ParamTable t = next.est.graph.table();
     *field<std::string>(t, "range_robust_kernel") = req.range_robust_kernel;
     *field<double>(t, "range_robust_threshold") = req.range_robust_threshold;
     *field<double>(t, "range_gate_sigmas") = req.range_gate_sigmas;
@@ -80,10 +80,10 @@ struct Reconfigure::Impl {
       toConfig(now, &req);  // the server publishes (and answers with) the values in force
       return;
     }
-    const bool changed = next.graph.range_robust_kernel != now.graph.range_robust_kernel ||
-                         next.graph.range_robust_threshold != now.graph.range_robust_threshold ||
-                         next.graph.range_gate_sigmas != now.graph.range_gate_sigmas ||
-                         next.graph.smoother.relinearize_threshold != now.graph.smoother.relinearize_threshold ||
+    const bool changed = next.est.graph.range_robust_kernel != now.est.graph.range_robust_kernel ||
+                         next.est.graph.range_robust_threshold != now.est.graph.range_robust_threshold ||
+                         next.est.graph.range_gate_sigmas != now.est.graph.range_gate_sigmas ||
+                         next.est.graph.smoother.relinearize_threshold != now.est.graph.smoother.relinearize_threshold ||
                          next.path_rate_hz != now.path_rate_hz;
     if (!changed) return;  // e.g. the server's first call, with the values in force
     const std::string failed = node.applyParams(next);

@@ -140,7 +140,7 @@ TEST(ParamTables, OfflineSettingsAreCheckedAsTheNodesCheckThem) {
   for (const char* k : {"node_rate_hz", "gravity_mps2", "relinearize_skip", "lever_arm_body_m", "refine_iterations"})
     EXPECT_NE(std::find(g.begin(), g.end(), k), g.end()) << k;
   const auto p = settingKeys("pf");
-  for (const char* k : {"seed", "epoch_rate_hz", "acc_noise_density", "adaptive"})
+  for (const char* k : {"seed", "node_rate_hz", "acc_noise_density", "adaptive"})
     EXPECT_NE(std::find(p.begin(), p.end(), k), p.end()) << k;
   SequencerParams sp;
   sp.init.mode = "guess";

@@ -48,7 +48,7 @@ class GraphStreamEstimator : public StreamEstimator {
   NodeUpdate last_;
 };
 
-/// Names accepted by makeStreamEstimator.
+/// Names accepted by makeEstimator and makeStreamEstimator.
 const std::vector<std::string>& streamEstimatorNames();
 
 /// What every estimator is built from: the deployment's stations, the graph's parameters (whose IMU densities,
@@ -59,10 +59,38 @@ struct EstimatorSpec {
   int refine_iterations = 10;
 };
 
+/// The parameters of every estimator, wired to one deployment: what makeEstimator builds from. The offline runs,
+/// the experiments and the ROS nodes read their keys through table() and construct through makeEstimator.
+struct EstimatorSettings {
+  EstimatorParams graph;
+  int refine_iterations = 10;  ///< the graph's final refinement (offline key refine_iterations)
+  baseline::PfParams pf;
+  baseline::EskfParams eskf;
+  baseline::MultilaterationParams mlat;
+  /// Every estimator gets the stations: the graph their positions and per-station position priors (setStations),
+  /// the filters their positions.
+  void setStations(const std::vector<StationConfig>& stations);
+  /// The filters' input (IMU densities, node grid, input checks) and the ESKF's lever arm taken from the graph's
+  /// parameters, so that one key means one thing for every estimator.
+  void shareGraphInput();
+  /// The named estimator's own keys (graph | pf | eskf | multilateration; the filters' include their input's).
+  /// The table points into this object. Throws std::invalid_argument on another name.
+  ParamTable table(const std::string& name);
+  /// Every problem of the named estimator's parameters (empty: it can be built).
+  std::vector<std::string> validate(const std::string& name) const;
+};
+
+/// The settings of spec: its stations and graph parameters shared with every filter, the PF seeded with seed.
+EstimatorSettings settingsFor(const EstimatorSpec& spec, std::uint64_t seed = 1);
+
+/// Builds the named estimator (graph | pf | eskf | multilateration) from s: the one construction site of every
+/// estimator. The constructors check the parameters and throw with every problem listed.
+std::unique_ptr<StreamEstimator> makeEstimator(const std::string& name, const EstimatorSettings& s);
+
 /// Build an estimator by name (graph | pf | eskf | multilateration) for the base stations spec.stations, with
 /// settings "key" -> "value" overriding the defaults (the keys are the fields of PfParams / EskfParams /
-/// MultilaterationParams, e.g. particles, acc_noise, range_sigma_scale; settingKeys(name) lists them). Throws
-/// std::invalid_argument on an unknown name, key or a bad value.
+/// MultilaterationParams, e.g. particles, acc_noise, range_sigma_scale, or the graph's with refine_iterations;
+/// settingKeys(name) lists them). Throws std::invalid_argument on an unknown name, key or a bad value.
 std::unique_ptr<StreamEstimator> makeStreamEstimator(const std::string& name, const EstimatorSpec& spec,
                                                      const std::map<std::string, std::string>& settings = {},
                                                      std::uint64_t seed = 1);

@@ -8,9 +8,8 @@
 
 #include "toa_imu_localization/sim/faults.h"
 #include "toa_imu_localization/input/ground_truth_buffer.h"
-#include "toa_imu_localization/estimation/eskf.h"
-#include "toa_imu_localization/estimation/particle_filter.h"
 #include "toa_imu_localization/estimation/estimator.h"
+#include "toa_imu_localization/estimation/stream_estimators.h"
 #include "toa_imu_localization/input/input_sequencer.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 #include "toa_imu_localization/ros/ground_truth_input.h"
@@ -64,6 +63,9 @@ struct EstimatorNodeConfig {
   std::string odometry_topic = "odometry";
   std::string status_topic = "estimator_status";
   bool publish_tf = true;
+  /// The estimator's parameters (graph, pf or eskf; the final refinement is the key final_refine_iterations),
+  /// built by pipeline::makeEstimator as in the offline runs.
+  pipeline::EstimatorSettings est;
   pipeline::SequencerParams seq;      ///< init_mode, initial_*, toa_rate_hz, toa_wait_s, reset_on_time_jump_s, ...
   int imu_queue_size = 2000;
   int toa_queue_size = 200;
@@ -71,18 +73,14 @@ struct EstimatorNodeConfig {
   double exit_when_idle_s = 0.0;      ///< > 0: finish and shut down after this much wall time without IMU
   std::string output_dir;             ///< "": write nothing at shutdown
   // graph
-  pipeline::EstimatorParams graph;
   std::string path_topic = "path";
   std::string gt_path_topic = "ground_truth_path";
   std::string markers_topic = "markers";
   double path_rate_hz = 2.0;
-  int final_refine_iterations = 10;
   bool write_problem = false;         ///< also write output_dir/problem/ (docs/problem_format.md)
   double covariance_sigma_scale = 3.0;  ///< ellipsoid = this many sigmas
   // filters; defaults set by read(): base_frame base_link_<estimator>, odometry_topic <estimator>/odometry,
   // status_topic <estimator>/status
-  baseline::PfParams pf;
-  baseline::EskfParams eskf;
   std::string particles_topic;        ///< pf only; default pf/particles
   int particles_published = 500;      ///< pf only: at most this many particles in the PoseArray (evenly strided)
   /// Reads every key of the named estimator (graph | pf | eskf); returns the problems (empty: ready).

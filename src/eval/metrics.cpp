@@ -13,6 +13,7 @@
 #include <stdexcept>
 
 #include "toa_imu_localization/common/so3.h"
+#include "toa_imu_localization/eval/statistics.h"
 
 namespace til {
 namespace eval {
@@ -113,7 +114,7 @@ PositionErrors positionErrors(const std::vector<PosePair>& pairs) {
   if (pairs.empty()) throw std::invalid_argument("positionErrors: no pose pairs");
   PositionErrors r;
   r.count = pairs.size();
-  std::vector<double> norms;
+  std::vector<double> norms, horizontal, vertical;
   norms.reserve(pairs.size());
   Vec3 sum_sq = Vec3::Zero();
   double sum = 0.0;
@@ -121,6 +122,8 @@ PositionErrors positionErrors(const std::vector<PosePair>& pairs) {
     const Vec3 e = p.est.p_body_in_world - p.gt.p_body_in_world;
     sum_sq += e.cwiseAbs2();
     norms.push_back(e.norm());
+    horizontal.push_back(e.head<2>().norm());
+    vertical.push_back(std::abs(e.z()));
     sum += norms.back();
     r.max_m = std::max(r.max_m, norms.back());
   }
@@ -131,6 +134,9 @@ PositionErrors positionErrors(const std::vector<PosePair>& pairs) {
   std::sort(norms.begin(), norms.end());
   const size_t m = norms.size() / 2;
   r.median_m = norms.size() % 2 ? norms[m] : 0.5 * (norms[m - 1] + norms[m]);
+  for (auto* hv : {&horizontal, &vertical}) std::sort(hv->begin(), hv->end());
+  r.horizontal_m = {nearestRank(horizontal, 0.5), nearestRank(horizontal, 0.8), nearestRank(horizontal, 0.9)};
+  r.vertical_m = {nearestRank(vertical, 0.5), nearestRank(vertical, 0.8), nearestRank(vertical, 0.9)};
   return r;
 }
 

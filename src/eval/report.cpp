@@ -53,6 +53,11 @@ Json evaluationRecord(const EvaluationReport& r, bool has_orientation) {
   j["mean_m"] = jsonNumber(p.mean_m);
   j["median_m"] = jsonNumber(p.median_m);
   j["max_m"] = jsonNumber(p.max_m);
+  const auto cdf = [](const PositionErrors::CdfPoints& c) {
+    return Json{{"p50", jsonNumber(c.p50)}, {"p80", jsonNumber(c.p80)}, {"p90", jsonNumber(c.p90)}};
+  };
+  j["horizontal_error_m"] = cdf(p.horizontal_m);
+  j["vertical_error_m"] = cdf(p.vertical_m);
   j["rot_rmse_deg"] = rot(r.rotation.rmse_deg);
   j["rot_rmse_roll_pitch_deg"] = rot(r.rotation.rmse_roll_pitch_deg);
   j["rot_rmse_yaw_deg"] = rot(r.rotation.rmse_yaw_deg);

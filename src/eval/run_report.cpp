@@ -78,9 +78,8 @@ RunSummary writeRunReport(const std::string& dir, const RunRecord& rec) {
     std::vector<double> l = rec.odometry_latency_ms;
     std::sort(l.begin(), l.end());
     // Nearest-rank percentiles.
-    auto pct = [&](double q) { return l[std::min(l.size() - 1, size_t(std::ceil(q * double(l.size()))) - 1)]; };
-    js["odometry_latency_ms"] = {{"p50", jsonNumber(pct(0.50))},
-                                 {"p99", jsonNumber(pct(0.99))},
+    js["odometry_latency_ms"] = {{"p50", jsonNumber(eval::nearestRank(l, 0.50))},
+                                 {"p99", jsonNumber(eval::nearestRank(l, 0.99))},
                                  {"max", jsonNumber(l.back())},
                                  {"count", l.size()}};
   }

@@ -9,6 +9,13 @@
 namespace til {
 namespace eval {
 
+double nearestRank(const std::vector<double>& sorted, double q) {
+  if (sorted.empty()) return NAN;
+  const size_t n = sorted.size();
+  const size_t rank = size_t(std::ceil(q * double(n)));
+  return sorted[std::min(n, std::max<size_t>(rank, 1)) - 1];
+}
+
 TimingStats timingStats(std::vector<double> v) {
   TimingStats s;
   s.count = v.size();
@@ -18,7 +25,7 @@ TimingStats timingStats(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   const size_t n = v.size();
   s.median_ms = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-  s.p95_ms = v[std::min(n - 1, size_t(std::ceil(0.95 * double(n))) - 1)];
+  s.p95_ms = nearestRank(v, 0.95);
   s.max_ms = v.back();
   return s;
 }

@@ -32,7 +32,7 @@ import json, math, os, sys
 tmp = sys.argv[1]
 def load(p):
     return json.load(open(os.path.join(tmp, p)))
-RECORD = ["ate_m", "rmse_xyz_m", "mean_m", "median_m", "max_m", "rot_rmse_deg", "rot_rmse_roll_pitch_deg",
+RECORD = ["ate_m", "rmse_xyz_m", "mean_m", "median_m", "max_m", "horizontal_error_m", "vertical_error_m", "rot_rmse_deg", "rot_rmse_roll_pitch_deg",
           "rot_rmse_yaw_deg", "rot_max_deg", "rpe_consecutive", "rpe_1s", "count", "est_poses", "unmatched", "aligned",
           "association", "max_dt_s"]
 METRICS = ["estimator", "data", "bs_file", "num_bs", "range_sigma_m", "seed", "range_source", "num_nodes", "num_range_factors",

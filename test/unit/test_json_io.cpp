@@ -43,12 +43,13 @@ std::string tmpPath(const std::string& name) {
 TEST(JsonIo, EvaluationRecordKeySetIsPinned) {
   const auto rep = eval::evaluateTrajectory(straight(0.3), straight(0.0));
   const Json j = eval::evaluationRecord(rep);
-  const std::set<std::string> want = {"ate_m", "rmse_xyz_m", "mean_m", "median_m", "max_m", "rot_rmse_deg",
-                                      "rot_rmse_roll_pitch_deg", "rot_rmse_yaw_deg", "rot_max_deg",
+  const std::set<std::string> want = {"ate_m", "rmse_xyz_m", "mean_m", "median_m", "max_m", "horizontal_error_m",
+                                      "vertical_error_m", "rot_rmse_deg", "rot_rmse_roll_pitch_deg", "rot_rmse_yaw_deg", "rot_max_deg",
                                       "rpe_consecutive", "rpe_1s", "count", "est_poses", "unmatched", "aligned",
                                       "association", "max_dt_s"};
   EXPECT_EQ(keys(j), want);
   EXPECT_EQ(keys(j["rpe_consecutive"]), (std::set<std::string>{"trans_m", "rot_deg", "count"}));
+  EXPECT_EQ(keys(j["horizontal_error_m"]), (std::set<std::string>{"p50", "p80", "p90"}));
   // A constant 0.3 m offset along x: every error is exactly 0.3 (1e-12: sqrt of a mean of squares of 0.3).
   EXPECT_NEAR(j["ate_m"].get<double>(), 0.3, 1e-12);
   EXPECT_NEAR(j["rmse_xyz_m"][0].get<double>(), 0.3, 1e-12);

@@ -98,6 +98,29 @@ TEST(Metrics, PerAxisRmseAndMedianByHand) {
   EXPECT_NEAR(e.max_m, 12.0, kExact);
 }
 
+TEST(Metrics, HorizontalAndVerticalCdfPointsByHand) {
+  // Ten poses: horizontal errors (3k, 4k) -> 5k m and vertical errors -k/10 m, k = 1..10, in shuffled order. The
+  // nearest-rank points of ten values are the 5th, 8th and 9th smallest.
+  const Trajectory gt = line(0.0, 0.0, 10.0, 0.9);
+  ASSERT_EQ(gt.size(), 10u);
+  Trajectory est = gt;
+  const int order[10] = {7, 2, 9, 1, 10, 4, 6, 3, 8, 5};
+  for (int i = 0; i < 10; ++i) {
+    const double k = order[i];
+    est[i].p_body_in_world += Vec3(3 * k, 4 * k, -0.1 * k);
+  }
+  const PositionErrors e = positionErrors(selfPairs(gt, est));
+  EXPECT_NEAR(e.horizontal_m.p50, 25.0, kExact);
+  EXPECT_NEAR(e.horizontal_m.p80, 40.0, kExact);
+  EXPECT_NEAR(e.horizontal_m.p90, 45.0, kExact);
+  EXPECT_NEAR(e.vertical_m.p50, 0.5, kExact);
+  EXPECT_NEAR(e.vertical_m.p80, 0.8, kExact);
+  EXPECT_NEAR(e.vertical_m.p90, 0.9, kExact);
+  const Json j = evaluationRecord(evaluateTrajectory(est, gt));
+  EXPECT_NEAR(j.at("horizontal_error_m").at("p80").get<double>(), 40.0, kExact);
+  EXPECT_NEAR(j.at("vertical_error_m").at("p90").get<double>(), 0.9, kExact);
+}
+
 TEST(Metrics, KnownRotationsSplitIntoTiltAndYaw) {
   const Trajectory gt = line(0.5, 0.2, 20.0, 5.0);  // level, yawing: tilt and yaw separate cleanly
   // World yaw error of 5 deg: angle 5, yaw 5, tilt 0.

@@ -53,6 +53,13 @@ struct PositionErrors {
   double ate_rmse_m = 0.0;        ///< sqrt(mean ||p_est - p_gt||^2)
   Vec3 rmse_xyz_m = Vec3::Zero(); ///< per-axis RMSE E_x, E_y, E_z
   double mean_m = 0.0, median_m = 0.0, max_m = 0.0;
+  /// Points of the error CDF that 5G positioning reports (3GPP TR 38.857, the evaluation of NR positioning:
+  /// horizontal and vertical error at 50 / 80 / 90 %), by nearest rank (eval::nearestRank).
+  struct CdfPoints {
+    double p50 = 0.0, p80 = 0.0, p90 = 0.0;
+  };
+  CdfPoints horizontal_m;  ///< of ||(e_x, e_y)||
+  CdfPoints vertical_m;    ///< of |e_z|
 };
 
 /// Rotation error statistics (rotation error R_gt^T R_est).

@@ -34,7 +34,8 @@ struct EvaluationReport {
 /// Associate est with gt, align if asked, compute all metrics. Throws std::invalid_argument like associate().
 EvaluationReport evaluateTrajectory(const Trajectory& est, const Trajectory& gt, const EvaluationOptions& opt = {});
 
-/// The evaluation record: a JSON object with keys ate_m, rmse_xyz_m [3], mean_m, median_m, max_m, rot_rmse_deg,
+/// The evaluation record: a JSON object with keys ate_m, rmse_xyz_m [3], mean_m, median_m, max_m,
+/// horizontal_error_m and vertical_error_m {p50, p80, p90} (TR 38.857's CDF points), rot_rmse_deg,
 /// rot_rmse_roll_pitch_deg, rot_rmse_yaw_deg, rot_max_deg, rpe_consecutive {trans_m, rot_deg, count}, rpe_1s {...}
 /// (named after rpe_delta_s: rpe_1s for 1 s, rpe_2.5s for 2.5 s), count, est_poses, unmatched, aligned,
 /// association, max_dt_s, in that order. NaN (an RPE without pairs) is null. has_orientation = false (an estimator

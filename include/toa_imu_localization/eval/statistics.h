@@ -12,6 +12,9 @@
 namespace til {
 namespace eval {
 
+/// The nearest-rank q-quantile of sorted values (0 < q <= 1): the ceil(q n)-th smallest; NaN without values.
+double nearestRank(const std::vector<double>& sorted, double q);
+
 /// Per-update solver times. Without updates count is 0 and every other field NaN.
 struct TimingStats {
   size_t count = 0;

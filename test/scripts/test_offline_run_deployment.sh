@@ -53,7 +53,7 @@ for r in rows:
         d = math.dist(p0, expected[int(r[1])])
         check(abs(float(r[2]) - d) < 0.1, "node 0, BS%s: range %.3f m vs distance %.3f m" % (r[1], float(r[2]), d))
 # Bound: this run gives ATE 0.013 m smoothed, 0.017 m online (seed 1); the paper-layout run with the same scenario
-# and mode gives 0.017 m over the whole flight (README). 0.10 m (online 0.20 m) is ~8x the observed value, so
+# and mode gives 0.017 m over the whole flight (docs/results/paper_v1_01.md). 0.10 m (online 0.20 m) is ~8x the observed value, so
 # seed-level and numeric variation pass, while a wrong geometry or lost ranges (IMU alone drifts by metres in 20 s)
 # fail.
 check(m["num_nodes"] == 201, "201 nodes in 20 s at 10 Hz (got %d)" % m["num_nodes"])

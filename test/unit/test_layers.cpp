@@ -24,10 +24,11 @@ const std::vector<std::string> kCoreDirs = {"common", "io",    "sim",   "backend
 const std::regex kRosInclude(
     R"(^\s*#\s*include\s*[<"]\s*(ros/|rosbag/|tf2[a-z_]*/|[a-z_]*_msgs/|XmlRpc|message_filters/|pluginlib/|toa_imu_localization/ros/|toa_imu_localization/Toa))");
 
-std::vector<std::string> offendingLines(const fs::path& root) {
-  std::vector<std::string> bad;
+// Calls f(folder, "file:line: text", text) for every line of every file in the folder dirs of include/ and src/.
+template <typename F>
+void forEachLine(const fs::path& root, const std::vector<std::string>& dirs, F f) {
   for (const auto& sub : {fs::path("include/toa_imu_localization"), fs::path("src")}) {
-    for (const auto& dir : kCoreDirs) {
+    for (const auto& dir : dirs) {
       const fs::path d = root / sub / dir;
       if (!fs::exists(d)) continue;
       for (const auto& e : fs::recursive_directory_iterator(d)) {
@@ -35,13 +36,17 @@ std::vector<std::string> offendingLines(const fs::path& root) {
         std::ifstream in(e.path());
         std::string line;
         int n = 0;
-        while (std::getline(in, line)) {
-          ++n;
-          if (std::regex_search(line, kRosInclude)) bad.push_back(e.path().string() + ":" + std::to_string(n) + ": " + line);
-        }
+        while (std::getline(in, line)) f(dir, e.path().string() + ":" + std::to_string(++n) + ": " + line, line);
       }
     }
   }
+}
+
+std::vector<std::string> offendingLines(const fs::path& root) {
+  std::vector<std::string> bad;
+  forEachLine(root, kCoreDirs, [&](const std::string&, const std::string& where, const std::string& line) {
+    if (std::regex_search(line, kRosInclude)) bad.push_back(where);
+  });
   return bad;
 }
 
@@ -88,28 +93,14 @@ const std::regex kProjectInclude(R"(^\s*#\s*include\s*[<"]toa_imu_localization/(
 
 // "file:line: text" for every include of a project folder that is not the including file's own nor below it.
 std::vector<std::string> upwardIncludes(const fs::path& root) {
-  std::vector<std::string> bad;
-  for (const auto& sub : {fs::path("include/toa_imu_localization"), fs::path("src")}) {
-    for (const auto& kv : kBelow) {
-      const fs::path d = root / sub / kv.first;
-      if (!fs::exists(d)) continue;
-      const std::set<std::string> ok = below(kv.first);
-      for (const auto& e : fs::recursive_directory_iterator(d)) {
-        if (!e.is_regular_file()) continue;
-        std::ifstream in(e.path());
-        std::string line;
-        int n = 0;
-        while (std::getline(in, line)) {
-          ++n;
-          std::smatch m;
-          if (!std::regex_search(line, m, kProjectInclude)) continue;
-          const std::string g = m[1].str();
-          if (g == kv.first || ok.count(g)) continue;
-          bad.push_back(e.path().string() + ":" + std::to_string(n) + ": " + line);
-        }
-      }
-    }
-  }
+  std::vector<std::string> bad, dirs;
+  for (const auto& kv : kBelow) dirs.push_back(kv.first);
+  forEachLine(root, dirs, [&](const std::string& dir, const std::string& where, const std::string& line) {
+    std::smatch m;
+    if (!std::regex_search(line, m, kProjectInclude)) return;
+    const std::string g = m[1].str();
+    if (g != dir && !below(dir).count(g)) bad.push_back(where);
+  });
   return bad;
 }
 

@@ -293,7 +293,6 @@ eval::PositionErrors errorsOf(const Trajectory& est, const Trajectory& gt, const
   return eval::positionErrors(pairs);
 }
 
-Json v3(const Vec3& v) { return Json::array({jsonNumber(v.x()), jsonNumber(v.y()), jsonNumber(v.z())}); }
 
 // The evaluation record of one trajectory (eval::evaluationRecord, docs/evaluation.md): unaligned, nearest ground
 // truth in 20 ms; null without an estimate.
@@ -458,8 +457,8 @@ void writeReport(const Args& a, const std::string& data_desc, const EvalSetup& e
   js["ate_odometry_m"] = nullptr;
   if (have_gt && !r.odometry.empty())
     js["ate_odometry_m"] = jsonNumber(errorsOf(r.odometry, gt, ao).ate_rmse_m);
-  js["rmse_xyz_smoothed_m"] = v3(es.rmse_xyz_m);
-  js["rmse_xyz_online_m"] = v3(eo.rmse_xyz_m);
+  js["rmse_xyz_smoothed_m"] = jsonVec3(es.rmse_xyz_m);
+  js["rmse_xyz_online_m"] = jsonVec3(eo.rmse_xyz_m);
   js["max_error_smoothed_m"] = jsonNumber(es.max_m);
   js["timing_ms"] = {{"mean", jsonNumber(st.mean)},
                      {"median", jsonNumber(st.median)},
@@ -894,12 +893,12 @@ int main(int argc, char** argv) {
       const auto it = res.bs_position_estimates_m.find(st.bs.id);
       if (it == res.bs_position_estimates_m.end()) continue;
       Json& j = r.extra["bs_position_estimates"][std::to_string(st.bs.id)];
-      j = {{"position_m", v3(it->second)}, {"deployed_m", v3(st.bs.p_in_world)},
+      j = {{"position_m", jsonVec3(it->second)}, {"deployed_m", jsonVec3(st.bs.p_in_world)},
            {"shift_m", jsonNumber((it->second - st.bs.p_in_world).norm())}};
       if (truth.empty()) continue;
       const Vec3 p_true = truth.at(st.bs.id).bs.p_in_world;
-      j["true_m"] = v3(p_true);
-      j["error_m"] = v3(it->second - p_true);
+      j["true_m"] = jsonVec3(p_true);
+      j["error_m"] = jsonVec3(it->second - p_true);
       se_deployed += (st.bs.p_in_world - p_true).squaredNorm();
       se_estimated += (it->second - p_true).squaredNorm();
     }

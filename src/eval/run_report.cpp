@@ -27,7 +27,6 @@ bool ate(const Trajectory& est, const Trajectory& gt, double* ate_m, Vec3* xyz, 
     return false;
   }
 }
-Json v3(const Vec3& v) { return Json::array({jsonNumber(v.x()), jsonNumber(v.y()), jsonNumber(v.z())}); }
 // The evaluation record of est against gt (the same one offline_run and evaluate write); null without ground truth
 // or without a single associated pair.
 Json evaluation(const Trajectory& est, const Trajectory& gt) {
@@ -69,8 +68,8 @@ RunSummary writeRunReport(const std::string& dir, const RunRecord& rec) {
   if (s.has_ate) {
     js["ate_smoothed_m"] = jsonNumber(s.ate_smoothed_m);
     js["ate_online_m"] = jsonNumber(s.ate_online_m);
-    js["rmse_xyz_smoothed_m"] = v3(s.rmse_xyz_smoothed_m);
-    js["rmse_xyz_online_m"] = v3(s.rmse_xyz_online_m);
+    js["rmse_xyz_smoothed_m"] = jsonVec3(s.rmse_xyz_smoothed_m);
+    js["rmse_xyz_online_m"] = jsonVec3(s.rmse_xyz_online_m);
   }
   js["ate_odometry_m"] = s.has_ate_odometry ? jsonNumber(s.ate_odometry_m) : Json(nullptr);
   js["odometry_latency_ms"] = nullptr;

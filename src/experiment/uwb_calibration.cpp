@@ -1,10 +1,14 @@
 #include "toa_imu_localization/experiment/uwb_calibration.h"
 
+#include <yaml-cpp/yaml.h>
+
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <stdexcept>
 
 #include "toa_imu_localization/experiment/offline_run.h"
+#include "toa_imu_localization/io/json_io.h"
 
 namespace til {
 namespace pipeline {
@@ -122,6 +126,97 @@ ImuWhiteNoise imuWhiteNoise(const std::vector<ImuSample>& imu) {
     }
   }
   return w;
+}
+
+void calibrateUwb(const UwbCalibrationOptions& o, std::FILE* out, const std::function<void(const std::string&)>& warn) {
+  if (o.missing != "mean" && o.missing != "none") throw std::invalid_argument("missing must be mean or none");
+  std::optional<Vec3> lever = o.lever_arm_body_m;
+  UtilUwbOptions uo;
+  {
+    YAML::Node root;
+    try {
+      root = YAML::LoadFile(o.config);
+    } catch (const std::exception& e) {
+      throw std::runtime_error("--config " + o.config + ": " + e.what());
+    }
+    if (!lever) {
+      if (!root["lever_arm_body_m"]) throw std::runtime_error(o.config + ": no lever_arm_body_m (or give --lever-arm)");
+      const auto v = root["lever_arm_body_m"].as<std::vector<double>>();
+      if (v.size() != 3) throw std::runtime_error(o.config + ": lever_arm_body_m needs 3 numbers");
+      lever = Vec3(v[0], v[1], v[2]);
+    }
+    if (root["offline_run"] && root["offline_run"]["groundtruth_latency_s"])
+      uo.groundtruth_latency_s = root["offline_run"]["groundtruth_latency_s"].as<double>();
+  }
+  const UtilUwbDataset u = loadUtilUwb(o.data, uo);
+  for (const auto& w : u.warnings) warn(w);
+  if (u.twr.empty()) throw std::runtime_error(o.data + ": no two-way ranges (twr.csv) to calibrate the bias from");
+  const auto stats = pipeline::rangeBiasStats(u.twr, u.data.groundtruth, u.anchors, *lever);
+  if (stats.empty()) throw std::runtime_error(o.data + ": no range has ground truth within 50 ms");
+  std::optional<double> fill;
+  if (o.missing == "mean") {
+    double s = 0;
+    for (const auto& kv : stats) s += kv.second.median_m;
+    fill = s / double(stats.size());
+  }
+  const auto stations = pipeline::withRangeBiases(u.anchors, stats, fill);
+  std::vector<std::string> comment = {
+      "UTIL UWB anchors of " + u.anchors_path + " (station id = anchor id + 1) with the two-way-ranging bias",
+      "range_bias_m = median(measured - true range) from " + o.data + " (scripts/calibrate_uwb; docs/util_uwb.md),",
+      "lever arm [" + std::to_string(lever->x()) + ", " + std::to_string(lever->y()) + ", " +
+          std::to_string(lever->z()) + "] m."};
+  for (const auto& s : stations)
+    if (!stats.count(s.bs.id))
+      comment.push_back("station " + std::to_string(s.bs.id) + " (anchor " + std::to_string(utilAnchorId(s.bs.id)) +
+                        ") has no range in that log: " +
+                        (fill ? "given the mean bias of the others" : "left without a bias"));
+  writeDeployment(o.out, stations, comment);
+
+  std::fprintf(out, "anchor  station  ranges  bias(median) [m]  mean [m]  robust std [m]  outliers>1m\n");
+  Json js;
+  js["data"] = o.data;
+  js["lever_arm_body_m"] = jsonVec3(*lever);
+  js["range_bias"] = Json::array();
+  for (const auto& s : stations) {
+    const auto it = stats.find(s.bs.id);
+    if (it == stats.end()) {
+      std::fprintf(out, "%6d  %7d  %6d  %s\n", utilAnchorId(s.bs.id), s.bs.id, 0,
+                  fill ? ("(mean of the others: " + std::to_string(*fill) + ")").c_str() : "(no ranges)");
+      continue;
+    }
+    const auto& b = it->second;
+    std::fprintf(out, "%6d  %7d  %6zu  %16.4f  %8.4f  %14.4f  %11zu\n", utilAnchorId(s.bs.id), s.bs.id, b.count, b.median_m,
+                b.mean_m, b.robust_std_m, b.outliers);
+    js["range_bias"].push_back({{"anchor_id", utilAnchorId(s.bs.id)},
+                                {"bs_id", s.bs.id},
+                                {"count", b.count},
+                                {"median_m", jsonNumber(b.median_m)},
+                                {"mean_m", jsonNumber(b.mean_m)},
+                                {"robust_std_m", jsonNumber(b.robust_std_m)},
+                                {"outliers", b.outliers}});
+  }
+  const auto w = pipeline::imuWhiteNoise(u.data.imu);
+  std::fprintf(out, "IMU at %.1f Hz (%zu samples)\n", w.rate_hz, u.data.imu.size());
+  std::fprintf(out, "  gyro density x/y/z  %.3e %.3e %.3e rad/s/sqrt(Hz)  (Allan 1 s: %.3e %.3e %.3e rad/s)\n",
+              w.gyro_density.x(), w.gyro_density.y(), w.gyro_density.z(), w.gyro_allan_1s.x(), w.gyro_allan_1s.y(),
+              w.gyro_allan_1s.z());
+  std::fprintf(out, "  acc density x/y/z   %.3e %.3e %.3e m/s^2/sqrt(Hz)  (Allan 1 s: %.3e %.3e %.3e m/s^2)\n",
+              w.acc_density.x(), w.acc_density.y(), w.acc_density.z(), w.acc_allan_1s.x(), w.acc_allan_1s.y(),
+              w.acc_allan_1s.z());
+  std::fprintf(out, "  random walk bounds (tau %.1f s): gyro %.3e  acc %.3e\n", w.tau_max_s, w.gyro_random_walk_bound.maxCoeff(),
+              w.acc_random_walk_bound.maxCoeff());
+  std::fprintf(out, "  settings: gyro_noise_density: %.3e  acc_noise_density: %.3e (largest axis)\n",
+              w.gyro_density.maxCoeff(), w.acc_density.maxCoeff());
+  std::fprintf(out, "wrote %s\n", o.out.c_str());
+  js["imu"] = {{"rate_hz", jsonNumber(w.rate_hz)},
+               {"gyro_noise_density", jsonVec3(w.gyro_density)},
+               {"acc_noise_density", jsonVec3(w.acc_density)},
+               {"gyro_allan_1s", jsonVec3(w.gyro_allan_1s)},
+               {"acc_allan_1s", jsonVec3(w.acc_allan_1s)},
+               {"gyro_random_walk_bound", jsonVec3(w.gyro_random_walk_bound)},
+               {"acc_random_walk_bound", jsonVec3(w.acc_random_walk_bound)},
+               {"tau_max_s", jsonNumber(w.tau_max_s)}};
+  if (!o.report.empty()) writeJsonFile(o.report, js);
 }
 
 }  // namespace pipeline

@@ -4,7 +4,10 @@
 ///        white-noise densities. ROS-free; scripts/calibrate_uwb is the tool.
 #pragma once
 
+#include <cstdio>
+#include <functional>
 #include <map>
+#include <string>
 #include <optional>
 #include <vector>
 
@@ -60,6 +63,19 @@ ImuWhiteNoise imuWhiteNoise(const std::vector<ImuSample>& imu);
 /// Overlapping-free Allan deviation of x sampled every dt, at cluster length m samples (tau = m dt); NaN if fewer
 /// than 2 clusters.
 double allanDeviation(const std::vector<double>& x, size_t m);
+
+/// What scripts/calibrate_uwb does, for a UTIL folder recorded at rest with ground truth.
+struct UwbCalibrationOptions {
+  std::string data;     ///< the folder (imu.csv, gt_pose.csv, anchors.csv, twr.csv)
+  std::string out;      ///< the deployment file to write (the anchors with range_bias_m)
+  std::string config;   ///< settings file with lever_arm_body_m and offline_run: groundtruth_latency_s
+  std::optional<Vec3> lever_arm_body_m;  ///< overrides the settings file's
+  std::string missing = "mean";  ///< an anchor without ranges: the mean bias of the others (mean) or none (none)
+  std::string report;   ///< also write the figures as JSON here (empty: no)
+};
+/// Calibrates the range biases and the IMU's white-noise densities, writes o.out (and o.report), prints the table
+/// to out; warnings of the reader go to warn. Throws std::exception with the reason on any failure.
+void calibrateUwb(const UwbCalibrationOptions& o, std::FILE* out, const std::function<void(const std::string&)>& warn);
 
 }  // namespace pipeline
 }  // namespace til

@@ -11,6 +11,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "toa_imu_localization/common/types.h"
+
 namespace til {
 
 /// The JSON value type of every file the project writes (insertion-ordered keys).
@@ -18,6 +20,9 @@ using Json = nlohmann::ordered_json;
 
 /// A finite number, or null for NaN / infinity (what the files have always held for "no value").
 inline Json jsonNumber(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
+
+/// [x, y, z] with jsonNumber's null for a non-finite component.
+inline Json jsonVec3(const Vec3& v) { return Json::array({jsonNumber(v.x()), jsonNumber(v.y()), jsonNumber(v.z())}); }
 
 /// Text of j as written to files: two-space indentation and a final newline.
 std::string jsonText(const Json& j);

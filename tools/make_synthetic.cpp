@@ -32,6 +32,27 @@ double parseNumber(const std::string& opt, const char* s) {
   return v;
 }
 
+// What was written: samples, duration, path length, speeds, tilt and the box the flight stays in.
+void printSummary(const std::string& out, const til::synthetic::SyntheticFlight& f, uint64_t seed, bool noise) {
+  double len = 0.0, vmax = 0.0, vsum = 0.0, tilt_max = 0.0;
+  til::Vec3 lo = til::Vec3::Constant(1e9), hi = -lo;
+  for (size_t k = 0; k < f.v_world.size(); ++k) {
+    const auto& p = f.dataset.groundtruth[k];
+    if (k > 0) len += (p.p_body_in_world - f.dataset.groundtruth[k - 1].p_body_in_world).norm();
+    vmax = std::max(vmax, f.v_world[k].norm());
+    vsum += f.v_world[k].norm();
+    lo = lo.cwiseMin(p.p_body_in_world);
+    hi = hi.cwiseMax(p.p_body_in_world);
+    const double cz = (p.q_world_body * til::Vec3::UnitZ()).z();
+    tilt_max = std::max(tilt_max, std::acos(std::min(1.0, cz)) * 180.0 / M_PI);
+  }
+  std::printf("make_synthetic: wrote %s: %zu samples, %.1f s, seed %llu, %s\n", out.c_str(), f.dataset.imu.size(),
+              f.dataset.imu.back().t_s - f.dataset.imu.front().t_s, static_cast<unsigned long long>(seed),
+              noise ? "ADIS16448 noise + bias random walk" : "noise-free");
+  std::printf("  path %.1f m, speed mean %.2f max %.2f m/s, max tilt %.1f deg, box [%.2f %.2f %.2f]..[%.2f %.2f %.2f] m\n",
+              len, vsum / f.v_world.size(), vmax, tilt_max, lo.x(), lo.y(), lo.z(), hi.x(), hi.y(), hi.z());
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -74,23 +95,7 @@ int main(int argc, char** argv) {
   try {
     const til::synthetic::SyntheticFlight f = til::synthetic::generateFlight(opt);
     til::synthetic::writeFlight(out, f);
-    double len = 0.0, vmax = 0.0, vsum = 0.0, tilt_max = 0.0;
-    til::Vec3 lo = til::Vec3::Constant(1e9), hi = -lo;
-    for (size_t k = 0; k < f.v_world.size(); ++k) {
-      const auto& p = f.dataset.groundtruth[k];
-      if (k > 0) len += (p.p_body_in_world - f.dataset.groundtruth[k - 1].p_body_in_world).norm();
-      vmax = std::max(vmax, f.v_world[k].norm());
-      vsum += f.v_world[k].norm();
-      lo = lo.cwiseMin(p.p_body_in_world);
-      hi = hi.cwiseMax(p.p_body_in_world);
-      const double cz = (p.q_world_body * til::Vec3::UnitZ()).z();
-      tilt_max = std::max(tilt_max, std::acos(std::min(1.0, cz)) * 180.0 / M_PI);
-    }
-    std::printf("make_synthetic: wrote %s: %zu samples, %.1f s, seed %llu, %s\n", out.c_str(), f.dataset.imu.size(),
-                f.dataset.imu.back().t_s - f.dataset.imu.front().t_s, static_cast<unsigned long long>(opt.seed),
-                noise ? "ADIS16448 noise + bias random walk" : "noise-free");
-    std::printf("  path %.1f m, speed mean %.2f max %.2f m/s, max tilt %.1f deg, box [%.2f %.2f %.2f]..[%.2f %.2f %.2f] m\n",
-                len, vsum / f.v_world.size(), vmax, tilt_max, lo.x(), lo.y(), lo.z(), hi.x(), hi.y(), hi.z());
+    printSummary(out, f, opt.seed, noise);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "make_synthetic: %s\n", e.what());
     return 1;

@@ -10,8 +10,8 @@
 #include "toa_imu_localization/io/dataset_io.h"
 #include "toa_imu_localization/ros/bag_writer.h"
 
-int main(int argc, char** argv) {
-  const char* usage =
+namespace {
+const char* usage =
       "Usage: util_uwb_to_bag DIR OUT.bag [--duration S] [--config FILE] [--no-groundtruth]\n"
       "  DIR: a UTIL UWB folder (imu.csv, anchors.csv, twr.csv or tdoa.csv; gt_pose.csv optional)\n"
       "  --duration S: only up to S seconds after the first ground-truth pose (without one: the first IMU sample)\n"
@@ -25,6 +25,9 @@ int main(int argc, char** argv) {
       "  and /toa (toa_imu_localization/ToaRangeArray: one array per two-way range, station id = anchor id + 1, raw\n"
       "  ranges: the node removes the range_bias_m of its bs_file; or, for a folder with tdoa.csv and no twr.csv, one\n"
       "  per TDOA: type tdoa, bs_id = idB + 1, ref_bs_id = idA + 1).\n";
+}  // namespace
+
+int main(int argc, char** argv) {
   if (argc >= 2 && (std::string(argv[1]) == "-h" || std::string(argv[1]) == "--help")) return std::printf("%s", usage), 0;
   if (argc < 3) return std::fprintf(stderr, "util_uwb_to_bag: expected DIR OUT.bag\n%s", usage), 2;
   til::ros_layer::BagWriteOptions opt;

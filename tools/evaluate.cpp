@@ -83,7 +83,6 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "evaluate: %s\n", e.what());
     return 1;
   }
-  std::string json;
   try {
     const til::eval::EvaluationReport report = til::eval::evaluateTrajectory(est, gt, opt);
     if (report.unmatched > 0)
@@ -91,39 +90,19 @@ int main(int argc, char** argv) {
                    "evaluate: warning: %zu of %zu poses of %s have no ground truth within %g s in %s (gaps or "
                    "non-overlapping ends); they are left out of every metric\n",
                    report.unmatched, report.est_poses, est_path.c_str(), opt.association.max_dt_s, gt_path.c_str());
-    json = til::eval::toJson(report);
-    if (!csv_path.empty()) {
-      std::vector<til::eval::PosePair> pairs = til::eval::associate(est, gt, opt.association);
-      if (opt.align) pairs = til::eval::applyTransform(pairs, report.alignment);
-      std::ofstream csv(csv_path, std::ios::trunc);
-      csv << "t_s,err_x_m,err_y_m,err_z_m,err_m,rot_err_deg\n";
-      char line[256];
-      for (const auto& p : pairs) {
-        const til::Vec3 e = p.est.p_body_in_world - p.gt.p_body_in_world;
-        const double rot = p.gt.q_world_body.angularDistance(p.est.q_world_body) * 180.0 / M_PI;
-        std::snprintf(line, sizeof line, "%.9f,%.9g,%.9g,%.9g,%.9g,%.9g\n", p.t_s, e.x(), e.y(), e.z(), e.norm(), rot);
-        csv << line;
-      }
-      csv.flush();
-      if (!csv) {
-        std::fprintf(stderr, "evaluate: cannot write the CSV file %s\n", csv_path.c_str());
-        return 1;
-      }
+    if (!csv_path.empty()) til::eval::writeErrorCsv(csv_path, est, gt, opt, report);
+    const std::string json = til::eval::toJson(report);
+    std::fputs(json.c_str(), stdout);
+    if (!out_path.empty()) {
+      std::ofstream out(out_path, std::ios::trunc);  // into an existing folder only
+      out << json;
+      out.flush();
+      if (!out) throw std::runtime_error("cannot write the output file " + out_path);
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "evaluate: %s (estimate: %s, ground truth: %s)\n", e.what(), est_path.c_str(),
                  gt_path.c_str());
     return 1;
-  }
-  std::fputs(json.c_str(), stdout);
-  if (!out_path.empty()) {
-    std::ofstream out(out_path, std::ios::trunc);
-    out << json;
-    out.flush();
-    if (!out) {
-      std::fprintf(stderr, "evaluate: cannot write the output file %s\n", out_path.c_str());
-      return 1;
-    }
   }
   return 0;
 }

@@ -4,6 +4,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <fstream>
+
+#include "toa_imu_localization/io/dataset_io.h"
 
 namespace til {
 namespace eval {
@@ -71,6 +74,23 @@ Json evaluationRecord(const EvaluationReport& r, bool has_orientation) {
   j["association"] = r.options.association.method == Association::kNearest ? "nearest" : "interpolate";
   j["max_dt_s"] = jsonNumber(r.options.association.max_dt_s);
   return j;
+}
+
+void writeErrorCsv(const std::string& path, const Trajectory& est, const Trajectory& gt, const EvaluationOptions& opt,
+                   const EvaluationReport& r) {
+  std::vector<PosePair> pairs = associate(est, gt, opt.association);
+  if (opt.align) pairs = applyTransform(pairs, r.alignment);
+  std::ofstream csv(path, std::ios::trunc);
+  csv << "t_s,err_x_m,err_y_m,err_z_m,err_m,rot_err_deg\n";
+  char line[256];
+  for (const auto& p : pairs) {
+    const Vec3 e = p.est.p_body_in_world - p.gt.p_body_in_world;
+    const double rot = p.gt.q_world_body.angularDistance(p.est.q_world_body) * 180.0 / M_PI;
+    std::snprintf(line, sizeof line, "%.9f,%.9g,%.9g,%.9g,%.9g,%.9g\n", p.t_s, e.x(), e.y(), e.z(), e.norm(), rot);
+    csv << line;
+  }
+  csv.flush();
+  if (!csv) throw DatasetError("cannot write the CSV file " + path);
 }
 
 std::string toJson(const EvaluationReport& r) { return jsonText(evaluationRecord(r)); }

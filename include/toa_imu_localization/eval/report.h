@@ -42,6 +42,12 @@ EvaluationReport evaluateTrajectory(const Trajectory& est, const Trajectory& gt,
 /// without attitude, e.g. multilateration) makes every rotation entry null.
 Json evaluationRecord(const EvaluationReport& r, bool has_orientation = true);
 
+/// The per-pose errors of est against gt as evaluateTrajectory(est, gt, opt) paired them (aligned with r's
+/// transform when opt.align): CSV t_s,err_x_m,err_y_m,err_z_m,err_m,rot_err_deg. Throws DatasetError naming the
+/// path if it cannot be written.
+void writeErrorCsv(const std::string& path, const Trajectory& est, const Trajectory& gt, const EvaluationOptions& opt,
+                   const EvaluationReport& r);
+
 /// evaluationRecord(r) as the text scripts/evaluate prints (indented, final newline).
 std::string toJson(const EvaluationReport& r);
 

@@ -19,6 +19,7 @@
 #include "toa_imu_localization/io/json_io.h"
 #include "toa_imu_localization/eval/paper_reference.h"
 #include "toa_imu_localization/eval/range_geometry.h"
+#include "toa_imu_localization/eval/statistics.h"
 #include "toa_imu_localization/radio/toa_generator.h"
 
 using namespace til;
@@ -126,9 +127,8 @@ struct StateAcc {
   double p95() const {
     if (abs_err.empty()) return NAN;
     std::vector<double> v(abs_err);
-    const size_t k = static_cast<size_t>(std::ceil(0.95 * v.size())) - 1;
-    std::nth_element(v.begin(), v.begin() + k, v.end());
-    return v[k];
+    std::sort(v.begin(), v.end());
+    return eval::nearestRank(v, 0.95);
   }
   double meanSigma() const { return err.n ? sigma_sum / err.n : NAN; }
   Json json() const {

@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include "toa_imu_localization/eval/statistics.h"
 #include "toa_imu_localization/ros/conversions.h"
 #include "toa_imu_localization/ros/reconfigure.h"
 
@@ -319,7 +320,7 @@ void EstimatorNode::publishStatus(const StreamUpdate& u) {
   kv("worker_queue_max", std::to_string(seq_->queueMax()));
   if (!lat.empty()) {
     std::sort(lat.begin(), lat.end());
-    auto pct = [&](double q) { return lat[std::min(lat.size() - 1, size_t(std::ceil(q * double(lat.size()))) - 1)]; };
+    auto pct = [&](double q) { return eval::nearestRank(lat, q); };
     kv("odometry_latency_p50_ms", std::to_string(pct(0.50)));  // last 1000 messages
     kv("odometry_latency_p99_ms", std::to_string(pct(0.99)));  // last 1000 messages
     kv("odometry_latency_max_ms", std::to_string(lat_max));    // whole run
@@ -453,7 +454,7 @@ int EstimatorNode::finish() {
   if (!rec.odometry_latency_ms.empty()) {
     std::vector<double> l = rec.odometry_latency_ms;
     std::sort(l.begin(), l.end());
-    auto pct = [&](double q) { return l[std::min(l.size() - 1, size_t(std::ceil(q * double(l.size()))) - 1)]; };
+    auto pct = [&](double q) { return eval::nearestRank(l, q); };
     std::printf("%s: odometry %zu msgs, latency p50 %.3f ms, p99 %.3f ms, max %.3f ms\n", name_.c_str(), l.size(),
                 pct(0.5), pct(0.99), l.back());
   }

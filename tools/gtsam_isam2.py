@@ -37,7 +37,7 @@ Outputs in --out DIR:
   timing.json       per_update_ms, mean_ms, median_ms, p95_ms, max_ms, total_s, failed, failure, failed_at_node,
                     factorization, gtsam_version, num_nodes, num_updates, relinearize_threshold, relinearize_skip,
                     format_version, factors (count per kind), custom_ranges, range_bias_estimates_m (last node),
-                    clock_final, batch_refine, linearize_ranges; with --gt also ate_m, rmse_xyz_m, ate_online_m, rmse_xyz_online_m, gt_file, gt_matched
+                    clock_final, batch_refine, linearize_ranges, cpu_s and max_rss_kb (this process); with --gt also ate_m, rmse_xyz_m, ate_online_m, rmse_xyz_online_m, gt_file, gt_matched
 
 Usage: gtsam_isam2.py PROBLEM_DIR --out DIR [--factorization CHOLESKY|QR] [--gt FILE] [--max-nodes N]
                       [--custom-ranges] [--batch-refine] [--time-linearize] [--quiet]
@@ -48,6 +48,7 @@ import csv
 import json
 import os
 import re
+import resource
 import sys
 import time
 from collections import defaultdict
@@ -610,6 +611,10 @@ def main(argv=None):
             timing["rmse_xyz%s_m" % suffix] = m["rmse_xyz_m"] if m else None
             if not suffix:
                 timing["gt_matched"] = m["count"] if m else 0
+    # This process's CPU time (user + system, from its start: the interpreter and imports included) and peak memory.
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    timing["cpu_s"] = ru.ru_utime + ru.ru_stime
+    timing["max_rss_kb"] = ru.ru_maxrss
     with open(os.path.join(a.out, "timing.json"), "w") as f:
         json.dump(timing, f, indent=1)
         f.write("\n")

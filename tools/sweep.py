@@ -67,7 +67,10 @@ def offline_run(out, estimator="graph", data=None, num_bs=5, seed=1, scenario=No
                 duration=0.0, settings=None, extra=(), bs_file=None):
     """Run offline_run into OUT. Returns a dict: exit (status), wall_s, cpu_s and max_rss_mb of the process (wait4),
     metrics (its metrics.json, None if it failed). num_bs None: every station of the deployment."""
-    cmd = [tool("offline_run"), "--estimator", estimator, "--seed", str(seed), "--out", out, "--quiet"]
+    # GTSAM: scripts/offline_run takes the steps (the graph's run dumps the problem, gtsam_isam2.py solves it, the
+    # tool reports the estimate).
+    exe = os.path.join(ROOT, "scripts", "offline_run") if estimator == "gtsam" else tool("offline_run")
+    cmd = [exe, "--estimator", estimator, "--seed", str(seed), "--out", out, "--quiet"]
     if num_bs is not None:
         cmd += ["--num-bs", str(num_bs)]
     if data:
@@ -345,7 +348,7 @@ def compare_run(est, scen, nbs, mode, seed, data, duration, out, bs_file=None):
                 "rpe_r_deg": (ev.get("rpe_consecutive") or {}).get("rot_deg"),
                 "update_mean_ms": m["timing_ms"]["mean"], "update_p95_ms": m["timing_ms"]["p95"],
                 "num_updates": m["num_nodes"], "rejected": m["rejected_inputs"], "diagnostics": m.get("diagnostics")})
-    if est == "gtsam":  # the GTSAM Python process alone, as offline_run measured it
+    if est == "gtsam":  # the GTSAM Python process alone, as gtsam_isam2.py measured itself
         rec["cpu_s"], rec["max_rss_mb"] = m["cpu_s"], m["max_rss_kb"] / 1024.0
         rec["gtsam_factorization"] = m.get("gtsam_factorization")
     else:

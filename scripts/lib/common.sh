@@ -42,3 +42,28 @@ til_tool() {
   til_build "$name" >/dev/null 2>"$TIL_BUILD_DIR/build.log" || { cat "$TIL_BUILD_DIR/build.log" >&2; return 1; }
   "$TIL_BUILD_DIR/devel/lib/toa_imu_localization/$name" "$@"
 }
+
+# til_python: the interpreter of the project's Python tools: $TIL_PYTHON, else the project's .venv, else Debian's.
+til_python() {
+  if [ -n "${TIL_PYTHON:-}" ]; then echo "$TIL_PYTHON"
+  elif [ -x "$TIL_ROOT/.venv/bin/python3" ]; then echo "$TIL_ROOT/.venv/bin/python3"
+  else echo /usr/bin/python3; fi
+}
+
+# til_arg FLAG ARGS...: the value given after FLAG in ARGS (the last one; empty if FLAG is absent).
+til_arg() {
+  local flag=$1 v=""; shift
+  while [ $# -gt 0 ]; do
+    [ "$1" = "$flag" ] && v=${2:-}
+    shift
+  done
+  echo "$v"
+}
+
+# til_has FLAG ARGS...: true if FLAG is one of ARGS.
+til_has() {
+  local flag=$1; shift
+  local x
+  for x in "$@"; do [ "$x" = "$flag" ] && return 0; done
+  return 1
+}

@@ -62,6 +62,12 @@ double processCpuSeconds() {
   return double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * double(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
 }
 
+long processMaxRssKb() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return long(u.ru_maxrss);
+}
+
 std::string nowIsoUtc() {
   char b[64];
   const std::time_t t = std::time(nullptr);

@@ -110,6 +110,25 @@ std::vector<PosePair> associate(const Trajectory& est, const Trajectory& gt, con
   return out;
 }
 
+std::vector<PosePair> associateOrNone(const Trajectory& est, const Trajectory& gt, const AssociationOptions& opt) {
+  if (est.empty() || gt.empty()) return {};
+  try {
+    return associate(est, gt, opt);
+  } catch (const std::invalid_argument&) {
+    return {};
+  }
+}
+
+PositionErrors positionErrorsOrNan(const Trajectory& est, const Trajectory& gt, const AssociationOptions& opt) {
+  const auto pairs = associateOrNone(est, gt, opt);
+  if (pairs.empty()) {
+    PositionErrors e;
+    e.ate_rmse_m = e.max_m = NAN;
+    return e;
+  }
+  return positionErrors(pairs);
+}
+
 PositionErrors positionErrors(const std::vector<PosePair>& pairs) {
   if (pairs.empty()) throw std::invalid_argument("positionErrors: no pose pairs");
   PositionErrors r;

@@ -637,7 +637,11 @@ RunRecord InputSequencer::record() const {
   rec.reinitialisations = reinits_;
   rec.suspect_stations = suspects_ever_;
   rec.excluded_stations = excluded_ever_;
-  for (const auto& kv : est_->diagnostics()) rec.extra[est_->name() + "_" + kv.first] = kv.second;
+  rec.estimator = est_->name();
+  rec.has_orientation = est_->hasOrientation();
+  rec.num_nodes = rec.smoothed.size();
+  rec.diagnostics = est_->diagnostics();
+  for (const auto& kv : rec.diagnostics) rec.extra[est_->name() + "_" + kv.first] = kv.second;
   return rec;
 }
 

@@ -11,7 +11,10 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include "toa_imu_localization/common/machine_info.h"
+#include "toa_imu_localization/eval/run_report.h"
 #include "toa_imu_localization/eval/statistics.h"
+#include "toa_imu_localization/io/json_io.h"
 #include "toa_imu_localization/ros/conversions.h"
 #include "toa_imu_localization/ros/reconfigure.h"
 
@@ -401,6 +404,8 @@ pipeline::RunRecord EstimatorNode::record() const {
   rec.extra["exit_code"] = double(exit_code_);
   rec.extra["imu_callback_max_ms"] = imu_cb_max_ms_;
   rec.extra["imu_callback_mean_ms"] = imu_seq_.messages ? imu_cb_total_ms_ / double(imu_seq_.messages) : 0.0;
+  rec.cpu_s = processCpuSeconds();
+  rec.max_rss_kb = processMaxRssKb();
   return rec;
 }
 
@@ -436,7 +441,13 @@ int EstimatorNode::finish() {
   const auto rec = record();
   pipeline::RunSummary s;
   try {
-    s = cfg_.output_dir.empty() ? pipeline::summarize(rec) : pipeline::writeRunReport(cfg_.output_dir, rec);
+    // The run's own counts under "run", the odometry latency beside the keys of an offline run.
+    pipeline::ReportOptions ro;
+    ro.write_groundtruth = true;
+    ro.extra["run"] = Json::object();
+    for (const auto& kv : rec.extra) ro.extra["run"][kv.first] = jsonNumber(kv.second);
+    ro.extra["odometry_latency_ms"] = pipeline::latencyJson(rec.odometry_latency_ms);
+    s = cfg_.output_dir.empty() ? pipeline::summarize(rec) : pipeline::writeRunReport(cfg_.output_dir, rec, ro);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "%s: cannot write the outputs: %s\n", name_.c_str(), e.what());
     s = pipeline::summarize(rec);

@@ -67,6 +67,16 @@ ev = ros.get("evaluation") or {}
 if set(ev) != set(off["evaluation"]) or not math.isclose(ev.get("ate_m", -1), ros["ate_smoothed_m"], abs_tol=1e-12):
     print("run report evaluation record differs from offline_run's: %r" % sorted(ev))
     ok = False
+# One writer (eval/run_report.h): the ROS metrics.json has offline_run's keys but those naming an offline run's
+# inputs and the graph's deployment estimates, plus its own "run" and "odometry_latency_ms".
+OFFLINE_ONLY = {"data", "bs_file", "num_bs", "range_sigma_m", "seed", "range_source", "faults",
+                "range_bias_estimates_m", "bs_position_estimates", "nlos_detection"}
+if set(ros) != (set(off) - OFFLINE_ONLY) | {"run", "odometry_latency_ms"} or ros["estimator"] != "graph" \
+        or ros["num_nodes"] != off["num_nodes"]:
+    print("ROS metrics.json keys differ from offline_run's: missing %s, unexpected %s; estimator %r, nodes %r / %r" % (
+          sorted(set(off) - OFFLINE_ONLY - set(ros)), sorted(set(ros) - set(off) - {"run", "odometry_latency_ms"}),
+          ros.get("estimator"), ros.get("num_nodes"), off["num_nodes"]))
+    ok = False
 # The IMU-rate odometry: one message per IMU sample from the start on, as offline_run's odometry_tum.txt. Its
 # anchors come from a worker thread, so a sample that arrives before the worker has finished the update before it
 # uses the previous node (157 of 5960 samples at 4x when measured, RMS 0.011 m): the ATE agrees within 5 %, not

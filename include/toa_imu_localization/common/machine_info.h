@@ -24,6 +24,9 @@ std::string loadAverage();
 /// CPU seconds (user + system) this process has used so far, all threads.
 double processCpuSeconds();
 
+/// The peak resident memory of this process so far [kB] (getrusage ru_maxrss).
+long processMaxRssKb();
+
 /// The current UTC time as 2026-01-31T12:00:00Z.
 std::string nowIsoUtc();
 

@@ -84,6 +84,12 @@ struct RelativeErrors {
 
 /// Throws std::invalid_argument on an empty input. Median of an even count is the mean of the two middle values.
 PositionErrors positionErrors(const std::vector<PosePair>& pairs);
+
+/// associate(), but no pairs (rather than an exception) when either trajectory is empty or they do not overlap in
+/// time (e.g. an estimator that refused every range has its initial state alone).
+std::vector<PosePair> associateOrNone(const Trajectory& est, const Trajectory& gt, const AssociationOptions& opt = {});
+/// positionErrors of associateOrNone(est, gt, opt); without a pair: count 0, NaN ATE and maximum.
+PositionErrors positionErrorsOrNan(const Trajectory& est, const Trajectory& gt, const AssociationOptions& opt = {});
 /// Angle = |Log(R_gt^T R_est)|; with E = R_est R_gt^T (world-frame error): tilt = angle between E^T e_z and e_z,
 /// yaw = swing-twist twist of E about the world z axis, wrapped to [-180, 180) deg. Both are independent of the
 /// body-axis convention (a body mounted x-up, as EuRoC's IMU, gives the same split as a level z-up one).

@@ -1,6 +1,7 @@
 /// @file run_record.h
-/// @brief What a live run keeps for its report (eval/run_report.h writes it): the final and online trajectories,
-///        the ground truth received, the IMU-rate odometry, per-update timings, rejections, integrity rows.
+/// @brief What a run keeps for its report (eval/run_report.h writes it, for the ROS nodes and for offline runs): the
+///        final and online trajectories, the ground truth, the IMU-rate odometry, per-update timings and solver
+///        statistics, rejections, integrity rows.
 #pragma once
 
 #include <map>
@@ -26,6 +27,20 @@ struct RunRecord {
   size_t reinitialisations = 0;         ///< restarts from the ranges after lost
   std::vector<int> suspect_stations;    ///< stations the integrity monitor named
   std::vector<int> excluded_stations;   ///< stations left out of the estimator at some time (fault exclusion)
+
+  std::string estimator = "graph";      ///< the estimator's name (graph, pf, eskf, multilateration, gtsam)
+  bool has_orientation = true;          ///< false: the estimator has no attitude (rotation metrics null)
+  size_t num_nodes = 0;                 ///< states estimated
+  size_t num_range_factors = 0;         ///< ranges used (a baseline: the ranges given to it)
+  std::vector<double> update_groups;    ///< groups re-eliminated per update (the graph; empty otherwise)
+  std::vector<double> update_relinearized;  ///< variables relinearised per update (the graph; empty otherwise)
+  int refine_iterations = 0;            ///< the final refinement's iterations and time
+  double refine_ms = 0.0;
+  size_t updates_damped = 0, updates_failed = 0;
+  size_t epochs_skipped_gt_gap = 0;     ///< TOA epochs without ranges (a ground-truth gap around them)
+  std::map<std::string, double> diagnostics;  ///< the estimator's own numbers (heading search, ...)
+  double cpu_s = 0.0;                   ///< CPU time of the run [s] and its peak resident memory [kB]
+  long max_rss_kb = 0;
 };
 
 }  // namespace pipeline

@@ -1,7 +1,7 @@
 // consistency: Monte-Carlo covariance consistency of the graph estimator on the synthetic flight. For seeds
 // 1..N it measures the NEES of the online (newest node) and smoothed position covariances and compares the
 // smoothed error with the posterior Cramer-Rao bound (experiment/consistency.h). Writes DIR/consistency.json,
-// DIR/consistency.md, DIR/nees_over_time.csv and (with Debian's python3-matplotlib) DIR/consistency.png.
+// DIR/consistency.md and DIR/nees_over_time.csv (scripts/consistency draws DIR/consistency.png from it).
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -30,8 +30,8 @@ parameters. Measured per seed and pooled:
   smoothed NEES of every M-th node (default every node) after the final refinement
   PCRB     the same graph's information matrix at the true trajectory; sqrt(mean trace) vs the smoothed ATE
 Writes DIR/consistency.json, DIR/consistency.md (table), DIR/nees_over_time.csv (per node, means over seeds: NEES,
-squared errors, PCRB trace) and DIR/consistency.png (NEES over
-time pooled over seeds with the chi-square 95 % band; needs /usr/bin/python3 with matplotlib, --no-plot skips it).
+squared errors, PCRB trace); scripts/consistency then draws DIR/consistency.png (NEES over time pooled over seeds
+with the chi-square 95 % band; tools/plot_consistency.py, needs /usr/bin/python3 with matplotlib; --no-plot skips it).
 --set KEY=VALUE (repeatable) overrides an estimator parameter for a what-if (the keys of EstimatorParams, as in
 config/estimator.yaml, e.g. --set prior_bias_acc_sigma=0.05); the command in the outputs lists them.
 )";
@@ -48,7 +48,6 @@ std::string fmt(const char* f, double v) {
 int main(int argc, char** argv) {
   int seeds = 20, num_bs = 0, stride = 1;
   double duration = 30.0, sigma = 0.18;
-  bool plot = true;
   std::vector<std::pair<std::string, std::string>> sets;
   std::string out, bs_file = TIL_DEFAULT_BS_FILE;
   for (int i = 1; i < argc; ++i) {
@@ -70,7 +69,7 @@ int main(int argc, char** argv) {
     else if (f == "--bs-file") bs_file = val();
     else if (f == "--num-bs") num_bs = std::atoi(val().c_str());
     else if (f == "--stride") stride = std::atoi(val().c_str());
-    else if (f == "--no-plot") plot = false;
+    else if (f == "--no-plot") continue;  // scripts/consistency's: the tool itself draws nothing
     else if (f == "--set") {
       const std::string kv = val();
       const auto eq = kv.find('=');
@@ -267,12 +266,6 @@ int main(int argc, char** argv) {
     std::cerr << "consistency: " << e.what() << "\n";
     return 1;
   }
-  if (plot) {
-    const std::string py = std::string(TIL_SOURCE_DIR) + "/tools/plot_consistency.py";
-    const std::string cmd = "/usr/bin/python3 -c 'import matplotlib' 2>/dev/null && /usr/bin/python3 '" + py + "' '" + out + "'";
-    if (std::system(cmd.c_str()) != 0)
-      std::cerr << "consistency: no plot (needs /usr/bin/python3 with matplotlib: scripts/install_deps)\n";
-  }
-  std::printf("wrote %s/consistency.{json,md}, nees_over_time.csv%s\n", out.c_str(), plot ? ", consistency.png" : "");
+  std::printf("wrote %s/consistency.{json,md}, nees_over_time.csv\n", out.c_str());
   return 0;
 }

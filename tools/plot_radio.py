@@ -2,7 +2,9 @@
 """Figures of a toa_generate --figures DIR run: DIR/room_los.png (top view of the scene: base stations, obstacles
 of the environment file and the receiver track coloured by the number of LOS links), DIR/range_error_hist.png
 (range-error histograms, LOS vs NLOS links) and DIR/snr_time.png (SNR per resource element over time per BS).
-Reads DIR/ranges.csv, DIR/track.csv and DIR/stations.csv written by toa_generate (first seed only).
+Reads DIR/ranges.csv, DIR/track.csv and DIR/stations.csv written by toa_generate (first seed only), and
+DIR/figures.json (the scenario's environment file and name) for what --environment and --title do not give.
+scripts/toa_generate --figures DIR runs it after the tool.
 
 Usage: python3 tools/plot_radio.py --dir DIR [--environment FILE.yaml] [--title TEXT]
 Needs matplotlib, numpy and PyYAML (the project's .venv, or Debian's python3-matplotlib / python3-yaml).
@@ -49,7 +51,16 @@ def main():
     ap.add_argument("--environment", default="")
     ap.add_argument("--title", default="")
     a = ap.parse_args()
-    rows = read_csv(os.path.join(a.dir, "ranges.csv"))
+    meta_path = os.path.join(a.dir, "figures.json")
+    meta = {}
+    if os.path.exists(meta_path):
+        import json
+
+        with open(meta_path) as f:
+            meta = json.load(f)
+        a.environment = a.environment or meta.get("environment", "")
+        a.title = a.title or meta.get("title", "")
+    rows = read_csv(meta.get("ranges") or os.path.join(a.dir, "ranges.csv"))
     if not rows:
         sys.exit("plot_radio: no rows in ranges.csv")
     seed = rows[0]["seed"]

@@ -38,7 +38,9 @@ awk -F, 'NR > 1 && ($12 != "tdoa" || $13 != 1) { bad = 1 } END { exit bad }' "$t
 if "$bin" --data "$tmp/d" --scenario inh_mixed_office_400mhz --los-mode sometimes 2>"$tmp/err"; then fail "bad --los-mode accepted"; fi
 grep -q "sometimes" "$tmp/err" || fail "bad --los-mode not named"
 if /usr/bin/python3 -c "import matplotlib, yaml" 2>/dev/null || [ -n "${TIL_PYTHON:-}" ]; then
-  "$bin" --data "$tmp/d" --scenario inh_mixed_office_400mhz --figures "$tmp/fig" >/dev/null
+  # The tool writes the figures' data, its wrapper draws them (tools/plot_radio.py).
+  "$(dirname "$0")/../../scripts/toa_generate" --data "$tmp/d" --scenario inh_mixed_office_400mhz --figures "$tmp/fig" >/dev/null
+  [ -s "$tmp/fig/figures.json" ] || fail "--figures: no figures.json"
   for f in room_los range_error_hist snr_time; do [ -s "$tmp/fig/$f.png" ] || fail "--figures: no $f.png"; done
 else
   echo "SKIP: --figures (no python3 with matplotlib and yaml)"

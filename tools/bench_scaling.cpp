@@ -33,53 +33,69 @@ double pct(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());
   return v[std::min(v.size() - 1, size_t(q * v.size()))];
 }
-}  // namespace
-
-int main(int argc, char** argv) {
+struct Args {
   double duration = 3600, sigma = 0.18;
   int num_bs = 0;  // 0: all stations of bs_file
   unsigned long long seed = 1;
   std::string out, bs_file = TIL_DEFAULT_BS_FILE;
+};
+
+[[noreturn]] void usageError(const std::string& msg) {
+  std::cerr << "bench_scaling: " << msg << "\n";
+  std::exit(2);
+}
+
+Args parse(int argc, char** argv) {
+  Args a;
   for (int i = 1; i < argc; ++i) {
     const std::string f = argv[i];
     auto val = [&]() -> std::string {
-      if (i + 1 >= argc) {
-        std::cerr << "bench_scaling: " << f << " needs a value\n";
-        std::exit(2);
-      }
+      if (i + 1 >= argc) usageError(f + " needs a value");
       return argv[++i];
     };
     if (f == "-h" || f == "--help") {
       std::cout << kUsage;
-      return 0;
-    } else if (f == "--duration") duration = std::atof(val().c_str());
-    else if (f == "--num-bs") num_bs = std::atoi(val().c_str());
-    else if (f == "--bs-file") bs_file = val();
-    else if (f == "--range-sigma") sigma = std::atof(val().c_str());
-    else if (f == "--seed") seed = std::strtoull(val().c_str(), nullptr, 10);
-    else if (f == "--out") out = val();
-    else {
-      std::cerr << "bench_scaling: unknown option '" << f << "' (see --help)\n";
-      return 2;
-    }
+      std::exit(0);
+    } else if (f == "--duration") a.duration = std::atof(val().c_str());
+    else if (f == "--num-bs") a.num_bs = std::atoi(val().c_str());
+    else if (f == "--bs-file") a.bs_file = val();
+    else if (f == "--range-sigma") a.sigma = std::atof(val().c_str());
+    else if (f == "--seed") a.seed = std::strtoull(val().c_str(), nullptr, 10);
+    else if (f == "--out") a.out = val();
+    else usageError("unknown option '" + f + "' (see --help)");
   }
-  if (!(duration >= 20) || num_bs < 0 || !(sigma > 0)) {
-    std::cerr << "bench_scaling: need --duration >= 20, --num-bs >= 1, --range-sigma > 0\n";
-    return 2;
-  }
+  if (!(a.duration >= 20) || a.num_bs < 0 || !(a.sigma > 0))
+    usageError("need --duration >= 20, --num-bs >= 1, --range-sigma > 0");
+  return a;
+}
+
+// The first and the last tenth of a per-update series: median, p95 and maximum.
+void printTenths(const char* what, const std::vector<double>& v, size_t tenth, bool with_median = true) {
+  const std::vector<double> f(v.begin(), v.begin() + tenth), l(v.end() - tenth, v.end());
+  if (with_median)
+    std::printf("%s: first 10%% median %.0f p95 %.0f max %.0f; last 10%% median %.0f p95 %.0f max %.0f\n", what,
+                median(f), pct(f, 0.95), pct(f, 1.0), median(l), pct(l, 0.95), pct(l, 1.0));
+  else
+    std::printf("%s: first 10%% p95 %.0f max %.0f; last 10%% p95 %.0f max %.0f\n", what, pct(f, 0.95), pct(f, 1.0),
+                pct(l, 0.95), pct(l, 1.0));
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const Args a = parse(argc, argv);
   pipeline::OfflineOptions opt;
   try {
-    opt.stations = loadStations(bs_file, num_bs);
+    opt.stations = loadStations(a.bs_file, a.num_bs);
   } catch (const std::exception& e) {
-    std::cerr << "bench_scaling: " << e.what() << "\n";
-    return 2;
+    usageError(e.what());
   }
-  num_bs = int(opt.stations.size());
+  const int num_bs = int(opt.stations.size());
   synthetic::FlightOptions fo;
-  fo.duration_s = duration;
-  fo.seed = seed;
+  fo.duration_s = a.duration;
+  fo.seed = a.seed;
   const auto flight = synthetic::generateFlight(fo);
-  const auto res = pipeline::runOffline(flight.dataset, opt, pipeline::gaussianRangeSource(sigma, seed));
+  const auto res = pipeline::runOffline(flight.dataset, opt, pipeline::gaussianRangeSource(a.sigma, a.seed));
   const auto& t = res.update_ms;
   const size_t n = t.size(), tenth = std::max<size_t>(1, n / 10);
   const std::vector<double> first(t.begin(), t.begin() + tenth), last(t.end() - tenth, t.end());
@@ -88,33 +104,24 @@ int main(int argc, char** argv) {
   const double peak_mb = ru.ru_maxrss / 1024.0;
   const auto e = eval::positionErrors(eval::associate(res.smoothed, flight.dataset.groundtruth));
   const double ratio = median(last) / median(first);
-  std::printf("bench_scaling: synthetic flight %.0f s, %zu nodes, %d BSs, sigma %.2f m\n", duration, res.num_nodes,
-              num_bs, sigma);
+  std::printf("bench_scaling: synthetic flight %.0f s, %zu nodes, %d BSs, sigma %.2f m\n", a.duration, res.num_nodes,
+              num_bs, a.sigma);
   std::printf("first 10%% of updates: median %.3f ms, p95 %.3f ms, max %.3f ms\n", median(first), pct(first, 0.95),
               pct(first, 1.0));
   std::printf("last  10%% of updates: median %.3f ms, p95 %.3f ms, max %.3f ms\n", median(last), pct(last, 0.95),
               pct(last, 1.0));
-  {
-    std::vector<double> gf(res.update_groups.begin(), res.update_groups.begin() + tenth),
-        gl(res.update_groups.end() - tenth, res.update_groups.end());
-    std::vector<double> rf(res.update_relinearized.begin(), res.update_relinearized.begin() + tenth),
-        rl(res.update_relinearized.end() - tenth, res.update_relinearized.end());
-    std::printf("groups re-eliminated per update: first 10%% median %.0f p95 %.0f max %.0f; last 10%% median %.0f p95 %.0f max %.0f\n",
-                median(gf), pct(gf, 0.95), pct(gf, 1.0), median(gl), pct(gl, 0.95), pct(gl, 1.0));
-    std::vector<double> bf(res.update_backsubstituted.begin(), res.update_backsubstituted.begin() + tenth),
-        bl(res.update_backsubstituted.end() - tenth, res.update_backsubstituted.end());
-    std::printf("groups back-substituted per update: first 10%% median %.0f p95 %.0f max %.0f; last 10%% median %.0f p95 %.0f max %.0f\n",
-                median(bf), pct(bf, 0.95), pct(bf, 1.0), median(bl), pct(bl, 0.95), pct(bl, 1.0));
-    std::printf("variables relinearised per update: first 10%% p95 %.0f max %.0f; last 10%% p95 %.0f max %.0f\n",
-                pct(rf, 0.95), pct(rf, 1.0), pct(rl, 0.95), pct(rl, 1.0));
-  }
+  printTenths("groups re-eliminated per update", {res.update_groups.begin(), res.update_groups.end()}, tenth);
+  printTenths("groups back-substituted per update",
+              {res.update_backsubstituted.begin(), res.update_backsubstituted.end()}, tenth);
+  printTenths("variables relinearised per update", {res.update_relinearized.begin(), res.update_relinearized.end()},
+              tenth, false);
   std::printf("median ratio last/first: %.3f (target <= 1.5)\n", ratio);
   std::printf("peak memory (max RSS, whole process incl. the generated flight): %.1f MB (target <= 1024)\n", peak_mb);
   std::printf("ATE smoothed %.4f m, final refinement %.1f ms (%d iterations)\n", e.ate_rmse_m, res.refine_ms,
               res.refine_iterations);
-  if (!out.empty()) {
+  if (!a.out.empty()) {
     try {
-      writeJsonFile(out, Json{{"duration_s", duration},
+      writeJsonFile(a.out, Json{{"duration_s", a.duration},
                               {"num_nodes", res.num_nodes},
                               {"first_median_ms", median(first)},
                               {"last_median_ms", median(last)},

@@ -34,11 +34,14 @@ const char* kUsage =
   std::exit(2);
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+struct Args {
   std::string gt_path, est_path, out_path, csv_path;
   til::eval::EvaluationOptions opt;
+};
+
+Args parse(int argc, char** argv) {
+  Args r;
+  til::eval::EvaluationOptions& opt = r.opt;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     const auto value = [&]() -> std::string {
@@ -47,15 +50,15 @@ int main(int argc, char** argv) {
     };
     if (a == "-h" || a == "--help") {
       std::fputs(kUsage, stdout);
-      return 0;
+      std::exit(0);
     } else if (a == "--gt") {
-      gt_path = value();
+      r.gt_path = value();
     } else if (a == "--est") {
-      est_path = value();
+      r.est_path = value();
     } else if (a == "--out") {
-      out_path = value();
+      r.out_path = value();
     } else if (a == "--csv") {
-      csv_path = value();
+      r.csv_path = value();
     } else if (a == "--align") {
       opt.align = true;
     } else if (a == "--assoc") {
@@ -73,8 +76,17 @@ int main(int argc, char** argv) {
       usageError("unknown option '" + a + "'");
     }
   }
-  if (gt_path.empty() || est_path.empty()) usageError("--gt and --est are required");
+  if (r.gt_path.empty() || r.est_path.empty()) usageError("--gt and --est are required");
+  return r;
+}
 
+}  // namespace
+
+int main(int argc, char** argv) {
+  const Args args = parse(argc, argv);
+  const std::string &gt_path = args.gt_path, &est_path = args.est_path, &out_path = args.out_path,
+                    &csv_path = args.csv_path;
+  const til::eval::EvaluationOptions& opt = args.opt;
   til::Trajectory gt, est;
   try {
     gt = til::loadGroundTruth(gt_path);

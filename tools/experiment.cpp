@@ -190,103 +190,113 @@ bool parseTimingRun(const std::string& s, pipeline::SweepJob* j) {
          j->num_bs >= 1;
 }
 
+// The results folder: created if missing; a path that cannot be written is an error naming it, before any run.
+void prepareResultsFolder(const std::string& out) {
+  std::error_code ec;
+  fs::create_directories(out + "/trajectories", ec);
+  if (ec) throw std::runtime_error("cannot create the results folder " + out + ": " + ec.message());
+  {
+    std::ofstream probe(out + "/.write_test");
+    if (!probe) throw std::runtime_error("the results folder " + out + " is not writable");
+  }
+  fs::remove(out + "/.write_test");
+}
+
+pipeline::SweepOptions sweepOptions(const Args& a) {
+  pipeline::SweepOptions opt;
+  opt.scenario_dir = a.scenario_dir;
+  opt.bs_file = a.bs_file;
+  opt.duration_s = a.duration;
+  opt.robust_kernel = a.robust_kernel;
+  opt.robust_threshold = a.robust_threshold;
+  opt.gate_sigmas = a.gate_sigmas;
+  opt.estimator_settings = a.settings;
+#ifdef TIL_HAVE_FFTW_THREADS
+  fftw_make_planner_thread_safe();
+  opt.serialize_radio = false;
+#else
+  opt.serialize_radio = true;  // FFTW's planner is not thread-safe without libfftw3_threads
+#endif
+  return opt;
+}
+
+// What the results say about the sweep besides its runs (the machine, the flight, the grid).
+pipeline::SweepDescription describe(const Args& a, const Dataset& data, const pipeline::SweepOptions& opt, size_t jobs) {
+  const double flight_s = data.groundtruth.back().t_s - data.groundtruth.front().t_s;
+  pipeline::SweepDescription d;
+  d.data = a.data;
+  d.options = opt;
+  d.duration_s = a.duration > 0 ? std::min(a.duration, flight_s) : flight_s;
+  d.quick = a.quick;
+  d.seeds = a.seeds;
+  d.first_seed = a.first_seed;
+  d.threads = std::max(1, std::min<int>(a.threads, int(jobs)));
+  d.machine = machineInfo();
+  d.loadavg_start = loadAverage();
+  if (!a.quiet)
+    std::fprintf(stderr, "experiment: %zu runs (%zu scenarios x %zu BS counts x %zu modes x %d seeds) on %s "
+                 "(%.1f s%s), %d threads\n",
+                 jobs, a.scenarios.size(), a.bs.size(), a.modes.size(), a.seeds, a.data.c_str(), d.duration_s,
+                 a.duration > 0 ? " stretch" : "", a.threads);
+  return d;
+}
+
+// One line of progress per finished run, on stderr (unless --quiet) and in sweep.log.
+std::string progressLine(size_t done, size_t jobs, const pipeline::SweepRun& r, double elapsed_s) {
+  char line[512];
+  if (r.ok)
+    std::snprintf(line, sizeof line,
+                  "[%3zu/%zu] %-24s %-7s %d BSs seed %d: ATE %.4f m (online %.4f), RPE %.4f m %.3f deg, "
+                  "%.1f s run, %.0f s elapsed",
+                  done, jobs, r.job.scenario.c_str(), r.job.mode.c_str(), r.job.num_bs, r.job.seed,
+                  r.smoothed.position.ate_rmse_m, r.online.position.ate_rmse_m,
+                  r.smoothed.rpe_consecutive.rmse_trans_m, r.smoothed.rpe_consecutive.rmse_rot_deg, r.wall_s, elapsed_s);
+  else
+    std::snprintf(line, sizeof line, "[%3zu/%zu] %s: FAILED: %s", done, jobs, r.job.name().c_str(), r.error.c_str());
+  return line;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   const Args a = parse(argc, argv);
-#ifdef TIL_HAVE_FFTW_THREADS
-  fftw_make_planner_thread_safe();
-  constexpr bool kSerializeRadio = false;
-#else
-  constexpr bool kSerializeRadio = true;  // FFTW's planner is not thread-safe without libfftw3_threads
-#endif
   pipeline::SweepJob timing_job;
   const bool do_timing = a.timing_run != "none";
   if (do_timing && !parseTimingRun(a.timing_run, &timing_job))
     usageError("--timing-run expects SCENARIO/MODE/K or none, got '" + a.timing_run + "'");
   timing_job.seed = a.first_seed;
   try {
-    // The results folder: created if missing; a path that cannot be written is an error naming it, before any run.
-    std::error_code ec;
-    fs::create_directories(a.out + "/trajectories", ec);
-    if (ec) throw std::runtime_error("cannot create the results folder " + a.out + ": " + ec.message());
-    {
-      std::ofstream probe(a.out + "/.write_test");
-      if (!probe) throw std::runtime_error("the results folder " + a.out + " is not writable");
-    }
-    fs::remove(a.out + "/.write_test");
-
+    prepareResultsFolder(a.out);
     if (!fs::exists(a.data)) throw std::runtime_error("dataset folder " + a.data + " does not exist");
     const Dataset data = loadDataset(a.data);
     for (int k : a.bs) loadStations(a.bs_file, k);  // a bad file or BS count fails here, before the sweep
     if (do_timing) loadStations(a.bs_file, timing_job.num_bs);
-
     const std::vector<pipeline::SweepJob> jobs = pipeline::jobGrid(a.scenarios, a.bs, a.modes, a.first_seed, a.seeds);
-    pipeline::SweepOptions opt;
-    opt.scenario_dir = a.scenario_dir;
-    opt.bs_file = a.bs_file;
-    opt.duration_s = a.duration;
-    opt.robust_kernel = a.robust_kernel;
-    opt.robust_threshold = a.robust_threshold;
-    opt.gate_sigmas = a.gate_sigmas;
-    opt.estimator_settings = a.settings;
-    opt.serialize_radio = kSerializeRadio;
-
-    const double flight_s = data.groundtruth.back().t_s - data.groundtruth.front().t_s;
+    const pipeline::SweepOptions opt = sweepOptions(a);
     std::ofstream log(a.out + "/sweep.log", std::ios::trunc);
     if (!log) throw std::runtime_error("cannot write " + a.out + "/sweep.log");
-    if (!a.quiet)
-      std::fprintf(stderr, "experiment: %zu runs (%zu scenarios x %zu BS counts x %zu modes x %d seeds) on %s "
-                   "(%.1f s%s), %d threads\n",
-                   jobs.size(), a.scenarios.size(), a.bs.size(), a.modes.size(), a.seeds, a.data.c_str(),
-                   a.duration > 0 ? std::min(a.duration, flight_s) : flight_s,
-                   a.duration > 0 ? " stretch" : "", a.threads);
-    pipeline::SweepDescription d;
-    d.data = a.data;
-    d.options = opt;
-    d.duration_s = a.duration > 0 ? std::min(a.duration, flight_s) : flight_s;
-    d.quick = a.quick;
-    d.seeds = a.seeds;
-    d.first_seed = a.first_seed;
-    d.threads = std::max(1, std::min<int>(a.threads, int(jobs.size())));
-    d.machine = machineInfo();
-    d.loadavg_start = loadAverage();
-
+    pipeline::SweepDescription d = describe(a, data, opt, jobs.size());
     const auto sweep_start = std::chrono::steady_clock::now();
     const double cpu_start = processCpuSeconds();
     const auto progress = [&](size_t done, const pipeline::SweepRun& r) {
-      char line[512];
       const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - sweep_start).count();
-      if (r.ok)
-        std::snprintf(line, sizeof line,
-                      "[%3zu/%zu] %-24s %-7s %d BSs seed %d: ATE %.4f m (online %.4f), RPE %.4f m %.3f deg, "
-                      "%.1f s run, %.0f s elapsed",
-                      done, jobs.size(), r.job.scenario.c_str(), r.job.mode.c_str(), r.job.num_bs, r.job.seed,
-                      r.smoothed.position.ate_rmse_m, r.online.position.ate_rmse_m,
-                      r.smoothed.rpe_consecutive.rmse_trans_m, r.smoothed.rpe_consecutive.rmse_rot_deg, r.wall_s, el);
-      else
-        std::snprintf(line, sizeof line, "[%3zu/%zu] %s: FAILED: %s", done, jobs.size(), r.job.name().c_str(),
-                      r.error.c_str());
-      if (!a.quiet) std::fprintf(stderr, "%s\n", line);
+      const std::string line = progressLine(done, jobs.size(), r, el);
+      if (!a.quiet) std::fprintf(stderr, "%s\n", line.c_str());
       log << line << "\n";
     };
     const std::vector<pipeline::SweepRun> runs = pipeline::runSweep(jobs, data, opt, a.threads, progress);
     d.sweep_wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - sweep_start).count();
     d.sweep_cpu_s = processCpuSeconds() - cpu_start;
     d.loadavg_end = loadAverage();
-
     // A separate single-thread run of one configuration: per-update timings without a second worker on the cores.
     if (do_timing) {
-      if (!a.quiet)
-        std::fprintf(stderr, "experiment: timing run %s alone on one thread\n", timing_job.name().c_str());
+      if (!a.quiet) std::fprintf(stderr, "experiment: timing run %s alone on one thread\n", timing_job.name().c_str());
       d.timing_run = pipeline::runSweepJob(timing_job, data, opt);
       d.has_timing_run = true;
-      if (!d.timing_run.ok)
-        throw std::runtime_error("the timing run " + timing_job.name() + " failed: " + d.timing_run.error);
+      if (!d.timing_run.ok) throw std::runtime_error("the timing run " + timing_job.name() + " failed: " + d.timing_run.error);
     }
     d.generated = nowIsoUtc();
     pipeline::writeSweepResults(a.out, d, runs);
-
     size_t failed = 0;
     for (const auto& r : runs) failed += !r.ok;
     if (!a.quiet)

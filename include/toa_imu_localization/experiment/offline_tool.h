@@ -7,16 +7,11 @@
 #include <stdexcept>
 #include <string>
 
+#include "toa_imu_localization/experiment/tool_args.h"
 #include "toa_imu_localization/sim/faults.h"
 
 namespace til {
 namespace pipeline {
-
-/// A command line the tool cannot run: the message tells the user what to change (the command exits 2).
-class UsageError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
 
 /// The --help text.
 extern const char* const kOfflineRunUsage;

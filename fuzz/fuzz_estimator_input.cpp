@@ -12,14 +12,14 @@
 
 #include "fuzz_util.h"
 #include "toa_imu_localization/input/input_sequencer.h"
-#include "toa_imu_localization/experiment/offline_run.h"
+#include "toa_imu_localization/estimation/stream_estimators.h"
 
 using namespace til;
 
 namespace {
 
-pipeline::OfflineOptions options() {
-  pipeline::OfflineOptions opt;
+pipeline::EstimatorSpec options() {
+  pipeline::EstimatorSpec opt;
   // A layout of its own (four corners at different heights), not the default deployment.
   const Vec3 p[4] = {Vec3(-5, -5, 1), Vec3(5, -5, 3), Vec3(5, 5, 1.5), Vec3(-5, 5, 4)};
   for (int i = 0; i < 4; ++i) {
@@ -45,7 +45,7 @@ void checkFinite(const std::vector<NavState>& traj) {
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   fuzz::Bytes in(data, size);
-  static const pipeline::OfflineOptions opt = options();
+  static const pipeline::EstimatorSpec opt = options();
   const char* names[3] = {"graph", "eskf", "pf"};
   const std::string name = names[in.u8() % 3];
   const std::map<std::string, std::string> settings =

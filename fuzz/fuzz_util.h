@@ -1,37 +1,14 @@
 /// @file fuzz_util.h
-/// @brief Shared by the libFuzzer harnesses: the input as a file (the loaders read files), and a byte reader
-///        that turns the input into numbers, including NaN, Inf, denormals and huge values.
+/// @brief Shared by the libFuzzer harnesses: a byte reader that turns the input into numbers, including NaN, Inf,
+///        denormals and huge values.
 #pragma once
-
-#include <unistd.h>
 
 #include <cstdint>
 #include <cstring>
-#include <fstream>
 #include <string>
 
 namespace til {
 namespace fuzz {
-
-/// A per-process scratch folder in memory (or /tmp) for files handed to the loaders.
-inline std::string scratchDir() {
-  static const std::string dir = [] {
-    const char* base = access("/dev/shm", W_OK) == 0 ? "/dev/shm" : "/tmp";
-    std::string d = std::string(base) + "/til_fuzz_" + std::to_string(getpid());
-    std::string cmd = "mkdir -p '" + d + "'";
-    if (std::system(cmd.c_str()) != 0) std::abort();
-    return d;
-  }();
-  return dir;
-}
-
-/// Write the bytes to dir/name and return the path.
-inline std::string writeInput(const std::string& name, const uint8_t* data, size_t size) {
-  const std::string path = scratchDir() + "/" + name;
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  f.write(reinterpret_cast<const char*>(data), std::streamsize(size));
-  return path;
-}
 
 /// Consumes the input front to back; past its end every read gives 0.
 class Bytes {

@@ -1,6 +1,8 @@
 // The deployment file loader: see deployment.h.
 #include "toa_imu_localization/common/deployment.h"
 
+#include <algorithm>
+
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -39,8 +41,18 @@ std::vector<std::string> stationProblems(const std::vector<StationConfig>& stati
   return p;
 }
 
-std::vector<StationConfig> loadDeployment(const std::string& path) {
-  const YAML::Node root = loadYamlFile(path);
+namespace {
+std::vector<StationConfig> deploymentOf(const YAML::Node& root, const std::string& path);
+}  // namespace
+
+std::vector<StationConfig> loadDeployment(const std::string& path) { return deploymentOf(loadYamlFile(path), path); }
+
+std::vector<StationConfig> loadDeployment(std::istream& in, const std::string& name) {
+  return deploymentOf(loadYaml(in, name), name);
+}
+
+namespace {
+std::vector<StationConfig> deploymentOf(const YAML::Node& root, const std::string& path) {
   YamlFields top(root, path);
   std::vector<std::string> problems;
   const YAML::Node list = top.node("base_stations");
@@ -96,12 +108,33 @@ std::vector<StationConfig> loadDeployment(const std::string& path) {
   throwIfProblems("invalid deployment file " + path, problems);
   return out;
 }
+}  // namespace
 
 std::vector<StationConfig> firstStations(const std::vector<StationConfig>& all, int k, const std::string& source) {
   if (k < 0 || k > int(all.size()))
     throw ConfigError(std::to_string(k) + " is not in 1.." + std::to_string(all.size()) + " (" + source + " has " +
                       std::to_string(all.size()) + " base stations; 0 means all of them)");
   return std::vector<StationConfig>(all.begin(), all.begin() + (k == 0 ? all.size() : size_t(k)));
+}
+
+std::vector<StationConfig> stationsWithIds(const std::vector<StationConfig>& all, const std::vector<int>& ids,
+                                           const std::string& source) {
+  std::vector<StationConfig> out;
+  std::vector<std::string> problems;
+  std::set<int> seen;
+  for (int id : ids) {
+    const auto it = std::find_if(all.begin(), all.end(), [id](const StationConfig& s) { return s.bs.id == id; });
+    if (it == all.end()) problems.push_back("no base station with id " + std::to_string(id) + " in " + source);
+    else out.push_back(*it);
+    if (!seen.insert(id).second) problems.push_back("id " + std::to_string(id) + " appears twice");
+  }
+  if (ids.empty()) problems.push_back("no station id given");
+  if (!problems.empty()) {
+    std::string msg = problems.front();
+    for (size_t i = 1; i < problems.size(); ++i) msg += "; " + problems[i];
+    throw ConfigError(msg);
+  }
+  return out;
 }
 
 std::vector<StationConfig> loadStations(const std::string& path, int k) {

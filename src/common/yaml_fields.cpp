@@ -32,10 +32,14 @@ bool parseDouble(const std::string& t, double& out) {
 YAML::Node loadYamlFile(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw ConfigError("cannot read config file '" + path + "'");
+  return loadYaml(in, path);
+}
+
+YAML::Node loadYaml(std::istream& in, const std::string& name) {
   try {
     return YAML::Load(in);
   } catch (const YAML::Exception& e) {
-    throw ConfigError(path + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) +
+    throw ConfigError(name + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) +
                       ": not valid YAML: " + e.msg);
   }
 }
@@ -61,6 +65,7 @@ YamlFields::YamlFields(const YAML::Node& map, std::string file, std::string wher
       continue;
     }
     keys_.push_back(key);
+    values_.push_back(kv.second);  // kept: a lookup by key in the YAML map converts every key again
     used_.push_back(false);
     lines_.push_back(line);
   }
@@ -96,7 +101,7 @@ YAML::Node YamlFields::node(const std::string& key) {
   const int i = index(key);
   if (i < 0) return YAML::Node();
   used_[i] = true;
-  return map_[key];
+  return values_[i];
 }
 
 void YamlFields::problem(const std::string& key, const std::string& what) {

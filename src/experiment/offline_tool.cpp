@@ -275,6 +275,23 @@ RangeSource asMeasurementType(RangeSource toa, MeasurementType type, double offs
   };
 }
 
+// The stations of a deployment the command line chooses: --bs-ids, or the first --num-bs (all by default).
+std::vector<StationConfig> stationsOf(const OfflineToolArgs& a, const std::vector<StationConfig>& all,
+                                      const std::string& source) {
+  if (!a.bs_ids.empty()) {
+    try {
+      return stationsWithIds(all, a.bs_ids, source);
+    } catch (const ConfigError& e) {
+      throw UsageError(std::string("--bs-ids: ") + e.what());
+    }
+  }
+  try {
+    return firstStations(all, a.num_bs, source);
+  } catch (const ConfigError& e) {
+    throw ConfigError(std::string("--num-bs ") + e.what());
+  }
+}
+
 // The flight of a into *data, its description, the stations and recorded ranges into *opt, what it is evaluated
 // against into *ev. UTIL UWB folders: docs/util_uwb.md.
 std::string loadFlight(OfflineToolArgs& a, Dataset* data, OfflineOptions* opt, EvalSetup* ev) {
@@ -305,7 +322,7 @@ std::string loadFlight(OfflineToolArgs& a, Dataset* data, OfflineOptions* opt, E
     throw UsageError("--measurement-type applies to generated Gaussian ranges; " + a.data +
                      " is a UTIL UWB folder with recorded ranges");
   if (!util) {
-    opt->stations = loadStations(a.bs_file, a.num_bs);
+    opt->stations = stationsOf(a, loadDeployment(a.bs_file), a.bs_file);
     ev->gt = data->groundtruth;
     return data_desc;
   }
@@ -340,7 +357,8 @@ std::string loadFlight(OfflineToolArgs& a, Dataset* data, OfflineOptions* opt, E
   } else {
     *data = startAt(u.data, span->first);
   }
-  opt->stations = a.bs_file_given ? loadStations(a.bs_file, a.num_bs) : firstStations(u.anchors, a.num_bs, u.anchors_path);
+  opt->stations = a.bs_file_given ? stationsOf(a, loadDeployment(a.bs_file), a.bs_file)
+                                  : stationsOf(a, u.anchors, u.anchors_path);
   if (!a.bs_file_given) a.bs_file = u.anchors_path;
   opt->recorded_ranges = u.twr.empty() ? u.tdoa : u.twr;
   opt->euroc_marker_roundtrip = false;

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <iostream>
@@ -44,6 +45,8 @@ Options:
                       under "offline_run:" range_sigma_m, groundtruth_latency_s, airborne_height_m; --set and
                       the flags win over it
   --num-bs K          use the first K base stations of --bs-file (default: all of them)
+  --bs-ids I,J,...    use these base stations of --bs-file, in this order (the ROS nodes' bs_ids; not with
+                      --num-bs)
   --range-sigma S     Gaussian range noise [m] (default 0.18); with recorded ranges (UTIL) their assumed sigma
   --seed N            seed of the range noise (and of the synthetic flight) (default 1)
   --scenario NAME     5G NR TOA ranges from the signal layer instead of Gaussian noise: quadriga_industrial_los,
@@ -108,7 +111,17 @@ OfflineToolArgs parseOfflineToolArgs(int argc, const char* const* argv, const st
       return a;
     } else if (f == "--data") a.data = val();
     else if (f == "--out") a.out = val();
-    else if (f == "--num-bs") {
+    else if (f == "--bs-ids") {
+      const std::string v = val();
+      size_t start = 0;
+      while (start <= v.size()) {
+        const size_t comma = std::min(v.find(',', start), v.size());
+        const double id = toDouble(f, v.substr(start, comma - start).c_str());
+        if (id != std::floor(id) || id < 0 || id > 1e6) usageError("--bs-ids needs station ids, got '" + v + "'");
+        a.bs_ids.push_back(int(id));
+        start = comma + 1;
+      }
+    } else if (f == "--num-bs") {
       const double k = toDouble(f, val());
       if (k != std::floor(k) || k < 1 || k > 1000) usageError("--num-bs must be a positive integer");
       a.num_bs = int(k);
@@ -166,6 +179,7 @@ OfflineToolArgs parseOfflineToolArgs(int argc, const char* const* argv, const st
     else usageError("unknown option '" + f + "'");
   }
   if (a.out.empty()) usageError("--out DIR is required");
+  if (!a.bs_ids.empty() && a.num_bs != 0) usageError("--bs-ids and --num-bs both choose the stations: give one of them");
   if (!a.mtype.empty() && !a.scenario.empty())
     usageError("--measurement-type applies to Gaussian ranges; with --scenario the scenario's measurement_type is used");
   if (a.config.empty() && !a.data.empty() && isUtilUwbFolder(a.data)) {

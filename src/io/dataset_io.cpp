@@ -100,17 +100,24 @@ Quat makeUnitQuat(double w, double x, double y, double z, const std::string& pat
 
 /// Calls fn(fields, line_number) for every data line; '#' lines and blank lines are skipped.
 template <typename Fn>
-void forEachDataLine(const std::string& path, bool comma, Fn fn) {
-  std::ifstream in = openForRead(path);
+void forEachDataLine(TextInput src, bool comma, Fn fn) {
   std::string line;
   size_t n = 0;
-  while (std::getline(in, line)) {
+  while (std::getline(src.in, line)) {
     ++n;
     const std::string_view t = trim(line);
     if (t.empty() || t.front() == '#') continue;
     if (n == 1 && std::isalpha(static_cast<unsigned char>(t.front()))) continue;  // header without '#'
     fn(splitFields(t, comma), n);
   }
+  if (src.in.bad()) throw DatasetError(src.name + ": read error");
+}
+
+/// Opens path and calls read(TextInput) on it: every file reader is its TextInput reader.
+template <typename Read>
+auto withFile(const std::string& path, Read read) {
+  std::ifstream f = openForRead(path);
+  return read(TextInput{f, path});
 }
 
 void requireFields(const std::vector<std::string_view>& f, size_t min, size_t max, const std::string& path,
@@ -168,10 +175,6 @@ void requireOrder(double t, double* prev, bool strict, const std::string& path, 
   *prev = t;
 }
 
-void requireFile(const fs::path& p) {
-  if (!fs::is_regular_file(p)) throw DatasetError(p.string() + ": missing (a UTIL UWB folder needs this file)");
-}
-
 int parseAnchorId(std::string_view f, const std::string& path, size_t line) {
   int v = 0;
   const auto r = std::from_chars(f.data(), f.data() + f.size(), v);
@@ -180,10 +183,11 @@ int parseAnchorId(std::string_view f, const std::string& path, size_t line) {
   return v;
 }
 
-std::vector<ImuSample> readUtilImuCsv(const std::string& path) {
+std::vector<ImuSample> readUtilImuCsv(TextInput src) {
+  const std::string path = src.name;
   std::vector<ImuSample> out;
   double prev = -INFINITY;
-  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+  forEachDataLine(src, true, [&](const std::vector<std::string_view>& f, size_t line) {
     requireFields(f, 7, 7, path, line);
     ImuSample s;
     s.t_s = parseDouble(f[0], path, line, "timestamp");
@@ -196,11 +200,12 @@ std::vector<ImuSample> readUtilImuCsv(const std::string& path) {
   return out;
 }
 
-Trajectory readUtilGroundTruthCsv(const std::string& path, double latency_s) {
+Trajectory readUtilGroundTruthCsv(TextInput src, double latency_s) {
+  const std::string path = src.name;
   if (!std::isfinite(latency_s)) throw DatasetError(path + ": ground-truth latency is not finite");
   Trajectory out;
   double prev = -INFINITY;
-  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+  forEachDataLine(src, true, [&](const std::vector<std::string_view>& f, size_t line) {
     requireFields(f, 8, 8, path, line);
     StampedPose p;
     p.t_s = parseDouble(f[0], path, line, "timestamp");
@@ -237,9 +242,14 @@ int64_t secondsToNs(double t_s) {
 std::vector<ImuSample> readEurocImuCsv(const std::string& path) { return readEurocImuCsv(path, nullptr); }
 
 std::vector<ImuSample> readEurocImuCsv(const std::string& path, std::vector<int64_t>* stamps_ns) {
+  return withFile(path, [&](TextInput in) { return readEurocImuCsv(in, stamps_ns); });
+}
+
+std::vector<ImuSample> readEurocImuCsv(TextInput src, std::vector<int64_t>* stamps_ns) {
+  const std::string path = src.name;
   std::vector<ImuSample> out;
   if (stamps_ns) stamps_ns->clear();
-  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+  forEachDataLine(src, true, [&](const std::vector<std::string_view>& f, size_t line) {
     requireFields(f, 7, 7, path, line);
     ImuSample s;
     const int64_t ns = parseNs(f[0], path, line);
@@ -255,9 +265,14 @@ std::vector<ImuSample> readEurocImuCsv(const std::string& path, std::vector<int6
 Trajectory readEurocGroundTruthCsv(const std::string& path) { return readEurocGroundTruthCsv(path, nullptr); }
 
 Trajectory readEurocGroundTruthCsv(const std::string& path, std::vector<int64_t>* stamps_ns) {
+  return withFile(path, [&](TextInput in) { return readEurocGroundTruthCsv(in, stamps_ns); });
+}
+
+Trajectory readEurocGroundTruthCsv(TextInput src, std::vector<int64_t>* stamps_ns) {
+  const std::string path = src.name;
   Trajectory out;
   if (stamps_ns) stamps_ns->clear();
-  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+  forEachDataLine(src, true, [&](const std::vector<std::string_view>& f, size_t line) {
     requireFields(f, 8, 1000, path, line);
     StampedPose p;
     const int64_t ns = parseNs(f[0], path, line);
@@ -274,8 +289,13 @@ Trajectory readEurocGroundTruthCsv(const std::string& path, std::vector<int64_t>
 }
 
 Trajectory readTum(const std::string& path) {
+  return withFile(path, [](TextInput in) { return readTum(in); });
+}
+
+Trajectory readTum(TextInput src) {
+  const std::string path = src.name;
   Trajectory out;
-  forEachDataLine(path, false, [&](const std::vector<std::string_view>& f, size_t line) {
+  forEachDataLine(src, false, [&](const std::vector<std::string_view>& f, size_t line) {
     requireFields(f, 8, 8, path, line);
     StampedPose p;
     p.t_s = parseDouble(f[0], path, line, "timestamp");
@@ -289,9 +309,13 @@ Trajectory readTum(const std::string& path) {
 }
 
 TrajectoryFormat detectTrajectoryFormat(const std::string& path) {
-  std::ifstream in = openForRead(path);
+  return withFile(path, [](TextInput in) { return detectTrajectoryFormat(in); });
+}
+
+TrajectoryFormat detectTrajectoryFormat(TextInput src) {
+  const std::string& path = src.name;
   std::string line;
-  while (std::getline(in, line)) {
+  while (std::getline(src.in, line)) {
     const std::string_view t = trim(line);
     if (t.empty() || t.front() == '#' || std::isalpha(static_cast<unsigned char>(t.front()))) continue;
     if (t.find(',') != std::string_view::npos) return TrajectoryFormat::kEurocAsl;
@@ -302,6 +326,15 @@ TrajectoryFormat detectTrajectoryFormat(const std::string& path) {
 
 Trajectory readTrajectory(const std::string& path) {
   return detectTrajectoryFormat(path) == TrajectoryFormat::kEurocAsl ? readEurocGroundTruthCsv(path) : readTum(path);
+}
+
+Trajectory readTrajectory(TextInput src) {
+  // Two passes (the format, then the rows) over one copy of the text.
+  const std::string text(std::istreambuf_iterator<char>(src.in), {});
+  std::istringstream a(text), b(text);
+  return detectTrajectoryFormat(TextInput{a, src.name}) == TrajectoryFormat::kEurocAsl
+             ? readEurocGroundTruthCsv(TextInput{b, src.name})
+             : readTum(TextInput{b, src.name});
 }
 
 DatasetPaths findDataset(const std::string& dir) {
@@ -351,7 +384,7 @@ Trajectory loadGroundTruth(const std::string& dir_or_file, std::string* used_pat
     path.clear();
     if (isUtilUwbFolder(dir_or_file)) {
       if (used_path) *used_path = (d / "gt_pose.csv").string();
-      return readUtilGroundTruthCsv((d / "gt_pose.csv").string(), UtilUwbOptions{}.groundtruth_latency_s);
+      return withFile((d / "gt_pose.csv").string(), [](TextInput in) { return readUtilGroundTruthCsv(in, UtilUwbOptions{}.groundtruth_latency_s); });
     }
     for (const fs::path& c : {d / "mav0/state_groundtruth_estimate0/data.csv", d / "state_groundtruth_estimate0/data.csv",
                               d / "groundtruth_ns.csv", d / "groundtruth.csv"})
@@ -371,9 +404,11 @@ Dataset loadDataset(const std::string& dir) {
   ds.imu_path = p.imu_path;
   ds.groundtruth_path = p.groundtruth_path;
   if (p.layout == DatasetLayout::kUtilUwb) {
-    ds.imu = readUtilImuCsv(p.imu_path);
+    ds.imu = withFile(p.imu_path, [](TextInput in) { return readUtilImuCsv(in); });
     if (fs::is_regular_file(p.groundtruth_path))  // optional in this layout
-      ds.groundtruth = readUtilGroundTruthCsv(p.groundtruth_path, UtilUwbOptions{}.groundtruth_latency_s);
+      ds.groundtruth = withFile(p.groundtruth_path, [](TextInput in) {
+        return readUtilGroundTruthCsv(in, UtilUwbOptions{}.groundtruth_latency_s);
+      });
     return ds;
   }
   ds.imu = readEurocImuCsv(p.imu_path, &ds.imu_stamps_ns);
@@ -481,8 +516,13 @@ void writeImuBiasCsv(const std::string& path, const std::vector<ImuBiasSample>& 
 }
 
 std::vector<ImuBiasSample> readImuBiasCsv(const std::string& path) {
+  return withFile(path, [](TextInput in) { return readImuBiasCsv(in); });
+}
+
+std::vector<ImuBiasSample> readImuBiasCsv(TextInput src) {
+  const std::string path = src.name;
   std::vector<ImuBiasSample> out;
-  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+  forEachDataLine(src, true, [&](const std::vector<std::string_view>& f, size_t line) {
     requireFields(f, 7, 7, path, line);
     ImuBiasSample b;
     b.t_s = nsToSeconds(parseNs(f[0], path, line));
@@ -526,8 +566,13 @@ std::string utilUwbSettingsFile(const std::string& dir) {
 }
 
 std::vector<StationConfig> readUtilAnchorsCsv(const std::string& path) {
+  return withFile(path, [](TextInput in) { return readUtilAnchorsCsv(in); });
+}
+
+std::vector<StationConfig> readUtilAnchorsCsv(TextInput src) {
+  const std::string path = src.name;
   std::vector<StationConfig> out;
-  forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+  forEachDataLine(src, true, [&](const std::vector<std::string_view>& f, size_t line) {
     requireFields(f, 4, 8, path, line);  // the orientation columns are optional (not needed for ranging)
     StationConfig s;
     const int a = parseAnchorId(f[0], path, line);
@@ -551,22 +596,38 @@ std::vector<StationConfig> readUtilAnchorsCsv(const std::string& path) {
 
 UtilUwbDataset loadUtilUwb(const std::string& dir, const UtilUwbOptions& opt) {
   if (!fs::is_directory(dir)) throw DatasetError(dir + ": not a directory");
+  const fs::path d(dir);
+  const TextOpener open = [&d](const std::string& name) -> std::unique_ptr<std::istream> {
+    const fs::path p = d / name;
+    if (!fs::is_regular_file(p)) return nullptr;
+    auto f = std::make_unique<std::ifstream>(p);
+    if (!*f) throw DatasetError(p.string() + ": cannot open for reading");
+    return f;
+  };
+  return readUtilUwb(open, dir, opt);
+}
+
+UtilUwbDataset readUtilUwb(const TextOpener& open, const std::string& dir, const UtilUwbOptions& opt) {
   if (!(opt.range_sigma_m > 0.0) || !std::isfinite(opt.range_sigma_m))
     throw DatasetError(dir + ": range sigma must be positive and finite");
   const fs::path d(dir);
-  for (const char* f : {"imu.csv", "anchors.csv"}) requireFile(d / f);
-  const bool have_twr = fs::is_regular_file(d / "twr.csv"), have_tdoa = fs::is_regular_file(d / "tdoa.csv");
-  if (!have_twr && !have_tdoa) throw DatasetError((d / "twr.csv").string() + ": missing, and so is tdoa.csv (a UTIL UWB "
+  const auto path = [&d](const char* name) { return (d / name).string(); };
+  const auto imu = open("imu.csv"), anchors = open("anchors.csv");
+  for (const auto* f : {&imu, &anchors})
+    if (!*f) throw DatasetError(path(f == &imu ? "imu.csv" : "anchors.csv") + ": missing (a UTIL UWB folder needs this file)");
+  const auto twr = open("twr.csv"), tdoa = open("tdoa.csv"), gt = open("gt_pose.csv"), tof = open("tof.csv");
+  const bool have_twr = bool(twr), have_tdoa = bool(tdoa);
+  if (!have_twr && !have_tdoa) throw DatasetError(path("twr.csv") + ": missing, and so is tdoa.csv (a UTIL UWB "
                                                   "folder needs one of them)");
   UtilUwbDataset u;
-  u.data.imu_path = (d / "imu.csv").string();
-  u.anchors_path = (d / "anchors.csv").string();
-  u.data.imu = readUtilImuCsv(u.data.imu_path);
-  if (fs::is_regular_file(d / "gt_pose.csv")) {
-    u.data.groundtruth_path = (d / "gt_pose.csv").string();
-    u.data.groundtruth = readUtilGroundTruthCsv(u.data.groundtruth_path, opt.groundtruth_latency_s);
+  u.data.imu_path = path("imu.csv");
+  u.anchors_path = path("anchors.csv");
+  u.data.imu = readUtilImuCsv(TextInput{*imu, u.data.imu_path});
+  if (gt) {
+    u.data.groundtruth_path = path("gt_pose.csv");
+    u.data.groundtruth = readUtilGroundTruthCsv(TextInput{*gt, u.data.groundtruth_path}, opt.groundtruth_latency_s);
   }
-  u.anchors = readUtilAnchorsCsv(u.anchors_path);
+  u.anchors = readUtilAnchorsCsv(TextInput{*anchors, u.anchors_path});
   std::set<int> known;
   for (const auto& a : u.anchors) known.insert(a.bs.id);
   auto skip = [&](const std::string& reason, const std::string& path, size_t line, int anchor) {
@@ -575,9 +636,9 @@ UtilUwbDataset loadUtilUwb(const std::string& dir, const UtilUwbOptions& opt) {
                            ": row dropped (" + reason + ")");
   };
   if (have_twr) {
-    u.twr_path = (d / "twr.csv").string();
+    u.twr_path = path("twr.csv");
     double prev = -INFINITY;
-    forEachDataLine(u.twr_path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    forEachDataLine(TextInput{*twr, u.twr_path}, true, [&](const std::vector<std::string_view>& f, size_t line) {
       requireFields(f, 3, 3, u.twr_path, line);
       RangeMeasurement r;
       r.t_s = parseDouble(f[0], u.twr_path, line, "timestamp");
@@ -592,11 +653,11 @@ UtilUwbDataset loadUtilUwb(const std::string& dir, const UtilUwbOptions& opt) {
       u.twr.push_back(r);
     });
   }
-  if (fs::is_regular_file(d / "tof.csv")) {
-    u.data.heights_path = (d / "tof.csv").string();
+  if (tof) {
+    u.data.heights_path = path("tof.csv");
     const std::string& path = u.data.heights_path;
     double prev = -INFINITY;
-    forEachDataLine(path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    forEachDataLine(TextInput{*tof, path}, true, [&](const std::vector<std::string_view>& f, size_t line) {
       requireFields(f, 1, 2, path, line);
       HeightMeasurement h;
       h.t_s = parseDouble(f[0], path, line, "timestamp");
@@ -619,9 +680,9 @@ UtilUwbDataset loadUtilUwb(const std::string& dir, const UtilUwbOptions& opt) {
     });
   }
   if (have_tdoa) {
-    u.tdoa_path = (d / "tdoa.csv").string();
+    u.tdoa_path = path("tdoa.csv");
     double prev = -INFINITY;
-    forEachDataLine(u.tdoa_path, true, [&](const std::vector<std::string_view>& f, size_t line) {
+    forEachDataLine(TextInput{*tdoa, u.tdoa_path}, true, [&](const std::vector<std::string_view>& f, size_t line) {
       requireFields(f, 4, 4, u.tdoa_path, line);
       RangeMeasurement r;
       r.t_s = parseDouble(f[0], u.tdoa_path, line, "timestamp");

@@ -134,8 +134,17 @@ ScenarioConfig loadScenario(const std::string& dir, const std::string& name) {
   return loadScenarioFile(f.string());
 }
 
-ScenarioConfig loadScenarioFile(const std::string& path) {
-  YamlFields y(loadYamlFile(path), path);
+namespace {
+ScenarioConfig scenarioOf(const YAML::Node& root, const std::string& path);
+}  // namespace
+
+ScenarioConfig loadScenarioFile(const std::string& path) { return scenarioOf(loadYamlFile(path), path); }
+
+ScenarioConfig loadScenario(std::istream& in, const std::string& name) { return scenarioOf(loadYaml(in, name), name); }
+
+namespace {
+ScenarioConfig scenarioOf(const YAML::Node& root, const std::string& path) {
+  YamlFields y(root, path);
   ScenarioConfig s;
   s.name = fs::path(path).stem().string();
   y.get("name", s.name);
@@ -245,6 +254,7 @@ ScenarioConfig loadScenarioFile(const std::string& path) {
   throwIfProblems("invalid scenario '" + s.name + "'", problems);
   return s;
 }
+}  // namespace
 
 std::vector<std::string> validateBaseStations(const std::vector<RadioBaseStation>& bss, const PrsConfig& prs) {
   std::vector<std::string> p;

@@ -30,7 +30,6 @@ std::vector<radio::RadioBaseStation> BaseStationSelection::load(ParamReader& r) 
     r.problem("bs_file: " + std::string(e.what()));
     return {};
   }
-  std::vector<radio::RadioBaseStation> out;
   if (bs_ids.empty()) {
     try {
       return firstStations(all, num_bs, bs_file);
@@ -39,15 +38,12 @@ std::vector<radio::RadioBaseStation> BaseStationSelection::load(ParamReader& r) 
       return {};
     }
   }
-  std::set<int> seen;
-  for (int id : bs_ids) {
-    bool found = false;
-    for (const auto& b : all)
-      if (b.bs.id == id) out.push_back(b), found = true;
-    if (!found) r.problem("bs_ids: no base station with id " + std::to_string(id) + " in " + bs_file);
-    if (!seen.insert(id).second) r.problem("bs_ids: id " + std::to_string(id) + " appears twice");
+  try {
+    return stationsWithIds(all, bs_ids, bs_file);
+  } catch (const std::exception& e) {
+    r.problem("bs_ids: " + std::string(e.what()));
+    return {};
   }
-  return out;
 }
 
 std::vector<std::string> ToaGeneratorNodeConfig::read(ParamReader& r) {

@@ -20,6 +20,16 @@ if "$bin" --bs-file "$tmp/bad.yaml" --duration 1 --out "$tmp/bad" 2>"$tmp/err"; 
 grep -q "$tmp/bad.yaml:2: base station #1 (id 1): unknown key 'colour'" "$tmp/err" || fail "bad file not named: $(cat "$tmp/err")"
 if "$bin" --bs-file "$dep" --num-bs 7 --duration 1 --out "$tmp/bad" 2>"$tmp/err"; then fail "--num-bs 7 of 6 accepted"; fi
 grep -q -- "--num-bs 7 is not in 1..6 ($dep has 6 base stations" "$tmp/err" || fail "--num-bs 7 not explained: $(cat "$tmp/err")"
+# --bs-ids chooses stations by id, in the given order (the ROS nodes' bs_ids); an id the file lacks is named.
+if "$bin" --bs-file "$dep" --bs-ids 2,9 --duration 1 --out "$tmp/bad" 2>"$tmp/err"; then fail "--bs-ids 2,9 of 1..6 accepted"; fi
+grep -q -- "--bs-ids: no base station with id 9 in $dep" "$tmp/err" || fail "--bs-ids 9 not explained: $(cat "$tmp/err")"
+"$bin" --data "$data" --bs-file "$dep" --bs-ids 5,2,3 --duration 3 --out "$tmp/ids" --quiet
+/usr/bin/python3 -c "
+import json, sys
+ids = [b['id'] for b in json.load(open('$tmp/ids/problem/problem.json'))['base_stations']]
+m = json.load(open('$tmp/ids/metrics.json'))
+sys.exit(0 if ids == [5, 2, 3] and m['num_bs'] == 3 else 'stations %r, num_bs %r' % (ids, m['num_bs']))
+" || fail "--bs-ids 5,2,3: not the stations given"
 
 "$bin" --data "$data" --bs-file "$dep" --duration 20 --scenario mmmagic_indoor_los --mode refined --seed 1 \
   --out "$tmp/run" --quiet

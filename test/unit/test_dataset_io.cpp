@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 
 #include "helpers/expect_error.h"
@@ -190,6 +191,30 @@ TEST(DatasetIo, DetectsFormatByContent) {
   ASSERT_EQ(v.size(), 2895u);
   EXPECT_EQ(v.front().t_s, nsToSeconds(1403715273262142976LL));
   EXPECT_EQ(v.front().p_body_in_world, Vec3(0.878895, 2.1834, 0.948427));
+}
+
+// The file readers are their TextInput readers on the opened file: the same rows from text in memory, and the
+// errors name what the caller called the text.
+TEST(DatasetIo, TextInReadersGiveTheFileReadersRows) {
+  const std::string path = kEuroc + "/groundtruth_ns.csv";
+  std::ifstream f(path);
+  const std::string text(std::istreambuf_iterator<char>(f), {});
+  std::istringstream in(text), in2(text);
+  std::vector<int64_t> ns_file, ns_text;
+  const Trajectory a = readEurocGroundTruthCsv(path, &ns_file);
+  const Trajectory b = readEurocGroundTruthCsv(TextInput{in, "memory"}, &ns_text);
+  ASSERT_EQ(a.size(), b.size());
+  ASSERT_GT(a.size(), 1000u);
+  EXPECT_EQ(ns_file, ns_text);
+  for (size_t i = 0; i < a.size(); i += 997) {
+    EXPECT_EQ(a[i].t_s, b[i].t_s);
+    EXPECT_EQ(a[i].p_body_in_world, b[i].p_body_in_world);
+  }
+  EXPECT_EQ(readTrajectory(TextInput{in2, "memory"}).size(), a.size());  // the format found in memory too
+  std::istringstream bad("1.0 1 2 3 0 0 0 1\n2.0 1 2 x 0 0 0 1\n");
+  expectErrorWith<DatasetError>([&] { readTum(TextInput{bad, "the message"}); }, {"the message:2:", "'x'"});
+  std::istringstream none("# only a header\n");
+  expectErrorWith<DatasetError>([&] { detectTrajectoryFormat(TextInput{none, "the message"}); }, {"the message"});
 }
 
 TEST(MeasurementType, NamesRoundTripAndUnknownIsRefused) {

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <fstream>
 #include <functional>
+#include <sstream>
 
 #include "toa_imu_localization/common/deployment.h"
 #include "helpers/stations.h"
@@ -49,6 +50,35 @@ TEST(Deployment, DefaultFileIsThePapersFiveStations) {
     EXPECT_EQ(s[i].comb_offset, i);
     EXPECT_FALSE(s[i].position_sigma_m.has_value());
     EXPECT_FALSE(s[i].clock_offset_ns.has_value());
+  }
+}
+
+// The file loader is the stream loader on the opened file: the same stations from text in memory, and the errors
+// name what the caller called the text.
+TEST(Deployment, FromAStreamAsFromTheFile) {
+  const std::string path = til::testing::defaultDeploymentFile();
+  std::ifstream f(path);
+  std::istringstream in(std::string(std::istreambuf_iterator<char>(f), {}));
+  const auto a = loadDeployment(path), b = loadDeployment(in, "memory");
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].bs.id, b[i].bs.id);
+    EXPECT_EQ(a[i].bs.p_in_world, b[i].bs.p_in_world);
+  }
+  std::istringstream bad(std::string(kHeader) + "  - {id: 1, position_m: [0.0, 0.0]}\n");
+  std::string msg;
+  try {
+    loadDeployment(bad, "the message");
+  } catch (const ConfigError& e) {
+    msg = e.what();
+  }
+  EXPECT_TRUE(mentions(msg, "the message")) << msg;
+  std::istringstream broken("base_stations: [\n");
+  try {
+    loadDeployment(broken, "the message");
+    ADD_FAILURE() << "invalid YAML accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_TRUE(mentions(e.what(), "the message:")) << e.what();
   }
 }
 

@@ -11,6 +11,7 @@
 #include "toa_imu_localization/backend/batch_solver.h"
 #include "toa_imu_localization/backend/height_factor.h"
 #include "toa_imu_localization/backend/imu_factor.h"
+#include "toa_imu_localization/backend/preintegration.h"
 #include "toa_imu_localization/backend/prior_factors.h"
 #include "toa_imu_localization/backend/range_error_factors.h"
 #include "toa_imu_localization/backend/range_factor.h"
@@ -473,4 +474,34 @@ TEST(MaxMixture, StaticPositionWithOutliersAtLeastAsGoodAsHuber) {
               err_none, err_huber, err_mix);
   EXPECT_LE(err_mix, err_huber);
   EXPECT_LT(err_huber, err_none);  // the outliers matter: else the comparison would say nothing
+}
+
+TEST(ImuFactor, RepairsACovarianceThatIsNotPositiveDefinite) {
+  // An interval with no IMU time in it has a zero covariance: the factor is built with a floored covariance and
+  // says so, instead of throwing from inside an update.
+  ImuNoiseParams noise;
+  Preintegration empty(noise);
+  std::unique_ptr<ImuFactor> f;
+  ASSERT_NO_THROW(f = std::make_unique<ImuFactor>(X(0), V(0), B(0), X(1), V(1), empty));
+  EXPECT_TRUE(f->covarianceRepaired());
+  EXPECT_TRUE(f->sqrtInformation().allFinite());
+  // A normal interval is left exactly as it was.
+  Preintegration pim(noise);
+  for (int i = 0; i < 20; ++i) pim.integrate(Vec3(0.1, -0.2, 0.05), Vec3(0.3, 0.1, 9.81), 0.005);
+  ImuFactor g(X(0), V(0), B(0), X(1), V(1), pim);
+  EXPECT_FALSE(g.covarianceRepaired());
+  EXPECT_NEAR((g.sqrtInformation() - sqrtInformationFromCovariance(pim.covariance())).norm(), 0.0, 1e-9 * g.sqrtInformation().norm());
+  // A matrix with a negative eigenvalue is raised to the floor, and the result is positive definite.
+  MatX S = MatX::Identity(3, 3);
+  S(2, 2) = -1e-3;
+  bool repaired = false;
+  const MatX R = repairedCovariance(S, 1e-12, 1e-15, &repaired);
+  EXPECT_TRUE(repaired);
+  EXPECT_EQ(Eigen::LLT<MatX>(R).info(), Eigen::Success);
+  EXPECT_NEAR(R(2, 2), 1e-12, 1e-15);
+  // Not finite: nothing can be made of it, a clear error.
+  S(0, 0) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(repairedCovariance(S, 1e-12, 1e-15, nullptr), std::invalid_argument);
+  // A zero-length bias random walk does not throw either.
+  EXPECT_NO_THROW(BiasRandomWalkFactor(B(0), B(1), 1e-5, 1e-3, 0.0));
 }

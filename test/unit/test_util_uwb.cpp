@@ -6,6 +6,9 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <memory>
+#include <sstream>
 #include <iomanip>
 #include <random>
 
@@ -97,6 +100,30 @@ void setLine(const fs::path& p, size_t line, const std::string& text) {
 }
 
 }  // namespace
+
+// readUtilUwb on files from an opener (in memory) reads what loadUtilUwb reads from the folder, and an absent file
+// is named as in a folder.
+TEST(UtilUwb, ReadFromAnOpenerAsFromTheFolder) {
+  const fs::path d = writeFolder("opener");
+  std::map<std::string, std::string> files;
+  for (const auto& e : fs::directory_iterator(d)) {
+    std::ifstream f(e.path());
+    files[e.path().filename().string()] = std::string(std::istreambuf_iterator<char>(f), {});
+  }
+  const TextOpener open = [&files](const std::string& name) -> std::unique_ptr<std::istream> {
+    const auto it = files.find(name);
+    return it == files.end() ? nullptr : std::make_unique<std::istringstream>(it->second);
+  };
+  const UtilUwbDataset a = loadUtilUwb(d.string()), b = readUtilUwb(open, d.string());
+  ASSERT_EQ(a.data.imu.size(), b.data.imu.size());
+  ASSERT_EQ(a.twr.size() + a.tdoa.size(), b.twr.size() + b.tdoa.size());
+  ASSERT_GT(a.data.imu.size(), 100u);
+  EXPECT_EQ(a.data.imu.back().acc_mps2, b.data.imu.back().acc_mps2);
+  EXPECT_EQ(a.data.groundtruth.size(), b.data.groundtruth.size());
+  EXPECT_EQ(a.twr_path, b.twr_path);
+  files.erase("imu.csv");
+  expectErrorWith<DatasetError>([&] { readUtilUwb(open, d.string()); }, {(d / "imu.csv").string(), "missing"});
+}
 
 TEST(UtilUwb, DetectedAndReadBack) {
   const fs::path d = writeFolder("read");

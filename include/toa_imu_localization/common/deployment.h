@@ -45,10 +45,17 @@ struct StationConfig {
 /// missing or unknown keys, wrong types, duplicate ids, non-finite positions, non-positive sigmas, prs_id or
 /// comb_offset out of range, two stations with the same PRS identity.
 std::vector<StationConfig> loadDeployment(const std::string& path);
+/// The same on a deployment's YAML text in a stream; name stands for it in the errors.
+std::vector<StationConfig> loadDeployment(std::istream& in, const std::string& name);
 
 /// The first k stations (k = 0: all of them); throws ConfigError naming `source` if k is negative or larger than
 /// the set.
 std::vector<StationConfig> firstStations(const std::vector<StationConfig>& all, int k, const std::string& source);
+
+/// The stations with these ids, in the order of ids; throws ConfigError listing every id that is not in the set
+/// (naming `source`) or appears twice.
+std::vector<StationConfig> stationsWithIds(const std::vector<StationConfig>& all, const std::vector<int>& ids,
+                                           const std::string& source);
 
 /// firstStations(loadDeployment(path), k, path): what a tool's --bs-file FILE --num-bs K gives.
 std::vector<StationConfig> loadStations(const std::string& path, int k = 0);

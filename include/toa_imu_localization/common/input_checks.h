@@ -78,6 +78,9 @@ inline const char* rangeRejection(const RangeMeasurement& r, const RangeCheck& c
   if (!c.have_imu && !c.initialized) return no("range_before_imu", "before the first IMU sample");
   if (!c.initialized || r.t_s < c.t0_s - c.tolerance_s) return no("range_before_start", "before the estimator's start");
   const double k = std::round((r.t_s - c.t0_s) / c.period_s);
+  // A finite stamp can still lie beyond any flight: its epoch index would not fit an integer (1e15 epochs of 1 ms
+  // are 30,000 years).
+  if (!(k < 1e15)) return no("range_implausible", "stamped beyond any flight (epoch " + std::to_string(k) + ")");
   if (std::abs(r.t_s - (c.t0_s + k * c.period_s)) > c.tolerance_s)
     return no("range_off_node_grid", "not within range_time_tolerance_s of a node / epoch time");
   *epoch = k;

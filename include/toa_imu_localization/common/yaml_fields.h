@@ -4,6 +4,7 @@
 ///        reported, every message prefixed with "FILE:LINE: ..." so that the user can find the entry.
 #pragma once
 
+#include <istream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -20,6 +21,8 @@ class ConfigError : public std::invalid_argument {
 
 /// Parse a YAML file; throws ConfigError naming the file (and line and column on a syntax error).
 YAML::Node loadYamlFile(const std::string& path);
+/// The same on YAML text in a stream; name stands for it in the errors.
+YAML::Node loadYaml(std::istream& in, const std::string& name);
 
 /// Throw ConfigError("what:\n  p1\n  p2...") if problems is non-empty.
 void throwIfProblems(const std::string& what, const std::vector<std::string>& problems);
@@ -55,6 +58,7 @@ class YamlFields {
   YAML::Node map_;
   std::string file_, where_;
   std::vector<std::string> keys_;
+  std::vector<YAML::Node> values_;  ///< the value of keys_[i]
   std::vector<bool> used_;
   std::vector<int> lines_;
   std::vector<std::string> problems_;

@@ -6,6 +6,7 @@
 #include <map>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "toa_imu_localization/experiment/tool_args.h"
 #include "toa_imu_localization/sim/faults.h"
@@ -27,6 +28,7 @@ struct OfflineToolArgs {
   double gt_latency_s = 0.004;     ///< UTIL: the ground truth's lag behind the IMU (UtilUwbOptions)
   double airborne_height_m = 0.1;  ///< UTIL: airborne above floor + this (eval::airborneSpan)
   int num_bs = 0;                  ///< 0: all stations of bs_file
+  std::vector<int> bs_ids;         ///< --bs-ids: these stations of bs_file, in this order (not with --num-bs)
   double sigma = 0.18;
   std::string mtype;  ///< --measurement-type (Gaussian ranges)
   double rx_clock_offset_m = 300.0, rx_clock_drift_mps = 0.03;

@@ -10,7 +10,10 @@
 /// Every reader throws DatasetError naming the file and the 1-based line of a malformed line.
 #pragma once
 
+#include <functional>
+#include <istream>
 #include <map>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -69,6 +72,14 @@ struct Dataset {
   std::string heights_path;       ///< file the heights came from (empty: none)
 };
 
+/// Text for a reader: a stream and the name its errors give it (a file's path, or what an in-memory text stands
+/// for). Every file reader below opens its file and reads it through its TextInput overload, so that text in memory
+/// (the fuzz harnesses, a message) is read by the same code.
+struct TextInput {
+  std::istream& in;
+  std::string name;
+};
+
 /// Read an EuRoC ASL IMU CSV (`#timestamp [ns],w_x,w_y,w_z,a_x,a_y,a_z`, header lines start with '#').
 std::vector<ImuSample> readEurocImuCsv(const std::string& path);
 /// Read an EuRoC ASL ground-truth CSV (`#timestamp [ns],p_x,p_y,p_z,q_w,q_x,q_y,q_z[,...]`, extra columns ignored).
@@ -91,6 +102,14 @@ Trajectory readTrajectory(const std::string& path);
 Trajectory loadGroundTruth(const std::string& dir_or_file, std::string* used_path = nullptr);
 /// Read a bias CSV written by writeImuBiasCsv().
 std::vector<ImuBiasSample> readImuBiasCsv(const std::string& path);
+
+/// The readers above on a TextInput.
+std::vector<ImuSample> readEurocImuCsv(TextInput in, std::vector<int64_t>* stamps_ns = nullptr);
+Trajectory readEurocGroundTruthCsv(TextInput in, std::vector<int64_t>* stamps_ns = nullptr);
+Trajectory readTum(TextInput in);
+TrajectoryFormat detectTrajectoryFormat(TextInput in);
+Trajectory readTrajectory(TextInput in);
+std::vector<ImuBiasSample> readImuBiasCsv(TextInput in);
 
 // ------------------------------------------------------------------------------------------------ UTIL UWB
 // The layout of the UTIL dataset's CSV folders (docs/util_uwb.md; W. Zhao et al., "UTIL: An Ultra-wideband
@@ -144,6 +163,11 @@ std::string utilUwbSettingsFile(const std::string& dir);
 UtilUwbDataset loadUtilUwb(const std::string& dir, const UtilUwbOptions& opt = {});
 /// Read a UTIL anchors.csv (ids mapped with utilStationId).
 std::vector<StationConfig> readUtilAnchorsCsv(const std::string& path);
+std::vector<StationConfig> readUtilAnchorsCsv(TextInput in);
+/// Opens one file of a folder by its name (e.g. "imu.csv"); nullptr if the folder has no such file.
+using TextOpener = std::function<std::unique_ptr<std::istream>(const std::string& file_name)>;
+/// loadUtilUwb on the files open gives (dir: the folder's name in errors and in the paths of UtilUwbDataset).
+UtilUwbDataset readUtilUwb(const TextOpener& open, const std::string& dir, const UtilUwbOptions& opt = {});
 
 /// int64 ns -> s, rounding once (whole seconds are exact in a double).
 double nsToSeconds(int64_t ns);

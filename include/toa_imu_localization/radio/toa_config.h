@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <istream>
 #include <string>
 #include <vector>
 
@@ -130,6 +131,9 @@ std::vector<std::string> knownScenarioNames(const std::string& scenario_dir);
 ScenarioConfig loadScenario(const std::string& scenario_dir, const std::string& name);
 /// Load a scenario YAML file (keys as in config/scenarios/*.yaml; unknown keys are errors). Validates.
 ScenarioConfig loadScenarioFile(const std::string& path);
+/// The same on a scenario's YAML text in a stream; name stands for the file (its stem is the default name, a
+/// relative environment_file is resolved against its folder).
+ScenarioConfig loadScenario(std::istream& in, const std::string& name);
 /// Problems of a BS set under a PRS configuration (ids, distinct PRS identities, comb offsets within the
 /// scenario's comb size): til::stationProblems with prs.comb_size, each named "BS<id>: ".
 std::vector<std::string> validateBaseStations(const std::vector<RadioBaseStation>& bss, const PrsConfig& prs);

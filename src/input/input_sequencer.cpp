@@ -1,5 +1,7 @@
 #include "toa_imu_localization/input/input_sequencer.h"
 
+#include <optional>
+
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
@@ -642,6 +644,16 @@ RunRecord InputSequencer::record() const {
   rec.num_nodes = rec.smoothed.size();
   rec.diagnostics = est_->diagnostics();
   for (const auto& kv : rec.diagnostics) rec.extra[est_->name() + "_" + kv.first] = kv.second;
+  // The counts an estimator reports of itself (the graph's diagnostics; a filter's stay zero).
+  const auto diag = [&rec](const char* key) {
+    const auto it = rec.diagnostics.find(key);
+    return it == rec.diagnostics.end() ? std::optional<double>() : std::optional<double>(it->second);
+  };
+  if (const auto v = diag("range_factors")) rec.num_range_factors = size_t(*v);
+  if (const auto v = diag("refine_iterations")) rec.refine_iterations = int(*v);
+  if (const auto v = diag("refine_ms")) rec.refine_ms = *v;
+  if (const auto v = diag("updates_damped")) rec.updates_damped = size_t(*v);
+  if (const auto v = diag("updates_failed")) rec.updates_failed = size_t(*v);
   return rec;
 }
 

@@ -71,11 +71,16 @@ if set(ev) != set(off["evaluation"]) or not math.isclose(ev.get("ate_m", -1), ro
 # inputs and the graph's deployment estimates, plus its own "run" and "odometry_latency_ms".
 OFFLINE_ONLY = {"data", "bs_file", "num_bs", "range_sigma_m", "seed", "range_source", "faults",
                 "range_bias_estimates_m", "bs_position_estimates", "nlos_detection"}
+# The graph's counts are the same numbers in both (the estimator's own diagnostics in the ROS record).
+counts = ("num_nodes", "num_range_factors", "updates_damped", "updates_failed")
 if set(ros) != (set(off) - OFFLINE_ONLY) | {"run", "odometry_latency_ms"} or ros["estimator"] != "graph" \
-        or ros["num_nodes"] != off["num_nodes"]:
+        or any(ros[k] != off[k] for k in counts) \
+        or ros["final_refinement"]["iterations"] != off["final_refinement"]["iterations"]:
     print("ROS metrics.json keys differ from offline_run's: missing %s, unexpected %s; estimator %r, nodes %r / %r" % (
           sorted(set(off) - OFFLINE_ONLY - set(ros)), sorted(set(ros) - set(off) - {"run", "odometry_latency_ms"}),
           ros.get("estimator"), ros.get("num_nodes"), off["num_nodes"]))
+    print("counts ROS / offline: %s; refinement iterations %r / %r" % (
+          [(k, ros.get(k), off[k]) for k in counts], ros["final_refinement"], off["final_refinement"]))
     ok = False
 # The IMU-rate odometry: one message per IMU sample from the start on, as offline_run's odometry_tum.txt. Its
 # anchors come from a worker thread, so a sample that arrives before the worker has finished the update before it

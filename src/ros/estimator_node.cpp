@@ -439,6 +439,7 @@ int EstimatorNode::finish() {
     return exit_code_;
   }
   const auto rec = record();
+  const Json latency = pipeline::latencyJson(rec.odometry_latency_ms);  // null without odometry
   pipeline::RunSummary s;
   try {
     // The run's own counts under "run", the odometry latency beside the keys of an offline run.
@@ -446,7 +447,7 @@ int EstimatorNode::finish() {
     ro.write_groundtruth = true;
     ro.extra["run"] = Json::object();
     for (const auto& kv : rec.extra) ro.extra["run"][kv.first] = jsonNumber(kv.second);
-    ro.extra["odometry_latency_ms"] = pipeline::latencyJson(rec.odometry_latency_ms);
+    ro.extra["odometry_latency_ms"] = latency;
     s = cfg_.output_dir.empty() ? pipeline::summarize(rec) : pipeline::writeRunReport(cfg_.output_dir, rec, ro);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "%s: cannot write the outputs: %s\n", name_.c_str(), e.what());
@@ -462,13 +463,10 @@ int EstimatorNode::finish() {
                 seq.lastError().empty() ? seq_->stopReason().c_str() : seq.lastError().c_str());
   std::printf("%s: update time median %.3f ms, p95 %.3f ms, max %.3f ms; IMU callback max %.3f ms\n", name_.c_str(),
               s.timing_median_ms, s.timing_p95_ms, s.timing_max_ms, cb_max);
-  if (!rec.odometry_latency_ms.empty()) {
-    std::vector<double> l = rec.odometry_latency_ms;
-    std::sort(l.begin(), l.end());
-    auto pct = [&](double q) { return eval::nearestRank(l, q); };
-    std::printf("%s: odometry %zu msgs, latency p50 %.3f ms, p99 %.3f ms, max %.3f ms\n", name_.c_str(), l.size(),
-                pct(0.5), pct(0.99), l.back());
-  }
+  if (!latency.is_null())
+    std::printf("%s: odometry %zu msgs, latency p50 %.3f ms, p99 %.3f ms, max %.3f ms\n", name_.c_str(),
+                latency["count"].get<size_t>(), latency["p50"].get<double>(), latency["p99"].get<double>(),
+                latency["max"].get<double>());
   if (s.has_ate)
     std::printf("ATE smoothed %.4f m  (E_x %.4f  E_y %.4f  E_z %.4f)\nATE online   %.4f m  (E_x %.4f  E_y %.4f  E_z %.4f)\n",
                 s.ate_smoothed_m, s.rmse_xyz_smoothed_m.x(), s.rmse_xyz_smoothed_m.y(), s.rmse_xyz_smoothed_m.z(),

@@ -128,14 +128,6 @@ foreach(src ${tool_srcs})
     list(APPEND til_installed_tools ${name})
   endif()
 endforeach()
-# The experiment sweep runs the radio layer in several threads: FFTW's planner is made thread-safe with
-# fftw_make_planner_thread_safe() from libfftw3_threads (without it the tool serialises range generation).
-find_library(FFTW3_THREADS_LIBRARY fftw3_threads)
-if(FFTW3_THREADS_LIBRARY AND TARGET experiment)
-  target_link_libraries(experiment ${FFTW3_THREADS_LIBRARY})
-  target_include_directories(experiment PRIVATE ${FFTW3_INCLUDE_DIR})
-  target_compile_definitions(experiment PRIVATE TIL_HAVE_FFTW_THREADS=1)
-endif()
 
 # ---------------------------------------------------------------------------------------------------------------
 # ROS layer: a library of thin node classes plus tiny mains in src/nodes/ and the bag converters in tools/ros/.

@@ -55,8 +55,8 @@ from collections import defaultdict
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import sweep  # noqa: E402  (evaluate(): the C++ evaluation tool)
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "python"))
+from til_experiment import common  # noqa: E402  (evaluate(): the C++ evaluation tool)
 
 try:
     import gtsam
@@ -604,8 +604,8 @@ def main(argv=None):
             m = None
             if os.path.getsize(path) > 0:
                 try:
-                    m = sweep.evaluate(path, a.gt, max_dt=a.max_dt)
-                except sweep.SweepError as e:
+                    m = common.evaluate(path, a.gt, max_dt=a.max_dt)
+                except common.ExperimentError as e:
                     print("gtsam_isam2: no ATE for %s: %s" % (path, e), file=sys.stderr)
             timing["ate%s_m" % suffix] = m["ate_m"] if m else None
             timing["rmse_xyz%s_m" % suffix] = m["rmse_xyz_m"] if m else None

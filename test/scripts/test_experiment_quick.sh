@@ -2,7 +2,8 @@
 # End to end: scripts/experiment --quick (2 scenarios x 5 BSs x 2 TOA modes x 1 seed, 30 s of V1_01) produces every
 # output file: report.md, results.json (one record per configuration, mode and seed, with the paper's value beside
 # ours), results.csv, summary.csv/json, table2.csv, errors.csv, trajectories/, figures/*.png (valid, non-empty PNGs).
-# Also: bad input of the experiment and of its report/plot scripts fails with errors that name the path.
+# Then: the second run takes every cell from the cache, a changed setting none. Also: bad input of the experiment and
+# of its report and plot commands fails with errors that name the path.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 export TIL_BUILD_DIR=${TIL_BUILD_DIR:-$root/build}
@@ -67,20 +68,40 @@ s = json.load(open(sys.argv[2]))
 assert len(s["table3"]) == 4 and len(s["table2"]) == 4
 PY
 [ "$(wc -l <"$out/results.csv")" -eq 5 ] || fail "results.csv should have a header and 4 lines"
+cp "$out/results.json" "$tmp/first.json"
+
+# The cells are cached by their inputs: the same command again runs none of them and gives the same records; a
+# changed setting runs them again.
+"$root/scripts/experiment" --quick --data "$euroc" --out "$out" --timing-run none >"$tmp/log2" 2>&1 \
+  || { cat "$tmp/log2" >&2; fail "scripts/experiment --quick, again"; }
+[ "$(grep -c '(cached)' "$tmp/log2")" -eq 4 ] || fail "the second run did not take its 4 runs from the cache: $(cat "$tmp/log2")"
+cp "$out/results.json" "$tmp/cached.json"
+"$root/scripts/experiment" --quick --data "$euroc" --out "$out" --timing-run none --set range_gate_sigmas=4 \
+  >"$tmp/log3" 2>&1 || { cat "$tmp/log3" >&2; fail "scripts/experiment --quick --set"; }
+! grep -q '(cached)' "$tmp/log3" || fail "a changed setting was taken from the cache: $(cat "$tmp/log3")"
+/usr/bin/python3 - "$tmp/first.json" "$tmp/cached.json" "$out/results.json" <<'PY'
+import json, sys
+first, cached, changed = (json.load(open(p)) for p in sys.argv[1:])
+strip = lambda d: [{k: v for k, v in r.items() if k not in ("wall_s",)} for r in d["records"]]
+assert strip(first) == strip(cached), "the cached records differ from the first run's"
+assert cached["cells_cached"] == 4 == cached["cells"] and first["cells_cached"] == 0, (first["cells_cached"], cached["cells_cached"])
+assert changed["estimator_settings"] == {"range_gate_sigmas": "4"}, changed["estimator_settings"]
+PY
 
 # Bad input: errors that name the path, never a result.
-expect_error "--out DIR is required" "$root/scripts/experiment" --quick
+expect_error "--out" "$root/scripts/experiment" --quick
 expect_error "$tmp/nodata" "$root/scripts/experiment" --quick --data "$tmp/nodata" --out "$tmp/x"
 mkdir -p "$tmp/ro" && chmod a-w "$tmp/ro"
 if [ "$(id -u)" != 0 ]; then
-  expect_error "$tmp/ro/res" "$TIL_BUILD_DIR/devel/lib/toa_imu_localization/experiment" --quick --out "$tmp/ro/res"
+  expect_error "$tmp/ro/res" "$root/scripts/experiment" --quick --out "$tmp/ro/res"
 fi
 printf 'x' >"$tmp/file"
-expect_error "$tmp/file/res" "$TIL_BUILD_DIR/devel/lib/toa_imu_localization/experiment" --quick --out "$tmp/file/res"
-expect_error "unknown scenario" "$TIL_BUILD_DIR/devel/lib/toa_imu_localization/experiment" --out "$tmp/y" --scenarios foo
-expect_error "$tmp/missing" /usr/bin/python3 "$root/tools/experiment_report.py" "$tmp/missing"
-expect_error "$tmp/missing" /usr/bin/python3 "$root/tools/plot_experiment.py" "$tmp/missing"
+expect_error "$tmp/file/res" "$root/scripts/experiment" --quick --out "$tmp/file/res"
+expect_error "unknown scenario" "$root/scripts/experiment" --out "$tmp/y" --scenarios foo
+expect_error "unknown scenario" "$TIL_BUILD_DIR/devel/lib/toa_imu_localization/paper_cell" --out "$tmp/y" --scenario foo
+expect_error "$tmp/missing" "$root/scripts/experiment" --suite report "$tmp/missing"
+expect_error "$tmp/missing" "$root/scripts/experiment" --suite plots "$tmp/missing"
 mkdir -p "$tmp/empty"
-expect_error "$tmp/empty/results.json" /usr/bin/python3 "$root/tools/experiment_report.py" "$tmp/empty"
-expect_error "$tmp/empty/errors.csv" /usr/bin/python3 "$root/tools/plot_experiment.py" "$tmp/empty"
+expect_error "$tmp/empty/results.json" "$root/scripts/experiment" --suite report "$tmp/empty"
+expect_error "$tmp/empty/errors.csv" "$root/scripts/experiment" --suite plots "$tmp/empty"
 echo "test_experiment_quick: ok"

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# scripts/experiment --suite real (tools/sweep.py real, docs/util_uwb.md) on the first 20 s of the UTIL flights:
+# scripts/experiment --suite real (python/til_experiment/real.py, docs/util_uwb.md) on the first 20 s of the UTIL flights:
 # results.json has its keys and every cell of every flight folder x estimators x bias handling, the estimators that
 # cannot use a flight's measurements (multilateration on TDOA) or have no bias states (online bias, baselines) are
 # "not applicable" rather than failures, the particle filter gives a result on TDOA, the summary has each

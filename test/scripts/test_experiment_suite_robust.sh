@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# scripts/experiment --suite robust (tools/sweep.py nlos, docs/experiment.md) on the first 20 s of V1_01 with one
+# scripts/experiment --suite robust (python/til_experiment/robust.py, docs/experiment.md) on the first 20 s of V1_01 with one
 # NLOS scenario (inh_mixed_office_400mhz, refined mode, 5 BSs, seed 1): results.json has its keys and the 6 cells
 # (the graph with each robust kernel, the three baselines without one), report.md the table, the figure is a PNG,
 # and the Cauchy kernel beats no kernel on these NLOS ranges. Bad input (a missing dataset, an unknown scenario)

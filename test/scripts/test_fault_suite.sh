@@ -21,7 +21,7 @@ grep -q "fault spec item 'outliers=0.2:2'" "$tmp/bad.err" || { cat "$tmp/bad.err
 "$bin/offline_run" --data "$data" --duration 30 --scenario mmmagic_indoor_los --mode paper --num-bs 5 --seed 1 \
   --out "$tmp/plain" --quiet
 start=$(date +%s)
-/usr/bin/python3 "$here/tools/fault_suite.py" --quick --data "$data" --out "$tmp/suite"
+PYTHONPATH="$here/python" /usr/bin/python3 -m til_experiment faults --quick --data "$data" --out "$tmp/suite"
 echo "fault_suite --quick took $(( $(date +%s) - start )) s"
 /usr/bin/python3 - "$tmp" <<'PY'
 import json, math, os, sys

@@ -1,12 +1,13 @@
 // Timing and TOA range-error statistics of eval/statistics.h on hand-computed inputs, the experiment's ATE targets
-// and the sweep's job grid.
+// and the station-count independence of the radio layer's draws that a paper cell relies on.
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "toa_imu_localization/eval/paper_reference.h"
 #include "toa_imu_localization/eval/statistics.h"
-#include "toa_imu_localization/experiment/sweep.h"
+#include "toa_imu_localization/common/deployment.h"
+#include "toa_imu_localization/experiment/offline_run.h"
 
 using namespace til;
 
@@ -61,11 +62,37 @@ TEST(EvalStatistics, TargetsOfTheExperiment) {
   EXPECT_TRUE(std::isnan(eval::paper::targetAte("nowhere", "paper", 5)));
 }
 
-TEST(EvalStatistics, JobGridNesting) {
-  const auto jobs = pipeline::jobGrid({"a", "b"}, {2, 5}, {"paper", "refined"}, 3, 2);
-  ASSERT_EQ(jobs.size(), 16u);
-  EXPECT_EQ(jobs.front().name(), "a_paper_2bs_s3");
-  EXPECT_EQ(jobs[1].name(), "a_paper_2bs_s4");
-  EXPECT_EQ(jobs[2].name(), "a_refined_2bs_s3");
-  EXPECT_EQ(jobs.back().name(), "b_refined_5bs_s4");
+// A paper cell (experiment/paper_cell.h) generates the ranges once for its largest BS count and gives each smaller
+// count its stations' share: valid only if a station's draws do not depend on how many others are simulated. Every
+// scenario and both detection modes, compared to the last bit on 3 s of a moving receiver.
+TEST(EvalStatistics, StationRangesDoNotDependOnTheStationCount) {
+  Trajectory gt;
+  for (int i = 0; i <= 300; ++i) {
+    StampedPose p;
+    p.t_s = 0.01 * i;
+    p.p_body_in_world = Vec3(0.5 * p.t_s, 0.2 * std::sin(p.t_s), 1.0 + 0.1 * p.t_s);
+    gt.push_back(p);
+  }
+  std::vector<double> epochs;
+  for (int i = 1; i < 15; ++i) epochs.push_back(0.2 * i);
+  const auto five = loadStations(TIL_DEFAULT_BS_FILE, 5), three = loadStations(TIL_DEFAULT_BS_FILE, 3);
+  for (const std::string scenario : {"quadriga_industrial_los", "3gpp_38901_indoor_los", "mmmagic_indoor_los"})
+    for (const std::string mode : {"paper", "refined"}) {
+      const auto source = pipeline::toaRangeSource(std::string(TIL_SOURCE_DIR) + "/config/scenarios", scenario, mode, 7);
+      const auto all = source(gt, epochs, five), some = source(gt, epochs, three);
+      std::vector<RangeMeasurement> share;
+      for (const auto& r : all)
+        if (r.bs_id <= 3) share.push_back(r);
+      ASSERT_EQ(share.size(), some.size()) << scenario << " " << mode;
+      ASSERT_GT(some.size(), 30u);
+      for (size_t i = 0; i < some.size(); ++i) {
+        EXPECT_EQ(share[i].bs_id, some[i].bs_id);
+        EXPECT_EQ(share[i].t_s, some[i].t_s);
+        // Bit for bit (NaN for an epoch without detection on both sides).
+        EXPECT_TRUE(share[i].range_m == some[i].range_m || (std::isnan(share[i].range_m) && std::isnan(some[i].range_m)))
+            << scenario << " " << mode << " range " << i << ": " << share[i].range_m << " vs " << some[i].range_m;
+        EXPECT_EQ(share[i].sigma_m, some[i].sigma_m);
+        EXPECT_EQ(share[i].detected, some[i].detected);
+      }
+    }
 }

@@ -1,18 +1,18 @@
-#!/usr/bin/python3
-"""Turn an experiment results folder (tools/experiment.cpp: results.json) into report.md, summary.csv,
+"""Turn a paper-suite results folder (results.json, written by the suite from its cells) into report.md, summary.csv,
 summary.json and table2.csv: Table II (TOA range error per BS) and Table III (pose errors, mean +- std over seeds)
 beside the paper's values (include/toa_imu_localization/eval/paper_reference.h, carried in results.json), the
 targets of issue 5, solver timings and the machine.
 
-Usage: /usr/bin/python3 tools/experiment_report.py RESULTS_DIR [--command "..."]
-Standard library only (runs with Debian's /usr/bin/python3).
+Command line: scripts/experiment --suite report RESULTS_DIR [--command "..."] (the paper suite calls write_report).
+Standard library only.
 """
-import argparse
 import csv
 import json
 import math
 import os
 import sys
+
+from .common import ExperimentError
 
 SCENARIO_ORDER = ["quadriga_industrial_los", "3gpp_38901_indoor_los", "mmmagic_indoor_los"]
 LABEL = {"quadriga_industrial_los": "QuaDRiGa-Industrial-LOS", "3gpp_38901_indoor_los": "3GPP-38.901-Indoor-LOS",
@@ -44,8 +44,7 @@ METRICS = [  # key in the summary, how to get it from a record, label
 
 
 def fail(msg):
-    print(f"experiment_report: error: {msg}", file=sys.stderr)
-    sys.exit(1)
+    raise ExperimentError(msg)
 
 
 def load(results_dir):
@@ -53,7 +52,7 @@ def load(results_dir):
         fail(f"results folder {results_dir} does not exist")
     path = os.path.join(results_dir, "results.json")
     if not os.path.isfile(path):
-        fail(f"{path} does not exist (run tools/experiment first)")
+        fail(f"{path} does not exist (run scripts/experiment first)")
     try:
         with open(path) as f:
             data = json.load(f)
@@ -311,19 +310,16 @@ def markdown(data, rows, t2, command):
     return "\n".join(L) + "\n"
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("results_dir")
-    ap.add_argument("--command", default="", help="the command line to quote in the report")
-    a = ap.parse_args()
-    data = load(a.results_dir)
-    data["_dir"] = a.results_dir
+def write_report(results_dir, command=""):
+    """RESULTS_DIR/report.md, summary.csv, summary.json and table2.csv from RESULTS_DIR/results.json."""
+    data = load(results_dir)
+    data["_dir"] = results_dir
     rows = summarise(data["records"])
     t2 = table2(data["records"])
     try:
-        with open(os.path.join(a.results_dir, "summary.json"), "w") as fh:
+        with open(os.path.join(results_dir, "summary.json"), "w") as fh:
             json.dump(clean({"table3": rows, "table2": t2}), fh, indent=1, allow_nan=False)
-        with open(os.path.join(a.results_dir, "summary.csv"), "w", newline="") as fh:
+        with open(os.path.join(results_dir, "summary.csv"), "w", newline="") as fh:
             keys = ["scenario", "mode", "num_bs", "seeds"] + [k for n, _, _ in METRICS for k in (n + "_mean", n + "_std")] + \
                    ["paper_ate_m", "ratio_ate", "target_ate_m", "target_met"]
             w = csv.writer(fh)
@@ -332,7 +328,7 @@ def main():
                 rr = dict(r)
                 rr["paper_ate_m"] = r["paper"]["ate_m"] if r["paper"] else ""
                 w.writerow([("" if isinstance(rr[k], float) and not math.isfinite(rr[k]) else rr[k]) for k in keys])
-        with open(os.path.join(a.results_dir, "table2.csv"), "w", newline="") as fh:
+        with open(os.path.join(results_dir, "table2.csv"), "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["scenario", "mode", "num_bs", "seeds", "bs_id", "count", "missed", "mean_m", "std_m", "max_abs_m",
                         "paper_mean_m", "paper_std_m"])
@@ -340,12 +336,9 @@ def main():
                 for b in g["bs"]:
                     w.writerow([g["scenario"], g["mode"], g["num_bs"], g["seeds"], b["bs_id"], b["count"], b["missed"],
                                 b["mean_m"], b["std_m"], b["max_abs_m"], b["paper_mean_m"], b["paper_std_m"]])
-        with open(os.path.join(a.results_dir, "report.md"), "w") as fh:
-            fh.write(markdown(data, rows, t2, a.command))
+        with open(os.path.join(results_dir, "report.md"), "w") as fh:
+            fh.write(markdown(data, rows, t2, command))
     except OSError as e:
-        fail(f"cannot write into {a.results_dir}: {e}")
-    print(f"experiment_report: wrote report.md, summary.csv, summary.json, table2.csv in {a.results_dir}")
+        fail(f"cannot write into {results_dir}: {e}")
+    print(f"experiment: wrote report.md, summary.csv, summary.json, table2.csv in {results_dir}")
 
-
-if __name__ == "__main__":
-    main()

@@ -1,5 +1,4 @@
-#!/usr/bin/python3
-"""Fault injection suite (scripts/fault_suite): the estimator under the faults of sim/faults.h, offline and
+"""Suite "faults" (scripts/fault_suite): the estimator under the faults of sim/faults.h, offline and
 through the ROS nodes, on EuRoC V1_01 (mmMAGIC, 5 BSs, paper TOA mode, seed 1). Writes OUT/fault_suite.json and
 OUT/fault_suite.md and prints the table. Every ATE and per-pose error comes from the C++ evaluate tool against the
 complete (unfaulted) ground truth of the dataset: unaligned, nearest ground-truth pose within 20 ms.
@@ -9,19 +8,17 @@ clean run's (same path: offline against offline clean, ROS against ROS clean) at
 t_end the end of the fault (the end of the last gap for random gaps), the recovery time is the smallest t - t_end
 (t >= t_end, an online stamp) such that e_f(s) <= 1.2 e_c(s) at every common stamp s in [t, t + 1 s]. null: never.
 """
-import argparse
 import json
 import math
 import os
 import shutil
 import signal
 import subprocess
-import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BUILD = os.environ.get("TIL_BUILD_DIR", os.path.join(ROOT, "build"))
-BIN = os.path.join(BUILD, "devel", "lib", "toa_imu_localization")
+from .common import BUILD, ROOT, ExperimentError, UsageError, load_json, tool
+from .engine import Cell, run_cells
+
 RADIO = ["--scenario", "mmmagic_indoor_los", "--mode", "paper", "--num-bs", "5", "--seed", "1"]
 RECOVERY_FACTOR = 1.2
 RECOVERY_HOLD_S = 1.0
@@ -69,7 +66,7 @@ def slug(name):
     return "".join(c if c.isalnum() else "_" for c in name).strip("_").lower()
 
 
-def run(cmd, log, timeout=900, env=None):
+def run_logged(cmd, log, timeout=900, env=None):
     with open(log, "w") as f:
         p = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, timeout=timeout, env=env)
     return p.returncode
@@ -79,7 +76,7 @@ def evaluate(data, est, csv=None):
     """The C++ evaluate tool (unaligned, nearest within 20 ms): its JSON record, None without a usable file."""
     if not os.path.isfile(est) or os.path.getsize(est) == 0:
         return None
-    cmd = [os.path.join(BIN, "evaluate"), "--gt", data, "--est", est]
+    cmd = [tool("evaluate"), "--gt", data, "--est", est]
     if csv:
         cmd += ["--csv", csv]
     p = subprocess.run(cmd, capture_output=True, text=True)
@@ -128,15 +125,19 @@ def free_port():
     return port
 
 
-def run_offline(row_dir, data, spec, opts, duration):
-    cmd = [os.path.join(BIN, "offline_run"), "--data", data, "--out", row_dir, "--quiet"] + RADIO
+def offline_row_cell(name, row_dir, data, spec, opts, duration):
+    """The cell of an offline row: offline_run with the row's fault (exit 1 is a result: the run failed visibly)."""
+    cmd = [tool("offline_run"), "--data", os.path.abspath(data), "--out", row_dir, "--quiet"] + RADIO
     if duration:
         cmd += ["--duration", str(duration)]
     if spec:
         cmd += ["--fault", spec]
     if opts.get("estimator"):
         cmd += ["--estimator", opts["estimator"]]
-    rc = run(cmd, os.path.join(row_dir, "run.log"))
+    return Cell(name, row_dir, [cmd], ok_exits=(0, 1), deps=[tool("offline_run"), os.path.join(ROOT, "config")])
+
+
+def offline_row(row_dir, rc):
     m = {}
     mp = os.path.join(row_dir, "metrics.json")
     if os.path.isfile(mp):
@@ -153,13 +154,13 @@ def run_ros(row_dir, data, spec, opts, duration, bags):
     if bag_key not in bags:
         bag = os.path.join(os.path.dirname(row_dir), "bags", (slug(bag_key) or "clean") + ".bag")
         os.makedirs(os.path.dirname(bag), exist_ok=True)
-        cmd = [os.path.join(BIN, "euroc_to_bag"), data, bag]
+        cmd = [tool("euroc_to_bag"), data, bag]
         if duration:
             cmd += ["--duration", str(duration)]
         if bag_key:
             cmd += ["--fault", bag_key]
-        if run(cmd, bag + ".log") != 0:
-            raise SystemExit("fault_suite: euroc_to_bag failed, see %s.log" % bag)
+        if run_logged(cmd, bag + ".log") != 0:
+            raise ExperimentError("euroc_to_bag failed, see %s.log" % bag)
         bags[bag_key] = bag
     bag = bags[bag_key]
     env = dict(os.environ)
@@ -172,7 +173,7 @@ def run_ros(row_dir, data, spec, opts, duration, bags):
     log = os.path.join(row_dir, "launch.log")
     t0 = time.time()
     if not opts.get("twice"):
-        rc = run(launch, log, env=env)
+        rc = run_logged(launch, log, env=env)
     else:
         # The same node gets the bag twice in a row (the second play jumps the clock back: the time-jump reset).
         with open(log, "w") as f:
@@ -217,37 +218,48 @@ def fmt(x, d=3):
     return str(x)
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_arguments(ap):
     ap.add_argument("--out", required=True)
     ap.add_argument("--quick", action="store_true", help="a few rows on 30 s of flight (~2 min)")
     ap.add_argument("--data", default=os.path.join(ROOT, "data", "euroc_V1_01_easy"))
     ap.add_argument("--report-only", action="store_true", help="rewrite the table from OUT/fault_suite.json")
     ap.add_argument("--rows", default="", help="only the rows whose name contains one of these comma-separated "
                     "strings (keep an offline row, e.g. --rows 'clean,100x')")
-    a = ap.parse_args()
+
+
+def run(a, eng, command):
+    """The offline rows are cells of the engine (in parallel, cached); the ROS rows are real-time playbacks through
+    the nodes: they run one after another on this machine, after the offline rows, never cached."""
     if a.report_only:
-        write_report(a, json.load(open(os.path.join(a.out, "fault_suite.json"))))
-        return
+        write_report(a, load_json(os.path.join(a.out, "fault_suite.json")))
+        return 0
     rows = QUICK if a.quick else FULL
     if a.rows:
         rows = [r for r in rows if any(k and k in r[0] for k in a.rows.split(","))]
         if not rows:
-            raise SystemExit("fault_suite: no row matches --rows %r" % a.rows)
+            raise UsageError("no row matches --rows %r" % a.rows)
     duration = 30 if a.quick else 0
     os.makedirs(a.out, exist_ok=True)
     bags = {}
     results = []
     t_start = time.time()
+    # The offline rows first, as cells (their own folders, cached); then the ROS rows one at a time.
+    offline = [(name, spec, opts) for name, path, spec, opts in rows if path == "offline"]
+    ocells = [offline_row_cell(name, os.path.join(a.out, "offline_" + slug(name)), a.data, spec, opts, duration)
+              for name, spec, opts in offline]
+    oruns = {c.name: r for c, r in zip(ocells, run_cells(ocells, **eng))}
     for name, path, spec, opts in rows:
         row_dir = os.path.join(a.out, ("ros_" if path == "ros" else "offline_") + slug(name))
-        if os.path.isdir(row_dir):
-            shutil.rmtree(row_dir)
-        os.makedirs(row_dir)
         t0 = time.time()
-        print("fault_suite: %s ..." % name, flush=True)
-        info = run_offline(row_dir, a.data, spec, opts, duration) if path == "offline" else \
-            run_ros(row_dir, a.data, spec, opts, duration, bags)
+        if path == "offline":
+            info = offline_row(row_dir, oruns[name]["exit"])
+            t0 -= oruns[name]["wall_s"]
+        else:
+            if os.path.isdir(row_dir):
+                shutil.rmtree(row_dir)
+            os.makedirs(row_dir)
+            print("fault_suite: %s ..." % name, flush=True)
+            info = run_ros(row_dir, a.data, spec, opts, duration, bags)
         es = evaluate(a.data, os.path.join(row_dir, "smoothed_tum.txt"))
         eo = evaluate(a.data, os.path.join(row_dir, "online_tum.txt"), os.path.join(row_dir, "online_errors.csv"))
         row = {"name": name, "path": path, "fault": spec, "estimator": opts.get("estimator", "graph"),
@@ -271,7 +283,7 @@ def main():
     # The fault windows' origin (the first ground-truth pose), as offline_run reports it.
     t_gt0 = next((r["faults"]["t0_s"] for r in results if r.get("faults")), None)
     if t_gt0 is None:
-        raise SystemExit("fault_suite: no offline row reported the flight's start (faults.t0_s)")
+        raise ExperimentError("no offline row reported the flight's start (faults.t0_s)")
     # Recovery against the clean row of the same path.
     for row in results:
         row["recovery_s"] = None
@@ -294,6 +306,7 @@ def main():
     write_report(a, {"data": a.data, "radio": " ".join(RADIO), "quick": a.quick, "duration_s": duration or None,
            "recovery_definition": __doc__.split("Recovery time")[1].strip(), "wall_s": round(time.time() - t_start, 1),
            "rows": results})
+    return 0
 
 
 def write_report(a, doc):
@@ -318,6 +331,3 @@ def write_report(a, doc):
     print(table)
     print("fault_suite: %d rows in %.0f s; %s/fault_suite.{json,md}" % (len(results), doc["wall_s"], a.out))
 
-
-if __name__ == "__main__":
-    main()

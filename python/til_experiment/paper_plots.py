@@ -1,15 +1,13 @@
-#!/usr/bin/python3
-"""Figures of an experiment results folder (tools/experiment.cpp) into RESULTS_DIR/figures/:
+"""Figures of a paper-suite results folder into RESULTS_DIR/figures/:
   fig3_boxplot.png      translation error per scenario and BS count, both TOA modes (the paper's Fig. 3)
   fig4_trajectory.png   3D trajectory coloured by position error, with attitude arrows (the paper's Fig. 4)
   fig2_correlation.png  PRS correlation profile with threshold, detected and true peaks (the paper's Fig. 2), from
                         the profile CSVs of `toa_generate --dump-profile` (RESULTS_DIR/profiles/*.csv)
   error_over_time.png   signed position error per axis over time
 
-Usage: /usr/bin/python3 tools/plot_experiment.py RESULTS_DIR [--traj SCENARIO]
-Needs Debian's python3-matplotlib and python3-numpy (run with /usr/bin/python3, not another interpreter).
+Command line: scripts/experiment --suite plots RESULTS_DIR [--traj SCENARIO] (the paper suite calls write_figures).
+Needs matplotlib and numpy.
 """
-import argparse
 import csv
 import glob
 import json
@@ -22,6 +20,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .common import ExperimentError  # noqa: E402
+
 SCENARIOS = ["quadriga_industrial_los", "3gpp_38901_indoor_los", "mmmagic_indoor_los"]
 LABEL = {"quadriga_industrial_los": "QuaDRiGa-Industrial-LOS", "3gpp_38901_indoor_los": "3GPP-38.901-Indoor-LOS",
          "mmmagic_indoor_los": "mmMAGIC-Indoor-LOS"}
@@ -30,14 +30,13 @@ DPI = 110
 
 
 def fail(msg):
-    print(f"plot_experiment: error: {msg}", file=sys.stderr)
-    sys.exit(1)
+    raise ExperimentError(msg)
 
 
 def read_errors(path):
     """errors.csv -> {(scenario, mode, num_bs): {"t": [], "e": [], "xyz": [], "seed": []}}"""
     if not os.path.isfile(path):
-        fail(f"{path} does not exist (run tools/experiment first)")
+        fail(f"{path} does not exist (run scripts/experiment first)")
     out = {}
     with open(path, newline="") as fh:
         r = csv.reader(fh)
@@ -75,7 +74,7 @@ def read_records(results):
 def save(fig, path):
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
-    print(f"plot_experiment: wrote {path} ({os.path.getsize(path) // 1024} kB)")
+    print(f"experiment: wrote {path} ({os.path.getsize(path) // 1024} kB)")
 
 
 def fig3_boxplot(errors, out):
@@ -190,7 +189,7 @@ def read_profile(path):
 def fig2_correlation(results, out):
     files = sorted(glob.glob(os.path.join(results, "profiles", "*.csv")))
     if not files:
-        print("plot_experiment: no profiles/*.csv: skipping fig2_correlation.png", file=sys.stderr)
+        print("experiment: no profiles/*.csv: skipping fig2_correlation.png", file=sys.stderr)
         return
     profs = [(os.path.basename(f)[:-4], *read_profile(f)) for f in files]
     name0, meta0, d0 = profs[0]
@@ -249,31 +248,25 @@ def error_over_time(errors, out, records):
     save(fig, os.path.join(out, "error_over_time.png"))
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("results_dir")
-    ap.add_argument("--traj", default="mmmagic_indoor_los", help="scenario of the trajectory figure")
-    a = ap.parse_args()
-    if not os.path.isdir(a.results_dir):
-        fail(f"results folder {a.results_dir} does not exist")
-    out = os.path.join(a.results_dir, "figures")
+def write_figures(results_dir, traj="mmmagic_indoor_los"):
+    """RESULTS_DIR/figures/*.png from RESULTS_DIR's errors.csv, trajectories/, profiles/ and results.json."""
+    if not os.path.isdir(results_dir):
+        fail(f"results folder {results_dir} does not exist")
+    out = os.path.join(results_dir, "figures")
     try:
         os.makedirs(out, exist_ok=True)
     except OSError as e:
         fail(f"cannot create {out}: {e}")
     if not os.access(out, os.W_OK):
         fail(f"{out} is not writable")
-    errors = read_errors(os.path.join(a.results_dir, "errors.csv"))
+    errors = read_errors(os.path.join(results_dir, "errors.csv"))
     fig3_boxplot(errors, out)
-    scen = a.traj if glob.glob(os.path.join(a.results_dir, "trajectories", f"{a.traj}_*.csv")) else ""
+    scen = traj if glob.glob(os.path.join(results_dir, "trajectories", f"{traj}_*.csv")) else ""
     if not scen:
-        any_traj = sorted(glob.glob(os.path.join(a.results_dir, "trajectories", "*.csv")))
-        scen = os.path.basename(any_traj[0]).split("_paper_")[0].split("_refined_")[0] if any_traj else a.traj
-    records = read_records(a.results_dir)
-    fig4_trajectory(a.results_dir, scen, out, records)
-    fig2_correlation(a.results_dir, out)
+        any_traj = sorted(glob.glob(os.path.join(results_dir, "trajectories", "*.csv")))
+        scen = os.path.basename(any_traj[0]).split("_paper_")[0].split("_refined_")[0] if any_traj else traj
+    records = read_records(results_dir)
+    fig4_trajectory(results_dir, scen, out, records)
+    fig2_correlation(results_dir, out)
     error_over_time(errors, out, records)
 
-
-if __name__ == "__main__":
-    main()

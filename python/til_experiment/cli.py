@@ -7,11 +7,12 @@ checkout's build and data at the same paths), --no-cache (run every cell again e
 Exit codes: 0 done, 1 error, 2 usage error, 3 some runs failed (the outputs are still written).
 """
 import argparse
+import os
 import shlex
 import sys
 
 from . import paper, paper_plots, paper_report
-from .common import ExperimentError, UsageError
+from .common import ROOT, ExperimentError, UsageError
 
 SUITES = {}  # name -> (module, help); a module has add_arguments(parser) and run(args, engine_options, command)
 
@@ -52,6 +53,13 @@ def parser():
                        description=paper_report.__doc__, formatter_class=raw)
     p.add_argument("results_dir")
     p.add_argument("--command", default="", help="the command line to quote in the report")
+    p = sub.add_parser("publish", help="a paper results folder into docs/results/paper_v1_01.md and docs/images",
+                       description="Replace the generated block of the results page with a paper results folder's "
+                       "tables and copy its figures into the images folder; the page's analysis is left as it is.",
+                       formatter_class=raw)
+    p.add_argument("results_dir")
+    p.add_argument("--page", default=os.path.join(ROOT, "docs", "results", "paper_v1_01.md"))
+    p.add_argument("--images", default=os.path.join(ROOT, "docs", "images"))
     p = sub.add_parser("plots", help="a paper results folder's figures, again", description=paper_plots.__doc__,
                        formatter_class=raw)
     p.add_argument("results_dir")
@@ -66,6 +74,9 @@ def main(argv=None):
     try:
         if a.suite == "report":
             paper_report.write_report(a.results_dir, a.command)
+            return 0
+        if a.suite == "publish":
+            paper_report.publish(a.results_dir, a.page, a.images)
             return 0
         if a.suite == "plots":
             paper_plots.write_figures(a.results_dir, a.traj)

@@ -14,7 +14,7 @@ import time
 
 from . import paper_plots, paper_report
 from .common import DEFAULT_BS_FILE, DEFAULT_DATA, ROOT, ExperimentError, UsageError, tool, write_json, load_json
-from .engine import Cell, run_cells
+from .engine import Cell, default_workers, run_cells
 
 PAPER_SCENARIOS = ["quadriga_industrial_los", "3gpp_38901_indoor_los", "mmmagic_indoor_los"]
 RESULTS_CSV_HEAD = ("scenario,mode,num_bs,seed,ok,ate_m,ex_m,ey_m,ez_m,ate_aligned_m,median_m,max_m,rpe_t_m,rpe_r_deg,"
@@ -159,7 +159,7 @@ def run(a, eng, command):
     nruns = len(cells) * len(bs)
     log = open(os.path.join(a.out, "sweep.log"), "w")
     where = ("the Dask cluster at %s" % eng["scheduler"]) if eng.get("scheduler") else \
-        "%d local workers" % min(eng.get("workers") or 0, len(cells)) if eng.get("workers") else "local workers"
+        "%d local workers" % min(eng.get("workers") or default_workers(), len(cells))
     if not a.quiet:
         print("experiment: %d runs (%d scenarios x %d BS counts x %d modes x %d seeds) in %d cells on %s (%s), %s" % (
             nruns, len(scens), len(bs), len(modes), len(seeds), len(cells), a.data,
@@ -221,7 +221,7 @@ def run(a, eng, command):
            "range_robust_threshold": a.robust_threshold,
            "estimator_settings": dict(kv.split("=", 1) for kv in a.set), "duration_s": first["duration_s"],
            "quick": a.quick, "seeds": len(seeds), "first_seed": seeds[0],
-           "threads": 1 if eng.get("scheduler") else min(eng.get("workers") or 1, len(cells)),
+           "threads": 1 if eng.get("scheduler") else min(eng.get("workers") or default_workers(), len(cells)),
            "scheduler": eng.get("scheduler"), "cells": len(cells),
            "cells_cached": sum(1 for r in results if r.get("cached")), "radio_serialized": False,
            "num_runs": len(records), "sweep_wall_s": wall, "sweep_cpu_s": sum(r["cpu_s"] for r in results),
@@ -229,7 +229,7 @@ def run(a, eng, command):
            "machine": first["machine"],
            "evaluation": {"association": "nearest", "max_dt_s": 0.02, "aligned": False,
                           "rpe_consecutive": "consecutive 10 Hz nodes", "rpe_1s": "1 s apart"},
-           "paper_timing": first["paper_timing"]}
+           "paper_timing": first["paper_timing"], "command": command}
     if timing_rec:
         doc["timing_run"] = timing_rec
     doc["records"] = records

@@ -4,6 +4,7 @@
   fig2_correlation.png  PRS correlation profile with threshold, detected and true peaks (the paper's Fig. 2), from
                         the profile CSVs of `toa_generate --dump-profile` (RESULTS_DIR/profiles/*.csv)
   error_over_time.png   signed position error per axis over time
+  error_cdf.png         CDF of the horizontal and vertical error (TR 38.857's metric), largest BS count
 
 Command line: scripts/experiment --suite plots RESULTS_DIR [--traj SCENARIO] (the paper suite calls write_figures).
 Needs matplotlib and numpy.
@@ -248,6 +249,33 @@ def error_over_time(errors, out, records):
     save(fig, os.path.join(out, "error_over_time.png"))
 
 
+def error_cdf(errors, out):
+    """figures/error_cdf.png: CDF of the horizontal and the vertical error of the smoothed trajectory (every node of
+    every seed), per scenario, for the largest BS count, both TOA modes: the curves behind TR 38.857's 50 / 80 / 90 %
+    points."""
+    kmax = max(k for (_, _, k) in errors)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    for ax, (title, comp) in zip(axes, (("horizontal", lambda x, y, z: (x * x + y * y) ** 0.5),
+                                        ("vertical", lambda x, y, z: abs(z)))):
+        for si, scen in enumerate(SCENARIOS):
+            for mode, style in (("paper", "-"), ("refined", "--")):
+                d = errors.get((scen, mode, kmax))
+                if not d:
+                    continue
+                v = np.sort(np.array([comp(*e) for e in d["xyz"]]))
+                ax.plot(v, np.arange(1, len(v) + 1) / len(v), style, color=f"C{si}", label=f"{LABEL[scen]}, {mode}")
+        for q in (0.5, 0.8, 0.9):
+            ax.axhline(q, color="0.6", lw=0.6)
+        ax.set_xscale("log")
+        ax.set_xlabel(f"{title} error [m] (log)")
+        ax.set_title(f"{title} error CDF, {kmax} BSs, all seeds")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("fraction of nodes")
+    axes[1].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    save(fig, os.path.join(out, "error_cdf.png"))
+
+
 def write_figures(results_dir, traj="mmmagic_indoor_los"):
     """RESULTS_DIR/figures/*.png from RESULTS_DIR's errors.csv, trajectories/, profiles/ and results.json."""
     if not os.path.isdir(results_dir):
@@ -269,4 +297,5 @@ def write_figures(results_dir, traj="mmmagic_indoor_los"):
     fig4_trajectory(results_dir, scen, out, records)
     fig2_correlation(results_dir, out)
     error_over_time(errors, out, records)
+    error_cdf(errors, out)
 

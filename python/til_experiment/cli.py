@@ -60,6 +60,8 @@ def parser():
     p.add_argument("results_dir")
     p.add_argument("--page", default=os.path.join(ROOT, "docs", "results", "paper_v1_01.md"))
     p.add_argument("--images", default=os.path.join(ROOT, "docs", "images"))
+    p.add_argument("--detail-page", default=os.path.join(ROOT, "docs", "experiment.md"),
+                   help="the page that gets the report's per-axis tables and timings ('' for none)")
     p = sub.add_parser("plots", help="a paper results folder's figures, again", description=paper_plots.__doc__,
                        formatter_class=raw)
     p.add_argument("results_dir")
@@ -76,7 +78,7 @@ def main(argv=None):
             paper_report.write_report(a.results_dir, a.command)
             return 0
         if a.suite == "publish":
-            paper_report.publish(a.results_dir, a.page, a.images)
+            paper_report.publish(a.results_dir, a.page, a.images, a.detail_page or None)
             return 0
         if a.suite == "plots":
             paper_plots.write_figures(a.results_dir, a.traj)

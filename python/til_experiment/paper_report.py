@@ -374,6 +374,7 @@ FIGURES = [("fig3_boxplot.png", "Translation error per scenario and BS count (pa
            ("fig4_trajectory.png", "3D trajectory coloured by error (paper Fig. 4)"),
            ("fig2_correlation.png", "PRS correlation profile with threshold, detected and true peak (paper Fig. 2)"),
            ("error_cdf.png", "CDF of the horizontal and vertical error (TR 38.857's metric)")]
+EXTRA_FIGURES = [("error_over_time.png", "Signed position error per axis over time")]  # docs/experiment.md
 
 
 def published_block(data, rows, t2):
@@ -455,13 +456,28 @@ def m_cpu(data):
     return f"{m.get('cpu', '?')}, {m.get('logical_cpus', '?')} logical CPUs"
 
 
-def publish(results_dir, page, images_dir):
-    """Replace the generated block of PAGE (between BEGIN and END) with RESULTS_DIR's tables and copy its figures
-    into IMAGES_DIR as experiment_NAME.png. The rest of the page (the analysis) is left as it is."""
-    import shutil
-    data = load(results_dir)
-    rows = summarise(data["records"])
-    t2 = table2(data["records"])
+DETAIL_SECTIONS = ("## Table II:", "## Table III:", "## Solver timing")
+
+
+def detail_block(results_dir):
+    """The generated part of docs/experiment.md: the sections of RESULTS_DIR/report.md with every metric (Table II
+    per BS, Table III per axis and RPE, both modes, the solver timings), one heading level down."""
+    try:
+        text = open(os.path.join(results_dir, "report.md")).read()
+    except OSError as e:
+        fail(f"cannot read {results_dir}/report.md: {e}")
+    out, keep = [], False
+    for line in text.splitlines():
+        if line.startswith("## "):
+            keep = line.startswith(DETAIL_SECTIONS)
+            if keep:
+                line = "#" + line
+        if keep:
+            out.append(line)
+    return "\n".join([BEGIN, ""] + out + ["", END])
+
+
+def replace_block(page, block):
     try:
         text = open(page).read()
     except OSError as e:
@@ -469,18 +485,34 @@ def publish(results_dir, page, images_dir):
     if BEGIN not in text or END not in text:
         fail(f"{page} has no generated block (the lines {BEGIN} and {END})")
     head, rest = text.split(BEGIN, 1)
-    tail = rest.split(END, 1)[1]
-    for name, _ in FIGURES:
+    try:
+        with open(page + ".tmp", "w") as fh:
+            fh.write(head + block + rest.split(END, 1)[1])
+        os.replace(page + ".tmp", page)
+    except OSError as e:
+        fail(f"cannot write {page}: {e}")
+
+
+def publish(results_dir, page, images_dir, detail_page=None):
+    """Replace the generated block of PAGE (between BEGIN and END) with RESULTS_DIR's tables, that of DETAIL_PAGE
+    (if given) with its report's detailed tables, and copy its figures into IMAGES_DIR as experiment_NAME.png. The
+    rest of the pages (the analysis) is left as it is."""
+    import shutil
+    data = load(results_dir)
+    rows = summarise(data["records"])
+    t2 = table2(data["records"])
+    for name, _ in FIGURES + EXTRA_FIGURES:
         src = os.path.join(results_dir, "figures", name)
         if not os.path.isfile(src):
             fail(f"{src} does not exist (scripts/experiment --suite plots {results_dir})")
+    replace_block(page, published_block(data, rows, t2))
+    if detail_page:
+        replace_block(detail_page, detail_block(results_dir))
     try:
-        with open(page + ".tmp", "w") as fh:
-            fh.write(head + published_block(data, rows, t2) + tail)
-        os.replace(page + ".tmp", page)
-        for name, _ in FIGURES:
+        for name, _ in FIGURES + EXTRA_FIGURES:
             shutil.copyfile(os.path.join(results_dir, "figures", name),
                             os.path.join(images_dir, "experiment_" + name))
     except OSError as e:
-        fail(f"cannot write {page} or {images_dir}: {e}")
-    print(f"experiment: wrote the generated block of {page} and {len(FIGURES)} figures in {images_dir}")
+        fail(f"cannot write into {images_dir}: {e}")
+    print(f"experiment: wrote the generated block of {page}" + (f" and {detail_page}" if detail_page else "") +
+          f", {len(FIGURES + EXTRA_FIGURES)} figures in {images_dir}")

@@ -20,25 +20,12 @@ namespace {
 
 using backend::Key;
 
-/// The graph estimator, recording after each update the newest node's estimate and its marginal pose covariance
-/// (what the odometry output carries).
-class RecordingGraph : public GraphStreamEstimator {
- public:
-  using GraphStreamEstimator::GraphStreamEstimator;
-  struct Online {
-    size_t node;
-    Vec3 p;
-    Mat3 P;
-  };
-  std::optional<StreamUpdate> step(const Epoch& e) override {
-    auto u = GraphStreamEstimator::step(e);
-    if (u) {
-      const MatX cov = poseCovariance();
-      online.push_back({e.index, u->state.pose.p_body_in_world, cov.block<3, 3>(3, 3)});
-    }
-    return u;
-  }
-  std::vector<Online> online;
+/// The newest node's estimate and its marginal position covariance after an update (what the odometry output
+/// carries).
+struct Online {
+  size_t node;
+  Vec3 p;
+  Mat3 P;
 };
 
 double neesOf(const Vec3& e, const Mat3& P) {
@@ -156,10 +143,18 @@ SeedConsistency runConsistencySeed(std::uint64_t seed, const ConsistencyOptions&
   oo.stations = opt.stations;
   oo.estimator = opt.estimator;
   oo.estimator.setStations(opt.stations);
-  RecordingGraph graph(oo.estimator, oo.refine_iterations);
-  const StreamRunResult run = runOfflineWith(flight.dataset, oo, gaussianRangeSource(opt.range_sigma_m, seed), graph);
+  // The graph estimator as every run builds it (the factory), recording its newest estimate after each update.
+  const std::unique_ptr<StreamEstimator> made = makeStreamEstimator("graph", oo);
+  auto* graph = dynamic_cast<GraphStreamEstimator*>(made.get());
+  if (!graph) throw std::logic_error("runConsistencySeed: the factory's graph estimator is not a GraphStreamEstimator");
+  std::vector<Online> online;
+  const auto record = [&](const StreamUpdate& u, const Epoch& e) {
+    online.push_back({e.index, u.state.pose.p_body_in_world, graph->poseCovariance().block<3, 3>(3, 3)});
+  };
+  const StreamRunResult run =
+      runOfflineWith(flight.dataset, oo, gaussianRangeSource(opt.range_sigma_m, seed), *graph, record);
   if (run.failed || run.errors > 0) throw std::runtime_error("runConsistencySeed: the estimator failed on seed " + std::to_string(seed));
-  const Estimator& est = graph.estimator();
+  const Estimator& est = graph->estimator();
   const size_t n = est.numNodes();
 
   // The true state of each node: the flight's sample at the node's stamp (nodes lie on the 200 Hz grid).
@@ -196,7 +191,7 @@ SeedConsistency runConsistencySeed(std::uint64_t seed, const ConsistencyOptions&
     const double m = double(std::max<size_t>(1, v.size()));
     *nees = a / m, *ate = std::sqrt(b / m), *tr = std::sqrt(c / m);
   };
-  for (const auto& o : graph.online) {
+  for (const auto& o : online) {
     const Vec3 e = o.p - truth.pose(backend::X(o.node)).p_body_in_world;
     out.online.push_back({o.node, est.nodeTimes()[o.node] - est.nodeTimes()[0], neesOf(e, o.P), e.squaredNorm(), o.P.trace(), 0.0});
   }

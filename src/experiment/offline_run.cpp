@@ -379,7 +379,8 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
 }
 
 StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,
-                               StreamEstimator& est) {
+                               StreamEstimator& est,
+                               const std::function<void(const StreamUpdate&, const Epoch&)>& on_update) {
   if (est.initialized()) throw std::invalid_argument("runOfflineWith needs an estimator that is not initialised");
   if (opt.stations.empty())
     throw std::invalid_argument("no base stations given (OfflineOptions::stations; load a deployment file with loadStations)");
@@ -391,7 +392,10 @@ StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, c
   res.epochs_skipped_gt_gap = prep.epochs_skipped_gt_gap;
   SequencerEvents ev;
   ev.initialized = [&](const NavState& x0) { res.initial = x0; };
-  ev.update = [&](const StreamUpdate& u, const Epoch&) { res.update_status.push_back(u.status); };
+  ev.update = [&](const StreamUpdate& u, const Epoch& e) {
+    res.update_status.push_back(u.status);
+    if (on_update) on_update(u, e);
+  };
   // Not owned: the caller keeps est (and reads it afterwards); without a factory a failure ends the run.
   InputSequencer seq(sequencerParamsFor(opt), std::shared_ptr<StreamEstimator>(&est, [](StreamEstimator*) {}), {}, ev);
   feedAsBag(flight, res.ranges, seq);

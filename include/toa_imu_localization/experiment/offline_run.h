@@ -171,8 +171,10 @@ struct StreamRunResult {
 
 /// Feed est (not initialised yet) with the dataset's IMU, ground truth and the source's ranges through the
 /// InputSequencer, in the order a bag of the dataset plays them (feedAsBag), exactly as runOffline feeds the graph.
+/// on_update, if given, is called after each estimator update (with the estimator, e.g. to read its covariance).
 StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, const RangeSource& source,
-                               StreamEstimator& est);
+                               StreamEstimator& est,
+                               const std::function<void(const StreamUpdate&, const Epoch&)>& on_update = {});
 
 }  // namespace pipeline
 }  // namespace til

@@ -172,6 +172,27 @@ def pm(row, name, nd=3):
     return f"{f(row[name + '_mean'], nd)} ± {f(row[name + '_std'], nd)}"
 
 
+def ate_summary_table(rows):
+    """Smoothed ATE per scenario and BS count, both TOA modes, beside the paper's Table III (mean ± std over seeds,
+    ✓ / ✗ the target), as Markdown table lines."""
+    L = ["| Scenario | BSs | paper [m] | ours, paper TOA mode [m] | ratio | ours, refined TOA mode [m] | ratio |",
+         "|---|---|---|---|---|---|---|"]
+    by = {(r["scenario"], r["num_bs"], r["mode"]): r for r in rows}
+    for scen, k in sorted({(r["scenario"], r["num_bs"]) for r in rows},
+                          key=lambda x: (SCENARIO_ORDER.index(x[0]) if x[0] in SCENARIO_ORDER else 9, x[1])):
+        rp, rr = by.get((scen, k, "paper")), by.get((scen, k, "refined"))
+        paper_ate = (rp or rr)["paper"]["ate_m"] if (rp or rr)["paper"] else None
+        cells = []
+        for r in (rp, rr):
+            if r is None:
+                cells += ["-", "-"]
+                continue
+            mark = "" if r["target_met"] is None else (" ✓" if r["target_met"] else " ✗")
+            cells += [pm(r, "ate") + mark, f(r["ratio_ate"], 2)]
+        L.append(f"| {LABEL.get(scen, scen)} | {k} | {f(paper_ate, 4)} | " + " | ".join(cells) + " |")
+    return L
+
+
 def cdf_table(rows):
     """Horizontal and vertical error of the smoothed trajectory at 50 / 80 / 90 % of its CDF (3GPP TR 38.857's
     positioning metric), mean over seeds of each run's points (eval/metrics.h computes them per run)."""
@@ -205,21 +226,7 @@ def markdown(data, rows, t2, command):
              "consecutive nodes (the paper's apparent choice) and over 1 s.\n")
 
     L.append("## Summary: smoothed ATE against the paper's Table III (mean ± std over seeds)\n")
-    L.append("| Scenario | BSs | paper [m] | ours, paper TOA mode [m] | ratio | ours, refined TOA mode [m] | ratio |")
-    L.append("|---|---|---|---|---|---|---|")
-    by = {(r["scenario"], r["num_bs"], r["mode"]): r for r in rows}
-    for scen, k in sorted({(r["scenario"], r["num_bs"]) for r in rows},
-                          key=lambda x: (SCENARIO_ORDER.index(x[0]) if x[0] in SCENARIO_ORDER else 9, x[1])):
-        rp, rr = by.get((scen, k, "paper")), by.get((scen, k, "refined"))
-        paper_ate = (rp or rr)["paper"]["ate_m"] if (rp or rr)["paper"] else None
-        cells = []
-        for r in (rp, rr):
-            if r is None:
-                cells += ["-", "-"]
-                continue
-            mark = "" if r["target_met"] is None else (" ✓" if r["target_met"] else " ✗")
-            cells += [pm(r, "ate") + mark, f(r["ratio_ate"], 2)]
-        L.append(f"| {LABEL.get(scen, scen)} | {k} | {f(paper_ate, 4)} | " + " | ".join(cells) + " |")
+    L += ate_summary_table(rows)
     L.append("\n✓ / ✗: target of issue 5 met / missed (paper mode: <= the paper's ATE; refined mode with 5 BSs: "
              "mmMAGIC <= 0.05 m, 3GPP <= 0.10 m, Industrial <= 0.25 m).\n")
 
@@ -390,22 +397,7 @@ def published_block(data, rows, t2):
              "at or below the paper's ATE; refined mode, 5 BSs: mmMAGIC ≤ 0.05 m, 3GPP ≤ 0.10 m, Industrial ≤ "
              "0.25 m).")
     L.append("")
-    L.append("| Scenario | BSs | paper | ours, paper TOA mode | ratio | ours, refined TOA mode | ratio |")
-    L.append("|---|---|---|---|---|---|---|")
-    by = {(r["scenario"], r["num_bs"], r["mode"]): r for r in rows}
-    for scen, k in sorted({(r["scenario"], r["num_bs"]) for r in rows},
-                          key=lambda x: (SCENARIO_ORDER.index(x[0]) if x[0] in SCENARIO_ORDER else 9, x[1])):
-        rp, rr = by.get((scen, k, "paper")), by.get((scen, k, "refined"))
-        any_r = rp or rr
-        cells = []
-        for r in (rp, rr):
-            if r is None:
-                cells += ["-", "-"]
-                continue
-            mark = "" if r["target_met"] is None else (" ✓" if r["target_met"] else " ✗")
-            cells += [pm(r, "ate") + mark, f(r["ratio_ate"], 2)]
-        L.append(f"| {LABEL.get(scen, scen)} | {k} | {f(any_r['paper']['ate_m'] if any_r['paper'] else None, 4)} | " +
-                 " | ".join(cells) + " |")
+    L += ate_summary_table(rows)
     L.append("")
     if t2:
         kmax = max(g["num_bs"] for g in t2)

@@ -79,7 +79,7 @@ mkdir -p "$tmp/pub/images"
   --detail-page "" >/dev/null || fail "scripts/experiment --suite publish"
 grep -q "kept above" "$tmp/pub/page.md" && grep -q "kept below" "$tmp/pub/page.md" && ! grep -qx "old" "$tmp/pub/page.md" \
   || fail "publish did not replace only the generated block: $(cat "$tmp/pub/page.md")"
-grep -q "| mmMAGIC-Indoor-LOS | 5 | 0.1312 |" "$tmp/pub/page.md" || fail "the published block lacks the ATE table"
+grep -qF "| mmMAGIC-Indoor-LOS | 5 | 0.1312 |" "$tmp/pub/page.md" || fail "the published block lacks the ATE table"
 [ -s "$tmp/pub/images/experiment_error_cdf.png" ] || fail "publish did not copy the figures"
 expect_error "no generated block" "$root/scripts/experiment" --suite publish "$out" --page "$root/README.md" \
   --images "$tmp/pub/images" --detail-page ""

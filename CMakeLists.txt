@@ -97,7 +97,7 @@ til_core_library(til_sim sim LIBS til_io)
 til_core_library(til_backend backend LIBS til_common ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY}
                  INCLUDES ${CHOLMOD_INCLUDE_DIR})
 til_core_library(til_radio radio LIBS til_common mrpt::poses mrpt::math ${FFTW3_LIBRARY} INCLUDES ${FFTW3_INCLUDE_DIR})
-til_core_library(til_estimation estimation LIBS til_backend til_io mrpt::bayes mrpt::random mrpt::poses)
+til_core_library(til_estimation estimation LIBS til_backend til_io mrpt::bayes mrpt::random mrpt::poses Threads::Threads)
 til_core_library(til_input input LIBS til_estimation)
 til_core_library(til_eval eval LIBS til_input til_io)
 til_core_library(til_experiment experiment LIBS til_eval til_input til_sim til_radio)

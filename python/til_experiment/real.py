@@ -100,6 +100,13 @@ def suite_cell_result(rec, r, out, root, settings, meas):
     if metrics is not None:
         rec.update({k: metrics.get(k) for k in REAL_KEYS})
         rec["rejected_inputs"] = metrics.get("rejected_inputs")
+        # What the run cost: per update (the solver alone, and the whole step the online estimate waits for) and
+        # the whole process against the flight it covered.
+        rec["update_ms"] = metrics.get("timing_ms")
+        rec["step_ms"] = metrics.get("step_timing_ms")
+        rec["online_duration_s"] = metrics.get("online_duration_s")
+        rec["realtime_factor"] = (metrics["online_duration_s"] / r["wall_s"]
+                                  if metrics.get("online_duration_s") and r.get("wall_s") else None)
     if r["exit"] == 0 and rec["ate_smoothed_m"] is not None:
         rec["status"] = "ok"
     elif r["exit"] != 0 and refused > 0:
@@ -170,6 +177,20 @@ def real_report(a, res):
         md.append("| %s | %d | %d | %s | %s | %s | %s | %s |" % (
             e, r["flights"], r["with_result"], fmt(r["ate_smoothed_m"]["median"], 3), fmt(r["ate_smoothed_m"]["max"], 3),
             fmt(r["ate_online_m"]["median"], 3), fmt(r["ate_online_m"]["max"], 3), ", ".join(r["diverged"]) or "none"))
+    md += ["", "Time per flight, graph without bias handling: the whole offline_run process (loading, every update, "
+           "the final refinement, the outputs) against the flight its online estimates cover, and per update the "
+           "whole step (what the online estimate waits for: during the heading search every hypothesis' update) "
+           "and the solver's update alone [ms]; docs/realtime.md.", "",
+           "| flight | flight [s] | process [s] | x real time | step median / p95 / max | update median / p95 / max |",
+           "|---|---|---|---|---|---|"]
+    for c in res["cells"]:
+        if c["estimator"] != "graph" or c["bias"] != "none" or not c.get("step_ms"):
+            continue
+        st, up = c["step_ms"], c["update_ms"] or {}
+        md.append("| %s | %s | %s | %s | %s / %s / %s | %s / %s / %s |" % (
+            c["flight"], fmt(c.get("online_duration_s"), 1), fmt(c.get("wall_s"), 1), fmt(c.get("realtime_factor"), 1),
+            fmt(st.get("median"), 2), fmt(st.get("p95"), 2), fmt(st.get("max"), 1),
+            fmt(up.get("median"), 2), fmt(up.get("p95"), 2), fmt(up.get("max"), 1)))
     md += ["", "![ATE](figures/real_ate.png)"]
     return md
 

@@ -1,5 +1,7 @@
 #include "toa_imu_localization/estimation/heading_search.h"
 
+#include <algorithm>
+
 #include <Eigen/Geometry>
 #include <cmath>
 #include <sstream>
@@ -69,7 +71,20 @@ void HeadingSearch::start(const NavState& x0, const InitialSigmas* s) {
   }
 }
 
+HeadingSearch::~HeadingSearch() {
+  retired_.clear();
+  for (auto& t : reapers_)
+    if (t.joinable()) t.join();
+}
+
+void HeadingSearch::releaseRetired() {
+  if (retired_.empty()) return;
+  reapers_.emplace_back([batch = std::move(retired_)]() mutable { batch.clear(); });
+  retired_.clear();
+}
+
 void HeadingSearch::drop(size_t i) {
+  retire(std::move(inner_[i]));
   inner_.erase(inner_.begin() + long(i));
   score_.erase(score_.begin() + long(i));
   offset_.erase(offset_.begin() + long(i));
@@ -116,6 +131,19 @@ std::optional<StreamUpdate> HeadingSearch::step(const Epoch& e) {
   best_ = 0;
   for (size_t i = 1; i < inner_.size(); ++i)
     if (score_[i] < score_[best_]) best_ = i;
+  const auto trails = [&](size_t i) {
+    return score_[i] - score_[best_] > p_.decide_margin && score_[i] >= p_.decide_ratio * score_[best_];
+  };
+  if (p_.prune && inner_.size() > 2) {
+    // Hypotheses clearly worse than the best leave now (not the last two: their pair is the decision's).
+    const std::shared_ptr<StreamEstimator> leader = inner_[best_];
+    for (size_t i = inner_.size(); i-- > 0 && inner_.size() > 2;)
+      if (inner_[i] != leader && trails(i)) {
+        drop(i);
+        up.erase(up.begin() + long(i));
+      }
+    best_ = size_t(std::find(inner_.begin(), inner_.end(), leader) - inner_.begin());
+  }
   double second = std::numeric_limits<double>::infinity();
   for (size_t i = 0; i < inner_.size(); ++i)
     if (i != best_) second = std::min(second, score_[i]);
@@ -137,6 +165,8 @@ std::optional<StreamUpdate> HeadingSearch::step(const Epoch& e) {
     const std::shared_ptr<StreamEstimator> keep = inner_[best_];
     const auto u = up[best_];
     const double off = offset_[best_];
+    for (auto& h : inner_)
+      if (h != keep) retire(std::move(h));
     inner_ = {keep};
     score_ = {0.0};
     offset_ = {off};
@@ -144,8 +174,10 @@ std::optional<StreamUpdate> HeadingSearch::step(const Epoch& e) {
     pos_.resize(1);
     best_ = 0;
     decided_after_s_ = e.t_s - t0_;
+    releaseRetired();
     return u;
   }
+  releaseRetired();
   return up[best_];
 }
 

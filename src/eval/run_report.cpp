@@ -144,6 +144,20 @@ Json metricsJson(const RunRecord& rec, const ReportOptions& opt) {
                      {"p95", jsonNumber(st.p95_ms)},
                      {"max", jsonNumber(st.max_ms)}};
   js["timing_total_s"] = jsonNumber(st.sum_s);
+  // The stretch of flight the online estimates cover [s]: what a processing time compares with (real-time factor).
+  js["online_duration_s"] = jsonNumber(rec.online.size() > 1 ? rec.online.back().t_s - rec.online.front().t_s : NAN);
+  // The wall time of each whole step (the solver update plus what the estimator does around it, e.g. the other
+  // heading hypotheses): what the online estimate waits for. Null where not measured (GTSAM's own timing).
+  if (rec.step_ms.empty()) {
+    js["step_timing_ms"] = nullptr;
+  } else {
+    const eval::TimingStats sp = statsOf(rec.step_ms);
+    js["step_timing_ms"] = {{"mean", jsonNumber(sp.mean_ms)},
+                            {"median", jsonNumber(sp.median_ms)},
+                            {"p95", jsonNumber(sp.p95_ms)},
+                            {"max", jsonNumber(sp.max_ms)},
+                            {"total_s", jsonNumber(sp.sum_s)}};
+  }
   js["reeliminated_groups"] = statsJson(rec.update_groups, true);
   js["relinearized_variables"] = statsJson(rec.update_relinearized, false);
   js["final_refinement"] = {{"iterations", rec.refine_iterations}, {"time_ms", jsonNumber(rec.refine_ms)}};
@@ -174,6 +188,7 @@ RunSummary writeRunReport(const std::string& dir, const RunRecord& rec, const Re
   writeJsonFile(dir + "/metrics.json", metricsJson(rec, opt));
   const RunSummary s = summarize(rec, opt.association);
   writeJsonFile(dir + "/timing.json", Json{{"per_update_ms", rec.update_ms},
+                                           {"per_step_ms", rec.step_ms},
                                            {"mean_ms", jsonNumber(s.timing_mean_ms)},
                                            {"median_ms", jsonNumber(s.timing_median_ms)},
                                            {"p95_ms", jsonNumber(s.timing_p95_ms)},

@@ -344,6 +344,7 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   res.rejected = seq.rejected();
   res.online = seq.online();
   res.update_ms = seq.updateMs();
+  res.step_ms = seq.stepMs();
   res.num_nodes = est.numNodes();
   res.num_range_factors = est.attachedRanges().size();
   res.range_bias_estimates_m = est.rangeBiasEstimates();
@@ -406,6 +407,7 @@ StreamRunResult runOfflineWith(const Dataset& data, const OfflineOptions& opt, c
   res.rejected = seq.rejected();
   res.online = seq.online();
   res.update_ms = seq.updateMs();
+  res.step_ms = seq.stepMs();
   res.has_orientation = est.hasOrientation();
   res.errors = seq.errors();
   res.failed = seq.failed();

@@ -457,6 +457,7 @@ Report graphReport(const OfflineResult& res, const OfflineOptions& opt, const st
   r.online = res.online;
   r.odometry = res.odometry;
   r.update_ms = res.update_ms;
+  r.step_ms = res.step_ms;
   r.rejected = res.rejected;
   r.epochs_skipped_gt_gap = res.epochs_skipped_gt_gap;
   r.num_nodes = res.num_nodes;
@@ -524,6 +525,7 @@ Report baselineReport(const std::string& name, const StreamRunResult& sr) {
   r.smoothed = sr.trajectory;
   r.online = sr.online;
   r.update_ms = sr.update_ms;
+  r.step_ms = sr.step_ms;
   r.rejected = sr.rejected;
   r.epochs_skipped_gt_gap = sr.epochs_skipped_gt_gap;
   r.diagnostics = sr.diagnostics;

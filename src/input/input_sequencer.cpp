@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -59,6 +60,7 @@ ParamTable SequencerParams::table() {
   t.add("toa_rate_hz", &toa_rate_hz).add("toa_wait_s", &toa_wait_s).add("reset_on_time_jump_s", &reset_on_time_jump_s);
   t.add("max_recoveries", &max_recoveries).add("test_fail_at_epoch", &fail_at_epoch);
   t.add("max_imu_bridge_s", &max_imu_bridge_s).add("toa_hold_extra_s", &toa_hold_extra_s);
+  t.add("heading_prune", &init.heading_prune);
   t.add("heading_hypotheses", &init.heading_hypotheses).add("auto_position_sigma_m", &init.auto_position_sigma_m);
   t.add("auto_tilt_sigma_rad", &init.auto_tilt_sigma_rad).add("reinit_on_lost", &reinit_on_lost);
   t.add("auto_gyro_bias_sigma_radps", &init.auto_gyro_bias_sigma_radps);
@@ -141,6 +143,7 @@ void InputSequencer::reset(const std::string& why, bool keep) {
     archived_.clear();
     online_.clear();
     update_ms_.clear();
+    step_ms_.clear();
   }
   ++resets_;
   if (ev_.reset) ev_.reset(why);
@@ -433,6 +436,7 @@ void InputSequencer::tryInitialize() {
       for (int i = 1; i < n; ++i) inner.push_back(fresh());
       HeadingSearchParams hp;
       hp.hypotheses = n;
+      hp.prune = p_.init.heading_prune;
       est_ = std::make_shared<HeadingSearch>(inner, hp);
       if (ev_.warn) est_->setWarningHandler(ev_.warn);
     }
@@ -491,12 +495,15 @@ void InputSequencer::release(bool flush) {
 void InputSequencer::deliver(const Epoch& e) {
   if (failed_) return;
   std::optional<StreamUpdate> u;
+  double step_ms = 0.0;
   try {
     if (p_.fail_at_epoch >= 0 && !injected_ && e.index == size_t(p_.fail_at_epoch)) {
       injected_ = true;
       throw std::runtime_error("injected failure (fail_at_epoch " + std::to_string(p_.fail_at_epoch) + ")");
     }
+    const auto t0 = std::chrono::steady_clock::now();
     u = est_->step(e);
+    step_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   } catch (const std::exception& ex) {
     return recover(e, ex.what());
   }
@@ -504,6 +511,7 @@ void InputSequencer::deliver(const Epoch& e) {
   if (u->state.pose.p_body_in_world.allFinite() && u->state.v_world.allFinite()) last_good_ = u->state;
   online_.push_back(toStamped(u->t_s, u->state.pose));
   update_ms_.push_back(u->time_ms);
+  step_ms_.push_back(step_ms);
   const bool lost = checkIntegrity(*u);
   if (ev_.update) ev_.update(*u, e);  // outside the try: a failing consumer is the caller's error, not the estimator's
   if (lost) reinitialise();
@@ -630,6 +638,7 @@ RunRecord InputSequencer::record() const {
   rec.online = online_;
   rec.groundtruth = gt_all_;
   rec.update_ms = update_ms_;
+  rec.step_ms = step_ms_;
   rec.rejected = rejected();
   rec.extra["errors"] = double(errors_);
   rec.extra["failed"] = failed_ ? 1.0 : 0.0;

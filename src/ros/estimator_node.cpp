@@ -432,6 +432,13 @@ int EstimatorNode::finish() {
     std::lock_guard<std::mutex> l(stats_mu_);
     imu_seq = imu_seq_, toa_seq = toa_seq_, cb_max = imu_cb_max_ms_;
   }
+  // Input lost on the way (header sequence gaps: a queue that overflowed, a publisher that skipped): the estimate
+  // is not the one of the recording, whatever its error. Counted in metrics.json (run.imu_dropped, toa_dropped).
+  if (imu_seq.gaps + toa_seq.gaps > 0) {
+    exit_code_ = 1;
+    std::fprintf(stderr, "%s: input lost: %zu IMU and %zu TOA messages dropped before the estimator (exit code 1)\n",
+                 name_.c_str(), imu_seq.gaps, toa_seq.gaps);
+  }
   if (!seq.initialized()) {
     std::printf("%s: finished without initialising (IMU %zu, TOA %zu messages received)\n", name_.c_str(),
                 imu_seq.messages, toa_seq.messages);

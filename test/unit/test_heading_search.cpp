@@ -1,6 +1,7 @@
 // pipeline::HeadingSearch, the heading of a self-initialised start: hypotheses whose innovations grow with their
 // heading error once the vehicle moves; the search keeps the one nearest the true heading, waits while the data
-// cannot tell them apart (at rest), and ends after max_search_s in any case; a failing hypothesis drops out.
+// cannot tell them apart (at rest), and ends after max_search_s in any case; a failing hypothesis drops out;
+// hypotheses clearly worse than the best leave early (pruning) without changing the choice.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -47,8 +48,9 @@ class FakeEstimator : public StreamEstimator {
 };
 
 double runSearch(double true_yaw, double t_move, double t_end, HeadingSearch** out_search, std::vector<double>* t_dec,
-                 int failing = -1) {
+                 int failing = -1, bool prune = true, std::vector<size_t>* left = nullptr) {
   HeadingSearchParams p;
+  p.prune = prune;
   std::vector<std::shared_ptr<StreamEstimator>> inner;
   for (int i = 0; i < p.hypotheses; ++i) inner.push_back(std::make_shared<FakeEstimator>(true_yaw, t_move, 10 + i, i == failing));
   static std::unique_ptr<HeadingSearch> keep;
@@ -59,6 +61,7 @@ double runSearch(double true_yaw, double t_move, double t_end, HeadingSearch** o
     Epoch e;
     e.t_s = t;
     keep->step(e);
+    if (left) left->push_back(keep->hypothesesLeft());
     if (keep->decided() && t_dec->empty()) t_dec->push_back(t);
   }
   *out_search = keep.get();
@@ -107,4 +110,30 @@ TEST(HeadingSearch, AFailingHypothesisDropsOut) {
   ASSERT_TRUE(s->decided());
   EXPECT_NEAR(std::remainder(off, 2 * M_PI), M_PI / 4, 1e-9);
   EXPECT_EQ(s->faults().count("heading_hypothesis_failed"), 1u);
+}
+
+TEST(HeadingSearch, PruningDropsClearlyWorseHypothesesEarlyAndKeepsTheChoice) {
+  for (const double true_deg : {20.0, -120.0}) {
+    HeadingSearch* s = nullptr;
+    std::vector<double> t_pruned, t_full;
+    std::vector<size_t> left_pruned, left_full;
+    const double yaw = true_deg * M_PI / 180.0;
+    const double off_pruned = runSearch(yaw, 5.0, 12.0, &s, &t_pruned, -1, true, &left_pruned);
+    const bool determined_pruned = s->headingDetermined();
+    const double off_full = runSearch(yaw, 5.0, 12.0, &s, &t_full, -1, false, &left_full);
+    EXPECT_EQ(off_pruned, off_full) << true_deg;  // the same hypothesis is kept
+    EXPECT_EQ(determined_pruned, s->headingDetermined()) << true_deg;
+    ASSERT_EQ(left_pruned.size(), left_full.size());
+    // Without pruning all 8 step until the decision (or merge); with it, the far-off ones leave first: fewer
+    // hypothesis updates in all, and never fewer than 2 before the decision (the last pair is the decision's).
+    size_t work_pruned = 0, work_full = 0, min_before = 8;
+    for (size_t i = 0; i < left_pruned.size(); ++i) {
+      work_pruned += left_pruned[i];
+      work_full += left_full[i];
+      if (left_pruned[i] > 1) min_before = std::min(min_before, left_pruned[i]);
+    }
+    EXPECT_LT(work_pruned, work_full) << true_deg;
+    EXPECT_GE(min_before, 2u);
+    EXPECT_LE(t_pruned[0], t_full[0] + 1e-9) << true_deg;  // the decision's test is the same: never later
+  }
 }

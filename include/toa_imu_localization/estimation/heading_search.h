@@ -13,6 +13,7 @@
 
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "toa_imu_localization/estimation/stream_estimator.h"
@@ -28,6 +29,9 @@ struct HeadingSearchParams {
   double merge_yaw_rad = 0.1745; ///< two hypotheses this close in yaw ...
   double merge_pos_m = 0.3;      ///< ... and position are one (the worse-scored is dropped)
   double max_search_s = 30.0;    ///< the best hypothesis is kept after this long in any case [s]
+  /// A hypothesis that trails the best by decide_margin and decide_ratio leaves the search at once (sequential
+  /// pruning, the same test the decision applies to all of them together): the search costs fewer updates.
+  bool prune = true;
   std::vector<std::string> validate() const;
 };
 
@@ -35,6 +39,10 @@ class HeadingSearch : public StreamEstimator {
  public:
   /// inner: one fresh estimator per hypothesis (p.hypotheses of them, none initialised).
   HeadingSearch(std::vector<std::shared_ptr<StreamEstimator>> inner, const HeadingSearchParams& p);
+  /// Waits for the hypotheses that left the search to be released (see retire()).
+  ~HeadingSearch() override;
+  HeadingSearch(const HeadingSearch&) = delete;
+  HeadingSearch& operator=(const HeadingSearch&) = delete;
   std::string name() const override { return inner_.front()->name(); }
   EpochGridParams gridParams() const override { return inner_.front()->gridParams(); }
   void initialize(const NavState& x0) override;
@@ -69,6 +77,12 @@ class HeadingSearch : public StreamEstimator {
   const StreamEstimator& best() const { return *inner_[best_]; }
   void start(const NavState& x0, const InitialSigmas* s);
   void drop(size_t i);
+  /// A hypothesis that left the search is released on a thread of its own after the step: freeing a graph of a
+  /// few thousand nodes takes tens of milliseconds, which the online estimate must not wait for.
+  void retire(std::shared_ptr<StreamEstimator> e) { retired_.push_back(std::move(e)); }
+  void releaseRetired();
+  std::vector<std::shared_ptr<StreamEstimator>> retired_;
+  std::vector<std::thread> reapers_;
   HeadingSearchParams p_;
   std::vector<std::shared_ptr<StreamEstimator>> inner_;
   std::vector<double> score_, offset_, yaw_;

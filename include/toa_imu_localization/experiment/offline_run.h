@@ -84,6 +84,7 @@ struct OfflineResult {
   Trajectory odometry;
   std::vector<NavState> smoothed_states;
   std::vector<double> update_ms;  ///< per node update (graph construction + update + newest estimate read)
+  std::vector<double> step_ms;    ///< per update, the estimator's whole step (RunRecord::step_ms)
   std::vector<std::string> update_status;
   std::vector<size_t> update_groups;  ///< groups re-eliminated per update
   std::vector<size_t> update_relinearized;  ///< variables relinearised per update
@@ -158,6 +159,7 @@ struct StreamRunResult {
   Trajectory trajectory;             ///< final trajectory (smoothed for the graph, the filter's estimates otherwise)
   Trajectory online;                 ///< state right after each update
   std::vector<double> update_ms;     ///< per update
+  std::vector<double> step_ms;       ///< per update, the estimator's whole step
   std::vector<std::string> update_status;
   std::vector<RangeMeasurement> ranges;  ///< every range generated
   FaultCounts faults;                ///< what opt.faults removed or changed

@@ -44,6 +44,9 @@ struct InitParams {
   Vec3 acc_bias_mps2 = Vec3::Zero();
   double static_window_s = 1.0;       ///< static_imu, auto: length of the rest window [s]
   int heading_hypotheses = 8;         ///< auto: initial yaws searched (1: the heading initial_rpy_rad.z)
+  /// auto: a hypothesis that trails the best by the search's decision margin and ratio leaves the search then
+  /// (HeadingSearchParams::prune), instead of at the decision
+  bool heading_prune = true;
   /// auto: prior std of the self-initialised position beyond the range fix's own [m], and of roll / pitch [rad].
   double auto_position_sigma_m = 0.1;
   double auto_tilt_sigma_rad = 0.05;
@@ -138,6 +141,8 @@ class InputSequencer {
   /// The state right after each update, and the update times (since the last reset).
   const Trajectory& online() const { return online_; }
   const std::vector<double>& updateMs() const { return update_ms_; }
+  /// Per update, the wall time of the estimator's step (RunRecord::step_ms).
+  const std::vector<double>& stepMs() const { return step_ms_; }
   /// What a run leaves behind (run_record.h): the final and online trajectories, the ground truth received, the
   /// update times, rejections, and under "run" errors, failed, resets, ranges_late and the estimator's diagnostics
   /// as <name>_<key>.
@@ -197,7 +202,7 @@ class InputSequencer {
   double first_toa_t_ = -1.0, last_toa_t_ = -1e300, last_imu_t_ = -1e300;
   std::optional<NavState> last_good_;
   Trajectory online_;
-  std::vector<double> update_ms_;
+  std::vector<double> update_ms_, step_ms_;
   std::vector<NavState> archived_;
   RejectCounter archived_faults_, own_, notes_;
   size_t errors_ = 0, resets_ = 0, late_before_ = 0;

@@ -21,6 +21,9 @@ struct RunRecord {
   Trajectory odometry;                  ///< IMU-rate odometry published (may be empty: filters)
   std::vector<double> odometry_latency_ms;  ///< per odometry message: IMU message receipt to publish [ms]
   std::vector<double> update_ms;        ///< per node update
+  /// Per update, the wall time of the estimator's whole step (what the online estimate waits for: with a heading
+  /// search, every hypothesis' update; the estimator's epoch assembly): empty where not measured (GTSAM).
+  std::vector<double> step_ms;
   std::map<std::string, size_t> rejected;
   std::map<std::string, double> extra;  ///< further numbers written under "run" (message counts, drops, ...)
   std::vector<IntegrityRow> integrity;  ///< after each update (integrity.csv; empty: no verdict)

@@ -91,8 +91,15 @@ cal, raw = cells[("flight_twr_obs1", "graph", "calibrated")], cells[("flight_twr
 check(cal["ate_smoothed_m"] < 0.7 * raw["ate_smoothed_m"], "graph, TWR: calibrated %.4f m < 0.7 x uncalibrated %.4f m"
       % (cal["ate_smoothed_m"], raw["ate_smoothed_m"]))
 check(len(res["calibration"]["range_bias"]) == 6, "calibration of the 6 anchors of the static log")
-rows = [l for l in open(out + "/report.md") if any(l.startswith("| %s | " % f) for f in flights)]
+lines = open(out + "/report.md").read().splitlines()
+rows = [l for l in lines if any(l.startswith("| %s | " % f) for f in flights) and l.count("|") == 10]
 check(len(rows) == len(want), "report.md table has %d rows (%d)" % (len(want), len(rows)))
+# The time per flight (graph, no bias handling): one row per flight, a positive real-time factor beside each.
+time_rows = [l for l in lines if any(l.startswith("| %s | " % f) for f in flights) and l.count("|") == 7]
+check(len(time_rows) == len(flights), "report.md time table has %d rows (%d)" % (len(flights), len(time_rows)))
+g = [c for c in res["cells"] if c["estimator"] == "graph" and c["bias"] == "none"]
+check(all(c["realtime_factor"] > 0 and c["step_ms"]["max"] >= c["step_ms"]["median"] > 0 and
+          c["online_duration_s"] > 10 for c in g), "graph cells carry step times and a real-time factor")
 sys.exit(1 if fails else 0)
 PY
 echo "test_experiment_suite_real: ok"

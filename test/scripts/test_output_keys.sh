@@ -37,7 +37,7 @@ RECORD = ["ate_m", "rmse_xyz_m", "mean_m", "median_m", "max_m", "horizontal_erro
           "association", "max_dt_s"]
 METRICS = ["estimator", "data", "bs_file", "num_bs", "range_sigma_m", "seed", "range_source", "num_nodes", "num_range_factors",
            "ate_smoothed_m", "ate_online_m", "ate_odometry_m", "rmse_xyz_smoothed_m", "rmse_xyz_online_m", "max_error_smoothed_m",
-           "timing_ms", "timing_total_s", "reeliminated_groups", "relinearized_variables", "final_refinement",
+           "timing_ms", "timing_total_s", "step_timing_ms", "online_duration_s", "reeliminated_groups", "relinearized_variables", "final_refinement",
            "updates_damped", "updates_failed", "rejected_inputs", "has_orientation", "evaluation",
            "evaluation_online", "diagnostics", "cpu_s", "max_rss_kb", "ranges_skipped_gt_gap", "faults", "integrity"]
 fails = []
@@ -55,7 +55,7 @@ for run in ("graph", "ml"):
                                         "ranges_outage", "imu_gaps", "t0_s"])
     same(run + " evaluation", m["evaluation"], RECORD)
     same(run + " evaluation rpe_consecutive", m["evaluation"]["rpe_consecutive"], ["trans_m", "rot_deg", "count"])
-    same(run + "/timing.json", load(run + "/timing.json"), ["per_update_ms", "mean_ms", "median_ms", "p95_ms",
+    same(run + "/timing.json", load(run + "/timing.json"), ["per_update_ms", "per_step_ms", "mean_ms", "median_ms", "p95_ms",
                                                             "max_ms", "total_s"])
 same("problem.json", load("graph/problem/problem.json"),
      ["gravity_mps2", "imu", "base_stations", "bs_prior_sigma_m", "initial", "prior_sigmas", "solver",

@@ -10,7 +10,9 @@ if ! command -v rviz >/dev/null || ! command -v xvfb-run >/dev/null || [ ! -x /u
 fi
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-"$here/scripts/rviz_screenshot" "$tmp/shot.png" --duration 20 --wait 14
+# A 90 s flight: RViz under software GL on a loaded machine can take a minute to draw, and the demo must still be
+# playing then (the first good capture ends it: 14 s when idle).
+"$here/scripts/rviz_screenshot" "$tmp/shot.png" --duration 90 --wait 14
 /usr/bin/python3 - "$tmp/shot.png" <<'PY'
 import sys
 import matplotlib.image as mpimg
@@ -20,6 +22,8 @@ if img.dtype != np.uint8:
     img = (img * 255).astype(np.int32)
 else:
     img = img.astype(np.int32)
+if img.shape[0] < 400 or img.shape[1] < 800:
+    sys.exit("test_ros_rviz_screenshot: FAIL: the capture is %dx%d, not the 1280x800 screen with RViz" % img.shape[1::-1])
 view = img[70:, 360:]  # the 3D view, right of the (collapsed) display panel
 std = view.std()
 def count(rgb, tol=40):

@@ -216,7 +216,7 @@ def markdown(data, rows, t2, command):
     L.append(f"Generated {data.get('generated', '?')} by `{command}`." if command else
              f"Generated {data.get('generated', '?')}.")
     L.append(f"Data: `{data['data']}` ({f(data.get('duration_s'), 1)} s of flight); seeds {data['first_seed']}.."
-             f"{data['first_seed'] + data['seeds'] - 1}; {data['num_runs']} runs on {data['threads']} worker threads "
+             f"{data['first_seed'] + data['seeds'] - 1}; {data['num_runs']} runs on {data['threads']} workers "
              f"in **{f(data['sweep_wall_s'], 1)} s** wall time" +
              (f" ({f(data['sweep_cpu_s'], 1)} CPU s, i.e. {f(data['sweep_cpu_s'] / data['threads'], 1)} s on "
               f"{data['threads']} otherwise idle cores)." if data.get("sweep_cpu_s") else "."))
@@ -309,11 +309,11 @@ def markdown(data, rows, t2, command):
     if tr:
         t = tr["timing"]
         L.append(f"| ours, {LABEL.get(tr['scenario'], tr['scenario'])} {tr['mode']} {tr['num_bs']} BSs seed {tr['seed']}, alone on "
-                 f"one thread | {t['updates']} | {f(t['sum_s'])} | {f(t['mean_ms'])} | {f(t['median_ms'])} | "
+                 f"one worker | {t['updates']} | {f(t['sum_s'])} | {f(t['mean_ms'])} | {f(t['median_ms'])} | "
                  f"{f(t['p95_ms'])} | {f(t['max_ms'])} |")
     five = [r for r in rows if r["num_bs"] == max(x["num_bs"] for x in rows)]
     for r in five:
-        L.append(f"| sweep ({data['threads']} threads), {LABEL.get(r['scenario'], r['scenario'])} {r['mode']} {r['num_bs']} BSs, "
+        L.append(f"| sweep ({data['threads']} workers), {LABEL.get(r['scenario'], r['scenario'])} {r['mode']} {r['num_bs']} BSs, "
                  f"mean of {r['seeds']} seeds | | {f(r['upd_sum_mean'])} | {f(r['upd_mean_mean'])} | "
                  f"{f(r['upd_median_mean'])} | {f(r['upd_p95_mean'])} | {f(r['upd_max_mean'])} |")
     L.append(f"| paper (i9-10885H, partly Python) | | {f(pt.get('sum_s'))} | {f(pt.get('mean_ms'), 1)} | "

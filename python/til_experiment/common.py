@@ -78,7 +78,6 @@ def offline_result(r):
     metrics.json when it exited 0, else None)."""
     res = dict(r)
     res["metrics"] = load_json(os.path.join(r["out"], "metrics.json")) if r["exit"] == 0 else None
-    res["out"] = r["out"]
     return res
 
 

@@ -20,7 +20,6 @@ import json
 import os
 import shutil
 import subprocess
-import sys
 import tempfile
 import time
 import uuid
@@ -77,7 +76,7 @@ def cell_key(spec):
     paths = set(spec["deps"])
     for step in spec["steps"]:
         for arg in step:
-            for part in arg.split("=", 1)[-1:] + [arg]:
+            for part in {arg, arg.split("=", 1)[-1]}:  # a path, or the value of KEY=PATH
                 if os.path.isabs(part) and os.path.exists(part) and not os.path.abspath(part).startswith(spec["out"]):
                     paths.add(os.path.abspath(part))
     ident = {p: _identity(p) for p in sorted(paths)}

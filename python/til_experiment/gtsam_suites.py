@@ -6,7 +6,7 @@ import os
 import subprocess
 import sys
 
-from .common import (DEFAULT_BS_FILE, DEFAULT_DATA, ROOT, VENV_PY, ExperimentError, UsageError, check_run,
+from .common import (DEFAULT_BS_FILE, DEFAULT_DATA, ROOT, VENV_PY, ExperimentError, check_run,
                      find_groundtruth, grid, load_json, offline_cell, run_offline_cells, solve_gtsam)
 
 def _run_gtsam(a):

@@ -6,7 +6,6 @@ DIR/results.csv, DIR/errors.csv, DIR/trajectories/ (first seed), DIR/sweep.log, 
 alone), the correlation profiles of Fig. 2, DIR/figures/*.png and DIR/report.md with summary.csv / summary.json /
 table2.csv.
 """
-import csv
 import datetime
 import os
 import shutil
@@ -193,7 +192,7 @@ def run(a, eng, command):
             len(bad), len(cells), bad[0][0].name, bad[0][1]["exit"], bad[0][1]["stderr"]))
     docs = {c.name: _records(r) for c, r in zip(cells, results)}
     # The records in the grid's order: scenarios > BS counts > modes > seeds.
-    records, errors_of = [], {}
+    records = []
     for s in scens:
         for k in bs:
             for m in modes:

@@ -10,8 +10,6 @@ import csv
 import json
 import math
 import os
-import sys
-
 from .common import ExperimentError
 
 SCENARIO_ORDER = ["quadriga_industrial_los", "3gpp_38901_indoor_los", "mmmagic_indoor_los"]

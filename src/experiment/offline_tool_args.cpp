@@ -87,12 +87,7 @@ namespace {
 
 [[noreturn]] void usageError(const std::string& msg) { throw UsageError(msg); }
 
-double toDouble(const std::string& flag, const char* v) {
-  char* end = nullptr;
-  const double x = std::strtod(v, &end);
-  if (end == v || *end != '\0' || !std::isfinite(x)) usageError(flag + " needs a number, got '" + v + "'");
-  return x;
-}
+double toDouble(const std::string& flag, const char* v) { return numberArg(flag, v); }
 
 }  // namespace
 

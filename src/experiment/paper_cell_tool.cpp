@@ -37,26 +37,6 @@ Writes DIR/records.json, DIR/errors.csv, DIR/trajectories/SCENARIO_MODE_Kbs.csv.
 Exit codes: 0 every run succeeded, 3 some runs failed (records.json says why), 1 error, 2 usage error.
 )";
 
-namespace {
-
-double parseNumber(const std::string& flag, const std::string& v) {
-  char* end = nullptr;
-  const double x = std::strtod(v.c_str(), &end);
-  if (v.empty() || *end != '\0' || !std::isfinite(x)) throw UsageError(flag + " expects a number, got '" + v + "'");
-  return x;
-}
-
-long parseInt(const std::string& flag, const std::string& v, long lo, long hi) {
-  char* end = nullptr;
-  const long x = std::strtol(v.c_str(), &end, 10);
-  if (v.empty() || *end != '\0' || x < lo || x > hi)
-    throw UsageError(flag + " expects an integer in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got '" +
-                     v + "'");
-  return x;
-}
-
-}  // namespace
-
 PaperCellToolArgs parsePaperCellToolArgs(int argc, char** argv, const std::string& default_data,
                                          const std::string& default_bs_file, const std::string& default_scenario_dir) {
   PaperCellToolArgs a;
@@ -82,21 +62,21 @@ PaperCellToolArgs parsePaperCellToolArgs(int argc, char** argv, const std::strin
       a.cell.mode = val();
       if (a.cell.mode != "paper" && a.cell.mode != "refined")
         throw UsageError("--mode: expected paper or refined, got '" + a.cell.mode + "'");
-    } else if (f == "--seed") a.cell.seed = int(parseInt(f, val(), 0, 1000000));
+    } else if (f == "--seed") a.cell.seed = int(integerArg(f, val(), 0, 1000000));
     else if (f == "--bs") {
       a.cell.bs_counts.clear();
       std::stringstream ss(val());
       std::string item;
       while (std::getline(ss, item, ','))
-        if (!item.empty()) a.cell.bs_counts.push_back(int(parseInt("--bs", item, 1, 64)));
+        if (!item.empty()) a.cell.bs_counts.push_back(int(integerArg("--bs", item, 1, 64)));
       if (a.cell.bs_counts.empty()) throw UsageError("--bs: no BS count");
     } else if (f == "--bs-file") a.options.bs_file = val();
     else if (f == "--duration") {
-      a.options.duration_s = parseNumber(f, val());
+      a.options.duration_s = numberArg(f, val());
       if (!(a.options.duration_s > 0)) throw UsageError("--duration expects positive seconds");
     } else if (f == "--scenario-dir") a.options.scenario_dir = val();
     else if (f == "--gate") {
-      a.options.gate_sigmas = parseNumber(f, val());
+      a.options.gate_sigmas = numberArg(f, val());
       if (!(a.options.gate_sigmas >= 0.0)) throw UsageError("--gate must be >= 0");
     } else if (f == "--robust-kernel") {
       a.options.robust_kernel = val();
@@ -104,7 +84,7 @@ PaperCellToolArgs parsePaperCellToolArgs(int argc, char** argv, const std::strin
       if (k != "none" && k != "huber" && k != "cauchy")
         throw UsageError("--robust-kernel must be none, huber or cauchy, got '" + k + "'");
     } else if (f == "--robust-threshold") {
-      a.options.robust_threshold = parseNumber(f, val());
+      a.options.robust_threshold = numberArg(f, val());
       if (!(a.options.robust_threshold > 0)) throw UsageError("--robust-threshold expects a positive number");
     } else if (f == "--set") {
       const std::string v = val();

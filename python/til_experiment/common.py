@@ -30,6 +30,17 @@ class UsageError(ExperimentError):
     """A command line that cannot run (the command exits 2)."""
 
 
+def parse_settings(pairs):
+    """The --set KEY=VALUE arguments of a suite as an ordered dict (UsageError on a malformed one)."""
+    out = {}
+    for kv in pairs or []:
+        k, eq, v = kv.partition("=")
+        if not eq or not k:
+            raise UsageError("--set expects KEY=VALUE, got '%s'" % kv)
+        out[k] = v
+    return out
+
+
 def tool(name):
     """Path of the C++ tool NAME, built first if it is missing (scripts/* wrappers rebuild it when sources change)."""
     path = os.path.join(BIN, name)

@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 from .common import (DEFAULT_BS_FILE, DEFAULT_DATA, ROOT, VENV_PY, ExperimentError, check_run,
-                     find_groundtruth, grid, load_json, offline_cell, run_offline_cells, solve_gtsam)
+                     find_groundtruth, grid, load_json, offline_cell, parse_settings, run_offline_cells, solve_gtsam)
 
 def _run_gtsam(a):
     py = VENV_PY if os.path.exists(VENV_PY) else sys.executable
@@ -204,12 +204,7 @@ def _run_bench(a, eng):
     for c in cases:
         if c not in BENCH_CASES:
             raise ExperimentError("--cases: unknown case '%s' (known: %s)" % (c, ", ".join(BENCH_CASES)))
-    extra = {}
-    for kv in a.set or []:
-        k, eq, v = kv.partition("=")
-        if not eq or not k:
-            raise ExperimentError("--set needs KEY=VALUE, got '%s'" % kv)
-        extra[k] = v
+    extra = parse_settings(a.set)
     os.makedirs(a.out, exist_ok=True)
     if len(cases) == 1:  # OUT/bench.json, as before --cases
         res = bench_one(a, a.out, cases[0], extra, eng)

@@ -12,7 +12,7 @@ import shutil
 import time
 
 from . import paper_plots, paper_report
-from .common import DEFAULT_BS_FILE, DEFAULT_DATA, ROOT, ExperimentError, UsageError, tool, write_json, load_json
+from .common import DEFAULT_BS_FILE, DEFAULT_DATA, ROOT, ExperimentError, UsageError, parse_settings, tool, write_json, load_json
 from .engine import Cell, default_workers, run_cells
 
 PAPER_SCENARIOS = ["quadriga_industrial_los", "3gpp_38901_indoor_los", "mmmagic_indoor_los"]
@@ -76,9 +76,7 @@ def plan(a):
         raise UsageError("--duration expects positive seconds")
     if not scens or not modes:
         raise UsageError("empty --scenarios or --modes")
-    for kv in a.set:
-        if "=" not in kv or kv.startswith("="):
-            raise UsageError("--set expects KEY=VALUE, got '%s'" % kv)
+    parse_settings(a.set)  # UsageError on a malformed one
     return scens, bs, modes, seeds, duration
 
 

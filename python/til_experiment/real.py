@@ -13,7 +13,7 @@ import subprocess
 import sys
 
 from .common import (REAL_ESTIMATORS, REAL_KEYS, ROOT, ExperimentError, cells_figure, fmt, load_json, offline_cell,
-                     run_offline_cells, tool)
+                     parse_settings, run_offline_cells, tool)
 
 
 def add_arguments(p):
@@ -21,6 +21,8 @@ def add_arguments(p):
                    "../shared/data/util_uwb beside the source tree)")
     p.add_argument("--estimators", default=",".join(REAL_ESTIMATORS))
     p.add_argument("--duration", type=float, default=0.0, help="seconds of each flight (offline_run --duration; 0: all)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a setting for every graph run (offline_run --set; repeatable), e.g. smoother_window_s=5")
     p.add_argument("--out", required=True)
 
 
@@ -77,6 +79,8 @@ def real_cell(a, flight, meas, config, est, bias, bias_file):
         # raised floor (0.1 m/s^2/sqrt(Hz)), and the online adaptation is the graph's.
         settings.update(init_mode="ground_truth", acc_noise_density=2.7e-3, gyro_noise_density=3.1e-4)
         rec["note"] = "initialised from the ground truth, static IMU densities"
+    if est == "graph":
+        settings.update(parse_settings(a.set))
     if bias == "online":
         settings["range_bias_model"] = "constant"
     out = os.path.join(a.out, "runs", flight, "%s_%s" % (est, bias))

@@ -10,6 +10,7 @@
 #include <set>
 #include <stdexcept>
 
+#include "toa_imu_localization/backend/prior_factors.h"
 #include "toa_imu_localization/common/param_table.h"
 
 namespace til {
@@ -25,6 +26,7 @@ std::vector<std::string> SmootherParams::validate() const {
   if (relinearize_max_depth < 0) p.push_back("relinearize_max_depth must be >= 0 (0: unlimited)");
   if (!(relinearize_deep_factor >= 1.0)) p.push_back("relinearize_deep_factor must be >= 1");
   if (backsubstitute_max_groups < 0) p.push_back("backsubstitute_max_groups must be >= 0 (0: unlimited)");
+  if (window_groups < 0) p.push_back("window_groups must be >= 0 (0: the full smoother)");
   return p;
 }
 
@@ -105,6 +107,7 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
         throw std::invalid_argument("IncrementalSmoother::update: factor uses unknown variable " + keyToString(k));
   }
   ++update_count_;
+  marginalized_.clear();
 
   std::vector<char> dirty(groups_.size() + 1, 0);
   auto markDirty = [&](int g) {
@@ -118,6 +121,7 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
     for (int v : candidates_) {
       Var& var = vars_[v];
       var.candidate = false;
+      if (var.group < 0) continue;  // marginalised
       // Deeper than the budget (the root group, eliminated last, never is): relinearised only past the larger
       // threshold, since re-eliminating it re-eliminates every group above it. Otherwise it stays at its
       // linearisation point; it becomes a candidate again when its delta changes, and refine() takes every one.
@@ -148,9 +152,9 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
     int g = 0;
     if (!is_root) {
       if (new_group < 0) {
-        new_group = int(groups_.size());
-        groups_.emplace_back();
-        groups_.back().pos = next_pos_++;
+        new_group = newGroupSlot();
+        groups_[new_group].pos = next_pos_++;
+        live_order_.push_back(new_group);
       }
       g = new_group;
     }
@@ -160,8 +164,8 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
     var.group = g;
     var.slot = int(groups_[g].vars.size());
     var.delta = VecX::Zero(var.dim);
-    const int vi = int(vars_.size());
-    vars_.push_back(var);
+    const int vi = newVarSlot();
+    vars_[vi] = var;
     var_index_[k] = vi;
     groups_[g].vars.push_back(vi);
     groups_[g].dim += var.dim;
@@ -175,8 +179,8 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
     FactorRec fr;
     fr.f = f;
     for (Key k : f->keys()) fr.vars.push_back(var_index_.at(k));
-    const int fi = int(factors_.size());
-    factors_.push_back(fr);
+    const int fi = newFactorSlot();
+    factors_[fi] = fr;
     for (int v : fr.vars) vars_[v].factors.push_back(fi);
     assignFactorGroup(fi);
     markDirty(factors_[fi].group);
@@ -240,9 +244,114 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
       for (int c : groups_[g].children) stack.push_back(c);
   }
 
+  if (params_.window_groups > 0)
+    while (live_order_.size() > size_t(params_.window_groups)) marginalizeOldest(res);
+
   if (res.status == UpdateStatus::kOk && res.damped_groups > 0) res.status = UpdateStatus::kDamped;
   res.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return res;
+}
+
+int IncrementalSmoother::newVarSlot() {
+  if (free_vars_.empty()) {
+    vars_.emplace_back();
+    return int(vars_.size()) - 1;
+  }
+  const int v = free_vars_.back();
+  free_vars_.pop_back();
+  return v;
+}
+
+int IncrementalSmoother::newFactorSlot() {
+  if (free_factors_.empty()) {
+    factors_.emplace_back();
+    return int(factors_.size()) - 1;
+  }
+  const int f = free_factors_.back();
+  free_factors_.pop_back();
+  return f;
+}
+
+int IncrementalSmoother::newGroupSlot() {
+  if (free_groups_.empty()) {
+    groups_.emplace_back();
+    return int(groups_.size()) - 1;
+  }
+  const int g = free_groups_.back();
+  free_groups_.pop_back();
+  return g;
+}
+
+void IncrementalSmoother::marginalizeOldest(UpdateResult& res) {
+  const int g = live_order_.front();
+  live_order_.pop_front();
+  Group& G = groups_[g];
+  // Everything older is gone, so no group has G as its parent any more.
+  if (!G.children.empty()) throw std::logic_error("IncrementalSmoother: the oldest group is not a leaf");
+  // Its estimate from the current factorisation (the wildfire may not have reached it), handed out.
+  double change = 0.0;
+  solveGroup(g, &change);
+  for (int v : G.vars) {
+    Variable x = lin_.at(vars_[v].key);
+    x.retract(vars_[v].delta.data());
+    marginalized_.push_back({vars_[v].key, x});
+  }
+  // Its update matrix, the marginal of everything eliminated so far on its separator (at the separator's current
+  // linearisation point: a relinearised separator variable would have re-eliminated G), becomes a factor of the
+  // parent. The parent's factorisation already holds exactly that contribution, so it stays valid as it is.
+  if (G.parent >= 0) {
+    auto& siblings = groups_[G.parent].children;
+    siblings.erase(std::remove(siblings.begin(), siblings.end(), g), siblings.end());
+    if (G.sep_dim > 0 && G.eliminated) {
+      std::vector<Key> keys;
+      std::vector<Variable> x0;
+      for (int v : G.sep) {
+        keys.push_back(vars_[v].key);
+        x0.push_back(lin_.at(vars_[v].key));
+      }
+      const MatX H = G.U.selfadjointView<Eigen::Lower>();
+      auto mf = std::make_shared<MarginalFactor>(keys, x0, H, G.u);
+      if (mf->residualDim() > 0) {
+        const int fi = newFactorSlot();
+        FactorRec& fr = factors_[fi];
+        fr = FactorRec();
+        fr.f = mf;
+        fr.vars = G.sep;
+        fr.group = G.parent;
+        fr.lin_valid = true;
+        fr.b = mf->offset();
+        int o = 0;
+        for (int v : fr.vars) {
+          fr.A.push_back(mf->jacobian().middleCols(o, vars_[v].dim));
+          o += vars_[v].dim;
+          vars_[v].factors.push_back(fi);
+        }
+        groups_[G.parent].factors.push_back(fi);
+      }
+    }
+  }
+  // Free its factors (and their entries in the lists of the variables that stay), then its variables.
+  for (int fi : G.factors) {
+    for (int v : factors_[fi].vars) {
+      if (vars_[v].group == g) continue;
+      auto& fl = vars_[v].factors;
+      fl.erase(std::remove(fl.begin(), fl.end(), fi), fl.end());
+    }
+    factors_[fi] = FactorRec();
+    free_factors_.push_back(fi);
+  }
+  for (int v : G.vars) {
+    var_index_.erase(vars_[v].key);
+    lin_.erase(vars_[v].key);
+    vars_[v] = Var();
+    free_vars_.push_back(v);
+  }
+  candidates_.erase(std::remove_if(candidates_.begin(), candidates_.end(), [&](int v) { return vars_[v].group < 0; }),
+                    candidates_.end());
+  pending_solve_.erase(std::remove(pending_solve_.begin(), pending_solve_.end(), g), pending_solve_.end());
+  G = Group();
+  free_groups_.push_back(g);
+  ++res.marginalized_groups;
 }
 
 void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
@@ -424,7 +533,7 @@ int IncrementalSmoother::refine(int max_iterations, double threshold) {
     backsubstituteAll();
     // Every variable is a candidate for relinearisation in a refinement step.
     for (size_t v = 0; v < vars_.size(); ++v)
-      if (!vars_[v].candidate) {
+      if (!vars_[v].candidate && vars_[v].group >= 0) {
         vars_[v].candidate = true;
         candidates_.push_back(int(v));
       }
@@ -438,7 +547,8 @@ int IncrementalSmoother::refine(int max_iterations, double threshold) {
 
 Values IncrementalSmoother::estimate() const {
   Values out = lin_;
-  for (const Var& v : vars_) out.at(v.key).retract(v.delta.data());
+  for (const Var& v : vars_)
+    if (v.group >= 0) out.at(v.key).retract(v.delta.data());
   return out;
 }
 
@@ -452,7 +562,8 @@ Variable IncrementalSmoother::estimate(Key k) const {
 FactorList IncrementalSmoother::factors() const {
   FactorList out;
   out.reserve(factors_.size());
-  for (const auto& f : factors_) out.push_back(f.f);
+  for (const auto& f : factors_)
+    if (f.f) out.push_back(f.f);
   return out;
 }
 

@@ -27,6 +27,8 @@ std::vector<std::string> EstimatorParams::validate() const {
     if (!(v > 0.0) || !std::isfinite(v)) p.push_back(std::string(name) + " must be positive and finite");
   };
   positive(prior_rot_sigma_rad, "prior_rot_sigma_rad");
+  if (!(smoother_window_s >= 0.0) || !std::isfinite(smoother_window_s))
+    p.push_back("smoother_window_s must be >= 0 and finite (0: the full smoother)");
   positive(prior_pos_sigma_m, "prior_pos_sigma_m");
   positive(prior_vel_sigma_mps, "prior_vel_sigma_mps");
   positive(prior_bias_gyro_sigma, "prior_bias_gyro_sigma");
@@ -110,6 +112,7 @@ ParamTable EstimatorParams::table() {
   t.add("relinearize_max_depth", &smoother.relinearize_max_depth);
   t.add("relinearize_deep_factor", &smoother.relinearize_deep_factor);
   t.add("backsubstitute_max_groups", &smoother.backsubstitute_max_groups);
+  t.add("smoother_window_s", &smoother_window_s).add("keep_history", &keep_history);
   t.add("range_bias_model", &range_bias_model).add("range_bias_sigma_m", &range_bias_sigma_m);
   t.add("range_bias_walk", &range_bias_walk).add("range_bias_tau_s", &range_bias_tau_s);
   t.add("range_bias_mean_sigma_m", &range_bias_mean_sigma_m);
@@ -160,7 +163,14 @@ void Estimator::integratePiece(const ImuPiece& p, Preintegration* pim) const {
     pim->integrate(p.gyro, p.acc, p.dt_s);
 }
 
-Estimator::Estimator(const EstimatorParams& params) : params_(params), smoother_(params.smoother) {
+backend::SmootherParams EstimatorParams::smootherParams() const {
+  backend::SmootherParams sp = smoother;
+  if (smoother_window_s > 0.0 && std::isfinite(smoother_window_s))
+    sp.window_groups = std::max(2, int(std::ceil(smoother_window_s * node_rate_hz)));  // one group per node
+  return sp;
+}
+
+Estimator::Estimator(const EstimatorParams& params) : params_(params), smoother_(params.smootherParams()) {
   throwIfInvalid("estimator parameters", params_.validate());
   kernel_ = params_.rangeKernel();
   height_kernel_ = RobustKernel::fromString("cauchy", params_.height_robust_threshold);
@@ -263,9 +273,13 @@ FactorPtr Estimator::rangeFactor(size_t node, const RangeMeasurement& r) {
       break;
   }
   f->setRobustKernel(kernel_);
-  attached_.push_back({node, r});
-  attached_factors_.push_back(f);
-  attached_flagged_online_.push_back(false);  // set after the update that adds it (addEpoch)
+  Attached a;
+  a.node = node;
+  a.added_at = node_times_.size() - 1;
+  a.meas = r;
+  a.factor = f;
+  attached_.push_back(std::move(a));
+  ++ranges_attached_;
   return f;
 }
 
@@ -401,14 +415,21 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   // ranges of the new node.
   FactorList fs;
   const size_t first_new_range = attached_.size();
-  for (const auto& kr : e.late) fs.push_back(rangeFactor(kr.first, kr.second));
+  for (const auto& kr : e.late) {
+    if (kr.first < first_live_) {  // its node has left the bounded window
+      ++late_too_old_;
+      continue;
+    }
+    fs.push_back(rangeFactor(kr.first, kr.second));
+  }
   fs.push_back(std::make_shared<ImuFactor>(X(k - 1), V(k - 1), B(k - 1), X(k), V(k), pim));
   fs.push_back(std::make_shared<BiasRandomWalkFactor>(B(k - 1), B(k), params_.imu.gyro_random_walk,
                                                       params_.imu.acc_random_walk, pim.deltaT()));
   addRangeErrorStates(k, pim.deltaT(), e.ranges, Tk, &vals, &fs);
   std::vector<RangeMeasurement> left_out;
   for (const auto& r : gate(e.ranges, Tk, pim, k, &left_out)) fs.push_back(rangeFactor(k, r));
-  for (const auto& r : left_out) gated_ranges_.push_back({k, r});
+  if (params_.keep_history || smoother_.params().window_groups == 0)
+    for (const auto& r : left_out) gated_ranges_.push_back({k, r});
   if (params_.imu_noise_adaptation) adaptImuNoise(e.t_s, pim.deltaT());
   std::vector<Key> new_roots;
   if (params_.max_height_range_m > 0.0) {
@@ -432,14 +453,62 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   for (auto& kv : bs_calibrated_) kv.second = smoother_.estimate(L(kv.first)).x.head<3>();
   u.newest = newest_;
   u.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_start).count();
-  // The online NLOS decision of the ranges added now (outside the timed work: evaluation, not estimation).
+  // The online NLOS decision of the ranges added now (outside the timed work: evaluation, not estimation). A late
+  // range's node may have left the window in this very update: its estimate is then the one handed out.
+  Values gone;
+  for (const auto& kv : smoother_.marginalized()) gone.set(kv.first, kv.second);
   for (size_t i = first_new_range; i < attached_.size(); ++i) {
-    const FactorPtr& f = attached_factors_[i];
+    const FactorPtr& f = attached_[i].factor;
     Values at;
-    for (const Key key : f->keys()) at.insert(key, smoother_.estimate(key));
-    attached_flagged_online_[i] = f->downweighted(at);
+    for (const Key key : f->keys()) at.insert(key, gone.exists(key) ? gone.at(key) : smoother_.estimate(key));
+    attached_[i].flagged_online = f->downweighted(at);
   }
+  archiveMarginalized();
   return u;
+}
+
+void Estimator::archiveMarginalized() {
+  const auto& gone_list = smoother_.marginalized();
+  if (gone_list.empty()) return;
+  Values gone;
+  std::vector<size_t> nodes;
+  for (const auto& kv : gone_list) {
+    gone.set(kv.first, kv.second);
+    if (symbolTag(kv.first) == 'x') nodes.push_back(size_t(symbolIndex(kv.first)));
+  }
+  std::sort(nodes.begin(), nodes.end());
+  for (const size_t i : nodes) {
+    NavState s;
+    s.t_s = node_times_[i];
+    s.pose = gone.pose(X(i));
+    s.v_world = gone.vec3(V(i));
+    s.bias = gone.bias(B(i));
+    if (params_.keep_history) {
+      archive_.push_back(s);
+      if (clock_on_) clock_archive_.push_back(gone.at(C(i)).x.head<2>());
+    }
+    if (on_marginalized_) on_marginalized_(s);
+    first_live_ = std::max(first_live_, i + 1);
+  }
+  // The verdicts of the ranges whose node left, at the estimate it left with. A range is added to a node of the
+  // window, so one added at node a is for a node >= a - window: the scan stops where every later one is live.
+  const size_t window = size_t(smoother_.params().window_groups);
+  for (Attached& a : attached_) {
+    if (a.added_at >= first_live_ + window) break;
+    if (a.node >= first_live_ || !a.factor) continue;
+    if (params_.keep_history) {
+      Values at;
+      for (const Key key : a.factor->keys()) at.insert(key, gone.exists(key) ? gone.at(key) : smoother_.estimate(key));
+      RangeVerdict v;
+      v.node = a.node;
+      v.meas = a.meas;
+      v.flagged_online = a.flagged_online;
+      v.flagged_final = a.factor->downweighted(at);
+      verdict_archive_.push_back(v);
+    }
+    a.factor.reset();
+  }
+  while (!attached_.empty() && !attached_.front().factor) attached_.pop_front();
 }
 
 void Estimator::addHeights(const std::vector<std::pair<size_t, HeightMeasurement>>& hs, const Pose3& Tk,
@@ -449,6 +518,10 @@ void Estimator::addHeights(const std::vector<std::pair<size_t, HeightMeasurement
     const size_t k = kh.first;
     const HeightMeasurement& h = kh.second;
     if (!(c > 0.5) || k >= node_times_.size()) continue;  // tilted over 60 deg: the ray leaves the floor model
+    if (k < first_live_) {  // its node has left the bounded window
+      ++late_too_old_;
+      continue;
+    }
     if (!floor_init_) {
       // The floor under the first range: the node's predicted height minus the vertical part of the ray.
       const double f0 = Tk.p_body_in_world.z() - h.range_m * c;
@@ -547,16 +620,26 @@ void Estimator::readRangeErrorStates(size_t k) {
   if (clock_on_) clock_newest_ = smoother_.estimate(C(k)).x.head<2>();
 }
 
+std::vector<std::pair<size_t, RangeMeasurement>> Estimator::attachedRanges() const {
+  std::vector<std::pair<size_t, RangeMeasurement>> out;
+  out.reserve(attached_.size());
+  for (const Attached& a : attached_)
+    if (a.factor) out.push_back({a.node, a.meas});
+  return out;
+}
+
 std::vector<RangeVerdict> Estimator::rangeVerdicts() const {
   std::vector<RangeVerdict> out;
-  out.reserve(attached_.size() + gated_ranges_.size());
+  out.reserve(verdict_archive_.size() + attached_.size() + gated_ranges_.size());
+  out = verdict_archive_;
   const Values est = attached_.empty() ? Values() : smoother_.estimate();
-  for (size_t i = 0; i < attached_.size(); ++i) {
+  for (const Attached& a : attached_) {
+    if (!a.factor) continue;  // archived
     RangeVerdict v;
-    v.node = attached_[i].first;
-    v.meas = attached_[i].second;
-    v.flagged_online = attached_flagged_online_[i];
-    v.flagged_final = attached_factors_[i]->downweighted(est);
+    v.node = a.node;
+    v.meas = a.meas;
+    v.flagged_online = a.flagged_online;
+    v.flagged_final = a.factor->downweighted(est);
     out.push_back(v);
   }
   for (const auto& g : gated_ranges_) {
@@ -609,15 +692,17 @@ std::map<int, Vec3> Estimator::bsPositionEstimates() const {
 std::vector<Eigen::Vector2d> Estimator::clockEstimates() const {
   std::vector<Eigen::Vector2d> out;
   if (!clock_on_ || !initialized_) return out;
-  for (size_t i = 0; i < node_times_.size(); ++i) out.push_back(smoother_.estimate(C(i)).x.head<2>());
+  out = clock_archive_;
+  for (size_t i = first_live_; i < node_times_.size(); ++i) out.push_back(smoother_.estimate(C(i)).x.head<2>());
   return out;
 }
 
 std::vector<NavState> Estimator::smoothed() const {
   std::vector<NavState> out;
   if (!initialized_) return out;
+  out = archive_;
   const Values est = smoother_.estimate();
-  for (size_t i = 0; i < node_times_.size(); ++i) {
+  for (size_t i = first_live_; i < node_times_.size(); ++i) {
     NavState s;
     s.t_s = node_times_[i];
     s.pose = est.pose(X(i));

@@ -33,7 +33,7 @@ void GraphStreamEstimator::finish() {
 }
 
 std::map<std::string, double> GraphStreamEstimator::diagnostics() const {
-  return {{"nodes", double(est_.numNodes())}, {"range_factors", double(est_.attachedRanges().size())},
+  return {{"nodes", double(est_.numNodes())}, {"range_factors", double(est_.rangesAttached())},
           {"updates_damped", double(damped_)}, {"updates_failed", double(failed_)},
           {"refine_iterations", double(refined_)}, {"refine_ms", refine_ms_},
           {"ranges_gated", double(est_.rangesGated())}, {"gate_reopened", double(est_.gateReopened())},

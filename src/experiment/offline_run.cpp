@@ -346,7 +346,7 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
   res.update_ms = seq.updateMs();
   res.step_ms = seq.stepMs();
   res.num_nodes = est.numNodes();
-  res.num_range_factors = est.attachedRanges().size();
+  res.num_range_factors = est.rangesAttached();
   res.range_bias_estimates_m = est.rangeBiasEstimates();
   res.bs_position_estimates_m = est.bsPositionEstimates();
   {

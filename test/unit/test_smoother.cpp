@@ -5,6 +5,9 @@
 #include <pthread.h>
 
 #include <algorithm>
+#include <functional>
+#include <map>
+#include <random>
 #include <cmath>
 #include <string>
 
@@ -33,12 +36,14 @@ struct FlightRun {
   std::vector<NodeUpdate> updates;
 };
 
-FlightRun runFlight(double duration, int num_bs, double sigma, EstimatorParams p = {}, double noise_scale = 1.0) {
+FlightRun runFlight(double duration, int num_bs, double sigma, EstimatorParams p = {}, double noise_scale = 1.0,
+                    const std::function<void(Estimator&)>& setup = {}) {
   const auto flight = til::testing::simulateFlight(duration, noise_scale, Vec3(0.002, -0.003, 0.001), Vec3(0.05, -0.03, 0.02), 11);
   p.base_stations = til::testing::paperPositions(num_bs);
   const auto ranges = til::testing::simulateRanges(duration, 5.0, p.base_stations, sigma, 12);
   FlightRun run;
   run.est = std::make_unique<Estimator>(p);
+  if (setup) setup(*run.est);
   NavState x0;
   x0.t_s = 0.0;
   x0.pose = til::testing::simPose(0.0);
@@ -271,4 +276,144 @@ TEST(IncrementalSmoother, MarginalCovarianceAtTheEndOfALongPath) {
   // Tolerances: the chain's Cholesky factors are exact to rounding; 20,000 steps of it leave ~1e-12 relative.
   EXPECT_NEAR(job.var_first, 1.0, 1e-9);
   EXPECT_NEAR(job.var_last, 1.0 + kN * 0.01, 1e-9 * kN);
+}
+
+namespace {
+
+// A linear-Gaussian chain of Vec3 variables with a root Vec3 (like a station) tied to every node: random
+// positive-definite pairwise factors (MarginalFactor is a linear factor on Vec3s). Linear, so marginalising the old
+// nodes loses nothing: the bounded smoother's solution of what it keeps equals the full smoother's.
+struct LinearChain {
+  std::mt19937_64 rng{7};
+  std::normal_distribution<double> n01{0.0, 1.0};
+  MatX randomInformation(int n) {
+    MatX A(n + 2, n);
+    for (int i = 0; i < A.rows(); ++i)
+      for (int j = 0; j < n; ++j) A(i, j) = n01(rng);
+    return A.transpose() * A;
+  }
+  VecX randomVector(int n) {
+    VecX g(n);
+    for (int i = 0; i < n; ++i) g[i] = n01(rng);
+    return g;
+  }
+  FactorPtr factor(std::vector<Key> keys) {
+    std::vector<Variable> x0(keys.size(), Variable::vec3(Vec3::Zero()));
+    const int n = 3 * int(keys.size());
+    return std::make_shared<MarginalFactor>(keys, x0, randomInformation(n), randomVector(n));
+  }
+};
+
+}  // namespace
+
+TEST(IncrementalSmoother, BoundedModeOnALinearProblemKeepsTheFullSolutionOfTheWindow) {
+  // 300 nodes, a window of 20 groups: after every update the newest node's estimate and its marginal covariance
+  // are those of the full smoother (to rounding: 1e-9 relative, the two factorisations sum in different orders),
+  // the smoother holds at most window + 1 (root) variables, and each marginalised variable is handed out once,
+  // with the full smoother's estimate of it at that time.
+  SmootherParams full_p, bounded_p;
+  full_p.wildfire_threshold = bounded_p.wildfire_threshold = 0.0;  // exact back-substitution in both
+  bounded_p.window_groups = 20;
+  IncrementalSmoother full(full_p), bounded(bounded_p);
+  LinearChain chain;
+  const Key root = L(1);
+  {
+    Values v;
+    v.insert(root, Variable::vec3(Vec3::Zero()));
+    v.insert(V(0), Variable::vec3(Vec3::Zero()));
+    const FactorList f{chain.factor({V(0)}), chain.factor({root})};
+    full.update(f, v, {root});
+    bounded.update(f, v, {root});
+  }
+  std::map<Key, int> handed_out;
+  double worst_est = 0.0, worst_cov = 0.0, worst_marg = 0.0;
+  for (int k = 1; k < 300; ++k) {
+    Values v;
+    v.insert(V(k), Variable::vec3(Vec3::Zero()));
+    const FactorList f{chain.factor({V(k - 1), V(k)}), chain.factor({V(k), root})};
+    full.update(f, v);
+    const UpdateResult r = bounded.update(f, v);
+    ASSERT_EQ(r.status, UpdateStatus::kOk);
+    ASSERT_LE(bounded.numVariables(), size_t(bounded_p.window_groups) + 1);
+    for (const auto& kv : bounded.marginalized()) {
+      ++handed_out[kv.first];
+      worst_marg = std::max(worst_marg, (kv.second.x - full.estimate(kv.first).x).norm() /
+                                            (1.0 + full.estimate(kv.first).x.norm()));
+      EXPECT_FALSE(bounded.exists(kv.first));
+    }
+    const Vec3 xf = full.estimate(V(k)).x.head<3>(), xb = bounded.estimate(V(k)).x.head<3>();
+    worst_est = std::max(worst_est, (xf - xb).norm() / (1.0 + xf.norm()));
+    const MatX Pf = full.jointMarginalCovariance({V(k), root}), Pb = bounded.jointMarginalCovariance({V(k), root});
+    worst_cov = std::max(worst_cov, (Pf - Pb).norm() / Pf.norm());
+  }
+  EXPECT_LT(worst_est, 1e-9);
+  EXPECT_LT(worst_cov, 1e-9);
+  EXPECT_LT(worst_marg, 1e-9);
+  EXPECT_EQ(handed_out.size(), size_t(300 - bounded_p.window_groups));
+  for (const auto& kv : handed_out) EXPECT_EQ(kv.second, 1) << keyToString(kv.first);
+  EXPECT_FALSE(handed_out.count(root));
+  // The root's estimate is the full one's too, and so is the newest after a full back-substitution.
+  EXPECT_LT((full.estimate(root).x - bounded.estimate(root).x).norm(), 1e-9 * (1.0 + full.estimate(root).x.norm()));
+  // What is kept: the window's 2 factors per node but the oldest's link to the node before it (that one went with
+  // the marginalised node), the one marginal factor that replaced everything older, and the root's prior.
+  EXPECT_EQ(bounded.numFactors(), size_t(2 * bounded_p.window_groups - 1 + 1 + 1));
+  EXPECT_EQ(bounded.numGroups(), size_t(bounded_p.window_groups + 1));
+}
+
+TEST(IncrementalSmoother, BoundedModeOnAFlightStaysCloseToTheFullSmootherAndBoundsItsSize) {
+  // The nonlinear case: the estimator's graph over a 60 s flight (600 nodes), a window of 100 nodes. Marginalising
+  // fixes the old nodes' linearisation (their relinearisation after they left the window is lost), so the newest
+  // node differs from the full smoother's by the linearisation error only: under 1 cm at worst (the ranges' sigma
+  // is 18 cm; the full run's own online error is tens of cm), and the final estimates of the window agree to 1 cm.
+  EstimatorParams bounded;
+  bounded.smoother.window_groups = 100;
+  FlightRun a = runFlight(60.0, 5, 0.18), b = runFlight(60.0, 5, 0.18, bounded);
+  ASSERT_EQ(a.updates.size(), b.updates.size());
+  double worst = 0.0;
+  size_t marginalized = 0;
+  for (size_t i = 0; i < a.updates.size(); ++i) {
+    worst = std::max(worst, (a.updates[i].newest.pose.p_body_in_world - b.updates[i].newest.pose.p_body_in_world).norm());
+    marginalized += b.updates[i].result.marginalized_groups;
+  }
+  EXPECT_LT(worst, 0.01);
+  EXPECT_EQ(marginalized, a.updates.size() + 1 - 100);  // every node but the window's (node 0 included)
+  EXPECT_LE(b.est->smoother().numGroups(), 101u);        // the window and the root group
+  EXPECT_LT(b.est->smoother().numVariables(), a.est->smoother().numVariables() / 4);
+}
+
+TEST(Estimator, BoundedModeHandsOutEveryNodeOnceAndKeepsACompactHistory) {
+  // smoother_window_s = 10 at 10 Hz: a window of 100 nodes. With keep_history the run's outputs are those of a full
+  // run in shape (every node in smoothed(), a verdict per range); without it only the window's are kept, and the
+  // callback has had every other node once, in order, with the state smoothed() had for it when it left.
+  EstimatorParams p;
+  p.smoother_window_s = 10.0;
+  ASSERT_EQ(p.smootherParams().window_groups, 100);
+  std::vector<NavState> handed, handed_nohist;
+  FlightRun a = runFlight(40.0, 5, 0.18, p, 1.0, [&](Estimator& e) { e.onMarginalized([&](const NavState& s) { handed.push_back(s); }); });
+  p.keep_history = false;
+  FlightRun b = runFlight(40.0, 5, 0.18, p, 1.0,
+                          [&](Estimator& e) { e.onMarginalized([&](const NavState& s) { handed_nohist.push_back(s); }); });
+  const size_t n = a.est->numNodes();
+  ASSERT_GT(n, 300u);
+  EXPECT_EQ(a.est->firstLiveNode(), n - 100);
+  ASSERT_EQ(handed.size(), n - 100);
+  for (size_t i = 0; i + 1 < handed.size(); ++i) ASSERT_LT(handed[i].t_s, handed[i + 1].t_s);
+  const auto sa = a.est->smoothed(), sb = b.est->smoothed();
+  ASSERT_EQ(sa.size(), n);
+  ASSERT_EQ(sb.size(), 100u);
+  for (size_t i = 0; i < handed.size(); ++i) {
+    EXPECT_EQ(sa[i].t_s, handed[i].t_s);
+    EXPECT_EQ((sa[i].pose.p_body_in_world - handed[i].pose.p_body_in_world).norm(), 0.0);
+  }
+  // The same estimates whether the history is kept or not.
+  ASSERT_EQ(handed_nohist.size(), handed.size());
+  for (size_t i = 0; i < handed.size(); ++i)
+    EXPECT_EQ((handed_nohist[i].pose.p_body_in_world - handed[i].pose.p_body_in_world).norm(), 0.0);
+  for (size_t i = 0; i < 100; ++i) EXPECT_EQ(sb[i].t_s, sa[n - 100 + i].t_s);
+  // One verdict per range given (none gated here: Gaussian ranges), the window's ranges only without history.
+  EXPECT_EQ(a.est->rangeVerdicts().size(), a.est->rangesAttached());
+  EXPECT_EQ(b.est->rangesAttached(), a.est->rangesAttached());
+  EXPECT_LT(b.est->rangeVerdicts().size(), a.est->rangesAttached() / 3);
+  EXPECT_EQ(b.est->rangeVerdicts().size(), b.est->attachedRanges().size());
+  for (const auto& nr : b.est->attachedRanges()) EXPECT_GE(nr.first, b.est->firstLiveNode());
 }

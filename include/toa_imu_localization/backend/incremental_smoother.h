@@ -21,10 +21,18 @@
 ///    (relinearize_max_depth) and at most backsubstitute_max_groups wildfire groups per update, the remainder
 ///    carried over. The newest node's solution is always exact for the current factorisation; refine() and
 ///    backsubstituteAll() ignore the budget, so the final estimate is unchanged.
+///  - Bounded mode (window_groups > 0, a fixed-lag smoother): after an update, while more than window_groups
+///    non-root groups are kept, the oldest one is marginalised. It is a leaf of the elimination tree (everything
+///    older is gone), so its cached update matrix is exactly the marginal of all that was eliminated on its
+///    separator; that matrix becomes a MarginalFactor (prior_factors.h) of its parent group, whose factorisation
+///    stays valid as it is, and the group's variables and factors are freed (their slots reused). Memory and the
+///    depth of any re-elimination are then bounded by the window; the marginalised variables' last estimates are
+///    handed out once (marginalized()).
 ///  - Ill-conditioned frontal blocks (unobservable directions, first seconds, tight covariances) do not throw:
 ///    the block is retried with growing diagonal damping and the update reports status kDamped.
 #pragma once
 
+#include <deque>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -47,6 +55,8 @@ struct SmootherParams {
   double relinearize_deep_factor = 3.0; ///< relinearised only past this times relinearize_threshold
   int backsubstitute_max_groups = 60;   ///< wildfire groups solved per update (0: no limit); the rest is
                                         ///< carried over to the next updates, newest first
+  int window_groups = 0;                ///< bounded mode: non-root groups kept, older ones marginalised (0: every
+                                        ///< variable kept, the full smoother)
   std::vector<std::string> validate() const;
 };
 
@@ -66,6 +76,7 @@ struct UpdateResult {
   size_t reeliminated_groups = 0;
   size_t backsubstituted_groups = 0;
   size_t damped_groups = 0;
+  size_t marginalized_groups = 0;    ///< groups marginalised at the end of the update (bounded mode)
   double time_ms = 0.0;              ///< wall time of the update [ms]
 };
 
@@ -95,11 +106,14 @@ class IncrementalSmoother {
   /// Joint marginal covariance of several variables (blocks in the given key order).
   MatX jointMarginalCovariance(const std::vector<Key>& keys) const;
 
+  /// The variables the last update marginalised (bounded mode), with their estimate then, oldest first.
+  const std::vector<std::pair<Key, Variable>>& marginalized() const { return marginalized_; }
+
   const Values& linearizationPoint() const { return lin_; }
   FactorList factors() const;
-  size_t numVariables() const { return vars_.size(); }
-  size_t numFactors() const { return factors_.size(); }
-  size_t numGroups() const { return groups_.size(); }
+  size_t numVariables() const { return vars_.size() - free_vars_.size(); }
+  size_t numFactors() const { return factors_.size() - free_factors_.size(); }
+  size_t numGroups() const { return groups_.size() - free_groups_.size(); }
   const SmootherParams& params() const { return params_; }
   /// New thresholds and budgets from the next update on (runtime reconfiguration). Throws std::invalid_argument
   /// with every problem, and changes nothing, when p is invalid.
@@ -146,6 +160,11 @@ class IncrementalSmoother {
   void eliminate(int g, UpdateResult& res);
   void solveGroup(int g, double* max_change);
   void assignFactorGroup(int fi);
+  /// Bounded mode: marginalise the oldest non-root group, a leaf (see the file comment).
+  void marginalizeOldest(UpdateResult& res);
+  int newVarSlot();
+  int newFactorSlot();
+  int newGroupSlot();
   MatX jointCovarianceOfVars(const std::vector<int>& vars) const;
   MatX conditionalCovariance(const std::vector<int>& req, int g, const std::vector<int>& W, const MatX& covW) const;
 
@@ -159,6 +178,10 @@ class IncrementalSmoother {
   std::vector<int> pending_solve_;  // wildfire groups left over by the back-substitution budget
   long next_pos_ = 0;
   size_t update_count_ = 0;
+  // Bounded mode: non-root groups in ordering position (oldest first), freed slots, last marginalised variables.
+  std::deque<int> live_order_;
+  std::vector<int> free_vars_, free_factors_, free_groups_;
+  std::vector<std::pair<Key, Variable>> marginalized_;
   // Scratch (per elimination).
   std::vector<int> loc_, mark_;
   MatX F_;

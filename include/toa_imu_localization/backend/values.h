@@ -73,6 +73,8 @@ class Values {
   void insert(Key k, const Variable& v);
   /// Insert or overwrite.
   void set(Key k, const Variable& v) { map_[k] = v; }
+  /// Remove k if present.
+  void erase(Key k) { map_.erase(k); }
   /// Throws std::out_of_range naming the key when absent.
   const Variable& at(Key k) const;
   Variable& at(Key k);

@@ -31,6 +31,14 @@ namespace pipeline {
 struct EstimatorParams {
   backend::ImuNoiseParams imu;          ///< noise densities (EuRoC ADIS16448 defaults), gravity
   backend::SmootherParams smoother;     ///< relinearisation and back-substitution thresholds
+  /// Bounded mode (docs/smoother.md, "Bounded mode"): the smoother keeps the newest smoother_window_s of nodes
+  /// and marginalises older ones into a prior on what stays (its window_groups = the window's nodes). 0: the full
+  /// smoother, every node kept and refined to the end. [s]
+  double smoother_window_s = 0.0;
+  /// Bounded mode: keep the last estimate of every node that left the window, its clock and the verdicts of its
+  /// ranges (a compact history for the run's outputs, ~0.3 kB per node). false: they are handed to the
+  /// marginalisation callback only (Estimator::onMarginalized) and memory stays bounded over any flight length.
+  bool keep_history = true;
   double node_rate_hz = 10.0;           ///< graph nodes per second (the paper: 10 Hz, twice the TOA rate)
   double prior_rot_sigma_rad = 0.01;    ///< prior on the first node's attitude [rad]
   double prior_pos_sigma_m = 0.01;      ///< prior on the first node's position [m]
@@ -121,6 +129,8 @@ struct EstimatorParams {
   std::vector<std::string> validate() const;
   /// The node grid and input checks (for the sequencer).
   EpochGridParams grid() const;
+  /// The smoother's parameters: smoother, with window_groups from smoother_window_s when that is set.
+  backend::SmootherParams smootherParams() const;
   /// The settable fields (ROS parameters and offline settings); base_stations are set apart.
   ParamTable table();
 };
@@ -182,8 +192,15 @@ class Estimator {
   /// Exact solution of the current linear system for every node (a full back-substitution, O(nodes)); call
   /// before reading smoothed() when the final MAP estimate matters more than the update time.
   void solveFull() { smoother_.backsubstituteAll(); }
-  /// Smoothed estimate of every node so far.
+  /// Smoothed estimate of every node so far (bounded mode: those that left the window as they left it, unless
+  /// keep_history is off, then only the window's).
   std::vector<NavState> smoothed() const;
+  /// Bounded mode: called with the last estimate of each node as it leaves the window, oldest first.
+  void onMarginalized(std::function<void(const NavState&)> f) { on_marginalized_ = std::move(f); }
+  /// Bounded mode: the nodes that have left the window (every node below this index).
+  size_t firstLiveNode() const { return first_live_; }
+  /// Late ranges and heights for a node that had left the window: not used, counted.
+  size_t lateTooOld() const { return late_too_old_; }
   /// The newest node's estimate propagated over the IMU pieces received since (IMU-rate odometry).
   std::optional<NavState> propagated(const std::vector<ImuPiece>& since_newest) const;
   /// Marginal covariance of the newest node's pose, 6x6 in the tangent [dtheta, dp] (empty before init).
@@ -215,8 +232,10 @@ class Estimator {
   /// Ranges left out by the innovation gate, and epochs where the gate was opened after a lock-out.
   size_t rangesGated() const { return gated_; }
   size_t gateReopened() const { return gate_reopened_; }
-  /// Ranges attached, as (node index, measurement).
-  const std::vector<std::pair<size_t, RangeMeasurement>>& attachedRanges() const { return attached_; }
+  /// Ranges attached, as (node index, measurement): all of them, or in bounded mode those of the window's nodes.
+  std::vector<std::pair<size_t, RangeMeasurement>> attachedRanges() const;
+  /// How many ranges were attached in all.
+  size_t rangesAttached() const { return ranges_attached_; }
   /// Every range given to addEpoch: the attached ones (in attachedRanges() order), then those the gate left out;
   /// flagged_final at the current estimate (after the run's final refinement, the final one).
   std::vector<RangeVerdict> rangeVerdicts() const;
@@ -248,6 +267,8 @@ class Estimator {
                            backend::Values* vals, backend::FactorList* fs);
   void readRangeErrorStates(size_t k);
   void addBiasMeanFactor(size_t k, backend::FactorList* fs) const;
+  /// Bounded mode, after an update: what the smoother marginalised into the archive (or the callback).
+  void archiveMarginalized();
 
   EstimatorParams params_;
   backend::IncrementalSmoother smoother_;
@@ -264,10 +285,22 @@ class Estimator {
   std::vector<double> node_times_;
   NavState initial_;
   NavState newest_;
-  std::vector<std::pair<size_t, RangeMeasurement>> attached_;
-  std::vector<backend::FactorPtr> attached_factors_;  // the factor of each attached range (parallel to attached_)
-  std::vector<bool> attached_flagged_online_;         // parallel to attached_
+  struct Attached {
+    size_t node = 0;          // the range's node
+    size_t added_at = 0;      // the node whose update added it
+    RangeMeasurement meas;
+    backend::FactorPtr factor;
+    bool flagged_online = false;  // set after the update that adds it (addEpoch)
+  };
+  std::deque<Attached> attached_;  // in bounded mode those of the window's nodes
+  size_t ranges_attached_ = 0;
   std::vector<std::pair<size_t, RangeMeasurement>> gated_ranges_;  // left out by the gate, as (node, measurement)
+  // Bounded mode: nodes below first_live_ have left the smoother.
+  size_t first_live_ = 0, late_too_old_ = 0;
+  std::vector<NavState> archive_;               // their last estimates (keep_history)
+  std::vector<Eigen::Vector2d> clock_archive_;  // their clocks (keep_history, clock model)
+  std::vector<RangeVerdict> verdict_archive_;   // the verdicts of their ranges (keep_history)
+  std::function<void(const NavState&)> on_marginalized_;
   std::vector<RangeInnovation> innovations_;  // of the last gate() call
   void addHeights(const std::vector<std::pair<size_t, HeightMeasurement>>& hs, const Pose3& Tk,
                   backend::Values* vals, backend::FactorList* fs, std::vector<backend::Key>* roots);

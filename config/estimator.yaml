@@ -45,6 +45,9 @@ relinearize_max_depth: 30      # per-update budget: variables older than this ma
 relinearize_deep_factor: 3.0   #   relinearize_deep_factor x relinearize_threshold (0 depth: no budget) [-] [3.0]
 backsubstitute_max_groups: 60  # per-update budget: wildfire back-substitution groups, the rest carried over (0: no limit) [-] [60]
 wildfire_threshold: 0.001      # partial back-substitution threshold [rad or m] [0.001]
+smoother_window_s: 5.0         # bounded mode: nodes older than this are marginalised; 0: the full smoother [s] [5 on the nodes, 0 offline]
+# keep_history: true           # keep every node's last estimate and the online record for the shutdown report [bool]
+                               #   [unset: true with use_ground_truth or output_dir, else false (bounded memory)]
 # --- base stations (same file and selection as the generator) ---
 num_bs: 0                      # the first K stations of bs_file; 0: all of them [-] [0]
 bs_ids: []                     # explicit id list; overrides num_bs when not empty [-] [[]]

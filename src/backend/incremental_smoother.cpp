@@ -47,6 +47,27 @@ bool choleskyLower(const MatX& F, int d, double lambda, MatX& L) {
   return true;
 }
 
+// The lower triangle of a square matrix packed by rows (entry (r, c), r >= c, at r (r + 1) / 2 + c), and back.
+VecX packLower(const MatX& M) {
+  const long n = M.rows();
+  VecX p(n * (n + 1) / 2);
+  for (long r = 0, o = 0; r < n; ++r)
+    for (long c = 0; c <= r; ++c) p[o++] = M(r, c);
+  return p;
+}
+MatX unpackLower(const VecX& p, long n) {
+  MatX M = MatX::Zero(n, n);
+  for (long r = 0, o = 0; r < n; ++r)
+    for (long c = 0; c <= r; ++c) M(r, c) = p[o++];
+  return M;
+}
+MatX unpackSymmetric(const VecX& p, long n) {
+  MatX M(n, n);
+  for (long r = 0, o = 0; r < n; ++r)
+    for (long c = 0; c <= r; ++c, ++o) M(r, c) = M(c, r) = p[o];
+  return M;
+}
+
 }  // namespace
 
 const char* toString(UpdateStatus s) {
@@ -246,6 +267,17 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
 
   if (params_.window_groups > 0)
     while (live_order_.size() > size_t(params_.window_groups)) marginalizeOldest(res);
+  // The cached linearisations of the factors of a group this deep are dropped: it is rarely re-eliminated (only a
+  // relinearisation past the deep threshold or a late measurement reaches it), and re-linearising at the same
+  // point gives the same numbers. One group per update, so each is visited once (a third of a node's memory).
+  const size_t keep_cached = size_t(cacheDepth());
+  if (live_order_.size() > keep_cached)
+    for (int fi : groups_[live_order_[live_order_.size() - 1 - keep_cached]].factors) {
+      FactorRec& fr = factors_[fi];
+      fr.lin_valid = false;
+      fr.A = std::vector<MatX>();
+      fr.b = VecX();
+    }
 
   if (res.status == UpdateStatus::kOk && res.damped_groups > 0) res.status = UpdateStatus::kDamped;
   res.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -282,6 +314,8 @@ int IncrementalSmoother::newGroupSlot() {
   return g;
 }
 
+long IncrementalSmoother::cacheDepth() const { return 2L * std::max(params_.relinearize_max_depth, 30); }
+
 void IncrementalSmoother::marginalizeOldest(UpdateResult& res) {
   const int g = live_order_.front();
   live_order_.pop_front();
@@ -309,7 +343,7 @@ void IncrementalSmoother::marginalizeOldest(UpdateResult& res) {
         keys.push_back(vars_[v].key);
         x0.push_back(lin_.at(vars_[v].key));
       }
-      const MatX H = G.U.selfadjointView<Eigen::Lower>();
+      const MatX H = unpackSymmetric(G.U, G.sep_dim);
       auto mf = std::make_shared<MarginalFactor>(keys, x0, H, G.u);
       if (mf->residualDim() > 0) {
         const int fi = newFactorSlot();
@@ -409,6 +443,13 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
       }
     }
   }
+  if (g != 0 && next_pos_ - G.pos > cacheDepth())  // deep: not kept (see update())
+    for (int fi : G.factors) {
+      FactorRec& fr = factors_[fi];
+      fr.lin_valid = false;
+      fr.A = std::vector<MatX>();
+      fr.b = VecX();
+    }
 
   for (int c : G.children) {
     const Group& C = groups_[c];
@@ -420,28 +461,36 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
       map.push_back({oc, loc_[v]});
       oc += vars_[v].dim;
     }
+    // C.U is packed (lower triangle by rows): entry (r, c), r >= c, at r (r + 1) / 2 + c.
     for (size_t i = 0; i < C.sep.size(); ++i) {
       const int di = vars_[C.sep[i]].dim;
       rhs.segment(map[i].second, di) += C.u.segment(map[i].first, di);
       for (size_t j = 0; j <= i; ++j) {
         const int dj = vars_[C.sep[j]].dim;
-        F.block(map[i].second, map[j].second, di, dj) += C.U.block(map[i].first, map[j].first, di, dj);
+        for (int r = 0; r < di; ++r) {
+          const long cr = map[i].first + r;
+          const double* row = C.U.data() + cr * (cr + 1) / 2 + map[j].first;
+          const int cmax = j == i ? r + 1 : dj;  // a diagonal block: its lower triangle
+          double* out = &F(map[i].second + r, map[j].second);
+          for (int c = 0; c < cmax; ++c) out[long(c) * F.rows()] += row[c];
+        }
       }
     }
   }
 
   // Partial Cholesky of the frontal block, damped if it is not numerically positive definite.
-  G.L.resize(d, d);
-  bool ok = choleskyLower(F, d, 0.0, G.L);
+  MatX& L = Ls_;  // formed here, kept packed in G.L
+  L.resize(d, d);
+  bool ok = choleskyLower(F, d, 0.0, L);
   if (!ok) {
     const double scale = std::max(1e-300, F.topLeftCorner(d, d).diagonal().cwiseAbs().maxCoeff());
     double lambda = params_.damping_initial;
-    for (int t = 0; t < params_.damping_max_tries && !ok; ++t, lambda *= 100.0) ok = choleskyLower(F, d, lambda * scale, G.L);
+    for (int t = 0; t < params_.damping_max_tries && !ok; ++t, lambda *= 100.0) ok = choleskyLower(F, d, lambda * scale, L);
     ++res.damped_groups;
     if (!ok) {
       res.status = UpdateStatus::kFailed;
       res.message = "frontal block of group " + std::to_string(g) + " not factorisable even with damping";
-      G.L = MatX::Identity(d, d) * std::sqrt(scale);
+      L = MatX::Identity(d, d) * std::sqrt(scale);
     } else if (res.message.empty()) {
       res.message = "damped a near-singular frontal block (group " + std::to_string(g) + ")";
     }
@@ -452,16 +501,19 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
   // (A group without separator, the root, has an empty Kt: no row of it is formed, an empty block has no data.)
   for (int i = 0; i < d; ++i) {
     if (i > 0) {
-      if (s > 0) G.Kt.row(i).noalias() -= G.L.row(i).head(i) * G.Kt.topRows(i);
-      G.y[i] -= G.L.row(i).head(i).dot(G.y.head(i));
+      if (s > 0) G.Kt.row(i).noalias() -= L.row(i).head(i) * G.Kt.topRows(i);
+      G.y[i] -= L.row(i).head(i).dot(G.y.head(i));
     }
-    const double inv = 1.0 / G.L(i, i);
+    const double inv = 1.0 / L(i, i);
     if (s > 0) G.Kt.row(i) *= inv;
     G.y[i] *= inv;
   }
+  G.L = packLower(L);
   // U = F_SS - Kt^T Kt (lower triangle only), u = rhs_S - Kt^T y.
-  G.U = F.bottomRightCorner(s, s);
-  for (int b = 0; b < s; ++b) G.U.col(b).tail(s - b).noalias() -= G.Kt.rightCols(s - b).transpose() * G.Kt.col(b);
+  // (Formed in the scratch Us_, kept packed: half the memory of the square, the largest block a group holds.)
+  Us_ = F.bottomRightCorner(s, s);
+  for (int b = 0; b < s; ++b) Us_.col(b).tail(s - b).noalias() -= G.Kt.rightCols(s - b).transpose() * G.Kt.col(b);
+  G.U = packLower(Us_);
   G.u = rhs.tail(s);
   G.u.noalias() -= G.Kt.transpose() * G.y;
 
@@ -493,7 +545,12 @@ void IncrementalSmoother::solveGroup(int g, double* max_change) {
     }
     rhs.noalias() -= G.Kt * ds;
   }
-  G.L.triangularView<Eigen::Lower>().transpose().solveInPlace(rhs);
+  // L^T x = rhs, bottom-up (L packed by rows: L(r, c) at r (r + 1) / 2 + c).
+  for (long i = G.dim - 1; i >= 0; --i) {
+    double v = rhs[i];
+    for (long r = i + 1; r < G.dim; ++r) v -= G.L[r * (r + 1) / 2 + i] * rhs[r];
+    rhs[i] = v / G.L[i * (i + 1) / 2 + i];
+  }
   double change = 0.0;
   int o = 0;
   for (int v : G.vars) {
@@ -618,10 +675,10 @@ MatX IncrementalSmoother::conditionalCovariance(const std::vector<int>& req, int
       At.middleCols(offW[v], vars_[v].dim) = G.Kt.middleCols(os, vars_[v].dim);
       os += vars_[v].dim;
     }
-    A = G.L.triangularView<Eigen::Lower>().transpose().solve(At);
+    A = unpackLower(G.L, G.dim).triangularView<Eigen::Lower>().transpose().solve(At);
   }
   MatX Linv = MatX::Identity(G.dim, G.dim);
-  G.L.triangularView<Eigen::Lower>().solveInPlace(Linv);
+  unpackLower(G.L, G.dim).triangularView<Eigen::Lower>().solveInPlace(Linv);
   const MatX covG = A * covW * A.transpose() + Linv.transpose() * Linv;
   const MatX covGW = -A * covW;
   // Assemble the full joint over [g vars, W], then pick the requested variables in order.
@@ -661,6 +718,23 @@ MatX IncrementalSmoother::jointMarginalCovariance(const std::vector<Key>& keys) 
     req.push_back(it->second);
   }
   return jointCovarianceOfVars(req);
+}
+
+std::map<std::string, size_t> IncrementalSmoother::memoryBytes() const {
+  const auto m = [](const auto& x) { return size_t(x.size()) * sizeof(double); };
+  size_t groups = 0, cache = 0, factors = 0, vars = 0;
+  for (const Group& g : groups_)
+    groups += sizeof(Group) + m(g.L) + m(g.Kt) + m(g.y) + m(g.U) + m(g.u) +
+              sizeof(int) * (g.vars.size() + g.factors.size() + g.sep.size() + g.children.size());
+  for (const FactorRec& f : factors_) {
+    factors += sizeof(FactorRec) + sizeof(int) * f.vars.size();
+    if (f.f) factors += sizeof(Factor) + m(f.f->sqrtInformation()) + sizeof(Key) * f.f->keys().size();
+    cache += m(f.b);
+    for (const auto& a : f.A) cache += m(a) + sizeof(MatX);
+  }
+  for (const Var& v : vars_) vars += sizeof(Var) + m(v.delta) + sizeof(int) * v.factors.size();
+  vars += lin_.size() * (sizeof(Key) + sizeof(Variable) + 2 * sizeof(void*)) + var_index_.size() * 32;
+  return {{"groups", groups}, {"factor_cache", cache}, {"factors", factors}, {"variables", vars}};
 }
 
 MatX IncrementalSmoother::marginalCovariance(Key k) const { return jointMarginalCovariance({k}); }

@@ -275,7 +275,7 @@ FactorPtr Estimator::rangeFactor(size_t node, const RangeMeasurement& r) {
   f->setRobustKernel(kernel_);
   Attached a;
   a.node = node;
-  a.added_at = node_times_.size() - 1;
+  a.added_at = numNodes() - 1;
   a.meas = r;
   a.factor = f;
   attached_.push_back(std::move(a));
@@ -393,7 +393,7 @@ std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement
 
 NodeUpdate Estimator::addEpoch(const Epoch& e) {
   if (!initialized_) throw std::logic_error("Estimator::addEpoch before initialize");
-  const size_t k = node_times_.size();
+  const size_t k = numNodes();
   if (e.index != k) throw std::logic_error("Estimator::addEpoch: epoch " + std::to_string(e.index) + ", expected " + std::to_string(k));
   const auto t_start = std::chrono::steady_clock::now();
   ImuNoiseParams imu = params_.imu;
@@ -479,7 +479,7 @@ void Estimator::archiveMarginalized() {
   std::sort(nodes.begin(), nodes.end());
   for (const size_t i : nodes) {
     NavState s;
-    s.t_s = node_times_[i];
+    s.t_s = nodeTime(i);
     s.pose = gone.pose(X(i));
     s.v_world = gone.vec3(V(i));
     s.bias = gone.bias(B(i));
@@ -509,6 +509,11 @@ void Estimator::archiveMarginalized() {
     a.factor.reset();
   }
   while (!attached_.empty() && !attached_.front().factor) attached_.pop_front();
+  if (!params_.keep_history)
+    while (node_base_ < first_live_) {
+      node_times_.pop_front();
+      ++node_base_;
+    }
 }
 
 void Estimator::addHeights(const std::vector<std::pair<size_t, HeightMeasurement>>& hs, const Pose3& Tk,
@@ -517,7 +522,7 @@ void Estimator::addHeights(const std::vector<std::pair<size_t, HeightMeasurement
   for (const auto& kh : hs) {
     const size_t k = kh.first;
     const HeightMeasurement& h = kh.second;
-    if (!(c > 0.5) || k >= node_times_.size()) continue;  // tilted over 60 deg: the ray leaves the floor model
+    if (!(c > 0.5) || k >= numNodes()) continue;  // tilted over 60 deg: the ray leaves the floor model
     if (k < first_live_) {  // its node has left the bounded window
       ++late_too_old_;
       continue;
@@ -678,7 +683,7 @@ NlosDetection nlosDetection(const std::vector<RangeVerdict>& verdicts, bool fina
 std::map<int, double> Estimator::rangeBiasEstimates() const {
   std::map<int, double> out;
   if (bias_model_ == BiasModel::kNone || !initialized_) return out;
-  for (const auto& kv : bs_by_id_) out[kv.first] = smoother_.estimate(biasKey(node_times_.size() - 1, kv.first)).x[0];
+  for (const auto& kv : bs_by_id_) out[kv.first] = smoother_.estimate(biasKey(numNodes() - 1, kv.first)).x[0];
   return out;
 }
 
@@ -693,7 +698,7 @@ std::vector<Eigen::Vector2d> Estimator::clockEstimates() const {
   std::vector<Eigen::Vector2d> out;
   if (!clock_on_ || !initialized_) return out;
   out = clock_archive_;
-  for (size_t i = first_live_; i < node_times_.size(); ++i) out.push_back(smoother_.estimate(C(i)).x.head<2>());
+  for (size_t i = first_live_; i < numNodes(); ++i) out.push_back(smoother_.estimate(C(i)).x.head<2>());
   return out;
 }
 
@@ -702,9 +707,9 @@ std::vector<NavState> Estimator::smoothed() const {
   if (!initialized_) return out;
   out = archive_;
   const Values est = smoother_.estimate();
-  for (size_t i = first_live_; i < node_times_.size(); ++i) {
+  for (size_t i = first_live_; i < numNodes(); ++i) {
     NavState s;
-    s.t_s = node_times_[i];
+    s.t_s = nodeTime(i);
     s.pose = est.pose(X(i));
     s.v_world = est.vec3(V(i));
     s.bias = est.bias(B(i));
@@ -729,12 +734,12 @@ std::optional<NavState> Estimator::propagated(const std::vector<ImuPiece>& since
 
 MatX Estimator::newestPoseCovariance() const {
   if (!initialized_) return MatX();
-  return smoother_.marginalCovariance(X(node_times_.size() - 1));
+  return smoother_.marginalCovariance(X(numNodes() - 1));
 }
 
 MatX Estimator::newestPoseVelocityCovariance() const {
   if (!initialized_) return MatX();
-  const size_t k = node_times_.size() - 1;
+  const size_t k = numNodes() - 1;
   return smoother_.jointMarginalCovariance({X(k), V(k)});
 }
 

@@ -99,7 +99,7 @@ void writeProblem(const std::string& dir, const Estimator& est) {
   {
     std::ofstream f = open("nodes.csv");
     f << "index,t_s\n";
-    for (size_t i = 0; i < est.nodeTimes().size(); ++i) f << i << "," << est.nodeTimes()[i] << "\n";
+    for (size_t i = 0; i < est.numNodes(); ++i) f << i << "," << est.nodeTime(i) << "\n";
   }
   {
     std::ofstream f = open("imu_intervals.csv");

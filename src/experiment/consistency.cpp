@@ -167,7 +167,7 @@ SeedConsistency runConsistencySeed(std::uint64_t seed, const ConsistencyOptions&
   };
   backend::Values truth;
   for (size_t i = 0; i < n; ++i) {
-    const size_t k = sampleOf(est.nodeTimes()[i]);
+    const size_t k = sampleOf(est.nodeTime(i));
     truth.insert(backend::X(i), backend::Variable::pose(gt[k].q_world_body.toRotationMatrix(), gt[k].p_body_in_world));
     truth.insert(backend::V(i), backend::Variable::vec3(flight.v_world[k]));
     truth.insert(backend::B(i), backend::Variable::bias(flight.biases[k].gyro_radps, flight.biases[k].acc_mps2));
@@ -193,7 +193,7 @@ SeedConsistency runConsistencySeed(std::uint64_t seed, const ConsistencyOptions&
   };
   for (const auto& o : online) {
     const Vec3 e = o.p - truth.pose(backend::X(o.node)).p_body_in_world;
-    out.online.push_back({o.node, est.nodeTimes()[o.node] - est.nodeTimes()[0], neesOf(e, o.P), e.squaredNorm(), o.P.trace(), 0.0});
+    out.online.push_back({o.node, est.nodeTime(o.node) - est.nodeTime(0), neesOf(e, o.P), e.squaredNorm(), o.P.trace(), 0.0});
   }
   summarise(out.online, &out.mean_nees_online, &out.ate_online_m, &out.sqrt_trace_online_m);
 
@@ -214,7 +214,7 @@ SeedConsistency runConsistencySeed(std::uint64_t seed, const ConsistencyOptions&
   for (size_t i = 0, j = 0; i < n; i += size_t(opt.node_stride), ++j) {
     const Mat3 P = est.smoother().marginalCovariance(backend::X(i)).block<3, 3>(3, 3);
     const Vec3 e = sm[i].pose.p_body_in_world - truth.pose(backend::X(i)).p_body_in_world;
-    out.smoothed.push_back({i, est.nodeTimes()[i] - est.nodeTimes()[0], neesOf(e, P), e.squaredNorm(), P.trace(), pcrb[j].trace(),
+    out.smoothed.push_back({i, est.nodeTime(i) - est.nodeTime(0), neesOf(e, P), e.squaredNorm(), P.trace(), pcrb[j].trace(),
                             e.z() * e.z(), pcrb[j](2, 2)});
     pcrb_sum += pcrb[j].trace();
     pcrb_z_sum += pcrb[j](2, 2);

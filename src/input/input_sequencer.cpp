@@ -155,7 +155,7 @@ void InputSequencer::addGroundTruth(const StampedPose& p) {
     gt_all_.clear();
   }
   if (!gt_.add(p)) return warn("gt_rejected", "ground-truth pose not after the previous one or not finite: dropped");
-  gt_all_.push_back(gt_.back());
+  if (est_->keepsHistory()) gt_all_.push_back(gt_.back());
   if (!est_->initialized()) tryInitialize();
   else gt_.pruneBefore(gt_.back().t_s - 1.0);
 }
@@ -509,9 +509,11 @@ void InputSequencer::deliver(const Epoch& e) {
   }
   if (!u) return;
   if (u->state.pose.p_body_in_world.allFinite() && u->state.v_world.allFinite()) last_good_ = u->state;
-  online_.push_back(toStamped(u->t_s, u->state.pose));
-  update_ms_.push_back(u->time_ms);
-  step_ms_.push_back(step_ms);
+  if (est_->keepsHistory()) {
+    online_.push_back(toStamped(u->t_s, u->state.pose));
+    update_ms_.push_back(u->time_ms);
+    step_ms_.push_back(step_ms);
+  }
   const bool lost = checkIntegrity(*u);
   if (ev_.update) ev_.update(*u, e);  // outside the try: a failing consumer is the caller's error, not the estimator's
   if (lost) reinitialise();
@@ -523,7 +525,7 @@ bool InputSequencer::checkIntegrity(const StreamUpdate& u) {
   const IntegrityState before = monitor_.state();
   excludeStations(u.t_s);
   const IntegrityState now = monitor_.add(u.t_s, u.innovations);
-  integrity_rows_.push_back({u.t_s, now, monitor_.statistic()});
+  if (est_->keepsHistory()) integrity_rows_.push_back({u.t_s, now, monitor_.statistic()});
   rememberSuspects(monitor_.suspects());
   if (now != before && now != IntegrityState::kOk)
     note(std::string("integrity_") + toString(now),

@@ -97,6 +97,9 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::st
     status_topic = name + "/status";
     if (name == "pf") particles_topic = "pf/particles";
   }
+  // The nodes run the graph in the bounded mode (docs/smoother.md) unless smoother_window_s says otherwise (0: the
+  // full smoother of the offline runs).
+  est.graph.smoother_window_s = pipeline::kBoundedWindowS;
   // The estimator's own table (the one offline_run --set uses), then the sequencer's, then the node's.
   r.read(est.table(name));
   r.read(seq.table());
@@ -114,6 +117,9 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::st
     t.add("particles_topic", &particles_topic).add("particles_published", &particles_published);
   }
   r.read(t);
+  // The run's history (every node's estimate, the online record) is kept when the shutdown has a use for it: the
+  // ATE against the ground truth, the outputs of output_dir. Otherwise memory stays bounded over any flight length.
+  if (!r.has("keep_history")) est.graph.keep_history = use_ground_truth || !output_dir.empty();
   bss.read(r);
   gt.read(r);
   r.checkUnknown();

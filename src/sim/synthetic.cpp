@@ -129,25 +129,59 @@ FlightState FlightTrajectory::evaluate(double t) const {
   return st;
 }
 
-SyntheticFlight generateFlight(const FlightOptions& opt) {
+FlightStream::FlightStream(const FlightOptions& opt) : opt_(opt), traj_(opt.seed) {
   if (!(opt.duration_s > 0.0)) throw std::invalid_argument("generateFlight: duration_s must be > 0");
   if (!(opt.rate_hz > 0.0)) throw std::invalid_argument("generateFlight: rate_hz must be > 0");
   const double period_ns_d = 1e9 / opt.rate_hz;
-  const int64_t period_ns = std::llround(period_ns_d);
-  if (std::abs(period_ns_d - static_cast<double>(period_ns)) > 1e-6)
+  period_ns_ = std::llround(period_ns_d);
+  if (std::abs(period_ns_d - static_cast<double>(period_ns_)) > 1e-6)
     throw std::invalid_argument("generateFlight: 1e9 / rate_hz must be a whole number of ns");
-  const double dt = static_cast<double>(period_ns) * 1e-9;
-  const int64_t n = static_cast<int64_t>(std::floor(opt.duration_s / dt + 1e-9)) + 1;
-
-  const FlightTrajectory traj(opt.seed);
-  std::mt19937_64 rng_gw = makeRng(opt.seed, kGyroWhite), rng_aw = makeRng(opt.seed, kAccWhite);
-  std::mt19937_64 rng_gb = makeRng(opt.seed, kGyroWalk), rng_ab = makeRng(opt.seed, kAccWalk);
+  const double dt = static_cast<double>(period_ns_) * 1e-9;
+  n_ = static_cast<int64_t>(std::floor(opt.duration_s / dt + 1e-9)) + 1;
+  rng_gw_ = makeRng(opt.seed, kGyroWhite);
+  rng_aw_ = makeRng(opt.seed, kAccWhite);
+  rng_gb_ = makeRng(opt.seed, kGyroWalk);
+  rng_ab_ = makeRng(opt.seed, kAccWalk);
   // Discrete-time equivalents of the continuous densities (Kalibr IMU noise model).
-  const double sd_gw = opt.noise.gyro_noise_density / std::sqrt(dt);
-  const double sd_aw = opt.noise.acc_noise_density / std::sqrt(dt);
-  const double sd_gb = opt.noise.gyro_random_walk * std::sqrt(dt);
-  const double sd_ab = opt.noise.acc_random_walk * std::sqrt(dt);
+  sd_gw_ = opt.noise.gyro_noise_density / std::sqrt(dt);
+  sd_aw_ = opt.noise.acc_noise_density / std::sqrt(dt);
+  sd_gb_ = opt.noise.gyro_random_walk * std::sqrt(dt);
+  sd_ab_ = opt.noise.acc_random_walk * std::sqrt(dt);
+  bg_ = opt.gyro_bias0_radps;
+  ba_ = opt.acc_bias0_mps2;
+}
 
+double FlightStream::startS() const { return nsToSeconds(opt_.start_ns); }
+
+bool FlightStream::next(FlightSample* out) {
+  if (k_ >= n_) return false;
+  const int64_t rel_ns = k_ * period_ns_;
+  const double t_rel = static_cast<double>(rel_ns) * 1e-9;
+  const double t_abs = nsToSeconds(opt_.start_ns + rel_ns);
+  out->stamp_ns = opt_.start_ns + rel_ns;
+  out->truth = traj_.evaluate(t_rel);
+  ImuSample& s = out->imu;
+  s.t_s = t_abs;
+  s.gyro_radps = out->truth.w_body_radps + bg_;
+  s.acc_mps2 = out->truth.f_body_mps2 + ba_;
+  if (opt_.white_noise) {
+    s.gyro_radps += sd_gw_ * normal3(rng_gw_);
+    s.acc_mps2 += sd_aw_ * normal3(rng_aw_);
+  }
+  out->bias.t_s = t_abs;
+  out->bias.gyro_radps = bg_;
+  out->bias.acc_mps2 = ba_;
+  if (opt_.bias_random_walk) {
+    bg_ += sd_gb_ * normal3(rng_gb_);
+    ba_ += sd_ab_ * normal3(rng_ab_);
+  }
+  ++k_;
+  return true;
+}
+
+SyntheticFlight generateFlight(const FlightOptions& opt) {
+  FlightStream stream(opt);
+  const size_t n = stream.numSamples();
   SyntheticFlight out;
   out.options = opt;
   out.dataset.imu_path = "synthetic";
@@ -156,40 +190,18 @@ SyntheticFlight generateFlight(const FlightOptions& opt) {
   out.dataset.groundtruth.reserve(n);
   out.v_world.reserve(n);
   out.biases.reserve(n);
-  Vec3 bg = opt.gyro_bias0_radps, ba = opt.acc_bias0_mps2;
-  for (int64_t k = 0; k < n; ++k) {
-    const int64_t rel_ns = k * period_ns;
-    const double t_rel = static_cast<double>(rel_ns) * 1e-9;
-    const double t_abs = nsToSeconds(opt.start_ns + rel_ns);
-    const FlightState st = traj.evaluate(t_rel);
-    out.dataset.imu_stamps_ns.push_back(opt.start_ns + rel_ns);
-    out.dataset.groundtruth_stamps_ns.push_back(opt.start_ns + rel_ns);
-
+  FlightSample fs;
+  while (stream.next(&fs)) {
+    out.dataset.imu_stamps_ns.push_back(fs.stamp_ns);
+    out.dataset.groundtruth_stamps_ns.push_back(fs.stamp_ns);
     StampedPose pose;
-    pose.t_s = t_abs;
-    pose.p_body_in_world = st.p_world;
-    pose.q_world_body = Quat(st.R_world_body).normalized();
+    pose.t_s = fs.imu.t_s;
+    pose.p_body_in_world = fs.truth.p_world;
+    pose.q_world_body = Quat(fs.truth.R_world_body).normalized();
     out.dataset.groundtruth.push_back(pose);
-    out.v_world.push_back(st.v_world);
-
-    ImuSample s;
-    s.t_s = t_abs;
-    s.gyro_radps = st.w_body_radps + bg;
-    s.acc_mps2 = st.f_body_mps2 + ba;
-    if (opt.white_noise) {
-      s.gyro_radps += sd_gw * normal3(rng_gw);
-      s.acc_mps2 += sd_aw * normal3(rng_aw);
-    }
-    out.dataset.imu.push_back(s);
-    ImuBiasSample b;
-    b.t_s = t_abs;
-    b.gyro_radps = bg;
-    b.acc_mps2 = ba;
-    out.biases.push_back(b);
-    if (opt.bias_random_walk) {
-      bg += sd_gb * normal3(rng_gb);
-      ba += sd_ab * normal3(rng_ab);
-    }
+    out.v_world.push_back(fs.truth.v_world);
+    out.dataset.imu.push_back(fs.imu);
+    out.biases.push_back(fs.bias);
   }
   return out;
 }

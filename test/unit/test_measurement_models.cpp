@@ -298,7 +298,7 @@ TEST(MeasurementModels, PseudorangesWithAFreeRunningReceiverClock) {
   const GraphRun pr = runGraph(p, generate(g, byId(p.base_stations)));
   const auto clk = pr.est->clockEstimates();
   ASSERT_EQ(clk.size(), pr.est->numNodes());
-  const double t_end = pr.est->nodeTimes().back();
+  const double t_end = pr.est->nodeTime(pr.est->numNodes() - 1);
   std::printf("ATE: TOA %.4f m, pseudorange %.4f m, ratio %.2f (range-noise seed 12); clock at the end %.3f m (true "
               "%.3f), drift %.4f m/s (true %.4f)\n", toa.ate_m, pr.ate_m, pr.ate_m / toa.ate_m, clk.back()[0],
               kSpeedOfLight * (1e-6 + 1e-7 * t_end), clk.back()[1], kSpeedOfLight * 1e-7);

@@ -410,6 +410,11 @@ TEST(Estimator, BoundedModeHandsOutEveryNodeOnceAndKeepsACompactHistory) {
   for (size_t i = 0; i < handed.size(); ++i)
     EXPECT_EQ((handed_nohist[i].pose.p_body_in_world - handed[i].pose.p_body_in_world).norm(), 0.0);
   for (size_t i = 0; i < 100; ++i) EXPECT_EQ(sb[i].t_s, sa[n - 100 + i].t_s);
+  // Without history not even the node times stay: those of the window only.
+  EXPECT_EQ(b.est->numNodes(), n);
+  EXPECT_EQ(b.est->nodeTime(n - 100), sa[n - 100].t_s);
+  EXPECT_THROW(b.est->nodeTime(n - 101), std::out_of_range);
+  EXPECT_EQ(a.est->nodeTime(0), sa[0].t_s);
   // One verdict per range given (none gated here: Gaussian ranges), the window's ranges only without history.
   EXPECT_EQ(a.est->rangeVerdicts().size(), a.est->rangesAttached());
   EXPECT_EQ(b.est->rangesAttached(), a.est->rangesAttached());

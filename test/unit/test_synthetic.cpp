@@ -239,3 +239,26 @@ TEST(Synthetic, RejectsBadOptions) {
   o.rate_hz = 300.0;  // 3.333... ms is not a whole number of ns
   EXPECT_THROW(generateFlight(o), std::invalid_argument);
 }
+
+TEST(Synthetic, TheStreamGivesGenerateFlightsSamplesBitForBit) {
+  // The constant-memory stream (day-long benchmarks) and the stored flight are one generator: every IMU sample, the
+  // true pose and the biases equal to the last bit, and the stream ends where the flight does.
+  synthetic::FlightOptions o;
+  o.duration_s = 20.0;
+  o.seed = 5;
+  const auto flight = synthetic::generateFlight(o);
+  synthetic::FlightStream stream(o);
+  synthetic::FlightSample s;
+  size_t k = 0;
+  while (stream.next(&s)) {
+    ASSERT_LT(k, flight.dataset.imu.size());
+    EXPECT_EQ(s.imu.t_s, flight.dataset.imu[k].t_s);
+    EXPECT_EQ(s.imu.gyro_radps, flight.dataset.imu[k].gyro_radps);
+    EXPECT_EQ(s.imu.acc_mps2, flight.dataset.imu[k].acc_mps2);
+    EXPECT_EQ(s.truth.p_world, flight.dataset.groundtruth[k].p_body_in_world);
+    EXPECT_EQ(s.bias.acc_mps2, flight.biases[k].acc_mps2);
+    ++k;
+  }
+  EXPECT_EQ(k, flight.dataset.imu.size());
+  EXPECT_EQ(stream.numSamples(), k);
+}

@@ -33,6 +33,7 @@
 #pragma once
 
 #include <deque>
+#include <map>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -109,6 +110,11 @@ class IncrementalSmoother {
   /// The variables the last update marginalised (bounded mode), with their estimate then, oldest first.
   const std::vector<std::pair<Key, Variable>>& marginalized() const { return marginalized_; }
 
+  /// Approximate heap bytes of what the smoother holds, by part ("groups": factorisation blocks, "factor_cache":
+  /// cached linearisations, "factors": the factor objects, "variables": their records and values), without the
+  /// allocator's own overhead. For the memory benchmarks.
+  std::map<std::string, size_t> memoryBytes() const;
+
   const Values& linearizationPoint() const { return lin_; }
   FactorList factors() const;
   size_t numVariables() const { return vars_.size() - free_vars_.size(); }
@@ -138,10 +144,10 @@ class IncrementalSmoother {
     int sep_dim = 0;
     int parent = -1;
     std::vector<int> children;
-    MatX L;   // dim x dim, lower Cholesky factor of the frontal block
+    VecX L;   // dim x dim lower Cholesky factor of the frontal block, packed by rows
     MatX Kt;  // dim x sep_dim: L^-1 F_gS
     VecX y;   // dim: L^-1 rhs_g
-    MatX U;   // sep_dim x sep_dim update matrix for the parent (lower triangle valid)
+    VecX U;   // sep_dim x sep_dim update matrix for the parent, its lower triangle packed by rows
     VecX u;   // sep_dim
     bool eliminated = false;
   };
@@ -162,6 +168,8 @@ class IncrementalSmoother {
   void assignFactorGroup(int fi);
   /// Bounded mode: marginalise the oldest non-root group, a leaf (see the file comment).
   void marginalizeOldest(UpdateResult& res);
+  /// Groups this deep (behind the newest) keep no cached linearisations.
+  long cacheDepth() const;
   int newVarSlot();
   int newFactorSlot();
   int newGroupSlot();
@@ -184,7 +192,7 @@ class IncrementalSmoother {
   std::vector<std::pair<Key, Variable>> marginalized_;
   // Scratch (per elimination).
   std::vector<int> loc_, mark_;
-  MatX F_;
+  MatX F_, Us_, Ls_;
   VecX rhs_;
   int stamp_ = 0;
 };

@@ -28,6 +28,10 @@
 namespace til {
 namespace pipeline {
 
+/// The window of the bounded mode where it is on by default (the ROS nodes; scripts/bench_scaling --bounded) [s].
+/// 5 s holds 50 nodes at 10 Hz, 250 at the UWB flights' 50 Hz (docs/smoother.md, "Bounded mode").
+constexpr double kBoundedWindowS = 5.0;
+
 struct EstimatorParams {
   backend::ImuNoiseParams imu;          ///< noise densities (EuRoC ADIS16448 defaults), gravity
   backend::SmootherParams smoother;     ///< relinearisation and back-substitution thresholds
@@ -217,8 +221,9 @@ class Estimator {
   /// std::invalid_argument naming every bad field (EstimatorParams::validate() on the result), and then changes
   /// nothing.
   void retune(const EstimatorParams& p);
-  size_t numNodes() const { return node_times_.size(); }
-  const std::vector<double>& nodeTimes() const { return node_times_; }
+  size_t numNodes() const { return node_base_ + node_times_.size(); }
+  /// The time of node i (throws std::out_of_range for a node that left the window without history).
+  double nodeTime(size_t i) const { return node_times_.at(i - node_base_); }
   /// IMU intervals integrated between node i and i+1 (kept only when recordIntervals(true)).
   void recordIntervals(bool on) { record_ = on; }
   const std::vector<std::vector<ImuPiece>>& intervals() const { return intervals_; }
@@ -282,7 +287,8 @@ class Estimator {
   Eigen::Vector2d clock_newest_ = Eigen::Vector2d::Zero();
   double clock_pred_ = 0.0;  // the new node's predicted clock offset (the gate's prediction)
   bool initialized_ = false;
-  std::vector<double> node_times_;
+  std::deque<double> node_times_;  // from node node_base_ on (bounded mode without history: the window's)
+  size_t node_base_ = 0;
   NavState initial_;
   NavState newest_;
   struct Attached {

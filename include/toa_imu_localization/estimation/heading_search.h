@@ -58,6 +58,7 @@ class HeadingSearch : public StreamEstimator {
   MatX poseVelocityCovariance() const override { return best().poseVelocityCovariance(); }
   Mat3 velocityCovariance() const override { return best().velocityCovariance(); }
   bool hasOrientation() const override { return best().hasOrientation(); }
+  bool keepsHistory() const override { return best().keepsHistory(); }
   std::map<std::string, double> diagnostics() const override;
   StreamEstimator& active() override { return best().active(); }
   const StreamEstimator& active() const override { return best().active(); }

@@ -126,6 +126,10 @@ class StreamEstimator {
   virtual Mat3 velocityCovariance() const { return Mat3::Constant(std::numeric_limits<double>::quiet_NaN()); }
   /// False when the estimator has no attitude (multilateration): rotation metrics are not applicable.
   virtual bool hasOrientation() const { return true; }
+  /// False when the run keeps no per-update history (the graph's keep_history off, in bounded mode): the input
+  /// path then keeps none either (InputSequencer: no online estimates, update times, integrity rows or ground
+  /// truth received), so that memory stays bounded over any flight length.
+  virtual bool keepsHistory() const { return true; }
   /// Faults the estimator detected itself, by reason (input rejections are the sequencer's).
   const RejectCounter& faults() const { return faults_; }
   /// Estimator-specific numbers for the report (e.g. particle count, weight collapses, failed fixes).

@@ -34,6 +34,9 @@ class GraphStreamEstimator : public StreamEstimator {
   MatX poseCovariance() const override { return est_.newestPoseCovariance(); }
   MatX poseVelocityCovariance() const override { return est_.newestPoseVelocityCovariance(); }
   std::map<std::string, double> diagnostics() const override;
+  bool keepsHistory() const override {
+    return est_.params().keep_history || est_.smoother().params().window_groups == 0;
+  }
   Estimator& estimator() { return est_; }
   const Estimator& estimator() const { return est_; }
   /// The graph update of the last step().

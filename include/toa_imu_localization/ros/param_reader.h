@@ -32,6 +32,8 @@ class ParamReader {
   void read(const ParamTable& t);
 
   void problem(const std::string& p) { problems_.push_back(p); }
+  /// Whether the key is set (a default that depends on other keys applies only when it is not).
+  bool has(const std::string& key) const { return nh_.hasParam(key); }
   /// Adds "unknown parameter" for every key under the node's namespace that no get*() asked for.
   void checkUnknown();
   const std::vector<std::string>& problems() const { return problems_; }

@@ -15,6 +15,7 @@
 
 #include <array>
 #include <cstdint>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -85,6 +86,35 @@ struct SyntheticFlight {
   Dataset dataset;                    ///< imu[k] and groundtruth[k] share stamp k
   std::vector<Vec3> v_world;          ///< true velocity at each stamp [m/s]
   std::vector<ImuBiasSample> biases;  ///< true biases at each stamp (the ones added to imu[k])
+};
+
+/// One stamp of the flight: the IMU sample, the true state, and the biases the sample carries.
+struct FlightSample {
+  int64_t stamp_ns = 0;
+  ImuSample imu;
+  FlightState truth;
+  ImuBiasSample bias;
+};
+
+/// The flight generated one sample at a time, in constant memory (a day-long flight for the benchmarks): the same
+/// samples as generateFlight, bit for bit. Throws std::invalid_argument on bad options.
+class FlightStream {
+ public:
+  explicit FlightStream(const FlightOptions& opt);
+  /// The next sample; false after the last one (at <= duration_s).
+  bool next(FlightSample* out);
+  const FlightTrajectory& trajectory() const { return traj_; }
+  /// Stamp of the first sample [s].
+  double startS() const;
+  size_t numSamples() const { return size_t(n_); }
+
+ private:
+  FlightOptions opt_;
+  FlightTrajectory traj_;
+  int64_t period_ns_ = 0, n_ = 0, k_ = 0;
+  std::mt19937_64 rng_gw_, rng_aw_, rng_gb_, rng_ab_;
+  double sd_gw_ = 0, sd_aw_ = 0, sd_gb_ = 0, sd_ab_ = 0;
+  Vec3 bg_, ba_;
 };
 
 /// Generate the flight (deterministic for given options: same seed, same output bit for bit).

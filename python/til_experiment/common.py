@@ -41,6 +41,16 @@ def parse_settings(pairs):
     return out
 
 
+def ros_graph_settings():
+    """The graph settings in which the ROS nodes differ from offline_run's defaults, from config/estimator.yaml (the
+    bounded mode's smoother_window_s): offline runs compared with ROS runs use them."""
+    with open(os.path.join(ROOT, "config", "estimator.yaml")) as f:
+        for line in f:
+            if line.startswith("smoother_window_s:"):
+                return {"smoother_window_s": line.split(":", 1)[1].split("#")[0].strip()}
+    raise ExperimentError("config/estimator.yaml has no smoother_window_s")
+
+
 def tool(name):
     """Path of the C++ tool NAME, built first if it is missing (scripts/* wrappers rebuild it when sources change)."""
     path = os.path.join(BIN, name)

@@ -16,7 +16,7 @@ import signal
 import subprocess
 import time
 
-from .common import BUILD, ROOT, ExperimentError, UsageError, load_json, tool
+from .common import BUILD, ROOT, ExperimentError, UsageError, load_json, ros_graph_settings, tool
 from .engine import Cell, run_cells
 
 RADIO = ["--scenario", "mmmagic_indoor_los", "--mode", "paper", "--num-bs", "5", "--seed", "1"]
@@ -134,6 +134,9 @@ def offline_row_cell(name, row_dir, data, spec, opts, duration):
         cmd += ["--fault", spec]
     if opts.get("estimator"):
         cmd += ["--estimator", opts["estimator"]]
+    else:  # the graph as the ROS nodes run it, so that every ROS row has its offline twin
+        for k, v in ros_graph_settings().items():
+            cmd += ["--set", "%s=%s" % (k, v)]
     return Cell(name, row_dir, [cmd], ok_exits=(0, 1), deps=[tool("offline_run"), os.path.join(ROOT, "config")])
 
 

@@ -278,6 +278,9 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
       fr.A = std::vector<MatX>();
       fr.b = VecX();
     }
+  // Deeper still, the frontal factor (L, Kt, y) goes too: only the back-substitution and covariances use it, and
+  // they form it again from the factors and the children's update matrices.
+  if (live_order_.size() > size_t(frontalDepth())) dropFrontal(live_order_[live_order_.size() - 1 - size_t(frontalDepth())]);
 
   if (res.status == UpdateStatus::kOk && res.damped_groups > 0) res.status = UpdateStatus::kDamped;
   res.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -315,6 +318,7 @@ int IncrementalSmoother::newGroupSlot() {
 }
 
 long IncrementalSmoother::cacheDepth() const { return 2L * std::max(params_.relinearize_max_depth, 30); }
+long IncrementalSmoother::frontalDepth() const { return 4L * cacheDepth(); }
 
 void IncrementalSmoother::marginalizeOldest(UpdateResult& res) {
   const int g = live_order_.front();
@@ -388,68 +392,56 @@ void IncrementalSmoother::marginalizeOldest(UpdateResult& res) {
   ++res.marginalized_groups;
 }
 
-void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
-  Group& G = groups_[g];
-  // Separator: variables of this group's factors and of the children's separators, minus the frontal ones.
-  ++stamp_;
-  for (int v : G.vars) mark_[v] = stamp_;
-  std::vector<int> sep;
-  auto add = [&](int v) {
-    if (mark_[v] != stamp_) {
-      mark_[v] = stamp_;
-      sep.push_back(v);
-    }
-  };
-  for (int fi : G.factors)
-    for (int v : factors_[fi].vars) add(v);
-  for (int c : G.children)
-    for (int v : groups_[c].sep) add(v);
-  std::sort(sep.begin(), sep.end(), [&](int a, int b) { return before(a, b); });
-
-  // Local layout of the frontal matrix [frontal vars | separator vars].
+// F and rhs of group g's frontal matrix over [its variables | sep]: its factors' linearisations (cached, unless
+// the group is deep) and its children's update matrices.
+void IncrementalSmoother::assemble(int g, const std::vector<int>& sep, MatX& F, VecX& rhs) const {
+  const Group& G = groups_[g];
+  // Local layout [frontal vars | separator vars]: (variable, offset), a handful of entries.
+  std::vector<std::pair<int, int>> layout;
   int n = 0;
   for (int v : G.vars) {
-    loc_[v] = n;
+    layout.push_back({v, n});
     n += vars_[v].dim;
   }
-  const int d = n;
   for (int v : sep) {
-    loc_[v] = n;
+    layout.push_back({v, n});
     n += vars_[v].dim;
   }
-  const int s = n - d;
+  const auto off = [&](int v) {
+    for (const auto& p : layout)
+      if (p.first == v) return p.second;
+    throw std::logic_error("IncrementalSmoother: a variable outside the frontal matrix");
+  };
+  const bool keep_cache = g == 0 || next_pos_ - G.pos <= cacheDepth();  // deep: not kept (see update())
   // F = sum_f A_f^T A_f over the group's factors, block by block and lower blocks only (only lower triangles
   // of F and of the children's update matrices are kept valid). The blocks are small (3..9 x 3..6): coefficient-
   // based (lazy) products avoid the blocking overhead of the general matrix product.
-  F_.setZero(n, n);
-  rhs_.setZero(n);
-  MatX& F = F_;
-  VecX& rhs = rhs_;
+  F.setZero(n, n);
+  rhs.setZero(n);
+  std::vector<int> o;
   for (int fi : G.factors) {
-    FactorRec& fr = factors_[fi];
+    const FactorRec& fr = factors_[fi];
     if (!fr.lin_valid) {
       fr.f->linearize(lin_, fr.b, fr.A);
       fr.lin_valid = true;
     }
     const std::vector<MatX>& A = fr.A;
+    o.resize(fr.vars.size());
+    for (size_t i = 0; i < fr.vars.size(); ++i) o[i] = off(fr.vars[i]);
     // The linearisation is at lin_; the right-hand side is for the delta relative to lin_.
     for (size_t i = 0; i < fr.vars.size(); ++i) {
-      const int oi = loc_[fr.vars[i]];
-      rhs.segment(oi, A[i].cols()).noalias() -= A[i].transpose().lazyProduct(fr.b);
+      rhs.segment(o[i], A[i].cols()).noalias() -= A[i].transpose().lazyProduct(fr.b);
       for (size_t j = 0; j < fr.vars.size(); ++j) {
-        const int oj = loc_[fr.vars[j]];
-        if (oi < oj) continue;
-        F.block(oi, oj, A[i].cols(), A[j].cols()).noalias() += A[i].transpose().lazyProduct(A[j]);
+        if (o[i] < o[j]) continue;
+        F.block(o[i], o[j], A[i].cols(), A[j].cols()).noalias() += A[i].transpose().lazyProduct(A[j]);
       }
     }
-  }
-  if (g != 0 && next_pos_ - G.pos > cacheDepth())  // deep: not kept (see update())
-    for (int fi : G.factors) {
-      FactorRec& fr = factors_[fi];
+    if (!keep_cache) {
       fr.lin_valid = false;
       fr.A = std::vector<MatX>();
       fr.b = VecX();
     }
+  }
 
   for (int c : G.children) {
     const Group& C = groups_[c];
@@ -458,7 +450,7 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
     std::vector<std::pair<int, int>> map;  // (child offset, local offset) per variable
     int oc = 0;
     for (int v : C.sep) {
-      map.push_back({oc, loc_[v]});
+      map.push_back({oc, off(v)});
       oc += vars_[v].dim;
     }
     // C.U is packed (lower triangle by rows): entry (r, c), r >= c, at r (r + 1) / 2 + c.
@@ -477,38 +469,100 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
       }
     }
   }
+}
 
-  // Partial Cholesky of the frontal block, damped if it is not numerically positive definite.
-  MatX& L = Ls_;  // formed here, kept packed in G.L
+// Partial Cholesky of the frontal block (d x d of F), damped if it is not numerically positive definite, then
+// Kt = L^-1 F_gS and y = L^-1 rhs_g. Returns 0 (as is), 1 (damped) or 2 (not factorisable even with damping).
+int IncrementalSmoother::factorize(const MatX& F, const VecX& rhs, int d, MatX& L, MatX& Kt, VecX& y) const {
+  const int s = int(F.rows()) - d;
   L.resize(d, d);
+  int status = 0;
   bool ok = choleskyLower(F, d, 0.0, L);
   if (!ok) {
     const double scale = std::max(1e-300, F.topLeftCorner(d, d).diagonal().cwiseAbs().maxCoeff());
     double lambda = params_.damping_initial;
     for (int t = 0; t < params_.damping_max_tries && !ok; ++t, lambda *= 100.0) ok = choleskyLower(F, d, lambda * scale, L);
-    ++res.damped_groups;
+    status = 1;
     if (!ok) {
+      status = 2;
+      L = MatX::Identity(d, d) * std::sqrt(scale);
+    }
+  }
+  // Kt = L^-1 F_gS (F_gS = F_Sg^T, from the valid lower-left block), y = L^-1 rhs_g: forward substitution row by row.
+  Kt = F.bottomLeftCorner(s, d).transpose();
+  y = rhs.head(d);
+  // (A group without separator, the root, has an empty Kt: no row of it is formed, an empty block has no data.)
+  for (int i = 0; i < d; ++i) {
+    if (i > 0) {
+      if (s > 0) Kt.row(i).noalias() -= L.row(i).head(i) * Kt.topRows(i);
+      y[i] -= L.row(i).head(i).dot(y.head(i));
+    }
+    const double inv = 1.0 / L(i, i);
+    if (s > 0) Kt.row(i) *= inv;
+    y[i] *= inv;
+  }
+  return status;
+}
+
+void IncrementalSmoother::frontalOf(int g, VecX* L, MatX* Kt, VecX* y) const {
+  const Group& G = groups_[g];
+  if (G.factored) {
+    *L = G.L;
+    *Kt = G.Kt;
+    *y = G.y;
+    return;
+  }
+  MatX F, Ld;
+  VecX rhs;
+  assemble(g, G.sep, F, rhs);
+  factorize(F, rhs, G.dim, Ld, *Kt, *y);
+  *L = packLower(Ld);
+}
+
+void IncrementalSmoother::dropFrontal(int g) {
+  Group& G = groups_[g];
+  if (g == 0 || !G.factored) return;
+  G.L = VecX();
+  G.Kt = MatX();
+  G.y = VecX();
+  G.factored = false;
+}
+
+void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
+  Group& G = groups_[g];
+  // Separator: variables of this group's factors and of the children's separators, minus the frontal ones.
+  ++stamp_;
+  for (int v : G.vars) mark_[v] = stamp_;
+  std::vector<int> sep;
+  auto add = [&](int v) {
+    if (mark_[v] != stamp_) {
+      mark_[v] = stamp_;
+      sep.push_back(v);
+    }
+  };
+  for (int fi : G.factors)
+    for (int v : factors_[fi].vars) add(v);
+  for (int c : G.children)
+    for (int v : groups_[c].sep) add(v);
+  std::sort(sep.begin(), sep.end(), [&](int a, int b) { return before(a, b); });
+
+  MatX& F = F_;
+  VecX& rhs = rhs_;
+  assemble(g, sep, F, rhs);
+  const int d = G.dim, s = int(F.rows()) - d;
+  MatX& L = Ls_;  // formed here, kept packed in G.L
+  const int status = factorize(F, rhs, d, L, G.Kt, G.y);
+  if (status > 0) {
+    ++res.damped_groups;
+    if (status == 2) {
       res.status = UpdateStatus::kFailed;
       res.message = "frontal block of group " + std::to_string(g) + " not factorisable even with damping";
-      L = MatX::Identity(d, d) * std::sqrt(scale);
     } else if (res.message.empty()) {
       res.message = "damped a near-singular frontal block (group " + std::to_string(g) + ")";
     }
   }
-  // Kt = L^-1 F_gS (F_gS = F_Sg^T, from the valid lower-left block), y = L^-1 rhs_g: forward substitution row by row.
-  G.Kt = F.bottomLeftCorner(s, d).transpose();
-  G.y = rhs.head(d);
-  // (A group without separator, the root, has an empty Kt: no row of it is formed, an empty block has no data.)
-  for (int i = 0; i < d; ++i) {
-    if (i > 0) {
-      if (s > 0) G.Kt.row(i).noalias() -= L.row(i).head(i) * G.Kt.topRows(i);
-      G.y[i] -= L.row(i).head(i).dot(G.y.head(i));
-    }
-    const double inv = 1.0 / L(i, i);
-    if (s > 0) G.Kt.row(i) *= inv;
-    G.y[i] *= inv;
-  }
   G.L = packLower(L);
+  G.factored = true;
   // U = F_SS - Kt^T Kt (lower triangle only), u = rhs_S - Kt^T y.
   // (Formed in the scratch Us_, kept packed: half the memory of the square, the largest block a group holds.)
   Us_ = F.bottomRightCorner(s, s);
@@ -530,12 +584,19 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
   G.sep = std::move(sep);
   G.sep_dim = s;
   G.eliminated = true;
+  if (g != 0 && next_pos_ - G.pos > frontalDepth()) dropFrontal(g);
 }
 
 void IncrementalSmoother::solveGroup(int g, double* max_change) {
   const Group& G = groups_[g];
   if (!G.eliminated) return;
-  VecX rhs = G.y;
+  // A deep group keeps no frontal factor: formed again for the solve (the same numbers: same factors, same point).
+  VecX Lt, yt;
+  MatX Ktt;
+  if (!G.factored) frontalOf(g, &Lt, &Ktt, &yt);
+  const VecX& Lp = G.factored ? G.L : Lt;
+  const MatX& Kt = G.factored ? G.Kt : Ktt;
+  VecX rhs = G.factored ? G.y : yt;
   if (G.sep_dim > 0) {
     VecX ds(G.sep_dim);
     int o = 0;
@@ -543,13 +604,13 @@ void IncrementalSmoother::solveGroup(int g, double* max_change) {
       ds.segment(o, vars_[v].dim) = vars_[v].delta;
       o += vars_[v].dim;
     }
-    rhs.noalias() -= G.Kt * ds;
+    rhs.noalias() -= Kt * ds;
   }
   // L^T x = rhs, bottom-up (L packed by rows: L(r, c) at r (r + 1) / 2 + c).
   for (long i = G.dim - 1; i >= 0; --i) {
     double v = rhs[i];
-    for (long r = i + 1; r < G.dim; ++r) v -= G.L[r * (r + 1) / 2 + i] * rhs[r];
-    rhs[i] = v / G.L[i * (i + 1) / 2 + i];
+    for (long r = i + 1; r < G.dim; ++r) v -= Lp[r * (r + 1) / 2 + i] * rhs[r];
+    rhs[i] = v / Lp[i * (i + 1) / 2 + i];
   }
   double change = 0.0;
   int o = 0;
@@ -667,18 +728,22 @@ MatX IncrementalSmoother::conditionalCovariance(const std::vector<int>& req, int
   }
   const int nW = o;
   // Selection of the separator rows in W.
+  VecX Lp, y;
+  MatX Kt;
+  frontalOf(g, &Lp, &Kt, &y);
+  const MatX Lg = unpackLower(Lp, G.dim);
   MatX A = MatX::Zero(G.dim, nW);
   if (G.sep_dim > 0) {
     MatX At = MatX::Zero(G.dim, nW);
     int os = 0;
     for (int v : G.sep) {
-      At.middleCols(offW[v], vars_[v].dim) = G.Kt.middleCols(os, vars_[v].dim);
+      At.middleCols(offW[v], vars_[v].dim) = Kt.middleCols(os, vars_[v].dim);
       os += vars_[v].dim;
     }
-    A = unpackLower(G.L, G.dim).triangularView<Eigen::Lower>().transpose().solve(At);
+    A = Lg.triangularView<Eigen::Lower>().transpose().solve(At);
   }
   MatX Linv = MatX::Identity(G.dim, G.dim);
-  unpackLower(G.L, G.dim).triangularView<Eigen::Lower>().solveInPlace(Linv);
+  Lg.triangularView<Eigen::Lower>().solveInPlace(Linv);
   const MatX covG = A * covW * A.transpose() + Linv.transpose() * Linv;
   const MatX covGW = -A * covW;
   // Assemble the full joint over [g vars, W], then pick the requested variables in order.

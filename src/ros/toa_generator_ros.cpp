@@ -64,6 +64,7 @@ void ToaGeneratorRos::onGroundTruth(const StampedPose& body) {
     ++next_k_;
     if (!st) {
       warn("gt_gap", "no ground truth bracketing the epoch at t=" + std::to_string(t) + " within max_gt_gap_s: epoch skipped");
+      ++seq_;  // a lost epoch: the estimator sees the gap in the sequence and counts it as a dropped message
       continue;
     }
     std::vector<RangeMeasurement> rs;

@@ -150,6 +150,7 @@ class IncrementalSmoother {
     VecX U;   // sep_dim x sep_dim update matrix for the parent, its lower triangle packed by rows
     VecX u;   // sep_dim
     bool eliminated = false;
+    bool factored = false;  // L, Kt, y kept (a deep group drops them: frontalOf() forms them again)
   };
   struct FactorRec {
     FactorPtr f;
@@ -157,19 +158,26 @@ class IncrementalSmoother {
     int group = -1;  // earliest group
     // Cached linearisation at lin_ (valid until one of the factor's variables is relinearised): re-eliminating
     // a group then costs the dense algebra only.
-    bool lin_valid = false;
-    VecX b;
-    std::vector<MatX> A;
+    mutable bool lin_valid = false;  // a cache: filled when a const path (covariance) needs it
+    mutable VecX b;
+    mutable std::vector<MatX> A;
   };
 
   bool before(int var_a, int var_b) const;
   void eliminate(int g, UpdateResult& res);
+  void assemble(int g, const std::vector<int>& sep, MatX& F, VecX& rhs) const;
+  int factorize(const MatX& F, const VecX& rhs, int d, MatX& L, MatX& Kt, VecX& y) const;
+  /// Group g's frontal factor (L packed), kept or formed again.
+  void frontalOf(int g, VecX* L, MatX* Kt, VecX* y) const;
+  void dropFrontal(int g);
   void solveGroup(int g, double* max_change);
   void assignFactorGroup(int fi);
   /// Bounded mode: marginalise the oldest non-root group, a leaf (see the file comment).
   void marginalizeOldest(UpdateResult& res);
   /// Groups this deep (behind the newest) keep no cached linearisations.
   long cacheDepth() const;
+  /// Groups this deep keep no frontal factor either.
+  long frontalDepth() const;
   int newVarSlot();
   int newFactorSlot();
   int newGroupSlot();

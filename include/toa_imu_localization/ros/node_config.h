@@ -67,8 +67,8 @@ struct EstimatorNodeConfig {
   /// built by pipeline::makeEstimator as in the offline runs.
   pipeline::EstimatorSettings est;
   pipeline::SequencerParams seq;      ///< init_mode, initial_*, toa_rate_hz, toa_wait_s, reset_on_time_jump_s, ...
-  int imu_queue_size = 2000;
-  int toa_queue_size = 200;
+  int imu_queue_size = 40000;
+  int toa_queue_size = 2000;
   double missing_topic_warn_s = 5.0;
   double exit_when_idle_s = 0.0;      ///< > 0: finish and shut down after this much wall time without IMU
   std::string output_dir;             ///< "": write nothing at shutdown

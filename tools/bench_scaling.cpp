@@ -204,8 +204,8 @@ int main(int argc, char** argv) {
   // What is still in the estimator: the window (bounded) or every node, refined (full).
   for (const auto& s : seq.trajectory()) ate_smoothed.add(traj, start_s, s);
   const size_t nodes = seq.estimator().diagnostics().at("nodes");
-  for (const auto& kv : static_cast<const pipeline::GraphStreamEstimator&>(seq.estimator().active()).estimator().smoother().memoryBytes())
-    std::printf("smoother %s: %.1f MB\n", kv.first.c_str(), kv.second / 1048576.0);
+  const auto parts =
+      static_cast<const pipeline::GraphStreamEstimator&>(seq.estimator().active()).estimator().smoother().memoryBytes();
   rusage ru{};
   getrusage(RUSAGE_SELF, &ru);
   const double peak_mb = ru.ru_maxrss / 1024.0;
@@ -227,6 +227,9 @@ int main(int argc, char** argv) {
   std::printf("median ratio last/first: %.3f (target <= 1.5)\n", ratio);
   std::printf("resident memory: peak %.1f MB (getrusage), %.1f MB when the first tenth ended\n", peak_mb,
               rss_first_tenth);
+  std::printf("the smoother's own data at the end (approximate, without allocator overhead):");
+  for (const auto& kv : parts) std::printf(" %s %.1f MB", kv.first.c_str(), kv.second / 1048576.0);
+  std::printf("\n");
   std::printf("ATE smoothed %.4f m (%zu nodes), online %.4f m; %.1f s wall\n", ate_smoothed.rmse(), ate_smoothed.n,
               ate_online.rmse(), wall_s);
   if (!a.out.empty()) {

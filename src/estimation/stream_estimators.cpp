@@ -39,7 +39,7 @@ std::map<std::string, double> GraphStreamEstimator::diagnostics() const {
           {"ranges_gated", double(est_.rangesGated())}, {"gate_reopened", double(est_.gateReopened())},
           {"imu_noise_scale_final", est_.imuNoiseScale()}, {"imu_noise_scale_max", est_.imuNoiseScaleMax()},
           {"imu_noise_scale_mean", est_.imuNoiseScaleMean()}, {"heights_used", double(est_.heightsUsed())},
-          {"floor_height_m", est_.floorEstimate()}};
+          {"floor_height_m", est_.floorEstimate()}, {"late_too_old", double(est_.lateTooOld())}};
 }
 
 const std::vector<std::string>& streamEstimatorNames() {

@@ -275,6 +275,14 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
     throw std::invalid_argument("no base stations given (OfflineOptions::stations; load a deployment file with loadStations)");
   OfflineResult res;
   const EstimatorSettings settings = settingsFor(estimatorSpecOf(opt));  // the stations wired in
+  if (settings.graph.smoother_window_s > 0.0) {
+    if (!settings.graph.keep_history)
+      throw std::invalid_argument("keep_history false keeps no record of the run, and an offline run's outputs are "
+                                  "that record (scripts/bench_scaling --bounded runs without it)");
+    if (opt.batch_check)
+      throw std::invalid_argument("--batch-check compares the whole graph with a batch solution: not in the bounded "
+                                  "mode (smoother_window_s > 0), which has marginalised the old nodes");
+  }
   PreparedFlight prep = prepareFlight(data, opt, source);
   const Dataset& flight = prep.flight;
   res.ranges = std::move(prep.ranges);

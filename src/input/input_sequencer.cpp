@@ -144,6 +144,7 @@ void InputSequencer::reset(const std::string& why, bool keep) {
     online_.clear();
     update_ms_.clear();
     step_ms_.clear();
+    updates_ = 0;
   }
   ++resets_;
   if (ev_.reset) ev_.reset(why);
@@ -509,6 +510,7 @@ void InputSequencer::deliver(const Epoch& e) {
   }
   if (!u) return;
   if (u->state.pose.p_body_in_world.allFinite() && u->state.v_world.allFinite()) last_good_ = u->state;
+  ++updates_;
   if (est_->keepsHistory()) {
     online_.push_back(toStamped(u->t_s, u->state.pose));
     update_ms_.push_back(u->time_ms);

@@ -463,13 +463,17 @@ int EstimatorNode::finish() {
   }
   std::printf("%s: %zu updates; IMU %zu msgs (%zu dropped), TOA %zu msgs (%zu dropped), %zu rejected inputs, "
               "%zu resets, %zu errors%s\n",
-              name_.c_str(), seq.online().size(), imu_seq.messages, imu_seq.gaps, toa_seq.messages, toa_seq.gaps,
+              name_.c_str(), seq.updates(), imu_seq.messages, imu_seq.gaps, toa_seq.messages, toa_seq.gaps,
               seq.rejectedTotal(), seq.resets(), errors, seq.failed() ? " (the estimator gave up)" : "");
   if (errors > 0)
     std::printf("%s: last error: %s\n", name_.c_str(),
                 seq.lastError().empty() ? seq_->stopReason().c_str() : seq.lastError().c_str());
-  std::printf("%s: update time median %.3f ms, p95 %.3f ms, max %.3f ms; IMU callback max %.3f ms\n", name_.c_str(),
-              s.timing_median_ms, s.timing_p95_ms, s.timing_max_ms, cb_max);
+  if (rec.update_ms.empty() && seq.updates() > 0)
+    std::printf("%s: no history kept (keep_history false: bounded memory), so no update times or trajectories; "
+                "IMU callback max %.3f ms\n", name_.c_str(), cb_max);
+  else
+    std::printf("%s: update time median %.3f ms, p95 %.3f ms, max %.3f ms; IMU callback max %.3f ms\n", name_.c_str(),
+                s.timing_median_ms, s.timing_p95_ms, s.timing_max_ms, cb_max);
   if (!latency.is_null())
     std::printf("%s: odometry %zu msgs, latency p50 %.3f ms, p99 %.3f ms, max %.3f ms\n", name_.c_str(),
                 latency["count"].get<size_t>(), latency["p50"].get<double>(), latency["p99"].get<double>(),

@@ -148,6 +148,8 @@ class InputSequencer {
   /// as <name>_<key>.
   RunRecord record() const;
   size_t errors() const { return errors_; }
+  /// Estimator updates since the last reset (counted with or without the history of online() and updateMs()).
+  size_t updates() const { return updates_; }
   size_t resets() const { return resets_; }
   size_t imuHeld() const { return hold_.size(); }
   /// Ranges that reached the estimator after their epoch (see EpochSequencer::lateRanges).
@@ -205,7 +207,7 @@ class InputSequencer {
   std::vector<double> update_ms_, step_ms_;
   std::vector<NavState> archived_;
   RejectCounter archived_faults_, own_, notes_;
-  size_t errors_ = 0, resets_ = 0, late_before_ = 0;
+  size_t errors_ = 0, resets_ = 0, late_before_ = 0, updates_ = 0;
   bool failed_ = false, injected_ = false;
   bool skip_restart_point_ = true;  // trajectory(): the current estimator's first state repeats the archive's last
   std::string last_error_;

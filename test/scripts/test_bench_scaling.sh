@@ -35,7 +35,7 @@ if full["bounded"] or not bnd["bounded"] or bnd["window_s"] != 5.0 or full["wind
 if abs(bnd["ate_online_m"] - full["ate_online_m"]) > 0.05 * full["ate_online_m"]:
     bad.append("online ATE bounded %r vs full %r" % (bnd["ate_online_m"], full["ate_online_m"]))
 # Memory: the full smoother holds about 15 kB per node, so it grows by tens of MB over the 5400 nodes after the first
-# tenth; the bounded mode holds a window of 50 nodes and grows by less than 4 MB (allocator slack; 1.5 MB measured).
+# tenth; the bounded mode holds a window of 50 nodes and grows by less than 4 MB (allocator slack; 0.1 MB or less measured).
 grow_full = full["peak_rss_mb"] - full["rss_first_tenth_mb"]
 grow_bnd = bnd["peak_rss_mb"] - bnd["rss_first_tenth_mb"]
 if not grow_full > 20.0:

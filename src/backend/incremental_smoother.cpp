@@ -287,35 +287,23 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
   return res;
 }
 
-int IncrementalSmoother::newVarSlot() {
-  if (free_vars_.empty()) {
-    vars_.emplace_back();
-    return int(vars_.size()) - 1;
+namespace {
+// A slot of v: a freed one if there is any (bounded mode), else a new one at the end.
+template <class T>
+int takeSlot(std::vector<T>& v, std::vector<int>& free) {
+  if (free.empty()) {
+    v.emplace_back();
+    return int(v.size()) - 1;
   }
-  const int v = free_vars_.back();
-  free_vars_.pop_back();
-  return v;
+  const int i = free.back();
+  free.pop_back();
+  return i;
 }
+}  // namespace
 
-int IncrementalSmoother::newFactorSlot() {
-  if (free_factors_.empty()) {
-    factors_.emplace_back();
-    return int(factors_.size()) - 1;
-  }
-  const int f = free_factors_.back();
-  free_factors_.pop_back();
-  return f;
-}
-
-int IncrementalSmoother::newGroupSlot() {
-  if (free_groups_.empty()) {
-    groups_.emplace_back();
-    return int(groups_.size()) - 1;
-  }
-  const int g = free_groups_.back();
-  free_groups_.pop_back();
-  return g;
-}
+int IncrementalSmoother::newVarSlot() { return takeSlot(vars_, free_vars_); }
+int IncrementalSmoother::newFactorSlot() { return takeSlot(factors_, free_factors_); }
+int IncrementalSmoother::newGroupSlot() { return takeSlot(groups_, free_groups_); }
 
 long IncrementalSmoother::cacheDepth() const { return 2L * std::max(params_.relinearize_max_depth, 30); }
 long IncrementalSmoother::frontalDepth() const { return 4L * cacheDepth(); }

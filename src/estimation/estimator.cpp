@@ -499,12 +499,7 @@ void Estimator::archiveMarginalized() {
     if (params_.keep_history) {
       Values at;
       for (const Key key : a.factor->keys()) at.insert(key, gone.exists(key) ? gone.at(key) : smoother_.estimate(key));
-      RangeVerdict v;
-      v.node = a.node;
-      v.meas = a.meas;
-      v.flagged_online = a.flagged_online;
-      v.flagged_final = a.factor->downweighted(at);
-      verdict_archive_.push_back(v);
+      verdict_archive_.push_back(verdictOf(a, at));
     }
     a.factor.reset();
   }
@@ -625,6 +620,15 @@ void Estimator::readRangeErrorStates(size_t k) {
   if (clock_on_) clock_newest_ = smoother_.estimate(C(k)).x.head<2>();
 }
 
+RangeVerdict Estimator::verdictOf(const Attached& a, const Values& at) {
+  RangeVerdict v;
+  v.node = a.node;
+  v.meas = a.meas;
+  v.flagged_online = a.flagged_online;
+  v.flagged_final = a.factor->downweighted(at);
+  return v;
+}
+
 std::vector<std::pair<size_t, RangeMeasurement>> Estimator::attachedRanges() const {
   std::vector<std::pair<size_t, RangeMeasurement>> out;
   out.reserve(attached_.size());
@@ -638,15 +642,8 @@ std::vector<RangeVerdict> Estimator::rangeVerdicts() const {
   out.reserve(verdict_archive_.size() + attached_.size() + gated_ranges_.size());
   out = verdict_archive_;
   const Values est = attached_.empty() ? Values() : smoother_.estimate();
-  for (const Attached& a : attached_) {
-    if (!a.factor) continue;  // archived
-    RangeVerdict v;
-    v.node = a.node;
-    v.meas = a.meas;
-    v.flagged_online = a.flagged_online;
-    v.flagged_final = a.factor->downweighted(est);
-    out.push_back(v);
-  }
+  for (const Attached& a : attached_)
+    if (a.factor) out.push_back(verdictOf(a, est));  // (a null factor: archived)
   for (const auto& g : gated_ranges_) {
     RangeVerdict v;
     v.node = g.first;

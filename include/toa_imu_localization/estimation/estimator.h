@@ -299,6 +299,8 @@ class Estimator {
     bool flagged_online = false;  // set after the update that adds it (addEpoch)
   };
   std::deque<Attached> attached_;  // in bounded mode those of the window's nodes
+  /// Its verdict, flagged_final at the estimate at.
+  static RangeVerdict verdictOf(const Attached& a, const backend::Values& at);
   size_t ranges_attached_ = 0;
   std::vector<std::pair<size_t, RangeMeasurement>> gated_ranges_;  // left out by the gate, as (node, measurement)
   // Bounded mode: nodes below first_live_ have left the smoother.

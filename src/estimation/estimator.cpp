@@ -151,7 +151,7 @@ void Estimator::retune(const EstimatorParams& p) {
   next.smoother.relinearize_threshold = p.smoother.relinearize_threshold;
   throwIfInvalid("estimator parameters", next.validate());
   const RobustKernel kernel = next.rangeKernel();
-  smoother_.setParams(next.smoother);  // valid: checked by next.validate() above
+  smoother_.setParams(next.smootherParams());  // valid: checked by next.validate() above (the window stays)
   kernel_ = kernel;
   params_ = next;
 }

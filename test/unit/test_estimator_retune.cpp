@@ -133,3 +133,18 @@ TEST(EstimatorRetune, AppliesTheRuntimeFieldsOnlyAndTheGateActsOnTheNextEpochs) 
   run.until(8.0);
   EXPECT_EQ(run.est->rangesGated(), gated);
 }
+
+TEST(EstimatorRetune, KeepsTheBoundedWindow) {
+  // The window comes from smoother_window_s, not from the smoother fields a retune copies: a retune of a bounded
+  // estimator must leave it bounded (it once set the smoother's parameters without the window, i.e. the full one).
+  EstimatorParams p;
+  p.base_stations = til::testing::paperPositions(5);
+  p.smoother_window_s = 5.0;
+  Estimator est(p);
+  ASSERT_EQ(est.smoother().params().window_groups, 50);
+  EstimatorParams q = p;
+  q.smoother.relinearize_threshold = 0.05;
+  est.retune(q);
+  EXPECT_EQ(est.smoother().params().relinearize_threshold, 0.05);
+  EXPECT_EQ(est.smoother().params().window_groups, 50);
+}

@@ -1,6 +1,6 @@
 /// @file incremental_smoother.h
-/// @brief Incremental full smoother: every variable is kept, yet an update costs what the new information
-///        touches, not the length of the trajectory.
+/// @brief Incremental smoother: by default a full smoother (every variable is kept), yet an update costs what the
+///        new information touches, not the length of the trajectory; in the bounded mode a fixed-lag window.
 ///
 /// Design (the ideas of iSAM2, Kaess et al., IJRR 2012, on a multifrontal Cholesky of the normal equations):
 ///  - Variables live in elimination groups: each update's new variables form one group, appended to the

@@ -201,7 +201,7 @@ foreach(src ${unit_srcs})
                                              TIL_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}")
   add_test(NAME ${name} COMMAND ${name})
 endforeach()
-# The worker-thread input path under ThreadSanitizer: its unit test with the threaded sources instrumented (the rest
+# The threaded code under ThreadSanitizer (the worker-thread input path, the heading search): their unit tests with the threaded sources instrumented (the rest
 # of the core as built), when no other sanitizer is configured.
 include(CheckCXXSourceCompiles)
 set(CMAKE_REQUIRED_FLAGS -fsanitize=thread)
@@ -219,6 +219,15 @@ if(TIL_HAVE_TSAN AND NOT TIL_SANITIZE AND NOT TIL_FUZZ)
   target_link_libraries(test_async_sequencer_tsan ${TIL_CORE_LIBS} GTest::gtest GTest::gtest_main)
   add_test(NAME test_async_sequencer_tsan COMMAND test_async_sequencer_tsan)
   set_tests_properties(test_async_sequencer_tsan PROPERTIES ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1")
+  # The heading search's hypotheses stepped on a worker pool.
+  add_executable(test_heading_search_tsan ${CMAKE_CURRENT_SOURCE_DIR}/test/unit/test_heading_search.cpp
+                 ${CMAKE_CURRENT_SOURCE_DIR}/src/estimation/heading_search.cpp
+                 ${CMAKE_CURRENT_SOURCE_DIR}/src/common/worker_pool.cpp)
+  target_compile_options(test_heading_search_tsan PRIVATE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(test_heading_search_tsan PRIVATE -fsanitize=thread)
+  target_link_libraries(test_heading_search_tsan ${TIL_CORE_LIBS} GTest::gtest GTest::gtest_main)
+  add_test(NAME test_heading_search_tsan COMMAND test_heading_search_tsan)
+  set_tests_properties(test_heading_search_tsan PROPERTIES ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1")
 endif()
 # Script-level tests (tools end to end, ROS interface tests): test/scripts/*.sh, run from the source tree, with
 # the ROS build only (they use its devel space).

@@ -28,6 +28,7 @@ std::vector<std::string> HeadingSearchParams::validate() const {
   if (!(decide_ratio >= 1.0) || !std::isfinite(decide_ratio)) p.push_back("heading decide_ratio must be >= 1");
   if (!(max_search_s > 0.0)) p.push_back("heading_max_search_s must be positive");
   if (!(merge_yaw_rad >= 0.0) || !(merge_pos_m >= 0.0)) p.push_back("heading merge thresholds must be >= 0");
+  if (threads < 0) p.push_back("heading_threads must be >= 0 (0: one per CPU)");
   return p;
 }
 
@@ -54,7 +55,12 @@ void HeadingSearch::start(const NavState& x0, const InitialSigmas* s) {
     const Mat3 Rz = Eigen::AngleAxisd(off, Vec3::UnitZ()).toRotationMatrix();
     xi.pose.R_world_body = Rz * x0.pose.R_world_body;
     xi.v_world = Rz * x0.v_world;
-    if (warn_) inner_[i]->setWarningHandler(warn_);
+    // A hypothesis' warnings wait for the end of its step (it may run on another thread).
+    notes_.push_back(std::make_shared<std::vector<std::string>>());
+    if (warn_ && n > 1)
+      inner_[i]->setWarningHandler([notes = notes_.back()](const std::string& m) { notes->push_back(m); });
+    else if (warn_)
+      inner_[i]->setWarningHandler(warn_);
     if (s) inner_[i]->initializeWith(xi, *s);
     else inner_[i]->initialize(xi);
     offset_.push_back(off);
@@ -65,10 +71,29 @@ void HeadingSearch::start(const NavState& x0, const InitialSigmas* s) {
   t0_ = x0.t_s;
   initialized_ = true;
   best_ = 0;
+  passOnNotes();
   if (n == 1) {
     decided_after_s_ = 0.0;
     determined_ = true;  // one hypothesis: the given heading
+  } else {
+    int cpus = p_.threads > 0 ? p_.threads : std::max(1, int(std::thread::hardware_concurrency()));
+    for (const auto& h : inner_)
+      if (!h->stepsConcurrently()) cpus = 1;  // shared global state: in turn
+    pool_ = std::make_unique<WorkerPool>(std::min(cpus, int(n)));
   }
+}
+
+void HeadingSearch::passOnNotes() {
+  for (auto& notes : notes_) {
+    if (warn_)
+      for (const auto& m : *notes) warn_(m);
+    notes->clear();
+  }
+}
+
+void HeadingSearch::finish() {
+  best().finish();
+  passOnNotes();
 }
 
 HeadingSearch::~HeadingSearch() {
@@ -86,6 +111,7 @@ void HeadingSearch::releaseRetired() {
 void HeadingSearch::drop(size_t i) {
   retire(std::move(inner_[i]));
   inner_.erase(inner_.begin() + long(i));
+  notes_.erase(notes_.begin() + long(i));
   score_.erase(score_.begin() + long(i));
   offset_.erase(offset_.begin() + long(i));
   yaw_.erase(yaw_.begin() + long(i));
@@ -97,15 +123,28 @@ std::optional<StreamUpdate> HeadingSearch::step(const Epoch& e) {
   if (!initialized_) throw std::logic_error("HeadingSearch::step before initialize");
   if (decided()) return inner_.front()->step(e);
   std::vector<std::optional<StreamUpdate>> up(inner_.size());
-  std::string last_error;
-  for (size_t i = 0; i < inner_.size();) {
+  // Every hypothesis steps at once; what each one gives (its update, its failure, its warnings) is then taken in
+  // the hypotheses' order, as a step in turn would.
+  std::vector<std::string> error(inner_.size());
+  std::vector<char> failed(inner_.size(), 0);
+  pool_->run(inner_.size(), [&](size_t i) {
     try {
       up[i] = inner_[i]->step(e);
-    } catch (const std::exception& ex) {  // a hypothesis that fails numerically is out of the search
-      last_error = ex.what();
+    } catch (const std::exception& ex) {
+      error[i] = ex.what();
+      failed[i] = 1;
+    }
+  });
+  std::string last_error;
+  for (size_t i = 0, k = 0; i < inner_.size(); ++k) {
+    if (warn_)
+      for (const auto& m : *notes_[i]) warn_(m);
+    notes_[i]->clear();
+    if (failed[k]) {  // a hypothesis that fails numerically is out of the search
+      last_error = error[k];
       drop(i);
       up.erase(up.begin() + long(i));
-      fault("heading_hypothesis_failed", ex.what());
+      fault("heading_hypothesis_failed", error[k]);
       continue;
     }
     if (up[i]) {
@@ -168,6 +207,10 @@ std::optional<StreamUpdate> HeadingSearch::step(const Epoch& e) {
     for (auto& h : inner_)
       if (h != keep) retire(std::move(h));
     inner_ = {keep};
+    // One graph is left: it steps in the calling thread, its warnings passed on as they come.
+    notes_.clear();
+    if (warn_) keep->setWarningHandler(warn_);
+    pool_.reset();
     score_ = {0.0};
     offset_ = {off};
     yaw_.resize(1);

@@ -20,6 +20,14 @@ namespace pipeline {
 
 // ---------------------------------------------------------------------------------------------- InputSequencer
 
+HeadingSearchParams InitParams::headingSearch() const {
+  HeadingSearchParams hp;
+  hp.hypotheses = heading_hypotheses;
+  hp.prune = heading_prune;
+  hp.threads = heading_threads;
+  return hp;
+}
+
 std::vector<std::string> SequencerParams::validate(bool have_ground_truth) const {
   std::vector<std::string> p;
   const auto& m = init.mode;
@@ -39,6 +47,8 @@ std::vector<std::string> SequencerParams::validate(bool have_ground_truth) const
   if (!(max_imu_bridge_s > 0) || !std::isfinite(max_imu_bridge_s)) p.push_back("max_imu_bridge_s: must be > 0 and finite");
   if (max_recoveries < 0) p.push_back("max_recoveries: must be >= 0");
   if (init.heading_hypotheses < 1 || init.heading_hypotheses > 36) p.push_back("heading_hypotheses: must be in 1..36");
+  for (const auto& q : init.headingSearch().validate())
+    if (q.rfind("heading_hypotheses", 0) != 0) p.push_back(q);
   if (!(init.auto_position_sigma_m > 0) || !std::isfinite(init.auto_position_sigma_m))
     p.push_back("auto_position_sigma_m: must be > 0 and finite");
   if (!(init.auto_tilt_sigma_rad > 0) || !std::isfinite(init.auto_tilt_sigma_rad))
@@ -61,6 +71,7 @@ ParamTable SequencerParams::table() {
   t.add("max_recoveries", &max_recoveries).add("test_fail_at_epoch", &fail_at_epoch);
   t.add("max_imu_bridge_s", &max_imu_bridge_s).add("toa_hold_extra_s", &toa_hold_extra_s);
   t.add("heading_prune", &init.heading_prune);
+  t.add("heading_threads", &init.heading_threads);
   t.add("heading_hypotheses", &init.heading_hypotheses).add("auto_position_sigma_m", &init.auto_position_sigma_m);
   t.add("auto_tilt_sigma_rad", &init.auto_tilt_sigma_rad).add("reinit_on_lost", &reinit_on_lost);
   t.add("auto_gyro_bias_sigma_radps", &init.auto_gyro_bias_sigma_radps);
@@ -435,10 +446,7 @@ void InputSequencer::tryInitialize() {
     if (n > 1 && make_) {
       std::vector<std::shared_ptr<StreamEstimator>> inner{est_};
       for (int i = 1; i < n; ++i) inner.push_back(fresh());
-      HeadingSearchParams hp;
-      hp.hypotheses = n;
-      hp.prune = p_.init.heading_prune;
-      est_ = std::make_shared<HeadingSearch>(inner, hp);
+      est_ = std::make_shared<HeadingSearch>(inner, p_.init.headingSearch());
       if (ev_.warn) est_->setWarningHandler(ev_.warn);
     }
     est_->initializeWith(*x0, *init_sigmas_);

@@ -1,12 +1,17 @@
 // pipeline::HeadingSearch, the heading of a self-initialised start: hypotheses whose innovations grow with their
 // heading error once the vehicle moves; the search keeps the one nearest the true heading, waits while the data
 // cannot tell them apart (at rest), and ends after max_search_s in any case; a failing hypothesis drops out;
-// hypotheses clearly worse than the best leave early (pruning) without changing the choice.
+// hypotheses clearly worse than the best leave early (pruning) without changing the choice; the hypotheses step
+// at once on threads with the same results and warnings as in turn.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <chrono>
 #include <cmath>
+#include <mutex>
 #include <random>
+#include <set>
+#include <thread>
 
 #include "toa_imu_localization/estimation/heading_search.h"
 
@@ -21,12 +26,29 @@ class FakeEstimator : public StreamEstimator {
  public:
   FakeEstimator(double true_yaw, double t_move, std::uint64_t seed, bool fail = false)
       : true_yaw_(true_yaw), t_move_(t_move), rng_(seed), fail_(fail) {}
+  /// Each step also warns (every 25th epoch), takes this long, and records the thread it ran on.
+  struct Probe {
+    std::mutex m;
+    std::set<std::thread::id> threads;
+    std::chrono::microseconds work{0};
+    bool exclusive = false;  // the fakes say they must not step at the same time (as the particle filter)
+  };
+  Probe* probe = nullptr;
   std::string name() const override { return "fake"; }
   EpochGridParams gridParams() const override { return {}; }
   void initialize(const NavState& x0) override { x_ = x0, init_ = true; }
   bool initialized() const override { return init_; }
+  bool stepsConcurrently() const override { return !(probe && probe->exclusive); }
   std::optional<StreamUpdate> step(const Epoch& e) override {
     if (fail_ && e.t_s > 1.0) throw std::runtime_error("numerical failure");
+    if (probe) {
+      {
+        std::lock_guard<std::mutex> lock(probe->m);
+        probe->threads.insert(std::this_thread::get_id());
+      }
+      if (probe->work.count() > 0) std::this_thread::sleep_for(probe->work);
+      if (++steps_ % 25 == 0) fault("fake_note", "step " + std::to_string(steps_) + " of seed " + std::to_string(seed_));
+    }
     StreamUpdate u;
     u.t_s = e.t_s;
     u.state = x_;
@@ -43,18 +65,30 @@ class FakeEstimator : public StreamEstimator {
   double true_yaw_, t_move_;
   std::mt19937_64 rng_;
   bool fail_, init_ = false;
+  int steps_ = 0;
+ public:
+  std::uint64_t seed_ = 0;
+ private:
   NavState x_;
   std::vector<NavState> traj_;
 };
 
 double runSearch(double true_yaw, double t_move, double t_end, HeadingSearch** out_search, std::vector<double>* t_dec,
-                 int failing = -1, bool prune = true, std::vector<size_t>* left = nullptr) {
+                 int failing = -1, bool prune = true, std::vector<size_t>* left = nullptr, int threads = 0,
+                 FakeEstimator::Probe* probe = nullptr, std::vector<std::string>* warnings = nullptr) {
   HeadingSearchParams p;
   p.prune = prune;
+  p.threads = threads;
   std::vector<std::shared_ptr<StreamEstimator>> inner;
-  for (int i = 0; i < p.hypotheses; ++i) inner.push_back(std::make_shared<FakeEstimator>(true_yaw, t_move, 10 + i, i == failing));
+  for (int i = 0; i < p.hypotheses; ++i) {
+    auto f = std::make_shared<FakeEstimator>(true_yaw, t_move, 10 + i, i == failing);
+    f->probe = probe;
+    f->seed_ = 10 + i;
+    inner.push_back(f);
+  }
   static std::unique_ptr<HeadingSearch> keep;
   keep = std::make_unique<HeadingSearch>(inner, p);
+  if (warnings) keep->setWarningHandler([warnings](const std::string& m) { warnings->push_back(m); });
   NavState x0;  // yaw 0
   keep->initialize(x0);
   for (double t = 0.02; t < t_end; t += 0.02) {
@@ -136,4 +170,49 @@ TEST(HeadingSearch, PruningDropsClearlyWorseHypothesesEarlyAndKeepsTheChoice) {
     EXPECT_GE(min_before, 2u);
     EXPECT_LE(t_pruned[0], t_full[0] + 1e-9) << true_deg;  // the decision's test is the same: never later
   }
+}
+
+TEST(HeadingSearch, HypothesesSteppedAtOnceGiveTheSameResultsAndWarningsAsInTurn) {
+  // Threads change when a hypothesis steps, not what it computes: the kept hypothesis, the decision time, the
+  // hypotheses left after every step and the warnings (in the hypotheses' order) are those of a search in turn,
+  // including a hypothesis that fails (index 2) and the pruning.
+  for (const double true_deg : {10.0, -120.0}) {
+    HeadingSearch* s = nullptr;
+    std::vector<double> t_turn, t_once;
+    std::vector<size_t> left_turn, left_once;
+    std::vector<std::string> w_turn, w_once;
+    FakeEstimator::Probe probe_turn, probe_once;
+    probe_once.work = std::chrono::microseconds(200);  // long enough for the workers to take some of each step
+    const double yaw = true_deg * M_PI / 180.0;
+    const double off_turn = runSearch(yaw, 5.0, 12.0, &s, &t_turn, 2, true, &left_turn, 1, &probe_turn, &w_turn);
+    const auto faults_turn = s->faults().count("heading_hypothesis_failed");
+    const double off_once = runSearch(yaw, 5.0, 12.0, &s, &t_once, 2, true, &left_once, 4, &probe_once, &w_once);
+    EXPECT_EQ(off_turn, off_once) << true_deg;
+    EXPECT_EQ(t_turn, t_once) << true_deg;
+    EXPECT_EQ(left_turn, left_once) << true_deg;
+    EXPECT_EQ(faults_turn, 1u);
+    EXPECT_EQ(s->faults().count("heading_hypothesis_failed"), 1u);
+    ASSERT_GT(w_turn.size(), 8u);  // the fakes' notes, the failure and the decision
+    EXPECT_EQ(w_turn, w_once) << true_deg;
+    EXPECT_EQ(probe_turn.threads.size(), 1u);  // in turn: the calling thread only
+    // At once: over some 500 steps of 8 hypotheses, 200 us each, the workers took part (on any load a worker is
+    // woken within the 1.4 ms the calling thread spends on the other seven at least once).
+    EXPECT_GT(probe_once.threads.size(), 1u);
+  }
+}
+
+TEST(HeadingSearch, HypothesesThatMustNotStepAtOnceStepInTurn) {
+  // An estimator with global state (the particle filter's MRPT random generator) steps in the calling thread
+  // only, whatever the threads asked for; the results are those of the search in turn.
+  HeadingSearch* s = nullptr;
+  std::vector<double> t_turn, t_excl;
+  FakeEstimator::Probe probe_turn, probe_excl;
+  probe_excl.exclusive = true;
+  probe_excl.work = std::chrono::microseconds(200);  // as above: workers, if any, would take part
+  const double off_turn = runSearch(0.3, 5.0, 12.0, &s, &t_turn, -1, true, nullptr, 1, &probe_turn);
+  const double off_excl = runSearch(0.3, 5.0, 12.0, &s, &t_excl, -1, true, nullptr, 4, &probe_excl);
+  EXPECT_EQ(off_turn, off_excl);
+  EXPECT_EQ(t_turn, t_excl);
+  EXPECT_EQ(probe_excl.threads.size(), 1u);
+  EXPECT_EQ(*probe_excl.threads.begin(), std::this_thread::get_id());
 }

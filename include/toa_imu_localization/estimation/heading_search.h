@@ -9,6 +9,9 @@
 ///        max_search_s with the best one then. (Multiple-hypothesis initialisation of this kind: Bar-Shalom, Li,
 ///        Kirubarajan, "Estimation with Applications to Tracking and Navigation", 2001, ch. 11, the multiple-model
 ///        approach with hypothesis pruning.)
+///        The hypotheses share nothing, so a step runs them at once on a pool of threads (HeadingSearchParams::
+///        threads); each one's result does not depend on that, and their warnings are passed on in the order of
+///        the hypotheses, as a step in turn would give them.
 #pragma once
 
 #include <memory>
@@ -16,6 +19,7 @@
 #include <thread>
 #include <vector>
 
+#include "toa_imu_localization/common/worker_pool.h"
 #include "toa_imu_localization/estimation/stream_estimator.h"
 
 namespace til {
@@ -32,6 +36,8 @@ struct HeadingSearchParams {
   /// A hypothesis that trails the best by decide_margin and decide_ratio leaves the search at once (sequential
   /// pruning, the same test the decision applies to all of them together): the search costs fewer updates.
   bool prune = true;
+  /// Hypotheses stepped at once (the calling thread included): 0 = one per CPU, 1 = in turn.
+  int threads = 0;
   std::vector<std::string> validate() const;
 };
 
@@ -49,7 +55,7 @@ class HeadingSearch : public StreamEstimator {
   void initializeWith(const NavState& x0, const InitialSigmas& s) override;
   bool initialized() const override { return initialized_; }
   std::optional<StreamUpdate> step(const Epoch& e) override;
-  void finish() override { best().finish(); }
+  void finish() override;
   std::vector<NavState> trajectory() const override { return best().trajectory(); }
   std::optional<NavState> propagated(const std::vector<ImuPiece>& since) const override {
     return best().propagated(since);
@@ -82,7 +88,11 @@ class HeadingSearch : public StreamEstimator {
   /// few thousand nodes takes tens of milliseconds, which the online estimate must not wait for.
   void retire(std::shared_ptr<StreamEstimator> e) { retired_.push_back(std::move(e)); }
   void releaseRetired();
+  /// The warnings each hypothesis gave during the search, passed on after its step, in the hypotheses' order.
+  void passOnNotes();
   std::vector<std::shared_ptr<StreamEstimator>> retired_;
+  std::vector<std::shared_ptr<std::vector<std::string>>> notes_;  // per hypothesis, as inner_
+  std::unique_ptr<WorkerPool> pool_;
   std::vector<std::thread> reapers_;
   HeadingSearchParams p_;
   std::vector<std::shared_ptr<StreamEstimator>> inner_;

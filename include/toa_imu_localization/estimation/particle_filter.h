@@ -108,6 +108,8 @@ class ParticleFilter : public EpochFilterBase {
   /// TOA / RTT ranges and TDOA range differences (the likelihood of each at a particle's position).
   MeasurementTypeSet acceptedTypes() const override { return kRangeTypes | measurementTypeBit(MeasurementType::kTdoa); }
   std::map<std::string, double> diagnostics() const override;
+  /// MRPT's resampling draws from its process-wide random generator (mrpt::random::getRandomGenerator).
+  bool stepsConcurrently() const override { return false; }
   /// Current particles and their normalised linear weights (for the ROS node's PoseArray and the tests).
   std::vector<PfParticle> particles() const;
   std::vector<double> weights() const;

@@ -130,6 +130,9 @@ class StreamEstimator {
   /// path then keeps none either (InputSequencer: no online estimates, update times, integrity rows or ground
   /// truth received), so that memory stays bounded over any flight length.
   virtual bool keepsHistory() const { return true; }
+  /// False when two instances must not step at the same time on different threads (they share global state: the
+  /// particle filter, MRPT's process-wide random generator); a heading search then steps its hypotheses in turn.
+  virtual bool stepsConcurrently() const { return true; }
   /// Faults the estimator detected itself, by reason (input rejections are the sequencer's).
   const RejectCounter& faults() const { return faults_; }
   /// Estimator-specific numbers for the report (e.g. particle count, weight collapses, failed fixes).

@@ -47,6 +47,11 @@ struct InitParams {
   /// auto: a hypothesis that trails the best by the search's decision margin and ratio leaves the search then
   /// (HeadingSearchParams::prune), instead of at the decision
   bool heading_prune = true;
+  /// auto: hypotheses stepped at once on threads of their own (0: one per CPU, 1: in turn); the results do not
+  /// depend on it
+  int heading_threads = 0;
+  /// The heading search's parameters from these (one mapping, for the search and the validation).
+  HeadingSearchParams headingSearch() const;
   /// auto: prior std of the self-initialised position beyond the range fix's own [m], and of roll / pitch [rad].
   double auto_position_sigma_m = 0.1;
   double auto_tilt_sigma_rad = 0.05;
@@ -79,7 +84,8 @@ struct SequencerParams {
   double reinit_window_s = 0.5;       ///< ranges over this long after a loss give the new position [s]
   /// ROS keys: init_mode, initial_position_m, initial_rpy_rad, initial_velocity_mps, initial_gyro_bias_radps,
   /// initial_acc_bias_mps2, static_window_s, toa_rate_hz, toa_wait_s, reset_on_time_jump_s, max_recoveries,
-  /// test_fail_at_epoch, max_imu_bridge_s, toa_hold_extra_s, heading_hypotheses, auto_position_sigma_m,
+  /// test_fail_at_epoch, max_imu_bridge_s, toa_hold_extra_s, heading_hypotheses, heading_prune,
+  /// heading_threads, auto_position_sigma_m,
   /// auto_tilt_sigma_rad, auto_gyro_bias_sigma_radps, reinit_on_lost, reinit_window_s, integrity_*.
   ParamTable table();
   /// Every problem found (empty when valid); have_ground_truth: a ground-truth stream is fed.

@@ -174,6 +174,11 @@ Json metricsJson(const RunRecord& rec, const ReportOptions& opt) {
   for (const auto& kv : rec.diagnostics) js["diagnostics"][kv.first] = jsonNumber(kv.second);
   js["cpu_s"] = jsonNumber(rec.cpu_s);
   js["max_rss_kb"] = rec.max_rss_kb;
+  // The run's own counts (estimator failures; a ROS node's message counts and drops).
+  if (!rec.extra.empty()) {
+    js["run"] = Json::object();
+    for (const auto& kv : rec.extra) js["run"][kv.first] = jsonNumber(kv.second);
+  }
   js.update(opt.extra);
   return js;
 }

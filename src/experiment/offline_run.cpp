@@ -320,9 +320,10 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
     res.failed_updates += u.result.status == backend::UpdateStatus::kFailed;
   };
   // Self-initialised runs build estimators as they need them (heading hypotheses, re-initialisation after a
-  // loss); the others run one estimator, and a failure that needs a restart ends the run (outputs kept).
+  // loss); the others start with one. Either way a failed update restarts a fresh graph from the last good state
+  // (at most max_recoveries times), as in the ROS node: the same input gives the same run.
   const SequencerParams sp = sequencerParamsFor(opt);
-  InputSequencer seq = sp.init.mode == "auto" ? InputSequencer(sp, make, ev) : InputSequencer(sp, make(), {}, ev);
+  InputSequencer seq = sp.init.mode == "auto" ? InputSequencer(sp, make, ev) : InputSequencer(sp, make(), make, ev);
   seqp = &seq;
   // The final MAP estimate: Gauss-Newton refinement of the whole graph with the smoother's own factorisation
   // (the per-update relinearisation and wildfire thresholds trade exactness for speed while running), in finish().
@@ -336,7 +337,10 @@ OfflineResult runOffline(const Dataset& data, const OfflineOptions& opt, const R
                                           std::to_string(sp.init.static_window_s) +
                                           " s with the vehicle still and ranges that fix its position"
                                     : "the IMU stream never reaches the ground truth's start");
-  if (seq.failed()) throw std::runtime_error("the estimator failed: " + seq.lastError());
+  // A failure is counted and the run's outputs kept (up to the failure where the estimator gave up).
+  res.errors = seq.errors();
+  res.failed = seq.failed();
+  res.last_error = seq.lastError();
   const Estimator& est = graph().estimator();
   const auto diag = seq.estimator().diagnostics();
   res.refine_iterations = int(diag.at("refine_iterations"));

@@ -158,6 +158,16 @@ int integrityExitCode(const RunRecord& r) {
 // e.g. from an estimator that models none of the data's measurement types: the outputs are written, but there is
 // no result.
 int evaluatedExitCode(const EvalSetup& ev, const RunRecord& r) {
+  // A run in which the estimator failed is no success, even when a restart carried it to the end.
+  const auto errors = r.extra.find("errors");
+  if (errors != r.extra.end() && errors->second > 0) {
+    const auto failed = r.extra.find("failed");
+    const bool gave_up = failed != r.extra.end() && failed->second > 0;
+    std::cerr << "offline_run: error: " << r.estimator << " failed " << errors->second << " time(s) during the run ("
+              << (gave_up ? "it gave up: the outputs end at the failure" : "restarted from the last good state")
+              << "; metrics.json run.errors)\n";
+    return 1;
+  }
   if (integrityExitCode(r) != 0) return 1;
   if (ev.gt.empty()) {
     // No ground truth: the estimate cannot be evaluated, only its own integrity (above) and its use of the data.
@@ -473,6 +483,8 @@ Report graphReport(const OfflineResult& res, const OfflineOptions& opt, const st
   r.suspect_stations = res.suspect_stations;
   r.excluded_stations = res.excluded_stations;
   r.diagnostics = res.diagnostics;
+  r.extra["errors"] = double(res.errors);
+  r.extra["failed"] = res.failed ? 1.0 : 0.0;
   r.cpu_s = processCpuSeconds();
   r.max_rss_kb = processMaxRssKb();
   Json& x = g.extra;
@@ -531,6 +543,8 @@ Report baselineReport(const std::string& name, const StreamRunResult& sr) {
   r.diagnostics = sr.diagnostics;
   r.has_orientation = sr.has_orientation;
   r.num_nodes = sr.online.size();
+  r.extra["errors"] = double(sr.errors);
+  r.extra["failed"] = sr.failed ? 1.0 : 0.0;
   for (const auto& rm : sr.ranges) r.num_range_factors += rm.detected && std::isfinite(rm.range_m);
   r.cpu_s = processCpuSeconds();
   r.max_rss_kb = processMaxRssKb();

@@ -68,6 +68,8 @@ PaperRun runOne(const PaperCell& c, int num_bs, const Dataset& data, const Paper
     for (const auto& kv : opt.estimator_settings) settings.set(kv.first, kv.second);
     size_t warnings = 0;
     const auto res = runOffline(data, o, source, [&warnings](const std::string&) { ++warnings; });
+    // A cell whose estimator failed (even once, restarted) is no result of the paper's experiment.
+    if (res.errors > 0) throw std::runtime_error("the estimator failed: " + res.last_error);
     eval::EvaluationOptions eo;  // nearest ground-truth pose within 20 ms, unaligned: the paper's evaluation
     rec.smoothed = eval::evaluateTrajectory(res.smoothed, data.groundtruth, eo);
     rec.online = eval::evaluateTrajectory(res.online, data.groundtruth, eo);

@@ -449,11 +449,10 @@ int EstimatorNode::finish() {
   const Json latency = pipeline::latencyJson(rec.odometry_latency_ms);  // null without odometry
   pipeline::RunSummary s;
   try {
-    // The run's own counts under "run", the odometry latency beside the keys of an offline run.
+    // The run's own counts are written under "run" (rec.extra); the odometry latency beside the keys of an
+    // offline run.
     pipeline::ReportOptions ro;
     ro.write_groundtruth = true;
-    ro.extra["run"] = Json::object();
-    for (const auto& kv : rec.extra) ro.extra["run"][kv.first] = jsonNumber(kv.second);
     ro.extra["odometry_latency_ms"] = latency;
     s = cfg_.output_dir.empty() ? pipeline::summarize(rec) : pipeline::writeRunReport(cfg_.output_dir, rec, ro);
   } catch (const std::exception& e) {

@@ -39,7 +39,7 @@ METRICS = ["estimator", "data", "bs_file", "num_bs", "range_sigma_m", "seed", "r
            "ate_smoothed_m", "ate_online_m", "ate_odometry_m", "rmse_xyz_smoothed_m", "rmse_xyz_online_m", "max_error_smoothed_m",
            "timing_ms", "timing_total_s", "step_timing_ms", "online_duration_s", "reeliminated_groups", "relinearized_variables", "final_refinement",
            "updates_damped", "updates_failed", "rejected_inputs", "has_orientation", "evaluation",
-           "evaluation_online", "diagnostics", "cpu_s", "max_rss_kb", "ranges_skipped_gt_gap", "faults", "integrity"]
+           "evaluation_online", "diagnostics", "cpu_s", "max_rss_kb", "ranges_skipped_gt_gap", "faults", "integrity", "run"]
 fails = []
 def same(what, got, want):
     if set(got) != set(want):
@@ -51,6 +51,7 @@ for run in ("graph", "ml"):
                                               if run == "graph" else []))
     same(run + " timing_ms", m["timing_ms"], ["mean", "median", "p95", "max"])
     same(run + " final_refinement", m["final_refinement"], ["iterations", "time_ms"])
+    same(run + " run", m["run"], ["errors", "failed"])
     same(run + " faults", m["faults"], ["spec", "imu_removed", "imu_swapped", "gt_removed", "ranges_outlier",
                                         "ranges_outage", "imu_gaps", "t0_s"])
     same(run + " evaluation", m["evaluation"], RECORD)

@@ -4,6 +4,8 @@
 #  1. default max_recoveries: the estimator restarts from its last good state and the run goes on to the end;
 #     metrics.json counts 1 error, the trajectory covers the whole flight, the node's exit code (run.exit_code) is 1.
 #  2. max_recoveries 0: the node cannot go on; it writes what it computed up to the failure and exits with 1 at once.
+# Both runs must equal offline_run on the same flight with the same failure (to 1e-6 m): the state the estimator
+# restarts from and what follows depend on the input alone, not on the machine's load or the playback's timing.
 set -eo pipefail
 export PATH="/usr/bin:/bin:/usr/sbin:/sbin:${PATH}" PYENV_VERSION=system
 here=$(cd "$(dirname "$0")/../.." && pwd)
@@ -37,23 +39,54 @@ run() {  # run NAME MAX_RECOVERIES: the headless launch on the running master wi
 }
 run recovered 10
 run stopped 0
+# The same failures offline (the node's bounded window, as test_ros_bag_regression): exit code 1, outputs written.
+window=$(awk '/^smoother_window_s:/{print $2}' "$here/config/estimator.yaml")
+for r in "recovered 10" "stopped 0"; do
+  set -- $r
+  set +e
+  "$bin/offline_run" --data "$tmp/data" --scenario mmmagic_indoor_los --mode paper --num-bs 5 --seed 1 \
+    --set smoother_window_s="$window" --set test_fail_at_epoch=40 --set max_recoveries="$2" --out "$tmp/offline_$1" \
+    --quiet 2>"$tmp/offline_$1.log"
+  rc=$?
+  set -e
+  [ $rc -eq 1 ] || { cat "$tmp/offline_$1.log"; fail "offline $1: exit code $rc, not 1"; }
+done
 /usr/bin/python3 - "$tmp" <<'PY'
-import json, sys
+import json, math, sys
 tmp = sys.argv[1]
+def tum(p):
+    d = {}
+    for l in open(p):
+        if l.startswith("#"): continue
+        v = l.split()
+        d[round(float(v[0]), 3)] = tuple(map(float, v[1:4]))
+    return d
 def load(name):
     m = json.load(open(f"{tmp}/{name}/metrics.json"))
-    n = sum(1 for l in open(f"{tmp}/{name}/smoothed_tum.txt") if not l.startswith("#"))
-    return m["run"], n, m.get("ate_smoothed_m", float("nan"))
+    return m["run"], tum(f"{tmp}/{name}/smoothed_tum.txt"), m.get("ate_smoothed_m", float("nan"))
+def rms(a, b):  # over the common stamps; also whether the stamps are the same
+    c = sorted(set(a) & set(b))
+    r = math.sqrt(sum(sum((x - y) ** 2 for x, y in zip(a[t], b[t])) for t in c) / max(1, len(c)))
+    return r, len(c) == len(a) == len(b)
 ok = True
-r, n, ate = load("recovered")
-print("recovered: errors %d, failed %d, exit_code %d, %d smoothed poses, ATE %.3f m" % (r["errors"], r["failed"], r["exit_code"], n, ate))
-# 12 s at 10 Hz is ~120 nodes; the restarted estimator carries on to the end. The restart starts from the last good
-# state carried forward 0.1 s, so the run stays far from a divergence (metres): ATE below 0.5 m (measured 0.17 m).
-ok &= r["errors"] == 1 and r["failed"] == 0 and r["exit_code"] == 1 and n >= 110 and ate < 0.5
-r, n, ate = load("stopped")
-print("stopped: errors %d, failed %d, exit_code %d, %d smoothed poses" % (r["errors"], r["failed"], r["exit_code"], n))
-# What was computed before the failure (epochs 0..39) is written; nothing after it.
-ok &= r["errors"] == 1 and r["failed"] == 1 and r["exit_code"] == 1 and 35 <= n <= 41
+for name, n_range in (("recovered", (110, 125)), ("stopped", (35, 41))):
+    r, s, ate = load(name)
+    o, so, ate_o = load("offline_" + name)
+    d, same_stamps = rms(s, so)
+    print("%s: errors %d, failed %d, exit_code %d, %d smoothed poses, ATE %.3f m; IMU / TOA dropped %d / %d, "
+          "ranges late %d; offline: errors %d, failed %d, %d poses, ATE %.3f m; RMS difference %.2e m"
+          % (name, r["errors"], r["failed"], r["exit_code"], len(s), ate, r["imu_dropped"], r["toa_dropped"],
+             r["ranges_late"], o["errors"], o["failed"], len(so), ate_o, d))
+    # recovered: 12 s at 10 Hz is ~120 nodes, the restarted estimator carries on to the end; stopped: what was
+    # computed before the failure (epochs 0..39) is written, nothing after it.
+    ok &= r["errors"] == 1 and r["exit_code"] == 1 and n_range[0] <= len(s) <= n_range[1]
+    ok &= r["failed"] == (name == "stopped") and o["errors"] == 1 and o["failed"] == r["failed"]
+    # No input lost or late on the way (that would be another test's failure, named here); then the same input
+    # gives the same arithmetic: 1e-6 m covers the TUM files' printed digits and the bag's Vicon round trip.
+    if r["imu_dropped"] or r["toa_dropped"] or r["ranges_late"]:
+        print("  the ROS run lost or delayed input: it cannot equal the offline run")
+        ok = False
+    ok &= same_stamps and d < 1e-6
 sys.exit(0 if ok else 1)
 PY
 echo "failures: counted, outputs written, non-zero exit"

@@ -79,6 +79,12 @@ PreparedFlight prepareFlight(const Dataset& data, const OfflineOptions& opt, con
 
 struct OfflineResult {
   Trajectory smoothed, online;    ///< smoothed: every node after the last update; online: newest node per update
+  /// Estimator failures during the run (InputSequencer: each restarts the graph from the last good state, at most
+  /// max_recoveries times, as the ROS node does); failed: it gave up (the outputs end at the failure). A run with
+  /// errors is no success (offline_run exits 1), but what it computed is kept.
+  size_t errors = 0;
+  bool failed = false;
+  std::string last_error;
   /// IMU-rate odometry (estimation/imu_odometry.h): every IMU sample after the initialisation, propagated from the
   /// newest node available when it arrived (as the ROS node publishes /odometry).
   Trajectory odometry;

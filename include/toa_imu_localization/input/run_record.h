@@ -25,7 +25,7 @@ struct RunRecord {
   /// search, every hypothesis' update; the estimator's epoch assembly): empty where not measured (GTSAM).
   std::vector<double> step_ms;
   std::map<std::string, size_t> rejected;
-  std::map<std::string, double> extra;  ///< further numbers written under "run" (message counts, drops, ...)
+  std::map<std::string, double> extra;  ///< numbers written under "run": errors, failed; a node's message counts, drops
   std::vector<IntegrityRow> integrity;  ///< after each update (integrity.csv; empty: no verdict)
   size_t reinitialisations = 0;         ///< restarts from the ranges after lost
   std::vector<int> suspect_stations;    ///< stations the integrity monitor named

@@ -63,6 +63,8 @@ vicon_T_BS: [0.33638, -0.01749, 0.94156, 0.06901, -0.02078, -0.99972, -0.01114, 
              0.94150, -0.01582, -0.33665, -0.12395, 0.0, 0.0, 0.0, 1.0]  # EuRoC vicon0 T_BS, row-major [m, -]
 imu_queue_size: 40000          # subscriber queue (200 s of 200 Hz IMU, 2 s at 100x) [msgs] [40000]
 toa_queue_size: 2000           # [msgs] [2000]
+worker_wake_after_imu: 10      # the estimator's worker woken after this many IMU samples, or at once by a TOA [msgs] [10]
+worker_nice: 5                 # the worker niced this much below the callbacks: the odometry first [-] [5]
 toa_rate_hz: 5.0               # expected TOA rate, to hold IMU until its epoch's TOA has arrived [Hz] [5.0]
 toa_wait_s: 0.3                # hold an IMU sample at most this long (IMU time) for its TOA (released as soon as it arrives); 0: never [s] [0.3]
 toa_hold_extra_s: 0.0          # also hold it until ranges stamped up to this long after it arrived (asynchronous UWB ranges) [s] [0]

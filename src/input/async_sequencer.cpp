@@ -1,6 +1,14 @@
 #include "toa_imu_localization/input/async_sequencer.h"
 
+#include <algorithm>
+#include <cerrno>
 #include <stdexcept>
+
+#ifdef __linux__
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+#endif
 
 namespace til {
 namespace pipeline {
@@ -109,8 +117,11 @@ void AsyncSequencer::push(Item&& it) {
       ++dropped_;
       return;
     }
+    const bool imu = it.kind == Item::kImu;
     q_.push_back(std::move(it));
     if (q_.size() > queue_max_) queue_max_ = q_.size();
+    if (imu && ++unwoken_ < o_.wake_after_imu) return;
+    unwoken_ = 0;
   }
   q_cv_.notify_one();
 }
@@ -161,6 +172,14 @@ void AsyncSequencer::process(Item& it) {
 }
 
 void AsyncSequencer::run() {
+#ifdef __linux__
+  if (o_.worker_nice > 0) {  // per thread on Linux (setpriority of the thread id); raising it needs no privilege
+    const auto tid = id_t(syscall(SYS_gettid));
+    errno = 0;
+    const int now = getpriority(PRIO_PROCESS, tid);
+    if (errno == 0) setpriority(PRIO_PROCESS, tid, std::min(19, now + o_.worker_nice));
+  }
+#endif
   for (;;) {
     Item it;
     {

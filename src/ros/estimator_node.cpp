@@ -44,6 +44,8 @@ EstimatorNode::EstimatorNode(ros::NodeHandle& nh, ros::NodeHandle& pnh, const st
   ao.odometry = pipeline::ImuOdometryParams::from(cfg_.est.graph);
   ao.odometry.reset_on_time_jump_s = cfg_.seq.reset_on_time_jump_s;
   ao.on_stop = [this](const std::string& why) { stop(why); };
+  ao.wake_after_imu = size_t(cfg_.worker_wake_after_imu);  // the odometry's latency first (docs/ros.md, Real time)
+  ao.worker_nice = cfg_.worker_nice;
   seq_ = std::make_unique<pipeline::AsyncSequencer>(cfg_.seq, [this] { return out_->make(); }, ev, ao);
   status_pub_ = nh.advertise<diagnostic_msgs::DiagnosticArray>(cfg_.status_topic, 50);
   imu_sub_ = nh.subscribe(cfg_.imu_topic, uint32_t(cfg_.imu_queue_size), &EstimatorNode::onImu, this,

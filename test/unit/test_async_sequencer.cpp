@@ -8,8 +8,16 @@
 
 #include <Eigen/Eigenvalues>
 #include <atomic>
+#include <cerrno>
+#include <chrono>
 #include <thread>
 #include <type_traits>
+
+#ifdef __linux__
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+#endif
 
 #include "toa_imu_localization/common/so3.h"
 #include "toa_imu_localization/sim/synthetic.h"
@@ -319,6 +327,54 @@ TEST(AsyncSequencer, TheWorkerGivesTheSameTrajectoriesWhileOtherThreadsRead) {
   ASSERT_EQ(odometry.size(), odometry_inline.size());
   EXPECT_GT(odometry.size(), feed().flight.imu.size() - 60) << "all but the samples before the first TOA epoch";
   for (size_t i = 0; i < odometry.size(); ++i) ASSERT_EQ(odometry[i], odometry_inline[i]) << "sample " << i;
+}
+
+TEST(AsyncSequencer, AWorkerWokenPerTenSamplesOrByATOAAndNicedGivesTheSameTrajectories) {
+  // The ROS node's setting (worker_wake_after_imu 10, worker_nice 5): fewer wake-ups, the same input in the same
+  // order, hence the same trajectory as the sequencer fed directly; a TOA epoch or a ground-truth pose wakes the
+  // worker for everything queued before it.
+  InputSequencer direct(SequencerParams{}, graphFactory());
+  DirectSeq d{direct};
+  feedInBagOrder(d, nullptr);
+  direct.finish();
+  const auto ref = direct.trajectory();
+
+  AsyncSequencerOptions ao;
+  ao.wake_after_imu = 10;
+  ao.worker_nice = 5;
+  SequencerEvents ev;
+#ifdef __linux__
+  std::atomic<int> worker_nice{-100};
+  ev.update = [&](const StreamUpdate&, const Epoch&) {  // the worker thread
+    worker_nice = getpriority(PRIO_PROCESS, id_t(syscall(SYS_gettid)));
+  };
+#endif
+  AsyncSequencer async(SequencerParams{}, graphFactory(), ev, ao);
+  struct Waking {  // after a TOA or a ground-truth pose, the worker gets to everything given so far
+    AsyncSequencer& a;
+    size_t given = 0, unwoken = 0;
+    std::optional<OdometryOutput> addImu(const ImuSample& x) { return ++given, a.addImu(x); }
+    void addGroundTruth(const StampedPose& p) { a.addGroundTruth(p), ++given, drained(); }
+    void addRanges(double t, const std::vector<RangeMeasurement>& r) { a.addRanges(t, r), ++given, drained(); }
+    void drained() {
+      // Generous: the worker needs milliseconds; 30 s only fails a worker that was never woken.
+      const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+      while (a.processed() < given && std::chrono::steady_clock::now() < until) std::this_thread::yield();
+      unwoken += a.processed() < given;
+    }
+  } w{async};
+  feedInBagOrder(w, nullptr);
+  async.finish();
+  EXPECT_EQ(w.unwoken, 0u);
+  EXPECT_EQ(async.queueDropped(), 0u);
+  const auto got = async.sequencer().trajectory();
+  ASSERT_EQ(got.size(), ref.size());
+  for (size_t i = 0; i < ref.size(); ++i) EXPECT_EQ(got[i].pose.p_body_in_world, ref[i].pose.p_body_in_world) << i;
+#ifdef __linux__
+  errno = 0;
+  const int mine = getpriority(PRIO_PROCESS, id_t(syscall(SYS_gettid)));
+  EXPECT_EQ(worker_nice.load(), std::min(19, mine + 5)) << "the worker runs 5 below the input thread";
+#endif
 }
 
 TEST(AsyncSequencer, AConsumerExceptionStopsTheInputButFinishKeepsTheRun) {

@@ -41,6 +41,13 @@ namespace pipeline {
 struct AsyncSequencerOptions {
   bool threaded = true;
   size_t max_queue = 20000;            ///< items waiting for the worker; more are dropped and counted (queueDropped)
+  /// IMU samples queued before the worker is woken for them (1: at every sample). A TOA epoch, a ground-truth pose
+  /// or a call wakes it at once: the smoother's input waits for the TOA anyway, so the samples before it cost no
+  /// delay, and the input thread is spared most wake-ups of the worker (each may put the worker on its CPU).
+  size_t wake_after_imu = 1;
+  /// Added to the worker thread's nice value (Linux; 0: none): when the CPUs are busy, the input thread's
+  /// odometry goes before the smoother's updates, which only need to keep up on average.
+  int worker_nice = 0;
   ImuOdometryParams odometry;
   std::function<void(const std::string& why)> on_stop;  ///< the worker stopped feeding input (worker thread)
 };
@@ -110,6 +117,7 @@ class AsyncSequencer {
   std::condition_variable q_cv_;
   std::deque<Item> q_;
   bool closing_ = false;
+  size_t unwoken_ = 0;  // IMU samples queued since the worker was last woken
   std::thread worker_;
   // Anchor mailbox to the input thread: has_ = a new anchor (or a clear, when anchor_ is empty) is waiting.
   std::mutex a_mu_;

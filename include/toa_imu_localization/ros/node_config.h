@@ -69,6 +69,10 @@ struct EstimatorNodeConfig {
   pipeline::SequencerParams seq;      ///< init_mode, initial_*, toa_rate_hz, toa_wait_s, reset_on_time_jump_s, ...
   int imu_queue_size = 40000;
   int toa_queue_size = 2000;
+  /// The worker that runs the estimator (pipeline::AsyncSequencerOptions): woken after this many IMU samples (or
+  /// at once by a TOA), and niced this much below the callbacks, so that the IMU-rate odometry waits for neither.
+  int worker_wake_after_imu = 10;
+  int worker_nice = 5;
   double missing_topic_warn_s = 5.0;
   double exit_when_idle_s = 0.0;      ///< > 0: finish and shut down after this much wall time without IMU
   std::string output_dir;             ///< "": write nothing at shutdown

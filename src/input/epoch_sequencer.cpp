@@ -30,8 +30,9 @@ void EpochSequencer::start(double t0) {
   if (last_imu_ && last_imu_->t_s > t0_) cursor_ = last_imu_->t_s;
 }
 
-void EpochSequencer::rebase() {
-  base_ = next_ - 1;
+void EpochSequencer::rebase(size_t epoch) {
+  if (epoch == 0 || base_ + epoch >= next_) throw std::logic_error("EpochSequencer::rebase: not an epoch handed out");
+  base_ += epoch;
   late_.clear();
   late_heights_.clear();
 }
@@ -81,7 +82,9 @@ std::vector<Epoch> EpochSequencer::addImu(const ImuSample& s) {
     out.push_back(std::move(e));
   }
   piece(cursor_, s.t_s);
-  cursor_ = s.t_s;
+  // A sample stamped before the start that arrives after it (the IMU behind the pose the run started from) covers
+  // no time of the run: its values hold from the cursor on, which does not go back.
+  cursor_ = std::max(cursor_, s.t_s);
   last_imu_ = s;
   return out;
 }

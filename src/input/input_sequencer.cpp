@@ -493,7 +493,19 @@ void InputSequencer::release(bool flush) {
     const bool waited = last_imu_t_ - s.t_s >= p_.toa_wait_s;
     if (!(flush || toa_in || waited || !std::isfinite(s.t_s))) break;
     hold_.pop_front();
-    for (const auto& e : grid_->addImu(s)) deliver(e);
+    // The epochs s completed (several where it bridges a gap) are handed over one at a time. One that fails
+    // restarts the estimator at it: those after it are numbered from it, as the grid now numbers them. One that
+    // loses the integrity resets the run: those after it belong to no estimator and go with the hold.
+    std::vector<Epoch> epochs = grid_->addImu(s);
+    const size_t resets = resets_;
+    size_t restart = 0;  // the epoch (numbered as the batch is) the estimator last restarted at
+    for (auto& e : epochs) {
+      if (failed_ || resets_ != resets) break;
+      e.index -= restart;
+      const size_t errors = errors_;
+      deliver(e);
+      if (errors_ != errors && !failed_) restart += e.index;  // recover() rebased the grid at e
+    }
     if (ev_.imu && std::isfinite(s.t_s) && s.gyro_radps.allFinite() && s.acc_mps2.allFinite()) {
       last_released_ = s;
       ev_.imu(s);
@@ -584,7 +596,7 @@ void InputSequencer::recover(const Epoch& e, const std::string& what) {
   try {
     est_ = fresh();
     est_->initialize(x0);
-    grid_->rebase();
+    grid_->rebase(e.index);
     last_good_ = x0;
   } catch (const std::exception& ex) {
     last_error_ += std::string("; restart failed: ") + ex.what();

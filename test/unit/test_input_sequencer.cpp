@@ -37,7 +37,10 @@ struct SeqRun {
 };
 
 // toa_delay_s: deliver each TOA epoch this much IMU time after its stamp (as a slow generator node would).
-SeqRun run(const SequencerParams& sp, double toa_delay_s, bool with_factory = true) {
+// hole: IMU samples in (hole.first, hole.first + hole.second) are left out (one sample then completes several
+// epochs at once).
+SeqRun run(const SequencerParams& sp, double toa_delay_s, bool with_factory = true,
+           std::pair<double, double> hole = {0.0, 0.0}) {
   OfflineOptions opt;
   opt.stations = til::testing::paperStations(5);
   const Dataset& d = flight10().dataset;
@@ -59,6 +62,7 @@ SeqRun run(const SequencerParams& sp, double toa_delay_s, bool with_factory = tr
   for (const auto& s : d.imu) {
     while (gi < d.groundtruth.size() && d.groundtruth[gi].t_s <= s.t_s) seq.addGroundTruth(d.groundtruth[gi++]);
     toaUpTo(s.t_s);
+    if (s.t_s > hole.first && s.t_s < hole.first + hole.second) continue;
     seq.addImu(s);
   }
   toaUpTo(1e300);  // the last epochs, published after the last IMU sample
@@ -110,6 +114,60 @@ TEST(InputSequencer, AFailureIsCountedAndSurvived) {
   // The restart carries the last good state 0.1 s forward at constant velocity: the run stays of the order of the
   // undisturbed one (ATE ~0.05 m on this flight), far from a divergence.
   EXPECT_LT(e.ate_rmse_m, 0.3);
+}
+
+TEST(InputSequencer, AFailureAtAnEpochOfAGapRestartsThere) {
+  // A 0.35 s IMU hole: the sample after it completes three epochs at once. The first of them fails; the estimator
+  // restarted there gets the other two as its epochs 1 and 2 (they used to keep the failed estimator's numbers, and
+  // the restarted graph refused each of them: three failures counted for one).
+  SequencerParams sp;
+  const std::pair<double, double> hole(3.02, 0.35);
+  const SeqRun ok = run(sp, 0.0, true, hole);
+  ASSERT_EQ(ok.errors, 0u);
+  size_t first = 0;  // the first epoch after the hole's start
+  for (const auto& u : ok.updates)
+    if (u.t_s > hole.first) {
+      first = u.epoch;
+      break;
+    }
+  ASSERT_GT(first, 10u);
+  sp.fail_at_epoch = int(first);
+  const SeqRun r = run(sp, 0.0, true, hole);
+  EXPECT_EQ(r.errors, 1u);
+  EXPECT_FALSE(r.failed);
+  // Up to the failure, the undisturbed run's epochs 1 .. first - 1; from the one after it on, those of the
+  // restarted estimator: 1, 2, 3, ...
+  ASSERT_LT(first + 20, r.updates.size());
+  for (size_t j = 0; j + 1 < first; ++j) EXPECT_EQ(r.updates[j].epoch, j + 1) << "update " << j;
+  for (size_t j = first - 1; j < r.updates.size(); ++j) EXPECT_EQ(r.updates[j].epoch, j - first + 2) << "update " << j;
+  EXPECT_NEAR(r.updates[first - 1].t_s, ok.updates[first].t_s, 1e-9);  // the epoch after the failed one
+  EXPECT_EQ(r.trajectory.size(), ok.trajectory.size() - 1);  // every epoch but the failed one
+}
+
+TEST(EpochSequencer, ASampleStampedBeforeTheStartCoversNoTimeOfTheRun) {
+  // The run starts from a pose at t = 0.19 s while the IMU is still behind it: the samples stamped before the start
+  // that arrive after it only set the held values. Epoch 1's pieces are (0.19, 0.29], 0.1 s; they used to reach
+  // back to the first of those samples (0.3 s for a 0.1 s interval: the IMU factor's time wrong).
+  EpochGridParams g;
+  g.base_stations = til::testing::paperPositions(5);
+  EpochSequencer seq(g);
+  seq.start(0.19);
+  std::vector<Epoch> epochs;
+  ImuSample s;
+  s.acc_mps2 = Vec3(0, 0, kGravity);
+  for (double t : {-0.03, -0.025, 0.1}) {
+    s.t_s = t;
+    EXPECT_TRUE(seq.addImu(s).empty());
+  }
+  for (int i = 0; i <= 30; ++i) {
+    s.t_s = 0.195 + 0.005 * i;
+    for (auto& e : seq.addImu(s)) epochs.push_back(e);
+  }
+  ASSERT_EQ(epochs.size(), 1u);
+  EXPECT_NEAR(epochs[0].t_s, 0.29, 1e-12);
+  double sum = 0.0;
+  for (const auto& p : epochs[0].imu) sum += p.dt_s;
+  EXPECT_NEAR(sum, 0.1, 1e-12);
 }
 
 TEST(InputSequencer, AnEstimatorThatCannotGoOnKeepsWhatItComputed) {

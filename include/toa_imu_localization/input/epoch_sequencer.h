@@ -32,9 +32,10 @@ class EpochSequencer {
   /// not finite, negative or beyond max_height_range_m; height_off_node_grid: no node within the tolerance;
   /// height_too_late: before the estimator's start or restart). One for a handed-over epoch goes to late_heights.
   bool addHeight(const HeightMeasurement& h);
-  /// From now on number epochs from the next one (as epoch 1 of a restarted estimator); late ranges for earlier
-  /// epochs are rejected (range_too_late).
-  void rebase();
+  /// The estimator restarts at `epoch` (an index as handed out, > 0): epochs are numbered from it on (as epoch 0
+  /// of the restarted estimator), including those of a batch already handed out that follow it (the caller
+  /// renumbers them the same way: index - epoch); late ranges for earlier epochs are rejected (range_too_late).
+  void rebase(size_t epoch);
   /// The IMU pieces since the last epoch (for IMU-rate odometry).
   const std::vector<ImuPiece>& openInterval() const { return pieces_; }
   double epochTime(size_t k) const { return t0_ + double(k) / g_.rate_hz; }

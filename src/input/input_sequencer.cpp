@@ -211,6 +211,10 @@ void InputSequencer::addHeight(const HeightMeasurement& h) {
 
 void InputSequencer::addRanges(double t, const std::vector<RangeMeasurement>& ranges_in) {
   if (failed_) return;
+  // The epoch's stamp orders the TOA stream and may start the run: one that is not a time drops the epoch.
+  if (!std::isfinite(t))
+    return warn("toa_rejected", "TOA epoch stamped " + std::to_string(t) + ": its " +
+                                    std::to_string(ranges_in.size()) + " ranges dropped");
   // The calibrated per-station bias (deployment range_bias_m), removed here for every estimator and caller.
   std::vector<RangeMeasurement> ranges = ranges_in;
   for (auto& r : ranges) removeRangeBias(p_.range_bias_m, &r);
@@ -218,7 +222,11 @@ void InputSequencer::addRanges(double t, const std::vector<RangeMeasurement>& ra
     reset("TOA time jumped back by " + std::to_string(last_toa_t_ - t) + " s (bag restarted?)");
   if (!est_->initialized()) {
     if (first_toa_t_ < 0) first_toa_t_ = t;
-    for (const auto& r : ranges) toa_before_init_.push_back(r);
+    for (const auto& r : ranges) {
+      // Not a time: it could not start the run (the range check drops it after the start, range_nonfinite).
+      if (!std::isfinite(r.t_s)) warn("toa_rejected", "a range stamped " + std::to_string(r.t_s) + " dropped");
+      else toa_before_init_.push_back(r);
+    }
     // auto: the ranges of the rest window (TDOA about 400 per second); the other modes need the newest only.
     if (p_.init.mode == "auto") {
       const double w = std::max(p_.init.static_window_s, p_.reinit_window_s);

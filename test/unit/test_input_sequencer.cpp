@@ -7,6 +7,8 @@
 #include "helpers/stations.h"
 
 #include <algorithm>
+#include <functional>
+#include <limits>
 
 #include "toa_imu_localization/sim/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
@@ -39,8 +41,10 @@ struct SeqRun {
 // toa_delay_s: deliver each TOA epoch this much IMU time after its stamp (as a slow generator node would).
 // hole: IMU samples in (hole.first, hole.first + hole.second) are left out (one sample then completes several
 // epochs at once).
+// before: called with the sequencer before the first input.
 SeqRun run(const SequencerParams& sp, double toa_delay_s, bool with_factory = true,
-           std::pair<double, double> hole = {0.0, 0.0}) {
+           std::pair<double, double> hole = {0.0, 0.0},
+           const std::function<void(InputSequencer&)>& before = {}) {
   OfflineOptions opt;
   opt.stations = til::testing::paperStations(5);
   const Dataset& d = flight10().dataset;
@@ -50,6 +54,7 @@ SeqRun run(const SequencerParams& sp, double toa_delay_s, bool with_factory = tr
   ev.update = [&](const StreamUpdate& u, const Epoch&) { out.updates.push_back(u); };
   auto make = [&] { return std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", opt)); };
   InputSequencer seq(sp, make(), with_factory ? InputSequencer::Factory(make) : InputSequencer::Factory(), ev);
+  if (before) before(seq);
   size_t gi = 0, ri = 0;
   auto toaUpTo = [&](double t_imu) {
     while (ri < ranges.size() && ranges[ri].t_s + toa_delay_s <= t_imu) {
@@ -142,6 +147,33 @@ TEST(InputSequencer, AFailureAtAnEpochOfAGapRestartsThere) {
   for (size_t j = first - 1; j < r.updates.size(); ++j) EXPECT_EQ(r.updates[j].epoch, j - first + 2) << "update " << j;
   EXPECT_NEAR(r.updates[first - 1].t_s, ok.updates[first].t_s, 1e-9);  // the epoch after the failed one
   EXPECT_EQ(r.trajectory.size(), ok.trajectory.size() - 1);  // every epoch but the failed one
+}
+
+TEST(InputSequencer, ATOAStampThatIsNotATimeCannotStartTheRun) {
+  // Before the start, an epoch stamped NaN, and (ground_truth mode) a range stamped NaN in an epoch of its own:
+  // dropped and counted. Each used to become the initial state's time (config mode: the first epoch's stamp;
+  // ground_truth mode: the first buffered range's), a NaN that every epoch after it inherited. (In config mode any
+  // epoch with a finite stamp starts the run, whatever its ranges.)
+  for (const std::string mode : {"ground_truth", "config"}) {
+    auto nan_first = [&](InputSequencer& seq) {
+      RangeMeasurement r;
+      r.bs_id = 1;
+      r.range_m = 5.0;
+      r.sigma_m = 0.2;
+      r.t_s = std::numeric_limits<double>::quiet_NaN();
+      seq.addRanges(r.t_s, {r});
+      if (mode == "ground_truth") seq.addRanges(0.5, {r});
+    };
+    SequencerParams sp;
+    sp.init.mode = mode;
+    const SeqRun ok = run(sp, 0.0);
+    const SeqRun r = run(sp, 0.0, true, {0.0, 0.0}, nan_first);
+    ASSERT_FALSE(r.trajectory.empty()) << mode;
+    ASSERT_EQ(r.trajectory.size(), ok.trajectory.size()) << mode;
+    EXPECT_EQ(r.trajectory.front().t_s, ok.trajectory.front().t_s) << mode;
+    EXPECT_EQ(r.trajectory.back().pose.p_body_in_world, ok.trajectory.back().pose.p_body_in_world) << mode;
+    EXPECT_EQ(r.rejected.at("node_toa_rejected"), mode == "ground_truth" ? 2u : 1u) << mode;
+  }
 }
 
 TEST(EpochSequencer, ASampleStampedBeforeTheStartCoversNoTimeOfTheRun) {

@@ -112,7 +112,8 @@ class InputSequencer {
                  SequencerEvents events = {});
 
   void addImu(const ImuSample& s);
-  /// One TOA epoch (a ToaRangeArray): its stamp and ranges.
+  /// One TOA epoch (a ToaRangeArray): its stamp and ranges. An epoch stamped NaN / Inf is dropped, and so is a
+  /// range stamped so before the start (counted in rejected() as node_toa_rejected).
   void addRanges(double stamp_s, const std::vector<RangeMeasurement>& ranges);
   /// A downward range to the floor (after initialisation; earlier ones are not used).
   void addHeight(const HeightMeasurement& h);

@@ -135,13 +135,21 @@ std::optional<StreamUpdate> HeadingSearch::step(const Epoch& e) {
       failed[i] = 1;
     }
   });
-  std::string last_error;
+  if (std::all_of(failed.begin(), failed.end(), [](char f) { return f != 0; })) {
+    // None is left to go on with: the search fails as one estimator, its hypotheses kept as they are (the caller
+    // still asks it for its name, trajectory and faults; dropping the last one left none to answer).
+    for (size_t i = 0; i < inner_.size(); ++i) {
+      if (warn_)
+        for (const auto& m : *notes_[i]) warn_(m);
+      notes_[i]->clear();
+    }
+    throw std::runtime_error("every heading hypothesis failed: " + error.back());
+  }
   for (size_t i = 0, k = 0; i < inner_.size(); ++k) {
     if (warn_)
       for (const auto& m : *notes_[i]) warn_(m);
     notes_[i]->clear();
     if (failed[k]) {  // a hypothesis that fails numerically is out of the search
-      last_error = error[k];
       drop(i);
       up.erase(up.begin() + long(i));
       fault("heading_hypothesis_failed", error[k]);
@@ -154,7 +162,7 @@ std::optional<StreamUpdate> HeadingSearch::step(const Epoch& e) {
     }
     ++i;
   }
-  if (inner_.empty()) throw std::runtime_error("every heading hypothesis failed: " + last_error);
+  if (inner_.empty()) throw std::logic_error("HeadingSearch: no hypothesis left");  // excluded above
   // Merge hypotheses that became one (the worse-scored goes).
   for (size_t i = 0; i < inner_.size(); ++i)
     for (size_t j = i + 1; j < inner_.size();) {

@@ -178,9 +178,11 @@ void InputSequencer::addImu(const ImuSample& s) {
     reset("IMU time jumped back by " + std::to_string(last_imu_t_ - s.t_s) + " s (bag restarted?)");
   if (failed_) return;
   // A gap too long to bridge by dead reckoning (one node per period across it, all but unconstrained): the run
-  // starts again there, initialised as at the start.
-  if (std::isfinite(s.t_s) && last_imu_t_ > -1e300 && s.t_s > last_imu_t_ + p_.max_imu_bridge_s)
-    reset("IMU time jumped forward by " + std::to_string(s.t_s - last_imu_t_) + " s (over max_imu_bridge_s)", true);
+  // starts again there, initialised as at the start. The gap is from the newest IMU sample, or from the start
+  // where that is newer (a run started from TOA and ground truth before the IMU began).
+  const double since = est_->initialized() ? std::max(last_imu_t_, first_toa_t_) : last_imu_t_;
+  if (std::isfinite(s.t_s) && since > -1e300 && s.t_s > since + p_.max_imu_bridge_s)
+    reset("IMU time jumped forward by " + std::to_string(s.t_s - since) + " s (over max_imu_bridge_s)", true);
   if (failed_) return;
   if (std::isfinite(s.t_s) && s.t_s > last_imu_t_) last_imu_t_ = s.t_s;
   hold_.push_back(s);
@@ -445,6 +447,21 @@ std::optional<NavState> InputSequencer::autoInitialState() {
 
 void InputSequencer::tryInitialize() {
   if (first_toa_t_ < 0 || est_->initialized()) return;
+  // The IMU began more than max_imu_bridge_s after these TOA (the TOA stream behind the IMU): a run started from
+  // them would bridge the difference by dead reckoning, as a gap. They cannot start it.
+  const double oldest = last_imu_t_ - p_.max_imu_bridge_s;
+  if (last_imu_t_ > -1e300 && first_toa_t_ < oldest) {
+    const size_t n = toa_before_init_.size();
+    toa_before_init_.erase(std::remove_if(toa_before_init_.begin(), toa_before_init_.end(),
+                                          [&](const RangeMeasurement& r) { return r.t_s < oldest; }),
+                           toa_before_init_.end());
+    if (n != toa_before_init_.size())
+      warn("toa_rejected", std::to_string(n - toa_before_init_.size()) + " ranges before the start older than " +
+                               "the IMU by over max_imu_bridge_s dropped");
+    first_toa_t_ = -1.0;
+    for (const auto& r : toa_before_init_) first_toa_t_ = first_toa_t_ < 0 ? r.t_s : std::min(first_toa_t_, r.t_s);
+    if (first_toa_t_ < 0) return;
+  }
   init_sigmas_.reset();
   const auto x0 = initialState();
   if (!x0) return;

@@ -146,6 +146,29 @@ TEST(HeadingSearch, AFailingHypothesisDropsOut) {
   EXPECT_EQ(s->faults().count("heading_hypothesis_failed"), 1u);
 }
 
+TEST(HeadingSearch, WhenEveryHypothesisFailsTheSearchFailsAsOneEstimator) {
+  // All eight fail at the same epoch: the step throws as one estimator's would, and the search still answers for
+  // its name, trajectory and faults (the caller archives them before it restarts). It used to drop the last of
+  // them first and then ask the empty search for its name.
+  for (const int threads : {1, 0}) {
+    HeadingSearchParams p;
+    p.threads = threads;
+    std::vector<std::shared_ptr<StreamEstimator>> inner;
+    for (int i = 0; i < p.hypotheses; ++i) inner.push_back(std::make_shared<FakeEstimator>(0.0, 5.0, 10 + i, true));
+    HeadingSearch s(inner, p);
+    s.initialize(NavState());
+    Epoch e;
+    e.t_s = 0.5;
+    ASSERT_TRUE(s.step(e));
+    e.t_s = 1.5;  // past the fakes' failure time
+    EXPECT_THROW(s.step(e), std::runtime_error);
+    EXPECT_EQ(s.name(), "fake");
+    EXPECT_EQ(s.hypothesesLeft(), size_t(p.hypotheses));
+    EXPECT_EQ(s.trajectory().size(), 1u);  // the epoch at 0.5 s
+    EXPECT_EQ(s.faults().count("heading_hypothesis_failed"), 0u);
+  }
+}
+
 TEST(HeadingSearch, PruningDropsClearlyWorseHypothesesEarlyAndKeepsTheChoice) {
   for (const double true_deg : {20.0, -120.0}) {
     HeadingSearch* s = nullptr;

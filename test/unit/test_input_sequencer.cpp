@@ -41,10 +41,10 @@ struct SeqRun {
 // toa_delay_s: deliver each TOA epoch this much IMU time after its stamp (as a slow generator node would).
 // hole: IMU samples in (hole.first, hole.first + hole.second) are left out (one sample then completes several
 // epochs at once).
-// before: called with the sequencer before the first input.
+// before(seq, i): called before the i-th IMU sample and the inputs due with it (i = 0: before any input).
 SeqRun run(const SequencerParams& sp, double toa_delay_s, bool with_factory = true,
            std::pair<double, double> hole = {0.0, 0.0},
-           const std::function<void(InputSequencer&)>& before = {}) {
+           const std::function<void(InputSequencer&, size_t)>& before = {}) {
   OfflineOptions opt;
   opt.stations = til::testing::paperStations(5);
   const Dataset& d = flight10().dataset;
@@ -54,8 +54,7 @@ SeqRun run(const SequencerParams& sp, double toa_delay_s, bool with_factory = tr
   ev.update = [&](const StreamUpdate& u, const Epoch&) { out.updates.push_back(u); };
   auto make = [&] { return std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", opt)); };
   InputSequencer seq(sp, make(), with_factory ? InputSequencer::Factory(make) : InputSequencer::Factory(), ev);
-  if (before) before(seq);
-  size_t gi = 0, ri = 0;
+  size_t gi = 0, ri = 0, i = 0;
   auto toaUpTo = [&](double t_imu) {
     while (ri < ranges.size() && ranges[ri].t_s + toa_delay_s <= t_imu) {
       std::vector<RangeMeasurement> epoch;
@@ -65,6 +64,7 @@ SeqRun run(const SequencerParams& sp, double toa_delay_s, bool with_factory = tr
     }
   };
   for (const auto& s : d.imu) {
+    if (before) before(seq, i++);
     while (gi < d.groundtruth.size() && d.groundtruth[gi].t_s <= s.t_s) seq.addGroundTruth(d.groundtruth[gi++]);
     toaUpTo(s.t_s);
     if (s.t_s > hole.first && s.t_s < hole.first + hole.second) continue;
@@ -155,7 +155,8 @@ TEST(InputSequencer, ATOAStampThatIsNotATimeCannotStartTheRun) {
   // ground_truth mode: the first buffered range's), a NaN that every epoch after it inherited. (In config mode any
   // epoch with a finite stamp starts the run, whatever its ranges.)
   for (const std::string mode : {"ground_truth", "config"}) {
-    auto nan_first = [&](InputSequencer& seq) {
+    auto nan_first = [&](InputSequencer& seq, size_t i) {
+      if (i > 0) return;
       RangeMeasurement r;
       r.bs_id = 1;
       r.range_m = 5.0;
@@ -173,6 +174,47 @@ TEST(InputSequencer, ATOAStampThatIsNotATimeCannotStartTheRun) {
     EXPECT_EQ(r.trajectory.front().t_s, ok.trajectory.front().t_s) << mode;
     EXPECT_EQ(r.trajectory.back().pose.p_body_in_world, ok.trajectory.back().pose.p_body_in_world) << mode;
     EXPECT_EQ(r.rejected.at("node_toa_rejected"), mode == "ground_truth" ? 2u : 1u) << mode;
+  }
+}
+
+TEST(InputSequencer, ARunIsNotStartedFurtherFromTheIMUThanItCouldBridge) {
+  // A TOA epoch and a ground-truth pose stamped 0.8 s before the flight, with max_imu_bridge_s 0.5 s: given before
+  // the IMU, they start a run that the first IMU sample is then 0.8 s from (a gap over the bridge: the run restarts
+  // there); given after its first sample, they cannot start a run (dropped and counted). Either used to start a
+  // run 0.8 s back and bridge the difference by dead reckoning, however long (the fuzzer's 100 s: 1000 nodes).
+  const Dataset& d = flight10().dataset;
+  OfflineOptions opt;
+  opt.stations = til::testing::paperStations(5);
+  const auto ranges = rangesFor(d, opt, gaussianRangeSource(0.18, 1), opt.stations);
+  SequencerParams sp;
+  sp.max_imu_bridge_s = 0.5;
+  // The TOA 0.25 s late (as from a slow generator): the flight's first TOA comes after its first IMU samples.
+  const SeqRun ok = run(sp, 0.25);
+  for (const size_t at : {size_t(0), size_t(1)}) {
+    auto stale = [&](InputSequencer& seq, size_t i) {
+      if (i != at) return;
+      StampedPose p = d.groundtruth.front();
+      p.t_s -= 0.8;
+      ASSERT_GT(p.t_s, 0.0);  // a stamp, not the "none yet" of a negative one
+      seq.addGroundTruth(p);
+      RangeMeasurement r = ranges.front();
+      r.t_s = p.t_s;
+      seq.addRanges(r.t_s, {r});
+    };
+    const SeqRun r = run(sp, 0.25, true, {0.0, 0.0}, stale);
+    ASSERT_FALSE(r.trajectory.empty()) << at;
+    // At most the stale start besides; at 0 the restarted run also lacks the first epoch (its TOA reached the stale
+    // run, before the IMU sample that restarted it).
+    EXPECT_LE(r.trajectory.size(), ok.trajectory.size() + 1) << at;
+    EXPECT_GE(r.trajectory.size(), ok.trajectory.size() - 1) << at;
+    EXPECT_EQ(r.trajectory.back().t_s, ok.trajectory.back().t_s) << at;
+    // The same flight from (nearly) the same start: within the undisturbed run's own error (ATE ~0.05 m).
+    EXPECT_LT((r.trajectory.back().pose.p_body_in_world - ok.trajectory.back().pose.p_body_in_world).norm(), 0.05)
+        << at;
+    if (at == 1) {
+      EXPECT_EQ(r.rejected.at("node_toa_rejected"), 1u);
+      EXPECT_EQ(r.trajectory.size(), ok.trajectory.size());
+    }
   }
 }
 

@@ -94,7 +94,8 @@ def real_cell(a, flight, meas, config, est, bias, bias_file):
 def suite_cell_result(rec, r, out, root, settings, meas):
     """Fill the suite cell REC from the offline_result() R (run into OUT): exit, ATEs (REAL_KEYS), status "ok",
     "not applicable" (offline_run refused the measurements as of a type the estimator does not model and exited
-    non-zero), "diverged" (offline_run wrote the outputs and exited 1: the estimator lost the flight) or "failed"
+    non-zero), "diverged" (offline_run wrote the outputs and exited 1: the estimator lost the flight, or failed
+    during the run) or "failed"
     (with offline_run's message)."""
     rec.update(exit=r["exit"], wall_s=r["wall_s"], run_dir=os.path.relpath(out, root), settings=settings)
     metrics = r["metrics"]
@@ -118,8 +119,9 @@ def suite_cell_result(rec, r, out, root, settings, meas):
         rec.update(status="not applicable", note="%s does not model %s: %d measurements refused (%s)" % (
             rec["estimator"], meas.upper(), refused,
             r["stderr"].strip().splitlines()[-1] if r["stderr"].strip() else "no message"))
-    elif r["exit"] != 0 and " diverged: " in r["stderr"]:
-        # A result of its own (offline_run wrote the outputs and said so): the estimator lost the flight.
+    elif r["exit"] != 0 and (" diverged: " in r["stderr"] or " time(s) during the run " in r["stderr"]):
+        # A result of its own (offline_run wrote the outputs and said so): the estimator lost the flight, far away
+        # or numerically (it failed during the run, e.g. a filter whose state became NaN).
         rec.update({k: None for k in REAL_KEYS})
         rec.update(status="diverged", note=r["stderr"].strip().splitlines()[-1][:300])
     else:

@@ -18,6 +18,13 @@
 namespace til {
 namespace pipeline {
 
+namespace {
+bool finiteState(const NavState& x) {
+  return std::isfinite(x.t_s) && x.pose.p_body_in_world.allFinite() && x.pose.R_world_body.allFinite() &&
+         x.v_world.allFinite() && x.bias.allFinite();
+}
+}  // namespace
+
 // ---------------------------------------------------------------------------------------------- InputSequencer
 
 HeadingSearchParams InitParams::headingSearch() const {
@@ -141,8 +148,7 @@ void InputSequencer::reset(const std::string& why, bool keep) {
   hold_.clear();
   static_window_.clear();
   toa_before_init_.clear();
-  first_toa_t_ = -1.0;
-  last_toa_t_ = last_imu_t_ = -1e300;
+  first_toa_t_ = last_toa_t_ = last_imu_t_ = kNone;
   last_good_.reset();
   last_released_.reset();
   forced_init_.reset();
@@ -181,7 +187,7 @@ void InputSequencer::addImu(const ImuSample& s) {
   // starts again there, initialised as at the start. The gap is from the newest IMU sample, or from the start
   // where that is newer (a run started from TOA and ground truth before the IMU began).
   const double since = est_->initialized() ? std::max(last_imu_t_, first_toa_t_) : last_imu_t_;
-  if (std::isfinite(s.t_s) && since > -1e300 && s.t_s > since + p_.max_imu_bridge_s)
+  if (std::isfinite(s.t_s) && since > kNone && s.t_s > since + p_.max_imu_bridge_s)
     reset("IMU time jumped forward by " + std::to_string(s.t_s - since) + " s (over max_imu_bridge_s)", true);
   if (failed_) return;
   if (std::isfinite(s.t_s) && s.t_s > last_imu_t_) last_imu_t_ = s.t_s;
@@ -223,7 +229,7 @@ void InputSequencer::addRanges(double t, const std::vector<RangeMeasurement>& ra
   if (t < last_toa_t_ - p_.reset_on_time_jump_s)
     reset("TOA time jumped back by " + std::to_string(last_toa_t_ - t) + " s (bag restarted?)");
   if (!est_->initialized()) {
-    if (first_toa_t_ < 0) first_toa_t_ = t;
+    if (first_toa_t_ == kNone) first_toa_t_ = t;
     for (const auto& r : ranges) {
       // Not a time: it could not start the run (the range check drops it after the start, range_nonfinite).
       if (!std::isfinite(r.t_s)) warn("toa_rejected", "a range stamped " + std::to_string(r.t_s) + " dropped");
@@ -309,7 +315,7 @@ std::optional<NavState> InputSequencer::initialState() {
     if (gt_.empty()) return std::nullopt;
     while (!toa_before_init_.empty() && toa_before_init_.front().t_s < gt_.front().t_s - 1e-9) toa_before_init_.pop_front();
     if (toa_before_init_.empty()) {
-      first_toa_t_ = -1.0;
+      first_toa_t_ = kNone;
       return std::nullopt;
     }
     first_toa_t_ = toa_before_init_.front().t_s;
@@ -446,25 +452,25 @@ std::optional<NavState> InputSequencer::autoInitialState() {
 }
 
 void InputSequencer::tryInitialize() {
-  if (first_toa_t_ < 0 || est_->initialized()) return;
-  // The IMU began more than max_imu_bridge_s after these TOA (the TOA stream behind the IMU): a run started from
-  // them would bridge the difference by dead reckoning, as a gap. They cannot start it.
-  const double oldest = last_imu_t_ - p_.max_imu_bridge_s;
-  if (last_imu_t_ > -1e300 && first_toa_t_ < oldest) {
-    const size_t n = toa_before_init_.size();
-    toa_before_init_.erase(std::remove_if(toa_before_init_.begin(), toa_before_init_.end(),
-                                          [&](const RangeMeasurement& r) { return r.t_s < oldest; }),
-                           toa_before_init_.end());
-    if (n != toa_before_init_.size())
-      warn("toa_rejected", std::to_string(n - toa_before_init_.size()) + " ranges before the start older than " +
-                               "the IMU by over max_imu_bridge_s dropped");
-    first_toa_t_ = -1.0;
-    for (const auto& r : toa_before_init_) first_toa_t_ = first_toa_t_ < 0 ? r.t_s : std::min(first_toa_t_, r.t_s);
-    if (first_toa_t_ < 0) return;
-  }
+  if (first_toa_t_ == kNone || est_->initialized()) return;
   init_sigmas_.reset();
   const auto x0 = initialState();
   if (!x0) return;
+  // The IMU is more than max_imu_bridge_s past this start (TOA behind the IMU): the run would bridge the difference
+  // by dead reckoning, as a gap. The TOA that old cannot start it; the next try takes those left.
+  const double oldest = last_imu_t_ - p_.max_imu_bridge_s;
+  if (x0->t_s < oldest) {
+    const size_t n = toa_before_init_.size();
+    toa_before_init_.erase(std::remove_if(toa_before_init_.begin(), toa_before_init_.end(),
+                                          [&](const RangeMeasurement& r) { return !(r.t_s >= oldest); }),
+                           toa_before_init_.end());
+    warn("toa_rejected", "a start at t=" + std::to_string(x0->t_s) + ", " + std::to_string(last_imu_t_ - x0->t_s) +
+                             " s before the newest IMU sample (over max_imu_bridge_s), refused: " +
+                             std::to_string(n - toa_before_init_.size()) + " ranges dropped");
+    first_toa_t_ = kNone;
+    for (const auto& r : toa_before_init_) first_toa_t_ = first_toa_t_ == kNone ? r.t_s : std::min(first_toa_t_, r.t_s);
+    return;
+  }
   if (init_sigmas_) {
     // Self-initialised: the heading is searched over hypotheses, each an estimator of its own.
     const int n = p_.init.heading_hypotheses;
@@ -554,7 +560,9 @@ void InputSequencer::deliver(const Epoch& e) {
     return recover(e, ex.what());
   }
   if (!u) return;
-  if (u->state.pose.p_body_in_world.allFinite() && u->state.v_world.allFinite()) last_good_ = u->state;
+  // A state that is not a number is not an estimate: the estimator failed at this epoch, as if it had thrown.
+  if (!finiteState(u->state)) return recover(e, "its state is not finite (" + u->status + ")");
+  last_good_ = u->state;
   ++updates_;
   if (est_->keepsHistory()) {
     online_.push_back(toStamped(u->t_s, u->state.pose));
@@ -604,7 +612,8 @@ void InputSequencer::recover(const Epoch& e, const std::string& what) {
              " failure(s)); " + (can ? "restarting it from the last good state" : "giving up"));
   // Keep what was computed: the failed estimator's trajectory and faults.
   try {
-    for (const auto& s : est_->trajectory()) archived_.push_back(s);
+    for (const auto& s : est_->trajectory())
+      if (finiteState(s)) archived_.push_back(s);  // an estimator that went to NaN before it failed leaves its NaN out
   } catch (const std::exception&) {
   }
   for (const auto& kv : est_->faults().counts())

@@ -186,36 +186,150 @@ TEST(InputSequencer, ARunIsNotStartedFurtherFromTheIMUThanItCouldBridge) {
   OfflineOptions opt;
   opt.stations = til::testing::paperStations(5);
   const auto ranges = rangesFor(d, opt, gaussianRangeSource(0.18, 1), opt.stations);
-  SequencerParams sp;
-  sp.max_imu_bridge_s = 0.5;
   // The TOA 0.25 s late (as from a slow generator): the flight's first TOA comes after its first IMU samples.
-  const SeqRun ok = run(sp, 0.25);
-  for (const size_t at : {size_t(0), size_t(1)}) {
+  // ground_truth mode leaves out TOA before the ground truth (the stale pose after the first one is refused as a
+  // step back); config mode starts at the first TOA epoch, and is refused there.
+  for (const auto& [mode, at] : std::vector<std::pair<std::string, size_t>>{{"ground_truth", 0}, {"ground_truth", 1},
+                                                                            {"config", 1}}) {
+    SequencerParams sp;
+    sp.max_imu_bridge_s = 0.5;
+    sp.init.mode = mode;
+    const SeqRun ok = run(sp, 0.25);
     auto stale = [&](InputSequencer& seq, size_t i) {
       if (i != at) return;
       StampedPose p = d.groundtruth.front();
       p.t_s -= 0.8;
-      ASSERT_GT(p.t_s, 0.0);  // a stamp, not the "none yet" of a negative one
       seq.addGroundTruth(p);
       RangeMeasurement r = ranges.front();
       r.t_s = p.t_s;
       seq.addRanges(r.t_s, {r});
     };
     const SeqRun r = run(sp, 0.25, true, {0.0, 0.0}, stale);
-    ASSERT_FALSE(r.trajectory.empty()) << at;
+    ASSERT_FALSE(r.trajectory.empty()) << mode << " " << at;
     // At most the stale start besides; at 0 the restarted run also lacks the first epoch (its TOA reached the stale
     // run, before the IMU sample that restarted it).
-    EXPECT_LE(r.trajectory.size(), ok.trajectory.size() + 1) << at;
-    EXPECT_GE(r.trajectory.size(), ok.trajectory.size() - 1) << at;
-    EXPECT_EQ(r.trajectory.back().t_s, ok.trajectory.back().t_s) << at;
+    EXPECT_LE(r.trajectory.size(), ok.trajectory.size() + 1) << mode << " " << at;
+    EXPECT_GE(r.trajectory.size(), ok.trajectory.size() - 1) << mode << " " << at;
+    EXPECT_EQ(r.trajectory.back().t_s, ok.trajectory.back().t_s) << mode << " " << at;
     // The same flight from (nearly) the same start: within the undisturbed run's own error (ATE ~0.05 m).
     EXPECT_LT((r.trajectory.back().pose.p_body_in_world - ok.trajectory.back().pose.p_body_in_world).norm(), 0.05)
-        << at;
+        << mode << " " << at;
     if (at == 1) {
+      EXPECT_EQ(r.trajectory.size(), ok.trajectory.size()) << mode;
+    }
+    if (mode == "config") {
       EXPECT_EQ(r.rejected.at("node_toa_rejected"), 1u);
-      EXPECT_EQ(r.trajectory.size(), ok.trajectory.size());
+      EXPECT_EQ(r.trajectory.back().pose.p_body_in_world, ok.trajectory.back().pose.p_body_in_world);
     }
   }
+}
+
+TEST(InputSequencer, StampsNeedNotBePositive) {
+  // The same flight stamped 1000 s earlier (every stamp negative) gives the same run. Negative stamps used to read
+  // as "no TOA yet": the run never started.
+  OfflineOptions opt;
+  opt.stations = til::testing::paperStations(5);
+  const Dataset& d = flight10().dataset;
+  const auto ranges = rangesFor(d, opt, gaussianRangeSource(0.18, 1), opt.stations);
+  auto runShifted = [&](double shift) {
+    auto make = [&] { return std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", opt)); };
+    InputSequencer seq(SequencerParams(), make);
+    size_t gi = 0, ri = 0;
+    for (const auto& s0 : d.imu) {
+      while (gi < d.groundtruth.size() && d.groundtruth[gi].t_s <= s0.t_s) {
+        StampedPose p = d.groundtruth[gi++];
+        p.t_s += shift;
+        seq.addGroundTruth(p);
+      }
+      while (ri < ranges.size() && ranges[ri].t_s <= s0.t_s) {
+        RangeMeasurement r = ranges[ri++];
+        r.t_s += shift;
+        seq.addRanges(r.t_s, {r});
+      }
+      ImuSample s = s0;
+      s.t_s += shift;
+      seq.addImu(s);
+    }
+    seq.finish();
+    return seq.trajectory();
+  };
+  const auto a = runShifted(0.0), b = runShifted(-1000.0);
+  ASSERT_GT(a.size(), 90u);
+  ASSERT_EQ(b.size(), a.size());
+  EXPECT_NEAR(b.front().t_s, a.front().t_s - 1000.0, 1e-9);
+  // The stamps' rounding differs (1e-13 s at 1000 s): the arithmetic is not bit for bit the same.
+  EXPECT_LT((b.back().pose.p_body_in_world - a.back().pose.p_body_in_world).norm(), 1e-6);
+}
+
+namespace {
+// The graph, whose update at epoch `nan_at` (each instance once) says its state is NaN, as a diverged filter's does.
+class GoesNaN : public StreamEstimator {
+ public:
+  GoesNaN(std::shared_ptr<StreamEstimator> inner, size_t nan_at) : inner_(std::move(inner)), nan_at_(nan_at) {}
+  std::string name() const override { return inner_->name(); }
+  EpochGridParams gridParams() const override { return inner_->gridParams(); }
+  void initialize(const NavState& x0) override { inner_->initialize(x0); }
+  bool initialized() const override { return inner_->initialized(); }
+  std::optional<StreamUpdate> step(const Epoch& e) override {
+    auto u = inner_->step(e);
+    if (u && e.index == nan_at_) u->state.pose.p_body_in_world.x() = std::numeric_limits<double>::quiet_NaN();
+    return u;
+  }
+  std::vector<NavState> trajectory() const override {
+    auto t = inner_->trajectory();
+    if (t.size() > nan_at_) t[nan_at_].pose.p_body_in_world.x() = std::numeric_limits<double>::quiet_NaN();
+    return t;
+  }
+
+ private:
+  std::shared_ptr<StreamEstimator> inner_;
+  size_t nan_at_;
+};
+}  // namespace
+
+TEST(InputSequencer, AStateThatIsNotANumberIsAFailure) {
+  // The estimator's update at epoch 30 is NaN: counted as a failure and recovered from the last good state, as a
+  // thrown one is (AFailureIsCountedAndSurvived); the NaN is no estimate (online or in the trajectory). It used to
+  // be handed on as the update, and the run went on with it.
+  OfflineOptions opt;
+  opt.stations = til::testing::paperStations(5);
+  const Dataset& d = flight10().dataset;
+  const auto ranges = rangesFor(d, opt, gaussianRangeSource(0.18, 1), opt.stations);
+  auto runWith = [&](size_t nan_at, size_t* nan_updates, size_t* errors) {
+    auto make = [&] {
+      return std::shared_ptr<StreamEstimator>(
+          std::make_shared<GoesNaN>(std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", opt)), nan_at));
+    };
+    SequencerEvents ev;
+    ev.update = [&](const StreamUpdate& u, const Epoch&) { *nan_updates += !u.state.pose.p_body_in_world.allFinite(); };
+    InputSequencer seq(SequencerParams(), make, ev);
+    size_t gi = 0, ri = 0;
+    for (const auto& s : d.imu) {
+      while (gi < d.groundtruth.size() && d.groundtruth[gi].t_s <= s.t_s) seq.addGroundTruth(d.groundtruth[gi++]);
+      while (ri < ranges.size() && ranges[ri].t_s <= s.t_s) {
+        const double t = ranges[ri].t_s;
+        std::vector<RangeMeasurement> epoch;
+        while (ri < ranges.size() && ranges[ri].t_s == t) epoch.push_back(ranges[ri++]);
+        seq.addRanges(t, epoch);
+      }
+      seq.addImu(s);
+    }
+    seq.finish();
+    EXPECT_FALSE(seq.failed());
+    *errors = seq.errors();
+    return seq.trajectory();
+  };
+  size_t nan_updates = 0, errors = 0;
+  const auto clean = runWith(100000, &nan_updates, &errors);
+  ASSERT_EQ(errors, 0u);
+  const auto traj = runWith(30, &nan_updates, &errors);
+  EXPECT_EQ(nan_updates, 0u);
+  // Each graph goes NaN at its own epoch 30: the flight's epochs 30, 60 and 90 (each restart is at the failed one).
+  EXPECT_EQ(errors, 3u);
+  // The failed epochs' NaN left out; the restart points stand in for them, but for the last restart's (as in
+  // AFailureIsCountedAndSurvived).
+  EXPECT_EQ(traj.size(), clean.size() - 1);
+  for (const auto& x : traj) ASSERT_TRUE(x.pose.p_body_in_world.allFinite()) << x.t_s;
 }
 
 TEST(EpochSequencer, ASampleStampedBeforeTheStartCoversNoTimeOfTheRun) {
@@ -295,6 +409,35 @@ TEST(InputSequencer, AFailingConsumerIsNotAnEstimatorFailure) {
   InputSequencer seq(SequencerParams{}, make, ev);
   EXPECT_THROW(feedAsBag(d, ranges, seq), std::runtime_error);
   EXPECT_EQ(seq.errors(), 0u);
+}
+
+TEST(EpochSequencer, HeightsAreCheckedAndAttachedToTheirEpoch) {
+  // Downward ranges: one on the grid is handed over with its epoch; the others are refused by reason. A stamp
+  // beyond any flight (1e301 s: its epoch index fits no integer) used to be converted to an index all the same
+  // (undefined behaviour).
+  EpochGridParams g;
+  g.base_stations = til::testing::paperPositions(5);
+  g.max_height_range_m = 10.0;
+  EpochSequencer seq(g);
+  seq.start(0.0);
+  auto h = [](double t, double r) { return HeightMeasurement{t, r, 0.05}; };
+  EXPECT_TRUE(seq.addHeight(h(0.1, 1.2)));
+  EXPECT_FALSE(seq.addHeight(h(1e301, 1.2)));
+  EXPECT_FALSE(seq.addHeight(h(0.2, std::numeric_limits<double>::quiet_NaN())));
+  EXPECT_FALSE(seq.addHeight(h(0.2, 12.0)));   // beyond max_height_range_m
+  EXPECT_FALSE(seq.addHeight(h(0.15, 1.2)));   // between two epochs
+  EXPECT_EQ(seq.rejected().count("height_invalid"), 3u);
+  EXPECT_EQ(seq.rejected().count("height_off_node_grid"), 1u);
+  std::vector<Epoch> epochs;
+  ImuSample s;
+  s.acc_mps2 = Vec3(0, 0, kGravity);
+  for (int i = 0; i <= 30; ++i) {
+    s.t_s = 0.005 * i;
+    for (auto& e : seq.addImu(s)) epochs.push_back(e);
+  }
+  ASSERT_EQ(epochs.size(), 1u);  // the epoch at 0.1 s
+  ASSERT_EQ(epochs[0].heights.size(), 1u);
+  EXPECT_EQ(epochs[0].heights[0].range_m, 1.2);
 }
 
 TEST(EpochSequencer, PiecesHeldAcrossAGapAreMarkedAsSuch) {

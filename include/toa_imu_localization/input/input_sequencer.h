@@ -11,6 +11,7 @@
 
 #include <deque>
 #include <functional>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -208,7 +209,9 @@ class InputSequencer {
   std::deque<ImuSample> hold_;
   std::vector<ImuSample> static_window_;
   std::deque<RangeMeasurement> toa_before_init_;
-  double first_toa_t_ = -1.0, last_toa_t_ = -1e300, last_imu_t_ = -1e300;
+  /// "None yet" of the stamps below: below any stamp (a negative or huge one included).
+  static constexpr double kNone = -std::numeric_limits<double>::infinity();
+  double first_toa_t_ = kNone, last_toa_t_ = kNone, last_imu_t_ = kNone;
   std::optional<NavState> last_good_;
   Trajectory online_;
   std::vector<double> update_ms_, step_ms_;

@@ -91,7 +91,7 @@ std::vector<Epoch> EpochSequencer::addImu(const ImuSample& s) {
 
 bool EpochSequencer::addHeight(const HeightMeasurement& h) {
   if (!(g_.max_height_range_m > 0.0) || !started_) return false;  // not used by this estimator / before the start
-  if (!std::isfinite(h.t_s) || !std::isfinite(h.range_m) || h.range_m < 0.0 || h.range_m > g_.max_height_range_m ||
+  if (!isFlightTime(h.t_s) || !std::isfinite(h.range_m) || h.range_m < 0.0 || h.range_m > g_.max_height_range_m ||
       !(h.sigma_m > 0.0)) {
     reject("height_invalid", "downward range " + std::to_string(h.range_m) + " m at t=" + std::to_string(h.t_s) +
                                  " (valid: 0.." + std::to_string(g_.max_height_range_m) + " m, sigma > 0)");

@@ -1,5 +1,7 @@
 #include "toa_imu_localization/input/ground_truth_buffer.h"
 
+#include "toa_imu_localization/common/input_checks.h"
+
 #include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
@@ -50,7 +52,7 @@ StampedPose markerFromBody(const StampedPose& body, const Pose3& T_BS) {
 }
 
 bool GroundTruthBuffer::add(const StampedPose& p) {
-  if (!std::isfinite(p.t_s) || !p.p_body_in_world.allFinite() || !p.q_world_body.coeffs().allFinite() ||
+  if (!isFlightTime(p.t_s) || !p.p_body_in_world.allFinite() || !p.q_world_body.coeffs().allFinite() ||
       p.q_world_body.norm() < 1e-6)
     return false;
   if (!buf_.empty() && !(p.t_s > buf_.back().t_s)) return false;

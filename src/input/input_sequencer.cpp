@@ -180,21 +180,26 @@ void InputSequencer::addGroundTruth(const StampedPose& p) {
 
 void InputSequencer::addImu(const ImuSample& s) {
   if (failed_) return;
-  if (std::isfinite(s.t_s) && s.t_s < last_imu_t_ - p_.reset_on_time_jump_s)
+  // A stamp that is no time of a flight moves no clock here (the grid drops the sample: imu_nonfinite,
+  // imu_implausible).
+  const bool timed = isFlightTime(s.t_s);
+  if (timed && s.t_s < last_imu_t_ - p_.reset_on_time_jump_s)
     reset("IMU time jumped back by " + std::to_string(last_imu_t_ - s.t_s) + " s (bag restarted?)");
   if (failed_) return;
   // A gap too long to bridge by dead reckoning (one node per period across it, all but unconstrained): the run
   // starts again there, initialised as at the start. The gap is from the newest IMU sample, or from the start
   // where that is newer (a run started from TOA and ground truth before the IMU began).
   const double since = est_->initialized() ? std::max(last_imu_t_, first_toa_t_) : last_imu_t_;
-  if (std::isfinite(s.t_s) && since > kNone && s.t_s > since + p_.max_imu_bridge_s)
+  if (timed && since > kNone && s.t_s > since + p_.max_imu_bridge_s)
     reset("IMU time jumped forward by " + std::to_string(s.t_s - since) + " s (over max_imu_bridge_s)", true);
   if (failed_) return;
-  if (std::isfinite(s.t_s) && s.t_s > last_imu_t_) last_imu_t_ = s.t_s;
+  if (timed && s.t_s > last_imu_t_) last_imu_t_ = s.t_s;
   hold_.push_back(s);
   if (!est_->initialized()) {
-    if (p_.init.mode == "static_imu") static_window_.push_back(s);
-    if (p_.init.mode == "auto" && std::isfinite(s.t_s) && s.acc_mps2.allFinite() && s.gyro_radps.allFinite()) {
+    std::string why;
+    const bool valid = !imuRejection(s, std::nullopt, &why);  // the alignment's window: valid samples only
+    if (p_.init.mode == "static_imu" && valid) static_window_.push_back(s);
+    if (p_.init.mode == "auto" && valid) {
       static_window_.push_back(s);
       // Keep about the last window (trimmed in chunks: the window is a vector).
       const double w = std::max(p_.init.static_window_s, p_.reinit_window_s);
@@ -219,8 +224,9 @@ void InputSequencer::addHeight(const HeightMeasurement& h) {
 
 void InputSequencer::addRanges(double t, const std::vector<RangeMeasurement>& ranges_in) {
   if (failed_) return;
-  // The epoch's stamp orders the TOA stream and may start the run: one that is not a time drops the epoch.
-  if (!std::isfinite(t))
+  // The epoch's stamp orders the TOA stream and may start the run: one that is no time of a flight (NaN, Inf,
+  // beyond kMaxStampS) drops the epoch.
+  if (!isFlightTime(t))
     return warn("toa_rejected", "TOA epoch stamped " + std::to_string(t) + ": its " +
                                     std::to_string(ranges_in.size()) + " ranges dropped");
   // The calibrated per-station bias (deployment range_bias_m), removed here for every estimator and caller.
@@ -232,7 +238,7 @@ void InputSequencer::addRanges(double t, const std::vector<RangeMeasurement>& ra
     if (first_toa_t_ == kNone) first_toa_t_ = t;
     for (const auto& r : ranges) {
       // Not a time: it could not start the run (the range check drops it after the start, range_nonfinite).
-      if (!std::isfinite(r.t_s)) warn("toa_rejected", "a range stamped " + std::to_string(r.t_s) + " dropped");
+      if (!isFlightTime(r.t_s)) warn("toa_rejected", "a range stamped " + std::to_string(r.t_s) + " dropped");
       else toa_before_init_.push_back(r);
     }
     // auto: the ranges of the rest window (TDOA about 400 per second); the other modes need the newest only.
@@ -522,7 +528,7 @@ void InputSequencer::release(bool flush) {
     // Every TOA epoch <= s.t_s (+ toa_hold_extra_s) has arrived.
     const bool toa_in = s.t_s + p_.toa_hold_extra_s < last_toa_t_ + period - 1e-4;
     const bool waited = last_imu_t_ - s.t_s >= p_.toa_wait_s;
-    if (!(flush || toa_in || waited || !std::isfinite(s.t_s))) break;
+    if (!(flush || toa_in || waited || !isFlightTime(s.t_s))) break;  // no time: let the grid drop it now
     hold_.pop_front();
     // The epochs s completed (several where it bridges a gap) are handed over one at a time. One that fails
     // restarts the estimator at it: those after it are numbered from it, as the grid now numbers them. One that
@@ -537,7 +543,7 @@ void InputSequencer::release(bool flush) {
       deliver(e);
       if (errors_ != errors && !failed_) restart += e.index;  // recover() rebased the grid at e
     }
-    if (ev_.imu && std::isfinite(s.t_s) && s.gyro_radps.allFinite() && s.acc_mps2.allFinite()) {
+    if (ev_.imu && isFlightTime(s.t_s) && s.gyro_radps.allFinite() && s.acc_mps2.allFinite()) {
       last_released_ = s;
       ev_.imu(s);
     }

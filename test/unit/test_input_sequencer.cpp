@@ -177,6 +177,38 @@ TEST(InputSequencer, ATOAStampThatIsNotATimeCannotStartTheRun) {
   }
 }
 
+TEST(InputSequencer, AStampBeyondAnyFlightIsNoTime) {
+  // An IMU sample, a TOA epoch and a ground-truth pose stamped 1e300 s, before the start and in flight: each
+  // dropped and counted, and the run is the undisturbed one. A finite stamp that large used to be taken as a time:
+  // a start there never advanced (t0 + k / rate is t0 for every k: epochs without end), and an IMU sample there
+  // moved the sequencer's clock (a reset).
+  const Dataset& d = flight10().dataset;
+  OfflineOptions opt;
+  opt.stations = til::testing::paperStations(5);
+  const auto ranges = rangesFor(d, opt, gaussianRangeSource(0.18, 1), opt.stations);
+  const SeqRun ok = run(SequencerParams(), 0.0);
+  for (const size_t at : {size_t(0), size_t(400)}) {
+    auto far = [&](InputSequencer& seq, size_t i) {
+      if (i != at) return;
+      ImuSample s = d.imu[i];
+      s.t_s = 1e300;
+      seq.addImu(s);
+      RangeMeasurement r = ranges.front();
+      r.t_s = 1e300;
+      seq.addRanges(r.t_s, {r});
+      StampedPose p = d.groundtruth.front();
+      p.t_s = 1e300;
+      seq.addGroundTruth(p);
+    };
+    const SeqRun r = run(SequencerParams(), 0.0, true, {0.0, 0.0}, far);
+    ASSERT_EQ(r.trajectory.size(), ok.trajectory.size()) << at;
+    EXPECT_EQ(r.trajectory.back().pose.p_body_in_world, ok.trajectory.back().pose.p_body_in_world) << at;
+    EXPECT_EQ(r.rejected.at("imu_implausible"), 1u) << at;
+    EXPECT_EQ(r.rejected.at("node_toa_rejected"), 1u) << at;
+    EXPECT_EQ(r.rejected.at("node_gt_rejected"), 1u) << at;
+  }
+}
+
 TEST(InputSequencer, ARunIsNotStartedFurtherFromTheIMUThanItCouldBridge) {
   // A TOA epoch and a ground-truth pose stamped 0.8 s before the flight, with max_imu_bridge_s 0.5 s: given before
   // the IMU, they start a run that the first IMU sample is then 0.8 s from (a gap over the bridge: the run restarts

@@ -17,12 +17,23 @@ namespace til {
 constexpr double kMaxPlausibleGyroRadps = 100.0;
 constexpr double kMaxPlausibleAccMps2 = 1000.0;
 
+/// Beyond this a stamp is no time of a flight [s]: 317 years from the zero of any clock (Unix time is 1.8e9 s;
+/// nanoseconds read as seconds are 1.8e18). At that magnitude a double still resolves 2 us, so that epochs of a
+/// kHz grid advance (at 1e300 s, t0 + k / rate is t0 for every k).
+constexpr double kMaxStampS = 1e10;
+/// A finite stamp within kMaxStampS of zero.
+inline bool isFlightTime(double t_s) { return std::abs(t_s) <= kMaxStampS; }
+
 /// Reason an IMU sample must be dropped ("imu_nonfinite", "imu_implausible", "imu_not_increasing"), or nullptr;
 /// detail gets the text.
 inline const char* imuRejection(const ImuSample& s, const std::optional<ImuSample>& last, std::string* detail) {
   if (!std::isfinite(s.t_s) || !s.gyro_radps.allFinite() || !s.acc_mps2.allFinite()) {
     *detail = "IMU sample with NaN/Inf at t=" + std::to_string(s.t_s);
     return "imu_nonfinite";
+  }
+  if (!isFlightTime(s.t_s)) {
+    *detail = "IMU sample stamped beyond any flight (t=" + std::to_string(s.t_s) + ")";
+    return "imu_implausible";
   }
   if (s.gyro_radps.lpNorm<Eigen::Infinity>() > kMaxPlausibleGyroRadps ||
       s.acc_mps2.lpNorm<Eigen::Infinity>() > kMaxPlausibleAccMps2) {
@@ -72,6 +83,7 @@ inline const char* rangeRejection(const RangeMeasurement& r, const RangeCheck& c
   if (tdoa && r.ref_bs_id == r.bs_id) return no("range_tdoa_self_reference", "tdoa against its own station");
   if (!r.detected) return no("range_not_detected", "no detection");
   if (!std::isfinite(r.range_m) || !std::isfinite(r.t_s)) return no("range_nonfinite", "NaN/Inf");
+  if (!isFlightTime(r.t_s)) return no("range_implausible", "stamped beyond any flight");
   const bool distance = r.type == MeasurementType::kToa || r.type == MeasurementType::kRtt;
   if (distance && r.range_m < 0.0) return no("range_negative", "negative range");
   if ((distance || tdoa) && std::abs(r.range_m) > c.max_range_m) return no("range_implausible", "beyond max_range_m");

@@ -26,6 +26,7 @@
 #include "toa_imu_localization/input/input_sequencer.h"
 
 using namespace til;
+using fuzz::pick;
 using fuzz::require;
 
 namespace {
@@ -172,11 +173,6 @@ class Recorder : public StreamEstimator {
   std::vector<NavState> traj_;
   std::vector<double> times_;  // of each epoch handed over, by index
 };
-
-template <typename T, size_t N>
-T pick(fuzz::Bytes& in, const T (&options)[N]) {
-  return options[in.u8() % N];
-}
 
 }  // namespace
 

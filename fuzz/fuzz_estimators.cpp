@@ -22,6 +22,7 @@
 #include "toa_imu_localization/input/input_sequencer.h"
 
 using namespace til;
+using fuzz::pick;
 
 namespace {
 
@@ -37,11 +38,6 @@ std::vector<StationConfig> stations() {
     out.push_back(s);
   }
   return out;
-}
-
-template <typename T, size_t N>
-T pick(fuzz::Bytes& in, const T (&options)[N]) {
-  return options[in.u8() % N];
 }
 
 }  // namespace

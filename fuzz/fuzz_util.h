@@ -38,5 +38,11 @@ class Bytes {
   size_t n_, i_ = 0;
 };
 
+/// One of options, chosen by the next byte (0, the seeds' byte: the first).
+template <typename T, size_t N>
+T pick(Bytes& in, const T (&options)[N]) {
+  return options[in.u8() % N];
+}
+
 }  // namespace fuzz
 }  // namespace til

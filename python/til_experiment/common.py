@@ -163,6 +163,19 @@ def solve_gtsam(problem, out_dir, gt=None, factorizations=("CHOLESKY", "QR"), ex
     return t, notes
 
 
+def read_tum_positions(path, decimals=3):
+    """The positions of a TUM trajectory file (stamp x y z qx qy qz qw) by stamp rounded to DECIMALS places (ms:
+    the stamps of the same epochs written by two runs compare equal)."""
+    d = {}
+    with open(path) as f:
+        for line in f:
+            if line.startswith("#") or not line.strip():
+                continue
+            v = line.split()
+            d[round(float(v[0]), decimals)] = tuple(map(float, v[1:4]))
+    return d
+
+
 def load_json(path):
     try:
         with open(path) as f:

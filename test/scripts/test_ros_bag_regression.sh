@@ -32,18 +32,12 @@ til_private_master
 roslaunch -p "$TIL_ROS_PORT" toa_imu_localization euroc.launch bag:="$tmp/test.bag" headless:=true rate:="${TIL_BAG_RATE:-4}" \
   play_delay_s:=1.5 output_dir:="$tmp/ros" >"$tmp/launch.log" 2>&1 || true
 grep -E "^(estimator_node:|ATE)" "$tmp/launch.log" || { tail -40 "$tmp/launch.log"; exit 1; }
-/usr/bin/python3 - "$tmp" "$tol" "$dur" <<'PY'
+PYTHONPATH="$here/python" /usr/bin/python3 - "$tmp" "$tol" "$dur" <<'PY'
 import json, sys, math
+from til_experiment.common import read_tum_positions as load
 tmp, tol, dur = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
 ros = json.load(open(tmp + "/ros/metrics.json"))
 off = json.load(open(tmp + "/offline/metrics.json"))
-def load(p):
-    d = {}
-    for l in open(p):
-        if l.startswith("#"): continue
-        v = l.split()
-        d[round(float(v[0]), 3)] = tuple(map(float, v[1:4]))
-    return d
 def rms_of(name):
     a, b = load(tmp + "/ros/" + name), load(tmp + "/offline/" + name)
     common = sorted(set(a) & set(b))

@@ -51,16 +51,10 @@ for r in "recovered 10" "stopped 0"; do
   set -e
   [ $rc -eq 1 ] || { cat "$tmp/offline_$1.log"; fail "offline $1: exit code $rc, not 1"; }
 done
-/usr/bin/python3 - "$tmp" <<'PY'
+PYTHONPATH="$here/python" /usr/bin/python3 - "$tmp" <<'PY'
 import json, math, sys
+from til_experiment.common import read_tum_positions as tum
 tmp = sys.argv[1]
-def tum(p):
-    d = {}
-    for l in open(p):
-        if l.startswith("#"): continue
-        v = l.split()
-        d[round(float(v[0]), 3)] = tuple(map(float, v[1:4]))
-    return d
 def load(name):
     m = json.load(open(f"{tmp}/{name}/metrics.json"))
     return m["run"], tum(f"{tmp}/{name}/smoothed_tum.txt"), m.get("ate_smoothed_m", float("nan"))

@@ -66,14 +66,14 @@ std::vector<Epoch> EpochSequencer::addImu(const ImuSample& s) {
     e.t_s = t_next;
     e.imu = std::move(pieces_);
     pieces_.clear();
-    while (!pending_.empty() && pending_.front().t_s <= t_next + g_.range_time_tolerance_s) {
-      e.ranges.push_back(pending_.front());
+    while (!pending_.empty() && pending_.front().first <= next_) {
+      e.ranges.push_back(pending_.front().second);
       pending_.pop_front();
     }
     e.late = std::move(late_);
     late_.clear();
-    while (!pending_heights_.empty() && pending_heights_.front().t_s <= t_next + g_.range_time_tolerance_s) {
-      e.heights.push_back(pending_heights_.front());  // on the grid (addHeight): within the tolerance of t_next
+    while (!pending_heights_.empty() && pending_heights_.front().first <= next_) {
+      e.heights.push_back(pending_heights_.front().second);
       pending_heights_.pop_front();
     }
     e.late_heights = std::move(late_heights_);
@@ -118,8 +118,8 @@ bool EpochSequencer::addHeight(const HeightMeasurement& h) {
     return true;
   }
   auto it = pending_heights_.end();
-  while (it != pending_heights_.begin() && (it - 1)->t_s > h.t_s) --it;
-  pending_heights_.insert(it, h);
+  while (it != pending_heights_.begin() && std::make_pair((it - 1)->first, (it - 1)->second.t_s) > std::make_pair(k, h.t_s)) --it;
+  pending_heights_.insert(it, {k, h});
   return true;
 }
 
@@ -147,10 +147,10 @@ bool EpochSequencer::addRange(const RangeMeasurement& r0) {
     late_count_ += k > 0;  // epoch 0's ranges always come after the start (the initial state is given)
     return true;
   }
-  // Keep pending ranges sorted by time (they normally arrive in order).
+  // Keep pending ranges sorted by epoch and time (they normally arrive in order).
   auto it = pending_.end();
-  while (it != pending_.begin() && (it - 1)->t_s > r.t_s) --it;
-  pending_.insert(it, r);
+  while (it != pending_.begin() && std::make_pair((it - 1)->first, (it - 1)->second.t_s) > std::make_pair(k, r.t_s)) --it;
+  pending_.insert(it, {k, r});
   return true;
 }
 

@@ -443,6 +443,35 @@ TEST(InputSequencer, AFailingConsumerIsNotAnEstimatorFailure) {
   EXPECT_EQ(seq.errors(), 0u);
 }
 
+TEST(EpochSequencer, ARangeGoesWithTheEpochItsCheckAssignedIt) {
+  // With no tolerance, a range stamped t0 + 6 * 0.1 (0.6300000000000001 for t0 = 0.03) is on epoch 6 for the
+  // range check (t0 + k * period), while the grid puts epoch 6 at t0 + 6 / 10 = 0.63. It used to be attached by
+  // comparing its stamp with the epoch's time again: 0.6300000000000001 > 0.63, so it went with epoch 7.
+  EpochGridParams g;
+  g.base_stations = til::testing::paperPositions(5);
+  g.range_time_tolerance_s = 0.0;
+  EpochSequencer seq(g);
+  seq.start(0.03);
+  ImuSample s;
+  s.acc_mps2 = Vec3(0, 0, kGravity);
+  s.t_s = 0.03;
+  EXPECT_TRUE(seq.addImu(s).empty());
+  RangeMeasurement r;
+  r.bs_id = g.base_stations.front().id;
+  r.range_m = 5.0;
+  r.sigma_m = 0.2;
+  r.t_s = 0.03 + 6 * 0.1;
+  ASSERT_GT(r.t_s, seq.epochTime(6));  // the case: the stamp just above the grid's time of its epoch
+  ASSERT_TRUE(seq.addRange(r));
+  std::vector<Epoch> epochs;
+  for (int i = 1; i <= 160; ++i) {
+    s.t_s = 0.03 + 0.005 * i;
+    for (auto& e : seq.addImu(s)) epochs.push_back(e);
+  }
+  ASSERT_EQ(epochs.size(), 8u);  // 0.13 .. 0.83
+  for (const auto& e : epochs) EXPECT_EQ(e.ranges.size(), e.index == 6 ? 1u : 0u) << e.index;
+}
+
 TEST(EpochSequencer, HeightsAreCheckedAndAttachedToTheirEpoch) {
   // Downward ranges: one on the grid is handed over with its epoch; the others are refused by reason. A stamp
   // beyond any flight (1e301 s: its epoch index fits no integer) used to be converted to an index all the same

@@ -9,6 +9,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "toa_imu_localization/common/reject_counter.h"
@@ -54,8 +55,10 @@ class EpochSequencer {
   size_t next_ = 1, base_ = 0;
   std::optional<ImuSample> last_imu_;
   std::vector<ImuPiece> pieces_;
-  std::deque<RangeMeasurement> pending_;
-  std::deque<HeightMeasurement> pending_heights_;
+  // By the epoch (grid index) the check assigned them, in order of it and of time: handed over with that epoch
+  // (comparing their stamps with the epoch's time again could give another answer at the tolerance's edge).
+  std::deque<std::pair<size_t, RangeMeasurement>> pending_;
+  std::deque<std::pair<size_t, HeightMeasurement>> pending_heights_;
   std::vector<std::pair<size_t, HeightMeasurement>> late_heights_;
   std::vector<std::pair<size_t, RangeMeasurement>> late_;
   RejectCounter rejected_;

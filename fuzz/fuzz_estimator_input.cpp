@@ -60,11 +60,11 @@ class Recorder : public StreamEstimator {
 
   void initialize(const NavState& x0) override {
     require(!initialized_, "an estimator initialised twice");
-    if (!fuzz::finite(x0))
+    if (!isFinite(x0))
       std::fprintf(stderr, "initial state: t %g p %g %g %g v %g %g %g R(0,0) %g bias(0) %g\n", x0.t_s,
                    x0.pose.p_body_in_world.x(), x0.pose.p_body_in_world.y(), x0.pose.p_body_in_world.z(),
                    x0.v_world.x(), x0.v_world.y(), x0.v_world.z(), x0.pose.R_world_body(0, 0), x0.bias(0));
-    require(fuzz::finite(x0), "a non-finite initial state");
+    require(isFinite(x0), "a non-finite initial state");
     const Mat3& R = x0.pose.R_world_body;
     require((R.transpose() * R - Mat3::Identity()).norm() < 1e-6 && R.determinant() > 0.0,
             "an initial attitude that is not a rotation");
@@ -240,7 +240,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
 
   int made = 0;
   pipeline::SequencerEvents ev;
-  ev.initialized = [](const NavState& x0) { require(fuzz::finite(x0), "initialized with a non-finite state"); };
+  ev.initialized = [](const NavState& x0) { require(isFinite(x0), "initialized with a non-finite state"); };
   ev.update = [](const StreamUpdate& u, const Epoch& e) { require(u.epoch == e.index, "an update of another epoch"); };
   ev.warn = [](const std::string& w) { require(!w.empty(), "an empty warning"); };
   try {
@@ -253,7 +253,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     o.ground_truth = with_gt;
     feed(in, seq, o);
     seq.finish();
-    for (const auto& s : seq.trajectory()) require(fuzz::finite(s), "a non-finite state in the final trajectory");
+    for (const auto& s : seq.trajectory()) require(isFinite(s), "a non-finite state in the final trajectory");
     (void)seq.record();
   } catch (const std::exception& ex) {
     // The input path's contract: bad samples and ranges are rejected and counted, never thrown.

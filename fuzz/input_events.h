@@ -26,11 +26,6 @@ inline void require(bool ok, const char* what) {
   std::abort();
 }
 
-inline bool finite(const NavState& x) {
-  return std::isfinite(x.t_s) && x.pose.p_body_in_world.allFinite() && x.pose.R_world_body.allFinite() &&
-         x.v_world.allFinite() && x.bias.allFinite();
-}
-
 struct FeedOptions {
   int max_events = 600;
   /// The usual step between two events [s] (the IMU period; gaps and steps back are multiples of it or drawn).

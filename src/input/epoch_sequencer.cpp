@@ -97,12 +97,7 @@ bool EpochSequencer::addHeight(const HeightMeasurement& h) {
                                  " (valid: 0.." + std::to_string(g_.max_height_range_m) + " m, sigma > 0)");
     return false;
   }
-  const double kf = std::round((h.t_s - t0_) * g_.rate_hz);
-  // As for ranges (rangeRejection): a finite stamp whose epoch index does not fit an integer lies beyond any flight.
-  if (!(kf < 1e15)) {
-    reject("height_invalid", "downward range at t=" + std::to_string(h.t_s) + ": stamped beyond any flight");
-    return false;
-  }
+  const double kf = std::round((h.t_s - t0_) * g_.rate_hz);  // h.t_s and t0_ are flight times: kf fits an integer
   if (!(kf >= 0.0) || std::abs(h.t_s - epochTime(size_t(kf))) > g_.range_time_tolerance_s) {
     reject("height_off_node_grid", "downward range at t=" + std::to_string(h.t_s) + ": no node within " +
                                        std::to_string(g_.range_time_tolerance_s) + " s");

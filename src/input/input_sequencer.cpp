@@ -18,13 +18,6 @@
 namespace til {
 namespace pipeline {
 
-namespace {
-bool finiteState(const NavState& x) {
-  return std::isfinite(x.t_s) && x.pose.p_body_in_world.allFinite() && x.pose.R_world_body.allFinite() &&
-         x.v_world.allFinite() && x.bias.allFinite();
-}
-}  // namespace
-
 // ---------------------------------------------------------------------------------------------- InputSequencer
 
 HeadingSearchParams InitParams::headingSearch() const {
@@ -567,7 +560,7 @@ void InputSequencer::deliver(const Epoch& e) {
   }
   if (!u) return;
   // A state that is not a number is not an estimate: the estimator failed at this epoch, as if it had thrown.
-  if (!finiteState(u->state)) return recover(e, "its state is not finite (" + u->status + ")");
+  if (!isFinite(u->state)) return recover(e, "its state is not finite (" + u->status + ")");
   last_good_ = u->state;
   ++updates_;
   if (est_->keepsHistory()) {
@@ -619,7 +612,7 @@ void InputSequencer::recover(const Epoch& e, const std::string& what) {
   // Keep what was computed: the failed estimator's trajectory and faults.
   try {
     for (const auto& s : est_->trajectory())
-      if (finiteState(s)) archived_.push_back(s);  // an estimator that went to NaN before it failed leaves its NaN out
+      if (isFinite(s)) archived_.push_back(s);  // an estimator that went to NaN before it failed leaves its NaN out
   } catch (const std::exception&) {
   }
   for (const auto& kv : est_->faults().counts())

@@ -113,8 +113,9 @@ class InputSequencer {
                  SequencerEvents events = {});
 
   void addImu(const ImuSample& s);
-  /// One TOA epoch (a ToaRangeArray): its stamp and ranges. An epoch stamped NaN / Inf is dropped, and so is a
-  /// range stamped so before the start (counted in rejected() as node_toa_rejected).
+  /// One TOA epoch (a ToaRangeArray): its stamp and ranges. An epoch stamped no time of a flight (NaN, Inf, beyond
+  /// kMaxStampS) is dropped, and so is a range stamped so before the start (counted in rejected() as
+  /// node_toa_rejected).
   void addRanges(double stamp_s, const std::vector<RangeMeasurement>& ranges);
   /// A downward range to the floor (after initialisation; earlier ones are not used).
   void addHeight(const HeightMeasurement& h);

@@ -68,6 +68,7 @@ worker_nice: 5                 # the worker niced this much below the callbacks:
 toa_rate_hz: 5.0               # expected TOA rate, to hold IMU until its epoch's TOA has arrived [Hz] [5.0]
 toa_wait_s: 0.3                # hold an IMU sample at most this long (IMU time) for its TOA (released as soon as it arrives); 0: never [s] [0.3]
 toa_hold_extra_s: 0.0          # also hold it until ranges stamped up to this long after it arrived (asynchronous UWB ranges) [s] [0]
+toa_wait_live_s: 300.0         # while TOA epochs still arrive (wall clock: one within toa_wait_s), hold an IMU sample up to this long for its TOA instead (fast playback) [s] [300]
 # max_recoveries: 10           # estimator failures survived by a restart from the last good state; then the node stops [-] [10]
 # test_fail_at_epoch: -1       # tests only: throw once at this epoch (docs/ros.md, Failures) [-] [-1: never]
 # --- initialisation ---

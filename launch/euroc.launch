@@ -16,7 +16,10 @@
   <!-- fault spec for the generator's ranges (outliers, outages; docs/faults.md). IMU and ground-truth faults are
        in the bag (scripts/euroc_to_bag with the option fault) -->
   <arg name="faults" default=""/>
-  <arg name="play" default="true"/>  <!-- false: no rosbag play here (the caller plays the bag, e.g. twice) -->
+  <arg name="play" default="true"/>
+  <!-- rosbag play's outgoing queue per topic [msgs]: a fast playback (-r 100 and more) puts the whole bag in flight
+       at once; its default, 100, drops messages before any subscriber sees them -->
+  <arg name="play_queue" default="100000"/>  <!-- false: no rosbag play here (the caller plays the bag, e.g. twice) -->
   <param name="use_sim_time" value="true"/>
   <include file="$(find toa_imu_localization)/launch/toa_generator.launch">
     <arg name="scenario" value="$(arg scenario)"/>
@@ -49,7 +52,7 @@
     </include>
   </group>
   <node if="$(arg play)" pkg="rosbag" type="play" name="player" output="screen"
-        args="--clock --quiet -d $(arg play_delay_s) -r $(arg rate) $(arg bag)"/>
+        args="--clock --quiet -d $(arg play_delay_s) -r $(arg rate) --queue=$(arg play_queue) $(arg bag)"/>
   <node unless="$(arg headless)" pkg="rviz" type="rviz" name="rviz"
         args="-d $(find toa_imu_localization)/rviz/toa_imu_localization.rviz"/>
 </launch>

@@ -39,6 +39,8 @@ FULL = [
     ("ROS clean 10x", "ros", "", {"rate": 10}),
     ("ROS playback 40x", "ros", "", {"rate": 40}),
     ("ROS playback 100x", "ros", "", {"rate": 100}),
+    # Faster than rosbag play reads the bag on this kind of machine: the playback as fast as it goes.
+    ("ROS playback 1000x", "ros", "", {"rate": 1000}),
     ("ROS bag played twice 10x", "ros", "", {"rate": 10, "twice": True}),
     ("ROS outliers 20% +2..20 m", "ros", "outliers=0.2:2:20", {"rate": 10}),
     ("ROS outage BS 1+2, 30-70 s", "ros", "outage=1+2@30:40", {"rate": 10, "fault_end_s": 70.0}),
@@ -184,7 +186,7 @@ def run_ros(row_dir, data, spec, opts, duration, bags):
                                  start_new_session=True)
             time.sleep(4.0)
             for k in range(2):
-                subprocess.run(["rosbag", "play", "--clock", "--quiet", "-d", "1", "-r", "%g" % opts["rate"], bag],
+                subprocess.run(["rosbag", "play", "--clock", "--quiet", "-d", "1", "-r", "%g" % opts["rate"], "--queue=100000", bag],
                                stdout=f, stderr=subprocess.STDOUT, env=env, timeout=600)
             try:
                 rc = p.wait(timeout=120)
@@ -202,13 +204,14 @@ def run_ros(row_dir, data, spec, opts, duration, bags):
             shutil.copy(os.path.join(out, f), os.path.join(row_dir, f))
     dropped = None
     if r:
-        dropped = int(r.get("imu_dropped", 0)) + int(r.get("toa_dropped", 0))
+        dropped = int(r.get("imu_dropped", 0)) + int(r.get("toa_dropped", 0)) + int(r.get("worker_queue_dropped", 0))
     return {"exit_code": int(r["exit_code"]) if "exit_code" in r else None, "roslaunch_rc": rc,
             "dropped": dropped, "imu_dropped": r.get("imu_dropped"), "toa_dropped": r.get("toa_dropped"),
             "ranges_late": r.get("ranges_late"), "errors": int(r["errors"]) if "errors" in r else None,
             "rejected_inputs": sum(m.get("rejected_inputs", {}).values()) if m else None, "wall_s": round(wall, 1),
             "ate_odometry_m": m.get("ate_odometry_m"), "odometry_latency_ms": m.get("odometry_latency_ms"),
-            "worker_queue_max": r.get("worker_queue_max")}
+            "worker_queue_max": r.get("worker_queue_max"), "worker_queue_dropped": r.get("worker_queue_dropped"),
+            "odometry_stale": r.get("odometry_stale")}
 
 
 def fmt(x, d=3):

@@ -40,8 +40,10 @@ void ImuOdometry::integrate(const ImuSample& held, double t_from, double t_to) {
   if (!(dt > 0.0)) return;
   // A gap: the interval since the held sample is longer than max_imu_gap_s (as EpochSequencer marks its pieces).
   const bool gap = t_to - held.t_s > p_.max_imu_gap_s;
-  if (gap)
+  if (gap) {
     pim_.integrate(held.gyro_radps, held.acc_mps2, dt, p_.gap_gyro_noise_density, p_.gap_acc_noise_density);
+    gap_s_ += dt;
+  }
   else
     pim_.integrate(held.gyro_radps, held.acc_mps2, dt);
   cursor_ = t_to;
@@ -52,6 +54,7 @@ void ImuOdometry::reanchor(const OdometryAnchor& a) {
   pim_.reset(a.state.bias);
   const double ta = a.state.t_s;
   cursor_ = ta;
+  gap_s_ = 0.0;
   // Keep the last sample at or before the anchor (it is held over the anchor's time) and those after it.
   while (buf_.size() > 1 && buf_[1].t_s <= ta) buf_.pop_front();
   for (size_t i = 1; i < buf_.size(); ++i)
@@ -86,6 +89,10 @@ std::optional<OdometryOutput> ImuOdometry::addImu(const ImuSample& s) {
   if (!(s.t_s > ta)) return std::nullopt;
   if (last && last->t_s <= s.t_s) integrate(*last, std::max(cursor_, last->t_s), s.t_s);
   else cursor_ = s.t_s;  // the first sample after the anchor with none before it: the propagation starts here
+  if (s.t_s - ta - gap_s_ > p_.max_horizon_s) {
+    ++stale_;
+    return std::nullopt;
+  }
   return output(s);
 }
 

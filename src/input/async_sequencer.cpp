@@ -78,6 +78,8 @@ std::optional<OdometryOutput> AsyncSequencer::addImu(const ImuSample& s) {
 }
 
 void AsyncSequencer::addRanges(double t, std::vector<RangeMeasurement> ranges) {
+  last_toa_ns_ = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                     std::chrono::steady_clock::now().time_since_epoch()).count();
   Item it;
   it.kind = Item::kToa;
   it.t_s = t;
@@ -171,6 +173,27 @@ void AsyncSequencer::process(Item& it) {
   if (seq_->failed()) stop("the estimator cannot go on (" + seq_->lastError() + ")");
 }
 
+std::chrono::steady_clock::time_point AsyncSequencer::toaSilentAt() const {
+  const int64_t ns = last_toa_ns_.load();
+  if (!(o_.toa_silence_s > 0) || ns < 0) return std::chrono::steady_clock::time_point::max();
+  return std::chrono::steady_clock::time_point(std::chrono::nanoseconds(ns)) +
+         std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(o_.toa_silence_s));
+}
+
+void AsyncSequencer::updateToaLive() {
+  const auto silent_at = toaSilentAt();  // max(): no live wait (off, or no TOA yet)
+  const bool live = silent_at != std::chrono::steady_clock::time_point::max() && std::chrono::steady_clock::now() < silent_at;
+  if (live == toa_live_) return;
+  toa_live_ = live;
+  if (stopped_) return;
+  try {
+    seq_->setToaStreamLive(live);  // going silent hands over what waited toa_wait_s: estimator updates
+  } catch (const std::exception& e) {
+    return stop(std::string("TOA input failed: ") + e.what());
+  }
+  if (seq_->failed()) stop("the estimator cannot go on (" + seq_->lastError() + ")");
+}
+
 void AsyncSequencer::run() {
 #ifdef __linux__
   if (o_.worker_nice > 0) {  // per thread on Linux (setpriority of the thread id); raising it needs no privilege
@@ -182,15 +205,24 @@ void AsyncSequencer::run() {
 #endif
   for (;;) {
     Item it;
+    bool have = false;
     {
       std::unique_lock<std::mutex> l(q_mu_);
-      q_cv_.wait(l, [this] { return !q_.empty() || closing_; });
-      if (q_.empty()) break;  // closing and drained
-      it = std::move(q_.front());
-      q_.pop_front();
+      // While the TOA stream is live, wake when it would turn silent: the samples held for it then go on.
+      const auto wake = toa_live_ ? toaSilentAt() : std::chrono::steady_clock::time_point::max();
+      const auto ready = [this] { return !q_.empty() || closing_; };
+      if (wake == std::chrono::steady_clock::time_point::max()) q_cv_.wait(l, ready);
+      else q_cv_.wait_until(l, wake, ready);
+      if (q_.empty() && closing_) break;  // closing and drained
+      if (!q_.empty()) {
+        it = std::move(q_.front());
+        q_.pop_front();
+        have = true;
+      }
     }
     std::lock_guard<std::mutex> l(seq_mu_);
-    process(it);
+    updateToaLive();
+    if (have) process(it);
   }
 }
 

@@ -43,6 +43,7 @@ std::vector<std::string> SequencerParams::validate(bool have_ground_truth) const
   if (!(toa_rate_hz > 0) || !std::isfinite(toa_rate_hz)) p.push_back("toa_rate_hz: must be > 0");
   if (!(toa_wait_s >= 0) || !std::isfinite(toa_wait_s)) p.push_back("toa_wait_s: must be >= 0");
   if (!(toa_hold_extra_s >= 0) || !std::isfinite(toa_hold_extra_s)) p.push_back("toa_hold_extra_s: must be >= 0");
+  if (!(toa_wait_live_s >= 0) || !std::isfinite(toa_wait_live_s)) p.push_back("toa_wait_live_s: must be >= 0");
   if (!(reset_on_time_jump_s > 0)) p.push_back("reset_on_time_jump_s: must be > 0");
   if (!(max_imu_bridge_s > 0) || !std::isfinite(max_imu_bridge_s)) p.push_back("max_imu_bridge_s: must be > 0 and finite");
   if (max_recoveries < 0) p.push_back("max_recoveries: must be >= 0");
@@ -70,6 +71,7 @@ ParamTable SequencerParams::table() {
   t.add("toa_rate_hz", &toa_rate_hz).add("toa_wait_s", &toa_wait_s).add("reset_on_time_jump_s", &reset_on_time_jump_s);
   t.add("max_recoveries", &max_recoveries).add("test_fail_at_epoch", &fail_at_epoch);
   t.add("max_imu_bridge_s", &max_imu_bridge_s).add("toa_hold_extra_s", &toa_hold_extra_s);
+  t.add("toa_wait_live_s", &toa_wait_live_s);
   t.add("heading_prune", &init.heading_prune);
   t.add("heading_threads", &init.heading_threads);
   t.add("heading_hypotheses", &init.heading_hypotheses).add("auto_position_sigma_m", &init.auto_position_sigma_m);
@@ -513,6 +515,12 @@ void InputSequencer::tryInitialize() {
   release(false);
 }
 
+void InputSequencer::setToaStreamLive(bool live) {
+  const bool was = toa_live_;
+  toa_live_ = live;
+  if (was && !live && !failed_) release(false);
+}
+
 void InputSequencer::release(bool flush) {
   if (!est_->initialized()) return;
   const double period = 1.0 / p_.toa_rate_hz;
@@ -520,7 +528,9 @@ void InputSequencer::release(bool flush) {
     const ImuSample s = hold_.front();
     // Every TOA epoch <= s.t_s (+ toa_hold_extra_s) has arrived.
     const bool toa_in = s.t_s + p_.toa_hold_extra_s < last_toa_t_ + period - 1e-4;
-    const bool waited = last_imu_t_ - s.t_s >= p_.toa_wait_s;
+    // Its epoch is late: waited long enough (longer while the TOA stream is live, i.e. the epoch is on its way).
+    const double wait = toa_live_ ? std::max(p_.toa_wait_s, p_.toa_wait_live_s) : p_.toa_wait_s;
+    const bool waited = last_imu_t_ - s.t_s >= wait;
     if (!(flush || toa_in || waited || !isFlightTime(s.t_s))) break;  // no time: let the grid drop it now
     hold_.pop_front();
     // The epochs s completed (several where it bridges a gap) are handed over one at a time. One that fails

@@ -46,6 +46,9 @@ EstimatorNode::EstimatorNode(ros::NodeHandle& nh, ros::NodeHandle& pnh, const st
   ao.on_stop = [this](const std::string& why) { stop(why); };
   ao.wake_after_imu = size_t(cfg_.worker_wake_after_imu);  // the odometry's latency first (docs/ros.md, Real time)
   ao.worker_nice = cfg_.worker_nice;
+  // A TOA stream silent for toa_wait_s of wall time is not live: at 1x that releases nothing earlier or later than
+  // the IMU-time wait; at a fast playback the samples wait for epochs still on their way (docs/ros.md, Real time).
+  ao.toa_silence_s = cfg_.seq.toa_wait_s;
   seq_ = std::make_unique<pipeline::AsyncSequencer>(cfg_.seq, [this] { return out_->make(); }, ev, ao);
   status_pub_ = nh.advertise<diagnostic_msgs::DiagnosticArray>(cfg_.status_topic, 50);
   imu_sub_ = nh.subscribe(cfg_.imu_topic, uint32_t(cfg_.imu_queue_size), &EstimatorNode::onImu, this,
@@ -396,6 +399,7 @@ pipeline::RunRecord EstimatorNode::record() const {
   rec.odometry_latency_ms = odom_latency_ms_;
   rec.extra["worker_queue_dropped"] = double(seq_->queueDropped());
   rec.extra["worker_queue_max"] = double(seq_->queueMax());
+  rec.extra["odometry_stale"] = double(seq_->odometry().stale());
   for (const auto& kv : node_rejects_.counts()) rec.rejected["node_" + kv.first] += kv.second;
   rec.extra["imu_messages"] = double(imu_seq_.messages);
   rec.extra["toa_messages"] = double(toa_seq_.messages);
@@ -440,6 +444,12 @@ int EstimatorNode::finish() {
     exit_code_ = 1;
     std::fprintf(stderr, "%s: input lost: %zu IMU and %zu TOA messages dropped before the estimator (exit code 1)\n",
                  name_.c_str(), imu_seq.gaps, toa_seq.gaps);
+  }
+  // Input the worker's queue had no room for (run.worker_queue_dropped): lost as well.
+  if (seq_->queueDropped() > 0) {
+    exit_code_ = 1;
+    std::fprintf(stderr, "%s: input lost: %zu inputs dropped at the estimator's full queue (exit code 1)\n",
+                 name_.c_str(), seq_->queueDropped());
   }
   if (!seq.initialized()) {
     std::printf("%s: finished without initialising (IMU %zu, TOA %zu messages received)\n", name_.c_str(),

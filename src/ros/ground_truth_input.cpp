@@ -30,8 +30,9 @@ GroundTruthInput::GroundTruthInput(ros::NodeHandle& nh, const GroundTruthInputCo
   const auto T = pipeline::poseFromRowMajor4x4(cfg_.T_BS);
   if (!T) throw std::invalid_argument("vicon_T_BS is not a rigid transform");
   T_BS_ = *T;
-  // 100 s of a 100 Hz Vicon stream, 1 s of it played at 100x: a consumer that stalls loses nothing.
-  const uint32_t q = 10000;
+  // 1000 s of a 100 Hz Vicon stream (a 1000 s bag played faster than the consumer computes): a consumer that
+  // stalls loses nothing. A queue holds only what is waiting: memory is spent only when it fills.
+  const uint32_t q = 100000;
   if (cfg_.type == "transform")
     sub_ = nh.subscribe<geometry_msgs::TransformStamped>(cfg_.topic, q, [this](const geometry_msgs::TransformStampedConstPtr& m) { deliver(fromMsg(*m)); });
   else if (cfg_.type == "pose")

@@ -13,8 +13,9 @@ ToaGeneratorRos::ToaGeneratorRos(ros::NodeHandle& nh, ros::NodeHandle& pnh) {
   ParamReader r(pnh);
   if (!cfg_.read(r).empty()) throw std::invalid_argument(r.report());
   gen_ = std::make_unique<radio::ToaGenerator>(cfg_.generator);
-  toa_pub_ = nh.advertise<toa_imu_localization::ToaRangeArray>(cfg_.toa_topic, 100);
-  truth_pub_ = nh.advertise<toa_imu_localization::ToaRangeArray>(cfg_.truth_topic, 100);
+  // As the estimator's TOA subscriber queue: a burst of epochs (a fast playback) is not dropped on the way.
+  toa_pub_ = nh.advertise<toa_imu_localization::ToaRangeArray>(cfg_.toa_topic, 2000);
+  truth_pub_ = nh.advertise<toa_imu_localization::ToaRangeArray>(cfg_.truth_topic, 2000);
   gt_in_ = std::make_unique<GroundTruthInput>(nh, cfg_.gt, [this](const StampedPose& p) { onGroundTruth(p); });
   watch_ = std::make_unique<TopicWatch>(cfg_.gt.topic, cfg_.missing_topic_warn_s);
   watch_timer_ = nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { watch_->check(); });

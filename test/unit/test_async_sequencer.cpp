@@ -81,6 +81,31 @@ TEST(ImuOdometry, FollowsAPerfectImuFromTheTrueState) {
   EXPECT_LT(worst, 0.01) << "1 s of a perfect IMU from the true state";
 }
 
+// An anchor more than max_horizon_s of IMU time behind the sample (the estimator that far behind) gives no
+// output, counted as stale; the time of an IMU gap does not count (it is integrated with the gap's densities).
+TEST(ImuOdometry, NoOutputFromAnAnchorBeyondTheHorizon) {
+  const auto& f = perfectFlight();  // 6 s at 200 Hz
+  ImuOdometryParams p = params();
+  p.max_horizon_s = 2.0025;  // half a sample past 2 s: no sample on the boundary
+  ImuOdometry odo(p);
+  OdometryAnchor a;
+  a.state = trueState(f, 100);  // t = 0.5 s
+  odo.reanchor(a);
+  size_t out = 0;
+  for (size_t k = 101; k < 1200; ++k) out += bool(odo.addImu(f.dataset.imu[k]));
+  EXPECT_EQ(out, 400u) << "the samples within 2 s of the anchor";
+  EXPECT_EQ(odo.stale(), 1099u - 400u);
+  // A 3 s gap after the anchor (samples 101..700 missing): its 3.005 s do not count, the next 2 s do (samples
+  // 701..1101: the gap's interval, then 400 sample intervals).
+  ImuOdometry gap(p);
+  gap.reanchor(a);
+  gap.addImu(f.dataset.imu[100]);
+  out = 0;
+  for (size_t k = 701; k < 1200; ++k) out += bool(gap.addImu(f.dataset.imu[k]));
+  EXPECT_EQ(out, 401u);
+  EXPECT_EQ(gap.stale(), 499u - 401u);
+}
+
 TEST(ImuOdometry, ReanchoringEqualsAFreshPropagationFromTheNewAnchor) {
   const auto& f = perfectFlight();
   ImuOdometry a(params()), b(params());
@@ -457,4 +482,96 @@ TEST(AsyncSequencer, SetPoseRestartsAtTheGivenPoseAndKeepsTheRun) {
     EXPECT_LE(traj[i].t_s - traj[i - 1].t_s, 0.3 + 1e-9) << "node " << i;
   }
   EXPECT_GT(traj.back().t_s, gt.back().t_s - 0.5);
+}
+
+namespace {
+
+// The bag order, except that the TOA epochs after t_split are kept back (returned): the TOA source fell behind
+// the IMU, as a generator node does at a playback faster than it computes.
+struct HoldingBack {
+  AsyncSequencer& a;
+  double t_split;
+  std::vector<std::pair<double, std::vector<RangeMeasurement>>> kept;
+  size_t given = 0;  // inputs handed to a
+  std::optional<OdometryOutput> addImu(const ImuSample& x) { return ++given, a.addImu(x); }
+  void addGroundTruth(const StampedPose& p) { a.addGroundTruth(p), ++given; }
+  void addRanges(double t, const std::vector<RangeMeasurement>& r) {
+    if (t > t_split) kept.push_back({t, r});
+    else a.addRanges(t, r), ++given;
+  }
+};
+
+size_t heldNow(AsyncSequencer& a) {
+  return a.withSequencer([](InputSequencer& s) { return s.imuHeld(); });
+}
+
+}  // namespace
+
+// A TOA stream that is still arriving (a TOA epoch received within toa_silence_s of wall time) but lags the IMU
+// by seconds of IMU time: the samples wait for their epochs (up to toa_wait_live_s), so the estimator gets the
+// input of the bag order and nothing arrives late. Without it (toa_silence_s 0, the IMU-time wait alone) the
+// epochs after the first second all come after their nodes.
+TEST(AsyncSequencer, ALiveTOAStreamBehindTheIMUIsWaitedFor) {
+  InputSequencer direct(SequencerParams{}, graphFactory());
+  DirectSeq d{direct};
+  feedInBagOrder(d, nullptr);
+  direct.finish();
+  const auto ref = direct.trajectory();
+  ASSERT_GT(ref.size(), 100u);
+  const double t_split = feed().flight.imu.front().t_s + 1.0;  // the first second in order: the start
+
+  auto behind = [&](double silence_s, size_t* late, std::vector<NavState>* traj) {
+    AsyncSequencerOptions ao;
+    ao.toa_silence_s = silence_s;
+    AsyncSequencer async(SequencerParams{}, graphFactory(), {}, ao);
+    HoldingBack h{async, t_split, {}};
+    feedInBagOrder(h, nullptr);  // every IMU sample in; the TOA up to t_split
+    for (const auto& e : h.kept) async.addRanges(e.first, e.second);  // then the rest, at once, in order
+    async.finish();
+    *late = async.sequencer().lateRanges();
+    *traj = async.sequencer().trajectory();
+  };
+  // 5 s of wall time between two TOA epochs would be a silent stream; feeding 11 s of IMU into a queue takes
+  // milliseconds, even on a loaded machine.
+  size_t late = 0;
+  std::vector<NavState> got;
+  behind(5.0, &late, &got);
+  EXPECT_EQ(late, 0u);
+  ASSERT_EQ(got.size(), ref.size());
+  for (size_t i = 0; i < ref.size(); ++i)
+    EXPECT_EQ(got[i].pose.p_body_in_world, ref[i].pose.p_body_in_world) << "node " << i;
+  behind(0.0, &late, &got);
+  EXPECT_GT(late, 5u * 50u) << "10 s of 10 Hz epochs, 5 ranges each, after their nodes";
+}
+
+// A live stream that goes silent (no TOA epoch for toa_silence_s of wall time): the samples held for it go on
+// after toa_wait_s of IMU time, as without the live wait, with no further input.
+TEST(AsyncSequencer, ATOAStreamThatFallsSilentReleasesTheHeldSamples) {
+  AsyncSequencerOptions ao;
+  ao.toa_silence_s = 0.5;
+  SequencerParams sp;
+  AsyncSequencer async(sp, graphFactory(), {}, ao);
+  const double t_split = feed().flight.imu.front().t_s + 1.0;
+  HoldingBack h{async, t_split, {}};
+  const auto t0 = std::chrono::steady_clock::now();
+  feedInBagOrder(h, nullptr);
+  // Wait for the worker to take everything in (the held samples are then in the sequencer's hold).
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (async.processed() < h.given && std::chrono::steady_clock::now() < until) std::this_thread::yield();
+  const size_t held_live = heldNow(async);
+  const double fed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (fed_s < 0.4)  // still live when the worker had it all (not a silence of the stream yet): 11 s held
+    EXPECT_GT(held_live, 1500u) << "11 s of 200 Hz IMU held for the TOA still on its way";
+  // Silent from here: within the silence and a wake-up, the hold is back to toa_wait_s of IMU time.
+  size_t held = 0;
+  const auto until2 = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (std::chrono::steady_clock::now() < until2) {
+    held = heldNow(async);
+    if (held <= size_t(sp.toa_wait_s * 200.0) + 1) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_LE(held, size_t(sp.toa_wait_s * 200.0) + 1) << "a silent stream is not waited for beyond toa_wait_s";
+  EXPECT_GT(async.withSequencer([](InputSequencer& s) { return s.updates(); }), 100u)
+      << "the released samples made their epochs' updates (without ranges)";
+  async.finish();
 }

@@ -104,6 +104,40 @@ TEST(InputSequencer, TheHoldMakesTheInputIndependentOfTheTOALatency) {
   EXPECT_GT(differ, 10u);
 }
 
+// A live TOA stream (setToaStreamLive: its epochs still arrive, only behind the IMU) is waited for beyond
+// toa_wait_s, up to toa_wait_live_s: epochs 5 s of IMU time late give the on-time input bit for bit; past
+// toa_wait_live_s, or with the stream not live, they come after their nodes.
+TEST(InputSequencer, ALiveTOAStreamIsWaitedForUpToToaWaitLive) {
+  SequencerParams sp;
+  const auto live = [](InputSequencer& s, size_t i) {
+    if (i == 0) s.setToaStreamLive(true);
+  };
+  const SeqRun a = run(sp, 0.0), b = run(sp, 5.0, true, {0.0, 0.0}, live);
+  ASSERT_EQ(a.updates.size(), b.updates.size());
+  ASSERT_GT(a.updates.size(), 90u);
+  for (size_t i = 0; i < a.updates.size(); ++i) {
+    EXPECT_EQ(a.updates[i].state.pose.p_body_in_world, b.updates[i].state.pose.p_body_in_world) << i;
+    EXPECT_EQ(a.updates[i].num_ranges, b.updates[i].num_ranges) << i;
+  }
+  EXPECT_EQ(b.late, 0u);
+  EXPECT_GT(run(sp, 5.0).late, 100u) << "not live: waited toa_wait_s only";
+  sp.toa_wait_live_s = 1.0;
+  EXPECT_GT(run(sp, 5.0, true, {0.0, 0.0}, live).late, 100u) << "live, but later than toa_wait_live_s";
+  // Going silent hands over at once what waited toa_wait_s: the hold is back to toa_wait_s of IMU samples.
+  sp.toa_wait_live_s = 300.0;
+  size_t held_live = 0, held_after = 0;
+  run(sp, 5.0, true, {0.0, 0.0}, [&](InputSequencer& s, size_t i) {
+    if (i == 0) s.setToaStreamLive(true);
+    if (i == 1600) {  // 8 s of IMU in, the TOA up to 3 s
+      held_live = s.imuHeld();
+      s.setToaStreamLive(false);
+      held_after = s.imuHeld();
+    }
+  });
+  EXPECT_GT(held_live, 800u) << "some 5 s of 200 Hz IMU waiting for its TOA";
+  EXPECT_LE(held_after, size_t(sp.toa_wait_s * 200.0) + 1);
+}
+
 TEST(InputSequencer, AFailureIsCountedAndSurvived) {
   SequencerParams sp;
   const SeqRun ok = run(sp, 0.0);

@@ -44,6 +44,11 @@ struct ImuOdometryParams {
   /// real-time rates each update re-anchors at the next sample; with an estimator far behind (anchors seconds
   /// old, each re-integrating seconds of samples) each sample's work stays bounded.
   double reanchor_min_s = 0.05;
+  /// No output for a sample more than this much IMU time past its anchor, IMU gaps not counted (counted as
+  /// stale()): the estimator is that far behind the input (a playback faster than it runs, a stalled machine),
+  /// and the propagation's error is no longer what its covariance says (the bias is not carried). At real time the
+  /// anchor is at most toa_wait_s plus one node period, some 0.4 s, behind [s].
+  double max_horizon_s = 1.0;
   /// The estimator's settings (imu, max_imu_gap_s, imu_gap_*_noise_density).
   static ImuOdometryParams from(const EstimatorParams& p);
 };
@@ -82,6 +87,8 @@ class ImuOdometry {
   void clear();
   bool anchored() const { return bool(anchor_); }
   const RejectCounter& rejected() const { return rejected_; }
+  /// Samples given no output because their anchor was more than max_horizon_s behind.
+  size_t stale() const { return stale_; }
   size_t buffered() const { return buf_.size(); }
 
  private:
@@ -93,6 +100,8 @@ class ImuOdometry {
   std::optional<OdometryAnchor> anchor_;
   backend::Preintegration pim_;
   double cursor_ = 0.0;        // integrated up to this time
+  double gap_s_ = 0.0;         // of which IMU gaps (integrated with the gap densities)
+  size_t stale_ = 0;
   std::optional<OdometryAnchor> offered_;
   double last_reanchor_t_ = -1e300;  // stamp of the sample at the last offered re-anchoring
   RejectCounter rejected_;

@@ -11,7 +11,10 @@
 ///    one-slot mailbox for the input thread; SequencerEvents run on the worker thread;
 ///  - other threads read the sequencer through withSequencer() (under the same mutex), and anything cheap through
 ///    the atomics (initialized(), stopped(), queue figures).
-/// The TOA wait (toa_wait_s) stays inside the sequencer: only the smoother's input waits for it.
+/// The TOA wait (toa_wait_s) stays inside the sequencer: only the smoother's input waits for it. The worker tells
+/// the sequencer whether the TOA stream is live (InputSequencer::setToaStreamLive: a TOA epoch was received less
+/// than toa_silence_s of wall time ago): at a playback faster than the TOA source computes its epochs, they arrive
+/// behind the IMU by more than toa_wait_s of IMU time, and the samples wait for them instead of going on without.
 ///
 /// threaded = false runs the same path inline (each item processed when given, the anchor taken at the next
 /// sample): the offline runner's order, deterministic.
@@ -22,6 +25,8 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
+#include <cstdint>
 #include <condition_variable>
 #include <deque>
 #include <functional>
@@ -40,7 +45,9 @@ namespace pipeline {
 
 struct AsyncSequencerOptions {
   bool threaded = true;
-  size_t max_queue = 20000;            ///< items waiting for the worker; more are dropped and counted (queueDropped)
+  /// Items waiting for the worker; more are dropped and counted (queueDropped; the ROS node then exits 1). 1000 s of
+  /// 200 Hz IMU: a bag played faster than the worker runs is queued whole (an item is some 200 bytes: 40 MB full).
+  size_t max_queue = 200000;
   /// IMU samples queued before the worker is woken for them (1: at every sample). A TOA epoch, a ground-truth pose
   /// or a call wakes it at once: the smoother's input waits for the TOA anyway, so the samples before it cost no
   /// delay, and the input thread is spared most wake-ups of the worker (each may put the worker on its CPU).
@@ -48,6 +55,10 @@ struct AsyncSequencerOptions {
   /// Added to the worker thread's nice value (Linux; 0: none): when the CPUs are busy, the input thread's
   /// odometry goes before the smoother's updates, which only need to keep up on average.
   int worker_nice = 0;
+  /// The TOA stream is live while its last epoch was received less than this long ago (wall clock) [s]; 0: never
+  /// live (the sequencer's IMU-time wait alone). With toa_wait_s here, a stream that stops at 1x is released
+  /// exactly as without it (the IMU-time wait ends later than the wall-clock one).
+  double toa_silence_s = 0.0;
   ImuOdometryParams odometry;
   std::function<void(const std::string& why)> on_stop;  ///< the worker stopped feeding input (worker thread)
 };
@@ -108,6 +119,10 @@ class AsyncSequencer {
   void run();
   void stop(const std::string& why);
   void postAnchor(std::optional<OdometryAnchor> a);
+  /// Worker, under seq_mu_: tell the sequencer whether the TOA stream is live now (toa_silence_s).
+  void updateToaLive();
+  /// When the live TOA stream turns silent unless another epoch comes (worker; time_point::max(): not live).
+  std::chrono::steady_clock::time_point toaSilentAt() const;
 
   AsyncSequencerOptions o_;
   std::unique_ptr<InputSequencer> seq_;
@@ -128,6 +143,8 @@ class AsyncSequencer {
   // Shared flags.
   std::atomic<bool> initialized_{false}, stopped_{false}, finished_{false};
   std::atomic<size_t> dropped_{0}, queue_max_{0}, processed_{0};
+  std::atomic<int64_t> last_toa_ns_{-1};  // steady clock of the last TOA epoch received (-1: none yet)
+  bool toa_live_ = false;                 // worker: what the sequencer was last told
   mutable std::mutex stop_mu_;
   std::string stop_reason_;
   std::mutex finish_mu_;

@@ -67,6 +67,10 @@ struct SequencerParams {
   InitParams init;
   double toa_rate_hz = 5.0;           ///< expected TOA rate (the IMU hold waits for epochs on this grid)
   double toa_wait_s = 0.3;            ///< hold each IMU sample at most this long (IMU time) for its TOA [s]
+  /// While the TOA stream is live (setToaStreamLive: its epochs are still arriving, only behind the IMU, as in a
+  /// playback faster than the TOA source computes), hold each IMU sample at most this long (IMU time) instead: its
+  /// epoch is on the way. Bounds the hold's memory (at 1 kHz IMU, 300 s is 300000 samples, about 17 MB) [s].
+  double toa_wait_live_s = 300.0;
   /// Also hold each IMU sample until the ranges stamped up to this long after it have arrived (0: only those at or
   /// before it, the grid's epochs). Asynchronous ranges (UWB) attach to a node up to range_time_tolerance_s after
   /// it: with this at least that tolerance, they reach the estimator before the node instead of late [s].
@@ -85,7 +89,7 @@ struct SequencerParams {
   double reinit_window_s = 0.5;       ///< ranges over this long after a loss give the new position [s]
   /// ROS keys: init_mode, initial_position_m, initial_rpy_rad, initial_velocity_mps, initial_gyro_bias_radps,
   /// initial_acc_bias_mps2, static_window_s, toa_rate_hz, toa_wait_s, reset_on_time_jump_s, max_recoveries,
-  /// test_fail_at_epoch, max_imu_bridge_s, toa_hold_extra_s, heading_hypotheses, heading_prune,
+  /// test_fail_at_epoch, max_imu_bridge_s, toa_hold_extra_s, toa_wait_live_s, heading_hypotheses, heading_prune,
   /// heading_threads, auto_position_sigma_m,
   /// auto_tilt_sigma_rad, auto_gyro_bias_sigma_radps, reinit_on_lost, reinit_window_s, integrity_*.
   ParamTable table();
@@ -121,6 +125,12 @@ class InputSequencer {
   void addHeight(const HeightMeasurement& h);
   /// A ground-truth body pose (initial state in ground_truth mode).
   void addGroundTruth(const StampedPose& p);
+  /// Whether the TOA stream is live now: its epochs still arrive (the caller knows it from the wall clock; the
+  /// sequencer has none). While it is, a held IMU sample waits for its epoch up to toa_wait_live_s instead of
+  /// toa_wait_s; when it no longer is, what waited toa_wait_s goes on at once. Off unless set (the offline runner
+  /// gives every input in order: nothing is ever late there).
+  void setToaStreamLive(bool live);
+  bool toaStreamLive() const { return toa_live_; }
   /// End of input: hands over every held sample and lets the estimator finish (the graph's final refinement).
   void finish();
   /// Operation: start over with a fresh estimator initialised at pose (the velocity and bias of the newest
@@ -219,7 +229,7 @@ class InputSequencer {
   std::vector<NavState> archived_;
   RejectCounter archived_faults_, own_, notes_;
   size_t errors_ = 0, resets_ = 0, late_before_ = 0, updates_ = 0;
-  bool failed_ = false, injected_ = false;
+  bool failed_ = false, injected_ = false, toa_live_ = false;
   bool skip_restart_point_ = true;  // trajectory(): the current estimator's first state repeats the archive's last
   std::string last_error_;
   std::optional<ImuSample> last_released_;

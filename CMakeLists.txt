@@ -243,6 +243,13 @@ foreach(t ${script_tests})
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "TIL_BUILD_DIR=${CMAKE_CURRENT_BINARY_DIR};TIL_EUROC_DIR=${TIL_EUROC_DIR}"
                                           SKIP_RETURN_CODE 77)
 endforeach()
+# The bag regression once more at 1000x (faster than rosbag reads the bag): lossless fast playback.
+if(TIL_WITH_ROS AND TIL_BUILD_TESTS)
+  add_test(NAME test_ros_fast_playback COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/scripts/test_ros_bag_regression.sh)
+  set_tests_properties(test_ros_fast_playback PROPERTIES ENVIRONMENT
+                       "TIL_BUILD_DIR=${CMAKE_CURRENT_BINARY_DIR};TIL_EUROC_DIR=${TIL_EUROC_DIR};TIL_BAG_RATE=1000"
+                       SKIP_RETURN_CODE 77)
+endif()
 
 # ---------------------------------------------------------------------------------------------------------------
 # Install space (catkin_make install; docs/ros.md, "From an install space"): the node executables and the tools a

@@ -4,6 +4,11 @@
 # its trajectory the offline runner's on the same data: both feed pipeline::InputSequencer the same stream (the
 # offline runner in bag order), so they agree by construction.
 # TIL_REGRESSION_DURATION=S (default 30) sets the length, 0 the whole flight; TIL_BAG_RATE the playback rate.
+# At 100x and more (ctest test_ros_fast_playback: 1000x, faster than rosbag reads the bag) the TOA generator falls
+# behind the IMU in wall time; the run must still lose nothing, exit 0 and give the offline ATE within 1.5x (issue
+# target), and the offline runner's trajectory exactly when no range came late (docs/ros.md, "Lossless fast
+# playback"). The IMU-rate odometry is not compared there: most samples are more than max_horizon_s past the
+# newest estimate then, and are not published.
 set -eo pipefail
 export PATH="/usr/bin:/bin:/usr/sbin:/sbin:${PATH}" PYENV_VERSION=system
 here=$(cd "$(dirname "$0")/../.." && pwd)
@@ -32,10 +37,11 @@ til_private_master
 roslaunch -p "$TIL_ROS_PORT" toa_imu_localization euroc.launch bag:="$tmp/test.bag" headless:=true rate:="${TIL_BAG_RATE:-4}" \
   play_delay_s:=1.5 output_dir:="$tmp/ros" >"$tmp/launch.log" 2>&1 || true
 grep -E "^(estimator_node:|ATE)" "$tmp/launch.log" || { tail -40 "$tmp/launch.log"; exit 1; }
-PYTHONPATH="$here/python" /usr/bin/python3 - "$tmp" "$tol" "$dur" <<'PY'
+PYTHONPATH="$here/python" /usr/bin/python3 - "$tmp" "$tol" "$dur" "${TIL_BAG_RATE:-4}" <<'PY'
 import json, sys, math
 from til_experiment.common import read_tum_positions as load
-tmp, tol, dur = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
+tmp, tol, dur, rate = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4])
+fast = rate >= 100
 ros = json.load(open(tmp + "/ros/metrics.json"))
 off = json.load(open(tmp + "/offline/metrics.json"))
 def rms_of(name):
@@ -55,9 +61,21 @@ print("dropped messages: IMU %d, TOA %d; TOA after toa_wait_s: %d ranges; errors
 # (1e-12 m) and the TUM files' printed digits. A run where the TOA arrived after toa_wait_s (ranges_late), or a
 # dropped message, differs by millimetres and fails.
 min_nodes = 290 if dur == 30 else 1000
-ok = ros["ate_smoothed_m"] < tol and rs < 1e-6 and ro < 1e-6 and ns == na == nb and ns >= min_nodes \
-     and ros["run"]["imu_dropped"] == 0 and ros["run"]["toa_dropped"] == 0 and ros["run"].get("errors", 1) == 0 \
-     and ros["run"].get("ranges_late", 1) == 0
+run = ros["run"]
+lossless = run["imu_dropped"] == 0 and run["toa_dropped"] == 0 and run.get("worker_queue_dropped", 1) == 0 \
+    and run.get("errors", 1) == 0 and run.get("exit_code", 1) == 0
+same = rs < 1e-6 and ro < 1e-6
+ok = ros["ate_smoothed_m"] < tol and ns == na == nb and ns >= min_nodes and lossless
+if not fast:
+    ok = ok and same and run.get("ranges_late", 1) == 0
+else:
+    # A generator stalled for toa_wait_s of wall time (a very busy machine) lets the samples go without their
+    # epochs: then ranges come late, and the graph still uses them (the ATE bound); otherwise the input is the bag
+    # order's, and so is every number.
+    within = ros["ate_smoothed_m"] <= 1.5 * off["ate_smoothed_m"] and ros["ate_online_m"] <= 1.5 * off["ate_online_m"]
+    print("fast playback (%gx): lossless %s, ATE within 1.5x of offline %s, late ranges %d, identical %s" % (
+          rate, lossless, within, run.get("ranges_late", -1), same))
+    ok = ok and within and (same or run.get("ranges_late", 0) > 0)
 # The run report holds the same evaluation record as offline_run (eval::evaluationRecord), consistent with its ATE.
 ev = ros.get("evaluation") or {}
 if set(ev) != set(off["evaluation"]) or not math.isclose(ev.get("ate_m", -1), ros["ate_smoothed_m"], abs_tol=1e-12):
@@ -83,14 +101,19 @@ if set(ros) != (set(off) - OFFLINE_ONLY) | {"run", "odometry_latency_ms"} or ros
 # uses the previous node (157 of 5960 samples at 4x when measured, RMS 0.011 m): the ATE agrees within 5 %, not
 # exactly. The first anchor (the initial state) reaches the callback once the worker has initialised: the ROS run
 # may miss the first few samples (1 when measured; 1 % allowed).
-oa, ob = load(tmp + "/ros/odometry_tum.txt"), load(tmp + "/offline/odometry_tum.txt")
-lat = ros.get("odometry_latency_ms") or {}
-print("odometry: ROS %d poses, ATE %.4f m; offline %d poses, ATE %.4f m; latency p50 %.3f p99 %.3f max %.3f ms" % (
-      len(oa), ros["ate_odometry_m"], len(ob), off["ate_odometry_m"], lat.get("p50", -1), lat.get("p99", -1),
-      lat.get("max", -1)))
-if abs(len(oa) - len(ob)) > 0.01 * len(ob) or lat.get("count") != len(oa) or \
-        abs(ros["ate_odometry_m"] - off["ate_odometry_m"]) > 0.05 * off["ate_odometry_m"]:
-    print("odometry differs from offline_run's")
-    ok = False
+# A sample more than max_horizon_s past the newest estimate gets no odometry (run.odometry_stale: the worker that
+# far behind, e.g. slow to start on a busy machine): counted with the published ones.
+stale = int(run.get("odometry_stale", 0))
+print("odometry: %d samples stale" % stale)
+if not fast:
+    oa, ob = load(tmp + "/ros/odometry_tum.txt"), load(tmp + "/offline/odometry_tum.txt")
+    lat = ros.get("odometry_latency_ms") or {}
+    print("odometry: ROS %d poses, ATE %.4f m; offline %d poses, ATE %.4f m; latency p50 %.3f p99 %.3f max %.3f ms" % (
+          len(oa), ros["ate_odometry_m"], len(ob), off["ate_odometry_m"], lat.get("p50", -1), lat.get("p99", -1),
+          lat.get("max", -1)))
+    if abs(len(oa) + stale - len(ob)) > 0.01 * len(ob) or lat.get("count") != len(oa) or \
+            abs(ros["ate_odometry_m"] - off["ate_odometry_m"]) > 0.05 * off["ate_odometry_m"]:
+        print("odometry differs from offline_run's")
+        ok = False
 sys.exit(0 if ok else 1)
 PY

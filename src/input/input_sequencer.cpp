@@ -123,7 +123,7 @@ void InputSequencer::reset(const std::string& why, bool keep) {
     // Nothing to restart with (an offline run over one estimator): the run ends here, keeping what it computed.
     if (ev_.warn) ev_.warn(why + ": no estimator to restart with, the run ends here");
     if (!failed_) {
-      for (const auto& s : est_->trajectory()) archived_.push_back(s);
+      archiveCurrent();
       failed_ = true;
     }
     ++errors_;
@@ -131,11 +131,8 @@ void InputSequencer::reset(const std::string& why, bool keep) {
     return;
   }
   if (ev_.warn) ev_.warn(why + ": restarting the estimator");
-  if (keep && est_->initialized()) {
-    // The restarted estimator's first state is a new start: the archive keeps every state of the run so far.
-    for (const auto& s : est_->trajectory()) archived_.push_back(s);
-    skip_restart_point_ = false;  // the new start is an estimate of its own
-  }
+  if (keep && est_->initialized()) archiveCurrent();  // the run so far stays
+  restarted_ = false;  // the new start is an estimate of its own
   est_ = fresh();
   late_before_ += grid_->lateRanges();
   grid_ = std::make_unique<EpochSequencer>(est_->gridParams());
@@ -621,13 +618,12 @@ void InputSequencer::recover(const Epoch& e, const std::string& what) {
              " failure(s)); " + (can ? "restarting it from the last good state" : "giving up"));
   // Keep what was computed: the failed estimator's trajectory and faults.
   try {
-    for (const auto& s : est_->trajectory())
-      if (isFinite(s)) archived_.push_back(s);  // an estimator that went to NaN before it failed leaves its NaN out
+    archiveCurrent();
   } catch (const std::exception&) {
   }
   for (const auto& kv : est_->faults().counts())
     for (size_t i = 0; i < kv.second; ++i) archived_faults_.add(kv.first);
-  skip_restart_point_ = true;
+  restarted_ = true;  // the next estimator starts at a restart point
   if (!can) {
     failed_ = true;
     return;
@@ -679,10 +675,18 @@ void InputSequencer::finish() {
 std::vector<NavState> InputSequencer::trajectory() const {
   std::vector<NavState> out = archived_;
   if (failed_) return out;
-  // After a recovery the restarted estimator's first state is the restart point, not an estimate: skipped.
   const auto cur = est_->trajectory();
-  for (size_t i = (skip_restart_point_ && !archived_.empty() ? 1 : 0); i < cur.size(); ++i) out.push_back(cur[i]);
+  for (size_t i = restarted_ ? 1 : 0; i < cur.size(); ++i) out.push_back(cur[i]);
   return out;
+}
+
+void InputSequencer::archiveCurrent() {
+  // After a recovery an estimator's first state is its restart point (the last good state carried forward), not an
+  // estimate: left out, as trajectory() leaves out the current one's. An estimator that went to NaN before it
+  // failed leaves its NaN out.
+  const auto cur = est_->trajectory();
+  for (size_t i = restarted_ ? 1 : 0; i < cur.size(); ++i)
+    if (isFinite(cur[i])) archived_.push_back(cur[i]);
 }
 
 std::map<std::string, size_t> InputSequencer::rejected() const {

@@ -392,9 +392,9 @@ TEST(InputSequencer, AStateThatIsNotANumberIsAFailure) {
   EXPECT_EQ(nan_updates, 0u);
   // Each graph goes NaN at its own epoch 30: the flight's epochs 30, 60 and 90 (each restart is at the failed one).
   EXPECT_EQ(errors, 3u);
-  // The failed epochs' NaN left out; the restart points stand in for them, but for the last restart's (as in
-  // AFailureIsCountedAndSurvived).
-  EXPECT_EQ(traj.size(), clean.size() - 1);
+  // The failed epochs' NaN left out, and the three restart points (not estimates; as in
+  // AFailureIsCountedAndSurvived). The two earlier restart points used to stay in the trajectory.
+  EXPECT_EQ(traj.size(), clean.size() - 3);
   for (const auto& x : traj) ASSERT_TRUE(x.pose.p_body_in_world.allFinite()) << x.t_s;
 }
 

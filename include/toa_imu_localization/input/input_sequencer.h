@@ -204,6 +204,8 @@ class InputSequencer {
   void compareExcluded(const RangeMeasurement& r);
   void release(bool flush);
   void deliver(const Epoch& e);
+  /// The current estimator's trajectory into archived_ (without a restart point, without NaN states).
+  void archiveCurrent();
   void recover(const Epoch& e, const std::string& what);
   void warn(const std::string& reason, const std::string& what);
   /// A rate-limited warning that is not an input rejection (self-initialisation, integrity): not in rejected().
@@ -230,7 +232,7 @@ class InputSequencer {
   RejectCounter archived_faults_, own_, notes_;
   size_t errors_ = 0, resets_ = 0, late_before_ = 0, updates_ = 0;
   bool failed_ = false, injected_ = false, toa_live_ = false;
-  bool skip_restart_point_ = true;  // trajectory(): the current estimator's first state repeats the archive's last
+  bool restarted_ = false;  // the current estimator started at a recovery's restart point (its first state)
   std::string last_error_;
   std::optional<ImuSample> last_released_;
   std::optional<NavState> forced_init_;  // setPose: the next initialisation's state (its stamp: the TOA epoch)

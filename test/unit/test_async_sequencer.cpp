@@ -290,15 +290,25 @@ InputSequencer::Factory graphFactory() {
   return [] { return std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", feed().opt)); };
 }
 
+// The reference: the plain sequencer fed in bag order.
+struct DirectRun {
+  InputSequencer seq{SequencerParams{}, graphFactory()};
+  std::vector<NavState> trajectory;
+  DirectRun() {
+    DirectSeq d{seq};
+    feedInBagOrder(d, nullptr);
+    seq.finish();
+    trajectory = seq.trajectory();
+  }
+};
+
 }  // namespace
 
 TEST(AsyncSequencer, TheWorkerGivesTheSameTrajectoriesWhileOtherThreadsRead) {
   // Reference: the sequencer fed directly.
-  InputSequencer direct(SequencerParams{}, graphFactory());
-  DirectSeq d{direct};
-  feedInBagOrder(d, nullptr);
-  direct.finish();
-  const auto ref = direct.trajectory();
+  DirectRun reference;
+  const InputSequencer& direct = reference.seq;
+  const auto& ref = reference.trajectory;
   ASSERT_GT(ref.size(), 100u);
 
   AsyncSequencerOptions ao;
@@ -358,11 +368,7 @@ TEST(AsyncSequencer, AWorkerWokenPerTenSamplesOrByATOAAndNicedGivesTheSameTrajec
   // The ROS node's setting (worker_wake_after_imu 10, worker_nice 5): fewer wake-ups, the same input in the same
   // order, hence the same trajectory as the sequencer fed directly; a TOA epoch or a ground-truth pose wakes the
   // worker for everything queued before it.
-  InputSequencer direct(SequencerParams{}, graphFactory());
-  DirectSeq d{direct};
-  feedInBagOrder(d, nullptr);
-  direct.finish();
-  const auto ref = direct.trajectory();
+  const auto ref = DirectRun().trajectory;
 
   AsyncSequencerOptions ao;
   ao.wake_after_imu = 10;
@@ -512,11 +518,7 @@ size_t heldNow(AsyncSequencer& a) {
 // input of the bag order and nothing arrives late. Without it (toa_silence_s 0, the IMU-time wait alone) the
 // epochs after the first second all come after their nodes.
 TEST(AsyncSequencer, ALiveTOAStreamBehindTheIMUIsWaitedFor) {
-  InputSequencer direct(SequencerParams{}, graphFactory());
-  DirectSeq d{direct};
-  feedInBagOrder(d, nullptr);
-  direct.finish();
-  const auto ref = direct.trajectory();
+  const auto ref = DirectRun().trajectory;
   ASSERT_GT(ref.size(), 100u);
   const double t_split = feed().flight.imu.front().t_s + 1.0;  // the first second in order: the start
 

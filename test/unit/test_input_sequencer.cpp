@@ -80,18 +80,22 @@ SeqRun run(const SequencerParams& sp, double toa_delay_s, bool with_factory = tr
   return out;
 }
 
+// The same updates, bit for bit: the same epochs in the same order give the same arithmetic.
+void expectSameUpdates(const SeqRun& a, const SeqRun& b) {
+  ASSERT_EQ(a.updates.size(), b.updates.size());
+  ASSERT_GT(a.updates.size(), 90u);
+  for (size_t i = 0; i < a.updates.size(); ++i) {
+    EXPECT_EQ(a.updates[i].state.pose.p_body_in_world, b.updates[i].state.pose.p_body_in_world) << i;
+    EXPECT_EQ(a.updates[i].num_ranges, b.updates[i].num_ranges) << i;
+  }
+}
+
 }  // namespace
 
 TEST(InputSequencer, TheHoldMakesTheInputIndependentOfTheTOALatency) {
   SequencerParams sp;
   const SeqRun a = run(sp, 0.0), b = run(sp, 0.25);  // 250 ms late: within toa_wait_s
-  ASSERT_EQ(a.updates.size(), b.updates.size());
-  ASSERT_GT(a.updates.size(), 90u);
-  for (size_t i = 0; i < a.updates.size(); ++i) {
-    // Bit for bit: the same epochs in the same order give the same arithmetic.
-    EXPECT_EQ(a.updates[i].state.pose.p_body_in_world, b.updates[i].state.pose.p_body_in_world) << i;
-    EXPECT_EQ(a.updates[i].num_ranges, b.updates[i].num_ranges) << i;
-  }
+  expectSameUpdates(a, b);
   EXPECT_EQ(a.late, 0u);
   EXPECT_EQ(b.late, 0u);
   // Without the hold (toa_wait_s 0) late TOA reach the graph as late ranges: the online estimates change.
@@ -113,12 +117,7 @@ TEST(InputSequencer, ALiveTOAStreamIsWaitedForUpToToaWaitLive) {
     if (i == 0) s.setToaStreamLive(true);
   };
   const SeqRun a = run(sp, 0.0), b = run(sp, 5.0, true, {0.0, 0.0}, live);
-  ASSERT_EQ(a.updates.size(), b.updates.size());
-  ASSERT_GT(a.updates.size(), 90u);
-  for (size_t i = 0; i < a.updates.size(); ++i) {
-    EXPECT_EQ(a.updates[i].state.pose.p_body_in_world, b.updates[i].state.pose.p_body_in_world) << i;
-    EXPECT_EQ(a.updates[i].num_ranges, b.updates[i].num_ranges) << i;
-  }
+  expectSameUpdates(a, b);
   EXPECT_EQ(b.late, 0u);
   EXPECT_GT(run(sp, 5.0).late, 100u) << "not live: waited toa_wait_s only";
   sp.toa_wait_live_s = 1.0;

@@ -319,8 +319,10 @@ std::vector<RangeMeasurement> Estimator::gate(const std::vector<RangeMeasurement
   // the interval (p_k = p_{k-1} + v_{k-1} T + R_{k-1} dp), plus the preintegrated position noise rotated into the
   // world frame, plus the attitude uncertainty moving the antenna (lever arm). Cross-covariances are left out: a
   // gate needs the scale of the prediction's uncertainty, not its exact shape.
-  const MatX Px = smoother_.marginalCovariance(X(k - 1));  // tangent [dtheta_body, dp_world]
-  const MatX Pv = smoother_.marginalCovariance(V(k - 1));
+  // One walk of the tree for both (they share the path to the root): [pose (dtheta_body, dp_world) | velocity].
+  const MatX Pxv = smoother_.jointMarginalCovariance({X(k - 1), V(k - 1)});
+  const MatX Px = Pxv.topLeftCorner(6, 6);
+  const MatX Pv = Pxv.block(6, 6, 3, 3);
   const double T = pim.deltaT();
   const Mat3& R = newest_.pose.R_world_body;
   Mat3 P = Px.block<3, 3>(3, 3) + T * T * Pv.block<3, 3>(0, 0) + R * pim.covariance().block<3, 3>(6, 6) * R.transpose();

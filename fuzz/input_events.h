@@ -30,7 +30,7 @@ struct FeedOptions {
   int max_events = 600;
   /// The usual step between two events [s] (the IMU period; gaps and steps back are multiples of it or drawn).
   double step_s = 0.005;
-  /// Also downward ranges, setPose and restart.
+  /// Also downward ranges, setPose, restart and the TOA stream's liveness.
   bool operations = false;
   /// False: no ground-truth stream (its events become IMU samples).
   bool ground_truth = true;
@@ -129,6 +129,9 @@ inline void feed(Bytes& in, pipeline::InputSequencer& seq, const FeedOptions& o)
             refused = true;
           }
           require(refused == refuse, "restart refused while running or taken after giving up");
+        } else if (which % 8 == 2) {
+          // The ROS worker's wall-clock verdict on the TOA stream: live (its epochs still arrive) or silent.
+          seq.setToaStreamLive(in.u8() & 1);
         } else {
           (void)seq.propagated();
         }

@@ -43,9 +43,9 @@ void ImuOdometry::integrate(const ImuSample& held, double t_from, double t_to) {
   if (gap) {
     pim_.integrate(held.gyro_radps, held.acc_mps2, dt, p_.gap_gyro_noise_density, p_.gap_acc_noise_density);
     gap_s_ += dt;
-  }
-  else
+  } else {
     pim_.integrate(held.gyro_radps, held.acc_mps2, dt);
+  }
   cursor_ = t_to;
 }
 

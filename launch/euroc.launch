@@ -16,10 +16,10 @@
   <!-- fault spec for the generator's ranges (outliers, outages; docs/faults.md). IMU and ground-truth faults are
        in the bag (scripts/euroc_to_bag with the option fault) -->
   <arg name="faults" default=""/>
-  <arg name="play" default="true"/>
+  <arg name="play" default="true"/>  <!-- false: no rosbag play here (the caller plays the bag, e.g. twice) -->
   <!-- rosbag play's outgoing queue per topic [msgs]: a fast playback (-r 100 and more) puts the whole bag in flight
        at once; its default, 100, drops messages before any subscriber sees them -->
-  <arg name="play_queue" default="100000"/>  <!-- false: no rosbag play here (the caller plays the bag, e.g. twice) -->
+  <arg name="play_queue" default="100000"/>
   <param name="use_sim_time" value="true"/>
   <include file="$(find toa_imu_localization)/launch/toa_generator.launch">
     <arg name="scenario" value="$(arg scenario)"/>

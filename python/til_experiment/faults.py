@@ -173,8 +173,11 @@ def run_ros(row_dir, data, spec, opts, duration, bags):
     env["ROS_MASTER_URI"] = "http://127.0.0.1:%d" % port
     env.setdefault("ROS_LOG_DIR", os.path.join(BUILD, "ros_log"))
     out = os.path.join(row_dir, "ros")
+    # rosbag play's outgoing queue, as euroc.launch's play_queue: a fast playback puts the whole bag in flight.
+    play_queue = "100000"
     launch = ["roslaunch", "-p", str(port), "toa_imu_localization", "euroc.launch", "bag:=" + bag, "headless:=true",
-              "rate:=%g" % opts["rate"], "play_delay_s:=1.5", "output_dir:=" + out, "faults:=" + spec]
+              "rate:=%g" % opts["rate"], "play_delay_s:=1.5", "output_dir:=" + out, "faults:=" + spec,
+              "play_queue:=" + play_queue]
     log = os.path.join(row_dir, "launch.log")
     t0 = time.time()
     if not opts.get("twice"):
@@ -186,7 +189,8 @@ def run_ros(row_dir, data, spec, opts, duration, bags):
                                  start_new_session=True)
             time.sleep(4.0)
             for k in range(2):
-                subprocess.run(["rosbag", "play", "--clock", "--quiet", "-d", "1", "-r", "%g" % opts["rate"], "--queue=100000", bag],
+                subprocess.run(["rosbag", "play", "--clock", "--quiet", "-d", "1", "-r", "%g" % opts["rate"],
+                                "--queue=" + play_queue, bag],
                                stdout=f, stderr=subprocess.STDOUT, env=env, timeout=600)
             try:
                 rc = p.wait(timeout=120)

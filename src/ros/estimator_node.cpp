@@ -133,6 +133,8 @@ void EstimatorNode::onImu(const sensor_msgs::ImuConstPtr& m) {
     out_->odometry(*o);
     const double ms = msSince(t_cb);
     std::lock_guard<std::mutex> l(odom_mu_);
+    // The bag started again (the sequencer's time-jump reset drops the run so far): so does the odometry record.
+    if (!odom_traj_.empty() && o->state.t_s < odom_traj_.back().t_s - cfg_.seq.reset_on_time_jump_s) odom_traj_.clear();
     odom_traj_.push_back(pipeline::toStamped(o->state.t_s, o->state.pose));
     odom_latency_ms_.push_back(ms);
     odom_latency_max_ms_ = std::max(odom_latency_max_ms_, ms);

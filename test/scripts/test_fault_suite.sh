@@ -79,6 +79,13 @@ for ros_name, off_name in (("ROS outliers 20% +2..20 m", "outliers 20% +2..20 m"
             check(abs((r.get(k) or 0) - (o.get(k) or 1e9)) < 1e-6, "%s %s %r != offline %r" % (ros_name, k, r.get(k), o.get(k)))
     else:
         print("%s: %r dropped, %r late ranges: not compared with the offline row" % (ros_name, r.get("dropped"), r.get("ranges_late")))
+# The bag played twice: the second play restarts the run (time-jump reset), and its IMU-rate odometry is that of
+# the second play only, evaluated like its trajectories (a record holding both plays went back in time and had
+# no ATE). Within 1.5x of the clean ROS row's odometry ATE: the same 30 s of flight, the same estimator.
+tw = rows.get("ROS bag played twice 10x", {})
+check(tw.get("ate_odometry_m") is not None and rc.get("ate_odometry_m") is not None
+      and tw["ate_odometry_m"] <= 1.5 * rc["ate_odometry_m"],
+      "twice-played odometry ATE %r against the clean row's %r" % (tw.get("ate_odometry_m"), rc.get("ate_odometry_m")))
 for b in bad: print("FAIL:", b)
 print("fault suite quick: %d rows, %d problems" % (len(rows), len(bad)))
 sys.exit(1 if bad else 0)

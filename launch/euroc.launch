@@ -20,6 +20,8 @@
   <!-- rosbag play's outgoing queue per topic [msgs]: a fast playback (-r 100 and more) puts the whole bag in flight
        at once; its default, 100, drops messages before any subscriber sees them -->
   <arg name="play_queue" default="100000"/>
+  <!-- rosbag play runs with keep-alive: a player that exits after its last message loses what its queue still holds,
+       unseen (no gap follows it); the estimator's idle exit ends a headless launch -->
   <param name="use_sim_time" value="true"/>
   <include file="$(find toa_imu_localization)/launch/toa_generator.launch">
     <arg name="scenario" value="$(arg scenario)"/>
@@ -52,7 +54,7 @@
     </include>
   </group>
   <node if="$(arg play)" pkg="rosbag" type="play" name="player" output="screen"
-        args="--clock --quiet -d $(arg play_delay_s) -r $(arg rate) --queue=$(arg play_queue) $(arg bag)"/>
+        args="--clock --quiet --keep-alive -d $(arg play_delay_s) -r $(arg rate) --queue=$(arg play_queue) $(arg bag)"/>
   <node unless="$(arg headless)" pkg="rviz" type="rviz" name="rviz"
         args="-d $(find toa_imu_localization)/rviz/toa_imu_localization.rviz"/>
 </launch>

@@ -38,7 +38,7 @@
     <param name="exit_when_idle_s" value="3.0" if="$(arg headless)"/>
   </node>
   <node if="$(arg play)" pkg="rosbag" type="play" name="player" output="screen"
-        args="--clock --quiet -d $(arg play_delay_s) -r $(arg rate) $(arg bag)"/>
+        args="--clock --quiet --keep-alive -d $(arg play_delay_s) -r $(arg rate) --queue=100000 $(arg bag)"/>
   <node unless="$(arg headless)" pkg="rviz" type="rviz" name="rviz"
         args="-d $(find toa_imu_localization)/rviz/toa_imu_localization.rviz"/>
 </launch>

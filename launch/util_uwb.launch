@@ -19,5 +19,5 @@
     <param name="exit_when_idle_s" value="3.0"/>
   </node>
   <node pkg="rosbag" type="play" name="player" output="screen"
-        args="--clock --quiet -d $(arg play_delay_s) -r $(arg rate) $(arg bag)"/>
+        args="--clock --quiet --keep-alive -d $(arg play_delay_s) -r $(arg rate) --queue=100000 $(arg bag)"/>
 </launch>

@@ -130,7 +130,6 @@ class InputSequencer {
   /// toa_wait_s; when it no longer is, what waited toa_wait_s goes on at once. Off unless set (the offline runner
   /// gives every input in order: nothing is ever late there).
   void setToaStreamLive(bool live);
-  bool toaStreamLive() const { return toa_live_; }
   /// End of input: hands over every held sample and lets the estimator finish (the graph's final refinement).
   void finish();
   /// Operation: start over with a fresh estimator initialised at pose (the velocity and bias of the newest

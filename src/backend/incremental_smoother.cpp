@@ -10,6 +10,7 @@
 #include <set>
 #include <stdexcept>
 
+#include "toa_imu_localization/backend/batch_solver.h"
 #include "toa_imu_localization/backend/prior_factors.h"
 #include "toa_imu_localization/common/param_table.h"
 
@@ -27,6 +28,8 @@ std::vector<std::string> SmootherParams::validate() const {
   if (!(relinearize_deep_factor >= 1.0)) p.push_back("relinearize_deep_factor must be >= 1");
   if (backsubstitute_max_groups < 0) p.push_back("backsubstitute_max_groups must be >= 0 (0: unlimited)");
   if (window_groups < 0) p.push_back("window_groups must be >= 0 (0: the full smoother)");
+  if (!(refine_frontal_budget_mb >= 0.0) || !std::isfinite(refine_frontal_budget_mb))
+    p.push_back("refine_frontal_budget_mb must be >= 0 and finite");
   return p;
 }
 
@@ -509,6 +512,8 @@ void IncrementalSmoother::frontalOf(int g, VecX* L, MatX* Kt, VecX* y) const {
 
 void IncrementalSmoother::dropFrontal(int g) {
   Group& G = groups_[g];
+  refine_kept_bytes_ -= G.refine_bytes;
+  G.refine_bytes = 0;
   if (g == 0 || !G.factored) return;
   G.L = VecX();
   G.Kt = MatX();
@@ -572,7 +577,18 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
   G.sep = std::move(sep);
   G.sep_dim = s;
   G.eliminated = true;
-  if (g != 0 && next_pos_ - G.pos > frontalDepth()) dropFrontal(g);
+  if (g != 0 && next_pos_ - G.pos > frontalDepth()) {
+    // A refinement solves every group right after this elimination: within its budget, the frontal factor stays
+    // until then instead of being formed again.
+    const size_t bytes = sizeof(double) * size_t(G.L.size() + G.Kt.size() + G.y.size());
+    const double budget = params_.refine_frontal_budget_mb * 1024.0 * 1024.0;
+    if (refining_ && double(refine_kept_bytes_ - G.refine_bytes + bytes) <= budget) {
+      refine_kept_bytes_ = refine_kept_bytes_ - G.refine_bytes + bytes;
+      G.refine_bytes = bytes;
+    } else {
+      dropFrontal(g);
+    }
+  }
 }
 
 void IncrementalSmoother::solveGroup(int g, double* max_change) {
@@ -628,15 +644,19 @@ void IncrementalSmoother::backsubstituteAll() {
   for (int g : idx) solveGroup(g, &c);
 }
 
-int IncrementalSmoother::refine(int max_iterations, double threshold) {
+double IncrementalSmoother::cost() const { return totalError(factors(), estimate()); }
+
+int IncrementalSmoother::refine(int max_iterations, double threshold, double relative_cost_tolerance) {
   const SmootherParams saved = params_;
   params_.relinearize_threshold = threshold;
   params_.relinearize_skip = 1;
   params_.relinearize_max_depth = 0;  // the refinement ignores the per-update budget
   params_.backsubstitute_max_groups = 0;
   int it = 0;
-  for (; it < max_iterations; ++it) {
-    backsubstituteAll();
+  refining_ = true;
+  backsubstituteAll();
+  double before = relative_cost_tolerance > 0.0 ? cost() : 0.0;
+  while (it < max_iterations) {
     // Every variable is a candidate for relinearisation in a refinement step.
     for (size_t v = 0; v < vars_.size(); ++v)
       if (!vars_[v].candidate && vars_[v].group >= 0) {
@@ -644,9 +664,23 @@ int IncrementalSmoother::refine(int max_iterations, double threshold) {
         candidates_.push_back(int(v));
       }
     const UpdateResult r = update({}, Values());
+    backsubstituteAll();
     if (r.relinearized_variables == 0) break;
+    ++it;
+    if (relative_cost_tolerance > 0.0) {
+      // Converged when an iteration lowers the cost by less than the tolerance, relatively (the stopping rule of
+      // GTSAM's NonlinearOptimizerParams::relativeErrorTol, whose default is this one's, 1e-5).
+      const double after = cost();
+      const bool converged = !(before - after > relative_cost_tolerance * before);
+      before = after;
+      if (converged) break;
+    }
   }
-  backsubstituteAll();
+  // The deep groups' frontal factors go again, as after an update.
+  refining_ = false;
+  for (size_t g = 0; g < groups_.size(); ++g)
+    if (groups_[g].refine_bytes > 0) dropFrontal(int(g));
+  refine_kept_bytes_ = 0;
   params_ = saved;
   return it;
 }

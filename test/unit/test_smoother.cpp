@@ -118,6 +118,55 @@ TEST(IncrementalSmoother, BatchFromPredictionReachesTheSameCost) {
   EXPECT_LT(compare(sm.estimate(), from_lin, run.est->numNodes()).pos_rms_m, 1e-2);
 }
 
+TEST(IncrementalSmoother, RefineStopsOnceAnIterationNoLongerLowersTheCost) {
+  // With a relinearisation threshold of 1e-12, the refinement without its cost test runs until no tangent
+  // component moves by that much, to rounding; with it, it stops once an iteration lowers the cost by less than
+  // 1e-5 relatively, iterations earlier. What those iterations would still add is below that: the two costs agree
+  // within 1e-5 relatively and the positions within 0.1 mm (Gauss-Newton converges linearly at worst near the
+  // optimum).
+  FlightRun a = runFlight(15.0, 4, 0.18), b = runFlight(15.0, 4, 0.18);
+  const int full = a.est->smoother().refine(20, 1e-12, 0.0);
+  const int stopped = b.est->smoother().refine(20, 1e-12, 1e-5);
+  EXPECT_LT(stopped, full) << "the cost test did not end the refinement earlier";
+  EXPECT_GE(stopped, 1);
+  const double ca = a.est->smoother().cost(), cb = b.est->smoother().cost();
+  EXPECT_LE(ca, cb * (1.0 + 1e-9));  // more iterations: not worse
+  EXPECT_NEAR(cb, ca, 1e-5 * ca);
+  EXPECT_LT(compare(a.est->smoother().estimate(), b.est->smoother().estimate(), a.est->numNodes()).pos_rms_m, 1e-4);
+  EXPECT_NEAR(ca, totalError(a.est->smoother().factors(), a.est->smoother().estimate()), 1e-9 * ca);
+}
+
+TEST(IncrementalSmoother, RefineKeepsDeepFrontalFactorsWithinItsBudgetOnly) {
+  // 40 s at 10 Hz: 400 groups, most of them deeper than the smoother keeps frontal factors for. Keeping them from
+  // an iteration's elimination to its back-substitution (the default budget), or only some of them (a budget of a
+  // few groups), or none (budget 0: each formed again from its factors) gives the same numbers bit for bit: the
+  // same factors at the same linearisation point. After the refinement the deep groups hold none again.
+  std::vector<double> budgets = {0.0, 0.02, EstimatorParams().smoother.refine_frontal_budget_mb};
+  ASSERT_GT(budgets.back(), 0.02);
+  std::vector<Values> est;
+  std::vector<size_t> group_bytes;
+  size_t before = 0;
+  for (const double mb : budgets) {
+    EstimatorParams p;
+    p.smoother.refine_frontal_budget_mb = mb;
+    FlightRun r = runFlight(40.0, 4, 0.18, p);
+    before = r.est->smoother().memoryBytes().at("groups");
+    EXPECT_GE(r.est->smoother().refine(), 1);
+    est.push_back(r.est->smoother().estimate());
+    group_bytes.push_back(r.est->smoother().memoryBytes().at("groups"));
+  }
+  for (size_t i = 1; i < est.size(); ++i) {
+    for (size_t k = 0; k < 400; ++k) {
+      ASSERT_EQ(est[i].pose(X(k)).p_body_in_world, est[0].pose(X(k)).p_body_in_world) << "budget " << budgets[i];
+      ASSERT_EQ(est[i].pose(X(k)).R_world_body, est[0].pose(X(k)).R_world_body) << "budget " << budgets[i];
+    }
+    EXPECT_EQ(group_bytes[i], group_bytes[0]) << "budget " << budgets[i];
+  }
+  // The refinement re-eliminates every group, so its blocks can grow or shrink a little; the frontal factors of
+  // 160 deep groups (about 3 kB each) would add over 400 kB.
+  EXPECT_LT(double(group_bytes[0]), 1.05 * double(before));
+}
+
 TEST(IncrementalSmoother, MarginalCovarianceMatchesDenseInverse) {
   FlightRun run = runFlight(3.0, 5, 0.18);
   const auto& sm = run.est->smoother();
@@ -174,8 +223,9 @@ TEST(IncrementalSmoother, WorkBudgetBoundsEachUpdateAndLeavesTheFinalEstimateUnc
   // The same 40 s flight with and without the per-update budget. With it, no update re-eliminates more than the
   // relinearisation depth allows unless a deep variable moved by over deep_factor x the threshold, and no update
   // solves more than the wildfire budget beyond its re-eliminated groups. Without it (0 = unlimited) the worst
-  // update re-eliminates far more. After refine() both reach the same optimum: the refinement stops once no tangent
-  // component moves by 1e-5, so each ends within about that of the optimum and the two within a few times it.
+  // update re-eliminates far more. After refine() both reach the same optimum: the refinement (without its cost
+  // test) stops once no tangent component moves by 1e-5, so each ends within about that of the optimum and the two
+  // within a few times it.
   EstimatorParams unlimited;
   unlimited.smoother.relinearize_max_depth = 0;
   unlimited.smoother.backsubstitute_max_groups = 0;
@@ -192,8 +242,8 @@ TEST(IncrementalSmoother, WorkBudgetBoundsEachUpdateAndLeavesTheFinalEstimateUnc
   }
   EXPECT_EQ(over_back, 0u);
   EXPECT_LT(worst_b, worst_a);
-  a.est->smoother().refine(20);
-  b.est->smoother().refine(20);
+  a.est->smoother().refine(20, 1e-5, 0.0);
+  b.est->smoother().refine(20, 1e-5, 0.0);
   const Diff d = compare(a.est->smoother().estimate(), b.est->smoother().estimate(), a.est->numNodes());
   EXPECT_LT(d.pos_rms_m, 5e-5);
   EXPECT_LT(d.rot_rms_deg, 5e-3);

@@ -58,6 +58,10 @@ struct SmootherParams {
                                         ///< carried over to the next updates, newest first
   int window_groups = 0;                ///< bounded mode: non-root groups kept, older ones marginalised (0: every
                                         ///< variable kept, the full smoother)
+  /// refine(): memory [MB] for the frontal factors of deep groups (which updates do not keep, frontalOf()) kept
+  /// from an iteration's elimination to its back-substitution (the oldest first); a deep group beyond it is
+  /// factorised twice per iteration. 0: none kept.
+  double refine_frontal_budget_mb = 8.0;
   std::vector<std::string> validate() const;
 };
 
@@ -98,9 +102,12 @@ class IncrementalSmoother {
   /// Recompute the whole delta by a full back-substitution (no wildfire cut-off): O(number of groups).
   void backsubstituteAll();
   /// Gauss-Newton refinement with the smoother's own machinery: relinearise every variable whose delta exceeds
-  /// threshold, re-eliminate what that touches, back-substitute fully; repeat up to max_iterations times or
-  /// until nothing moves. Used once at the end of a run for the final MAP estimate. Returns the iterations run.
-  int refine(int max_iterations = 10, double threshold = 1e-5);
+  /// threshold, re-eliminate what that touches, back-substitute fully; repeat up to max_iterations times, until
+  /// nothing moves, or until an iteration lowers cost() by less than relative_cost_tolerance x cost() (0: not
+  /// tested). Used once at the end of a run for the final MAP estimate. Returns the iterations run.
+  int refine(int max_iterations = 10, double threshold = 1e-5, double relative_cost_tolerance = 1e-5);
+  /// The objective at the current estimate: the sum of every factor's (robust) error, Factor::error.
+  double cost() const;
 
   /// Marginal covariance of one variable in its tangent (Gaussian approximation at the current linearisation).
   MatX marginalCovariance(Key k) const;
@@ -151,6 +158,7 @@ class IncrementalSmoother {
     VecX u;   // sep_dim
     bool eliminated = false;
     bool factored = false;  // L, Kt, y kept (a deep group drops them: frontalOf() forms them again)
+    size_t refine_bytes = 0;  // a deep group's L, Kt, y kept during refine() (refine_frontal_budget_mb)
   };
   struct FactorRec {
     FactorPtr f;
@@ -194,6 +202,8 @@ class IncrementalSmoother {
   std::vector<int> pending_solve_;  // wildfire groups left over by the back-substitution budget
   long next_pos_ = 0;
   size_t update_count_ = 0;
+  bool refining_ = false;        // within refine(): deep groups keep their frontal factors within the budget
+  size_t refine_kept_bytes_ = 0;  // the sum of the groups' refine_bytes
   // Bounded mode: non-root groups in ordering position (oldest first), freed slots, last marginalised variables.
   std::deque<int> live_order_;
   std::vector<int> free_vars_, free_factors_, free_groups_;

@@ -220,10 +220,9 @@ if(TIL_HAVE_TSAN AND NOT TIL_SANITIZE AND NOT TIL_FUZZ)
   target_link_libraries(test_async_sequencer_tsan ${TIL_CORE_LIBS} GTest::gtest GTest::gtest_main)
   add_test(NAME test_async_sequencer_tsan COMMAND test_async_sequencer_tsan)
   set_tests_properties(test_async_sequencer_tsan PROPERTIES ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1")
-  # The heading search's hypotheses stepped on a worker pool.
+  # The heading search's hypotheses stepped on threads of their own, behind the output's.
   add_executable(test_heading_search_tsan ${CMAKE_CURRENT_SOURCE_DIR}/test/unit/test_heading_search.cpp
-                 ${CMAKE_CURRENT_SOURCE_DIR}/src/estimation/heading_search.cpp
-                 ${CMAKE_CURRENT_SOURCE_DIR}/src/common/worker_pool.cpp)
+                 ${CMAKE_CURRENT_SOURCE_DIR}/src/estimation/heading_search.cpp)
   target_compile_options(test_heading_search_tsan PRIVATE -fsanitize=thread -fno-omit-frame-pointer)
   target_link_options(test_heading_search_tsan PRIVATE -fsanitize=thread)
   target_link_libraries(test_heading_search_tsan ${TIL_CORE_LIBS} GTest::gtest GTest::gtest_main)

@@ -25,6 +25,7 @@ HeadingSearchParams InitParams::headingSearch() const {
   hp.hypotheses = heading_hypotheses;
   hp.prune = heading_prune;
   hp.threads = heading_threads;
+  hp.lag_epochs = heading_lag_epochs;
   return hp;
 }
 
@@ -74,6 +75,7 @@ ParamTable SequencerParams::table() {
   t.add("toa_wait_live_s", &toa_wait_live_s);
   t.add("heading_prune", &init.heading_prune);
   t.add("heading_threads", &init.heading_threads);
+  t.add("heading_lag_epochs", &init.heading_lag_epochs);
   t.add("heading_hypotheses", &init.heading_hypotheses).add("auto_position_sigma_m", &init.auto_position_sigma_m);
   t.add("auto_tilt_sigma_rad", &init.auto_tilt_sigma_rad).add("reinit_on_lost", &reinit_on_lost);
   t.add("auto_gyro_bias_sigma_radps", &init.auto_gyro_bias_sigma_radps);

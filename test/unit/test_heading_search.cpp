@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <mutex>
@@ -34,12 +35,14 @@ class FakeEstimator : public StreamEstimator {
     bool exclusive = false;  // the fakes say they must not step at the same time (as the particle filter)
   };
   Probe* probe = nullptr;
+  std::atomic<int> stepped{0};  // epochs given to step()
   std::string name() const override { return "fake"; }
   EpochGridParams gridParams() const override { return {}; }
   void initialize(const NavState& x0) override { x_ = x0, init_ = true; }
   bool initialized() const override { return init_; }
   bool stepsConcurrently() const override { return !(probe && probe->exclusive); }
   std::optional<StreamUpdate> step(const Epoch& e) override {
+    ++stepped;
     if (fail_ && e.t_s > 1.0) throw std::runtime_error("numerical failure");
     if (probe) {
       {
@@ -75,10 +78,12 @@ class FakeEstimator : public StreamEstimator {
 
 double runSearch(double true_yaw, double t_move, double t_end, HeadingSearch** out_search, std::vector<double>* t_dec,
                  int failing = -1, bool prune = true, std::vector<size_t>* left = nullptr, int threads = 0,
-                 FakeEstimator::Probe* probe = nullptr, std::vector<std::string>* warnings = nullptr) {
+                 FakeEstimator::Probe* probe = nullptr, std::vector<std::string>* warnings = nullptr,
+                 int lag_epochs = HeadingSearchParams().lag_epochs) {
   HeadingSearchParams p;
   p.prune = prune;
   p.threads = threads;
+  p.lag_epochs = lag_epochs;
   std::vector<std::shared_ptr<StreamEstimator>> inner;
   for (int i = 0; i < p.hypotheses; ++i) {
     auto f = std::make_shared<FakeEstimator>(true_yaw, t_move, 10 + i, i == failing);
@@ -128,7 +133,10 @@ TEST(HeadingSearch, WaitsAtRestThenEndsAfterMaxSearch) {
   std::vector<double> t_dec;
   runSearch(0.3, 1e9, 40.0, &s, &t_dec);  // never moves
   ASSERT_EQ(t_dec.size(), 1u);
-  EXPECT_NEAR(t_dec[0], HeadingSearchParams{}.max_search_s, 0.05);
+  // Decided at the first epoch past the limit (epochs 0.02 s apart), and so from lag_epochs epochs after it.
+  const HeadingSearchParams p;
+  EXPECT_NEAR(s->decidedAfterS(), p.max_search_s, 0.021);
+  EXPECT_NEAR(t_dec[0], s->decidedAfterS() + 0.02 * p.lag_epochs, 1e-6);
   // The time limit kept one hypothesis, but the data did not tell the heading: said so.
   EXPECT_TRUE(s->decided());
   EXPECT_FALSE(s->headingDetermined());
@@ -238,4 +246,63 @@ TEST(HeadingSearch, HypothesesThatMustNotStepAtOnceStepInTurn) {
   EXPECT_EQ(t_turn, t_excl);
   EXPECT_EQ(probe_excl.threads.size(), 1u);
   EXPECT_EQ(*probe_excl.threads.begin(), std::this_thread::get_id());
+}
+
+TEST(HeadingSearch, TheLagChangesWhenTheDecisionTakesEffectNotWhatItIs) {
+  // Lag 0 (every hypothesis steps each epoch before the output) and the default lag make the same decision at
+  // the same epoch, keep the same hypothesis and give the same warnings in the same order (each epoch's at its
+  // commit); the lagged search only acts on it lag_epochs epochs later. Also with a failing hypothesis.
+  const int lag = HeadingSearchParams().lag_epochs;
+  ASSERT_GT(lag, 0);
+  for (const int failing : {-1, 0}) {
+    HeadingSearch* s = nullptr;
+    std::vector<double> t0, tl;
+    std::vector<std::string> w0, wl;
+    const double off0 = runSearch(0.5, 5.0, 12.0, &s, &t0, failing, true, nullptr, 0, nullptr, &w0, 0);
+    const double dec0 = s->decidedAfterS();
+    const double offl = runSearch(0.5, 5.0, 12.0, &s, &tl, failing, true, nullptr, 0, nullptr, &wl, lag);
+    ASSERT_EQ(t0.size(), 1u);
+    ASSERT_EQ(tl.size(), 1u);
+    EXPECT_EQ(off0, offl);
+    EXPECT_EQ(dec0, s->decidedAfterS());
+    EXPECT_NEAR(tl[0] - t0[0], 0.02 * lag, 1e-6) << failing;
+    EXPECT_EQ(w0, wl) << failing;
+    EXPECT_EQ(s->faults().count("heading_hypothesis_failed"), failing >= 0 ? 1u : 0u);
+  }
+}
+
+TEST(HeadingSearch, TheOutputWaitsForTheBestHypothesisOnly) {
+  // In turn (one thread, so that nothing steps ahead of need): after the k-th step, the hypothesis that gave the
+  // output has stepped all k epochs, and the others only the k - lag that the commits needed; the output did
+  // not wait for them.
+  HeadingSearchParams p;
+  p.threads = 1;
+  p.lag_epochs = 5;
+  p.prune = false;  // every hypothesis stays (at rest their scores are alike, but a tail of the noise may prune one)
+  std::vector<std::shared_ptr<FakeEstimator>> fakes;
+  std::vector<std::shared_ptr<StreamEstimator>> inner;
+  for (int i = 0; i < p.hypotheses; ++i) {
+    fakes.push_back(std::make_shared<FakeEstimator>(0.5, 1e9, 10 + i));  // at rest: undecided for 30 s
+    inner.push_back(fakes.back());
+  }
+  HeadingSearch s(inner, p);
+  s.initialize(NavState());
+  for (int k = 1; k <= 200; ++k) {
+    Epoch e;
+    e.t_s = 0.02 * k;
+    const auto u = s.step(e);
+    ASSERT_TRUE(u);
+    int most = 0, least = 1 << 30, at_k = 0;
+    for (const auto& f : fakes) {
+      most = std::max(most, f->stepped.load());
+      least = std::min(least, f->stepped.load());
+      at_k += f->stepped.load() == k;
+    }
+    ASSERT_EQ(most, k);
+    ASSERT_EQ(least, std::max(0, k - p.lag_epochs)) << k << " " << [&] { std::string o; for (const auto& f : fakes) o += std::to_string(f->stepped.load()) + " "; return o; }() << s.hypothesesLeft();
+    ASSERT_GE(at_k, 1);
+    EXPECT_EQ(s.trajectory().size(), size_t(k));  // the output hypothesis' own, up to this epoch
+  }
+  EXPECT_FALSE(s.decided());
+  EXPECT_EQ(s.hypothesesLeft(), size_t(p.hypotheses));
 }

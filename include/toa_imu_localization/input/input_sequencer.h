@@ -51,6 +51,9 @@ struct InitParams {
   /// auto: hypotheses stepped at once on threads of their own (0: one per CPU, 1: in turn); the results do not
   /// depend on it
   int heading_threads = 0;
+  /// auto: the output comes from the best hypothesis as of this many epochs before; the others step behind it
+  /// on the other threads (HeadingSearchParams::lag_epochs; 0: every hypothesis at every epoch)
+  int heading_lag_epochs = 25;
   /// The heading search's parameters from these (one mapping, for the search and the validation).
   HeadingSearchParams headingSearch() const;
   /// auto: prior std of the self-initialised position beyond the range fix's own [m], and of roll / pitch [rad].
@@ -90,7 +93,7 @@ struct SequencerParams {
   /// ROS keys: init_mode, initial_position_m, initial_rpy_rad, initial_velocity_mps, initial_gyro_bias_radps,
   /// initial_acc_bias_mps2, static_window_s, toa_rate_hz, toa_wait_s, reset_on_time_jump_s, max_recoveries,
   /// test_fail_at_epoch, max_imu_bridge_s, toa_hold_extra_s, toa_wait_live_s, heading_hypotheses, heading_prune,
-  /// heading_threads, auto_position_sigma_m,
+  /// heading_threads, heading_lag_epochs, auto_position_sigma_m,
   /// auto_tilt_sigma_rad, auto_gyro_bias_sigma_radps, reinit_on_lost, reinit_window_s, integrity_*.
   ParamTable table();
   /// Every problem found (empty when valid); have_ground_truth: a ground-truth stream is fed.

@@ -46,6 +46,11 @@ acc_random_walk: 1.0e-4
 # a Cauchy kernel for the non-line-of-sight tails (Huber at 3 sigma: 0.10 m smoothed), and a loose gate.
 range_robust_kernel: cauchy
 range_gate_sigmas: 6.0
+# The final refinement stops once an iteration lowers the cost by less than 1e-5 relatively (GTSAM's
+# relativeErrorTol default). With 8 anchors the estimate it stops at is the full one's within 0.2 % ATE, in 30-60 %
+# less time (docs/realtime.md, "The final refinement"); off by default, since on the 5G V1_01 runs with 2 BSs the
+# cost keeps falling along unobservable directions and the estimate depends on where it stops.
+refine_cost_tolerance: 1.0e-5
 offline_run:
   range_sigma_m: 0.2           # sigma_m of every recorded range (also util_uwb_to_bag's) [m]
   groundtruth_latency_s: 0.004 # the ground truth's lag behind the IMU, removed from its stamps [s]

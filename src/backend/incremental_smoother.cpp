@@ -30,6 +30,8 @@ std::vector<std::string> SmootherParams::validate() const {
   if (window_groups < 0) p.push_back("window_groups must be >= 0 (0: the full smoother)");
   if (!(refine_frontal_budget_mb >= 0.0) || !std::isfinite(refine_frontal_budget_mb))
     p.push_back("refine_frontal_budget_mb must be >= 0 and finite");
+  if (!(refine_cost_tolerance >= 0.0) || !std::isfinite(refine_cost_tolerance))
+    p.push_back("refine_cost_tolerance must be >= 0 and finite (0: not tested)");
   return p;
 }
 
@@ -647,6 +649,7 @@ void IncrementalSmoother::backsubstituteAll() {
 double IncrementalSmoother::cost() const { return totalError(factors(), estimate()); }
 
 int IncrementalSmoother::refine(int max_iterations, double threshold, double relative_cost_tolerance) {
+  if (relative_cost_tolerance < 0.0) relative_cost_tolerance = params_.refine_cost_tolerance;
   const SmootherParams saved = params_;
   params_.relinearize_threshold = threshold;
   params_.relinearize_skip = 1;

@@ -113,6 +113,7 @@ ParamTable EstimatorParams::table() {
   t.add("relinearize_deep_factor", &smoother.relinearize_deep_factor);
   t.add("backsubstitute_max_groups", &smoother.backsubstitute_max_groups);
   t.add("refine_frontal_budget_mb", &smoother.refine_frontal_budget_mb);
+  t.add("refine_cost_tolerance", &smoother.refine_cost_tolerance);
   t.add("smoother_window_s", &smoother_window_s).add("keep_history", &keep_history);
   t.add("range_bias_model", &range_bias_model).add("range_bias_sigma_m", &range_bias_sigma_m);
   t.add("range_bias_walk", &range_bias_walk).add("range_bias_tau_s", &range_bias_tau_s);

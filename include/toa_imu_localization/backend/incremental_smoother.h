@@ -62,6 +62,9 @@ struct SmootherParams {
   /// from an iteration's elimination to its back-substitution (the oldest first); a deep group beyond it is
   /// factorised twice per iteration. 0: none kept.
   double refine_frontal_budget_mb = 8.0;
+  /// refine(): stop once an iteration lowers cost() by less than this, relatively (0: not tested; the iterations
+  /// run until nothing moves by the threshold or max_iterations; docs/realtime.md, "The final refinement").
+  double refine_cost_tolerance = 0.0;
   std::vector<std::string> validate() const;
 };
 
@@ -104,8 +107,9 @@ class IncrementalSmoother {
   /// Gauss-Newton refinement with the smoother's own machinery: relinearise every variable whose delta exceeds
   /// threshold, re-eliminate what that touches, back-substitute fully; repeat up to max_iterations times, until
   /// nothing moves, or until an iteration lowers cost() by less than relative_cost_tolerance x cost() (0: not
-  /// tested). Used once at the end of a run for the final MAP estimate. Returns the iterations run.
-  int refine(int max_iterations = 10, double threshold = 1e-5, double relative_cost_tolerance = 1e-5);
+  /// tested; negative: SmootherParams::refine_cost_tolerance). Used once at the end of a run for the final MAP
+  /// estimate. Returns the iterations run.
+  int refine(int max_iterations = 10, double threshold = 1e-5, double relative_cost_tolerance = -1.0);
   /// The objective at the current estimate: the sum of every factor's (robust) error, Factor::error.
   double cost() const;
 

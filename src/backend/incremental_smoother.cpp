@@ -672,7 +672,7 @@ int IncrementalSmoother::refine(int max_iterations, double threshold, double rel
     ++it;
     if (relative_cost_tolerance > 0.0) {
       // Converged when an iteration lowers the cost by less than the tolerance, relatively (the stopping rule of
-      // GTSAM's NonlinearOptimizerParams::relativeErrorTol, whose default is this one's, 1e-5).
+      // GTSAM's NonlinearOptimizerParams::relativeErrorTol; its default, 1e-5, is the UWB settings').
       const double after = cost();
       const bool converged = !(before - after > relative_cost_tolerance * before);
       before = after;

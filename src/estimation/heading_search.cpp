@@ -42,7 +42,6 @@ HeadingSearch::HeadingSearch(std::vector<std::shared_ptr<StreamEstimator>> inner
                                 std::to_string(p_.hypotheses) + " hypotheses");
   for (const auto& e : inner)
     if (!e || e->initialized()) throw std::invalid_argument("HeadingSearch needs fresh estimators");
-  first_ = inner.front();
   for (auto& e : inner) {
     slots_.push_back(std::make_shared<Slot>());
     slots_.back()->est = std::move(e);

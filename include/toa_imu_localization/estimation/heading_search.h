@@ -58,8 +58,8 @@ class HeadingSearch : public StreamEstimator {
   ~HeadingSearch() override;
   HeadingSearch(const HeadingSearch&) = delete;
   HeadingSearch& operator=(const HeadingSearch&) = delete;
-  std::string name() const override { return first_->name(); }
-  EpochGridParams gridParams() const override { return first_->gridParams(); }
+  std::string name() const override { return out_->est->name(); }
+  EpochGridParams gridParams() const override { return out_->est->gridParams(); }
   void initialize(const NavState& x0) override;
   void initializeWith(const NavState& x0, const InitialSigmas& s) override;
   bool initialized() const override { return initialized_; }
@@ -140,7 +140,6 @@ class HeadingSearch : public StreamEstimator {
   void releaseRetired();
   void passOn(std::vector<std::string>& notes);
   HeadingSearchParams p_;
-  std::shared_ptr<StreamEstimator> first_;  // for name() and gridParams() whatever is left
   std::vector<SlotPtr> slots_;  // left in the search, in the hypotheses' order (changed by the caller, m_ held)
   SlotPtr out_;                 // the one whose update is the output: the best, or the kept one
   std::deque<double> times_;    // t_s of the epochs given and not committed

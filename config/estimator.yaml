@@ -8,6 +8,8 @@ prior_vel_sigma_mps: 0.01      # prior on the first velocity [m/s] [0.01]
 prior_bias_gyro_sigma: 0.1     # prior on the initial gyro bias [rad/s] [0.1]
 prior_bias_acc_sigma: 0.1      # prior on the initial accelerometer bias [m/s^2] [0.1]
 bs_prior_sigma_m: 0.001        # prior on every BS position (BSs are variables) [m] [0.001]
+fixed_stations: false          # true: a BS without a position_sigma_m of its own is a constant at its deployed position,
+                               #   not a variable (a smaller graph, docs/realtime.md) [bool] [false: the paper's graph]
 range_time_tolerance_s: 0.0026 # max |t_range - t_node| to attach a range to a node [s] [0.0026]
 range_sigma_floor_m: 0.01      # smaller or missing range sigmas are raised to this [m] [0.01]
 max_range_m: 1000.0            # ranges beyond this are rejected as implausible [m] [1000]

@@ -53,6 +53,11 @@ range_gate_sigmas: 10.0
 # less time (docs/realtime.md, "The final refinement"); off by default, since on the 5G V1_01 runs with 2 BSs the
 # cost keeps falling along unobservable directions and the estimate depends on where it stops.
 refine_cost_tolerance: 1.0e-5
+# The anchors' surveyed positions are constants, not variables held by a 1 mm prior: every range touches two
+# anchors, so as variables all 8 sit in every node's separator (24 of a frontal matrix's 55 rows). As constants
+# the same flights run 1.3-2.3x faster with the smoothed ATE within 1.3 % (docs/realtime.md, "Fixed stations").
+# A deployment's station with a position_sigma_m of its own (calibrate_uwb) stays a variable.
+fixed_stations: true
 offline_run:
   range_sigma_m: 0.12          # sigma_m of every recorded range (also util_uwb_to_bag's) [m]
   groundtruth_latency_s: 0.004 # the ground truth's lag behind the IMU, removed from its stamps [s]

@@ -6,7 +6,8 @@ Builds the problem's factor graph with GTSAM and solves it incrementally, one iS
              states r(id) (constant) or r(i * 100000 + id) (per node) doubles, with the clock c(i) 2-vectors
              [offset m, drift m/s]
   node 0     priors on X0 ([rot, trans] sigmas, GTSAM's Pose3 tangent order), V0, B0; every L(id) with an isotropic
-             prior of its prior_sigma_m (format 1: bs_prior_sigma_m); PriorFactorDouble on each first bias,
+             prior of its prior_sigma_m (format 1: bs_prior_sigma_m), but for a "fixed" station (a constant, no
+             variable: its ranges are CustomFactors with its position built in); PriorFactorDouble on each first bias,
              PriorFactorVector on c(0); node 0's ranges
   node j>0   ImuFactor(X(j-1), V(j-1), X(j), V(j), B(j-1)) preintegrating interval j-1 (MakeSharedU(gravity),
              gyro/acc covariance = density^2 I, integration covariance = integration_sigma^2 I), linearised at the
@@ -204,14 +205,17 @@ def _distance(a, Ja, bs):
     return n, (u @ Ja).reshape(1, 6), -u.reshape(1, 3)
 
 
-def range_error(measured, lever, with_bias, with_clock):
-    """keys [X, L, (bias), (clock)]: e = |p + R l - L| + b + c dt - measured (TOA, RTT, pseudorange)."""
+def range_error(measured, lever, with_bias, with_clock, bs_fixed=None):
+    """keys [X, L, (bias), (clock)]: e = |p + R l - L| + b + c dt - measured (TOA, RTT, pseudorange). With bs_fixed
+    (a constant station position) the keys are [X, (bias), (clock)]."""
+    first = 1 if bs_fixed is not None else 2  # the first key after the station's
+
     def f(this, v, H):
         ks = this.keys()
         a, Ja = _antenna(v.atPose3(ks[0]), lever)
-        d, Jx, Jl = _distance(a, Ja, v.atPoint3(ks[1]))
+        d, Jx, Jl = _distance(a, Ja, bs_fixed if bs_fixed is not None else v.atPoint3(ks[1]))
         e = d - measured
-        k = 2
+        k = first
         if with_bias:
             e += v.atDouble(ks[k])
             k += 1
@@ -219,8 +223,9 @@ def range_error(measured, lever, with_bias, with_clock):
             e += v.atVector(ks[k])[0]
         if H is not None:
             H[0] = Jx
-            H[1] = Jl
-            k = 2
+            if bs_fixed is None:
+                H[1] = Jl
+            k = first
             if with_bias:
                 H[k] = np.ones((1, 1))
                 k += 1
@@ -230,23 +235,30 @@ def range_error(measured, lever, with_bias, with_clock):
     return f
 
 
-def tdoa_error(measured, lever, with_bias):
-    """keys [X, L_bs, L_ref, (b_bs, b_ref)]: e = d_bs - d_ref + b_bs - b_ref - measured."""
+def tdoa_error(measured, lever, with_bias, bs_fixed=None, ref_fixed=None):
+    """keys [X, L_bs, L_ref, (b_bs, b_ref)]: e = d_bs - d_ref + b_bs - b_ref - measured. A station given as a
+    constant position (bs_fixed, ref_fixed) has no key."""
+    i_bs = None if bs_fixed is not None else 1
+    i_ref = None if ref_fixed is not None else (1 if i_bs is None else 2)
+    i_b = 1 + (i_bs is not None) + (i_ref is not None)
+
     def f(this, v, H):
         ks = this.keys()
         a, Ja = _antenna(v.atPose3(ks[0]), lever)
-        d1, Jx1, Jl1 = _distance(a, Ja, v.atPoint3(ks[1]))
-        d2, Jx2, Jl2 = _distance(a, Ja, v.atPoint3(ks[2]))
+        d1, Jx1, Jl1 = _distance(a, Ja, bs_fixed if i_bs is None else v.atPoint3(ks[i_bs]))
+        d2, Jx2, Jl2 = _distance(a, Ja, ref_fixed if i_ref is None else v.atPoint3(ks[i_ref]))
         e = d1 - d2 - measured
         if with_bias:
-            e += v.atDouble(ks[3]) - v.atDouble(ks[4])
+            e += v.atDouble(ks[i_b]) - v.atDouble(ks[i_b + 1])
         if H is not None:
             H[0] = Jx1 - Jx2
-            H[1] = Jl1
-            H[2] = -Jl2
+            if i_bs is not None:
+                H[i_bs] = Jl1
+            if i_ref is not None:
+                H[i_ref] = -Jl2
             if with_bias:
-                H[3] = np.ones((1, 1))
-                H[4] = -np.ones((1, 1))
+                H[i_b] = np.ones((1, 1))
+                H[i_b + 1] = -np.ones((1, 1))
         return np.array([e])
     return f
 
@@ -317,6 +329,9 @@ def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print, custom_rang
 
     bs_pos = {int(b["id"]): np.array(b["p"], dtype=float) for b in cfg["base_stations"]}
     bs_sigma = {int(b["id"]): float(b.get("prior_sigma_m", cfg["bs_prior_sigma_m"])) for b in cfg["base_stations"]}
+    # A fixed station (estimator setting fixed_stations) is a constant, not a variable: its ranges are CustomFactors
+    # with its position built in (GTSAM's range factors all take the station as a key).
+    bs_fixed = {int(b["id"]): bs_pos[int(b["id"])] for b in cfg["base_stations"] if b.get("fixed", False)}
     lever = prob.lever
     has_lever = bool(np.any(lever != 0.0))
     T_body_sensor = gtsam.Pose3(gtsam.Rot3(), lever)
@@ -353,15 +368,21 @@ def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print, custom_rang
             if typ not in types:
                 continue
             noise = sigma1(sigma)
+            fixed, fixed_ref = bs_fixed.get(bs_id), bs_fixed.get(ref)
+            station = [L(bs_id)] if fixed is None else []
             if typ == "tdoa":
-                keys = [X(i), L(bs_id), L(ref)] + ([bkey(i, bs_id), bkey(i, ref)] if biased else [])
-                add_custom(graph, "tdoa(CustomFactor)", noise, keys, tdoa_error(rng, lever, biased), count)
+                keys = [X(i)] + station + ([L(ref)] if fixed_ref is None else []) + (
+                    [bkey(i, bs_id), bkey(i, ref)] if biased else [])
+                add_custom(graph, "tdoa(CustomFactor)", noise, keys, tdoa_error(rng, lever, biased, fixed, fixed_ref),
+                           count)
             elif typ == "pseudorange":
-                keys = [X(i), L(bs_id)] + ([bkey(i, bs_id)] if biased else []) + [C(i)]
-                add_custom(graph, "pseudorange(CustomFactor)", noise, keys, range_error(rng, lever, biased, True), count)
-            elif custom:
-                keys = [X(i), L(bs_id)] + ([bkey(i, bs_id)] if biased else [])
-                add_custom(graph, "range(CustomFactor)", noise, keys, range_error(rng, lever, biased, False), count)
+                keys = [X(i)] + station + ([bkey(i, bs_id)] if biased else []) + [C(i)]
+                add_custom(graph, "pseudorange(CustomFactor)", noise, keys,
+                           range_error(rng, lever, biased, True, fixed), count)
+            elif custom or fixed is not None:
+                keys = [X(i)] + station + ([bkey(i, bs_id)] if biased else [])
+                add_custom(graph, "range(CustomFactor)", noise, keys, range_error(rng, lever, biased, False, fixed),
+                           count)
             elif biased:
                 add(graph, "RangeFactorWithTransformBias3D",
                     gtsam.RangeFactorWithTransformBias3D(X(i), L(bs_id), bkey(i, bs_id), rng, noise, T_body_sensor),
@@ -408,6 +429,8 @@ def solve(prob, factorization="CHOLESKY", max_nodes=None, log=print, custom_rang
                 B(0), b0, gtsam.noiseModel.Diagonal.Sigmas(
                     np.array([ps["bias_acc"]] * 3 + [ps["bias_gyro"]] * 3, dtype=float))))
             for bs_id, p in bs_pos.items():
+                if bs_id in bs_fixed:
+                    continue
                 values.insert(L(bs_id), p)
                 add(graph, "PriorFactorPoint3", gtsam.PriorFactorPoint3(
                     L(bs_id), p, gtsam.noiseModel.Isotropic.Sigma(3, bs_sigma[bs_id])))

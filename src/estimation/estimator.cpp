@@ -99,7 +99,8 @@ ParamTable EstimatorParams::table() {
   t.add("node_rate_hz", &node_rate_hz).add("prior_rot_sigma_rad", &prior_rot_sigma_rad);
   t.add("prior_pos_sigma_m", &prior_pos_sigma_m).add("prior_vel_sigma_mps", &prior_vel_sigma_mps);
   t.add("prior_bias_gyro_sigma", &prior_bias_gyro_sigma).add("prior_bias_acc_sigma", &prior_bias_acc_sigma);
-  t.add("bs_prior_sigma_m", &bs_prior_sigma_m).add("range_time_tolerance_s", &range_time_tolerance_s);
+  t.add("bs_prior_sigma_m", &bs_prior_sigma_m).add("fixed_stations", &fixed_stations);
+  t.add("range_time_tolerance_s", &range_time_tolerance_s);
   t.add("range_sigma_floor_m", &range_sigma_floor_m).add("max_range_m", &max_range_m);
   t.add("max_imu_gap_s", &max_imu_gap_s).add("range_robust_kernel", &range_robust_kernel);
   t.add("range_robust_threshold", &range_robust_threshold).add("lever_arm_body_m", &lever_arm_body_m);
@@ -222,6 +223,7 @@ void Estimator::initialize(const NavState& x0, const InitialSigmas& sig) {
   fs.push_back(std::make_shared<PriorFactor>(B(0), vals.at(B(0)), sb));
   std::vector<Key> roots;
   for (const auto& kv : bs_by_id_) {
+    if (!stationIsVariable(kv.first)) continue;
     vals.insert(L(kv.first), Variable::vec3(kv.second));
     const auto sig = params_.bs_position_sigma_m.find(kv.first);
     const double s = sig == params_.bs_position_sigma_m.end() ? params_.bs_prior_sigma_m : sig->second;
@@ -256,21 +258,24 @@ FactorPtr Estimator::rangeFactor(size_t node, const RangeMeasurement& r) {
   std::shared_ptr<Factor> f;
   const bool biased = bias_model_ != BiasModel::kNone;
   const auto bias = [&](int id) { return biased ? std::optional<Key>(biasKey(node, id)) : std::nullopt; };
+  const auto station = [&](int id) {
+    return stationIsVariable(id) ? StationRef::variable(L(id)) : StationRef::fixed(bs_by_id_.at(id));
+  };
   // A common offset cancels in a range difference: no bias keys on a TDOA then.
   const auto tdoaBias = [&](int id) { return bias_model_ == BiasModel::kCommon ? std::nullopt : bias(id); };
   switch (r.type) {
     case MeasurementType::kToa:
     case MeasurementType::kRtt:
-      f = std::make_shared<RangeFactor>(X(node), L(r.bs_id), r.range_m, r.sigma_m, params_.lever_arm_body_m, bias(r.bs_id));
+      f = std::make_shared<RangeFactor>(X(node), station(r.bs_id), r.range_m, r.sigma_m, params_.lever_arm_body_m, bias(r.bs_id));
       break;
     case MeasurementType::kPseudorange:
       // The sequencer admits pseudoranges only with a clock model (grid().accepted_types).
       if (!clock_on_) throw std::invalid_argument("a pseudorange needs a clock model (clock_model: two_state)");
-      f = std::make_shared<RangeFactor>(X(node), L(r.bs_id), r.range_m, r.sigma_m, params_.lever_arm_body_m,
+      f = std::make_shared<RangeFactor>(X(node), station(r.bs_id), r.range_m, r.sigma_m, params_.lever_arm_body_m,
                                         bias(r.bs_id), C(node));
       break;
     case MeasurementType::kTdoa:
-      f = std::make_shared<TdoaFactor>(X(node), L(r.bs_id), L(r.ref_bs_id), r.range_m, r.sigma_m,
+      f = std::make_shared<TdoaFactor>(X(node), station(r.bs_id), station(r.ref_bs_id), r.range_m, r.sigma_m,
                                        params_.lever_arm_body_m, tdoaBias(r.bs_id), tdoaBias(r.ref_bs_id));
       break;
   }
@@ -691,7 +696,8 @@ std::map<int, double> Estimator::rangeBiasEstimates() const {
 std::map<int, Vec3> Estimator::bsPositionEstimates() const {
   std::map<int, Vec3> out;
   if (!initialized_) return out;
-  for (const auto& kv : bs_by_id_) out[kv.first] = smoother_.estimate(L(kv.first)).x.head<3>();
+  for (const auto& kv : bs_by_id_)
+    out[kv.first] = stationIsVariable(kv.first) ? Vec3(smoother_.estimate(L(kv.first)).x.head<3>()) : kv.second;
   return out;
 }
 

@@ -69,7 +69,8 @@ void writeProblem(const std::string& dir, const Estimator& est) {
       const auto sig = p.bs_position_sigma_m.find(b.id);  // the deployment's position_sigma_m, as Estimator::initialize
       j["base_stations"].push_back({{"id", b.id},
                                     {"p", vec(b.p_in_world.x(), b.p_in_world.y(), b.p_in_world.z())},
-                                    {"prior_sigma_m", sig == p.bs_position_sigma_m.end() ? p.bs_prior_sigma_m : sig->second}});
+                                    {"prior_sigma_m", sig == p.bs_position_sigma_m.end() ? p.bs_prior_sigma_m : sig->second},
+                                    {"fixed", !p.stationIsVariable(b.id)}});
     }
     j["bs_prior_sigma_m"] = p.bs_prior_sigma_m;
     const Vec3& l = p.lever_arm_body_m;

@@ -43,6 +43,12 @@ u1, u2 = gtsam.noiseModel.Unit.Create(1), gtsam.noiseModel.Unit.Create(2)
 cases = [("range+bias+clock", u1, [X(0), L(1), rb1, C(0)], G.range_error(3.0, lever, True, True)),
          ("range", u1, [X(0), L(1)], G.range_error(3.0, lever, False, False)),
          ("tdoa+bias", u1, [X(0), L(1), L(2), rb1, rb2], G.tdoa_error(0.5, lever, True)),
+         # fixed stations (constants, no key): alone, with a bias and the clock, each end of a TDOA, both
+         ("range fixed+bias+clock", u1, [X(0), rb1, C(0)], G.range_error(3.0, lever, True, True, rng.normal(size=3) * 5)),
+         ("tdoa fixed bs+bias", u1, [X(0), L(2), rb1, rb2], G.tdoa_error(0.5, lever, True, rng.normal(size=3) * 5)),
+         ("tdoa fixed ref", u1, [X(0), L(1)], G.tdoa_error(0.5, lever, False, None, rng.normal(size=3) * 5)),
+         ("tdoa both fixed+bias", u1, [X(0), rb1, rb2],
+          G.tdoa_error(0.5, lever, True, rng.normal(size=3) * 5, rng.normal(size=3) * 5)),
          ("gauss_markov", u1, [rb1, rb2], G.gauss_markov_error(0.8, 0.0)),
          ("clock", u2, [C(0), C(1)], G.clock_error(0.1)),
          ("mean", u1, [rb1, rb2, rb3], G.mean_error(3, 0.0))]
@@ -76,6 +82,8 @@ cases=(
   "random_walk_lever|--set range_bias_model=random_walk --set lever_arm_body_m=0.1,-0.05,0.08"
   "tdoa_gauss_markov_mean|--measurement-type tdoa --set range_bias_model=gauss_markov --set range_bias_mean_sigma_m=0.05"
   "pseudorange_clock|--measurement-type pseudorange --set clock_model=two_state"
+  "toa_fixed|--set fixed_stations=true"
+  "tdoa_fixed_random_walk|--measurement-type tdoa --set fixed_stations=true --set range_bias_model=random_walk"
 )
 for c in "${cases[@]}"; do
   name=${c%%|*}; args=${c#*|}
@@ -141,7 +149,11 @@ expect = {  # name -> factor kinds GTSAM must have built, with the ranges.csv ty
     "tdoa_gauss_markov_mean": {"tdoa(CustomFactor)": "tdoa", "gauss_markov(CustomFactor)": None,
                                "bias_mean(CustomFactor)": None},
     "pseudorange_clock": {"pseudorange(CustomFactor)": "pseudorange", "clock(CustomFactor)": None},
+    # fixed_stations: no station variable, so no station prior, and the ranges are CustomFactors
+    "toa_fixed": {"range(CustomFactor)": "toa"},
+    "tdoa_fixed_random_walk": {"tdoa(CustomFactor)": "tdoa", "BetweenFactorDouble": None},
 }
+no_station = ("toa_fixed", "tdoa_fixed_random_walk")
 for name, kinds in expect.items():
     d = os.path.join(work, name)
     print("-- " + name)
@@ -159,6 +171,12 @@ for name, kinds in expect.items():
             check(n == want and n > 0, "%d %s factors for %d %s rows" % (n, kind, want, typ))
         else:
             check(n > 0, "%d %s factors" % (n, kind))
+    if name in no_station:
+        check(all(st.get("fixed") for st in prob["base_stations"]) and t["factors"].get("PriorFactorPoint3", 0) == 0,
+              "every station fixed in problem.json, no station prior in GTSAM's graph")
+    else:
+        check(not any(st.get("fixed") for st in prob["base_stations"]) and t["factors"].get("PriorFactorPoint3", 0) > 0,
+              "every station a variable with a prior")
     b = t["batch_refine"]
     check(b is not None and b["error_after"] <= b["error_before"], "batch refinement ran and lowered the error")
     diff = json.load(open(os.path.join(d, "diff.json")))

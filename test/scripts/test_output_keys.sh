@@ -61,7 +61,7 @@ for run in ("graph", "ml"):
 same("problem.json", load("graph/problem/problem.json"),
      ["gravity_mps2", "imu", "base_stations", "bs_prior_sigma_m", "initial", "prior_sigmas", "solver",
       "format_version", "lever_arm_body_m", "range_bias", "clock", "range_robust_kernel"])
-same("problem.json base_stations[0]", load("graph/problem/problem.json")["base_stations"][0], ["id", "p", "prior_sigma_m"])
+same("problem.json base_stations[0]", load("graph/problem/problem.json")["base_stations"][0], ["id", "p", "prior_sigma_m", "fixed"])
 same("problem.json range_bias", load("graph/problem/problem.json")["range_bias"],
      ["model", "prior_sigma_m", "walk_m_per_sqrt_s", "tau_s", "mean_sigma_m"])
 same("problem.json clock", load("graph/problem/problem.json")["clock"],

@@ -2,6 +2,7 @@
 // point and at a non-zero-error point; robust kernels; whitening.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -186,6 +187,49 @@ TEST(TdoaFactor, ResidualAndJacobiansWithLeverArmAndBiases) {
   EXPECT_THROW(TdoaFactor(X(0), L(1), L(1), 0.3, 0.1), std::invalid_argument);
   EXPECT_THROW(TdoaFactor(X(0), L(2), L(1), NAN, 0.1), std::invalid_argument);
   EXPECT_THROW(TdoaFactor(X(0), L(2), L(1), 0.3, 0.1, lever, RB(0, 2)), std::invalid_argument);
+}
+
+// A fixed station (a constant position) gives the residual and the Jacobians of the other keys of the same factor
+// with the station as a variable at that position, and has no key: the factors of fixed_stations.
+TEST(RangeFactor, FixedStationsAreConstantsWithTheVariablesResidualAndJacobians) {
+  Values x;
+  const Mat3 R = so3::Exp(Vec3(0.3, -0.1, 2.0));
+  const Vec3 p(1.0, 0.5, 1.4), lever(0.1, -0.05, 0.2), b(4.5, -4.5, 3.0), ref(-4.5, -4.5, 0.5);
+  x.insert(X(0), Variable::pose(R, p));
+  x.insert(L(2), Variable::vec3(b));
+  x.insert(L(1), Variable::vec3(ref));
+  x.insert(RB(0, 2), Variable::scalar(0.31));
+  x.insert(RB(0, 1), Variable::scalar(-0.12));
+  x.insert(C(0), Variable::clock(299.79, 29.98));
+  // Compares f (stations as variables) with g (some of them fixed): same residual, and each of g's keys has f's
+  // Jacobian for that key. Exact equality: the same arithmetic on the same numbers.
+  const auto same = [&](const Factor& f, const Factor& g, size_t keys_dropped) {
+    ASSERT_EQ(g.keys().size() + keys_dropped, f.keys().size());
+    std::vector<MatX> Jf, Jg;
+    EXPECT_EQ(f.evaluate(x, &Jf)[0], g.evaluate(x, &Jg)[0]);
+    ASSERT_EQ(Jg.size(), g.keys().size());
+    for (size_t i = 0; i < g.keys().size(); ++i) {
+      const size_t j = size_t(std::find(f.keys().begin(), f.keys().end(), g.keys()[i]) - f.keys().begin());
+      ASSERT_LT(j, f.keys().size());
+      EXPECT_EQ(Jf[j], Jg[i]) << "key " << i;
+    }
+    EXPECT_TRUE(jacobiansMatch(g, x, kJacTol));
+  };
+  const double d = (p + R * lever - b).norm();
+  same(RangeFactor(X(0), L(2), d + 0.4, 0.1, lever), RangeFactor(X(0), StationRef::fixed(b), d + 0.4, 0.1, lever), 1);
+  same(RangeFactor(X(0), L(2), d + 300.5, 0.1, lever, RB(0, 2), C(0)),
+       RangeFactor(X(0), StationRef::fixed(b), d + 300.5, 0.1, lever, RB(0, 2), C(0)), 1);
+  const auto tdoa = [&](const StationRef& s, const StationRef& r) {
+    return TdoaFactor(X(0), s, r, 0.7, 0.1, lever, RB(0, 2), RB(0, 1));
+  };
+  const TdoaFactor both_variable = tdoa(StationRef::variable(L(2)), StationRef::variable(L(1)));
+  same(both_variable, tdoa(StationRef::fixed(b), StationRef::variable(L(1))), 1);
+  same(both_variable, tdoa(StationRef::variable(L(2)), StationRef::fixed(ref)), 1);
+  same(both_variable, tdoa(StationRef::fixed(b), StationRef::fixed(ref)), 2);
+  same(TdoaFactor(X(0), L(2), L(1), 0.7, 0.1), TdoaFactor(X(0), StationRef::fixed(b), StationRef::fixed(ref), 0.7, 0.1), 2);
+  EXPECT_THROW(RangeFactor(X(0), StationRef::fixed(Vec3(NAN, 0, 0)), 3.0, 0.1), std::invalid_argument);
+  EXPECT_THROW(TdoaFactor(X(0), StationRef::fixed(b), StationRef::fixed(Vec3(0, INFINITY, 0)), 0.3, 0.1),
+               std::invalid_argument);
 }
 
 TEST(GaussMarkovFactor, RandomWalkAndFirstOrderDiscretisation) {

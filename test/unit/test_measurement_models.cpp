@@ -283,6 +283,59 @@ TEST(MeasurementModels, TdoaAgainstOneReferenceStation) {
   EXPECT_LT(toa.ate_m, 0.1);  // sanity: the reference itself is good (sigma 0.1 m, 5 BSs)
 }
 
+TEST(MeasurementModels, FixedStationsAreTheTightPriorsGraphWithoutStationStates) {
+  // fixed_stations: the stations without a position_sigma_m of their own are constants. Against the default graph
+  // (every station a variable with the 1 mm prior), on TOA and on TDOA: the same trajectory within what the 1 mm
+  // prior lets the stations move, no station variable but the one with a position_sigma_m, whose calibration goes
+  // on, and the fixed ones reported at their deployed positions.
+  const auto truth = params().base_stations;
+  for (const MeasurementType type : {MeasurementType::kToa, MeasurementType::kTdoa}) {
+    Gen g;
+    g.type = type;
+    const auto ranges = generate(g, byId(truth));
+    EstimatorParams pv = params();
+    // Station 3 deployed 0.2 m off with position_sigma_m 0.3: calibrated in both graphs.
+    std::vector<StationConfig> deployed;
+    for (const auto& b : truth) {
+      StationConfig c;
+      c.bs = b;
+      if (b.id == 3) {
+        c.bs.p_in_world += Vec3(0.2, 0.0, 0.0);
+        c.position_sigma_m = 0.3;
+      }
+      deployed.push_back(c);
+    }
+    pv.setStations(deployed);
+    EstimatorParams pf = pv;
+    pf.fixed_stations = true;
+    const GraphRun v = runGraph(pv, ranges), f = runGraph(pf, ranges);
+    const backend::Values ev = v.est->smoother().estimate(), ef = f.est->smoother().estimate();
+    double worst = 0.0;
+    ASSERT_EQ(v.est->numNodes(), f.est->numNodes());
+    for (size_t i = 0; i < v.est->numNodes(); ++i)
+      worst = std::max(worst, (ev.pose(backend::X(i)).p_body_in_world - ef.pose(backend::X(i)).p_body_in_world).norm());
+    std::printf("%s: ATE stations variable %.4f m, fixed %.4f m; largest node difference %.2e m\n",
+                measurementTypeName(type), v.ate_m, f.ate_m, worst);
+    // Measured: 1.7e-4 m (TOA) and 4.2e-4 m (TDOA). 2 mm: twice the stations' 1 mm prior, what the variables
+    // may move by.
+    EXPECT_LT(worst, 2e-3);
+    EXPECT_NEAR(f.ate_m, v.ate_m, 2e-3);
+    for (const auto& b : truth) {
+      EXPECT_TRUE(ev.exists(backend::L(b.id)));
+      EXPECT_EQ(ef.exists(backend::L(b.id)), b.id == 3) << "station " << b.id;
+      EXPECT_EQ(f.est->stationIsVariable(b.id), b.id == 3);
+      const Vec3 p_dep = byId(positionsOf(deployed)).at(b.id);
+      if (b.id != 3) EXPECT_EQ(f.est->bsPositionEstimates().at(b.id), p_dep);
+    }
+    // Station 3 is calibrated in both: moved from 0.2 m off towards the truth (the 0.75 of the calibration test
+    // above; measured here: 0.07 m off with TOA, 0.12 m with TDOA) by the same amount in both graphs.
+    const double e3v = (v.est->bsPositionEstimates().at(3) - byId(truth).at(3)).norm();
+    const double e3f = (f.est->bsPositionEstimates().at(3) - byId(truth).at(3)).norm();
+    EXPECT_LT(e3f, 0.75 * 0.2);
+    EXPECT_NEAR(e3f, e3v, 2e-3);
+  }
+}
+
 TEST(MeasurementModels, PseudorangesWithAFreeRunningReceiverClock) {
   const GraphRun& toa = idealToaRun();
   Gen g;

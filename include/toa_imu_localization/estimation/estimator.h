@@ -50,6 +50,11 @@ struct EstimatorParams {
   double prior_bias_gyro_sigma = 0.1;   ///< prior on the initial gyro bias [rad/s]
   double prior_bias_acc_sigma = 0.1;    ///< prior on the initial accel bias [m/s^2]
   double bs_prior_sigma_m = 0.001;      ///< prior on each base station position [m] (the paper: "small")
+  /// true: a station without a position_sigma_m of its own is a constant at its deployed position instead of a
+  /// variable with the bs_prior_sigma_m prior. Every range factor touches its stations, so as variables they sit
+  /// in every node's separator (3 per station): with 8 stations a frontal matrix of 55 instead of 31 rows. The
+  /// estimate differs by what the tight prior lets the stations move. false: the paper's graph.
+  bool fixed_stations = false;
   double range_time_tolerance_s = 0.0026;  ///< max |t_range - t_node| to attach a range to a node [s]
   double range_sigma_floor_m = 0.01;    ///< ranges with a smaller (or missing) sigma get this one [m]
   double max_range_m = 1000.0;          ///< ranges beyond this are rejected as implausible [m]
@@ -129,6 +134,9 @@ struct EstimatorParams {
   std::map<int, double> bs_position_sigma_m;
   /// base_stations and bs_position_sigma_m from a deployment.
   void setStations(const std::vector<StationConfig>& stations);
+  /// Whether station bs_id is a position variable of the graph: always, unless fixed_stations holds it constant
+  /// (a station with a position_sigma_m of its own stays a variable).
+  bool stationIsVariable(int bs_id) const { return !fixed_stations || bs_position_sigma_m.count(bs_id) != 0; }
   /// Every problem found (empty when valid).
   std::vector<std::string> validate() const;
   /// The node grid and input checks (for the sequencer).
@@ -249,8 +257,10 @@ class Estimator {
   bool hasClock() const { return clock_on_; }
   /// Current estimate of each BS's range bias at the newest node [m] (empty without bias states).
   std::map<int, double> rangeBiasEstimates() const;
-  /// Current estimate of each BS position [m].
+  /// Current estimate of each BS position [m] (a fixed station's: its deployed position).
   std::map<int, Vec3> bsPositionEstimates() const;
+  /// Whether station bs_id is a position variable of the graph (else a constant: fixed_stations).
+  bool stationIsVariable(int bs_id) const { return params_.stationIsVariable(bs_id); }
   /// Receiver clock [offset m, drift m/s] at every node (empty without a clock model).
   std::vector<Eigen::Vector2d> clockEstimates() const;
 

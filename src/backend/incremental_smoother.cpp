@@ -53,12 +53,12 @@ bool choleskyLower(const MatX& F, int d, double lambda, MatX& L) {
 }
 
 // The lower triangle of a square matrix packed by rows (entry (r, c), r >= c, at r (r + 1) / 2 + c), and back.
-VecX packLower(const MatX& M) {
+// Into p (resized; its memory reused when the size is the same, as for most eliminations).
+void packLower(const MatX& M, VecX& p) {
   const long n = M.rows();
-  VecX p(n * (n + 1) / 2);
+  p.resize(n * (n + 1) / 2);
   for (long r = 0, o = 0; r < n; ++r)
     for (long c = 0; c <= r; ++c) p[o++] = M(r, c);
-  return p;
 }
 MatX unpackLower(const VecX& p, long n) {
   MatX M = MatX::Zero(n, n);
@@ -135,11 +135,11 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
   ++update_count_;
   marginalized_.clear();
 
-  std::vector<char> dirty(groups_.size() + 1, 0);
-  auto markDirty = [&](int g) {
-    if (g >= int(dirty.size())) dirty.resize(g + 1, 0);
-    dirty[g] = 1;
-  };
+  // The groups to re-eliminate, as a list (the flags of groups_.size() per update would cost as much as the
+  // graph is long).
+  std::vector<int>& dirty = dirty_;
+  dirty.clear();
+  auto markDirty = [&](int g) { dirty.push_back(g); };
 
   // ---- Fluid relinearisation of variables whose delta moved beyond the threshold.
   if (update_count_ % size_t(params_.relinearize_skip) == 0) {
@@ -218,14 +218,23 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
   mark_.resize(vars_.size(), 0);
   using Item = std::pair<long, int>;
   std::priority_queue<Item, std::vector<Item>, std::greater<Item>> heap;
-  std::vector<char> queued(groups_.size(), 0), affected(groups_.size(), 0);
+  // Per-group flags, kept between updates and cleared through the list of the groups set (queued_list_).
+  std::vector<char>& queued = queued_;
+  std::vector<char>& affected = affected_;
+  queued.resize(groups_.size(), 0);
+  affected.resize(groups_.size(), 0);
+  std::vector<int>& queued_list = queued_list_;
+  for (int g : queued_list) queued[g] = affected[g] = 0;  // the previous update's (also if it threw)
+  queued_list.clear();
   auto push = [&](int g) {
     if (g < 0 || queued[g]) return;
     queued[g] = 1;
+    queued_list.push_back(g);
     heap.push({groups_[g].pos, g});
   };
-  for (int g = 0; g < int(dirty.size()) && g < int(groups_.size()); ++g) {
-    if (!dirty[g]) continue;
+  // (The heap orders the groups by position: the order in which they are pushed does not matter.)
+  for (int g : dirty) {
+    if (g >= int(groups_.size())) continue;
     for (int a = g; a >= 0 && !queued[a]; a = groups_[a].parent) push(a);  // old ancestors
   }
   std::vector<int> order;
@@ -389,8 +398,12 @@ void IncrementalSmoother::marginalizeOldest(UpdateResult& res) {
 // the group is deep) and its children's update matrices.
 void IncrementalSmoother::assemble(int g, const std::vector<int>& sep, MatX& F, VecX& rhs) const {
   const Group& G = groups_[g];
-  // Local layout [frontal vars | separator vars]: (variable, offset), a handful of entries.
-  std::vector<std::pair<int, int>> layout;
+  // Local layout [frontal vars | separator vars]: (variable, offset), a handful of entries. The small lists here
+  // are per-thread scratch (a const path, e.g. a covariance, may run on another thread): no allocation per call.
+  thread_local std::vector<std::pair<int, int>> layout;
+  thread_local std::vector<int> o;
+  thread_local std::vector<std::pair<int, int>> map;  // (child offset, local offset) per variable
+  layout.clear();
   int n = 0;
   for (int v : G.vars) {
     layout.push_back({v, n});
@@ -411,7 +424,6 @@ void IncrementalSmoother::assemble(int g, const std::vector<int>& sep, MatX& F, 
   // based (lazy) products avoid the blocking overhead of the general matrix product.
   F.setZero(n, n);
   rhs.setZero(n);
-  std::vector<int> o;
   for (int fi : G.factors) {
     const FactorRec& fr = factors_[fi];
     if (!fr.lin_valid) {
@@ -440,7 +452,7 @@ void IncrementalSmoother::assemble(int g, const std::vector<int>& sep, MatX& F, 
     const Group& C = groups_[c];
     // Scatter the child's update matrix (its separator variables are all in this frontal matrix, in the same
     // relative order, so its lower triangle lands in F's lower triangle).
-    std::vector<std::pair<int, int>> map;  // (child offset, local offset) per variable
+    map.clear();
     int oc = 0;
     for (int v : C.sep) {
       map.push_back({oc, off(v)});
@@ -509,7 +521,7 @@ void IncrementalSmoother::frontalOf(int g, VecX* L, MatX* Kt, VecX* y) const {
   VecX rhs;
   assemble(g, G.sep, F, rhs);
   factorize(F, rhs, G.dim, Ld, *Kt, *y);
-  *L = packLower(Ld);
+  packLower(Ld, *L);
 }
 
 void IncrementalSmoother::dropFrontal(int g) {
@@ -528,7 +540,8 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
   // Separator: variables of this group's factors and of the children's separators, minus the frontal ones.
   ++stamp_;
   for (int v : G.vars) mark_[v] = stamp_;
-  std::vector<int> sep;
+  std::vector<int>& sep = sep_;  // scratch, copied into G.sep below (its memory reused)
+  sep.clear();
   auto add = [&](int v) {
     if (mark_[v] != stamp_) {
       mark_[v] = stamp_;
@@ -556,13 +569,13 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
       res.message = "damped a near-singular frontal block (group " + std::to_string(g) + ")";
     }
   }
-  G.L = packLower(L);
+  packLower(L, G.L);
   G.factored = true;
   // U = F_SS - Kt^T Kt (lower triangle only), u = rhs_S - Kt^T y.
   // (Formed in the scratch Us_, kept packed: half the memory of the square, the largest block a group holds.)
   Us_ = F.bottomRightCorner(s, s);
   for (int b = 0; b < s; ++b) Us_.col(b).tail(s - b).noalias() -= G.Kt.rightCols(s - b).transpose() * G.Kt.col(b);
-  G.U = packLower(Us_);
+  packLower(Us_, G.U);
   G.u = rhs.tail(s);
   G.u.noalias() -= G.Kt.transpose() * G.y;
 
@@ -576,7 +589,7 @@ void IncrementalSmoother::eliminate(int g, UpdateResult& res) {
     if (new_parent >= 0) groups_[new_parent].children.push_back(g);
     G.parent = new_parent;
   }
-  G.sep = std::move(sep);
+  G.sep.assign(sep.begin(), sep.end());
   G.sep_dim = s;
   G.eliminated = true;
   if (g != 0 && next_pos_ - G.pos > frontalDepth()) {
@@ -602,9 +615,11 @@ void IncrementalSmoother::solveGroup(int g, double* max_change) {
   if (!G.factored) frontalOf(g, &Lt, &Ktt, &yt);
   const VecX& Lp = G.factored ? G.L : Lt;
   const MatX& Kt = G.factored ? G.Kt : Ktt;
-  VecX rhs = G.factored ? G.y : yt;
+  VecX& rhs = solve_rhs_;  // scratch (its memory reused)
+  rhs = G.factored ? G.y : yt;
   if (G.sep_dim > 0) {
-    VecX ds(G.sep_dim);
+    VecX& ds = solve_ds_;
+    ds.resize(G.sep_dim);
     int o = 0;
     for (int v : G.sep) {
       ds.segment(o, vars_[v].dim) = vars_[v].delta;
@@ -622,7 +637,7 @@ void IncrementalSmoother::solveGroup(int g, double* max_change) {
   int o = 0;
   for (int v : G.vars) {
     Var& var = vars_[v];
-    const VecX nd = rhs.segment(o, var.dim);
+    const auto nd = rhs.segment(o, var.dim);
     const double c = (nd - var.delta).lpNorm<Eigen::Infinity>();
     change = std::max(change, c);
     if (c > 0.0) {

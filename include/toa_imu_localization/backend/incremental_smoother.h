@@ -216,6 +216,11 @@ class IncrementalSmoother {
   std::vector<int> loc_, mark_;
   MatX F_, Us_, Ls_;
   VecX rhs_;
+  std::vector<int> sep_;
+  VecX solve_rhs_, solve_ds_;  // solveGroup's
+  // Scratch (per update): the dirty groups, per-group flags (all 0 between updates) and the groups flagged.
+  std::vector<int> dirty_, queued_list_;
+  std::vector<char> queued_, affected_;
   int stamp_ = 0;
 };
 

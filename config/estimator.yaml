@@ -57,6 +57,7 @@ bs_ids: []                     # explicit id list; overrides num_bs when not emp
 # --- inputs ---
 imu_topic: /imu0               # sensor_msgs/Imu [-] [/imu0]
 toa_topic: /toa                # toa_imu_localization/ToaRangeArray [-] [/toa]
+height_topic: ""               # sensor_msgs/Range of a downward range sensor (the height factor: needs max_height_range_m > 0); "": none [-] [""]
 use_ground_truth: true         # subscribe to ground truth: initial state, GT path for RViz, ATE at shutdown [bool] [true]
 ground_truth_topic: /vicon/firefly_sbx/firefly_sbx  # [-]
 ground_truth_type: transform   # transform | pose | odometry [-] [transform]
@@ -65,6 +66,7 @@ vicon_T_BS: [0.33638, -0.01749, 0.94156, 0.06901, -0.02078, -0.99972, -0.01114, 
              0.94150, -0.01582, -0.33665, -0.12395, 0.0, 0.0, 0.0, 1.0]  # EuRoC vicon0 T_BS, row-major [m, -]
 imu_queue_size: 40000          # subscriber queue (200 s of 200 Hz IMU, 2 s at 100x) [msgs] [40000]
 toa_queue_size: 2000           # [msgs] [2000]
+height_queue_size: 2000        # [msgs] [2000]
 worker_wake_after_imu: 10      # the estimator's worker woken after this many IMU samples, or at once by a TOA [msgs] [10]
 worker_nice: 5                 # the worker niced this much below the callbacks: the odometry first [-] [5]
 toa_rate_hz: 5.0               # expected TOA rate, to hold IMU until its epoch's TOA has arrived [Hz] [5.0]

@@ -14,6 +14,8 @@
     <rosparam command="load" file="$(find toa_imu_localization)/config/estimator.yaml"/>
     <rosparam command="load" file="$(arg config)"/>
     <param name="bs_file" value="$(arg bs_file)"/>
+    <!-- the downward laser of the bag (tof.csv), as offline_run uses it: the height factor -->
+    <param name="height_topic" value="/tof"/>
     <param name="ground_truth_is_marker" value="false"/>
     <param name="output_dir" value="$(arg output_dir)"/>
     <param name="exit_when_idle_s" value="3.0"/>

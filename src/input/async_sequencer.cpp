@@ -87,6 +87,13 @@ void AsyncSequencer::addRanges(double t, std::vector<RangeMeasurement> ranges) {
   push(std::move(it));
 }
 
+void AsyncSequencer::addHeight(const HeightMeasurement& h) {
+  Item it;
+  it.kind = Item::kHeight;
+  it.height = h;
+  push(std::move(it));
+}
+
 void AsyncSequencer::addGroundTruth(const StampedPose& p) {
   Item it;
   it.kind = Item::kGt;
@@ -163,11 +170,15 @@ void AsyncSequencer::process(Item& it) {
     switch (it.kind) {
       case Item::kImu: seq_->addImu(it.imu); break;
       case Item::kToa: seq_->addRanges(it.t_s, it.ranges); break;
+      case Item::kHeight: seq_->addHeight(it.height); break;
       case Item::kGt: seq_->addGroundTruth(it.gt); break;
       default: break;
     }
   } catch (const std::exception& e) {
-    const char* what = it.kind == Item::kImu ? "IMU" : it.kind == Item::kToa ? "TOA" : "ground truth";
+    const char* what = it.kind == Item::kImu      ? "IMU"
+                       : it.kind == Item::kToa    ? "TOA"
+                       : it.kind == Item::kHeight ? "downward range"
+                                                  : "ground truth";
     return stop(std::string(what) + " input failed: " + e.what());
   }
   if (seq_->failed()) stop("the estimator cannot go on (" + seq_->lastError() + ")");

@@ -3,6 +3,7 @@
 #include <geometry_msgs/TransformStamped.h>
 #include <rosbag/bag.h>
 #include <sensor_msgs/Imu.h>
+#include <sensor_msgs/Range.h>
 
 #include <algorithm>
 #include <stdexcept>
@@ -78,7 +79,8 @@ BagWriteStats writeEurocBag(const Dataset& data, const std::string& out, const B
   // rosbag play plays by record time: keep it non-decreasing so that IMU samples out of order (a shuffle fault)
   // reach the subscriber in the order of the dataset, with their own header stamps.
   ros::Time record;
-  size_t k = 0;
+  size_t k = 0, h = 0;
+  uint32_t height_seq = 0;
   while (i < data.imu.size() || j < data.groundtruth.size()) {
     // A range array goes in before the IMU sample and pose stamped after it.
     const double t_next = std::min(i < data.imu.size() ? data.imu[i].t_s : 1e300,
@@ -88,6 +90,19 @@ BagWriteStats writeEurocBag(const Dataset& data, const std::string& out, const B
       bag.write(opt.toa_topic, record, toa[k]);
       ++st.range_arrays;
       ++k;
+      continue;
+    }
+    // A downward range goes in before the IMU sample stamped at or after it (offline_run's feedAsBag order).
+    if (h < opt.heights.size() && opt.heights[h].t_s <= t_next && opt.heights[h].t_s <= t_stop) {
+      HeightMeasurement shifted = opt.heights[h];
+      shifted.t_s += opt.time_offset_s;
+      sensor_msgs::Range m = toRangeMsg(shifted, opt.height_frame, opt.height_min_range_m, opt.height_max_range_m,
+                                        opt.height_field_of_view_rad);
+      m.header.seq = height_seq++;
+      record = std::max(record, m.header.stamp);
+      bag.write(opt.height_topic, record, m);
+      ++st.heights;
+      ++h;
       continue;
     }
     const bool take_imu = j >= data.groundtruth.size() ||

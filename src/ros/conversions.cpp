@@ -1,6 +1,7 @@
 #include "toa_imu_localization/ros/conversions.h"
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 #include "toa_imu_localization/io/dataset_io.h"
@@ -63,6 +64,35 @@ StampedPose fromMsg(const geometry_msgs::PoseStamped& m) {
 StampedPose fromMsg(const nav_msgs::Odometry& m) {
   const auto& p = m.pose.pose.position;
   return stamped(m.header.stamp, m.pose.pose.orientation, p.x, p.y, p.z);
+}
+
+std::optional<HeightMeasurement> heightFromMsg(const sensor_msgs::Range& m, double sigma_m, std::string* why) {
+  const double r = m.range;
+  if (!std::isfinite(r) || !(r >= m.min_range) || !(r <= m.max_range)) {
+    char b[160];
+    std::snprintf(b, sizeof b, "range %g m outside the message's [%g, %g] m", r, double(m.min_range),
+                  double(m.max_range));
+    if (why) *why = b;
+    return std::nullopt;
+  }
+  HeightMeasurement h;
+  h.t_s = toSeconds(m.header.stamp);
+  h.range_m = r;
+  h.sigma_m = sigma_m;
+  return h;
+}
+
+sensor_msgs::Range toRangeMsg(const HeightMeasurement& h, const std::string& frame_id, double min_range_m,
+                              double max_range_m, double field_of_view_rad) {
+  sensor_msgs::Range m;
+  m.header.stamp.fromSec(h.t_s);
+  m.header.frame_id = frame_id;
+  m.radiation_type = sensor_msgs::Range::INFRARED;
+  m.field_of_view = float(field_of_view_rad);
+  m.min_range = float(min_range_m);
+  m.max_range = float(max_range_m);
+  m.range = float(h.range_m);
+  return m;
 }
 
 geometry_msgs::TransformStamped toTransformMsg(const StampedPose& p, const std::string& frame, const std::string& child) {

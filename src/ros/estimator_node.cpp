@@ -57,6 +57,11 @@ EstimatorNode::EstimatorNode(ros::NodeHandle& nh, ros::NodeHandle& pnh, const st
                           ros::TransportHints().tcpNoDelay());
   imu_watch_ = std::make_unique<TopicWatch>(imu_sub_.getTopic(), cfg_.missing_topic_warn_s);
   toa_watch_ = std::make_unique<TopicWatch>(toa_sub_.getTopic(), cfg_.missing_topic_warn_s);
+  if (!cfg_.height_topic.empty()) {
+    height_sub_ = nh.subscribe(cfg_.height_topic, uint32_t(cfg_.height_queue_size), &EstimatorNode::onHeight, this,
+                               ros::TransportHints().tcpNoDelay());
+    height_watch_ = std::make_unique<TopicWatch>(height_sub_.getTopic(), cfg_.missing_topic_warn_s);
+  }
   if (cfg_.use_ground_truth) {
     gt_watch_ = std::make_unique<TopicWatch>(cfg_.gt.topic, cfg_.missing_topic_warn_s);
     gt_in_ = std::make_unique<GroundTruthInput>(nh, cfg_.gt, [this](const StampedPose& p) {
@@ -155,6 +160,20 @@ void EstimatorNode::onToa(const toa_imu_localization::ToaRangeArrayConstPtr& m) 
                m->header.frame_id.c_str(), cfg_.map_frame.c_str(), node_rejects_.count("toa_frame"));
   }
   guarded("TOA", [&] { seq_->addRanges(toSeconds(m->header.stamp), fromMsg(*m)); });
+}
+
+void EstimatorNode::onHeight(const sensor_msgs::RangeConstPtr& m) {
+  height_watch_->received();
+  std::string why;
+  const auto h = heightFromMsg(*m, cfg_.est.graph.height_sigma_m, &why);
+  {
+    std::lock_guard<std::mutex> l(stats_mu_);
+    height_seq_.add(m->header.seq);
+    if (!h && node_rejects_.add("height_out_of_range"))
+      ROS_WARN("%s: downward range not used: %s (height_out_of_range, %zu so far)", name_.c_str(), why.c_str(),
+               node_rejects_.count("height_out_of_range"));
+  }
+  if (h) guarded("downward range", [&] { seq_->addHeight(*h); });
 }
 
 // Worker thread (inside the update event: the sequencer is the worker's).
@@ -377,6 +396,7 @@ void EstimatorNode::publishStatus(const StreamUpdate& u) {
 void EstimatorNode::checkHealth() {
   imu_watch_->check();
   toa_watch_->check();
+  if (height_watch_) height_watch_->check();
   if (gt_watch_ && cfg_.seq.init.mode == "ground_truth" && !seq_->initialized()) gt_watch_->check();
   size_t imu_messages = 0;
   {
@@ -407,6 +427,8 @@ pipeline::RunRecord EstimatorNode::record() const {
   rec.extra["toa_messages"] = double(toa_seq_.messages);
   rec.extra["imu_dropped"] = double(imu_seq_.gaps);
   rec.extra["toa_dropped"] = double(toa_seq_.gaps);
+  rec.extra["height_messages"] = double(height_seq_.messages);
+  rec.extra["height_dropped"] = double(height_seq_.gaps);
   rec.extra["errors"] += double(callback_errors_);
   rec.extra["failed"] = (seq.failed() || callback_errors_ > 0) ? 1.0 : 0.0;
   rec.extra["exit_code"] = double(exit_code_);
@@ -434,18 +456,21 @@ int EstimatorNode::finish() {
   if (seq_->stopped() && !seq.failed()) ++callback_errors_;
   const size_t errors = seq.errors() + callback_errors_;
   exit_code_ = errors > 0 || seq.failed() ? 1 : 0;
-  SeqCounter imu_seq, toa_seq;
+  SeqCounter imu_seq, toa_seq, height_seq;
   double cb_max = 0.0;
   {
     std::lock_guard<std::mutex> l(stats_mu_);
-    imu_seq = imu_seq_, toa_seq = toa_seq_, cb_max = imu_cb_max_ms_;
+    imu_seq = imu_seq_, toa_seq = toa_seq_, height_seq = height_seq_, cb_max = imu_cb_max_ms_;
   }
   // Input lost on the way (header sequence gaps: a queue that overflowed, a publisher that skipped): the estimate
-  // is not the one of the recording, whatever its error. Counted in metrics.json (run.imu_dropped, toa_dropped).
-  if (imu_seq.gaps + toa_seq.gaps > 0) {
+  // is not the one of the recording, whatever its error. Counted in metrics.json (run.imu_dropped, toa_dropped,
+  // height_dropped).
+  if (imu_seq.gaps + toa_seq.gaps + height_seq.gaps > 0) {
     exit_code_ = 1;
-    std::fprintf(stderr, "%s: input lost: %zu IMU and %zu TOA messages dropped before the estimator (exit code 1)\n",
-                 name_.c_str(), imu_seq.gaps, toa_seq.gaps);
+    std::fprintf(stderr,
+                 "%s: input lost: %zu IMU, %zu TOA and %zu downward-range messages dropped before the estimator (exit "
+                 "code 1)\n",
+                 name_.c_str(), imu_seq.gaps, toa_seq.gaps, height_seq.gaps);
   }
   // Input the worker's queue had no room for (run.worker_queue_dropped): lost as well.
   if (seq_->queueDropped() > 0) {
@@ -474,10 +499,14 @@ int EstimatorNode::finish() {
     s = pipeline::summarize(rec);
     exit_code_ = 1;
   }
-  std::printf("%s: %zu updates; IMU %zu msgs (%zu dropped), TOA %zu msgs (%zu dropped), %zu rejected inputs, "
+  const std::string heights = height_sub_ ? ", downward range " + std::to_string(height_seq.messages) + " msgs (" +
+                                                 std::to_string(height_seq.gaps) + " dropped)"
+                                           : std::string();
+  std::printf("%s: %zu updates; IMU %zu msgs (%zu dropped), TOA %zu msgs (%zu dropped)%s, %zu rejected inputs, "
               "%zu resets, %zu errors%s\n",
               name_.c_str(), seq.updates(), imu_seq.messages, imu_seq.gaps, toa_seq.messages, toa_seq.gaps,
-              seq.rejectedTotal(), seq.resets(), errors, seq.failed() ? " (the estimator gave up)" : "");
+              heights.c_str(), seq.rejectedTotal(), seq.resets(), errors,
+              seq.failed() ? " (the estimator gave up)" : "");
   if (errors > 0)
     std::printf("%s: last error: %s\n", name_.c_str(),
                 seq.lastError().empty() ? seq_->stopReason().c_str() : seq.lastError().c_str());

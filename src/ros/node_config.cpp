@@ -114,6 +114,7 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::st
     t.add("path_topic", &path_topic).add("ground_truth_path_topic", &gt_path_topic).add("markers_topic", &markers_topic);
     t.add("path_rate_hz", &path_rate_hz).add("final_refine_iterations", &est.refine_iterations);
     t.add("write_problem", &write_problem).add("covariance_sigma_scale", &covariance_sigma_scale);
+    t.add("height_topic", &height_topic).add("height_queue_size", &height_queue_size);
   } else if (name == "pf") {
     t.add("particles_topic", &particles_topic).add("particles_published", &particles_published);
   }
@@ -139,6 +140,9 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::st
     if (!(path_rate_hz > 0)) r.problem("path_rate_hz: must be > 0");
     if (est.refine_iterations < 0) r.problem("final_refine_iterations: must be >= 0");
     if (!(covariance_sigma_scale > 0)) r.problem("covariance_sigma_scale: must be > 0");
+    if (height_queue_size < 1) r.problem("height_queue_size: must be >= 1");
+    if (!height_topic.empty() && !(est.graph.max_height_range_m > 0))
+      r.problem("height_topic: set, but max_height_range_m is 0 (the height factor is off): set both or neither");
   } else if (name == "pf") {
     if (particles_published < 1) r.problem("particles_published: must be >= 1");
   }

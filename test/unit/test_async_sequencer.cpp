@@ -10,6 +10,8 @@
 #include <atomic>
 #include <cerrno>
 #include <chrono>
+#include <cstdio>
+#include <random>
 #include <thread>
 #include <type_traits>
 
@@ -576,4 +578,64 @@ TEST(AsyncSequencer, ATOAStreamThatFallsSilentReleasesTheHeldSamples) {
   EXPECT_GT(async.withSequencer([](InputSequencer& s) { return s.updates(); }), 100u)
       << "the released samples made their epochs' updates (without ranges)";
   async.finish();
+}
+
+TEST(AsyncSequencer, DownwardRangesReachTheEstimatorAsWhenFedDirectly) {
+  // The heights of a downward range sensor (the ROS node's height_topic): the true height above a floor at z = 0
+  // (the nearest ground-truth pose's), 1 cm noise, at the TOA epochs' stamps (node times, 5 Hz), each given before
+  // the IMU sample stamped after it (the bag order). Through the worker they give the trajectory of the plain
+  // sequencer fed the same calls, bit for bit.
+  OfflineOptions opt = feed().opt;
+  opt.estimator.max_height_range_m = 10.0;
+  const auto factory = [opt] { return std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", opt)); };
+  std::vector<HeightMeasurement> heights;
+  {
+    std::mt19937_64 rng(5);
+    std::normal_distribution<double> n01;
+    const auto& gt = feed().flight.groundtruth;
+    size_t g = 0;
+    for (const auto& r : feed().ranges) {
+      if (!heights.empty() && heights.back().t_s == r.t_s) continue;
+      while (g + 1 < gt.size() && std::abs(gt[g + 1].t_s - r.t_s) <= std::abs(gt[g].t_s - r.t_s)) ++g;
+      HeightMeasurement h;
+      h.t_s = r.t_s;
+      h.range_m = gt[g].p_body_in_world.z() + 0.01 * n01(rng);
+      h.sigma_m = 0.02;
+      heights.push_back(h);
+    }
+  }
+  ASSERT_GT(heights.size(), 50u);
+  const auto feedWithHeights = [&](auto& seq, const std::function<void(size_t)>& paced) {
+    size_t h = 0, given = 0;
+    feedInBagOrder(seq, nullptr, [&](size_t items) {
+      // feedInBagOrder calls this before each IMU sample; the heights up to that sample go first.
+      const double t = feed().flight.imu[std::min(given, feed().flight.imu.size() - 1)].t_s;
+      for (; h < heights.size() && heights[h].t_s <= t; ++h) seq.addHeight(heights[h]);
+      ++given;
+      if (paced) paced(items);
+    });
+  };
+  struct DirectWithHeights : DirectSeq {
+    void addHeight(const HeightMeasurement& x) { s.addHeight(x); }
+  };
+  InputSequencer direct(SequencerParams{}, factory);
+  DirectWithHeights d{{direct}};
+  feedWithHeights(d, {});
+  direct.finish();
+  const auto used = direct.estimator().diagnostics().at("heights_used");
+  std::printf("downward ranges: %zu given, %.0f used\n", heights.size(), used);
+  // Every height from the first node on (the ones before the start are dropped by the sequencer, uncounted).
+  EXPECT_GT(used, 0.9 * double(heights.size()));
+
+  AsyncSequencerOptions ao;
+  ao.threaded = true;
+  AsyncSequencer async(SequencerParams{}, factory, {}, ao);
+  feedWithHeights(async, {});
+  async.finish();
+  EXPECT_EQ(async.sequencer().estimator().diagnostics().at("heights_used"), used);
+  EXPECT_EQ(async.sequencer().rejected(), direct.rejected());
+  const auto ref = direct.trajectory(), got = async.sequencer().trajectory();
+  ASSERT_EQ(got.size(), ref.size());
+  for (size_t i = 0; i < ref.size(); ++i)
+    ASSERT_EQ(got[i].pose.p_body_in_world, ref[i].pose.p_body_in_world) << "node " << i;
 }

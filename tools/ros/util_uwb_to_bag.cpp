@@ -1,5 +1,6 @@
 // util_uwb_to_bag DIR OUT.bag [--duration S]: a UTIL UWB folder (docs/util_uwb.md) -> rosbag for the estimator node:
-// IMU, ground truth (the body pose) and the two-way ranges or the TDOA as ToaRangeArray messages.
+// IMU, ground truth (the body pose), the two-way ranges or the TDOA as ToaRangeArray messages, and the downward
+// laser ranges as sensor_msgs/Range.
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -24,7 +25,8 @@ const char* usage =
       "  and every stamp is the file's t_s + 1 s (a bag cannot hold the log's t = 0)\n"
       "  and /toa (toa_imu_localization/ToaRangeArray: one array per two-way range, station id = anchor id + 1, raw\n"
       "  ranges: the node removes the range_bias_m of its bs_file; or, for a folder with tdoa.csv and no twr.csv, one\n"
-      "  per TDOA: type tdoa, bs_id = idB + 1, ref_bs_id = idA + 1).\n";
+      "  per TDOA: type tdoa, bs_id = idB + 1, ref_bs_id = idA + 1), and /tof (sensor_msgs/Range: the downward laser\n"
+      "  of tof.csv, when the folder has one; the node's height_topic, set by launch/util_uwb.launch).\n";
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -72,9 +74,10 @@ int main(int argc, char** argv) {
     opt.ranges = u.twr.empty() ? u.tdoa : u.twr;
     if (opt.ranges.empty()) throw std::runtime_error(std::string(argv[1]) + ": no two-way ranges and no TDOA");
     for (const auto& a : u.anchors) opt.bs_positions[a.bs.id] = a.bs.p_in_world;
+    opt.heights = u.data.heights;
     const auto st = til::ros_layer::writeEurocBag(u.data, argv[2], opt);
-    std::printf("util_uwb_to_bag: wrote %s: %zu IMU, %zu ground-truth, %zu range messages, %.1f s\n", argv[2], st.imu,
-                st.groundtruth, st.range_arrays, st.t_end - st.t_begin);
+    std::printf("util_uwb_to_bag: wrote %s: %zu IMU, %zu ground-truth, %zu range, %zu downward-range messages, %.1f s\n",
+                argv[2], st.imu, st.groundtruth, st.range_arrays, st.heights, st.t_end - st.t_begin);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "util_uwb_to_bag: %s\n", e.what());
     return 1;

@@ -3,7 +3,8 @@
 ///        through a queue, and an ImuOdometry on the input thread that answers every IMU sample at once.
 ///
 /// Ownership:
-///  - the input thread (one thread: the ROS node's callbacks) calls addImu / addRanges / addGroundTruth / post and
+///  - the input thread (one thread: the ROS node's callbacks) calls addImu / addRanges / addHeight / addGroundTruth /
+///    post and
 ///    owns the ImuOdometry; addImu takes a pending anchor, propagates to the sample, queues the sample and returns;
 ///    it never waits for the estimator;
 ///  - the worker thread owns the InputSequencer: it takes the queue in order, feeds the sequencer (holding
@@ -76,6 +77,8 @@ class AsyncSequencer {
   /// The odometry at s (nothing before the first anchor or for a rejected sample); s is queued for the worker.
   std::optional<OdometryOutput> addImu(const ImuSample& s);
   void addRanges(double stamp_s, std::vector<RangeMeasurement> ranges);
+  /// A downward range (InputSequencer::addHeight), in its order among the other inputs.
+  void addHeight(const HeightMeasurement& h);
   void addGroundTruth(const StampedPose& p);
   /// Run f on the worker with the sequencer, after every item queued before (e.g. an operation service). The
   /// future holds f's exception, if any. After finish(), f runs at once on the calling thread.
@@ -106,8 +109,9 @@ class AsyncSequencer {
 
  private:
   struct Item {
-    enum Kind { kImu, kToa, kGt, kCall } kind = kImu;
+    enum Kind { kImu, kToa, kHeight, kGt, kCall } kind = kImu;
     ImuSample imu;
+    HeightMeasurement height;
     double t_s = 0.0;
     std::vector<RangeMeasurement> ranges;
     StampedPose gt;

@@ -28,13 +28,20 @@ struct BagWriteOptions {
   /// Added to every stamp written (for data whose clock starts at 0: a bag cannot hold stamps <= 0) [s].
   double time_offset_s = 0.0;
   std::string toa_frame = "map";     ///< header.frame_id of the range arrays (the estimator node's map_frame)
+  /// Downward ranges (e.g. a UTIL flight's tof.csv), written on height_topic as sensor_msgs/Range (the estimator
+  /// node's height_topic), each before the IMU sample stamped after it, as the offline runs feed them; empty: none.
+  std::vector<HeightMeasurement> heights;
+  std::string height_topic = "/tof";
+  std::string height_frame = "tof";
+  double height_min_range_m = 0.0, height_max_range_m = 4.0;  ///< the messages' limits [m]
+  double height_field_of_view_rad = 0.47;                     ///< the messages' field of view [rad]
   /// A flight without ground truth (a real flight as recorded, with ranges) is written without the ground-truth
   /// topic; false: no ground truth is an error.
   bool ranges_only_ok = false;
 };
 
 struct BagWriteStats {
-  size_t imu = 0, groundtruth = 0, range_arrays = 0;
+  size_t imu = 0, groundtruth = 0, range_arrays = 0, heights = 0;
   double t_begin = 0, t_end = 0;
 };
 

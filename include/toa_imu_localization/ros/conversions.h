@@ -6,7 +6,10 @@
 #include <geometry_msgs/TransformStamped.h>
 #include <nav_msgs/Odometry.h>
 #include <sensor_msgs/Imu.h>
+#include <sensor_msgs/Range.h>
 
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "toa_imu_localization/ToaRangeArray.h"
@@ -43,6 +46,13 @@ StampedPose fromMsg(const geometry_msgs::PoseStamped& m);
 StampedPose fromMsg(const nav_msgs::Odometry& m);
 geometry_msgs::TransformStamped toTransformMsg(const StampedPose& p, const std::string& frame, const std::string& child);
 geometry_msgs::Pose toPoseMsg(const Pose3& p);
+/// A downward range (e.g. a time-of-flight sensor under the vehicle) with the given sigma, or the reason it is not
+/// one: a range outside the message's [min_range, max_range] (REP 117: +-Inf and readings out of range are no
+/// measurement of the floor) or not a number.
+std::optional<HeightMeasurement> heightFromMsg(const sensor_msgs::Range& m, double sigma_m, std::string* why);
+/// A downward range as sensor_msgs/Range (INFRARED, the given limits and field of view).
+sensor_msgs::Range toRangeMsg(const HeightMeasurement& h, const std::string& frame_id, double min_range_m,
+                              double max_range_m, double field_of_view_rad);
 
 /// One ToaRange per measurement; truth fields (true range, error) only if with_truth, NaN otherwise.
 toa_imu_localization::ToaRange toMsg(const RangeMeasurement& r, const Vec3& bs_position, bool with_truth);

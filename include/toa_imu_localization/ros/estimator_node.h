@@ -23,6 +23,7 @@
 #include <ros/callback_queue.h>
 #include <ros/ros.h>
 #include <sensor_msgs/Imu.h>
+#include <sensor_msgs/Range.h>
 #include <std_srvs/Trigger.h>
 #include <tf2_ros/transform_broadcaster.h>
 
@@ -80,6 +81,7 @@ class EstimatorNode {
  private:
   void onImu(const sensor_msgs::ImuConstPtr& m);
   void onToa(const toa_imu_localization::ToaRangeArrayConstPtr& m);
+  void onHeight(const sensor_msgs::RangeConstPtr& m);
   template <class F>
   void guarded(const char* where, F&& f);
   void publishStatus(const StreamUpdate& u);
@@ -100,15 +102,15 @@ class EstimatorNode {
   std::unique_ptr<EstimatorOutputs> out_;
   std::unique_ptr<pipeline::AsyncSequencer> seq_;  // after out_: destroyed (worker joined) before it
   std::unique_ptr<GroundTruthInput> gt_in_;
-  ros::Subscriber imu_sub_, toa_sub_;
+  ros::Subscriber imu_sub_, toa_sub_, height_sub_;
   ros::Publisher status_pub_;
   tf2_ros::TransformBroadcaster tf_;
   ros::WallTimer health_timer_;
-  std::unique_ptr<TopicWatch> imu_watch_, toa_watch_, gt_watch_;
+  std::unique_ptr<TopicWatch> imu_watch_, toa_watch_, gt_watch_, height_watch_;
   // Under stats_mu_ (written by the callbacks, read by the worker's status and by finish()).
   mutable std::mutex stats_mu_;
   RejectCounter node_rejects_;
-  SeqCounter imu_seq_, toa_seq_;
+  SeqCounter imu_seq_, toa_seq_, height_seq_;
   double imu_cb_max_ms_ = 0.0, imu_cb_total_ms_ = 0.0;
   // Under odom_mu_ (written by the IMU callback): the odometry published and its latencies.
   mutable std::mutex odom_mu_;

@@ -58,6 +58,10 @@ struct EstimatorNodeConfig {
   bool use_ground_truth = true;       ///< subscribe to ground truth (initial state, GT path, ATE at shutdown)
   std::string imu_topic = "/imu0";
   std::string toa_topic = "/toa";
+  /// graph only: downward ranges (sensor_msgs/Range, e.g. a time-of-flight sensor under the vehicle) for the
+  /// height factor (max_height_range_m, height_sigma_m); "": not subscribed.
+  std::string height_topic;
+  int height_queue_size = 2000;
   std::string map_frame = "map";
   std::string base_frame = "base_link";
   std::string odometry_topic = "odometry";

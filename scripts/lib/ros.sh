@@ -19,6 +19,18 @@ til_private_master() {
   export TIL_ROS_PORT ROS_MASTER_URI="http://127.0.0.1:$TIL_ROS_PORT"
   export ROS_LOG_DIR="${ROS_LOG_DIR:-$TIL_BUILD_DIR/ros_log}"
 }
+# til_test_roscore DIR: for the tests: a private master (til_private_master) with roscore running in the background
+# (its log DIR/roscore.log), stopped and DIR removed at exit (kept with TIL_KEEP_TMP set); returns once it answers.
+til_test_roscore() {
+  local dir=$1
+  til_private_master
+  roscore -p "$TIL_ROS_PORT" >"$dir/roscore.log" 2>&1 &
+  TIL_ROSCORE_PID=$!
+  # shellcheck disable=SC2064
+  trap "kill -INT $TIL_ROSCORE_PID 2>/dev/null; wait $TIL_ROSCORE_PID 2>/dev/null; [ -n \"\${TIL_KEEP_TMP:-}\" ] || rm -rf '$dir'" EXIT
+  local i
+  for i in $(seq 50); do rosparam list >/dev/null 2>&1 && break; sleep 0.2; done
+}
 # til_need_rviz: install RViz and the screenshot tools if missing.
 til_need_rviz() {
   if ! command -v rviz >/dev/null 2>&1 || ! command -v Xvfb >/dev/null 2>&1 || [ ! -x /usr/bin/import ]; then

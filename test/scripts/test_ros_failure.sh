@@ -15,11 +15,7 @@ source "$here/scripts/lib/common.sh"
 source "$here/scripts/lib/ros.sh"
 bin="$TIL_BUILD_DIR/devel/lib/toa_imu_localization"
 tmp=$(mktemp -d)
-til_private_master
-roscore -p "$TIL_ROS_PORT" >"$tmp/roscore.log" 2>&1 &
-core=$!
-trap 'kill -INT $core 2>/dev/null; wait $core 2>/dev/null; [ -n "${TIL_KEEP_TMP:-}" ] || rm -rf "$tmp"' EXIT
-for i in $(seq 50); do rosparam list >/dev/null 2>&1 && break; sleep 0.2; done
+til_test_roscore "$tmp"
 fail() { echo "FAIL: $*"; exit 1; }
 "$bin/make_synthetic" --out "$tmp/data" --duration 12 >/dev/null
 "$bin/euroc_to_bag" "$tmp/data" "$tmp/test.bag" >/dev/null

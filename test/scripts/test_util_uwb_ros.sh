@@ -23,11 +23,7 @@ bin="$TIL_BUILD_DIR/devel/lib/toa_imu_localization"
 flight="$util_dir/pilot0425_tdoa2_traj1"
 cfg="$here/config/util_uwb_tdoa.yaml"
 tmp=$(mktemp -d)
-til_private_master
-roscore -p "$TIL_ROS_PORT" >"$tmp/roscore.log" 2>&1 &
-core=$!
-trap 'kill -INT $core 2>/dev/null; wait $core 2>/dev/null; [ -n "${TIL_KEEP_TMP:-}" ] || rm -rf "$tmp"' EXIT
-for i in $(seq 50); do rosparam list >/dev/null 2>&1 && break; sleep 0.2; done
+til_test_roscore "$tmp"
 fail() { echo "test_util_uwb_ros: FAIL: $*"; exit 1; }
 
 "$bin/util_uwb_to_bag" "$flight" "$tmp/flight.bag" --duration 20 --config "$cfg" >"$tmp/bag.log" 2>&1 ||

@@ -160,13 +160,25 @@ TEST(RangeFactor, BiasAndClockTermsAndJacobians) {
   EXPECT_TRUE(jacobiansMatch(both, x, kJacTol));
 }
 
-TEST(TdoaFactor, ResidualAndJacobiansWithLeverArmAndBiases) {
+namespace {
+// The point of the TDOA tests: a tilted pose X(0) with a lever arm, station L(2) at b and L(1) at ref.
+struct TdoaPoint {
   Values x;
-  const Mat3 R = so3::Exp(Vec3(0.3, -0.1, 2.0));
-  const Vec3 p(1.0, 0.5, 1.4), lever(0.1, -0.05, 0.2), b(4.5, -4.5, 3.0), ref(-4.5, -4.5, 0.5);
-  x.insert(X(0), Variable::pose(R, p));
-  x.insert(L(2), Variable::vec3(b));
-  x.insert(L(1), Variable::vec3(ref));
+  Mat3 R = so3::Exp(Vec3(0.3, -0.1, 2.0));
+  Vec3 p{1.0, 0.5, 1.4}, lever{0.1, -0.05, 0.2}, b{4.5, -4.5, 3.0}, ref{-4.5, -4.5, 0.5};
+  TdoaPoint() {
+    x.insert(X(0), Variable::pose(R, p));
+    x.insert(L(2), Variable::vec3(b));
+    x.insert(L(1), Variable::vec3(ref));
+  }
+};
+}  // namespace
+
+TEST(TdoaFactor, ResidualAndJacobiansWithLeverArmAndBiases) {
+  TdoaPoint pt;
+  Values& x = pt.x;
+  const Mat3& R = pt.R;
+  const Vec3 &p = pt.p, &lever = pt.lever, &b = pt.b, &ref = pt.ref;
   const Vec3 a = p + R * lever;
   const double tdoa = (a - b).norm() - (a - ref).norm();  // types.h: tdoa = d_bs - d_ref
   TdoaFactor exact(X(0), L(2), L(1), tdoa, 0.1, lever);
@@ -192,12 +204,10 @@ TEST(TdoaFactor, ResidualAndJacobiansWithLeverArmAndBiases) {
 // A fixed station (a constant position) gives the residual and the Jacobians of the other keys of the same factor
 // with the station as a variable at that position, and has no key: the factors of fixed_stations.
 TEST(RangeFactor, FixedStationsAreConstantsWithTheVariablesResidualAndJacobians) {
-  Values x;
-  const Mat3 R = so3::Exp(Vec3(0.3, -0.1, 2.0));
-  const Vec3 p(1.0, 0.5, 1.4), lever(0.1, -0.05, 0.2), b(4.5, -4.5, 3.0), ref(-4.5, -4.5, 0.5);
-  x.insert(X(0), Variable::pose(R, p));
-  x.insert(L(2), Variable::vec3(b));
-  x.insert(L(1), Variable::vec3(ref));
+  TdoaPoint pt;
+  Values& x = pt.x;
+  const Mat3& R = pt.R;
+  const Vec3 &p = pt.p, &lever = pt.lever, &b = pt.b, &ref = pt.ref;
   x.insert(RB(0, 2), Variable::scalar(0.31));
   x.insert(RB(0, 1), Variable::scalar(-0.12));
   x.insert(C(0), Variable::clock(299.79, 29.98));

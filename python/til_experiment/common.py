@@ -6,6 +6,7 @@ evaluate tool through evaluate()), never from Python code of its own.
 """
 import json
 import os
+import math
 import statistics
 import subprocess
 import sys
@@ -214,7 +215,15 @@ def mean(xs):
 
 
 def fmt(x, d=3):
-    return "n/a" if x is None else ("%.*f" % (d, x))
+    """A figure for a report or a progress line: d decimals; n/a, inf or %.2g where a run gave none, a
+    non-finite or an absurd one (a diverged estimate), so that printing it never stops a sweep."""
+    if x is None:
+        return "n/a"
+    if isinstance(x, float):
+        if not math.isfinite(x):
+            return "inf" if x > 0 else ("-inf" if x < 0 else "nan")
+        return "%.*f" % (d, x) if abs(x) < 1e4 else "%.2g" % x
+    return str(x)
 
 
 def matplotlib_pyplot():

@@ -9,14 +9,13 @@ t_end the end of the fault (the end of the last gap for random gaps), the recove
 (t >= t_end, an online stamp) such that e_f(s) <= 1.2 e_c(s) at every common stamp s in [t, t + 1 s]. null: never.
 """
 import json
-import math
 import os
 import shutil
 import signal
 import subprocess
 import time
 
-from .common import BUILD, ROOT, ExperimentError, UsageError, load_json, ros_graph_settings, tool
+from .common import BUILD, ROOT, ExperimentError, UsageError, fmt, load_json, ros_graph_settings, tool
 from .engine import Cell, run_cells
 
 RADIO = ["--scenario", "mmmagic_indoor_los", "--mode", "paper", "--num-bs", "5", "--seed", "1"]
@@ -216,16 +215,6 @@ def run_ros(row_dir, data, spec, opts, duration, bags):
             "ate_odometry_m": m.get("ate_odometry_m"), "odometry_latency_ms": m.get("odometry_latency_ms"),
             "worker_queue_max": r.get("worker_queue_max"), "worker_queue_dropped": r.get("worker_queue_dropped"),
             "odometry_stale": r.get("odometry_stale")}
-
-
-def fmt(x, d=3):
-    if x is None:
-        return "n/a"
-    if isinstance(x, float):
-        if not math.isfinite(x):
-            return "inf"
-        return "%.*f" % (d, x) if abs(x) < 1e4 else "%.2g" % x
-    return str(x)
 
 
 def add_arguments(ap):

@@ -12,7 +12,7 @@ import shutil
 import time
 
 from . import paper_plots, paper_report
-from .common import DEFAULT_BS_FILE, DEFAULT_DATA, ROOT, ExperimentError, UsageError, parse_settings, tool, write_json, load_json
+from .common import DEFAULT_BS_FILE, DEFAULT_DATA, ROOT, ExperimentError, UsageError, fmt, parse_settings, tool, write_json, load_json
 from .engine import Cell, default_workers, run_cells
 
 PAPER_SCENARIOS = ["quadriga_industrial_los", "3gpp_38901_indoor_los", "mmmagic_indoor_los"]
@@ -121,11 +121,11 @@ def results_csv_line(r):
 
 def progress_line(done, total, r, elapsed):
     if r["ok"]:
-        return ("[%3d/%d] %-24s %-7s %d BSs seed %d: ATE %.4f m (online %.4f), RPE %.4f m %.3f deg, %.1f s run, "
+        return ("[%3d/%d] %-24s %-7s %d BSs seed %d: ATE %s m (online %s), RPE %s m %s deg, %.1f s run, "
                 "%.0f s elapsed" % (done, total, r["scenario"], r["mode"], r["num_bs"], r["seed"],
-                                    r["smoothed"]["ate_m"], r["online"]["ate_m"],
-                                    r["smoothed"]["rpe_consecutive"]["trans_m"],
-                                    r["smoothed"]["rpe_consecutive"]["rot_deg"], r["wall_s"], elapsed))
+                                    fmt(r["smoothed"]["ate_m"], 4), fmt(r["online"]["ate_m"], 4),
+                                    fmt(r["smoothed"]["rpe_consecutive"]["trans_m"], 4),
+                                    fmt(r["smoothed"]["rpe_consecutive"]["rot_deg"], 3), r["wall_s"], elapsed))
     return "[%3d/%d] %s_%s_%dbs_s%d: FAILED: %s" % (done, total, r["scenario"], r["mode"], r["num_bs"], r["seed"],
                                                    r.get("error", ""))
 

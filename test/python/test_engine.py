@@ -1,6 +1,7 @@
 """Unit tests of the experiment engine's runner (python/til_experiment/engine.py) with shell commands as cells:
 order of the results, exit codes, the cache (kept, invalidated by a changed command or input, never kept for a
-failed cell), and, when dask.distributed is installed, the same results from a local cluster of two workers.
+failed cell), and, when dask.distributed is installed, the same results from a local cluster of two workers; the
+progress line of a run without a figure.
 Run: python3 test/python/test_engine.py (test/scripts/test_experiment_engine.sh)."""
 import os
 import shutil
@@ -9,7 +10,9 @@ import tempfile
 import unittest
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "python"))
+from til_experiment.common import fmt  # noqa: E402
 from til_experiment.engine import Cell, run_cells  # noqa: E402
+from til_experiment.paper import progress_line  # noqa: E402
 
 
 def counting_cell(tmp, name, text, counter, exit_code=0, dep=None):
@@ -81,6 +84,19 @@ class EngineTest(unittest.TestCase):
         self.assertEqual([open(os.path.join(c.out, "out.txt")).read().strip() for c in cells],
                          ["w%d" % i for i in range(4)])
         self.assertTrue(all(x["cached"] for x in run_cells(cells, workers=1)))  # the cluster's cells are cached
+
+
+class ProgressTest(unittest.TestCase):
+    def test_a_diverged_or_missing_figure_does_not_stop_the_sweep(self):
+        # A run whose online estimate is non-finite has no online ATE (null in its record): the progress line and
+        # the reports print it as n/a instead of raising, so the sweep goes on and keeps what it computed.
+        self.assertEqual([fmt(None), fmt(float("nan")), fmt(float("inf")), fmt(3.8e150, 4), fmt(0.12345, 4), fmt(7)],
+                         ["n/a", "nan", "inf", "3.8e+150", "0.1235", "7"])
+        r = {"ok": True, "scenario": "s", "mode": "paper", "num_bs": 2, "seed": 1, "wall_s": 1.0,
+             "smoothed": {"ate_m": 3.8e150, "rpe_consecutive": {"trans_m": None, "rot_deg": 0.05}},
+             "online": {"ate_m": None}}
+        line = progress_line(1, 2, r, 3.0)
+        self.assertIn("ATE 3.8e+150 m (online n/a), RPE n/a m 0.050 deg", line)
 
 
 if __name__ == "__main__":

@@ -114,6 +114,7 @@ void IncrementalSmoother::assignFactorGroup(int fi) {
     if (groups_[vars_[v].group].pos < groups_[g].pos) g = vars_[v].group;
   fr.group = g;
   groups_[g].factors.push_back(fi);
+  for (int v : fr.vars) vars_[v].reach_pos = std::min(vars_[v].reach_pos, groups_[g].pos);
 }
 
 UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Values& new_values,
@@ -144,24 +145,50 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
   // ---- Fluid relinearisation of variables whose delta moved beyond the threshold.
   if (update_count_ % size_t(params_.relinearize_skip) == 0) {
     const long depth_limit = params_.relinearize_max_depth > 0 ? params_.relinearize_max_depth : LONG_MAX;
+    const long oldest_pos = live_order_.empty() ? next_pos_ : groups_[live_order_.front()].pos;
+    // Relinearising a variable re-eliminates its factors' groups and every group above them: from the oldest of
+    // them (reach_pos, or the oldest group kept in the bounded mode) to the newest. A variable reaching deeper
+    // than the budget is relinearised only past the larger threshold (the root group, eliminated last, never is
+    // deep). Once one does, or a late factor lands that deep, this update re-eliminates from there anyway: every
+    // variable reaching no deeper is then relinearised at the normal threshold, for the price of its factors'
+    // linearisation, instead of one at a time in later updates that each re-eliminate the same groups again.
+    // A variable left stays at its linearisation point; it becomes a candidate again when its delta changes, and
+    // refine() takes every one.
+    auto reachOf = [&](const Var& var) { return std::max(var.reach_pos, oldest_pos); };
+    long floor_pos = next_pos_;  // the oldest group this update re-eliminates
+    for (const auto& f : new_factors)
+      for (Key k : f->keys()) {
+        const auto it = var_index_.find(k);
+        if (it != var_index_.end() && vars_[it->second].group != 0)
+          floor_pos = std::min(floor_pos, groups_[vars_[it->second].group].pos);
+      }
+    relin_.clear();
     for (int v : candidates_) {
       Var& var = vars_[v];
       var.candidate = false;
-      if (var.group < 0) continue;  // marginalised
-      // Deeper than the budget (the root group, eliminated last, never is): relinearised only past the larger
-      // threshold, since re-eliminating it re-eliminates every group above it. Otherwise it stays at its
-      // linearisation point; it becomes a candidate again when its delta changes, and refine() takes every one.
-      const long pos = groups_[var.group].pos;
-      const bool deep = var.group != 0 && next_pos_ - pos > depth_limit;
-      const double thr = params_.relinearize_threshold * (deep ? params_.relinearize_deep_factor : 1.0);
-      if (var.delta.size() && var.delta.lpNorm<Eigen::Infinity>() >= thr) {
-        lin_.at(var.key).retract(var.delta.data());
-        var.delta.setZero();
-        ++res.relinearized_variables;
-        for (int fi : var.factors) {
-          markDirty(factors_[fi].group);
-          factors_[fi].lin_valid = false;
-        }
+      if (var.group < 0 || !var.delta.size()) continue;  // marginalised
+      const double d = var.delta.lpNorm<Eigen::Infinity>();
+      if (d < params_.relinearize_threshold) continue;
+      const bool deep = var.group != 0 && next_pos_ - reachOf(var) > depth_limit;
+      if (deep && d < params_.relinearize_threshold * params_.relinearize_deep_factor) continue;
+      relin_.push_back(v);
+      var.candidate = true;  // taken (cleared below)
+      floor_pos = std::min(floor_pos, var.group == 0 ? oldest_pos : reachOf(var));
+    }
+    for (int v : candidates_) {  // the deep ones within the groups re-eliminated anyway
+      Var& var = vars_[v];
+      if (var.candidate || var.group <= 0 || !var.delta.size() || reachOf(var) < floor_pos) continue;
+      if (var.delta.lpNorm<Eigen::Infinity>() >= params_.relinearize_threshold) relin_.push_back(v);
+    }
+    for (int v : relin_) {
+      Var& var = vars_[v];
+      var.candidate = false;
+      lin_.at(var.key).retract(var.delta.data());
+      var.delta.setZero();
+      ++res.relinearized_variables;
+      for (int fi : var.factors) {
+        markDirty(factors_[fi].group);
+        factors_[fi].lin_valid = false;
       }
     }
     candidates_.erase(std::remove_if(candidates_.begin(), candidates_.end(), [&](int v) { return !vars_[v].candidate; }),

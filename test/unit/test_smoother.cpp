@@ -356,6 +356,67 @@ struct LinearChain {
 
 }  // namespace
 
+TEST(IncrementalSmoother, ADeepReEliminationRelinearisesWhatItReaches) {
+  // A linear chain of 62 nodes, relinearised within 10 groups of the newest (deep: only past 3 x 0.1). A pull on
+  // the newest node shifts the whole chain by 0.2: the newest ten are relinearised, the deep ones keep their delta
+  // (0.2 < 0.3). A late factor on node 20 then makes an update re-eliminate every group from node 20's up anyway:
+  // the variables whose factors all lie in those groups (nodes 21 and newer; node 20's link to node 19 is in node
+  // 19's group) are relinearised in that update at the normal threshold, the older ones keep their linearisation
+  // point. The problem is linear, so
+  // the estimate is the unbudgeted smoother's to rounding (1e-9) whatever was relinearised.
+  SmootherParams p, unlimited;
+  p.relinearize_threshold = unlimited.relinearize_threshold = 0.1;
+  p.relinearize_max_depth = 10;
+  p.relinearize_deep_factor = 3.0;
+  unlimited.relinearize_max_depth = 0;
+  p.wildfire_threshold = unlimited.wildfire_threshold = 0.0;
+  p.backsubstitute_max_groups = unlimited.backsubstitute_max_groups = 0;
+  IncrementalSmoother s(p), ref(unlimited);
+  const MatX I3 = MatX::Identity(3, 3);
+  auto pull = [&](Key k, const Vec3& to, double w) {  // 1/2 w |x - to|^2
+    return std::make_shared<MarginalFactor>(std::vector<Key>{k}, std::vector<Variable>{Variable::vec3(Vec3::Zero())},
+                                            w * I3, VecX(w * to));
+  };
+  auto link = [&](Key a, Key b) {  // 1/2 w |x_b - x_a|^2, stiff
+    MatX H(6, 6);
+    H << I3, -I3, -I3, I3;
+    return std::make_shared<MarginalFactor>(std::vector<Key>{a, b},
+                                            std::vector<Variable>(2, Variable::vec3(Vec3::Zero())), 1e4 * H,
+                                            VecX::Zero(6));
+  };
+  auto both = [&](const FactorList& f, const Values& v) {
+    ref.update(f, v);
+    return s.update(f, v);
+  };
+  for (int k = 0; k < 62; ++k) {
+    Values v;
+    v.insert(V(k), Variable::vec3(Vec3::Zero()));
+    FactorList f{k == 0 ? pull(V(0), Vec3::Zero(), 1e-2) : link(V(k - 1), V(k))};
+    if (k == 59) f.push_back(pull(V(59), Vec3(0.2, 0.0, 0.0), 1e4));
+    if (k < 61) {
+      both(f, v);
+      continue;
+    }
+    // Before the late factor: the deep nodes hold their shift as a delta past the normal threshold.
+    const Values lin_before = s.linearizationPoint();
+    int deep_with_delta = 0;
+    for (int i = 0; i < 45; ++i)
+      deep_with_delta += (s.estimate(V(i)).x - lin_before.at(V(i)).x).lpNorm<Eigen::Infinity>() >= 0.1;
+    EXPECT_EQ(deep_with_delta, 45);
+    f.push_back(pull(V(20), Vec3(0.2, 0.05, 0.0), 1.0));  // late, on a deep node
+    const UpdateResult r = both(f, v);
+    EXPECT_GE(r.reeliminated_groups, size_t(61 - 20 + 1));
+    EXPECT_GE(r.relinearized_variables, size_t(45 - 21));
+    for (int i = 0; i < 45; ++i) {
+      const bool moved = (s.linearizationPoint().at(V(i)).x - lin_before.at(V(i)).x).norm() > 0.1;
+      EXPECT_EQ(moved, i >= 21) << "node " << i;
+    }
+  }
+  s.backsubstituteAll();
+  ref.backsubstituteAll();
+  for (int i = 0; i < 62; ++i) EXPECT_LT((s.estimate(V(i)).x - ref.estimate(V(i)).x).norm(), 1e-9) << "node " << i;
+}
+
 TEST(IncrementalSmoother, BoundedModeOnALinearProblemKeepsTheFullSolutionOfTheWindow) {
   // 300 nodes, a window of 20 groups: after every update the newest node's estimate and its marginal covariance
   // are those of the full smoother (to rounding: 1e-9 relative, the two factorisations sum in different orders),

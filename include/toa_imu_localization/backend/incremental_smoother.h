@@ -20,7 +20,11 @@
 ///  - A per-update budget bounds the worst update: relinearisation only within the newest groups
 ///    (relinearize_max_depth) and at most backsubstitute_max_groups wildfire groups per update, the remainder
 ///    carried over. The newest node's solution is always exact for the current factorisation; refine() and
-///    backsubstituteAll() ignore the budget, so the final estimate is unchanged.
+///    backsubstituteAll() ignore the budget, so the final estimate is unchanged. A variable's depth is that of
+///    the oldest group among its factors' (what its relinearisation re-eliminates). When an update re-eliminates
+///    from deep down anyway (a deep variable past the larger threshold, a late factor), every variable within
+///    that reach is relinearised at the normal threshold in the same update: the re-elimination is paid once
+///    instead of once per variable as their deltas cross the larger threshold in later updates.
 ///  - Bounded mode (window_groups > 0, a fixed-lag smoother): after an update, while more than window_groups
 ///    non-root groups are kept, the oldest one is marginalised. It is a leaf of the elimination tree (everything
 ///    older is gone), so its cached update matrix is exactly the marginal of all that was eliminated on its
@@ -32,6 +36,7 @@
 ///    the block is retried with growing diagonal damping and the update reports status kDamped.
 #pragma once
 
+#include <climits>
 #include <deque>
 #include <map>
 #include <string>
@@ -145,6 +150,7 @@ class IncrementalSmoother {
     VecX delta;
     std::vector<int> factors;
     bool candidate = false;  // delta changed since the last relinearisation check
+    long reach_pos = LONG_MAX;  // ordering position of the oldest group among its factors' (relinearisation depth)
   };
   struct Group {
     std::vector<int> vars;
@@ -219,7 +225,7 @@ class IncrementalSmoother {
   std::vector<int> sep_;
   VecX solve_rhs_, solve_ds_;  // solveGroup's
   // Scratch (per update): the dirty groups, per-group flags (all 0 between updates) and the groups flagged.
-  std::vector<int> dirty_, queued_list_;
+  std::vector<int> dirty_, queued_list_, relin_;
   std::vector<char> queued_, affected_;
   int stamp_ = 0;
 };

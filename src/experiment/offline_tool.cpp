@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iostream>
 #include <optional>
+#include <sstream>
 
 #include "toa_imu_localization/common/machine_info.h"
 #include "toa_imu_localization/eval/metrics.h"
@@ -135,69 +136,12 @@ void printGraphSummary(const OfflineToolArgs& a, const EvalSetup& ev, const Offl
   std::printf("rejected inputs: %zu; results in %s\n", rej, a.out.c_str());
 }
 
-// A position error beyond this is a lost estimate, not an inaccurate one: larger than any room or hall the tools
-// are meant for (the V1_01 room is 8 m across, the factory hall environment 40 m) [m].
-constexpr double kDivergedErrorM = 1000.0;
-
-// An estimate the estimator itself does not trust is no result either: lost at the end, or never ok.
-int integrityExitCode(const RunRecord& r) {
-  if (r.integrity.empty()) return 0;
-  const auto s = summarizeIntegrity(r.integrity, r.integrity.back().t_s);
-  if (s.final_state == "lost") {
-    std::cerr << "offline_run: error: " << r.estimator << ": the estimate was lost at the end of the run (integrity)\n";
-    return 1;
-  }
-  if (!s.ever_ok) {
-    std::cerr << "offline_run: error: " << r.estimator << ": the estimate was never trusted (integrity never ok)\n";
-    return 1;
-  }
-  return 0;
-}
-
-// Exit code of a finished run: 1 (with the reason on stderr) when there is no estimate from the data to evaluate,
-// e.g. from an estimator that models none of the data's measurement types: the outputs are written, but there is
-// no result.
+// Exit code of a finished run: 1 (with the reason on stderr) when it is no result (noResultReason): the outputs
+// are written, but there is no result.
 int evaluatedExitCode(const EvalSetup& ev, const RunRecord& r) {
-  // A run in which the estimator failed is no success, even when a restart carried it to the end.
-  const auto errors = r.extra.find("errors");
-  if (errors != r.extra.end() && errors->second > 0) {
-    const auto failed = r.extra.find("failed");
-    const bool gave_up = failed != r.extra.end() && failed->second > 0;
-    std::cerr << "offline_run: error: " << r.estimator << " failed " << errors->second << " time(s) during the run ("
-              << (gave_up ? "it gave up: the outputs end at the failure" : "restarted from the last good state")
-              << "; metrics.json run.errors)\n";
-    return 1;
-  }
-  if (integrityExitCode(r) != 0) return 1;
-  if (ev.gt.empty()) {
-    // No ground truth: the estimate cannot be evaluated, only its own integrity (above) and its use of the data.
-    if (!r.update_ms.empty() && r.num_range_factors > 0) return 0;
-    std::cerr << "offline_run: error: " << r.estimator << " gave no estimate from the ranges\n";
-    return 1;
-  }
-  const size_t n = eval::associateOrNone(r.smoothed, ev.gt, ev.ao).size();
-  size_t unsupported = 0;
-  const auto it = r.rejected.find("range_type_unsupported");
-  if (it != r.rejected.end()) unsupported = it->second;
-  // No update (a filter that refused every measurement: its trajectory is the initial state alone), a graph
-  // without a single range factor (IMU dead reckoning), or a baseline that refused every range it was given as of a
-  // type it does not model (the PF on TDOA: its updates are IMU propagation alone; a baseline's num_range_factors
-  // counts the ranges given to it) is not an estimate from the data either.
-  // (A baseline that refused most of the ranges it was given as unsupported ran on the IMU: the ranges before a
-  // self-initialised start are given but never reach it, so "all refused" is "at least half refused".)
-  const bool used_data = !r.update_ms.empty() && (r.estimator != "graph" || r.num_range_factors > 0) &&
-                         (r.estimator == "graph" || r.num_range_factors == 0 || 2 * unsupported < r.num_range_factors);
-  if (n > 0 && used_data) {
-    // A diverged estimate (e.g. the ESKF counting eskf_diverged) is written, but it is no result either.
-    const auto e = positionErrorsOrNan(r.smoothed, ev.gt, ev.ao);
-    if (std::isfinite(e.ate_rmse_m) && e.max_m < kDivergedErrorM) return 0;
-    std::cerr << "offline_run: error: " << r.estimator << " diverged: its largest position error is " << e.max_m
-              << " m (the limit for a result is " << kDivergedErrorM << " m)\n";
-    return 1;
-  }
-  std::cerr << "offline_run: error: " << r.estimator << " gave no estimate to evaluate";
-  if (unsupported > 0) std::cerr << " (" << unsupported << " measurements of a type it does not model were refused)";
-  std::cerr << "\n";
+  const std::string why = noResultReason(r, ev.gt, ev.ao);
+  if (why.empty()) return 0;
+  std::cerr << "offline_run: error: " << why << "\n";
   return 1;
 }
 
@@ -604,6 +548,62 @@ int runOfflineTool(OfflineToolArgs a) {
   // --estimator gtsam without its result: the graph's run that makes the problem (scripts/offline_run solves it).
   if (a.estimator != "gtsam") printGraphSummary(a, ev, res, g.rec);
   return graph_exit;
+}
+
+namespace {
+// A position error beyond this is a lost estimate, not an inaccurate one: larger than any room or hall the tools
+// are meant for (the V1_01 room is 8 m across, the factory hall environment 40 m) [m].
+constexpr double kDivergedErrorM = 1000.0;
+}  // namespace
+
+std::string noResultReason(const RunRecord& r, const Trajectory& gt, const eval::AssociationOptions& ao) {
+  // A run in which the estimator failed is no success, even when a restart carried it to the end.
+  const auto errors = r.extra.find("errors");
+  if (errors != r.extra.end() && errors->second > 0) {
+    const auto failed = r.extra.find("failed");
+    const bool gave_up = failed != r.extra.end() && failed->second > 0;
+    std::ostringstream os;
+    os << r.estimator << " failed " << errors->second << " time(s) during the run ("
+       << (gave_up ? "it gave up: the outputs end at the failure" : "restarted from the last good state")
+       << "; metrics.json run.errors)";
+    return os.str();
+  }
+  // An estimate the estimator itself does not trust is no result either: lost at the end, or never ok.
+  if (!r.integrity.empty()) {
+    const auto s = summarizeIntegrity(r.integrity, r.integrity.back().t_s);
+    if (s.final_state == "lost") return r.estimator + ": the estimate was lost at the end of the run (integrity)";
+    if (!s.ever_ok) return r.estimator + ": the estimate was never trusted (integrity never ok)";
+  }
+  if (gt.empty()) {
+    // No ground truth: the estimate cannot be evaluated, only its own integrity (above) and its use of the data.
+    if (!r.update_ms.empty() && r.num_range_factors > 0) return "";
+    return r.estimator + " gave no estimate from the ranges";
+  }
+  const size_t n = eval::associateOrNone(r.smoothed, gt, ao).size();
+  size_t unsupported = 0;
+  const auto it = r.rejected.find("range_type_unsupported");
+  if (it != r.rejected.end()) unsupported = it->second;
+  // No update (a filter that refused every measurement: its trajectory is the initial state alone), a graph
+  // without a single range factor (IMU dead reckoning), or a baseline that refused every range it was given as of a
+  // type it does not model (the PF on TDOA: its updates are IMU propagation alone; a baseline's num_range_factors
+  // counts the ranges given to it) is not an estimate from the data either.
+  // (A baseline that refused most of the ranges it was given as unsupported ran on the IMU: the ranges before a
+  // self-initialised start are given but never reach it, so "all refused" is "at least half refused".)
+  const bool used_data = !r.update_ms.empty() && (r.estimator != "graph" || r.num_range_factors > 0) &&
+                         (r.estimator == "graph" || r.num_range_factors == 0 || 2 * unsupported < r.num_range_factors);
+  if (n > 0 && used_data) {
+    // A diverged estimate (e.g. the ESKF counting eskf_diverged) is written, but it is no result either.
+    const auto e = positionErrorsOrNan(r.smoothed, gt, ao);
+    if (std::isfinite(e.ate_rmse_m) && e.max_m < kDivergedErrorM) return "";
+    std::ostringstream os;
+    os << r.estimator << " diverged: its largest position error is " << e.max_m << " m (the limit for a result is "
+       << kDivergedErrorM << " m)";
+    return os.str();
+  }
+  std::string why = r.estimator + " gave no estimate to evaluate";
+  if (unsupported > 0)
+    why += " (" + std::to_string(unsupported) + " measurements of a type it does not model were refused)";
+  return why;
 }
 
 }  // namespace pipeline

@@ -10,6 +10,7 @@
 
 #include "toa_imu_localization/common/deployment.h"
 #include "toa_imu_localization/experiment/offline_run.h"
+#include "toa_imu_localization/experiment/offline_tool.h"
 
 namespace til {
 namespace pipeline {
@@ -71,6 +72,18 @@ PaperRun runOne(const PaperCell& c, int num_bs, const Dataset& data, const Paper
     // A cell whose estimator failed (even once, restarted) is no result of the paper's experiment.
     if (res.errors > 0) throw std::runtime_error("the estimator failed: " + res.last_error);
     eval::EvaluationOptions eo;  // nearest ground-truth pose within 20 ms, unaligned: the paper's evaluation
+    {
+      // Nor is one offline_run would refuse (noResultReason): lost at the end, never trusted, diverged.
+      RunRecord r;
+      r.estimator = "graph";
+      r.smoothed = res.smoothed;
+      r.update_ms = res.update_ms;
+      r.num_range_factors = res.num_range_factors;
+      r.rejected = res.rejected;
+      r.integrity = res.integrity;
+      const std::string why = noResultReason(r, data.groundtruth, eo.association);
+      if (!why.empty()) throw std::runtime_error(why);
+    }
     rec.smoothed = eval::evaluateTrajectory(res.smoothed, data.groundtruth, eo);
     rec.online = eval::evaluateTrajectory(res.online, data.groundtruth, eo);
     eval::EvaluationOptions ea = eo;

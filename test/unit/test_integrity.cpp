@@ -1,11 +1,15 @@
 // pipeline::IntegrityMonitor: consistent innovations keep ok; an estimate that has drifted off (most innovations
 // outliers) is degraded at once and lost after lost_after_s; one inconsistent station (a moved anchor) is named
-// while the rest stay consistent; no ranges for a window is degraded; and the summary's times and alarms.
+// while the rest stay consistent; no ranges for a window is degraded; the summary's times and alarms; and when a
+// finished run is no result (noResultReason).
 #include <gtest/gtest.h>
 
 #include <random>
 
+#include <cmath>
+
 #include "toa_imu_localization/estimation/integrity.h"
+#include "toa_imu_localization/experiment/offline_tool.h"
 
 using namespace til;
 using namespace til::pipeline;
@@ -153,4 +157,45 @@ TEST(StationExclusion, TakenBackOnlyOnceItsMeasurementsAgreeForAWindow) {
     x.addResidual(2, t, n(rng));
     EXPECT_TRUE(x.readmit(t).empty()) << "t=" << t;
   }
+}
+
+TEST(NoResult, ADivergedLostOrUntrustedRunIsNoResultWhateverTool) {
+  // noResultReason is the one rule of offline_run's exit code and of each paper_cell run: a run on 100 poses within
+  // 10 cm of the truth with 10 range factors is a result; the same with one pose at 1e150 m, or a NaN (a diverged
+  // estimate), or whose integrity is lost at the end, or never ok, or an estimator that failed once, is none.
+  Trajectory gt, est;
+  for (int i = 0; i < 100; ++i) {
+    StampedPose p;
+    p.t_s = 0.05 * i;
+    p.p_body_in_world = Vec3(0.1 * i, 0.0, 1.0);
+    gt.push_back(p);
+    p.p_body_in_world += Vec3(0.0, 0.1, 0.0);
+    est.push_back(p);
+  }
+  RunRecord r;
+  r.estimator = "graph";
+  r.smoothed = est;
+  r.update_ms.assign(100, 0.1);
+  r.num_range_factors = 10;
+  r.integrity = {{0.0, IntegrityState::kOk, 0.0}, {4.0, IntegrityState::kDegraded, 0.5}};
+  const eval::AssociationOptions ao;
+  EXPECT_EQ(noResultReason(r, gt, ao), "");
+  RunRecord far = r;
+  far.smoothed[50].p_body_in_world.x() = 1e150;
+  EXPECT_NE(noResultReason(far, gt, ao).find("graph diverged"), std::string::npos);
+  RunRecord nan = r;
+  nan.smoothed[50].p_body_in_world.x() = std::nan("");
+  EXPECT_NE(noResultReason(nan, gt, ao).find("graph diverged"), std::string::npos);
+  RunRecord lost = r;
+  lost.integrity.push_back({4.5, IntegrityState::kLost, 0.9});
+  EXPECT_NE(noResultReason(lost, gt, ao).find("lost at the end"), std::string::npos);
+  RunRecord never = r;
+  never.integrity = {{0.0, IntegrityState::kDegraded, 0.5}};
+  EXPECT_NE(noResultReason(never, gt, ao).find("never trusted"), std::string::npos);
+  RunRecord failed = r;
+  failed.extra["errors"] = 1.0;
+  EXPECT_NE(noResultReason(failed, gt, ao).find("failed 1 time(s)"), std::string::npos);
+  // Without ground truth only the estimator's own verdicts count.
+  EXPECT_EQ(noResultReason(far, Trajectory{}, ao), "");
+  EXPECT_NE(noResultReason(lost, Trajectory{}, ao).find("lost at the end"), std::string::npos);
 }

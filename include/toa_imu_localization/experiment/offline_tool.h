@@ -8,7 +8,9 @@
 #include <string>
 #include <vector>
 
+#include "toa_imu_localization/eval/metrics.h"
 #include "toa_imu_localization/experiment/tool_args.h"
+#include "toa_imu_localization/input/run_record.h"
 #include "toa_imu_localization/sim/faults.h"
 
 namespace til {
@@ -55,6 +57,12 @@ OfflineToolArgs parseOfflineToolArgs(int argc, const char* const* argv, const st
 /// gave none (the reason on stderr: no estimate from the data, diverged, lost at the end, never trusted). Throws
 /// UsageError for a setting the estimator does not take, other exceptions for data or files it cannot use.
 int runOfflineTool(OfflineToolArgs a);
+
+/// Why a finished run is no result, "" when it is one: the estimator failed during it (even if a restart carried
+/// it to the end; r.extra "errors" / "failed"), its estimate was lost at the end or never trusted (r.integrity),
+/// it gave no estimate from the data, or it diverged (a position error over 1000 m, or none finite, against gt).
+/// Without gt only the first three are judged. The rule of runOfflineTool's exit code, and of each paper_cell run.
+std::string noResultReason(const RunRecord& r, const Trajectory& gt, const eval::AssociationOptions& ao);
 
 }  // namespace pipeline
 }  // namespace til

@@ -405,30 +405,8 @@ RangeSource rangeSourceOf(const OfflineToolArgs& a, const OfflineOptions& opt, c
 Report graphReport(const OfflineResult& res, const OfflineOptions& opt, const std::map<int, StationConfig>& truth,
                    const EvalSetup& ev) {
   Report g;
+  g.rec = graphRecord(res);
   RunRecord& r = g.rec;
-  r.estimator = "graph";
-  r.smoothed = res.smoothed;
-  r.online = res.online;
-  r.odometry = res.odometry;
-  r.update_ms = res.update_ms;
-  r.step_ms = res.step_ms;
-  r.rejected = res.rejected;
-  r.epochs_skipped_gt_gap = res.epochs_skipped_gt_gap;
-  r.num_nodes = res.num_nodes;
-  r.num_range_factors = res.num_range_factors;
-  r.update_groups.assign(res.update_groups.begin(), res.update_groups.end());
-  r.update_relinearized.assign(res.update_relinearized.begin(), res.update_relinearized.end());
-  r.refine_iterations = res.refine_iterations;
-  r.refine_ms = res.refine_ms;
-  r.updates_damped = res.damped_updates;
-  r.updates_failed = res.failed_updates;
-  r.integrity = res.integrity;
-  r.reinitialisations = res.reinitialisations;
-  r.suspect_stations = res.suspect_stations;
-  r.excluded_stations = res.excluded_stations;
-  r.diagnostics = res.diagnostics;
-  r.extra["errors"] = double(res.errors);
-  r.extra["failed"] = res.failed ? 1.0 : 0.0;
   r.cpu_s = processCpuSeconds();
   r.max_rss_kb = processMaxRssKb();
   Json& x = g.extra;
@@ -548,6 +526,34 @@ int runOfflineTool(OfflineToolArgs a) {
   // --estimator gtsam without its result: the graph's run that makes the problem (scripts/offline_run solves it).
   if (a.estimator != "gtsam") printGraphSummary(a, ev, res, g.rec);
   return graph_exit;
+}
+
+RunRecord graphRecord(const OfflineResult& res) {
+  RunRecord r;
+  r.estimator = "graph";
+  r.smoothed = res.smoothed;
+  r.online = res.online;
+  r.odometry = res.odometry;
+  r.update_ms = res.update_ms;
+  r.step_ms = res.step_ms;
+  r.rejected = res.rejected;
+  r.epochs_skipped_gt_gap = res.epochs_skipped_gt_gap;
+  r.num_nodes = res.num_nodes;
+  r.num_range_factors = res.num_range_factors;
+  r.update_groups.assign(res.update_groups.begin(), res.update_groups.end());
+  r.update_relinearized.assign(res.update_relinearized.begin(), res.update_relinearized.end());
+  r.refine_iterations = res.refine_iterations;
+  r.refine_ms = res.refine_ms;
+  r.updates_damped = res.damped_updates;
+  r.updates_failed = res.failed_updates;
+  r.integrity = res.integrity;
+  r.reinitialisations = res.reinitialisations;
+  r.suspect_stations = res.suspect_stations;
+  r.excluded_stations = res.excluded_stations;
+  r.diagnostics = res.diagnostics;
+  r.extra["errors"] = double(res.errors);
+  r.extra["failed"] = res.failed ? 1.0 : 0.0;
+  return r;
 }
 
 namespace {

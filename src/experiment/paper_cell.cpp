@@ -72,18 +72,9 @@ PaperRun runOne(const PaperCell& c, int num_bs, const Dataset& data, const Paper
     // A cell whose estimator failed (even once, restarted) is no result of the paper's experiment.
     if (res.errors > 0) throw std::runtime_error("the estimator failed: " + res.last_error);
     eval::EvaluationOptions eo;  // nearest ground-truth pose within 20 ms, unaligned: the paper's evaluation
-    {
-      // Nor is one offline_run would refuse (noResultReason): lost at the end, never trusted, diverged.
-      RunRecord r;
-      r.estimator = "graph";
-      r.smoothed = res.smoothed;
-      r.update_ms = res.update_ms;
-      r.num_range_factors = res.num_range_factors;
-      r.rejected = res.rejected;
-      r.integrity = res.integrity;
-      const std::string why = noResultReason(r, data.groundtruth, eo.association);
-      if (!why.empty()) throw std::runtime_error(why);
-    }
+    // Nor is one offline_run would refuse (noResultReason): lost at the end, never trusted, diverged.
+    const std::string why = noResultReason(graphRecord(res), data.groundtruth, eo.association);
+    if (!why.empty()) throw std::runtime_error(why);
     rec.smoothed = eval::evaluateTrajectory(res.smoothed, data.groundtruth, eo);
     rec.online = eval::evaluateTrajectory(res.online, data.groundtruth, eo);
     eval::EvaluationOptions ea = eo;

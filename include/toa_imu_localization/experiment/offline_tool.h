@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "toa_imu_localization/eval/metrics.h"
+#include "toa_imu_localization/experiment/offline_run.h"
 #include "toa_imu_localization/experiment/tool_args.h"
 #include "toa_imu_localization/input/run_record.h"
 #include "toa_imu_localization/sim/faults.h"
@@ -57,6 +58,9 @@ OfflineToolArgs parseOfflineToolArgs(int argc, const char* const* argv, const st
 /// gave none (the reason on stderr: no estimate from the data, diverged, lost at the end, never trusted). Throws
 /// UsageError for a setting the estimator does not take, other exceptions for data or files it cannot use.
 int runOfflineTool(OfflineToolArgs a);
+
+/// The graph's run as a record (eval/run_report.h's input; without the process' CPU time and memory).
+RunRecord graphRecord(const OfflineResult& res);
 
 /// Why a finished run is no result, "" when it is one: the estimator failed during it (even if a restart carried
 /// it to the end; r.extra "errors" / "failed"), its estimate was lost at the end or never trusted (r.integrity),

@@ -173,6 +173,8 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
       if (deep && d < params_.relinearize_threshold * params_.relinearize_deep_factor) continue;
       relin_.push_back(v);
       var.candidate = true;  // taken (cleared below)
+      // (A root variable counts as reaching the oldest group: its factors span the graph. Its own reach_pos
+      // instead moved traj6's online ATE by +7 % for no gain elsewhere: docs/realtime.md.)
       floor_pos = std::min(floor_pos, var.group == 0 ? oldest_pos : reachOf(var));
     }
     for (int v : candidates_) {  // the deep ones within the groups re-eliminated anyway

@@ -9,7 +9,12 @@
 #include <future>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <stdexcept>
+#ifdef __linux__
+#include <pthread.h>
+#include <sched.h>
+#endif
 
 #include "toa_imu_localization/common/machine_info.h"
 #include "toa_imu_localization/eval/run_report.h"
@@ -411,6 +416,27 @@ void EstimatorNode::checkHealth() {
   }
 }
 
+void EstimatorNode::raiseCallbackPriority() {
+  // A callback preempted by another process waits for the scheduler's next slice (milliseconds); a real-time
+  // thread is not preempted by normal ones (docs/ros.md, "Real time"). The callbacks are short and event-driven.
+  if (cfg_.callback_realtime_priority <= 0) return;
+#ifdef __linux__
+  sched_param sp{};
+  sp.sched_priority = cfg_.callback_realtime_priority;
+  const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+  if (e == 0) {
+    callback_priority_ = cfg_.callback_realtime_priority;
+    ROS_INFO("%s: callbacks at real-time priority %d (SCHED_FIFO)", name_.c_str(), callback_priority_);
+  } else {
+    ROS_WARN("%s: callback_realtime_priority %d not permitted (%s): the callbacks run at the normal priority (needs "
+             "root, CAP_SYS_NICE or an rtprio limit, e.g. ulimit -r; 0 turns this off)",
+             name_.c_str(), cfg_.callback_realtime_priority, std::strerror(e));
+  }
+#else
+  ROS_WARN("%s: callback_realtime_priority is for Linux: the callbacks run at the normal priority", name_.c_str());
+#endif
+}
+
 // After seq_->finish() (the worker has ended).
 pipeline::RunRecord EstimatorNode::record() const {
   // The sequencer's record (a filter has no smoothing: its own estimates are both trajectories) and the node's counts.
@@ -421,6 +447,7 @@ pipeline::RunRecord EstimatorNode::record() const {
   rec.odometry_latency_ms = odom_latency_ms_;
   rec.extra["worker_queue_dropped"] = double(seq_->queueDropped());
   rec.extra["worker_queue_max"] = double(seq_->queueMax());
+  rec.extra["callback_realtime_priority"] = double(callback_priority_);
   rec.extra["odometry_stale"] = double(seq_->odometry().stale());
   for (const auto& kv : node_rejects_.counts()) rec.rejected["node_" + kv.first] += kv.second;
   rec.extra["imu_messages"] = double(imu_seq_.messages);
@@ -543,6 +570,7 @@ int runEstimatorNode(int argc, char** argv, const char* node_name, const std::st
     return 1;
   }
   const auto reconfigure = startReconfigure(*node, pnh);
+  node->raiseCallbackPriority();  // after every other thread has started: they keep the normal priority
   ros::spin();
   // After Ctrl-C, roslaunch's shutdown, the idle exit or a failure: final refinement and the output files.
   const int rc = node->finish();

@@ -109,6 +109,7 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::st
   t.add("status_topic", &status_topic).add("publish_tf", &publish_tf).add("imu_queue_size", &imu_queue_size);
   t.add("toa_queue_size", &toa_queue_size).add("missing_topic_warn_s", &missing_topic_warn_s);
   t.add("worker_wake_after_imu", &worker_wake_after_imu).add("worker_nice", &worker_nice);
+  t.add("callback_realtime_priority", &callback_realtime_priority);
   t.add("exit_when_idle_s", &exit_when_idle_s).add("output_dir", &output_dir);
   if (name == "graph") {
     t.add("path_topic", &path_topic).add("ground_truth_path_topic", &gt_path_topic).add("markers_topic", &markers_topic);
@@ -130,6 +131,8 @@ std::vector<std::string> EstimatorNodeConfig::read(ParamReader& r, const std::st
   if (toa_queue_size < 1) r.problem("toa_queue_size: must be >= 1");
   if (worker_wake_after_imu < 1) r.problem("worker_wake_after_imu: must be >= 1");
   if (worker_nice < 0 || worker_nice > 19) r.problem("worker_nice: must be in 0..19");
+  if (callback_realtime_priority < 0 || callback_realtime_priority > 99)
+    r.problem("callback_realtime_priority: must be in 0..99 (0: the normal priority)");
   if (!(missing_topic_warn_s > 0)) r.problem("missing_topic_warn_s: must be > 0");
   if (!(exit_when_idle_s >= 0)) r.problem("exit_when_idle_s: must be >= 0");
   if (map_frame.empty() || base_frame.empty()) r.problem("map_frame / base_frame: must not be empty");

@@ -76,6 +76,24 @@ else:
     print("fast playback (%gx): lossless %s, ATE within 1.5x of offline %s, late ranges %d, identical %s" % (
           rate, lossless, within, run.get("ranges_late", -1), same))
     ok = ok and within and (same or run.get("ranges_late", 0) > 0)
+# The callbacks' thread at the configured real-time priority (10, config/estimator.yaml) where this machine permits
+# SCHED_FIFO (probed in a child process), else at the normal one, and the run says which (run.callback_realtime_priority).
+import os
+def fifo_permitted():
+    pid = os.fork()
+    if pid == 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+            os._exit(0)
+        except OSError:
+            os._exit(1)
+    return os.waitpid(pid, 0)[1] == 0
+want_prio = 10 if fifo_permitted() else 0
+print("callbacks' real-time priority: %r (this machine permits SCHED_FIFO: %s)" % (
+      run.get("callback_realtime_priority"), want_prio > 0))
+if run.get("callback_realtime_priority") != want_prio:
+    print("the callbacks' priority is not the configured one the machine permits (%d)" % want_prio)
+    ok = False
 # The run report holds the same evaluation record as offline_run (eval::evaluationRecord), consistent with its ATE.
 ev = ros.get("evaluation") or {}
 if set(ev) != set(off["evaluation"]) or not math.isclose(ev.get("ate_m", -1), ros["ate_smoothed_m"], abs_tol=1e-12):

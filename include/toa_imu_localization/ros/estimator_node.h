@@ -72,6 +72,10 @@ class EstimatorNode {
   ~EstimatorNode();
   /// Outputs (output_dir) and a summary on stdout; idempotent. Returns the exit code: 0, or 1 after a failure.
   int finish();
+  /// Puts the calling thread (the one that runs the callbacks: ros::spin) at callback_realtime_priority; threads
+  /// started before (the worker, roscpp's, the operation services') keep theirs. Without the privilege it says so
+  /// once and changes nothing.
+  void raiseCallbackPriority();
   /// Runtime reconfiguration (ros/reconfigure.h, which has validated next): takes next's runtime fields into the
   /// config, the running estimator and the outputs, in one call.
   /// Empty on success, else why it was not applied (the estimator untouched).
@@ -117,6 +121,7 @@ class EstimatorNode {
   Trajectory odom_traj_;
   std::vector<double> odom_latency_ms_;
   double odom_latency_max_ms_ = 0.0;
+  int callback_priority_ = 0;  // the SCHED_FIFO priority the callbacks got (0: the normal priority)
   double last_path_t_ = -1e300;  // worker: estimator time of the last path publication
   std::atomic<size_t> callback_errors_{0};
   std::atomic<bool> finished_{false}, stopping_{false};

@@ -203,10 +203,7 @@ void InputSequencer::addImu(const ImuSample& s) {
         static_window_.erase(static_window_.begin(), static_window_.begin() + long(n));
       }
     }
-    // Before the start the IMU waits for its TOA as it will after it (toa_wait_live_s): at a playback faster than
-    // the TOA source computes its first epochs, the IMU runs that far ahead of them.
-    while (!hold_.empty() && hold_.front().t_s < last_imu_t_ - std::max(p_.max_imu_bridge_s, p_.toa_wait_live_s))
-      hold_.pop_front();
+    while (!hold_.empty() && hold_.front().t_s < last_imu_t_ - 10.0) hold_.pop_front();
     tryInitialize();
   } else {
     release(false);
@@ -459,25 +456,16 @@ void InputSequencer::tryInitialize() {
   init_sigmas_.reset();
   const auto x0 = initialState();
   if (!x0) return;
-  // The IMU kept starts more than max_imu_bridge_s after this start: the run would bridge the difference by dead
-  // reckoning, as a gap. The TOA that old cannot start it; the next try takes those left. (A self-initialised start
-  // takes its attitude from the last seconds of IMU, which must then be those of the start: it is held to the
-  // newest IMU sample instead.)
-  double kept = last_imu_t_;
-  if (p_.init.mode != "auto")
-    for (const auto& s : hold_)  // the oldest with a flight time (samples without one wait to be counted by the grid)
-      if (isFlightTime(s.t_s)) {
-        kept = std::min(kept, s.t_s);
-        break;
-      }
-  const double oldest = kept - p_.max_imu_bridge_s;
+  // The IMU is more than max_imu_bridge_s past this start (TOA behind the IMU): the run would bridge the difference
+  // by dead reckoning, as a gap. The TOA that old cannot start it; the next try takes those left.
+  const double oldest = last_imu_t_ - p_.max_imu_bridge_s;
   if (x0->t_s < oldest) {
     const size_t n = toa_before_init_.size();
     toa_before_init_.erase(std::remove_if(toa_before_init_.begin(), toa_before_init_.end(),
                                           [&](const RangeMeasurement& r) { return !(r.t_s >= oldest); }),
                            toa_before_init_.end());
     warn("toa_rejected", "a start at t=" + std::to_string(x0->t_s) + ", " + std::to_string(last_imu_t_ - x0->t_s) +
-                             " s before the newest IMU sample (before the IMU kept by over max_imu_bridge_s), refused: " +
+                             " s before the newest IMU sample (over max_imu_bridge_s), refused: " +
                              std::to_string(n - toa_before_init_.size()) + " ranges dropped");
     first_toa_t_ = kNone;
     for (const auto& r : toa_before_init_) first_toa_t_ = first_toa_t_ == kNone ? r.t_s : std::min(first_toa_t_, r.t_s);

@@ -289,30 +289,6 @@ TEST(InputSequencer, ARunIsNotStartedFurtherFromTheIMUThanItCouldBridge) {
   }
 }
 
-TEST(InputSequencer, AStartWhoseTOALagsTheIMUWaitsForItAsTheRunDoes) {
-  // A playback faster than the TOA source computes its epochs: the TOA stream live but 2 s of IMU time behind,
-  // with max_imu_bridge_s 0.5 s. The start waits for its first epoch with the IMU kept since (as every later sample
-  // waits for its epoch, toa_wait_live_s) and the run is the undelayed one, bit for bit. The start used to be refused
-  // while the newest IMU sample was more than max_imu_bridge_s past it: epochs dropped (toa_rejected) until the IMU
-  // ended, the run started late or not at all, and the exit code said nothing.
-  for (const std::string mode : {"ground_truth", "config"}) {
-    SequencerParams sp;
-    sp.max_imu_bridge_s = 0.5;
-    sp.init.mode = mode;
-    auto live = [](InputSequencer& seq, size_t i) {
-      if (i == 0) seq.setToaStreamLive(true);
-    };
-    const SeqRun ok = run(sp, 0.0, true, {0.0, 0.0}, live);
-    const SeqRun r = run(sp, 2.0, true, {0.0, 0.0}, live);
-    ASSERT_GT(ok.trajectory.size(), 50u) << mode;
-    ASSERT_EQ(r.trajectory.size(), ok.trajectory.size()) << mode;
-    EXPECT_EQ(r.trajectory.front().t_s, ok.trajectory.front().t_s) << mode;
-    EXPECT_EQ(r.trajectory.back().pose.p_body_in_world, ok.trajectory.back().pose.p_body_in_world) << mode;
-    EXPECT_EQ(r.rejected.count("node_toa_rejected"), 0u) << mode;
-    EXPECT_EQ(r.late, 0u) << mode;
-  }
-}
-
 TEST(InputSequencer, StampsNeedNotBePositive) {
   // The same flight stamped 1000 s earlier (every stamp negative) gives the same run. Negative stamps used to read
   // as "no TOA yet": the run never started.

@@ -132,6 +132,7 @@ void EstimatorNode::onImu(const sensor_msgs::ImuConstPtr& m) {
   // Latency: from the callback's start (the message taken from the subscriber queue) to the odometry published.
   const ros::WallTime t_cb = ros::WallTime::now();
   last_imu_wall_ = t_cb;
+  pacePriority(m->header.stamp.toSec(), t_cb);
   imu_watch_->received();
   {
     std::lock_guard<std::mutex> l(stats_mu_);
@@ -416,25 +417,58 @@ void EstimatorNode::checkHealth() {
   }
 }
 
-void EstimatorNode::raiseCallbackPriority() {
-  // A callback preempted by another process waits for the scheduler's next slice (milliseconds); a real-time
-  // thread is not preempted by normal ones (docs/ros.md, "Real time"). The callbacks are short and event-driven.
-  if (cfg_.callback_realtime_priority <= 0) return;
+namespace {
+// The calling thread's scheduling: SCHED_FIFO at prio, or the normal policy (prio 0); 0 on success, else an errno.
+int setThreadPriority(int prio) {
 #ifdef __linux__
   sched_param sp{};
-  sp.sched_priority = cfg_.callback_realtime_priority;
-  const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+  sp.sched_priority = prio;
+  return pthread_setschedparam(pthread_self(), prio > 0 ? SCHED_FIFO : SCHED_OTHER, &sp);
+#else
+  (void)prio;
+  return ENOTSUP;
+#endif
+}
+// The IMU arrives at real time while its stamps advance at most this much faster than the wall clock.
+constexpr double kRealTimePace = 1.5;
+constexpr double kPaceWindowS = 0.5;  // [s] of wall time
+}  // namespace
+
+void EstimatorNode::prepareCallbackPriority() {
+  // A callback preempted by another process waits for the scheduler's next slice (milliseconds); a real-time
+  // thread is not preempted by normal ones (docs/ros.md, "Real time"). The callbacks are short and event-driven.
+  // Probed here and given back: the IMU callback takes it once the IMU is seen to arrive at real time.
+  if (cfg_.callback_realtime_priority <= 0) return;
+  const int e = setThreadPriority(cfg_.callback_realtime_priority);
   if (e == 0) {
+    setThreadPriority(0);
     callback_priority_ = cfg_.callback_realtime_priority;
-    ROS_INFO("%s: callbacks at real-time priority %d (SCHED_FIFO)", name_.c_str(), callback_priority_);
+    ROS_INFO("%s: callbacks at real-time priority %d (SCHED_FIFO) while the IMU arrives at real time", name_.c_str(),
+             callback_priority_);
   } else {
     ROS_WARN("%s: callback_realtime_priority %d not permitted (%s): the callbacks run at the normal priority (needs "
              "root, CAP_SYS_NICE or an rtprio limit, e.g. ulimit -r; 0 turns this off)",
              name_.c_str(), cfg_.callback_realtime_priority, std::strerror(e));
   }
-#else
-  ROS_WARN("%s: callback_realtime_priority is for Linux: the callbacks run at the normal priority", name_.c_str());
-#endif
+}
+
+void EstimatorNode::pacePriority(double imu_t, const ros::WallTime& wall) {
+  ++imu_callbacks_;
+  imu_callbacks_rt_ += callback_rt_on_;
+  if (callback_priority_ <= 0) return;
+  if (pace_wall_.isZero() || imu_t < pace_imu_t_) {  // the first sample, or the bag started again
+    pace_wall_ = wall;
+    pace_imu_t_ = imu_t;
+    return;
+  }
+  const double dw = (wall - pace_wall_).toSec();
+  if (dw < kPaceWindowS) return;
+  // At a playback faster than real time the callbacks would take a CPU from the worker and the TOA source (at
+  // 1000x, the generator's epochs then lag the IMU past what the input path can hold for): normal priority there.
+  const bool want = (imu_t - pace_imu_t_) <= kRealTimePace * dw;
+  if (want != callback_rt_on_ && setThreadPriority(want ? callback_priority_ : 0) == 0) callback_rt_on_ = want;
+  pace_wall_ = wall;
+  pace_imu_t_ = imu_t;
 }
 
 // After seq_->finish() (the worker has ended).
@@ -448,6 +482,7 @@ pipeline::RunRecord EstimatorNode::record() const {
   rec.extra["worker_queue_dropped"] = double(seq_->queueDropped());
   rec.extra["worker_queue_max"] = double(seq_->queueMax());
   rec.extra["callback_realtime_priority"] = double(callback_priority_);
+  rec.extra["callback_realtime_fraction"] = imu_callbacks_ ? double(imu_callbacks_rt_) / double(imu_callbacks_) : 0.0;
   rec.extra["odometry_stale"] = double(seq_->odometry().stale());
   for (const auto& kv : node_rejects_.counts()) rec.rejected["node_" + kv.first] += kv.second;
   rec.extra["imu_messages"] = double(imu_seq_.messages);
@@ -471,6 +506,8 @@ int EstimatorNode::finish() {
   if (finished_) return exit_code_;
   finished_ = true;
   if (op_spinner_) op_spinner_->stop();
+  // The final refinement runs in this thread (the callbacks' when called from a timer): not at a real-time priority.
+  if (callback_rt_on_ && setThreadPriority(0) == 0) callback_rt_on_ = false;
   try {
     seq_->finish();  // the worker drains its queue, then the sequencer's finish() (final refinement)
     out_->finish();
@@ -504,6 +541,18 @@ int EstimatorNode::finish() {
     exit_code_ = 1;
     std::fprintf(stderr, "%s: input lost: %zu inputs dropped at the estimator's full queue (exit code 1)\n",
                  name_.c_str(), seq_->queueDropped());
+  }
+  // Ranges that came after their node had left the smoother's window (a TOA source that fell that far behind a
+  // fast playback): dropped by the estimator, lost as well (diagnostics late_too_old).
+  {
+    const auto d = seq.estimator().diagnostics();
+    const auto it = d.find("late_too_old");
+    if (it != d.end() && it->second > 0) {
+      exit_code_ = 1;
+      std::fprintf(stderr,
+                   "%s: input lost: %.0f ranges came after their node had left the smoother's window (exit code 1)\n",
+                   name_.c_str(), it->second);
+    }
   }
   if (!seq.initialized()) {
     std::printf("%s: finished without initialising (IMU %zu, TOA %zu messages received)\n", name_.c_str(),
@@ -570,7 +619,7 @@ int runEstimatorNode(int argc, char** argv, const char* node_name, const std::st
     return 1;
   }
   const auto reconfigure = startReconfigure(*node, pnh);
-  node->raiseCallbackPriority();  // after every other thread has started: they keep the normal priority
+  node->prepareCallbackPriority();  // after every other thread has started: they keep the normal priority
   ros::spin();
   // After Ctrl-C, roslaunch's shutdown, the idle exit or a failure: final refinement and the output files.
   const int rc = node->finish();

@@ -76,8 +76,10 @@ else:
     print("fast playback (%gx): lossless %s, ATE within 1.5x of offline %s, late ranges %d, identical %s" % (
           rate, lossless, within, run.get("ranges_late", -1), same))
     ok = ok and within and (same or run.get("ranges_late", 0) > 0)
-# The callbacks' thread at the configured real-time priority (10, config/estimator.yaml) where this machine permits
-# SCHED_FIFO (probed in a child process), else at the normal one, and the run says which (run.callback_realtime_priority).
+# The callbacks may take the configured real-time priority (10, config/estimator.yaml) where this machine permits
+# SCHED_FIFO (probed in a child process), and the run says so (run.callback_realtime_priority); they take it only
+# while the IMU arrives at real time (at most 1.5x the wall clock): at this test's 4x or 1000x never
+# (run.callback_realtime_fraction, of the IMU callbacks).
 import os
 def fifo_permitted():
     pid = os.fork()
@@ -93,6 +95,10 @@ print("callbacks' real-time priority: %r (this machine permits SCHED_FIFO: %s)" 
       run.get("callback_realtime_priority"), want_prio > 0))
 if run.get("callback_realtime_priority") != want_prio:
     print("the callbacks' priority is not the configured one the machine permits (%d)" % want_prio)
+    ok = False
+print("IMU callbacks at the real-time priority: %r" % run.get("callback_realtime_fraction"))
+if rate >= 2 and run.get("callback_realtime_fraction") != 0:
+    print("the callbacks took the real-time priority at %gx" % rate)
     ok = False
 # The run report holds the same evaluation record as offline_run (eval::evaluationRecord), consistent with its ATE.
 ev = ros.get("evaluation") or {}

@@ -72,10 +72,10 @@ class EstimatorNode {
   ~EstimatorNode();
   /// Outputs (output_dir) and a summary on stdout; idempotent. Returns the exit code: 0, or 1 after a failure.
   int finish();
-  /// Puts the calling thread (the one that runs the callbacks: ros::spin) at callback_realtime_priority; threads
-  /// started before (the worker, roscpp's, the operation services') keep theirs. Without the privilege it says so
-  /// once and changes nothing.
-  void raiseCallbackPriority();
+  /// From the thread that runs the callbacks (ros::spin), before it does: whether it may take
+  /// callback_realtime_priority (said once when it may not). The IMU callback then takes it while the IMU arrives at
+  /// real time (pacePriority); threads started before (the worker, roscpp's, the operation services') keep theirs.
+  void prepareCallbackPriority();
   /// Runtime reconfiguration (ros/reconfigure.h, which has validated next): takes next's runtime fields into the
   /// config, the running estimator and the outputs, in one call.
   /// Empty on success, else why it was not applied (the estimator untouched).
@@ -121,7 +121,14 @@ class EstimatorNode {
   Trajectory odom_traj_;
   std::vector<double> odom_latency_ms_;
   double odom_latency_max_ms_ = 0.0;
-  int callback_priority_ = 0;  // the SCHED_FIFO priority the callbacks got (0: the normal priority)
+  // The callbacks' real-time priority (node_config.h callback_realtime_priority): permitted (0: not), in force
+  // now, the IMU time and wall time the pace is measured from, and the IMU callbacks run with it.
+  int callback_priority_ = 0;
+  bool callback_rt_on_ = false;
+  double pace_imu_t_ = 0.0;
+  ros::WallTime pace_wall_;
+  size_t imu_callbacks_ = 0, imu_callbacks_rt_ = 0;
+  void pacePriority(double imu_t, const ros::WallTime& wall);  // IMU callback
   double last_path_t_ = -1e300;  // worker: estimator time of the last path publication
   std::atomic<size_t> callback_errors_{0};
   std::atomic<bool> finished_{false}, stopping_{false};

@@ -77,9 +77,11 @@ struct EstimatorNodeConfig {
   /// at once by a TOA), and niced this much below the callbacks, so that the IMU-rate odometry waits for neither.
   int worker_wake_after_imu = 10;
   int worker_nice = 5;
-  /// The callbacks' thread (the IMU's odometry among them) at this real-time priority (Linux SCHED_FIFO, 1..99),
-  /// so that other processes' work does not preempt a callback; 0: the normal priority. Without the privilege
-  /// (root, CAP_SYS_NICE or an rtprio limit) the node says so once and goes on at the normal priority.
+  /// The callbacks' thread (the IMU's odometry among them) at this real-time priority (Linux SCHED_FIFO, 1..99)
+  /// while the IMU arrives at real time (its stamps advance at most 1.5x as fast as the wall clock over half a
+  /// second), so that other processes' work does not preempt a callback; at a faster playback it runs at the
+  /// normal priority, leaving the CPUs to the worker and the TOA source. 0: always the normal priority. Without the
+  /// privilege (root, CAP_SYS_NICE or an rtprio limit) the node says so once and goes on at the normal priority.
   int callback_realtime_priority = 10;
   double missing_topic_warn_s = 5.0;
   double exit_when_idle_s = 0.0;      ///< > 0: finish and shut down after this much wall time without IMU

@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "toa_imu_localization/io/json_io.h"
+#include "toa_imu_localization/io/number_text.h"
 
 namespace til {
 namespace pipeline {
@@ -102,27 +103,53 @@ void writeProblem(const std::string& dir, const Estimator& est) {
                    {"relinearize_skip", p.smoother.relinearize_skip}};
     writeJsonFile(dir + "/problem.json", j);
   }
+  // The CSV files: every number with 17 significant digits (%.17g, what reads back to the same double), a line at
+  // a time (io/number_text.h).
+  std::string line;
+  auto num = [&](double v) {
+    line += ',';
+    io::appendGeneral(line, v, 17);
+  };
+  auto put = [&](std::ofstream& f) {
+    line += '\n';
+    f.write(line.data(), std::streamsize(line.size()));
+    line.clear();
+  };
   {
     std::ofstream f = open("nodes.csv");
     f << "index,t_s\n";
-    for (size_t i = 0; i < est.numNodes(); ++i) f << i << "," << est.nodeTime(i) << "\n";
+    for (size_t i = 0; i < est.numNodes(); ++i) {
+      io::appendInt(line, int64_t(i));
+      num(est.nodeTime(i));
+      put(f);
+    }
   }
   {
     std::ofstream f = open("imu_intervals.csv");
     f << "interval,dt_s,wx,wy,wz,ax,ay,az\n";
     const auto& iv = est.intervals();
     for (size_t i = 0; i < iv.size(); ++i)
-      for (const auto& s : iv[i])
-        f << i << "," << s.dt_s << "," << s.gyro.x() << "," << s.gyro.y() << "," << s.gyro.z() << "," << s.acc.x()
-          << "," << s.acc.y() << "," << s.acc.z() << "\n";
+      for (const auto& s : iv[i]) {
+        io::appendInt(line, int64_t(i));
+        for (const double v : {s.dt_s, s.gyro.x(), s.gyro.y(), s.gyro.z(), s.acc.x(), s.acc.y(), s.acc.z()}) num(v);
+        put(f);
+      }
   }
   {
     std::ofstream f = open("ranges.csv");
     f << "node,bs_id,range_m,sigma_m,type,ref_bs_id\n";
     for (const auto& nr : est.attachedRanges()) {
       const RangeMeasurement& r = nr.second;
-      f << nr.first << "," << r.bs_id << "," << r.range_m << "," << r.sigma_m << "," << measurementTypeName(r.type)
-        << "," << (r.type == MeasurementType::kTdoa ? r.ref_bs_id : 0) << "\n";
+      io::appendInt(line, int64_t(nr.first));
+      line += ',';
+      io::appendInt(line, r.bs_id);
+      num(r.range_m);
+      num(r.sigma_m);
+      line += ',';
+      line += measurementTypeName(r.type);
+      line += ',';
+      io::appendInt(line, r.type == MeasurementType::kTdoa ? r.ref_bs_id : 0);
+      put(f);
     }
   }
 }

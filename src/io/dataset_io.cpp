@@ -5,6 +5,7 @@
 #include "toa_imu_localization/io/dataset_io.h"
 
 #include "text_fields.h"
+#include "toa_imu_localization/io/number_text.h"
 
 #include <algorithm>
 #include <array>
@@ -30,9 +31,9 @@ std::ofstream openForWrite(const std::string& path) {
 }
 
 std::string fmtFixed9(double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%.9f", v);
-  return buf;
+  std::string s;
+  io::appendFixed(s, v, 9);
+  return s;
 }
 
 void ensureParent(const std::string& path) {
@@ -327,11 +328,17 @@ void writeTum(const std::string& path, const Trajectory& traj) {
   ensureParent(path);
   std::ofstream out = openForWrite(path);
   out << "# timestamp(s) tx ty tz qx qy qz qw\n";
+  std::string line;
   for (const StampedPose& p : traj) {
     const Quat& q = p.q_world_body;
-    out << fmtFixed9(p.t_s) << ' ' << fmtFixed9(p.p_body_in_world.x()) << ' ' << fmtFixed9(p.p_body_in_world.y())
-        << ' ' << fmtFixed9(p.p_body_in_world.z()) << ' ' << fmtFixed9(q.x()) << ' ' << fmtFixed9(q.y()) << ' '
-        << fmtFixed9(q.z()) << ' ' << fmtFixed9(q.w()) << '\n';
+    line.clear();
+    for (const double v : {p.t_s, p.p_body_in_world.x(), p.p_body_in_world.y(), p.p_body_in_world.z(), q.x(), q.y(),
+                           q.z(), q.w()}) {
+      if (!line.empty()) line += ' ';
+      io::appendFixed(line, v, 9);
+    }
+    line += '\n';
+    out.write(line.data(), std::streamsize(line.size()));
   }
   finish(out, path);
 }

@@ -2,7 +2,11 @@
 // layout detection, and write/read round trips.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <limits>
+#include <random>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -10,6 +14,7 @@
 
 #include "helpers/expect_error.h"
 #include "toa_imu_localization/io/dataset_io.h"
+#include "toa_imu_localization/io/number_text.h"
 
 namespace fs = std::filesystem;
 using namespace til;
@@ -33,6 +38,32 @@ std::string writeFile(const fs::path& p, const std::string& text) {
 }
 
 }  // namespace
+
+TEST(DatasetIo, NumbersAreWrittenAsPrintfWritesThem) {
+  // The output files' numbers (io/number_text.h) are printf's "%.9f" and "%.17g", byte for byte: the files users
+  // script stay the same. Values at the rounding edges, signed zeros, extremes, non-finite, and random ones.
+  std::vector<double> v = {0.0, -0.0, 0.5e-9, 1.5e-9, 2.5e-9, -2.5e-9, 0.1, 1403715274.302142859, 1e-300, 1e300,
+                           -1e300, std::numeric_limits<double>::max(), std::numeric_limits<double>::denorm_min(),
+                           std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+                           std::nan(""), 123456789.0000000005, 0.9999999995, 9.9999999995};
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int i = 0; i < 2000; ++i) v.push_back(u(rng) * std::pow(10.0, double(int(rng() % 40) - 20)));
+  for (const double x : v) {
+    char want[512];
+    std::string got;
+    std::snprintf(want, sizeof(want), "%.9f", x);
+    til::io::appendFixed(got, x, 9);
+    EXPECT_EQ(got, want) << "%.9f of " << x;
+    got.clear();
+    std::snprintf(want, sizeof(want), "%.17g", x);
+    til::io::appendGeneral(got, x, 17);
+    EXPECT_EQ(got, want) << "%.17g of " << x;
+  }
+  std::string i;
+  til::io::appendInt(i, -1234567890123LL);
+  EXPECT_EQ(i, "-1234567890123");
+}
 
 TEST(DatasetIo, RealImuMatchesSource) {
   std::vector<int64_t> ns;

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <future>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>

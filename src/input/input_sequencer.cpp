@@ -203,7 +203,13 @@ void InputSequencer::addImu(const ImuSample& s) {
         static_window_.erase(static_window_.begin(), static_window_.begin() + long(n));
       }
     }
-    while (!hold_.empty() && hold_.front().t_s < last_imu_t_ - 10.0) hold_.pop_front();
+    // The last 10 s are kept. A sample without a flight time goes to the grid, which counts it as it would have at
+    // the start (imu_nonfinite, imu_implausible): it no longer stops the trimming, which it used to (NaN < t is
+    // false), so that the hold grew without bound until a start.
+    while (!hold_.empty() && (!isFlightTime(hold_.front().t_s) || hold_.front().t_s < last_imu_t_ - 10.0)) {
+      if (!isFlightTime(hold_.front().t_s)) grid_->addImu(hold_.front());
+      hold_.pop_front();
+    }
     tryInitialize();
   } else {
     release(false);

@@ -289,6 +289,35 @@ TEST(InputSequencer, ARunIsNotStartedFurtherFromTheIMUThanItCouldBridge) {
   }
 }
 
+TEST(InputSequencer, ASampleWithoutTimeDoesNotStopTheHoldBeforeTheStartFromShrinking) {
+  // 60 s of 200 Hz IMU with no TOA and no ground truth (no start), a NaN-stamped sample first and a 1e300-stamped
+  // one in the middle: the hold keeps the last 10 s (2001 samples), and both samples are counted as the grid
+  // counts them. The NaN sample at the front used to stop the trimming (NaN < t is false): all 12001 were held.
+  OfflineOptions opt;
+  opt.stations = til::testing::paperStations(5);
+  auto make = [&] { return std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", opt)); };
+  InputSequencer seq(SequencerParams(), make(), InputSequencer::Factory(make), SequencerEvents());
+  ImuSample s;
+  s.acc_mps2 = Vec3(0.0, 0.0, 9.81);
+  s.t_s = std::numeric_limits<double>::quiet_NaN();
+  seq.addImu(s);
+  for (int i = 0; i <= 12000; ++i) {
+    s.t_s = 100.0 + i * 0.005;
+    seq.addImu(s);
+    if (i == 6000) {
+      ImuSample far = s;
+      far.t_s = 1e300;
+      seq.addImu(far);
+    }
+  }
+  EXPECT_FALSE(seq.initialized());
+  EXPECT_LE(seq.imuHeld(), 2002u);
+  EXPECT_GE(seq.imuHeld(), 2000u);
+  const auto r = seq.rejected();
+  EXPECT_EQ(r.count("imu_nonfinite") ? r.at("imu_nonfinite") : 0u, 1u);
+  EXPECT_EQ(r.count("imu_implausible") ? r.at("imu_implausible") : 0u, 1u);
+}
+
 TEST(InputSequencer, StampsNeedNotBePositive) {
   // The same flight stamped 1000 s earlier (every stamp negative) gives the same run. Negative stamps used to read
   // as "no TOA yet": the run never started.

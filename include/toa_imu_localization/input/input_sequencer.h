@@ -172,6 +172,7 @@ class InputSequencer {
   /// Estimator updates since the last reset (counted with or without the history of online() and updateMs()).
   size_t updates() const { return updates_; }
   size_t resets() const { return resets_; }
+  /// IMU samples held: waiting for their TOA epoch, or before the start (the last 10 s).
   size_t imuHeld() const { return hold_.size(); }
   /// Ranges that reached the estimator after their epoch (see EpochSequencer::lateRanges).
   size_t lateRanges() const { return late_before_ + grid_->lateRanges(); }

@@ -11,7 +11,6 @@
 #include <array>
 #include <charconv>
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -28,12 +27,6 @@ std::ofstream openForWrite(const std::string& path) {
   std::ofstream out(path, std::ios::trunc);
   if (!out) throw DatasetError(path + ": cannot open for writing");
   return out;
-}
-
-std::string fmtFixed9(double v) {
-  std::string s;
-  io::appendFixed(s, v, 9);
-  return s;
 }
 
 void ensureParent(const std::string& path) {

@@ -454,7 +454,6 @@ void EstimatorNode::prepareCallbackPriority() {
 }
 
 void EstimatorNode::pacePriority(double imu_t, const ros::WallTime& wall) {
-  ++imu_callbacks_;
   imu_callbacks_rt_ += callback_rt_on_;
   if (callback_priority_ <= 0) return;
   if (pace_wall_.isZero() || imu_t < pace_imu_t_) {  // the first sample, or the bag started again
@@ -483,7 +482,8 @@ pipeline::RunRecord EstimatorNode::record() const {
   rec.extra["worker_queue_dropped"] = double(seq_->queueDropped());
   rec.extra["worker_queue_max"] = double(seq_->queueMax());
   rec.extra["callback_realtime_priority"] = double(callback_priority_);
-  rec.extra["callback_realtime_fraction"] = imu_callbacks_ ? double(imu_callbacks_rt_) / double(imu_callbacks_) : 0.0;
+  rec.extra["callback_realtime_fraction"] =
+      imu_seq_.messages ? double(imu_callbacks_rt_) / double(imu_seq_.messages) : 0.0;
   rec.extra["odometry_stale"] = double(seq_->odometry().stale());
   for (const auto& kv : node_rejects_.counts()) rec.rejected["node_" + kv.first] += kv.second;
   rec.extra["imu_messages"] = double(imu_seq_.messages);

@@ -37,7 +37,7 @@ til_private_master
 roslaunch -p "$TIL_ROS_PORT" toa_imu_localization euroc.launch bag:="$tmp/test.bag" headless:=true rate:="${TIL_BAG_RATE:-4}" \
   play_delay_s:=1.5 output_dir:="$tmp/ros" >"$tmp/launch.log" 2>&1 || true
 grep -E "^(estimator_node:|ATE)" "$tmp/launch.log" || { tail -40 "$tmp/launch.log"; exit 1; }
-PYTHONPATH="$here/python" /usr/bin/python3 - "$tmp" "$tol" "$dur" "${TIL_BAG_RATE:-4}" <<'PY'
+PYTHONPATH="$here/python" /usr/bin/python3 - "$tmp" "$tol" "$dur" "${TIL_BAG_RATE:-4}" "$here" <<'PY'
 import json, sys, math
 from til_experiment.common import read_tum_positions as load
 tmp, tol, dur, rate = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4])
@@ -76,7 +76,7 @@ else:
     print("fast playback (%gx): lossless %s, ATE within 1.5x of offline %s, late ranges %d, identical %s" % (
           rate, lossless, within, run.get("ranges_late", -1), same))
     ok = ok and within and (same or run.get("ranges_late", 0) > 0)
-# The callbacks may take the configured real-time priority (10, config/estimator.yaml) where this machine permits
+# The callbacks may take the configured real-time priority (config/estimator.yaml; 0 by default) where this machine permits
 # SCHED_FIFO (probed in a child process), and the run says so (run.callback_realtime_priority); they take it only
 # while the IMU arrives at real time (at most 1.5x the wall clock): at this test's 4x or 1000x never
 # (run.callback_realtime_fraction, of the IMU callbacks).
@@ -90,7 +90,10 @@ def fifo_permitted():
         except OSError:
             os._exit(1)
     return os.waitpid(pid, 0)[1] == 0
-want_prio = 10 if fifo_permitted() else 0
+import re
+conf = int(re.search(r"^callback_realtime_priority:\s*(\d+)", open(sys.argv[5] + "/config/estimator.yaml").read(),
+                     re.M).group(1))
+want_prio = conf if conf > 0 and fifo_permitted() else 0
 print("callbacks' real-time priority: %r (this machine permits SCHED_FIFO: %s)" % (
       run.get("callback_realtime_priority"), want_prio > 0))
 if run.get("callback_realtime_priority") != want_prio:

@@ -142,7 +142,7 @@ void InputSequencer::reset(const std::string& why, bool keep) {
   hold_.clear();
   static_window_.clear();
   toa_before_init_.clear();
-  first_toa_t_ = last_toa_t_ = last_imu_t_ = kNone;
+  first_toa_t_ = last_toa_t_ = last_imu_t_ = pre_start_toa_t_ = kNone;
   last_good_.reset();
   last_released_.reset();
   forced_init_.reset();
@@ -193,7 +193,8 @@ void InputSequencer::addImu(const ImuSample& s) {
     std::string why;
     const bool valid = !imuRejection(s, std::nullopt, &why);  // the alignment's window: valid samples only
     if (p_.init.mode == "static_imu" && valid) static_window_.push_back(s);
-    if (p_.init.mode == "auto" && valid) {
+    // (In stamp order: the windows are found by stamp. One out of order is the grid's to count.)
+    if (p_.init.mode == "auto" && valid && (static_window_.empty() || s.t_s > static_window_.back().t_s)) {
       static_window_.push_back(s);
       // Keep about the last window (trimmed in chunks: the window is a vector).
       const double w = std::max(p_.init.static_window_s, p_.reinit_window_s);
@@ -236,15 +237,18 @@ void InputSequencer::addRanges(double t, const std::vector<RangeMeasurement>& ra
     reset("TOA time jumped back by " + std::to_string(last_toa_t_ - t) + " s (bag restarted?)");
   if (!est_->initialized()) {
     if (first_toa_t_ == kNone) first_toa_t_ = t;
+    pre_start_toa_t_ = std::max(pre_start_toa_t_, t);
     for (const auto& r : ranges) {
       // Not a time: it could not start the run (the range check drops it after the start, range_nonfinite).
       if (!isFlightTime(r.t_s)) warn("toa_rejected", "a range stamped " + std::to_string(r.t_s) + " dropped");
       else toa_before_init_.push_back(r);
     }
     // auto: the ranges of the rest window (TDOA about 400 per second); the other modes need the newest only.
+    // Kept back from the older stream's newest stamp: a TOA stream ahead of the IMU keeps what its windows need.
     if (p_.init.mode == "auto") {
       const double w = std::max(p_.init.static_window_s, p_.reinit_window_s);
-      while (!toa_before_init_.empty() && toa_before_init_.front().t_s < t - 2.0 * w) toa_before_init_.pop_front();
+      const double keep_from = std::min(t, last_imu_t_) - 2.0 * w;
+      while (!toa_before_init_.empty() && toa_before_init_.front().t_s < keep_from) toa_before_init_.pop_front();
     }
     while (toa_before_init_.size() > 20000) toa_before_init_.pop_front();
     tryInitialize();
@@ -364,10 +368,24 @@ std::optional<NavState> InputSequencer::autoInitialState() {
   const InitParams& c = p_.init;
   const double w = reinit_from_ ? p_.reinit_window_s : c.static_window_s;
   if (static_window_.empty() || toa_before_init_.empty()) return std::nullopt;
-  const double t_end = static_window_.back().t_s;
-  if (t_end - static_window_.front().t_s < w || t_end < next_auto_try_t_) return std::nullopt;
-  if (reinit_from_ && t_end - reinit_since_t_ < w) return std::nullopt;
-  next_auto_try_t_ = t_end + 0.1;  // a failed window is tried again 0.1 s later
+  // The windows tried end at IMU samples 0.1 s apart (the first at or after next_auto_try_t_), and one is tried
+  // only once the TOA stream has passed its end. So the ranges and IMU samples a window holds are those stamped
+  // within it, whichever stream arrived first: the start is the same offline, through ROS at any pace, and with
+  // the callbacks at any priority.
+  while (true) {
+    double from = std::max(next_auto_try_t_, static_window_.front().t_s + w);
+    if (reinit_from_) from = std::max(from, reinit_since_t_ + w);
+    const auto end = std::lower_bound(static_window_.begin(), static_window_.end(), from,
+                                      [](const ImuSample& s, double t) { return s.t_s < t; });
+    if (end == static_window_.end() || !(pre_start_toa_t_ >= end->t_s)) return std::nullopt;
+    const double t_end = end->t_s;
+    next_auto_try_t_ = t_end + 0.1;  // a failed window is tried again 0.1 s later
+    if (auto x0 = autoInitialStateAt(t_end, w)) return x0;
+  }
+}
+
+std::optional<NavState> InputSequencer::autoInitialStateAt(double t_end, double w) {
+  const InitParams& c = p_.init;
   const double t_begin = t_end - w;
   std::vector<RangeMeasurement> rs;
   for (const auto& r : toa_before_init_)
@@ -389,7 +407,7 @@ std::optional<NavState> InputSequencer::autoInitialState() {
   } else {
     std::vector<ImuSample> win;
     for (const auto& s : static_window_)
-      if (s.t_s >= t_begin) win.push_back(s);
+      if (s.t_s >= t_begin && s.t_s <= t_end) win.push_back(s);
     const auto al = alignStatic(win, c.rpy_rad.z(), 20, std::numeric_limits<double>::infinity(),
                                 std::numeric_limits<double>::infinity());
     const Vec3& fm = al.mean_specific_force_mps2;
@@ -446,7 +464,8 @@ std::optional<NavState> InputSequencer::autoInitialState() {
   // In flight the window's fix is smeared by the motion over it (about 1 m/s x w / 2).
   const double extra = c.auto_position_sigma_m + (reinit_from_ ? 0.5 * w : 0.0);
   sig.pos_m = Vec3::Constant(std::hypot(fix_sigma, extra));
-  x0.t_s = rs.back().t_s;
+  x0.t_s = rs.front().t_s;  // the newest range of the window (the start's epoch)
+  for (const auto& r : rs) x0.t_s = std::max(x0.t_s, r.t_s);
   x0.pose.p_body_in_world = fix.p - x0.pose.R_world_body * g.lever_arm_body_m;
   init_sigmas_ = sig;
   if (ev_.warn)

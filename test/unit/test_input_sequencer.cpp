@@ -9,9 +9,11 @@
 #include <algorithm>
 #include <functional>
 #include <limits>
+#include <random>
 
 #include "toa_imu_localization/sim/synthetic.h"
 #include "toa_imu_localization/eval/metrics.h"
+#include "toa_imu_localization/input/ground_truth_buffer.h"
 #include "toa_imu_localization/experiment/offline_run.h"
 #include "toa_imu_localization/estimation/stream_estimators.h"
 
@@ -316,6 +318,72 @@ TEST(InputSequencer, ASampleWithoutTimeDoesNotStopTheHoldBeforeTheStartFromShrin
   const auto r = seq.rejected();
   EXPECT_EQ(r.count("imu_nonfinite") ? r.at("imu_nonfinite") : 0u, 1u);
   EXPECT_EQ(r.count("imu_implausible") ? r.at("imu_implausible") : 0u, 1u);
+}
+
+// init_mode auto starts from a still window of IMU and ranges. Which of the two streams arrives first (the TOA
+// 30 ms behind the IMU, as through ROS, or 30 ms ahead of it) does not change the start or the run: a window is
+// tried once the TOA stream has passed its end. It used to be tried at the newest IMU sample with the ranges
+// received by then, so a TOA stream behind the IMU started the run at another epoch (through ROS: no stamp in
+// common with the offline run of the same flight).
+TEST(InputSequencer, TheSelfInitialisedStartDoesNotDependOnWhichStreamArrivesFirst) {
+  OfflineOptions opt;
+  opt.stations = til::testing::paperStations(5);
+  // 6 s at rest 1 m above the floor, 200 Hz IMU with white noise and a gyro bias.
+  Dataset d;
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  Pose3 still;
+  still.p_body_in_world = Vec3(0.5, -0.3, 1.0);
+  for (int i = 0; i <= 1200; ++i) {
+    const double t = 1.0 + i / 200.0;
+    ImuSample s;
+    s.t_s = t;
+    s.gyro_radps = Vec3(0.002, -0.001, 0.003) + 0.002 * Vec3(n01(rng), n01(rng), n01(rng));
+    s.acc_mps2 = Vec3(0.0, 0.0, kGravity) + 0.02 * Vec3(n01(rng), n01(rng), n01(rng));
+    d.imu.push_back(s);
+    d.groundtruth.push_back(toStamped(t, still));
+  }
+  const auto ranges = rangesFor(d, opt, gaussianRangeSource(0.18, 3), opt.stations);
+  struct Start {
+    NavState x0;
+    std::vector<Vec3> updates;
+  };
+  auto runWith = [&](double toa_delay_s) {
+    SequencerParams sp;
+    sp.init.mode = "auto";
+    Start out;
+    SequencerEvents ev;
+    ev.initialized = [&](const NavState& x0) { out.x0 = x0; };
+    ev.update = [&](const StreamUpdate& u, const Epoch&) { out.updates.push_back(u.state.pose.p_body_in_world); };
+    auto make = [&] { return std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", opt)); };
+    InputSequencer seq(sp, make(), make, ev);
+    size_t ri = 0;
+    auto toaUpTo = [&](double t_imu) {
+      while (ri < ranges.size() && ranges[ri].t_s + toa_delay_s <= t_imu) {
+        std::vector<RangeMeasurement> epoch;
+        const double t = ranges[ri].t_s;
+        while (ri < ranges.size() && ranges[ri].t_s == t) epoch.push_back(ranges[ri++]);
+        seq.addRanges(t, epoch);
+      }
+    };
+    for (const auto& s : d.imu) {
+      toaUpTo(s.t_s);
+      seq.addImu(s);
+    }
+    toaUpTo(1e300);
+    seq.finish();
+    return out;
+  };
+  const Start a = runWith(0.0);
+  ASSERT_GT(a.updates.size(), 20u) << "started within the 6 s";
+  EXPECT_NEAR((a.x0.pose.p_body_in_world - still.p_body_in_world).norm(), 0.0, 0.5) << "from the range fix";
+  for (const double delay : {0.03, -0.03}) {
+    const Start b = runWith(delay);
+    EXPECT_EQ(b.x0.t_s, a.x0.t_s) << delay;
+    EXPECT_EQ(b.x0.pose.p_body_in_world, a.x0.pose.p_body_in_world) << delay;
+    ASSERT_EQ(b.updates.size(), a.updates.size()) << delay;
+    for (size_t i = 0; i < a.updates.size(); ++i) EXPECT_EQ(b.updates[i], a.updates[i]) << delay << " " << i;
+  }
 }
 
 TEST(InputSequencer, StampsNeedNotBePositive) {

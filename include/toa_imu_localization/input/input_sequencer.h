@@ -193,6 +193,8 @@ class InputSequencer {
   void tryInitialize();
   std::optional<NavState> initialState();
   std::optional<NavState> autoInitialState();
+  /// The self-initialisation's state from the window of length w ending at IMU stamp t_end, or nothing.
+  std::optional<NavState> autoInitialStateAt(double t_end, double w);
   /// Integrity after an update; true when it is lost and the run should re-initialise.
   bool checkIntegrity(const StreamUpdate& u);
   void reinitialise();
@@ -228,6 +230,7 @@ class InputSequencer {
   /// "None yet" of the stamps below: below any stamp (a negative or huge one included).
   static constexpr double kNone = -std::numeric_limits<double>::infinity();
   double first_toa_t_ = kNone, last_toa_t_ = kNone, last_imu_t_ = kNone;
+  double pre_start_toa_t_ = kNone;  // the newest TOA epoch's stamp before the start (init_mode auto's windows)
   std::optional<NavState> last_good_;
   Trajectory online_;
   std::vector<double> update_ms_, step_ms_;

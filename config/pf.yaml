@@ -60,7 +60,7 @@ imu_queue_size: 40000          # subscriber queue (200 s of 200 Hz IMU, 2 s at 1
 toa_queue_size: 2000           # [msgs] [2000]
 worker_wake_after_imu: 10      # the estimator's worker woken after this many IMU samples, or at once by a TOA [msgs] [10]
 worker_nice: 5                 # the worker niced this much below the callbacks: the odometry first [-] [5]
-callback_realtime_priority: 0  # > 0: the callbacks' thread at this SCHED_FIFO priority (1..99) while the IMU arrives at real time, when permitted; 0: normal [-] [0]
+callback_realtime_priority: 10 # the callbacks' thread at this SCHED_FIFO priority (1..99) while the IMU arrives at real time, when permitted; 0: normal [-] [10]
 toa_rate_hz: 5.0               # expected TOA rate, to hold IMU until its epoch's TOA has arrived [Hz] [5.0]
 toa_wait_s: 0.3                # hold an IMU sample at most this long (IMU time) for its TOA (released as soon as it arrives); 0: never [s] [0.3]
 toa_hold_extra_s: 0.0          # also hold it until ranges stamped up to this long after it arrived (asynchronous UWB ranges) [s] [0]

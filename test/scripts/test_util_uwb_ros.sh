@@ -64,10 +64,11 @@ rms = math.sqrt(sum(d2) / max(1, len(d2)))
 z = math.sqrt(sum((ros[t][2] - off[t][2]) ** 2 for t in common) / max(1, len(common)))
 used_ros, used_off = m["diagnostics"].get("heights_used", 0), o["diagnostics"].get("heights_used", 0)
 print("ROS: exit code %d, IMU / TOA / downward-range messages %d / %d / %d (dropped %d / %d / %d), queue dropped %d, "
-      "heights used %d (offline %d); %d of %d / %d poses in common, RMS difference %.4f m (z %.4f m)"
+      "heights used %d (offline %d); %d of %d / %d poses in common, RMS difference %.4f m (z %.4f m); callbacks at "
+      "the real-time priority %d: %.3f of them"
       % (run["exit_code"], run["imu_messages"], run["toa_messages"], run["height_messages"], run["imu_dropped"],
          run["toa_dropped"], run["height_dropped"], run["worker_queue_dropped"], used_ros, used_off, len(common),
-         len(ros), len(off), rms, z))
+         len(ros), len(off), rms, z, run.get("callback_realtime_priority", 0), run.get("callback_realtime_fraction", 0.0)))
 ok = run["exit_code"] == 0
 ok &= run["height_messages"] == heights and run["height_dropped"] == 0 and run["imu_dropped"] == 0
 ok &= run["toa_dropped"] == 0 and run["worker_queue_dropped"] == 0

@@ -80,9 +80,9 @@ struct EstimatorNodeConfig {
   /// The callbacks' thread (the IMU's odometry among them) at this real-time priority (Linux SCHED_FIFO, 1..99)
   /// while the IMU arrives at real time (its stamps advance at most 1.5x as fast as the wall clock over half a
   /// second), so that other processes' work does not preempt a callback; at a faster playback it runs at the
-  /// normal priority, leaving the CPUs to the worker and the TOA source. 0 (the default): always the normal priority. Without the
+  /// normal priority, leaving the CPUs to the worker and the TOA source. 0: always the normal priority. Without the
   /// privilege (root, CAP_SYS_NICE or an rtprio limit) the node says so once and goes on at the normal priority.
-  int callback_realtime_priority = 0;
+  int callback_realtime_priority = 10;
   double missing_topic_warn_s = 5.0;
   double exit_when_idle_s = 0.0;      ///< > 0: finish and shut down after this much wall time without IMU
   std::string output_dir;             ///< "": write nothing at shutdown

@@ -192,13 +192,19 @@ RunSummary writeRunReport(const std::string& dir, const RunRecord& rec, const Re
   if (!rec.integrity.empty()) writeIntegrityCsv(dir + "/integrity.csv", rec.integrity);
   writeJsonFile(dir + "/metrics.json", metricsJson(rec, opt));
   const RunSummary s = summarize(rec, opt.association);
-  writeJsonFile(dir + "/timing.json", Json{{"per_update_ms", rec.update_ms},
-                                           {"per_step_ms", rec.step_ms},
-                                           {"mean_ms", jsonNumber(s.timing_mean_ms)},
-                                           {"median_ms", jsonNumber(s.timing_median_ms)},
-                                           {"p95_ms", jsonNumber(s.timing_p95_ms)},
-                                           {"max_ms", jsonNumber(s.timing_max_ms)},
-                                           {"total_s", jsonNumber(s.timing_total_s)}});
+  Json timing{{"per_update_ms", rec.update_ms},
+              {"per_step_ms", rec.step_ms},
+              {"mean_ms", jsonNumber(s.timing_mean_ms)},
+              {"median_ms", jsonNumber(s.timing_median_ms)},
+              {"p95_ms", jsonNumber(s.timing_p95_ms)},
+              {"max_ms", jsonNumber(s.timing_max_ms)},
+              {"total_s", jsonNumber(s.timing_total_s)}};
+  // The graph's work per update, beside its time (where an update's time goes: docs/realtime.md).
+  if (!rec.update_groups.empty() && rec.update_groups.size() == rec.update_ms.size())
+    timing["per_update_groups"] = rec.update_groups;
+  if (!rec.update_relinearized.empty() && rec.update_relinearized.size() == rec.update_ms.size())
+    timing["per_update_relinearized"] = rec.update_relinearized;
+  writeJsonFile(dir + "/timing.json", timing);
   return s;
 }
 

@@ -56,8 +56,18 @@ for run in ("graph", "ml"):
                                         "ranges_outage", "imu_gaps", "t0_s"])
     same(run + " evaluation", m["evaluation"], RECORD)
     same(run + " evaluation rpe_consecutive", m["evaluation"]["rpe_consecutive"], ["trans_m", "rot_deg", "count"])
-    same(run + "/timing.json", load(run + "/timing.json"), ["per_update_ms", "per_step_ms", "mean_ms", "median_ms", "p95_ms",
-                                                            "max_ms", "total_s"])
+    t = load(run + "/timing.json")
+    same(run + "/timing.json", t, ["per_update_ms", "per_step_ms", "mean_ms", "median_ms", "p95_ms", "max_ms", "total_s"]
+         + (["per_update_groups", "per_update_relinearized"] if run == "graph" else []))
+    # The graph's work per update: one entry per update, and the statistics of metrics.json are theirs.
+    if run == "graph":
+        n = len(t["per_update_ms"])
+        if len(t["per_update_groups"]) != n or len(t["per_update_relinearized"]) != n or n < 100:
+            fails.append("graph/timing.json: %d updates, %d group counts, %d relinearisation counts"
+                         % (n, len(t["per_update_groups"]), len(t["per_update_relinearized"])))
+        elif max(t["per_update_groups"]) != m["reeliminated_groups"]["max"]:
+            fails.append("graph/timing.json: most groups %s, metrics.json %s"
+                         % (max(t["per_update_groups"]), m["reeliminated_groups"]["max"]))
 same("problem.json", load("graph/problem/problem.json"),
      ["gravity_mps2", "imu", "base_stations", "bs_prior_sigma_m", "initial", "prior_sigmas", "solver",
       "format_version", "lever_arm_body_m", "range_bias", "clock", "range_robust_kernel"])

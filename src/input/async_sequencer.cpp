@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <stdexcept>
 
 #ifdef __linux__
@@ -70,11 +71,38 @@ std::optional<OdometryOutput> AsyncSequencer::addImu(const ImuSample& s) {
     }
   }
   auto out = odo_.addImu(s);
+  if (o_.threaded) measurePace(s.t_s);
   Item it;
   it.kind = Item::kImu;
   it.imu = s;
+  it.fast = pace_.load() == 1;
   push(std::move(it));
   return out;
+}
+
+namespace {
+// The IMU arrives at real time while its stamps advance at most this much faster than the wall clock, measured
+// over windows of this much wall time, or of this much IMU time where that comes first (a fast playback is told
+// at once: at 1000x a 30 s bag takes some tens of milliseconds).
+constexpr double kRealTimePace = 1.5;
+constexpr double kPaceWindowS = 0.5;
+constexpr double kPaceWindowImuS = 1.0;
+}  // namespace
+
+void AsyncSequencer::measurePace(double imu_t) {
+  if (!std::isfinite(imu_t)) return;  // no time of a flight: the sequencer counts it
+  const auto now = std::chrono::steady_clock::now();
+  if (!pace_started_ || imu_t < pace_imu_t_) {  // the first sample, or the bag started again
+    pace_started_ = true;
+    pace_wall_ = now;
+    pace_imu_t_ = imu_t;
+    return;
+  }
+  const double dw = std::chrono::duration<double>(now - pace_wall_).count();
+  if (dw < kPaceWindowS && imu_t - pace_imu_t_ < kPaceWindowImuS) return;
+  pace_ = (imu_t - pace_imu_t_) > kRealTimePace * dw ? 1 : 0;
+  pace_wall_ = now;
+  pace_imu_t_ = imu_t;
 }
 
 void AsyncSequencer::addRanges(double t, std::vector<RangeMeasurement> ranges) {
@@ -167,6 +195,10 @@ void AsyncSequencer::process(Item& it) {
   }
   if (stopped_) return;
   try {
+    if (it.kind == Item::kImu && it.fast != seq_fast_) {
+      seq_fast_ = it.fast;
+      seq_->setFastPlayback(it.fast);
+    }
     switch (it.kind) {
       case Item::kImu: seq_->addImu(it.imu); break;
       case Item::kToa: seq_->addRanges(it.t_s, it.ranges); break;
@@ -187,8 +219,9 @@ void AsyncSequencer::process(Item& it) {
 std::chrono::steady_clock::time_point AsyncSequencer::toaSilentAt() const {
   const int64_t ns = last_toa_ns_.load();
   if (!(o_.toa_silence_s > 0) || ns < 0) return std::chrono::steady_clock::time_point::max();
+  const double silence = pace_.load() == 1 ? std::max(o_.toa_silence_s, o_.toa_silence_fast_s) : o_.toa_silence_s;
   return std::chrono::steady_clock::time_point(std::chrono::nanoseconds(ns)) +
-         std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(o_.toa_silence_s));
+         std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(silence));
 }
 
 void AsyncSequencer::updateToaLive() {

@@ -142,7 +142,7 @@ void InputSequencer::reset(const std::string& why, bool keep) {
   hold_.clear();
   static_window_.clear();
   toa_before_init_.clear();
-  first_toa_t_ = last_toa_t_ = last_imu_t_ = pre_start_toa_t_ = kNone;
+  first_toa_t_ = last_toa_t_ = last_imu_t_ = pre_start_toa_t_ = trimmed_t_ = kNone;
   last_good_.reset();
   last_released_.reset();
   forced_init_.reset();
@@ -204,11 +204,13 @@ void InputSequencer::addImu(const ImuSample& s) {
         static_window_.erase(static_window_.begin(), static_window_.begin() + long(n));
       }
     }
-    // The last 10 s are kept. A sample without a flight time goes to the grid, which counts it as it would have at
-    // the start (imu_nonfinite, imu_implausible): it no longer stops the trimming, which it used to (NaN < t is
-    // false), so that the hold grew without bound until a start.
-    while (!hold_.empty() && (!isFlightTime(hold_.front().t_s) || hold_.front().t_s < last_imu_t_ - 10.0)) {
+    // The last 10 s are kept (toa_wait_live_s at a fast playback: setFastPlayback). A sample without a flight time
+    // goes to the grid, which counts it as it would have at the start (imu_nonfinite, imu_implausible): it no
+    // longer stops the trimming, which it used to (NaN < t is false), so that the hold grew without bound.
+    const double keep_s = fast_playback_ ? std::max(10.0, p_.toa_wait_live_s) : 10.0;
+    while (!hold_.empty() && (!isFlightTime(hold_.front().t_s) || hold_.front().t_s < last_imu_t_ - keep_s)) {
       if (!isFlightTime(hold_.front().t_s)) grid_->addImu(hold_.front());
+      else trimmed_t_ = std::max(trimmed_t_, hold_.front().t_s);
       hold_.pop_front();
     }
     tryInitialize();
@@ -481,16 +483,23 @@ void InputSequencer::tryInitialize() {
   init_sigmas_.reset();
   const auto x0 = initialState();
   if (!x0) return;
-  // The IMU is more than max_imu_bridge_s past this start (TOA behind the IMU): the run would bridge the difference
-  // by dead reckoning, as a gap. The TOA that old cannot start it; the next try takes those left.
-  const double oldest = last_imu_t_ - p_.max_imu_bridge_s;
+  // The IMU since this start is no longer all kept (TOA behind the IMU), or what is kept begins more than
+  // max_imu_bridge_s after it (the run would bridge the difference by dead reckoning, as a gap). The TOA that old
+  // cannot start it; the next try takes those left.
+  double kept = last_imu_t_;
+  for (const auto& s : hold_)  // the oldest with a flight time (one without waits for the grid to count it)
+    if (isFlightTime(s.t_s)) {
+      kept = std::min(kept, s.t_s);
+      break;
+    }
+  const double oldest = std::max(kept - p_.max_imu_bridge_s, std::nextafter(trimmed_t_, std::numeric_limits<double>::infinity()));
   if (x0->t_s < oldest) {
     const size_t n = toa_before_init_.size();
     toa_before_init_.erase(std::remove_if(toa_before_init_.begin(), toa_before_init_.end(),
                                           [&](const RangeMeasurement& r) { return !(r.t_s >= oldest); }),
                            toa_before_init_.end());
     warn("toa_rejected", "a start at t=" + std::to_string(x0->t_s) + ", " + std::to_string(last_imu_t_ - x0->t_s) +
-                             " s before the newest IMU sample (over max_imu_bridge_s), refused: " +
+                             " s before the newest IMU sample and over max_imu_bridge_s before the IMU kept, refused: " +
                              std::to_string(n - toa_before_init_.size()) + " ranges dropped");
     first_toa_t_ = kNone;
     for (const auto& r : toa_before_init_) first_toa_t_ = first_toa_t_ == kNone ? r.t_s : std::min(first_toa_t_, r.t_s);
@@ -538,6 +547,8 @@ void InputSequencer::tryInitialize() {
   static_window_.clear();
   release(false);
 }
+
+void InputSequencer::setFastPlayback(bool fast) { fast_playback_ = fast; }
 
 void InputSequencer::setToaStreamLive(bool live) {
   const bool was = toa_live_;

@@ -133,7 +133,7 @@ void EstimatorNode::onImu(const sensor_msgs::ImuConstPtr& m) {
   // Latency: from the callback's start (the message taken from the subscriber queue) to the odometry published.
   const ros::WallTime t_cb = ros::WallTime::now();
   last_imu_wall_ = t_cb;
-  pacePriority(m->header.stamp.toSec(), t_cb);
+  pacePriority();
   imu_watch_->received();
   {
     std::lock_guard<std::mutex> l(stats_mu_);
@@ -430,9 +430,6 @@ int setThreadPriority(int prio) {
   return ENOTSUP;
 #endif
 }
-// The IMU arrives at real time while its stamps advance at most this much faster than the wall clock.
-constexpr double kRealTimePace = 1.5;
-constexpr double kPaceWindowS = 0.5;  // [s] of wall time
 }  // namespace
 
 void EstimatorNode::prepareCallbackPriority() {
@@ -453,22 +450,14 @@ void EstimatorNode::prepareCallbackPriority() {
   }
 }
 
-void EstimatorNode::pacePriority(double imu_t, const ros::WallTime& wall) {
+void EstimatorNode::pacePriority() {
   imu_callbacks_rt_ += callback_rt_on_;
   if (callback_priority_ <= 0) return;
-  if (pace_wall_.isZero() || imu_t < pace_imu_t_) {  // the first sample, or the bag started again
-    pace_wall_ = wall;
-    pace_imu_t_ = imu_t;
-    return;
-  }
-  const double dw = (wall - pace_wall_).toSec();
-  if (dw < kPaceWindowS) return;
   // At a playback faster than real time the callbacks would take a CPU from the worker and the TOA source (at
   // 1000x, the generator's epochs then lag the IMU past what the input path can hold for): normal priority there.
-  const bool want = (imu_t - pace_imu_t_) <= kRealTimePace * dw;
+  // The pace is the input path's (AsyncSequencer::imuAtRealTime: over half a second of wall time).
+  const bool want = seq_->imuAtRealTime();
   if (want != callback_rt_on_ && setThreadPriority(want ? callback_priority_ : 0) == 0) callback_rt_on_ = want;
-  pace_wall_ = wall;
-  pace_imu_t_ = imu_t;
 }
 
 // After seq_->finish() (the worker has ended).

@@ -580,6 +580,38 @@ TEST(AsyncSequencer, ATOAStreamThatFallsSilentReleasesTheHeldSamples) {
   async.finish();
 }
 
+// The pace of the IMU against the wall clock: samples stamped 100x faster than they are given make a fast
+// playback within a window of half a second, those stamped as they are given (1x) a real-time one. The stamps
+// follow the wall clock as measured, so a loaded machine changes the number of samples, not the pace.
+TEST(AsyncSequencer, TheIMUsPaceTellsAFastPlaybackFromRealTime) {
+  AsyncSequencer async(SequencerParams{}, graphFactory(), {}, AsyncSequencerOptions{});
+  EXPECT_FALSE(async.imuFasterThanRealTime());
+  EXPECT_FALSE(async.imuAtRealTime()) << "not measured yet";
+  double stamp = 1.0;
+  auto feedAt = [&](double pace, double seconds) {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto last = t0;
+    for (;;) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      const auto now = std::chrono::steady_clock::now();
+      stamp += pace * std::chrono::duration<double>(now - last).count();
+      last = now;
+      ImuSample s;
+      s.t_s = stamp;
+      s.acc_mps2 = Vec3(0.0, 0.0, kGravity);
+      async.addImu(s);
+      if (std::chrono::duration<double>(now - t0).count() > seconds) return;
+    }
+  };
+  feedAt(100.0, 1.2);  // two windows or more
+  EXPECT_TRUE(async.imuFasterThanRealTime());
+  EXPECT_FALSE(async.imuAtRealTime());
+  feedAt(1.0, 1.2);  // the window that spans the change, then one at 1x or more
+  EXPECT_FALSE(async.imuFasterThanRealTime());
+  EXPECT_TRUE(async.imuAtRealTime());
+  async.finish();
+}
+
 TEST(AsyncSequencer, DownwardRangesReachTheEstimatorAsWhenFedDirectly) {
   // The heights of a downward range sensor (the ROS node's height_topic): the true height above a floor at z = 0
   // (the nearest ground-truth pose's), 1 cm noise, at the TOA epochs' stamps (node times, 5 Hz), each given before

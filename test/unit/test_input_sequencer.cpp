@@ -291,6 +291,57 @@ TEST(InputSequencer, ARunIsNotStartedFurtherFromTheIMUThanItCouldBridge) {
   }
 }
 
+// At a fast playback the TOA source's first epoch comes after the IMU has run ahead by seconds of IMU time (at
+// 1000x, 10 ms of wall time are 10 s of IMU). With setFastPlayback the IMU before the start is kept for
+// toa_wait_live_s: a live TOA stream 25 s of IMU time behind gives the on-time run bit for bit. At real time
+// (the last 10 s kept) such a start is refused until the TOA comes within reach, and the first epochs are lost.
+TEST(InputSequencer, AtAFastPlaybackTheStartWaitsForATOAStreamThatLagsTheIMU) {
+  static const synthetic::SyntheticFlight f = [] {
+    synthetic::FlightOptions fo;
+    fo.duration_s = 40.0;
+    return synthetic::generateFlight(fo);
+  }();
+  const Dataset& d = f.dataset;
+  OfflineOptions opt;
+  opt.stations = til::testing::paperStations(5);
+  const auto ranges = rangesFor(d, opt, gaussianRangeSource(0.18, 1), opt.stations);
+  auto runWith = [&](double toa_delay_s, bool fast) {
+    SeqRun out;
+    SequencerEvents ev;
+    ev.update = [&](const StreamUpdate& u, const Epoch&) { out.updates.push_back(u); };
+    auto make = [&] { return std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", opt)); };
+    InputSequencer seq(SequencerParams(), make(), make, ev);
+    seq.setToaStreamLive(true);  // its epochs still arrive, only behind the IMU
+    seq.setFastPlayback(fast);
+    size_t gi = 0, ri = 0;
+    auto toaUpTo = [&](double t_imu) {
+      while (ri < ranges.size() && ranges[ri].t_s + toa_delay_s <= t_imu) {
+        std::vector<RangeMeasurement> epoch;
+        const double t = ranges[ri].t_s;
+        while (ri < ranges.size() && ranges[ri].t_s == t) epoch.push_back(ranges[ri++]);
+        seq.addRanges(t, epoch);
+      }
+    };
+    for (const auto& s : d.imu) {
+      while (gi < d.groundtruth.size() && d.groundtruth[gi].t_s <= s.t_s) seq.addGroundTruth(d.groundtruth[gi++]);
+      toaUpTo(s.t_s);
+      seq.addImu(s);
+    }
+    toaUpTo(1e300);
+    seq.finish();
+    out.rejected = seq.rejected();
+    out.late = seq.lateRanges();
+    return out;
+  };
+  const SeqRun on_time = runWith(0.0, false), fast = runWith(25.0, true), slow = runWith(25.0, false);
+  ASSERT_GT(on_time.updates.size(), 190u) << "40 s of 5 Hz TOA";
+  expectSameUpdates(on_time, fast);
+  EXPECT_EQ(fast.late, 0u);
+  EXPECT_EQ(fast.rejected.count("node_toa_rejected"), 0u);
+  EXPECT_GT(slow.rejected.count("node_toa_rejected") ? slow.rejected.at("node_toa_rejected") : 0u, 0u);
+  EXPECT_LT(slow.updates.size() + 20, on_time.updates.size()) << "the first epochs lost at real time";
+}
+
 TEST(InputSequencer, ASampleWithoutTimeDoesNotStopTheHoldBeforeTheStartFromShrinking) {
   // 60 s of 200 Hz IMU with no TOA and no ground truth (no start), a NaN-stamped sample first and a 1e300-stamped
   // one in the middle: the hold keeps the last 10 s (2001 samples), and both samples are counted as the grid

@@ -60,6 +60,11 @@ struct AsyncSequencerOptions {
   /// live (the sequencer's IMU-time wait alone). With toa_wait_s here, a stream that stops at 1x is released
   /// exactly as without it (the IMU-time wait ends later than the wall-clock one).
   double toa_silence_s = 0.0;
+  /// While the IMU arrives faster than real time (imuFasterThanRealTime), the silence lasts at least this long
+  /// [s]: at a fast playback a TOA source that shares the CPUs with the player and the estimator can pause for
+  /// longer than toa_silence_s between epochs that are still on their way (at 1000x, 0.3 s of wall time is 300 s
+  /// of IMU), and the samples held for them would go on without them. At real time toa_silence_s alone.
+  double toa_silence_fast_s = 3.0;
   ImuOdometryParams odometry;
   std::function<void(const std::string& why)> on_stop;  ///< the worker stopped feeding input (worker thread)
 };
@@ -101,6 +106,12 @@ class AsyncSequencer {
   size_t queueMax() const { return queue_max_.load(); }
   /// Items the worker has finished (inputs, dropped ones excepted, and calls).
   size_t processed() const { return processed_.load(); }
+  /// Whether the IMU stamps advanced more than 1.5x as fast as the wall clock over the last half second of wall
+  /// time, or the last second of IMU time where that came first (a playback faster than real time); false until
+  /// then, and always when not threaded.
+  bool imuFasterThanRealTime() const { return pace_.load() == 1; }
+  /// Whether it advanced at most 1.5x as fast (real time) over that half second; false until then.
+  bool imuAtRealTime() const { return pace_.load() == 0; }
   /// Why the worker stopped ("" if it did not).
   std::string stopReason() const;
   /// Worker thread only (inside events or post()), or after finish(): the sequencer without the lock.
@@ -114,6 +125,7 @@ class AsyncSequencer {
     HeightMeasurement height;
     double t_s = 0.0;
     std::vector<RangeMeasurement> ranges;
+    bool fast = false;  // kImu: the pace when it arrived (imuFasterThanRealTime)
     StampedPose gt;
     std::function<void(InputSequencer&)> fn;
     std::shared_ptr<std::promise<void>> done;
@@ -144,6 +156,12 @@ class AsyncSequencer {
   std::optional<OdometryAnchor> a_;
   // Input thread.
   ImuOdometry odo_;
+  void measurePace(double imu_t);
+  std::chrono::steady_clock::time_point pace_wall_{};
+  double pace_imu_t_ = 0.0;
+  bool pace_started_ = false;
+  std::atomic<int> pace_{-1};  // -1: not measured yet, 0: real time, 1: faster
+  bool seq_fast_ = false;  // worker: what the sequencer was last told (InputSequencer::setFastPlayback)
   // Shared flags.
   std::atomic<bool> initialized_{false}, stopped_{false}, finished_{false};
   std::atomic<size_t> dropped_{0}, queue_max_{0}, processed_{0};

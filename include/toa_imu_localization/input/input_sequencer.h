@@ -133,6 +133,12 @@ class InputSequencer {
   /// toa_wait_s; when it no longer is, what waited toa_wait_s goes on at once. Off unless set (the offline runner
   /// gives every input in order: nothing is ever late there).
   void setToaStreamLive(bool live);
+  /// Whether the input arrives faster than real time (a fast playback; the caller knows it from the wall clock).
+  /// Before the start the IMU is then kept for toa_wait_live_s instead of the last 10 s: a TOA source that
+  /// computes its epochs from the same playback sends its first one after the IMU has run ahead by seconds of IMU
+  /// time (at 1000x, 10 ms of wall time are 10 s of IMU), and the start at that epoch finds the IMU since it
+  /// still there. Off unless set (the offline runner).
+  void setFastPlayback(bool fast);
   /// End of input: hands over every held sample and lets the estimator finish (the graph's final refinement).
   void finish();
   /// Operation: start over with a fresh estimator initialised at pose (the velocity and bias of the newest
@@ -231,13 +237,14 @@ class InputSequencer {
   static constexpr double kNone = -std::numeric_limits<double>::infinity();
   double first_toa_t_ = kNone, last_toa_t_ = kNone, last_imu_t_ = kNone;
   double pre_start_toa_t_ = kNone;  // the newest TOA epoch's stamp before the start (init_mode auto's windows)
+  double trimmed_t_ = kNone;        // the newest IMU stamp dropped from the hold before the start
   std::optional<NavState> last_good_;
   Trajectory online_;
   std::vector<double> update_ms_, step_ms_;
   std::vector<NavState> archived_;
   RejectCounter archived_faults_, own_, notes_;
   size_t errors_ = 0, resets_ = 0, late_before_ = 0, updates_ = 0;
-  bool failed_ = false, injected_ = false, toa_live_ = false;
+  bool failed_ = false, injected_ = false, toa_live_ = false, fast_playback_ = false;
   bool restarted_ = false;  // the current estimator started at a recovery's restart point (its first state)
   std::string last_error_;
   std::optional<ImuSample> last_released_;

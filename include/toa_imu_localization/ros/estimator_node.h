@@ -122,13 +122,11 @@ class EstimatorNode {
   std::vector<double> odom_latency_ms_;
   double odom_latency_max_ms_ = 0.0;
   // The callbacks' real-time priority (node_config.h callback_realtime_priority): permitted (0: not), in force
-  // now, the IMU time and wall time the pace is measured from, and the IMU callbacks run with it (of imu_seq_.messages).
+  // now, and the IMU callbacks run with it (of imu_seq_.messages).
   int callback_priority_ = 0;
   bool callback_rt_on_ = false;
-  double pace_imu_t_ = 0.0;
-  ros::WallTime pace_wall_;
   size_t imu_callbacks_rt_ = 0;
-  void pacePriority(double imu_t, const ros::WallTime& wall);  // IMU callback
+  void pacePriority();  // IMU callback: the priority for the input path's pace (AsyncSequencer::imuAtRealTime)
   double last_path_t_ = -1e300;  // worker: estimator time of the last path publication
   std::atomic<size_t> callback_errors_{0};
   std::atomic<bool> finished_{false}, stopping_{false};

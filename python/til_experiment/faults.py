@@ -213,6 +213,8 @@ def run_ros(row_dir, data, spec, opts, duration, bags):
             "ranges_late": r.get("ranges_late"), "errors": int(r["errors"]) if "errors" in r else None,
             # ranges that came after their node had left the smoother's window: lost too (the node exits 1)
             "ranges_too_late": int((m.get("diagnostics") or {}).get("late_too_old") or 0) if m else None,
+            # ranges of a start refused because their TOA came after the IMU since it was dropped: lost too
+            "ranges_lost_at_start": int(r.get("ranges_lost_at_start") or 0) if r else None,
             "rejected_inputs": sum(m.get("rejected_inputs", {}).values()) if m else None, "wall_s": round(wall, 1),
             "ate_odometry_m": m.get("ate_odometry_m"), "odometry_latency_ms": m.get("odometry_latency_ms"),
             "worker_queue_max": r.get("worker_queue_max"), "worker_queue_dropped": r.get("worker_queue_dropped"),

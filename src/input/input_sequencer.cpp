@@ -498,9 +498,16 @@ void InputSequencer::tryInitialize() {
     toa_before_init_.erase(std::remove_if(toa_before_init_.begin(), toa_before_init_.end(),
                                           [&](const RangeMeasurement& r) { return !(r.t_s >= oldest); }),
                            toa_before_init_.end());
-    warn("toa_rejected", "a start at t=" + std::to_string(x0->t_s) + ", " + std::to_string(last_imu_t_ - x0->t_s) +
-                             " s before the newest IMU sample and over max_imu_bridge_s before the IMU kept, refused: " +
-                             std::to_string(n - toa_before_init_.size()) + " ranges dropped");
+    const size_t dropped = n - toa_before_init_.size();
+    // Where the IMU since the start was dropped from the hold, the TOA came too late for the IMU it goes with: lost
+    // input (the node exits 1), not a bad epoch (one stamped before the IMU begins).
+    const bool lost = x0->t_s <= trimmed_t_;
+    if (lost) ranges_lost_at_start_ += dropped;
+    warn(lost ? "toa_start_lost" : "toa_rejected",
+         "a start at t=" + std::to_string(x0->t_s) + ", " + std::to_string(last_imu_t_ - x0->t_s) +
+             " s before the newest IMU sample, refused (" +
+             (lost ? std::string("the IMU since it is no longer kept") : std::string("over max_imu_bridge_s before the IMU kept")) +
+             "): " + std::to_string(dropped) + " ranges dropped");
     first_toa_t_ = kNone;
     for (const auto& r : toa_before_init_) first_toa_t_ = first_toa_t_ == kNone ? r.t_s : std::min(first_toa_t_, r.t_s);
     return;

@@ -469,6 +469,7 @@ pipeline::RunRecord EstimatorNode::record() const {
   rec.odometry = odom_traj_;
   rec.odometry_latency_ms = odom_latency_ms_;
   rec.extra["worker_queue_dropped"] = double(seq_->queueDropped());
+  rec.extra["ranges_lost_at_start"] = double(seq.rangesLostAtStart());
   rec.extra["worker_queue_max"] = double(seq_->queueMax());
   rec.extra["callback_realtime_priority"] = double(callback_priority_);
   rec.extra["callback_realtime_fraction"] =
@@ -543,6 +544,14 @@ int EstimatorNode::finish() {
                    "%s: input lost: %.0f ranges came after their node had left the smoother's window (exit code 1)\n",
                    name_.c_str(), it->second);
     }
+  }
+  // Ranges of starts refused because their TOA came after the IMU since them had been dropped (a TOA source far
+  // behind the playback): lost as well.
+  if (seq.rangesLostAtStart() > 0) {
+    exit_code_ = 1;
+    std::fprintf(stderr,
+                 "%s: input lost: %zu ranges of a start refused, their TOA too far behind the IMU (exit code 1)\n",
+                 name_.c_str(), seq.rangesLostAtStart());
   }
   if (!seq.initialized()) {
     std::printf("%s: finished without initialising (IMU %zu, TOA %zu messages received)\n", name_.c_str(),

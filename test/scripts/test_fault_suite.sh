@@ -39,11 +39,12 @@ check(sorted(rows) == sorted(expected), "rows %s, expected %s" % (sorted(rows), 
 check(os.path.getsize(tmp + "/suite/fault_suite.md") > 0, "fault_suite.md is empty")
 for name, r in rows.items():
     check(all(r["outputs"].values()), "%s: outputs missing %r" % (name, r["outputs"]))
-    # A run that lost input (dropped messages, e.g. on a loaded machine, or ranges that came after their node had
-    # left the smoother's window) says so by its exit code.
-    want = 1 if (r.get("dropped") or 0) > 0 or (r.get("ranges_too_late") or 0) > 0 else 0
-    check(r["exit_code"] == want, "%s: exit code %r with %r dropped messages, %r ranges too late" % (
-          name, r["exit_code"], r.get("dropped"), r.get("ranges_too_late")))
+    # A run that lost input (dropped messages, e.g. on a loaded machine, ranges that came after their node had left
+    # the smoother's window, or those of a start refused for a TOA too far behind the IMU) says so by its exit code.
+    lost = (r.get("ranges_too_late") or 0) + (r.get("ranges_lost_at_start") or 0)
+    want = 1 if (r.get("dropped") or 0) > 0 or lost > 0 else 0
+    check(r["exit_code"] == want, "%s: exit code %r with %r dropped messages, %r ranges too late, %r lost at the start" % (
+          name, r["exit_code"], r.get("dropped"), r.get("ranges_too_late"), r.get("ranges_lost_at_start")))
     check(r["errors"] == 0, "%s: %r estimator errors" % (name, r["errors"]))
     check(r["ate_smoothed_m"] is not None and math.isfinite(r["ate_smoothed_m"]), "%s: ATE %r" % (name, r["ate_smoothed_m"]))
     if r["path"] == "ros":

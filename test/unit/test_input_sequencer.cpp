@@ -38,6 +38,7 @@ struct SeqRun {
   bool failed = false;
   std::map<std::string, size_t> rejected;
   size_t late = 0;
+  size_t lost_at_start = 0;
 };
 
 // toa_delay_s: deliver each TOA epoch this much IMU time after its stamp (as a slow generator node would).
@@ -331,6 +332,7 @@ TEST(InputSequencer, AtAFastPlaybackTheStartWaitsForATOAStreamThatLagsTheIMU) {
     seq.finish();
     out.rejected = seq.rejected();
     out.late = seq.lateRanges();
+    out.lost_at_start = seq.rangesLostAtStart();
     return out;
   };
   const SeqRun on_time = runWith(0.0, false), fast = runWith(25.0, true), slow = runWith(25.0, false);
@@ -338,7 +340,12 @@ TEST(InputSequencer, AtAFastPlaybackTheStartWaitsForATOAStreamThatLagsTheIMU) {
   expectSameUpdates(on_time, fast);
   EXPECT_EQ(fast.late, 0u);
   EXPECT_EQ(fast.rejected.count("node_toa_rejected"), 0u);
-  EXPECT_GT(slow.rejected.count("node_toa_rejected") ? slow.rejected.at("node_toa_rejected") : 0u, 0u);
+  EXPECT_EQ(fast.rejected.count("node_toa_start_lost"), 0u);
+  // Lost input, not a bad epoch: counted apart (the node exits 1 on it).
+  EXPECT_GT(slow.rejected.count("node_toa_start_lost") ? slow.rejected.at("node_toa_start_lost") : 0u, 0u);
+  EXPECT_EQ(slow.rejected.count("node_toa_rejected"), 0u);
+  EXPECT_GT(slow.lost_at_start, 100u) << "some 20 s of 5 ranges at 5 Hz";
+  EXPECT_EQ(fast.lost_at_start, 0u);
   EXPECT_LT(slow.updates.size() + 20, on_time.updates.size()) << "the first epochs lost at real time";
 }
 

@@ -139,6 +139,9 @@ class InputSequencer {
   /// time (at 1000x, 10 ms of wall time are 10 s of IMU), and the start at that epoch finds the IMU since it
   /// still there. Off unless set (the offline runner).
   void setFastPlayback(bool fast);
+  /// Ranges dropped with a start that was refused because the IMU since it was no longer kept (its TOA came that
+  /// far behind the IMU): input lost, over the whole run (node_toa_start_lost counts the refusals).
+  size_t rangesLostAtStart() const { return ranges_lost_at_start_; }
   /// End of input: hands over every held sample and lets the estimator finish (the graph's final refinement).
   void finish();
   /// Operation: start over with a fresh estimator initialised at pose (the velocity and bias of the newest
@@ -238,6 +241,7 @@ class InputSequencer {
   double first_toa_t_ = kNone, last_toa_t_ = kNone, last_imu_t_ = kNone;
   double pre_start_toa_t_ = kNone;  // the newest TOA epoch's stamp before the start (init_mode auto's windows)
   double trimmed_t_ = kNone;        // the newest IMU stamp dropped from the hold before the start
+  size_t ranges_lost_at_start_ = 0;  // ranges of starts refused because the IMU since them was dropped
   std::optional<NavState> last_good_;
   Trajectory online_;
   std::vector<double> update_ms_, step_ms_;

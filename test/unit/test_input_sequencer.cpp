@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <random>
 
 #include "toa_imu_localization/sim/synthetic.h"
@@ -39,22 +40,25 @@ struct SeqRun {
   std::map<std::string, size_t> rejected;
   size_t late = 0;
   size_t lost_at_start = 0;
+  std::optional<NavState> x0;  // the start (SequencerEvents::initialized)
 };
 
 // toa_delay_s: deliver each TOA epoch this much IMU time after its stamp (as a slow generator node would).
 // hole: IMU samples in (hole.first, hole.first + hole.second) are left out (one sample then completes several
 // epochs at once).
 // before(seq, i): called before the i-th IMU sample and the inputs due with it (i = 0: before any input).
+// flight: another flight than flight10's (its ground truth gives the ranges).
 SeqRun run(const SequencerParams& sp, double toa_delay_s, bool with_factory = true,
            std::pair<double, double> hole = {0.0, 0.0},
-           const std::function<void(InputSequencer&, size_t)>& before = {}) {
+           const std::function<void(InputSequencer&, size_t)>& before = {}, const Dataset* flight = nullptr) {
   OfflineOptions opt;
   opt.stations = til::testing::paperStations(5);
-  const Dataset& d = flight10().dataset;
+  const Dataset& d = flight ? *flight : flight10().dataset;
   const auto ranges = rangesFor(d, opt, gaussianRangeSource(0.18, 1), opt.stations);
   SeqRun out;
   SequencerEvents ev;
   ev.update = [&](const StreamUpdate& u, const Epoch&) { out.updates.push_back(u); };
+  ev.initialized = [&](const NavState& x0) { out.x0 = x0; };
   auto make = [&] { return std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", opt)); };
   InputSequencer seq(sp, make(), with_factory ? InputSequencer::Factory(make) : InputSequencer::Factory(), ev);
   size_t gi = 0, ri = 0, i = 0;
@@ -80,6 +84,7 @@ SeqRun run(const SequencerParams& sp, double toa_delay_s, bool with_factory = tr
   out.failed = seq.failed();
   out.rejected = seq.rejected();
   out.late = seq.lateRanges();
+  out.lost_at_start = seq.rangesLostAtStart();
   return out;
 }
 
@@ -302,38 +307,12 @@ TEST(InputSequencer, AtAFastPlaybackTheStartWaitsForATOAStreamThatLagsTheIMU) {
     fo.duration_s = 40.0;
     return synthetic::generateFlight(fo);
   }();
-  const Dataset& d = f.dataset;
-  OfflineOptions opt;
-  opt.stations = til::testing::paperStations(5);
-  const auto ranges = rangesFor(d, opt, gaussianRangeSource(0.18, 1), opt.stations);
   auto runWith = [&](double toa_delay_s, bool fast) {
-    SeqRun out;
-    SequencerEvents ev;
-    ev.update = [&](const StreamUpdate& u, const Epoch&) { out.updates.push_back(u); };
-    auto make = [&] { return std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", opt)); };
-    InputSequencer seq(SequencerParams(), make(), make, ev);
-    seq.setToaStreamLive(true);  // its epochs still arrive, only behind the IMU
-    seq.setFastPlayback(fast);
-    size_t gi = 0, ri = 0;
-    auto toaUpTo = [&](double t_imu) {
-      while (ri < ranges.size() && ranges[ri].t_s + toa_delay_s <= t_imu) {
-        std::vector<RangeMeasurement> epoch;
-        const double t = ranges[ri].t_s;
-        while (ri < ranges.size() && ranges[ri].t_s == t) epoch.push_back(ranges[ri++]);
-        seq.addRanges(t, epoch);
-      }
-    };
-    for (const auto& s : d.imu) {
-      while (gi < d.groundtruth.size() && d.groundtruth[gi].t_s <= s.t_s) seq.addGroundTruth(d.groundtruth[gi++]);
-      toaUpTo(s.t_s);
-      seq.addImu(s);
-    }
-    toaUpTo(1e300);
-    seq.finish();
-    out.rejected = seq.rejected();
-    out.late = seq.lateRanges();
-    out.lost_at_start = seq.rangesLostAtStart();
-    return out;
+    return run(SequencerParams(), toa_delay_s, true, {0.0, 0.0}, [fast](InputSequencer& seq, size_t i) {
+      if (i > 0) return;
+      seq.setToaStreamLive(true);  // its epochs still arrive, only behind the IMU
+      seq.setFastPlayback(fast);
+    }, &f.dataset);
   };
   const SeqRun on_time = runWith(0.0, false), fast = runWith(25.0, true), slow = runWith(25.0, false);
   ASSERT_GT(on_time.updates.size(), 190u) << "40 s of 5 Hz TOA";
@@ -384,8 +363,6 @@ TEST(InputSequencer, ASampleWithoutTimeDoesNotStopTheHoldBeforeTheStartFromShrin
 // received by then, so a TOA stream behind the IMU started the run at another epoch (through ROS: no stamp in
 // common with the offline run of the same flight).
 TEST(InputSequencer, TheSelfInitialisedStartDoesNotDependOnWhichStreamArrivesFirst) {
-  OfflineOptions opt;
-  opt.stations = til::testing::paperStations(5);
   // 6 s at rest 1 m above the floor, 200 Hz IMU with white noise and a gyro bias.
   Dataset d;
   std::mt19937_64 rng(7);
@@ -401,46 +378,20 @@ TEST(InputSequencer, TheSelfInitialisedStartDoesNotDependOnWhichStreamArrivesFir
     d.imu.push_back(s);
     d.groundtruth.push_back(toStamped(t, still));
   }
-  const auto ranges = rangesFor(d, opt, gaussianRangeSource(0.18, 3), opt.stations);
-  struct Start {
-    NavState x0;
-    std::vector<Vec3> updates;
-  };
-  auto runWith = [&](double toa_delay_s) {
-    SequencerParams sp;
-    sp.init.mode = "auto";
-    Start out;
-    SequencerEvents ev;
-    ev.initialized = [&](const NavState& x0) { out.x0 = x0; };
-    ev.update = [&](const StreamUpdate& u, const Epoch&) { out.updates.push_back(u.state.pose.p_body_in_world); };
-    auto make = [&] { return std::shared_ptr<StreamEstimator>(makeStreamEstimator("graph", opt)); };
-    InputSequencer seq(sp, make(), make, ev);
-    size_t ri = 0;
-    auto toaUpTo = [&](double t_imu) {
-      while (ri < ranges.size() && ranges[ri].t_s + toa_delay_s <= t_imu) {
-        std::vector<RangeMeasurement> epoch;
-        const double t = ranges[ri].t_s;
-        while (ri < ranges.size() && ranges[ri].t_s == t) epoch.push_back(ranges[ri++]);
-        seq.addRanges(t, epoch);
-      }
-    };
-    for (const auto& s : d.imu) {
-      toaUpTo(s.t_s);
-      seq.addImu(s);
-    }
-    toaUpTo(1e300);
-    seq.finish();
-    return out;
-  };
-  const Start a = runWith(0.0);
+  SequencerParams sp;
+  sp.init.mode = "auto";
+  const SeqRun a = run(sp, 0.0, true, {0.0, 0.0}, {}, &d);
+  ASSERT_TRUE(a.x0.has_value());
   ASSERT_GT(a.updates.size(), 20u) << "started within the 6 s";
-  EXPECT_NEAR((a.x0.pose.p_body_in_world - still.p_body_in_world).norm(), 0.0, 0.5) << "from the range fix";
+  EXPECT_NEAR((a.x0->pose.p_body_in_world - still.p_body_in_world).norm(), 0.0, 0.5) << "from the range fix";
   for (const double delay : {0.03, -0.03}) {
-    const Start b = runWith(delay);
-    EXPECT_EQ(b.x0.t_s, a.x0.t_s) << delay;
-    EXPECT_EQ(b.x0.pose.p_body_in_world, a.x0.pose.p_body_in_world) << delay;
+    const SeqRun b = run(sp, delay, true, {0.0, 0.0}, {}, &d);
+    ASSERT_TRUE(b.x0.has_value()) << delay;
+    EXPECT_EQ(b.x0->t_s, a.x0->t_s) << delay;
+    EXPECT_EQ(b.x0->pose.p_body_in_world, a.x0->pose.p_body_in_world) << delay;
     ASSERT_EQ(b.updates.size(), a.updates.size()) << delay;
-    for (size_t i = 0; i < a.updates.size(); ++i) EXPECT_EQ(b.updates[i], a.updates[i]) << delay << " " << i;
+    for (size_t i = 0; i < a.updates.size(); ++i)
+      EXPECT_EQ(b.updates[i].state.pose.p_body_in_world, a.updates[i].state.pose.p_body_in_world) << delay << " " << i;
   }
 }
 

@@ -492,7 +492,8 @@ void InputSequencer::tryInitialize() {
       kept = std::min(kept, s.t_s);
       break;
     }
-  const double oldest = std::max(kept - p_.max_imu_bridge_s, std::nextafter(trimmed_t_, std::numeric_limits<double>::infinity()));
+  const double oldest =
+      std::max(kept - p_.max_imu_bridge_s, std::nextafter(trimmed_t_, std::numeric_limits<double>::infinity()));
   if (x0->t_s < oldest) {
     const size_t n = toa_before_init_.size();
     toa_before_init_.erase(std::remove_if(toa_before_init_.begin(), toa_before_init_.end(),
@@ -506,7 +507,8 @@ void InputSequencer::tryInitialize() {
     warn(lost ? "toa_start_lost" : "toa_rejected",
          "a start at t=" + std::to_string(x0->t_s) + ", " + std::to_string(last_imu_t_ - x0->t_s) +
              " s before the newest IMU sample, refused (" +
-             (lost ? std::string("the IMU since it is no longer kept") : std::string("over max_imu_bridge_s before the IMU kept")) +
+             (lost ? std::string("the IMU since it is no longer kept")
+                   : std::string("over max_imu_bridge_s before the IMU kept")) +
              "): " + std::to_string(dropped) + " ranges dropped");
     first_toa_t_ = kNone;
     for (const auto& r : toa_before_init_) first_toa_t_ = first_toa_t_ == kNone ? r.t_s : std::min(first_toa_t_, r.t_s);

@@ -455,7 +455,7 @@ void EstimatorNode::pacePriority() {
   if (callback_priority_ <= 0) return;
   // At a playback faster than real time the callbacks would take a CPU from the worker and the TOA source (at
   // 1000x, the generator's epochs then lag the IMU past what the input path can hold for): normal priority there.
-  // The pace is the input path's (AsyncSequencer::imuAtRealTime: over half a second of wall time).
+  // The pace is the input path's (AsyncSequencer::imuAtRealTime).
   const bool want = seq_->imuAtRealTime();
   if (want != callback_rt_on_ && setThreadPriority(want ? callback_priority_ : 0) == 0) callback_rt_on_ = want;
 }

@@ -79,7 +79,7 @@ struct EstimatorNodeConfig {
   int worker_nice = 5;
   /// The callbacks' thread (the IMU's odometry among them) at this real-time priority (Linux SCHED_FIFO, 1..99)
   /// while the IMU arrives at real time (its stamps advance at most 1.5x as fast as the wall clock over half a
-  /// second), so that other processes' work does not preempt a callback; at a faster playback it runs at the
+  /// second: AsyncSequencer::imuAtRealTime), so that other processes' work does not preempt a callback; at a faster playback it runs at the
   /// normal priority, leaving the CPUs to the worker and the TOA source. 0: always the normal priority. Without the
   /// privilege (root, CAP_SYS_NICE or an rtprio limit) the node says so once and goes on at the normal priority.
   int callback_realtime_priority = 10;

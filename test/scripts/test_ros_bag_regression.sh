@@ -76,7 +76,7 @@ else:
     print("fast playback (%gx): lossless %s, ATE within 1.5x of offline %s, late ranges %d, identical %s" % (
           rate, lossless, within, run.get("ranges_late", -1), same))
     ok = ok and within and (same or run.get("ranges_late", 0) > 0)
-# The callbacks may take the configured real-time priority (config/estimator.yaml; 0 by default) where this machine permits
+# The callbacks may take the configured real-time priority (config/estimator.yaml; 10 by default) where this machine permits
 # SCHED_FIFO (probed in a child process), and the run says so (run.callback_realtime_priority); they take it only
 # while the IMU arrives at real time (at most 1.5x the wall clock): at this test's 4x or 1000x never
 # (run.callback_realtime_fraction, of the IMU callbacks).

@@ -35,32 +35,79 @@ Layout makeLayout(const FactorList& factors, const Values& values) {
   return L;
 }
 
-// Assemble the lower triangle of H = A^T A and g = A^T b; returns the cost.
-double assemble(const FactorList& factors, const Values& values, const Layout& L,
-                std::vector<Eigen::Triplet<double>>& trip, VecX& g) {
-  trip.clear();
-  g.setZero(L.n);
-  double cost = 0.0;
-  VecX b;
-  std::vector<MatX> A;
-  for (const auto& f : factors) {
-    cost += f->linearize(values, b, A);
-    const auto& keys = f->keys();
-    for (size_t i = 0; i < keys.size(); ++i) {
-      const int oi = L.offset.at(keys[i]);
-      g.segment(oi, A[i].cols()).noalias() += A[i].transpose() * b;
-      for (size_t j = 0; j < keys.size(); ++j) {
-        const int oj = L.offset.at(keys[j]);
-        if (oi < oj) continue;  // lower triangle: row block >= column block
-        const MatX Hij = A[i].transpose() * A[j];
-        for (int c = 0; c < Hij.cols(); ++c)
-          for (int r = 0; r < Hij.rows(); ++r)
-            if (oi != oj || r >= c) trip.emplace_back(oi + r, oj + c, Hij(r, c));
-      }
-    }
+// The lower triangle of H = A^T A in compressed columns. Its pattern is built once (the factors and their keys do
+// not change between iterations), with the place in H's value array where each column of each factor's block
+// begins; an assembly then adds every block straight into those places.
+struct Assembler {
+  Eigen::SparseMatrix<double> H;
+  std::vector<std::vector<std::pair<int, int>>> blocks;  // per factor: the offset and dimension of each key
+  std::vector<std::vector<int>> starts;  // per factor, its blocks (i, j) with offset(i) >= offset(j), by column
+  std::vector<int> diagonal;             // the place of each diagonal entry
+
+  // Each block (i, j) of factor k with offset(keys[i]) >= offset(keys[j]), in the order assemble() visits them.
+  template <typename Visit>
+  void forEachBlock(size_t k, Visit visit) const {
+    const auto& kd = blocks[k];
+    for (size_t i = 0; i < kd.size(); ++i)
+      for (size_t j = 0; j < kd.size(); ++j)
+        if (kd[i].first >= kd[j].first)  // lower triangle: row block >= column block
+          visit(i, j, kd[i].first, kd[j].first, kd[i].second, kd[j].second);
   }
-  return cost;
-}
+
+  Assembler(const FactorList& factors, const Layout& L) {
+    blocks.resize(factors.size());
+    for (size_t k = 0; k < factors.size(); ++k)
+      for (const Key key : factors[k]->keys()) blocks[k].push_back({L.offset.at(key), L.dim.at(key)});
+    std::vector<Eigen::Triplet<double>> trip;
+    for (int i = 0; i < L.n; ++i) trip.emplace_back(i, i, 0.0);
+    for (size_t k = 0; k < factors.size(); ++k)
+      forEachBlock(k, [&](size_t, size_t, int oi, int oj, int di, int dj) {
+        for (int c = 0; c < dj; ++c)
+          for (int r = oi == oj ? c : 0; r < di; ++r) trip.emplace_back(oi + r, oj + c, 0.0);
+      });
+    H.resize(L.n, L.n);
+    H.setFromTriplets(trip.begin(), trip.end());
+    H.makeCompressed();
+    const auto place = [&](int row, int col) {
+      const int* b = H.innerIndexPtr() + H.outerIndexPtr()[col];
+      const int* e = H.innerIndexPtr() + H.outerIndexPtr()[col + 1];
+      return int(std::lower_bound(b, e, row) - H.innerIndexPtr());
+    };
+    starts.resize(factors.size());
+    for (size_t k = 0; k < factors.size(); ++k)
+      forEachBlock(k, [&](size_t, size_t, int oi, int oj, int, int dj) {
+        for (int c = 0; c < dj; ++c) starts[k].push_back(place(oi == oj ? oi + c : oi, oj + c));
+      });
+    diagonal.resize(L.n);
+    for (int i = 0; i < L.n; ++i) diagonal[i] = place(i, i);
+  }
+
+  // H's values and g = A^T b at values; returns the cost.
+  double assemble(const FactorList& factors, const Values& values, int n, VecX& g) {
+    std::fill(H.valuePtr(), H.valuePtr() + H.nonZeros(), 0.0);
+    g.setZero(n);
+    double cost = 0.0;
+    VecX b;
+    std::vector<MatX> A;
+    MatX block;
+    double* h = H.valuePtr();
+    for (size_t k = 0; k < factors.size(); ++k) {
+      const Factor& f = *factors[k];
+      cost += f.linearize(values, b, A);
+      for (size_t i = 0; i < A.size(); ++i) g.segment(blocks[k][i].first, A[i].cols()).noalias() += A[i].transpose() * b;
+      const int* at = starts[k].data();
+      forEachBlock(k, [&](size_t i, size_t j, int oi, int oj, int di, int dj) {
+        block.noalias() = A[i].transpose() * A[j];
+        for (int c = 0; c < dj; ++c) {
+          const int r0 = oi == oj ? c : 0;
+          double* dst = h + *at++;
+          for (int r = r0; r < di; ++r) *dst++ += block(r, c);
+        }
+      });
+    }
+    return cost;
+  }
+};
 
 }  // namespace
 
@@ -72,24 +119,24 @@ BatchResult optimizeBatch(const FactorList& factors, Values& values, const Batch
     res.status = "empty";
     return res;
   }
-  std::vector<Eigen::Triplet<double>> trip;
+  Assembler as(factors, L);
   VecX g;
-  Eigen::SparseMatrix<double> H(L.n, L.n), Hd;
+  Eigen::SparseMatrix<double> Hd;
   Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower> chol;
   bool analyzed = false;
   double lambda = p.lambda_initial;
-  double cost = assemble(factors, values, L, trip, g);
+  double cost = as.assemble(factors, values, L.n, g);
   res.initial_error = cost;
   std::vector<Key> keys = values.keys();
 
   for (int it = 0; it < p.max_iterations; ++it) {
     res.iterations = it + 1;
-    H.setFromTriplets(trip.begin(), trip.end());
-    VecX D = H.diagonal().cwiseMax(p.min_diagonal).cwiseMin(p.max_diagonal);
+    VecX D(L.n);
+    for (int i = 0; i < L.n; ++i) D[i] = std::min(std::max(as.H.valuePtr()[as.diagonal[i]], p.min_diagonal), p.max_diagonal);
     bool accepted = false;
     while (!accepted) {
-      Hd = H;
-      for (int i = 0; i < L.n; ++i) Hd.coeffRef(i, i) += lambda * D[i];
+      Hd = as.H;
+      for (int i = 0; i < L.n; ++i) Hd.valuePtr()[as.diagonal[i]] += lambda * D[i];
       if (!analyzed) {
         chol.analyzePattern(Hd);
         analyzed = true;
@@ -112,7 +159,7 @@ BatchResult optimizeBatch(const FactorList& factors, Values& values, const Batch
         lambda = std::max(lambda / p.lambda_factor, 1e-12);
         const bool small = decrease <= p.relative_error_tol * cost || decrease <= p.absolute_error_tol ||
                            dx.lpNorm<Eigen::Infinity>() <= p.delta_tol;
-        cost = assemble(factors, values, L, trip, g);
+        cost = as.assemble(factors, values, L.n, g);
         if (small) {
           res.converged = true;
           res.status = "converged";

@@ -116,6 +116,7 @@ ParamTable EstimatorParams::table() {
   t.add("refine_frontal_budget_mb", &smoother.refine_frontal_budget_mb);
   t.add("refine_cost_tolerance", &smoother.refine_cost_tolerance);
   t.add("smoother_window_s", &smoother_window_s).add("keep_history", &keep_history);
+  t.add("refine_history", &refine_history);
   t.add("range_bias_model", &range_bias_model).add("range_bias_sigma_m", &range_bias_sigma_m);
   t.add("range_bias_walk", &range_bias_walk).add("range_bias_tau_s", &range_bias_tau_s);
   t.add("range_bias_mean_sigma_m", &range_bias_mean_sigma_m);
@@ -249,6 +250,7 @@ void Estimator::initialize(const NavState& x0, const InitialSigmas& sig) {
   }
   node_times_.push_back(x0.t_s);
   initialized_ = true;
+  keepHistory(fs, vals, roots);
   smoother_.update(fs, vals, roots);
   initial_ = x0;
   newest_ = x0;
@@ -452,6 +454,8 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   u.t_s = e.t_s;
   u.num_ranges = e.ranges.size();
   u.innovations = innovations_;
+  keepHistory(fs, vals, new_roots);
+  refined_history_.reset();
   u.result = smoother_.update(fs, vals, new_roots);
   const Variable xk = smoother_.estimate(X(k));
   newest_.t_s = e.t_s;
@@ -483,6 +487,7 @@ void Estimator::archiveMarginalized() {
   std::vector<size_t> nodes;
   for (const auto& kv : gone_list) {
     gone.set(kv.first, kv.second);
+    if (historyFactorsKept()) history_values_.set(kv.first, kv.second);
     if (symbolTag(kv.first) == 'x') nodes.push_back(size_t(symbolIndex(kv.first)));
   }
   std::sort(nodes.begin(), nodes.end());
@@ -509,6 +514,7 @@ void Estimator::archiveMarginalized() {
       Values at;
       for (const Key key : a.factor->keys()) at.insert(key, gone.exists(key) ? gone.at(key) : smoother_.estimate(key));
       verdict_archive_.push_back(verdictOf(a, at));
+      if (historyFactorsKept()) verdict_factors_.push_back(a.factor);
     }
     a.factor.reset();
   }
@@ -547,7 +553,7 @@ void Estimator::addHeights(const std::vector<std::pair<size_t, HeightMeasurement
 }
 
 double Estimator::floorEstimate() const {
-  return floor_init_ ? smoother_.estimate(F(0)).x[0] : std::numeric_limits<double>::quiet_NaN();
+  return floor_init_ ? finalEstimate(F(0)).x[0] : std::numeric_limits<double>::quiet_NaN();
 }
 
 void Estimator::adaptImuNoise(double t, double dt) {
@@ -650,7 +656,9 @@ std::vector<RangeVerdict> Estimator::rangeVerdicts() const {
   std::vector<RangeVerdict> out;
   out.reserve(verdict_archive_.size() + attached_.size() + gated_ranges_.size());
   out = verdict_archive_;
-  const Values est = attached_.empty() ? Values() : smoother_.estimate();
+  if (refined_history_)  // the archived ranges' final verdicts at the whole flight's solution
+    for (size_t i = 0; i < out.size(); ++i) out[i].flagged_final = verdict_factors_[i]->downweighted(*refined_history_);
+  const Values est = refined_history_ ? *refined_history_ : attached_.empty() ? Values() : smoother_.estimate();
   for (const Attached& a : attached_)
     if (a.factor) out.push_back(verdictOf(a, est));  // (a null factor: archived)
   for (const auto& g : gated_ranges_) {
@@ -689,7 +697,7 @@ NlosDetection nlosDetection(const std::vector<RangeVerdict>& verdicts, bool fina
 std::map<int, double> Estimator::rangeBiasEstimates() const {
   std::map<int, double> out;
   if (bias_model_ == BiasModel::kNone || !initialized_) return out;
-  for (const auto& kv : bs_by_id_) out[kv.first] = smoother_.estimate(biasKey(numNodes() - 1, kv.first)).x[0];
+  for (const auto& kv : bs_by_id_) out[kv.first] = finalEstimate(biasKey(numNodes() - 1, kv.first)).x[0];
   return out;
 }
 
@@ -697,21 +705,73 @@ std::map<int, Vec3> Estimator::bsPositionEstimates() const {
   std::map<int, Vec3> out;
   if (!initialized_) return out;
   for (const auto& kv : bs_by_id_)
-    out[kv.first] = stationIsVariable(kv.first) ? Vec3(smoother_.estimate(L(kv.first)).x.head<3>()) : kv.second;
+    out[kv.first] = stationIsVariable(kv.first) ? Vec3(finalEstimate(L(kv.first)).x.head<3>()) : kv.second;
   return out;
 }
 
 std::vector<Eigen::Vector2d> Estimator::clockEstimates() const {
   std::vector<Eigen::Vector2d> out;
   if (!clock_on_ || !initialized_) return out;
+  if (refined_history_) {
+    for (size_t i = 0; i < numNodes(); ++i) out.push_back(refined_history_->at(C(i)).x.head<2>());
+    return out;
+  }
   out = clock_archive_;
   for (size_t i = first_live_; i < numNodes(); ++i) out.push_back(smoother_.estimate(C(i)).x.head<2>());
   return out;
 }
 
+bool Estimator::historyFactorsKept() const {
+  return params_.refine_history && params_.keep_history && smoother_.params().window_groups > 0;
+}
+
+void Estimator::keepHistory(const FactorList& fs, const Values& vals, const std::vector<Key>& roots) {
+  if (!historyFactorsKept()) return;
+  history_.push_back({fs, vals.keys(), roots});
+}
+
+int Estimator::refine(int max_iterations) {
+  if (!initialized_) return 0;
+  if (!historyFactorsKept() || first_live_ == 0 || max_iterations <= 0) return smoother_.refine(max_iterations);
+  // The whole flight in a full smoother: each update replayed in its order, its new variables at the estimate they
+  // left the window with (or the window's estimate), so that the groups are the full smoother's. The replay only
+  // factorises (nothing is relinearised, the back-substitution is left to refine()); refine() then relinearises
+  // and solves as it does at the end of a full run. The window's marginal priors are the smoother's own factors,
+  // not among these.
+  backend::SmootherParams sp = smoother_.params();
+  sp.window_groups = 0;
+  sp.relinearize_threshold = std::numeric_limits<double>::infinity();
+  sp.backsubstitute_max_groups = 1;
+  backend::IncrementalSmoother full(sp);
+  const Values live = smoother_.estimate();
+  for (const HistoryUpdate& u : history_) {
+    Values start;
+    for (const Key k : u.keys) start.insert(k, history_values_.exists(k) ? history_values_.at(k) : live.at(k));
+    full.update(u.factors, start, u.roots);
+  }
+  const int iterations = full.refine(max_iterations);
+  refined_history_ = full.estimate();
+  return iterations;
+}
+
+Variable Estimator::finalEstimate(Key k) const {
+  return refined_history_ ? refined_history_->at(k) : smoother_.estimate(k);
+}
+
 std::vector<NavState> Estimator::smoothed() const {
   std::vector<NavState> out;
   if (!initialized_) return out;
+  if (refined_history_) {
+    for (size_t i = 0; i < numNodes(); ++i) {
+      NavState s;
+      s.t_s = nodeTime(i);
+      s.pose = refined_history_->pose(X(i));
+      s.v_world = refined_history_->vec3(V(i));
+      s.bias = refined_history_->bias(B(i));
+      out.push_back(s);
+    }
+    return out;
+  }
   out = archive_;
   const Values est = smoother_.estimate();
   for (size_t i = first_live_; i < numNodes(); ++i) {

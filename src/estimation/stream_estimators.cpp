@@ -28,7 +28,7 @@ std::optional<StreamUpdate> GraphStreamEstimator::step(const Epoch& e) {
 void GraphStreamEstimator::finish() {
   if (!est_.initialized()) return;
   const auto t = std::chrono::steady_clock::now();
-  refined_ = est_.smoother().refine(refine_iterations_);
+  refined_ = est_.refine(refine_iterations_);
   refine_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
 }
 

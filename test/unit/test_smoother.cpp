@@ -492,6 +492,47 @@ TEST(IncrementalSmoother, BoundedModeOnAFlightStaysCloseToTheFullSmootherAndBoun
   EXPECT_LT(b.est->smoother().numVariables(), a.est->smoother().numVariables() / 4);
 }
 
+TEST(Estimator, TheRefinementOfABoundedRunWithHistorySolvesTheWholeFlight) {
+  // A 40 s flight (400 nodes), a 5 s window (50 nodes). With refine_history the final refinement solves every
+  // factor of the flight from the estimates the nodes left with: the full smoother's refined estimate, up to the
+  // two refinements' stopping rules (nothing moves by 1e-5). Without it, a node that left keeps its estimate of
+  // then, which the ranges that came after it would have moved.
+  EstimatorParams bounded;
+  bounded.smoother_window_s = 5.0;
+  FlightRun full = runFlight(40.0, 5, 0.18), hist = runFlight(40.0, 5, 0.18, bounded);
+  bounded.refine_history = false;
+  FlightRun window = runFlight(40.0, 5, 0.18, bounded);
+  const size_t n = full.est->numNodes();
+  ASSERT_GT(n, 350u);
+  ASSERT_EQ(hist.est->firstLiveNode(), n - 50);
+  ASSERT_EQ(hist.est->rangesAttached(), full.est->rangesAttached());  // the same factors: nothing gated here
+  const std::vector<NavState> before = hist.est->smoothed();
+  EXPECT_GE(full.est->refine(10), 1);
+  EXPECT_GE(hist.est->refine(10), 1);
+  EXPECT_GE(window.est->refine(10), 1);
+  const auto rms = [&](const std::vector<NavState>& a, const std::vector<NavState>& b, size_t from, size_t to) {
+    double s = 0.0;
+    for (size_t i = from; i < to; ++i) s += (a[i].pose.p_body_in_world - b[i].pose.p_body_in_world).squaredNorm();
+    return std::sqrt(s / double(to - from));
+  };
+  const auto f = full.est->smoothed(), h = hist.est->smoothed(), w = window.est->smoothed();
+  ASSERT_EQ(h.size(), n);
+  ASSERT_EQ(w.size(), n);
+  for (size_t i = 0; i < n; ++i) ASSERT_EQ(h[i].t_s, f[i].t_s);
+  const double hist_err = rms(h, f, 0, n), window_err = rms(w, f, 0, n - 50), moved = rms(h, before, 0, n - 50);
+  std::printf("against the full smoother: %.2e m RMS with the history refined, %.2e m without; the refinement "
+              "moved the old nodes by %.2e m RMS\n", hist_err, window_err, moved);
+  // Both refinements stop once nothing moves by 1e-5 (m, rad): they agree to about that; measured 2.4e-7 m.
+  EXPECT_LT(hist_err, 1e-5);
+  // The premise: the ranges after a node left the window move it by centimetres (measured 2.9 cm RMS), which
+  // the window alone cannot give back and the history's refinement does.
+  EXPECT_GT(window_err, 5e-3);
+  EXPECT_GT(moved, 5e-3);
+  // Every output reads the whole flight's solution: one verdict per range, a clock-free run's empty clocks.
+  EXPECT_EQ(hist.est->rangeVerdicts().size(), hist.est->rangesAttached());
+  EXPECT_TRUE(hist.est->clockEstimates().empty());
+}
+
 TEST(Estimator, BoundedModeHandsOutEveryNodeOnceAndKeepsACompactHistory) {
   // smoother_window_s = 10 at 10 Hz: a window of 100 nodes. With keep_history the run's outputs are those of a full
   // run in shape (every node in smoothed(), a verdict per range); without it only the window's are kept, and the

@@ -43,6 +43,12 @@ struct EstimatorParams {
   /// ranges (a compact history for the run's outputs, ~0.3 kB per node). false: they are handed to the
   /// marginalisation callback only (Estimator::onMarginalized) and memory stays bounded over any flight length.
   bool keep_history = true;
+  /// Bounded mode with keep_history: also keep the factors of the nodes that left the window, so that the final
+  /// refinement (Estimator::refine) solves the whole flight, from each node's estimate as it left, and the
+  /// smoothed outputs are the full smoother's MAP estimate. It costs the memory of the factors (kept) and of a full
+  /// smoother's factorisation (during the refinement only). false: the final refinement refines the window only,
+  /// and a node that left keeps its estimate of then.
+  bool refine_history = true;
   double node_rate_hz = 10.0;           ///< graph nodes per second (the paper: 10 Hz, twice the TOA rate)
   double prior_rot_sigma_rad = 0.01;    ///< prior on the first node's attitude [rad]
   double prior_pos_sigma_m = 0.01;      ///< prior on the first node's position [m]
@@ -204,8 +210,13 @@ class Estimator {
   /// Exact solution of the current linear system for every node (a full back-substitution, O(nodes)); call
   /// before reading smoothed() when the final MAP estimate matters more than the update time.
   void solveFull() { smoother_.backsubstituteAll(); }
+  /// The final refinement, once the last epoch is in: Gauss-Newton over the whole graph (IncrementalSmoother::
+  /// refine), or, in the bounded mode with refine_history, over the whole flight's factors in a full smoother
+  /// rebuilt from them, whose solution the outputs (smoothed(), the verdicts, the clocks, the biases and stations,
+  /// the floor) then read. Returns the iterations run. A later addEpoch() drops that solution.
+  int refine(int max_iterations);
   /// Smoothed estimate of every node so far (bounded mode: those that left the window as they left it, unless
-  /// keep_history is off, then only the window's).
+  /// keep_history is off, then only the window's; after refine() with refine_history, every node refined).
   std::vector<NavState> smoothed() const;
   /// Bounded mode: called with the last estimate of each node as it leaves the window, oldest first.
   void onMarginalized(std::function<void(const NavState&)> f) { on_marginalized_ = std::move(f); }
@@ -318,6 +329,20 @@ class Estimator {
   std::vector<NavState> archive_;               // their last estimates (keep_history)
   std::vector<Eigen::Vector2d> clock_archive_;  // their clocks (keep_history, clock model)
   std::vector<RangeVerdict> verdict_archive_;   // the verdicts of their ranges (keep_history)
+  // Bounded mode with refine_history: every update given to the smoother, the last estimate of every variable
+  // that left it, the factors of verdict_archive_'s ranges, and refine()'s solution of the whole flight.
+  bool historyFactorsKept() const;
+  struct HistoryUpdate {
+    backend::FactorList factors;
+    std::vector<backend::Key> keys, roots;  // the variables it added, and those of them in the root group
+  };
+  std::vector<HistoryUpdate> history_;
+  void keepHistory(const backend::FactorList& fs, const backend::Values& vals, const std::vector<backend::Key>& roots);
+  backend::Values history_values_;
+  backend::FactorList verdict_factors_;
+  std::optional<backend::Values> refined_history_;
+  /// The final estimate of a variable: refine()'s solution of the whole flight if there is one, else the smoother's.
+  backend::Variable finalEstimate(backend::Key k) const;
   std::function<void(const NavState&)> on_marginalized_;
   std::vector<RangeInnovation> innovations_;  // of the last gate() call
   void addHeights(const std::vector<std::pair<size_t, HeightMeasurement>>& hs, const Pose3& Tk,

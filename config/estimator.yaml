@@ -50,8 +50,9 @@ wildfire_threshold: 0.001      # partial back-substitution threshold [rad or m] 
 smoother_window_s: 5.0         # bounded mode: nodes older than this are marginalised; 0: the full smoother [s] [5 on the nodes, 0 offline]
 # keep_history: true           # keep every node's last estimate and the online record for the shutdown report [bool]
                                #   [unset: true with use_ground_truth or output_dir, else false (bounded memory)]
-refine_history: true           # with keep_history: keep every factor too and refine the whole flight at shutdown [bool] [true]
-                               #   (the full smoother's MAP estimate; memory grows with the flight); false: the window only
+refine_history: false          # with keep_history: keep every factor too and refine the whole flight at shutdown (the [bool]
+                               #   full smoother's MAP estimate; memory then grows as the full smoother's); false: the
+                               #   window only, a node that left keeps its estimate of then [false on the nodes, true offline]
 # --- base stations (same file and selection as the generator) ---
 num_bs: 0                      # the first K stations of bs_file; 0: all of them [-] [0]
 bs_ids: []                     # explicit id list; overrides num_bs when not empty [-] [[]]

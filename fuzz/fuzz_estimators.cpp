@@ -67,7 +67,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (b & 0x80) s.graph.clock_model = "two_state";
     if (a & 0x20) s.graph.max_height_range_m = 10.0;
     if (a & 0x80) {
-      // The bounded mode: a window of two nodes, no history.
+      // The bounded mode: a window of two nodes, without history (or with it and the whole flight's refinement,
+      // below).
       s.graph.smoother_window_s = 0.2;
       s.graph.keep_history = false;
     }
@@ -78,6 +79,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const uint8_t c = in.u8();
   const bool with_gt = c % 2 == 0;
   if (!with_gt) sp.init.mode = "config";
+  if (s.graph.smoother_window_s > 0.0 && (c & 0x40)) s.graph.keep_history = true;  // refine_history's replay
   // At most 1..4 epochs: enough for the first updates, a recovery and the refinement, cheap enough for many inputs.
   const size_t max_updates = 1 + (c >> 1) % 4;
   size_t updates = 0;  // over resets and recoveries (InputSequencer::updates() starts again at a reset)

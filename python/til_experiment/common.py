@@ -42,14 +42,23 @@ def parse_settings(pairs):
     return out
 
 
+ROS_GRAPH_KEYS = ("smoother_window_s", "refine_history")
+
+
 def ros_graph_settings():
     """The graph settings in which the ROS nodes differ from offline_run's defaults, from config/estimator.yaml (the
-    bounded mode's smoother_window_s): offline runs compared with ROS runs use them."""
+    bounded mode's smoother_window_s, the node's refine_history): offline runs compared with ROS runs use them.
+    `python3 -m til_experiment.common` prints them as offline_run's --set arguments (the shell tests' form)."""
+    out = {}
     with open(os.path.join(ROOT, "config", "estimator.yaml")) as f:
         for line in f:
-            if line.startswith("smoother_window_s:"):
-                return {"smoother_window_s": line.split(":", 1)[1].split("#")[0].strip()}
-    raise ExperimentError("config/estimator.yaml has no smoother_window_s")
+            key = line.split(":", 1)[0]
+            if key in ROS_GRAPH_KEYS:
+                out[key] = line.split(":", 1)[1].split("#")[0].strip()
+    missing = [k for k in ROS_GRAPH_KEYS if k not in out]
+    if missing:
+        raise ExperimentError("config/estimator.yaml has no %s" % ", ".join(missing))
+    return out
 
 
 def tool(name):
@@ -259,3 +268,7 @@ def cells_figure(path, cells, labels, title):
 
 def eprint(*a):
     print(*a, file=sys.stderr, flush=True)
+
+
+if __name__ == "__main__":
+    print(" ".join("--set %s=%s" % kv for kv in ros_graph_settings().items()))

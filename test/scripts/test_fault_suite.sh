@@ -18,10 +18,10 @@ if "$bin/offline_run" --data "$data" --out "$tmp/bad" --fault "outliers=0.2:2,im
   echo "a bad --fault spec was accepted"; exit 1
 fi
 grep -q "fault spec item 'outliers=0.2:2'" "$tmp/bad.err" || { cat "$tmp/bad.err"; exit 1; }
-# The suite's offline rows run the graph as the ROS nodes do (config/estimator.yaml's bounded window).
-window=$(awk '/^smoother_window_s:/{print $2}' "$here/config/estimator.yaml")
+# The suite's offline rows run the graph as the ROS nodes do (config/estimator.yaml's bounded window, refine_history).
+node=$(PYTHONPATH="$here/python" /usr/bin/python3 -m til_experiment.common)  # e.g. --set smoother_window_s=5.0 ...
 "$bin/offline_run" --data "$data" --duration 30 --scenario mmmagic_indoor_los --mode paper --num-bs 5 --seed 1 \
-  --set smoother_window_s="$window" --out "$tmp/plain" --quiet
+  $node --out "$tmp/plain" --quiet
 start=$(date +%s)
 PYTHONPATH="$here/python" /usr/bin/python3 -m til_experiment faults --quick --data "$data" --out "$tmp/suite"
 echo "fault_suite --quick took $(( $(date +%s) - start )) s"

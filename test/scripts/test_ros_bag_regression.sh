@@ -29,10 +29,10 @@ fi
 dur="${TIL_REGRESSION_DURATION:-30}"
 # The bag and the offline run cut the flight the same way (duration from the first ground-truth pose).
 "$bin/euroc_to_bag" "$data" "$tmp/test.bag" --duration "$dur"
-# The offline run as the ROS node runs the graph (config/estimator.yaml's bounded window).
-window=$(awk '/^smoother_window_s:/{print $2}' "$here/config/estimator.yaml")
+# The offline run as the ROS node runs the graph (config/estimator.yaml's bounded window and refine_history).
+node=$(PYTHONPATH="$here/python" /usr/bin/python3 -m til_experiment.common)  # e.g. --set smoother_window_s=5.0 ...
 "$bin/offline_run" --data "$data" --duration "$dur" --scenario mmmagic_indoor_los --mode paper --num-bs 5 --seed 1 \
-  --set smoother_window_s="$window" --out "$tmp/offline" --quiet
+  $node --out "$tmp/offline" --quiet
 til_private_master
 roslaunch -p "$TIL_ROS_PORT" toa_imu_localization euroc.launch bag:="$tmp/test.bag" headless:=true rate:="${TIL_BAG_RATE:-4}" \
   play_delay_s:=1.5 output_dir:="$tmp/ros" >"$tmp/launch.log" 2>&1 || true

@@ -35,13 +35,13 @@ run() {  # run NAME MAX_RECOVERIES: the headless launch on the running master wi
 }
 run recovered 10
 run stopped 0
-# The same failures offline (the node's bounded window, as test_ros_bag_regression): exit code 1, outputs written.
-window=$(awk '/^smoother_window_s:/{print $2}' "$here/config/estimator.yaml")
+# The same failures offline (the node's graph settings, as test_ros_bag_regression): exit code 1, outputs written.
+node=$(PYTHONPATH="$here/python" /usr/bin/python3 -m til_experiment.common)  # e.g. --set smoother_window_s=5.0 ...
 for r in "recovered 10" "stopped 0"; do
   set -- $r
   set +e
   "$bin/offline_run" --data "$tmp/data" --scenario mmmagic_indoor_los --mode paper --num-bs 5 --seed 1 \
-    --set smoother_window_s="$window" --set test_fail_at_epoch=40 --set max_recoveries="$2" --out "$tmp/offline_$1" \
+    $node --set test_fail_at_epoch=40 --set max_recoveries="$2" --out "$tmp/offline_$1" \
     --quiet 2>"$tmp/offline_$1.log"
   rc=$?
   set -e

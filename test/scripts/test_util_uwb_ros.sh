@@ -44,8 +44,8 @@ timeout 150 roslaunch toa_imu_localization util_uwb.launch bag:="$tmp/flight.bag
   config:="$cfg" rate:=1 play_delay_s:=1.5 output_dir:="$tmp/ros" >"$tmp/ros.log" 2>&1
 set -e
 [ -f "$tmp/ros/metrics.json" ] || { tail -30 "$tmp/ros.log"; fail "the node wrote no metrics.json"; }
-window=$(awk '/^smoother_window_s:/{print $2}' "$here/config/estimator.yaml")
-"$bin/offline_run" --data "$flight" --config "$cfg" --duration 20 --set smoother_window_s="$window" \
+node=$(PYTHONPATH="$here/python" /usr/bin/python3 -m til_experiment.common)  # e.g. --set smoother_window_s=5.0 ...
+"$bin/offline_run" --data "$flight" --config "$cfg" --duration 20 $node \
   --out "$tmp/offline" --quiet 2>"$tmp/offline.log" || { cat "$tmp/offline.log"; fail "offline_run"; }
 
 PYTHONPATH="$here/python" /usr/bin/python3 - "$tmp" "$heights" <<'PY'

@@ -348,7 +348,12 @@ int IncrementalSmoother::newVarSlot() { return takeSlot(vars_, free_vars_); }
 int IncrementalSmoother::newFactorSlot() { return takeSlot(factors_, free_factors_); }
 int IncrementalSmoother::newGroupSlot() { return takeSlot(groups_, free_groups_); }
 
-long IncrementalSmoother::cacheDepth() const { return 2L * std::max(params_.relinearize_max_depth, 30); }
+long IncrementalSmoother::cacheDepth() const {
+  const long depth = 2L * std::max(params_.relinearize_max_depth, 30);
+  // A window's groups all keep theirs: a re-elimination of the whole window (a root variable relinearised) then
+  // linearises only what moved, instead of every factor of the groups deeper than this.
+  return params_.window_groups > 0 ? std::max<long>(depth, params_.window_groups + 1L) : depth;
+}
 long IncrementalSmoother::frontalDepth() const { return 4L * cacheDepth(); }
 
 void IncrementalSmoother::marginalizeOldest(UpdateResult& res) {

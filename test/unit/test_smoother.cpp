@@ -417,6 +417,62 @@ TEST(IncrementalSmoother, ADeepReEliminationRelinearisesWhatItReaches) {
   for (int i = 0; i < 62; ++i) EXPECT_LT((s.estimate(V(i)).x - ref.estimate(V(i)).x).norm(), 1e-9) << "node " << i;
 }
 
+namespace {
+// r = sum_i J_i x_i + c over Vec3 keys, counting the linearisations (evaluate() asked for Jacobians).
+class CountingLinearFactor : public Factor {
+ public:
+  CountingLinearFactor(std::vector<Key> keys, int* linearisations)
+      : Factor(keys, MatX::Identity(3, 3)), count_(linearisations) {}
+  VecX evaluate(const Values& x, std::vector<MatX>* J) const override {
+    VecX r = Vec3(0.1, -0.2, 0.3);
+    for (size_t i = 0; i < keys_.size(); ++i) r += (1.0 + double(i)) * x.at(keys_[i]).x.head<3>();
+    if (J) {
+      ++*count_;
+      J->assign(keys_.size(), MatX());
+      for (size_t i = 0; i < keys_.size(); ++i) (*J)[i] = (1.0 + double(i)) * MatX::Identity(3, 3);
+    }
+    return r;
+  }
+
+ private:
+  int* count_;
+};
+}  // namespace
+
+TEST(IncrementalSmoother, TheBoundedModeKeepsTheLinearisationsOfItsWholeWindow) {
+  // A window of 100 groups, deeper than the 60 newest groups whose linearisations the full smoother keeps. A late
+  // factor on the window's oldest node re-eliminates all of it; nothing is relinearised (the threshold is out of
+  // reach), so that update linearises the new factor only: every other factor of the window is at its cached
+  // linearisation point. (Without the cache for the whole window, the 40 oldest groups' 80 factors again.)
+  SmootherParams p;
+  p.window_groups = 100;
+  p.relinearize_threshold = 1e9;
+  IncrementalSmoother sm(p);
+  int linearisations = 0;
+  const auto factor = [&](std::vector<Key> keys) { return std::make_shared<CountingLinearFactor>(keys, &linearisations); };
+  const Key root = L(1);
+  {
+    Values v;
+    v.insert(root, Variable::vec3(Vec3::Zero()));
+    v.insert(V(0), Variable::vec3(Vec3::Zero()));
+    sm.update({factor({V(0)}), factor({root})}, v, {root});
+  }
+  const int n = 150;
+  for (int k = 1; k < n; ++k) {
+    Values v;
+    v.insert(V(k), Variable::vec3(Vec3::Zero()));
+    ASSERT_EQ(sm.update({factor({V(k - 1), V(k)}), factor({V(k), root})}, v).status, UpdateStatus::kOk);
+  }
+  const Key oldest = V(n - p.window_groups);
+  ASSERT_TRUE(sm.exists(oldest));
+  ASSERT_FALSE(sm.exists(V(n - p.window_groups - 1)));
+  linearisations = 0;
+  const UpdateResult r = sm.update({factor({oldest})}, Values());
+  EXPECT_GE(r.reeliminated_groups, size_t(p.window_groups));
+  EXPECT_EQ(r.relinearized_variables, 0u);
+  EXPECT_EQ(linearisations, 1);
+}
+
 TEST(IncrementalSmoother, BoundedModeOnALinearProblemKeepsTheFullSolutionOfTheWindow) {
   // 300 nodes, a window of 20 groups: after every update the newest node's estimate and its marginal covariance
   // are those of the full smoother (to rounding: 1e-9 relative, the two factorisations sum in different orders),

@@ -192,7 +192,8 @@ class IncrementalSmoother {
   void assignFactorGroup(int fi);
   /// Bounded mode: marginalise the oldest non-root group, a leaf (see the file comment).
   void marginalizeOldest(UpdateResult& res);
-  /// Groups this deep (behind the newest) keep no cached linearisations.
+  /// Groups this deep (behind the newest) keep no cached linearisations (in the bounded mode, none: the window
+  /// bounds that memory already).
   long cacheDepth() const;
   /// Groups this deep keep no frontal factor either.
   long frontalDepth() const;

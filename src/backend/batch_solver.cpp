@@ -94,7 +94,8 @@ struct Assembler {
     for (size_t k = 0; k < factors.size(); ++k) {
       const Factor& f = *factors[k];
       cost += f.linearize(values, b, A);
-      for (size_t i = 0; i < A.size(); ++i) g.segment(blocks[k][i].first, A[i].cols()).noalias() += A[i].transpose() * b;
+      for (size_t i = 0; i < A.size(); ++i)
+        g.segment(blocks[k][i].first, A[i].cols()).noalias() += A[i].transpose() * b;
       const int* at = starts[k].data();
       forEachBlock(k, [&](size_t i, size_t j, int oi, int oj, int di, int dj) {
         block.noalias() = A[i].transpose() * A[j];
@@ -132,7 +133,8 @@ BatchResult optimizeBatch(const FactorList& factors, Values& values, const Batch
   for (int it = 0; it < p.max_iterations; ++it) {
     res.iterations = it + 1;
     VecX D(L.n);
-    for (int i = 0; i < L.n; ++i) D[i] = std::min(std::max(as.H.valuePtr()[as.diagonal[i]], p.min_diagonal), p.max_diagonal);
+    for (int i = 0; i < L.n; ++i)
+      D[i] = std::min(std::max(as.H.valuePtr()[as.diagonal[i]], p.min_diagonal), p.max_diagonal);
     bool accepted = false;
     while (!accepted) {
       Hd = as.H;

@@ -250,8 +250,8 @@ void Estimator::initialize(const NavState& x0, const InitialSigmas& sig) {
   }
   node_times_.push_back(x0.t_s);
   initialized_ = true;
-  keepHistory(fs, vals, roots);
   smoother_.update(fs, vals, roots);
+  keepHistory(fs, vals, roots);  // after the update: one the smoother refused (it throws) is not part of the flight
   initial_ = x0;
   newest_ = x0;
 }
@@ -454,9 +454,9 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   u.t_s = e.t_s;
   u.num_ranges = e.ranges.size();
   u.innovations = innovations_;
-  keepHistory(fs, vals, new_roots);
   refined_history_.reset();
   u.result = smoother_.update(fs, vals, new_roots);
+  keepHistory(fs, vals, new_roots);
   const Variable xk = smoother_.estimate(X(k));
   newest_.t_s = e.t_s;
   newest_.pose = Pose3{xk.R, xk.x.head<3>()};

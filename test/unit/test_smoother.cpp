@@ -449,7 +449,9 @@ TEST(IncrementalSmoother, TheBoundedModeKeepsTheLinearisationsOfItsWholeWindow) 
   p.relinearize_threshold = 1e9;
   IncrementalSmoother sm(p);
   int linearisations = 0;
-  const auto factor = [&](std::vector<Key> keys) { return std::make_shared<CountingLinearFactor>(keys, &linearisations); };
+  const auto factor = [&](std::vector<Key> keys) {
+    return std::make_shared<CountingLinearFactor>(keys, &linearisations);
+  };
   const Key root = L(1);
   {
     Values v;

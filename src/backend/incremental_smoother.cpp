@@ -468,11 +468,23 @@ void IncrementalSmoother::assemble(int g, const std::vector<int>& sep, MatX& F, 
     o.resize(fr.vars.size());
     for (size_t i = 0; i < fr.vars.size(); ++i) o[i] = off(fr.vars[i]);
     // The linearisation is at lin_; the right-hand side is for the delta relative to lin_.
-    for (size_t i = 0; i < fr.vars.size(); ++i) {
-      rhs.segment(o[i], A[i].cols()).noalias() -= A[i].transpose().lazyProduct(fr.b);
-      for (size_t j = 0; j < fr.vars.size(); ++j) {
-        if (o[i] < o[j]) continue;
-        F.block(o[i], o[j], A[i].cols(), A[j].cols()).noalias() += A[i].transpose().lazyProduct(A[j]);
+    if (fr.b.size() == 1) {
+      // A scalar residual (a range, a height): each block is an outer product of two rows (the same products as
+      // below, without a dot product of length one per coefficient).
+      for (size_t i = 0; i < fr.vars.size(); ++i) {
+        rhs.segment(o[i], A[i].cols()).noalias() -= A[i].row(0).transpose() * fr.b[0];
+        for (size_t j = 0; j < fr.vars.size(); ++j) {
+          if (o[i] < o[j]) continue;
+          F.block(o[i], o[j], A[i].cols(), A[j].cols()).noalias() += A[i].row(0).transpose() * A[j].row(0);
+        }
+      }
+    } else {
+      for (size_t i = 0; i < fr.vars.size(); ++i) {
+        rhs.segment(o[i], A[i].cols()).noalias() -= A[i].transpose().lazyProduct(fr.b);
+        for (size_t j = 0; j < fr.vars.size(); ++j) {
+          if (o[i] < o[j]) continue;
+          F.block(o[i], o[j], A[i].cols(), A[j].cols()).noalias() += A[i].transpose().lazyProduct(A[j]);
+        }
       }
     }
     if (!keep_cache) {

@@ -45,6 +45,8 @@ relinearize_threshold: 0.1     # smoother relinearisation threshold [rad or m] [
 relinearize_skip: 1            # check relinearisation every N updates [-] [1]
 relinearize_max_depth: 30      # per-update budget: variables older than this many nodes are relinearised only past [-] [30]
 relinearize_deep_factor: 3.0   #   relinearize_deep_factor x relinearize_threshold (0 depth: no budget) [-] [3.0]
+relinearize_max_reach: 200     # full smoother: variables reaching older than this many nodes wait for the final refinement (0: no limit; the window bounds it here) [-] [200]
+root_relinearize_per_factor: true  # floor level, range biases, stations: relinearised per factor, never re-eliminating the whole graph [bool] [true]
 backsubstitute_max_groups: 60  # per-update budget: wildfire back-substitution groups, the rest carried over (0: no limit) [-] [60]
 wildfire_threshold: 0.001      # partial back-substitution threshold [rad or m] [0.001]
 smoother_window_s: 5.0         # bounded mode: nodes older than this are marginalised; 0: the full smoother [s] [5 on the nodes, 0 offline]

@@ -24,6 +24,7 @@ std::vector<std::string> SmootherParams::validate() const {
   if (!(wildfire_threshold >= 0.0)) p.push_back("wildfire_threshold must be >= 0");
   if (!(damping_initial > 0.0)) p.push_back("damping_initial must be > 0");
   if (damping_max_tries < 1) p.push_back("damping_max_tries must be >= 1");
+  if (relinearize_max_reach < 0) p.push_back("relinearize_max_reach must be >= 0 (0: unlimited)");
   if (relinearize_max_depth < 0) p.push_back("relinearize_max_depth must be >= 0 (0: unlimited)");
   if (!(relinearize_deep_factor >= 1.0)) p.push_back("relinearize_deep_factor must be >= 1");
   if (backsubstitute_max_groups < 0) p.push_back("backsubstitute_max_groups must be >= 0 (0: unlimited)");
@@ -100,6 +101,43 @@ void IncrementalSmoother::setParams(const SmootherParams& p) {
   params_ = p;
 }
 
+bool IncrementalSmoother::perFactorRoot(int v) const {
+  const Var& var = vars_[v];
+  return params_.root_relinearize_per_factor && !refining_ && var.group == 0 &&
+         lin_.at(var.key).kind != VarKind::kPose;
+}
+
+void IncrementalSmoother::linearizeFactor(const FactorRec& fr) const {
+  // The points of its per-factor roots at its epoch (the last one taken at or before it).
+  thread_local std::vector<std::pair<size_t, const Variable*>> moved;
+  moved.clear();
+  if (!root_points_.empty())
+    for (size_t i = 0; i < fr.vars.size(); ++i) {
+      const auto it = root_points_.find(fr.vars[i]);
+      if (it == root_points_.end()) continue;
+      for (auto e = it->second.rbegin(); e != it->second.rend(); ++e)
+        if (e->first <= fr.root_epoch) {
+          moved.push_back({i, &e->second});
+          break;
+        }
+    }
+  if (moved.empty()) {
+    fr.f->linearize(lin_, fr.b, fr.A);
+    fr.lin_valid = true;
+    return;
+  }
+  // Linearised at x (lin_ but for those roots), then written for the delta relative to lin_: with s = x0 (-) x,
+  // r ~ b + A (delta - s), so b -= A s (exact for a model linear in them).
+  const std::vector<Key>& keys = fr.f->keys();
+  thread_local Values x;
+  for (Key k : keys) x.set(k, lin_.at(k));
+  for (const auto& m : moved) x.set(keys[m.first], *m.second);
+  fr.f->linearize(x, fr.b, fr.A);
+  for (const auto& m : moved) fr.b.noalias() -= fr.A[m.first] * lin_.at(keys[m.first]).localCoordinates(*m.second);
+  for (Key k : keys) x.erase(k);
+  fr.lin_valid = true;
+}
+
 bool IncrementalSmoother::before(int a, int b) const {
   const Var& va = vars_[a];
   const Var& vb = vars_[b];
@@ -155,6 +193,8 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
     // A variable left stays at its linearisation point; it becomes a candidate again when its delta changes, and
     // refine() takes every one.
     auto reachOf = [&](const Var& var) { return std::max(var.reach_pos, oldest_pos); };
+    // The full smoother's reach (in the bounded mode the window bounds it).
+    const long max_reach = params_.window_groups > 0 ? 0 : params_.relinearize_max_reach;
     long floor_pos = next_pos_;  // the oldest group this update re-eliminates
     for (const auto& f : new_factors)
       for (Key k : f->keys()) {
@@ -167,9 +207,22 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
       Var& var = vars_[v];
       var.candidate = false;
       if (var.group < 0 || !var.delta.size()) continue;  // marginalised
+      if (perFactorRoot(v)) {
+        // Its factors' point moves to its estimate, for those linearised from now on; nothing is re-eliminated.
+        const Variable& x0 = lin_.at(var.key);
+        auto& points = root_points_[v];
+        const VecX shift = points.empty() ? VecX::Zero(var.dim) : x0.localCoordinates(points.back().second);
+        if ((var.delta - shift).lpNorm<Eigen::Infinity>() >= params_.relinearize_threshold && root_epoch_ < UINT16_MAX) {
+          Variable x = x0;
+          x.retract(var.delta.data());
+          points.push_back({++root_epoch_, x});
+        }
+        continue;
+      }
       const double d = var.delta.lpNorm<Eigen::Infinity>();
       if (d < params_.relinearize_threshold) continue;
       const bool deep = var.group != 0 && next_pos_ - reachOf(var) > depth_limit;
+      if (deep && max_reach > 0 && next_pos_ - reachOf(var) > max_reach) continue;
       if (deep && d < params_.relinearize_threshold * params_.relinearize_deep_factor) continue;
       relin_.push_back(v);
       var.candidate = true;  // taken (cleared below)
@@ -187,10 +240,12 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
       var.candidate = false;
       lin_.at(var.key).retract(var.delta.data());
       var.delta.setZero();
+      root_points_.erase(v);  // (refine(): a root variable relinearised as any other)
       ++res.relinearized_variables;
       for (int fi : var.factors) {
         markDirty(factors_[fi].group);
         factors_[fi].lin_valid = false;
+        factors_[fi].root_epoch = root_epoch_;
       }
     }
     candidates_.erase(std::remove_if(candidates_.begin(), candidates_.end(), [&](int v) { return !vars_[v].candidate; }),
@@ -233,6 +288,7 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
   for (const auto& f : new_factors) {
     FactorRec fr;
     fr.f = f;
+    fr.root_epoch = root_epoch_;
     for (Key k : f->keys()) fr.vars.push_back(var_index_.at(k));
     const int fi = newFactorSlot();
     factors_[fi] = fr;
@@ -393,6 +449,7 @@ void IncrementalSmoother::marginalizeOldest(UpdateResult& res) {
         fr.vars = G.sep;
         fr.group = G.parent;
         fr.lin_valid = true;
+        fr.root_epoch = root_epoch_;  // (linear: the same at any point)
         fr.b = mf->offset();
         int o = 0;
         for (int v : fr.vars) {
@@ -460,10 +517,7 @@ void IncrementalSmoother::assemble(int g, const std::vector<int>& sep, MatX& F, 
   rhs.setZero(n);
   for (int fi : G.factors) {
     const FactorRec& fr = factors_[fi];
-    if (!fr.lin_valid) {
-      fr.f->linearize(lin_, fr.b, fr.A);
-      fr.lin_valid = true;
-    }
+    if (!fr.lin_valid) linearizeFactor(fr);
     const std::vector<MatX>& A = fr.A;
     o.resize(fr.vars.size());
     for (size_t i = 0; i < fr.vars.size(); ++i) o[i] = off(fr.vars[i]);
@@ -715,6 +769,7 @@ int IncrementalSmoother::refine(int max_iterations, double threshold, double rel
   params_.relinearize_threshold = threshold;
   params_.relinearize_skip = 1;
   params_.relinearize_max_depth = 0;  // the refinement ignores the per-update budget
+  params_.relinearize_max_reach = 0;
   params_.backsubstitute_max_groups = 0;
   int it = 0;
   refining_ = true;

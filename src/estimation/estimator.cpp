@@ -112,9 +112,11 @@ ParamTable EstimatorParams::table() {
   t.add("imu_gap_acc_noise_density", &imu_gap_acc_noise_density);
   t.add("relinearize_max_depth", &smoother.relinearize_max_depth);
   t.add("relinearize_deep_factor", &smoother.relinearize_deep_factor);
+  t.add("relinearize_max_reach", &smoother.relinearize_max_reach);
   t.add("backsubstitute_max_groups", &smoother.backsubstitute_max_groups);
   t.add("refine_frontal_budget_mb", &smoother.refine_frontal_budget_mb);
   t.add("refine_cost_tolerance", &smoother.refine_cost_tolerance);
+  t.add("root_relinearize_per_factor", &smoother.root_relinearize_per_factor);
   t.add("smoother_window_s", &smoother_window_s).add("keep_history", &keep_history);
   t.add("refine_history", &refine_history);
   t.add("range_bias_model", &range_bias_model).add("range_bias_sigma_m", &range_bias_sigma_m);
@@ -155,9 +157,18 @@ void Estimator::retune(const EstimatorParams& p) {
   next.smoother.relinearize_threshold = p.smoother.relinearize_threshold;
   throwIfInvalid("estimator parameters", next.validate());
   const RobustKernel kernel = next.rangeKernel();
-  smoother_.setParams(next.smootherParams());  // valid: checked by next.validate() above (the window stays)
+  backend::SmootherParams sp = next.smootherParams();  // valid: checked by next.validate() above (the window stays)
+  if (searching_) sp.relinearize_max_reach = 0;
+  smoother_.setParams(sp);
   kernel_ = kernel;
   params_ = next;
+}
+
+void Estimator::setSearching(bool searching) {
+  searching_ = searching;
+  backend::SmootherParams sp = smoother_.params();
+  sp.relinearize_max_reach = searching ? 0 : params_.smoother.relinearize_max_reach;
+  smoother_.setParams(sp);
 }
 
 void Estimator::integratePiece(const ImuPiece& p, Preintegration* pim) const {

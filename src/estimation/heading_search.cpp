@@ -68,6 +68,7 @@ void HeadingSearch::start(const NavState& x0, const InitialSigmas* s) {
       sl.est->setWarningHandler([slot = &sl](const std::string& m) { slot->notes.push_back(m); });
     else if (warn_)
       sl.est->setWarningHandler(warn_);
+    if (n > 1) sl.est->setSearching(true);
     if (s) sl.est->initializeWith(xi, *s);
     else sl.est->initialize(xi);
     sl.offset = off;
@@ -297,6 +298,7 @@ std::optional<StreamUpdate> HeadingSearch::settle(bool throw_failure) {
   times_.clear();
   // One graph is left: it steps in the calling thread, its warnings passed on as they come.
   if (warn_) k->est->setWarningHandler(warn_);
+  k->est->setSearching(false);
   lk.unlock();
   if (!error.empty() && throw_failure) throw std::runtime_error(error);
   return last;

@@ -39,6 +39,9 @@ class FakeEstimator : public StreamEstimator {
   std::string name() const override { return "fake"; }
   EpochGridParams gridParams() const override { return {}; }
   void initialize(const NavState& x0) override { x_ = x0, init_ = true; }
+  void setSearching(bool searching) override { searching_calls.push_back({searching, init_}); }
+  /// setSearching() calls: (searching, whether initialize() had come before).
+  std::vector<std::pair<bool, bool>> searching_calls;
   bool initialized() const override { return init_; }
   bool stepsConcurrently() const override { return !(probe && probe->exclusive); }
   std::optional<StreamUpdate> step(const Epoch& e) override {
@@ -126,6 +129,50 @@ TEST(HeadingSearch, KeepsTheHypothesisNearestTheTrueHeading) {
     EXPECT_TRUE(s->headingDetermined()) << true_deg;  // decided by a lead
     EXPECT_EQ(s->diagnostics().at("heading_determined"), 1.0);
   }
+}
+
+TEST(HeadingSearch, TellsItsHypothesesOfTheSearchAndTheKeptOneOfItsEnd) {
+  // Each hypothesis hears, before its initialisation, that it is one (a graph lifts its maximum reach while its
+  // heading may turn); the one kept hears that the search is over once it is decided, the others nothing more.
+  // One estimator alone (a given heading) is not told anything: there is no search.
+  HeadingSearchParams p;
+  std::vector<std::shared_ptr<FakeEstimator>> fakes;
+  std::vector<std::shared_ptr<StreamEstimator>> inner;
+  for (int i = 0; i < p.hypotheses; ++i) {
+    fakes.push_back(std::make_shared<FakeEstimator>(100.0 * M_PI / 180.0, 5.0, 10 + i));
+    inner.push_back(fakes.back());
+  }
+  HeadingSearch search(inner, p);
+  search.initialize(NavState());
+  for (const auto& f : fakes) EXPECT_EQ(f->searching_calls, (std::vector<std::pair<bool, bool>>{{true, false}}));
+  double t = 0.02;
+  for (; t < 12.0 && !search.decided(); t += 0.02) {
+    Epoch e;
+    e.t_s = t;
+    search.step(e);
+  }
+  ASSERT_TRUE(search.decided());
+  EXPECT_TRUE(search.headingDetermined());  // by a lead, a few seconds after the move at 5 s
+  Epoch e;
+  e.t_s = t;
+  search.step(e);  // the first step after the decision (the kept hypothesis has caught up)
+  int told_end = 0;
+  for (const auto& f : fakes) {
+    ASSERT_GE(f->searching_calls.size(), 1u);
+    if (f->searching_calls.size() == 2) {
+      EXPECT_EQ(f->searching_calls[1], std::make_pair(false, true));
+      ++told_end;
+    } else {
+      EXPECT_EQ(f->searching_calls.size(), 1u);
+    }
+  }
+  EXPECT_EQ(told_end, 1);
+  auto alone = std::make_shared<FakeEstimator>(0.0, 1.0, 7);
+  HeadingSearchParams p1 = p;
+  p1.hypotheses = 1;
+  HeadingSearch one({alone}, p1);
+  one.initialize(NavState());
+  EXPECT_TRUE(alone->searching_calls.empty());
 }
 
 TEST(HeadingSearch, WaitsAtRestThenEndsAfterMaxSearch) {

@@ -475,6 +475,154 @@ TEST(IncrementalSmoother, TheBoundedModeKeepsTheLinearisationsOfItsWholeWindow) 
   EXPECT_EQ(linearisations, 1);
 }
 
+namespace {
+// A height above a floor: r = w (x.z - f - h) over a Vec3 node and a scalar floor, linear; it records the floor
+// value of its first linearisation (evaluate() asked for Jacobians).
+class FloorHeightFactor : public Factor {
+ public:
+  FloorHeightFactor(Key node, Key floor, double h, double* first_floor)
+      : Factor({node, floor}, MatX::Constant(1, 1, 10.0)), h_(h), first_(first_floor) {}
+  VecX evaluate(const Values& x, std::vector<MatX>* J) const override {
+    const double f = x.at(keys_[1]).x[0];
+    if (J) {
+      if (std::isnan(*first_)) *first_ = f;
+      J->resize(2);
+      (*J)[0] = MatX::Zero(1, 3);
+      (*J)[0](0, 2) = 1.0;
+      (*J)[1] = MatX::Constant(1, 1, -1.0);
+    }
+    return VecX::Constant(1, x.at(keys_[0]).x[2] - f - h_);
+  }
+
+ private:
+  double h_;
+  double* first_;
+};
+}  // namespace
+
+TEST(IncrementalSmoother, ARootVariableIsRelinearisedPerFactorWithoutReEliminatingTheGraph) {
+  // A chain of 150 nodes, each 1 m above a floor level (a root variable) and held at a height that rises by
+  // 1 cm a node: the floor's estimate rises with it, past the 0.1 threshold every ten nodes. Relinearised as any
+  // variable (root_relinearize_per_factor false), each time every height factor and every group goes again. Per
+  // factor, the floor keeps its linearisation point; the factors linearised after its estimate moved are
+  // linearised at that estimate (within the threshold of it), and no update re-eliminates more than the newest
+  // two groups and the root. The problem is linear, so both end at the same estimate (to rounding, 1e-9).
+  SmootherParams p, ref_p;
+  p.wildfire_threshold = ref_p.wildfire_threshold = 0.0;
+  p.backsubstitute_max_groups = ref_p.backsubstitute_max_groups = 0;
+  ref_p.root_relinearize_per_factor = false;
+  ASSERT_TRUE(p.root_relinearize_per_factor);  // the default
+  IncrementalSmoother s(p), ref(ref_p);
+  // The floor at each height factor's first linearisation (ours; the reference's).
+  std::vector<double> floors(150, NAN), ref_floors(150, NAN);
+  const MatX I3 = MatX::Identity(3, 3);
+  auto pull = [&](Key k, const Vec3& to, double w) {  // 1/2 w |x - to|^2
+    return std::make_shared<MarginalFactor>(std::vector<Key>{k}, std::vector<Variable>{Variable::vec3(Vec3::Zero())},
+                                            w * I3, VecX(w * to));
+  };
+  const Key floor = L(7);
+  size_t worst = 0, ref_worst = 0;
+  std::vector<double> estimate_before;  // the floor's estimate before each update
+  int moved = 0;  // height factors first linearised away from the floor's linearisation point
+  for (int k = 0; k < 150; ++k) {
+    // Each node starts at its height and is held there stiffly (the heights move it by under 1 %).
+    const Vec3 at(0.0, 0.0, 1.0 + 0.01 * k);
+    Values v;
+    v.insert(V(k), Variable::vec3(at));
+    FactorList f{pull(V(k), at, 1e4)}, rf = f;
+    std::vector<Key> roots;
+    if (k == 0) {
+      v.insert(floor, Variable::scalar(0.0));
+      roots.push_back(floor);
+      auto prior = std::make_shared<MarginalFactor>(std::vector<Key>{floor},
+                                                    std::vector<Variable>{Variable::scalar(0.0)},
+                                                    MatX::Constant(1, 1, 1e-4), VecX::Zero(1));
+      f.push_back(prior);
+      rf.push_back(prior);
+    } else {
+      auto link = std::make_shared<MarginalFactor>(std::vector<Key>{V(k - 1), V(k)},
+                                                   std::vector<Variable>(2, Variable::vec3(Vec3::Zero())),
+                                                   (MatX(6, 6) << I3, -I3, -I3, I3).finished(), VecX::Zero(6));
+      f.push_back(link);
+      rf.push_back(link);
+    }
+    f.push_back(std::make_shared<FloorHeightFactor>(V(k), floor, 1.0, &floors[k]));
+    rf.push_back(std::make_shared<FloorHeightFactor>(V(k), floor, 1.0, &ref_floors[k]));
+    estimate_before.push_back(k == 0 ? 0.0 : s.estimate(floor).x[0]);
+    const UpdateResult r = s.update(f, v, roots), rr = ref.update(rf, v, roots);
+    ASSERT_EQ(r.status, UpdateStatus::kOk);
+    // This update's new height factor: linearised at most 0.1 (the threshold) from the floor's estimate before it.
+    EXPECT_LE(std::abs(floors[k] - estimate_before.back()), p.relinearize_threshold + 1e-12) << "node " << k;
+    moved += floors[k] != 0.0;
+    if (k > 0) worst = std::max(worst, r.reeliminated_groups);
+    ref_worst = std::max(ref_worst, rr.reeliminated_groups);
+  }
+  EXPECT_LE(worst, 3u);
+  EXPECT_GE(ref_worst, 100u);
+  EXPECT_GT(moved, 100);
+  EXPECT_GT(s.estimate(floor).x[0], 0.5);           // it moved (to about 1.5 + 0.01 k - 1, k up to 149)
+  EXPECT_EQ(s.linearizationPoint().at(floor).x[0], 0.0);  // its linearisation point did not
+  EXPECT_GT(ref.linearizationPoint().at(floor).x[0], 0.5);
+  s.backsubstituteAll();
+  ref.backsubstituteAll();
+  for (int i = 0; i < 150; ++i) EXPECT_LT((s.estimate(V(i)).x - ref.estimate(V(i)).x).norm(), 1e-9) << "node " << i;
+  EXPECT_LT(std::abs(s.estimate(floor).x[0] - ref.estimate(floor).x[0]), 1e-9);
+  // refine() relinearises the floor as any variable: its point is then its estimate.
+  s.refine(5, 1e-6, 0.0);
+  EXPECT_LT(std::abs(s.linearizationPoint().at(floor).x[0] - ref.estimate(floor).x[0]), 1e-6);
+}
+
+TEST(IncrementalSmoother, NoUpdateRelinearisesAVariableBeyondTheMaximumReach) {
+  // A linear chain of 80 nodes; a stiff pull on the newest shifts the whole chain by 0.5, past the deep threshold
+  // (3 x 0.1) of every node. Without a reach limit, the deep nodes are relinearised as their deltas catch up, and
+  // the re-eliminations reach the oldest node. With relinearize_max_reach = 20, no update re-eliminates more than
+  // the newest 20 groups and the root; the older nodes keep their linearisation point until refine(). The problem
+  // is linear: both estimates are the same (to rounding, 1e-9) before and after.
+  SmootherParams p, ref_p;
+  p.relinearize_max_depth = ref_p.relinearize_max_depth = 10;
+  p.wildfire_threshold = ref_p.wildfire_threshold = 0.0;
+  p.relinearize_max_reach = 20;
+  ref_p.relinearize_max_reach = 0;
+  IncrementalSmoother s(p), ref(ref_p);
+  const MatX I3 = MatX::Identity(3, 3);
+  auto pull = [&](Key k, const Vec3& to, double w) {
+    return std::make_shared<MarginalFactor>(std::vector<Key>{k}, std::vector<Variable>{Variable::vec3(Vec3::Zero())},
+                                            w * I3, VecX(w * to));
+  };
+  size_t worst = 0, ref_worst = 0;
+  const int n = 80;
+  for (int k = 0; k < n + 40; ++k) {
+    Values v;
+    FactorList f;
+    if (k < n) {
+      v.insert(V(k), Variable::vec3(Vec3::Zero()));
+      if (k == 0) f.push_back(pull(V(0), Vec3::Zero(), 1e-2));
+      else
+        f.push_back(std::make_shared<MarginalFactor>(std::vector<Key>{V(k - 1), V(k)},
+                                                     std::vector<Variable>(2, Variable::vec3(Vec3::Zero())),
+                                                     1e4 * (MatX(6, 6) << I3, -I3, -I3, I3).finished(),
+                                                     VecX::Zero(6)));
+      if (k == n - 1) f.push_back(pull(V(k), Vec3(0.5, 0.0, 0.0), 1e4));
+    }
+    // (After the last node, empty updates: the wildfire and the deep relinearisations catch up.)
+    const UpdateResult r = s.update(f, v), rr = ref.update(f, v);
+    ASSERT_EQ(r.status, UpdateStatus::kOk);
+    worst = std::max(worst, r.reeliminated_groups);
+    ref_worst = std::max(ref_worst, rr.reeliminated_groups);
+  }
+  EXPECT_LE(worst, size_t(p.relinearize_max_reach + 1));
+  EXPECT_GE(ref_worst, size_t(n - 10));
+  int kept = 0;
+  for (int i = 0; i < n - p.relinearize_max_reach - 1; ++i) kept += s.linearizationPoint().at(V(i)).x.norm() == 0.0;
+  EXPECT_EQ(kept, n - p.relinearize_max_reach - 1);
+  s.backsubstituteAll();
+  ref.backsubstituteAll();
+  for (int i = 0; i < n; ++i) EXPECT_LT((s.estimate(V(i)).x - ref.estimate(V(i)).x).norm(), 1e-9) << "node " << i;
+  EXPECT_GT(s.estimate(V(0)).x.x(), 0.45);
+  s.refine(5, 1e-6, 0.0);
+  EXPECT_GT(s.linearizationPoint().at(V(0)).x.x(), 0.45);
+}
+
 TEST(IncrementalSmoother, BoundedModeOnALinearProblemKeepsTheFullSolutionOfTheWindow) {
   // 300 nodes, a window of 20 groups: after every update the newest node's estimate and its marginal covariance
   // are those of the full smoother (to rounding: 1e-9 relative, the two factorisations sum in different orders),

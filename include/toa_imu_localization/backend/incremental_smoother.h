@@ -24,7 +24,10 @@
 ///    the oldest group among its factors' (what its relinearisation re-eliminates). When an update re-eliminates
 ///    from deep down anyway (a deep variable past the larger threshold, a late factor), every variable within
 ///    that reach is relinearised at the normal threshold in the same update: the re-elimination is paid once
-///    instead of once per variable as their deltas cross the larger threshold in later updates.
+///    instead of once per variable as their deltas cross the larger threshold in later updates. In the full
+///    smoother no variable reaching older than relinearize_max_reach groups is relinearised online at all.
+///  - Root variables of a vector space are relinearised per factor (root_relinearize_per_factor): their factors
+///    span the graph, so relinearising one as any variable would re-eliminate every group.
 ///  - Bounded mode (window_groups > 0, a fixed-lag smoother): after an update, while more than window_groups
 ///    non-root groups are kept, the oldest one is marginalised. It is a leaf of the elimination tree (everything
 ///    older is gone), so its cached update matrix is exactly the marginal of all that was eliminated on its
@@ -37,6 +40,7 @@
 #pragma once
 
 #include <climits>
+#include <cstdint>
 #include <deque>
 #include <map>
 #include <string>
@@ -59,8 +63,19 @@ struct SmootherParams {
   /// V1_01 with 2-5 BSs: the worst update's work drops 3x or more, the final estimate is unchanged; README):
   int relinearize_max_depth = 30;       ///< variables older than the newest this many groups (0: no limit) are
   double relinearize_deep_factor = 3.0; ///< relinearised only past this times relinearize_threshold
+  int relinearize_max_reach = 200;      ///< full smoother: variables reaching older than the newest this many
+                                        ///< groups are not relinearised online at all (refine() does; 0: no
+                                        ///< limit; in the bounded mode the window bounds the reach)
   int backsubstitute_max_groups = 60;   ///< wildfire groups solved per update (0: no limit); the rest is
                                         ///< carried over to the next updates, newest first
+  /// Root variables of a vector space (floor level, range biases, station positions: not poses) are relinearised
+  /// per factor: once one's estimate moves past relinearize_threshold from its last linearisation point, that
+  /// estimate becomes the point at which its factors are linearised from then on (new ones, and those linearised
+  /// again because another of their variables moved), each written relative to the variable's unchanged
+  /// linearisation point (exact for a linear model). Its older factors keep theirs: no update re-eliminates the
+  /// whole graph for it. refine() relinearises them as any variable. false: a root variable is relinearised
+  /// as any other, which re-eliminates every group (docs/realtime.md, "Root variables").
+  bool root_relinearize_per_factor = true;
   int window_groups = 0;                ///< bounded mode: non-root groups kept, older ones marginalised (0: every
                                         ///< variable kept, the full smoother)
   /// refine(): memory [MB] for the frontal factors of deep groups (which updates do not keep, frontalOf()) kept
@@ -177,10 +192,17 @@ class IncrementalSmoother {
     // Cached linearisation at lin_ (valid until one of the factor's variables is relinearised): re-eliminating
     // a group then costs the dense algebra only.
     mutable bool lin_valid = false;  // a cache: filled when a const path (covariance) needs it
+    // The epoch of the root variables' linearisation points it is linearised at (root_relinearize_per_factor):
+    // the same after its cache is dropped, the current one when it is relinearised.
+    uint16_t root_epoch = 0;
     mutable VecX b;
     mutable std::vector<MatX> A;
   };
 
+  /// Whether variable v is relinearised per factor (root_relinearize_per_factor; not within refine()).
+  bool perFactorRoot(int v) const;
+  /// Linearises factor fr into its cache, the per-factor roots at their points of fr.root_epoch.
+  void linearizeFactor(const FactorRec& fr) const;
   bool before(int var_a, int var_b) const;
   void eliminate(int g, UpdateResult& res);
   void assemble(int g, const std::vector<int>& sep, MatX& F, VecX& rhs) const;
@@ -210,6 +232,10 @@ class IncrementalSmoother {
   std::vector<Group> groups_;  // groups_[0] is the root group
   std::vector<FactorRec> factors_;
   std::vector<int> candidates_;
+  // root_relinearize_per_factor: per root variable (index), its linearisation points after lin_'s, each with the
+  // epoch from which on it holds; the current epoch (at most 65535: past it, no new point is taken).
+  std::unordered_map<int, std::vector<std::pair<uint16_t, Variable>>> root_points_;
+  uint16_t root_epoch_ = 0;
   std::vector<int> pending_solve_;  // wildfire groups left over by the back-substitution budget
   long next_pos_ = 0;
   size_t update_count_ = 0;

@@ -240,6 +240,9 @@ class Estimator {
   /// std::invalid_argument naming every bad field (EstimatorParams::validate() on the result), and then changes
   /// nothing.
   void retune(const EstimatorParams& p);
+  /// A heading search's hypothesis (StreamEstimator::setSearching): while true, the smoother's
+  /// relinearize_max_reach is lifted.
+  void setSearching(bool searching);
   size_t numNodes() const { return node_base_ + node_times_.size(); }
   /// The time of node i (throws std::out_of_range for a node that left the window without history).
   double nodeTime(size_t i) const { return node_times_.at(i - node_base_); }
@@ -298,6 +301,7 @@ class Estimator {
 
   EstimatorParams params_;
   backend::IncrementalSmoother smoother_;
+  bool searching_ = false;  // setSearching()
   backend::RobustKernel kernel_;
   backend::RobustKernel height_kernel_;  // Cauchy at height_robust_threshold
   std::map<int, Vec3> bs_by_id_;

@@ -140,6 +140,10 @@ class StreamEstimator {
   /// The estimator that gives the outputs (a search over hypotheses: its current best; otherwise this one).
   virtual StreamEstimator& active() { return *this; }
   virtual const StreamEstimator& active() const { return *this; }
+  /// True before initialize(): the estimator is one hypothesis of a heading search (heading_search.h); false:
+  /// the search kept it. While a hypothesis turns, its whole trajectory moves: a graph then relinearises all of
+  /// it (its maximum reach waits for the decision).
+  virtual void setSearching(bool) {}
   /// Rate-limited warnings (RejectCounter::add decides).
   void setWarningHandler(std::function<void(const std::string&)> h) { warn_ = std::move(h); }
 

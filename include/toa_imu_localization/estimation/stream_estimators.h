@@ -26,6 +26,7 @@ class GraphStreamEstimator : public StreamEstimator {
   EpochGridParams gridParams() const override { return est_.params().grid(); }
   void initialize(const NavState& x0) override { est_.initialize(x0); }
   void initializeWith(const NavState& x0, const InitialSigmas& s) override { est_.initialize(x0, s); }
+  void setSearching(bool searching) override { est_.setSearching(searching); }
   bool initialized() const override { return est_.initialized(); }
   std::optional<StreamUpdate> step(const Epoch& e) override;
   void finish() override;

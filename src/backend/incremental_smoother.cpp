@@ -210,12 +210,12 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
       if (perFactorRoot(v)) {
         // Its factors' point moves to its estimate, for those linearised from now on; nothing is re-eliminated.
         const Variable& x0 = lin_.at(var.key);
-        auto& points = root_points_[v];
-        const VecX shift = points.empty() ? VecX::Zero(var.dim) : x0.localCoordinates(points.back().second);
+        const auto it = root_points_.find(v);
+        const VecX shift = it == root_points_.end() ? VecX::Zero(var.dim) : x0.localCoordinates(it->second.back().second);
         if ((var.delta - shift).lpNorm<Eigen::Infinity>() >= params_.relinearize_threshold && root_epoch_ < UINT16_MAX) {
           Variable x = x0;
           x.retract(var.delta.data());
-          points.push_back({++root_epoch_, x});
+          root_points_[v].push_back({++root_epoch_, x});
         }
         continue;
       }
@@ -240,7 +240,7 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
       var.candidate = false;
       lin_.at(var.key).retract(var.delta.data());
       var.delta.setZero();
-      root_points_.erase(v);  // (refine(): a root variable relinearised as any other)
+      if (!root_points_.empty()) root_points_.erase(v);  // (refine(): a root variable relinearised as any other)
       ++res.relinearized_variables;
       for (int fi : var.factors) {
         markDirty(factors_[fi].group);

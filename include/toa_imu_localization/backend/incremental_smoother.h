@@ -74,7 +74,8 @@ struct SmootherParams {
   /// again because another of their variables moved), each written relative to the variable's unchanged
   /// linearisation point (exact for a linear model). Its older factors keep theirs: no update re-eliminates the
   /// whole graph for it. refine() relinearises them as any variable. false: a root variable is relinearised
-  /// as any other, which re-eliminates every group (docs/realtime.md, "Root variables").
+  /// as any other, which re-eliminates every group (docs/realtime.md, "Root variables per factor and a maximum
+  /// reach").
   bool root_relinearize_per_factor = true;
   int window_groups = 0;                ///< bounded mode: non-root groups kept, older ones marginalised (0: every
                                         ///< variable kept, the full smoother)

@@ -10,7 +10,10 @@
 ///        estimators behind the same path: fuzz_estimators.cpp.
 ///        The input path's contract besides: bad input is rejected and counted, a failing estimator is recovered;
 ///        nothing is thrown, no sanitizer report, no hang, and the final trajectory has no NaN.
-// libFuzzer options: -max_len=2048
+// -entropic=0: these harnesses reach 20-30 thousand coverage features, and libFuzzer's entropic schedule updates
+// its rare-feature table for each of them on every run (a third of the time in a profile); without it the
+// inputs run 1.2-1.6x faster and reach at least the same coverage in the same time (docs/results/robustness.md).
+// libFuzzer options: -max_len=2048 -entropic=0
 #include <algorithm>
 #include <cmath>
 #include <cstdint>

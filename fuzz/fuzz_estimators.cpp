@@ -8,7 +8,10 @@
 ///        the input path itself is fuzzed at length in fuzz_estimator_input.cpp.
 ///        The contract: nothing is thrown, nothing crashes, no sanitizer report, no hang, and the final trajectory
 ///        has no NaN.
-// libFuzzer options: -max_len=512
+// -entropic=0: these harnesses reach 20-30 thousand coverage features, and libFuzzer's entropic schedule updates
+// its rare-feature table for each of them on every run (a third of the time in a profile); without it the
+// inputs run 1.2-1.6x faster and reach at least the same coverage in the same time (docs/results/robustness.md).
+// libFuzzer options: -max_len=512 -entropic=0
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -79,6 +82,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const uint8_t c = in.u8();
   const bool with_gt = c % 2 == 0;
   if (!with_gt) sp.init.mode = "config";
+  // A forward jump of the stamps longer than this restarts the run instead of being bridged: a bridge hands the
+  // estimator an epoch per period of the gap at once (up to 100 graph nodes for the default 10 s), whatever
+  // max_advance_s says. The bridge itself is fuzzed at length in fuzz_estimator_input.cpp.
+  sp.max_imu_bridge_s = 0.5;
   if (s.graph.smoother_window_s > 0.0 && (c & 0x40)) s.graph.keep_history = true;  // refine_history's replay
   // At most 1..4 epochs: enough for the first updates, a recovery and the refinement, cheap enough for many inputs.
   const size_t max_updates = 1 + (c >> 1) % 4;

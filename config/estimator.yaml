@@ -50,6 +50,8 @@ root_relinearize_per_factor: true  # floor level, range biases, stations: reline
 backsubstitute_max_groups: 60  # per-update budget: wildfire back-substitution groups, the rest carried over (0: no limit) [-] [60]
 wildfire_threshold: 0.001      # partial back-substitution threshold [rad or m] [0.001]
 smoother_window_s: 5.0         # bounded mode: nodes older than this are marginalised; 0: the full smoother [s] [5 on the nodes, 0 offline]
+marginalize_max_groups: 3      # bounded mode: nodes marginalised per update at most, so a window that is over comes back gradually (0: no limit) [-] [3]
+search_full_smoother: false    # bounded mode: a heading search's hypotheses keep every node until the search ends [bool] [false]
 # keep_history: true           # keep every node's last estimate and the online record for the shutdown report [bool]
                                #   [unset: true with use_ground_truth or output_dir, else false (bounded memory)]
 refine_history: false          # with keep_history: keep every factor too and refine the whole flight at shutdown (the [bool]

@@ -29,6 +29,8 @@ std::vector<std::string> SmootherParams::validate() const {
   if (!(relinearize_deep_factor >= 1.0)) p.push_back("relinearize_deep_factor must be >= 1");
   if (backsubstitute_max_groups < 0) p.push_back("backsubstitute_max_groups must be >= 0 (0: unlimited)");
   if (window_groups < 0) p.push_back("window_groups must be >= 0 (0: the full smoother)");
+  if (marginalize_max_groups < 0 || marginalize_max_groups == 1)
+    p.push_back("marginalize_max_groups must be 0 (no limit) or >= 2 (an update adds a group)");
   if (!(refine_frontal_budget_mb >= 0.0) || !std::isfinite(refine_frontal_budget_mb))
     p.push_back("refine_frontal_budget_mb must be >= 0 and finite");
   if (!(refine_cost_tolerance >= 0.0) || !std::isfinite(refine_cost_tolerance))
@@ -193,8 +195,9 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
     // A variable left stays at its linearisation point; it becomes a candidate again when its delta changes, and
     // refine() takes every one.
     auto reachOf = [&](const Var& var) { return std::max(var.reach_pos, oldest_pos); };
-    // The full smoother's reach (in the bounded mode the window bounds it).
-    const long max_reach = params_.window_groups > 0 ? 0 : params_.relinearize_max_reach;
+    // The full smoother's reach (in the bounded mode the window bounds it, once it is not over).
+    const bool in_window = params_.window_groups > 0 && live_order_.size() <= size_t(params_.window_groups);
+    const long max_reach = in_window ? 0 : params_.relinearize_max_reach;
     long floor_pos = next_pos_;  // the oldest group this update re-eliminates
     for (const auto& f : new_factors)
       for (Key k : f->keys()) {
@@ -364,8 +367,10 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
       for (int c : groups_[g].children) stack.push_back(c);
   }
 
-  if (params_.window_groups > 0)
-    while (live_order_.size() > size_t(params_.window_groups)) marginalizeOldest(res);
+  if (params_.window_groups > 0) {
+    const size_t most = params_.marginalize_max_groups > 0 ? size_t(params_.marginalize_max_groups) : SIZE_MAX;
+    for (size_t n = 0; n < most && live_order_.size() > size_t(params_.window_groups); ++n) marginalizeOldest(res);
+  }
   // The cached linearisations of the factors of a group this deep are dropped: it is rarely re-eliminated (only a
   // relinearisation past the deep threshold or a late measurement reaches it), and re-linearising at the same
   // point gives the same numbers. One group per update, so each is visited once (a third of a node's memory).

@@ -118,6 +118,8 @@ ParamTable EstimatorParams::table() {
   t.add("refine_cost_tolerance", &smoother.refine_cost_tolerance);
   t.add("root_relinearize_per_factor", &smoother.root_relinearize_per_factor);
   t.add("smoother_window_s", &smoother_window_s).add("keep_history", &keep_history);
+  t.add("marginalize_max_groups", &smoother.marginalize_max_groups);
+  t.add("search_full_smoother", &search_full_smoother);
   t.add("refine_history", &refine_history);
   t.add("range_bias_model", &range_bias_model).add("range_bias_sigma_m", &range_bias_sigma_m);
   t.add("range_bias_walk", &range_bias_walk).add("range_bias_tau_s", &range_bias_tau_s);
@@ -158,17 +160,24 @@ void Estimator::retune(const EstimatorParams& p) {
   throwIfInvalid("estimator parameters", next.validate());
   const RobustKernel kernel = next.rangeKernel();
   backend::SmootherParams sp = next.smootherParams();  // valid: checked by next.validate() above (the window stays)
-  if (searching_) sp.relinearize_max_reach = 0;
-  smoother_.setParams(sp);
+  smoother_.setParams(searchingParams(sp));
   kernel_ = kernel;
   params_ = next;
+}
+
+backend::SmootherParams Estimator::searchingParams(backend::SmootherParams sp) const {
+  if (!searching_) return sp;
+  sp.relinearize_max_reach = 0;
+  if (params_.search_full_smoother) sp.window_groups = 0;
+  return sp;
 }
 
 void Estimator::setSearching(bool searching) {
   searching_ = searching;
   backend::SmootherParams sp = smoother_.params();
-  sp.relinearize_max_reach = searching ? 0 : params_.smoother.relinearize_max_reach;
-  smoother_.setParams(sp);
+  sp.relinearize_max_reach = params_.smoother.relinearize_max_reach;
+  sp.window_groups = params_.smootherParams().window_groups;
+  smoother_.setParams(searchingParams(sp));
 }
 
 void Estimator::integratePiece(const ImuPiece& p, Preintegration* pim) const {
@@ -295,7 +304,7 @@ FactorPtr Estimator::rangeFactor(size_t node, const RangeMeasurement& r) {
   f->setRobustKernel(kernel_);
   Attached a;
   a.node = node;
-  a.added_at = numNodes() - 1;
+  a.live_from = first_live_;
   a.meas = r;
   a.factor = f;
   attached_.push_back(std::move(a));
@@ -450,7 +459,7 @@ NodeUpdate Estimator::addEpoch(const Epoch& e) {
   addRangeErrorStates(k, pim.deltaT(), e.ranges, Tk, &vals, &fs);
   std::vector<RangeMeasurement> left_out;
   for (const auto& r : gate(e.ranges, Tk, pim, k, &left_out)) fs.push_back(rangeFactor(k, r));
-  if (params_.keep_history || smoother_.params().window_groups == 0)
+  if (params_.keep_history || !bounded())
     for (const auto& r : left_out) gated_ranges_.push_back({k, r});
   if (params_.imu_noise_adaptation) adaptImuNoise(e.t_s, pim.deltaT());
   std::vector<Key> new_roots;
@@ -515,11 +524,10 @@ void Estimator::archiveMarginalized() {
     if (on_marginalized_) on_marginalized_(s);
     first_live_ = std::max(first_live_, i + 1);
   }
-  // The verdicts of the ranges whose node left, at the estimate it left with. A range is added to a node of the
-  // window, so one added at node a is for a node >= a - window: the scan stops where every later one is live.
-  const size_t window = size_t(smoother_.params().window_groups);
+  // The verdicts of the ranges whose node left, at the estimate it left with. A range is added to a live node, so
+  // one added while the first live node was f is for a node >= f: the scan stops where every later one is live.
   for (Attached& a : attached_) {
-    if (a.added_at >= first_live_ + window) break;
+    if (a.live_from >= first_live_) break;
     if (a.node >= first_live_ || !a.factor) continue;
     if (params_.keep_history) {
       Values at;
@@ -733,7 +741,7 @@ std::vector<Eigen::Vector2d> Estimator::clockEstimates() const {
 }
 
 bool Estimator::historyFactorsKept() const {
-  return params_.refine_history && params_.keep_history && smoother_.params().window_groups > 0;
+  return params_.refine_history && params_.keep_history && bounded();
 }
 
 void Estimator::keepHistory(const FactorList& fs, const Values& vals, const std::vector<Key>& roots) {

@@ -33,7 +33,7 @@ void writeProblem(const std::string& dir, const Estimator& est) {
   size_t gap_pieces = 0;
   for (const auto& iv : est.intervals())
     for (const auto& s : iv) gap_pieces += s.gap;
-  if (est.smoother().params().window_groups > 0) {
+  if (est.bounded()) {
     open("NOT_WRITTEN.txt") << "The run used the bounded mode (smoother_window_s > 0): the nodes that left the "
                             << "window were marginalised, so the whole problem no longer exists and none was written.\n";
     return;

@@ -134,6 +134,31 @@ TEST(EstimatorRetune, AppliesTheRuntimeFieldsOnlyAndTheGateActsOnTheNextEpochs) 
   EXPECT_EQ(run.est->rangesGated(), gated);
 }
 
+TEST(EstimatorRetune, AHeadingSearchLiftsTheWindowOnlyWhenAskedAndARetuneKeepsWhatItLifted) {
+  // setSearching(true) lifts the reach always and the window with search_full_smoother; a retune during the
+  // search keeps both lifted; setSearching(false) brings back the configured window and reach.
+  for (const bool full : {false, true}) {
+    EstimatorParams p;
+    p.base_stations = til::testing::paperPositions(5);
+    p.smoother_window_s = 5.0;
+    p.search_full_smoother = full;
+    Estimator est(p);
+    est.setSearching(true);
+    EXPECT_EQ(est.smoother().params().window_groups, full ? 0 : 50);
+    EXPECT_EQ(est.smoother().params().relinearize_max_reach, 0);
+    EXPECT_TRUE(est.bounded());
+    EstimatorParams q = p;
+    q.smoother.relinearize_threshold = 0.05;
+    est.retune(q);
+    EXPECT_EQ(est.smoother().params().window_groups, full ? 0 : 50);
+    EXPECT_EQ(est.smoother().params().relinearize_max_reach, 0);
+    est.setSearching(false);
+    EXPECT_EQ(est.smoother().params().window_groups, 50);
+    EXPECT_EQ(est.smoother().params().relinearize_max_reach, p.smoother.relinearize_max_reach);
+    EXPECT_EQ(est.smoother().params().relinearize_threshold, 0.05);
+  }
+}
+
 TEST(EstimatorRetune, KeepsTheBoundedWindow) {
   // The window comes from smoother_window_s, not from the smoother fields a retune copies: a retune of a bounded
   // estimator must leave it bounded (it once set the smoother's parameters without the window, i.e. the full one).

@@ -677,6 +677,61 @@ TEST(IncrementalSmoother, BoundedModeOnALinearProblemKeepsTheFullSolutionOfTheWi
   EXPECT_EQ(bounded.numGroups(), size_t(bounded_p.window_groups + 1));
 }
 
+TEST(IncrementalSmoother, AWindowThatIsOverComesBackAFewGroupsPerUpdate) {
+  // A window lifted for the first 120 updates (window_groups 0, as a heading search's hypothesis has it), then set
+  // to 20 with at most 3 groups marginalised per update: the excess of 100 groups goes 2 per update (3 out, 1 in),
+  // no update marginalises more than 3, and from the 51st update after it on the window holds. On a linear problem the
+  // marginalisation is exact, so the newest estimate is the full smoother's all along (1e-9 relative: the two
+  // factorisations sum in different orders), and each marginalised variable is handed out once.
+  SmootherParams full_p, bounded_p;
+  full_p.wildfire_threshold = bounded_p.wildfire_threshold = 0.0;  // exact back-substitution in both
+  IncrementalSmoother full(full_p), bounded(bounded_p);
+  LinearChain chain;
+  const Key root = L(1);
+  {
+    Values v;
+    v.insert(root, Variable::vec3(Vec3::Zero()));
+    v.insert(V(0), Variable::vec3(Vec3::Zero()));
+    const FactorList f{chain.factor({V(0)}), chain.factor({root})};
+    full.update(f, v, {root});
+    bounded.update(f, v, {root});
+  }
+  std::map<Key, int> handed_out;
+  double worst_est = 0.0;
+  size_t most = 0;
+  std::vector<size_t> groups;  // non-root groups after each update once the window is set
+  for (int k = 1; k < 300; ++k) {
+    if (k == 121) {
+      ASSERT_EQ(bounded.numGroups(), 121u + 1u);  // every node's group and the root's
+      bounded_p.window_groups = 20;
+      bounded_p.marginalize_max_groups = 3;
+      bounded.setParams(bounded_p);
+    }
+    Values v;
+    v.insert(V(k), Variable::vec3(Vec3::Zero()));
+    const FactorList f{chain.factor({V(k - 1), V(k)}), chain.factor({V(k), root})};
+    full.update(f, v);
+    const UpdateResult r = bounded.update(f, v);
+    ASSERT_EQ(r.status, UpdateStatus::kOk);
+    most = std::max(most, r.marginalized_groups);
+    if (k >= 121) groups.push_back(bounded.numGroups() - 1);
+    for (const auto& kv : bounded.marginalized()) ++handed_out[kv.first];
+    const Vec3 xf = full.estimate(V(k)).x.head<3>(), xb = bounded.estimate(V(k)).x.head<3>();
+    worst_est = std::max(worst_est, (xf - xb).norm() / (1.0 + xf.norm()));
+  }
+  EXPECT_LT(worst_est, 1e-9);
+  EXPECT_EQ(most, 3u);
+  ASSERT_EQ(groups.size(), 179u);
+  for (size_t i = 0; i < groups.size(); ++i)
+    EXPECT_EQ(long(groups[i]), std::max<long>(20, 121 - 2 * (long(i) + 1))) << "update " << 121 + i;
+  EXPECT_EQ(handed_out.size(), size_t(300 - 20));
+  for (const auto& kv : handed_out) EXPECT_EQ(kv.second, 1) << keyToString(kv.first);
+  // 1 would hold a window that is over as it is: refused.
+  SmootherParams one;
+  one.marginalize_max_groups = 1;
+  EXPECT_FALSE(one.validate().empty());
+}
+
 TEST(IncrementalSmoother, BoundedModeOnAFlightStaysCloseToTheFullSmootherAndBoundsItsSize) {
   // The nonlinear case: the estimator's graph over a 60 s flight (600 nodes), a window of 100 nodes. Marginalising
   // fixes the old nodes' linearisation (their relinearisation after they left the window is lost), so the newest

@@ -34,7 +34,8 @@
 ///    separator; that matrix becomes a MarginalFactor (prior_factors.h) of its parent group, whose factorisation
 ///    stays valid as it is, and the group's variables and factors are freed (their slots reused). Memory and the
 ///    depth of any re-elimination are then bounded by the window; the marginalised variables' last estimates are
-///    handed out once (marginalized()).
+///    handed out once (marginalized()). A window that is over (window_groups raised, or lifted to 0 and set
+///    again) comes back over several updates: at most marginalize_max_groups per update.
 ///  - Ill-conditioned frontal blocks (unobservable directions, first seconds, tight covariances) do not throw:
 ///    the block is retried with growing diagonal damping and the update reports status kDamped.
 #pragma once
@@ -79,6 +80,11 @@ struct SmootherParams {
   bool root_relinearize_per_factor = true;
   int window_groups = 0;                ///< bounded mode: non-root groups kept, older ones marginalised (0: every
                                         ///< variable kept, the full smoother)
+  /// Bounded mode: groups marginalised per update at most (0: no limit). An update adds one group, so a window
+  /// that is over (lifted for a while, e.g. a heading search's hypothesis, or shortened) comes back by this many
+  /// less one groups per update instead of in one long update; while it is over, relinearize_max_reach bounds
+  /// the relinearisation as in the full smoother. 1 would never shrink it: 0 or >= 2.
+  int marginalize_max_groups = 3;
   /// refine(): memory [MB] for the frontal factors of deep groups (which updates do not keep, frontalOf()) kept
   /// from an iteration's elimination to its back-substitution (the oldest first); a deep group beyond it is
   /// factorised twice per iteration. 0: none kept.

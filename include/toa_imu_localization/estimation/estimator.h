@@ -43,6 +43,13 @@ struct EstimatorParams {
   /// ranges (a compact history for the run's outputs, ~0.3 kB per node). false: they are handed to the
   /// marginalisation callback only (Estimator::onMarginalized) and memory stays bounded over any flight length.
   bool keep_history = true;
+  /// Bounded mode: a heading search's hypotheses run the full smoother until the search ends, and the window
+  /// comes back over the next updates (SmootherParams::marginalize_max_groups per update). Within a window, the
+  /// marginal prior holds a turning hypothesis' older nodes at their heading of then: on the real flights const3
+  /// and traj2 the search then ends undecided where the full smoother's decides. Off by default: with it, the
+  /// search's steps wait longer for its hypotheses (worst step 11 -> 63 ms on one flight), and two flights' online
+  /// ATE rose 3-6.5 % (docs/realtime.md, "The heading search in the bounded mode").
+  bool search_full_smoother = false;
   /// Bounded mode with keep_history: also keep the factors of the nodes that left the window, so that the final
   /// refinement (Estimator::refine) solves the whole flight, from each node's estimate as it left, and the
   /// smoothed outputs are the full smoother's MAP estimate. It costs the memory of the factors (kept) and of a full
@@ -241,8 +248,11 @@ class Estimator {
   /// nothing.
   void retune(const EstimatorParams& p);
   /// A heading search's hypothesis (StreamEstimator::setSearching): while true, the smoother's
-  /// relinearize_max_reach is lifted.
+  /// relinearize_max_reach is lifted, and in the bounded mode its window too (search_full_smoother). Once false,
+  /// the window comes back over the next updates (SmootherParams::marginalize_max_groups per update).
   void setSearching(bool searching);
+  /// The bounded mode (smoother_window_s > 0), whether or not the window is lifted for a heading search.
+  bool bounded() const { return params_.smoother_window_s > 0.0; }
   size_t numNodes() const { return node_base_ + node_times_.size(); }
   /// The time of node i (throws std::out_of_range for a node that left the window without history).
   double nodeTime(size_t i) const { return node_times_.at(i - node_base_); }
@@ -302,6 +312,8 @@ class Estimator {
   EstimatorParams params_;
   backend::IncrementalSmoother smoother_;
   bool searching_ = false;  // setSearching()
+  /// sp with what a heading search's hypothesis lifts while searching_.
+  backend::SmootherParams searchingParams(backend::SmootherParams sp) const;
   backend::RobustKernel kernel_;
   backend::RobustKernel height_kernel_;  // Cauchy at height_robust_threshold
   std::map<int, Vec3> bs_by_id_;
@@ -318,7 +330,7 @@ class Estimator {
   NavState newest_;
   struct Attached {
     size_t node = 0;          // the range's node
-    size_t added_at = 0;      // the node whose update added it
+    size_t live_from = 0;     // the first live node when it was added (its node is not older)
     RangeMeasurement meas;
     backend::FactorPtr factor;
     bool flagged_online = false;  // set after the update that adds it (addEpoch)

@@ -36,7 +36,7 @@ class GraphStreamEstimator : public StreamEstimator {
   MatX poseVelocityCovariance() const override { return est_.newestPoseVelocityCovariance(); }
   std::map<std::string, double> diagnostics() const override;
   bool keepsHistory() const override {
-    return est_.params().keep_history || est_.smoother().params().window_groups == 0;
+    return est_.params().keep_history || !est_.bounded();
   }
   Estimator& estimator() { return est_; }
   const Estimator& estimator() const { return est_; }

@@ -352,6 +352,23 @@ struct LinearChain {
     const int n = 3 * int(keys.size());
     return std::make_shared<MarginalFactor>(keys, x0, randomInformation(n), randomVector(n));
   }
+  /// The first update of a chain over a root variable, given to both smoothers: V(0) and root, a factor on each.
+  void start(Key root, IncrementalSmoother& a, IncrementalSmoother& b) {
+    Values v;
+    v.insert(root, Variable::vec3(Vec3::Zero()));
+    v.insert(V(0), Variable::vec3(Vec3::Zero()));
+    const FactorList f{factor({V(0)}), factor({root})};
+    a.update(f, v, {root});
+    b.update(f, v, {root});
+  }
+  /// Node k, linked to node k - 1 and to the root, given to both smoothers; b's result.
+  UpdateResult advance(int k, Key root, IncrementalSmoother& a, IncrementalSmoother& b) {
+    Values v;
+    v.insert(V(k), Variable::vec3(Vec3::Zero()));
+    const FactorList f{factor({V(k - 1), V(k)}), factor({V(k), root})};
+    a.update(f, v);
+    return b.update(f, v);
+  }
 };
 
 }  // namespace
@@ -634,22 +651,11 @@ TEST(IncrementalSmoother, BoundedModeOnALinearProblemKeepsTheFullSolutionOfTheWi
   IncrementalSmoother full(full_p), bounded(bounded_p);
   LinearChain chain;
   const Key root = L(1);
-  {
-    Values v;
-    v.insert(root, Variable::vec3(Vec3::Zero()));
-    v.insert(V(0), Variable::vec3(Vec3::Zero()));
-    const FactorList f{chain.factor({V(0)}), chain.factor({root})};
-    full.update(f, v, {root});
-    bounded.update(f, v, {root});
-  }
+  chain.start(root, full, bounded);
   std::map<Key, int> handed_out;
   double worst_est = 0.0, worst_cov = 0.0, worst_marg = 0.0;
   for (int k = 1; k < 300; ++k) {
-    Values v;
-    v.insert(V(k), Variable::vec3(Vec3::Zero()));
-    const FactorList f{chain.factor({V(k - 1), V(k)}), chain.factor({V(k), root})};
-    full.update(f, v);
-    const UpdateResult r = bounded.update(f, v);
+    const UpdateResult r = chain.advance(k, root, full, bounded);
     ASSERT_EQ(r.status, UpdateStatus::kOk);
     ASSERT_LE(bounded.numVariables(), size_t(bounded_p.window_groups) + 1);
     for (const auto& kv : bounded.marginalized()) {
@@ -688,14 +694,7 @@ TEST(IncrementalSmoother, AWindowThatIsOverComesBackAFewGroupsPerUpdate) {
   IncrementalSmoother full(full_p), bounded(bounded_p);
   LinearChain chain;
   const Key root = L(1);
-  {
-    Values v;
-    v.insert(root, Variable::vec3(Vec3::Zero()));
-    v.insert(V(0), Variable::vec3(Vec3::Zero()));
-    const FactorList f{chain.factor({V(0)}), chain.factor({root})};
-    full.update(f, v, {root});
-    bounded.update(f, v, {root});
-  }
+  chain.start(root, full, bounded);
   std::map<Key, int> handed_out;
   double worst_est = 0.0;
   size_t most = 0;
@@ -707,11 +706,7 @@ TEST(IncrementalSmoother, AWindowThatIsOverComesBackAFewGroupsPerUpdate) {
       bounded_p.marginalize_max_groups = 3;
       bounded.setParams(bounded_p);
     }
-    Values v;
-    v.insert(V(k), Variable::vec3(Vec3::Zero()));
-    const FactorList f{chain.factor({V(k - 1), V(k)}), chain.factor({V(k), root})};
-    full.update(f, v);
-    const UpdateResult r = bounded.update(f, v);
+    const UpdateResult r = chain.advance(k, root, full, bounded);
     ASSERT_EQ(r.status, UpdateStatus::kOk);
     most = std::max(most, r.marginalized_groups);
     if (k >= 121) groups.push_back(bounded.numGroups() - 1);

@@ -174,10 +174,7 @@ backend::SmootherParams Estimator::searchingParams(backend::SmootherParams sp) c
 
 void Estimator::setSearching(bool searching) {
   searching_ = searching;
-  backend::SmootherParams sp = smoother_.params();
-  sp.relinearize_max_reach = params_.smoother.relinearize_max_reach;
-  sp.window_groups = params_.smootherParams().window_groups;
-  smoother_.setParams(searchingParams(sp));
+  smoother_.setParams(searchingParams(params_.smootherParams()));
 }
 
 void Estimator::integratePiece(const ImuPiece& p, Preintegration* pim) const {

@@ -34,15 +34,16 @@ Runs the factor-graph estimator through the input path (pipeline::InputSequencer
 (default 3600: 36,000 nodes at 10 Hz), generated sample by sample as it is consumed (synthetic::FlightStream), with
 Gaussian 5 Hz ranges (default sigma 0.18 m; the first K base stations of --bs-file, default all of
 config/base_stations.yaml), initialised from the flight's first pose. Prints the median / p95 / max per-update time
-over the first and the last 10 % of the updates, the ratio last / first of the medians, the peak resident memory
+over the first and the last 10 % of the updates, the worst update of the whole flight and its number (a cost that
+grows with the flight shows there first), the ratio last / first of the medians, the peak resident memory
 (getrusage ru_maxrss) and the resident memory when the first tenth ended, and the ATE of the smoothed and the online
 estimates against the flight's exact trajectory.
   --bounded    the bounded mode: a smoother window of --window seconds (default 5, the ROS nodes'), no history
                (keep_history false: each node's last estimate is scored as it leaves the window, then dropped);
                without it the full smoother, every node kept and refined at the end
   --out FILE   the figures as JSON (keys duration_s, num_nodes, bounded, window_s, first_median_ms,
-               last_median_ms, median_ratio, first_max_ms, last_max_ms, peak_rss_mb, rss_first_tenth_mb,
-               ate_smoothed_m, ate_online_m, wall_s)
+               last_median_ms, median_ratio, first_max_ms, last_max_ms, max_ms, max_update, peak_rss_mb,
+               rss_first_tenth_mb, ate_smoothed_m, ate_online_m, wall_s)
 )";
 
 double median(std::vector<double> v) {
@@ -103,15 +104,23 @@ Args parse(int argc, char** argv) {
   return a;
 }
 
-// Per-update times of the first and the last tenth of an expected number of updates, in constant memory.
+// Per-update times of the first and the last tenth of an expected number of updates, and the worst of all, in
+// constant memory.
 struct Tenths {
   explicit Tenths(size_t expected) : tenth(std::max<size_t>(1, expected / 10)) {}
   void add(double ms) {
     if (first.size() < tenth) first.push_back(ms);
     last.push_back(ms);
     if (last.size() > tenth) last.pop_front();
+    if (ms > max_ms) {
+      max_ms = ms;
+      max_update = count;
+    }
+    ++count;
   }
   size_t tenth;
+  size_t count = 0, max_update = 0;
+  double max_ms = 0.0;
   std::vector<double> first;
   std::deque<double> last;
 };
@@ -224,6 +233,7 @@ int main(int argc, char** argv) {
               pct(first, 1.0));
   std::printf("last  10%% of updates: median %.3f ms, p95 %.3f ms, max %.3f ms\n", median(last), pct(last, 0.95),
               pct(last, 1.0));
+  std::printf("worst update of all: %.3f ms (update %zu of %zu)\n", times.max_ms, times.max_update, times.count);
   std::printf("median ratio last/first: %.3f (target <= 1.5)\n", ratio);
   std::printf("resident memory: peak %.1f MB (getrusage), %.1f MB when the first tenth ended\n", peak_mb,
               rss_first_tenth);
@@ -243,6 +253,8 @@ int main(int argc, char** argv) {
                                 {"median_ratio", jsonNumber(ratio)},
                                 {"first_max_ms", pct(first, 1.0)},
                                 {"last_max_ms", pct(last, 1.0)},
+                                {"max_ms", times.max_ms},
+                                {"max_update", times.max_update},
                                 {"peak_rss_mb", peak_mb},
                                 {"rss_first_tenth_mb", rss_first_tenth},
                                 {"ate_smoothed_m", jsonNumber(ate_smoothed.rmse())},

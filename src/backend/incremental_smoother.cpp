@@ -201,9 +201,8 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
     long floor_pos = next_pos_;  // the oldest group this update re-eliminates
     for (const auto& f : new_factors)
       for (Key k : f->keys()) {
-        const auto it = var_index_.find(k);
-        if (it != var_index_.end() && vars_[it->second].group != 0)
-          floor_pos = std::min(floor_pos, groups_[vars_[it->second].group].pos);
+        const int* vi = var_index_.find(k);
+        if (vi && vars_[*vi].group != 0) floor_pos = std::min(floor_pos, groups_[vars_[*vi].group].pos);
       }
     relin_.clear();
     for (int v : candidates_) {
@@ -279,7 +278,7 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
     var.delta = VecX::Zero(var.dim);
     const int vi = newVarSlot();
     vars_[vi] = var;
-    var_index_[k] = vi;
+    var_index_.set(k, vi);
     groups_[g].vars.push_back(vi);
     groups_[g].dim += var.dim;
     lin_.insert(k, new_values.at(k));
@@ -338,34 +337,53 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
   }
 
   // ---- Back-substitution: re-eliminated groups top-down, then wildfire into the untouched subtrees.
-  std::vector<int> stack;
+  // A group waits in the wildfire stack at most once: each entry carries a ticket, and only the group's newest
+  // ticket is live. Queuing a group again (its parent changed again) moves it to the top; solving it, in either
+  // pass, retires its entries. A solve reads the separator's current solution, so one solve serves every request
+  // made before it. (Without this, the entries of groups asked for again and again piled up under the newer ones
+  // and came to the top only once the updates stopped asking for new ones: each of V1_01's last updates, its
+  // ranges over, then solved 60 copies of long-deep groups, each forming its frontal factor again.)
+  pending_ticket_.resize(groups_.size(), 0);
+  auto queue = [&](std::vector<std::pair<int, uint64_t>>& st, int c) {
+    pending_ticket_[c] = ++next_ticket_;
+    st.push_back({c, next_ticket_});
+  };
+  auto live = [&](const std::pair<int, uint64_t>& e) { return pending_ticket_[e.first] == e.second; };
+  std::vector<std::pair<int, uint64_t>>& fresh = fresh_wildfire_;  // scratch (its memory reused)
+  fresh.clear();
   for (auto it = order.rbegin(); it != order.rend(); ++it) {
     double change = 0.0;
     solveGroup(*it, &change);
+    pending_ticket_[*it] = 0;
     ++res.backsubstituted_groups;
     if (change > params_.wildfire_threshold)
       for (int c : groups_[*it].children)
-        if (!affected[c]) stack.push_back(c);
+        if (!affected[c]) queue(fresh, c);
   }
   // Groups left over by the previous updates' budget go under this update's (older first in, newest solved first).
-  stack.insert(stack.begin(), pending_solve_.begin(), pending_solve_.end());
-  pending_solve_.clear();
+  std::vector<std::pair<int, uint64_t>>& stack = pending_solve_;
+  stack.insert(stack.end(), fresh.begin(), fresh.end());
   const size_t budget = params_.backsubstitute_max_groups > 0 ? size_t(params_.backsubstitute_max_groups) : SIZE_MAX;
   size_t wildfire = 0;
   while (!stack.empty()) {
-    if (wildfire >= budget) {
-      pending_solve_ = std::move(stack);
-      break;
+    if (!live(stack.back())) {  // solved, or queued again higher up, since it was queued
+      stack.pop_back();
+      continue;
     }
-    const int g = stack.back();
+    if (wildfire >= budget) break;
+    const int g = stack.back().first;
     stack.pop_back();
+    pending_ticket_[g] = 0;
+    ++wildfire;
     double change = 0.0;
     solveGroup(g, &change);
     ++res.backsubstituted_groups;
-    ++wildfire;
     if (change > params_.wildfire_threshold)
-      for (int c : groups_[g].children) stack.push_back(c);
+      for (int c : groups_[g].children) queue(stack, c);
   }
+  // What is left for the next updates: the live entries only (one per group), in their order.
+  stack.erase(std::remove_if(stack.begin(), stack.end(), [&](const std::pair<int, uint64_t>& e) { return !live(e); }),
+              stack.end());
 
   if (params_.window_groups > 0) {
     const size_t most = params_.marginalize_max_groups > 0 ? size_t(params_.marginalize_max_groups) : SIZE_MAX;
@@ -394,7 +412,7 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
 namespace {
 // A slot of v: a freed one if there is any (bounded mode), else a new one at the end.
 template <class T>
-int takeSlot(std::vector<T>& v, std::vector<int>& free) {
+int takeSlot(std::deque<T>& v, std::vector<int>& free) {
   if (free.empty()) {
     v.emplace_back();
     return int(v.size()) - 1;
@@ -484,7 +502,7 @@ void IncrementalSmoother::marginalizeOldest(UpdateResult& res) {
   }
   candidates_.erase(std::remove_if(candidates_.begin(), candidates_.end(), [&](int v) { return vars_[v].group < 0; }),
                     candidates_.end());
-  pending_solve_.erase(std::remove(pending_solve_.begin(), pending_solve_.end(), g), pending_solve_.end());
+  if (size_t(g) < pending_ticket_.size()) pending_ticket_[g] = 0;  // its wildfire entry, if any, is dropped unsolved
   G = Group();
   free_groups_.push_back(g);
   ++res.marginalized_groups;
@@ -757,11 +775,20 @@ void IncrementalSmoother::solveGroup(int g, double* max_change) {
   *max_change = change;
 }
 
+std::vector<Key> IncrementalSmoother::pendingSolves() const {
+  std::vector<Key> out;
+  for (auto it = pending_solve_.rbegin(); it != pending_solve_.rend(); ++it)
+    if (size_t(it->first) < pending_ticket_.size() && pending_ticket_[it->first] == it->second)
+      out.push_back(vars_[groups_[it->first].vars.front()].key);
+  return out;
+}
+
 void IncrementalSmoother::backsubstituteAll() {
   std::vector<int> idx(groups_.size());
   for (size_t i = 0; i < idx.size(); ++i) idx[i] = int(i);
   std::sort(idx.begin(), idx.end(), [&](int a, int b) { return groups_[a].pos > groups_[b].pos; });
   pending_solve_.clear();
+  std::fill(pending_ticket_.begin(), pending_ticket_.end(), 0);
   double c;
   for (int g : idx) solveGroup(g, &c);
 }
@@ -924,9 +951,9 @@ MatX IncrementalSmoother::conditionalCovariance(const std::vector<int>& req, int
 MatX IncrementalSmoother::jointMarginalCovariance(const std::vector<Key>& keys) const {
   std::vector<int> req;
   for (Key k : keys) {
-    auto it = var_index_.find(k);
-    if (it == var_index_.end()) throw std::out_of_range("jointMarginalCovariance: no variable " + keyToString(k));
-    req.push_back(it->second);
+    const int* vi = var_index_.find(k);
+    if (!vi) throw std::out_of_range("jointMarginalCovariance: no variable " + keyToString(k));
+    req.push_back(*vi);
   }
   return jointCovarianceOfVars(req);
 }

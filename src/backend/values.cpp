@@ -94,19 +94,19 @@ VecX Variable::localCoordinates(const Variable& o) const {
 }
 
 void Values::insert(Key k, const Variable& v) {
-  if (!map_.emplace(k, v).second) throw std::invalid_argument("Values::insert: key " + keyToString(k) + " exists");
+  if (!map_.emplace(k, v)) throw std::invalid_argument("Values::insert: key " + keyToString(k) + " exists");
 }
 
 const Variable& Values::at(Key k) const {
-  auto it = map_.find(k);
-  if (it == map_.end()) throw std::out_of_range("Values: no variable " + keyToString(k));
-  return it->second;
+  const Variable* v = map_.find(k);
+  if (!v) throw std::out_of_range("Values: no variable " + keyToString(k));
+  return *v;
 }
 
 Variable& Values::at(Key k) {
-  auto it = map_.find(k);
-  if (it == map_.end()) throw std::out_of_range("Values: no variable " + keyToString(k));
-  return it->second;
+  Variable* v = map_.find(k);
+  if (!v) throw std::out_of_range("Values: no variable " + keyToString(k));
+  return *v;
 }
 
 Pose3 Values::pose(Key k) const {
@@ -124,7 +124,7 @@ std::vector<Key> Values::keys() const {
 }
 
 void Values::merge(const Values& other) {
-  for (const auto& kv : other.map_) map_[kv.first] = kv.second;
+  for (const auto& kv : other.map_) map_.set(kv.first, kv.second);
 }
 
 }  // namespace backend

@@ -19,7 +19,8 @@ import json, math, sys
 tmp = sys.argv[1]
 full, bnd = (json.load(open("%s/%s.json" % (tmp, n))) for n in ("full", "bounded"))
 keys = {"duration_s", "num_nodes", "bounded", "window_s", "first_median_ms", "last_median_ms", "median_ratio",
-        "first_max_ms", "last_max_ms", "peak_rss_mb", "rss_first_tenth_mb", "ate_smoothed_m", "ate_online_m", "wall_s"}
+        "first_max_ms", "last_max_ms", "max_ms", "max_update", "peak_rss_mb", "rss_first_tenth_mb", "ate_smoothed_m",
+        "ate_online_m", "wall_s"}
 bad = []
 for name, d in (("full", full), ("bounded", bnd)):
     if set(d) != keys:
@@ -27,6 +28,10 @@ for name, d in (("full", full), ("bounded", bnd)):
     # 5 stations at 0.18 m: decimetres at worst; a diverged run is metres.
     if not (d["ate_smoothed_m"] < 0.3 and d["ate_online_m"] < 0.3):
         bad.append("%s: ATE %r / %r" % (name, d["ate_smoothed_m"], d["ate_online_m"]))
+    # The worst of all updates is at least the worst of either tenth, and one of the flight's updates.
+    if not (d["max_ms"] >= max(d["first_max_ms"], d["last_max_ms"]) and 0 <= d["max_update"] < d["num_nodes"]):
+        bad.append("%s: max_ms %r (update %r) against the tenths' %r / %r" % (name, d["max_ms"], d["max_update"],
+                                                                         d["first_max_ms"], d["last_max_ms"]))
 if full["num_nodes"] != bnd["num_nodes"] or full["num_nodes"] != 6001:
     bad.append("nodes %r / %r, expected 6001 (600 s at 10 Hz)" % (full["num_nodes"], bnd["num_nodes"]))
 if full["bounded"] or not bnd["bounded"] or bnd["window_s"] != 5.0 or full["window_s"] is not None:

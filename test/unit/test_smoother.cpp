@@ -249,6 +249,46 @@ TEST(IncrementalSmoother, WorkBudgetBoundsEachUpdateAndLeavesTheFinalEstimateUnc
   EXPECT_LT(d.rot_rms_deg, 5e-3);
 }
 
+TEST(IncrementalSmoother, AWildfireGroupWaitsOnceWhateverTheBudgetLeaves) {
+  // A 60 s flight whose ranges stop after 45 s (as V1_01's do before its end), with the default wildfire budget.
+  // The budget leaves groups to later updates; each must wait once, however often its parent changes again (a
+  // solve reads the current solution of its separator: one serves every request made before it). Held once each,
+  // the backlog never outgrows the graph, and every update keeps to the budget.
+  EstimatorParams p;
+  p.base_stations = til::testing::paperPositions(4);
+  const size_t budget = size_t(p.smoother.backsubstitute_max_groups);
+  ASSERT_GT(budget, 0u);
+  const double duration = 60.0, ranged = 45.0;
+  const auto flight = til::testing::simulateFlight(duration, 1.0, Vec3(0.002, -0.003, 0.001), Vec3(0.05, -0.03, 0.02), 11);
+  const auto ranges = til::testing::simulateRanges(ranged, 5.0, p.base_stations, 0.7, 12);
+  Estimator est(p);
+  NavState x0;
+  x0.pose = til::testing::simPose(0.0);
+  x0.v_world = til::testing::simVelocity(0.0);
+  est.initialize(x0);
+  til::pipeline::EpochSequencer grid(p.grid());
+  grid.start(0.0);
+  size_t ri = 0, updates = 0, over = 0, repeated = 0, outgrown = 0, most_pending = 0;
+  for (const auto& s : flight.imu) {
+    while (ri < ranges.size() && ranges[ri].t_s <= s.t_s) grid.addRange(ranges[ri++]);
+    for (const auto& e : grid.addImu(s)) {
+      const UpdateResult r = est.addEpoch(e).result;
+      ++updates;
+      over += r.backsubstituted_groups > r.reeliminated_groups + budget;
+      std::vector<Key> pending = est.smoother().pendingSolves();
+      most_pending = std::max(most_pending, pending.size());
+      outgrown += pending.size() > est.smoother().numGroups();
+      std::sort(pending.begin(), pending.end());
+      repeated += std::adjacent_find(pending.begin(), pending.end()) != pending.end();
+    }
+  }
+  ASSERT_GT(updates, 550u);
+  EXPECT_GT(most_pending, 0u);  // the budget did leave groups to later updates (else nothing is tested)
+  EXPECT_EQ(over, 0u);
+  EXPECT_EQ(repeated, 0u);
+  EXPECT_EQ(outgrown, 0u);
+}
+
 TEST(IncrementalSmoother, SurvivesTwoBaseStationsAndATightIntegrationCovariance) {
   // 2 BSs leave directions unobservable from ranges; a 1e-8 integration sigma makes the IMU factors nearly rigid
   // (GTSAM's Cholesky iSAM2 throws IndeterminantLinearSystemException on such input).

@@ -68,7 +68,7 @@ struct SmootherParams {
                                         ///< groups are not relinearised online at all (refine() does; 0: no
                                         ///< limit; in the bounded mode the window bounds the reach)
   int backsubstitute_max_groups = 60;   ///< wildfire groups solved per update (0: no limit); the rest is
-                                        ///< carried over to the next updates, newest first
+                                        ///< carried over to the next updates, newest first, each group once
   /// Root variables of a vector space (floor level, range biases, station positions: not poses) are relinearised
   /// per factor: once one's estimate moves past relinearize_threshold from its last linearisation point, that
   /// estimate becomes the point at which its factors are linearised from then on (new ones, and those linearised
@@ -144,6 +144,10 @@ class IncrementalSmoother {
   MatX marginalCovariance(Key k) const;
   /// Joint marginal covariance of several variables (blocks in the given key order).
   MatX jointMarginalCovariance(const std::vector<Key>& keys) const;
+
+  /// The groups whose wildfire solve the budget left to later updates, the next to be solved first, each by the
+  /// key of its first variable (a group waits once, however often it was asked for).
+  std::vector<Key> pendingSolves() const;
 
   /// The variables the last update marginalised (bounded mode), with their estimate then, oldest first.
   const std::vector<std::pair<Key, Variable>>& marginalized() const { return marginalized_; }
@@ -234,16 +238,23 @@ class IncrementalSmoother {
 
   SmootherParams params_;
   Values lin_;
-  std::unordered_map<Key, int> var_index_;
-  std::vector<Var> vars_;
-  std::vector<Group> groups_;  // groups_[0] is the root group
-  std::vector<FactorRec> factors_;
+  IncrementalHashMap<Key, int> var_index_;  // (grows without rehashing every variable in one update)
+  // Deques: they grow without moving what they hold (a vector's doubling moves every record in one update: tens
+  // of milliseconds at a 1 h flight's hundred thousand factors).
+  std::deque<Var> vars_;
+  std::deque<Group> groups_;  // groups_[0] is the root group
+  std::deque<FactorRec> factors_;
   std::vector<int> candidates_;
   // root_relinearize_per_factor: per root variable (index), its linearisation points after lin_'s, each with the
   // epoch from which on it holds; the current epoch (at most 65535: past it, no new point is taken).
   std::unordered_map<int, std::vector<std::pair<uint16_t, Variable>>> root_points_;
   uint16_t root_epoch_ = 0;
-  std::vector<int> pending_solve_;  // wildfire groups left over by the back-substitution budget
+  // Wildfire groups left over by the back-substitution budget, each with its ticket: an entry is live while its
+  // group's pending_ticket_ is the entry's (0: the group waits for no solve).
+  std::vector<std::pair<int, uint64_t>> pending_solve_;
+  std::vector<uint64_t> pending_ticket_;
+  uint64_t next_ticket_ = 0;
+  std::vector<std::pair<int, uint64_t>> fresh_wildfire_;  // scratch: the wildfire entries of the top-down pass
   long next_pos_ = 0;
   size_t update_count_ = 0;
   bool refining_ = false;        // within refine(): deep groups keep their frontal factors within the budget

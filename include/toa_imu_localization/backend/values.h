@@ -12,9 +12,9 @@
 
 #include <cstdint>
 #include <string>
-#include <unordered_map>
 #include <vector>
 
+#include "toa_imu_localization/common/incremental_hash_map.h"
 #include "toa_imu_localization/common/types.h"
 
 namespace til {
@@ -65,14 +65,15 @@ struct Variable {
   VecX localCoordinates(const Variable& other) const;
 };
 
-/// A set of variable values by key.
+/// A set of variable values by key (a smoother's linearisation point holds every variable of a flight: its map
+/// grows without rehashing them all in one insert, common/incremental_hash_map.h).
 class Values {
  public:
   bool exists(Key k) const { return map_.count(k) != 0; }
   /// Insert a new variable; throws std::invalid_argument if the key exists.
   void insert(Key k, const Variable& v);
   /// Insert or overwrite.
-  void set(Key k, const Variable& v) { map_[k] = v; }
+  void set(Key k, const Variable& v) { map_.set(k, v); }
   /// Remove k if present.
   void erase(Key k) { map_.erase(k); }
   /// Throws std::out_of_range naming the key when absent.
@@ -92,7 +93,7 @@ class Values {
   auto end() const { return map_.end(); }
 
  private:
-  std::unordered_map<Key, Variable> map_;
+  IncrementalHashMap<Key, Variable> map_;
 };
 
 }  // namespace backend

@@ -340,9 +340,8 @@ UpdateResult IncrementalSmoother::update(const FactorList& new_factors, const Va
   // A group waits in the wildfire stack at most once: each entry carries a ticket, and only the group's newest
   // ticket is live. Queuing a group again (its parent changed again) moves it to the top; solving it, in either
   // pass, retires its entries. A solve reads the separator's current solution, so one solve serves every request
-  // made before it. (Without this, the entries of groups asked for again and again piled up under the newer ones
-  // and came to the top only once the updates stopped asking for new ones: each of V1_01's last updates, its
-  // ranges over, then solved 60 copies of long-deep groups, each forming its frontal factor again.)
+  // made before it. (Without this, the entries of groups asked for again and again piled up under the newer ones:
+  // in a full smoother the list grew with the flight, and each update copied it.)
   pending_ticket_.resize(groups_.size(), 0);
   auto queue = [&](std::vector<std::pair<int, uint64_t>>& st, int c) {
     pending_ticket_[c] = ++next_ticket_;

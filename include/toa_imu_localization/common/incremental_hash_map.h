@@ -92,12 +92,6 @@ class IncrementalHashMap {
     }
     emplace(k, v);
   }
-  /// The value of k, default-constructed first if absent.
-  V& operator[](const K& k) {
-    if (V* there = find(k)) return *there;
-    emplace(k, V());
-    return *find(k);
-  }
   size_t erase(const K& k) { return cur_.erase(k) + old_.erase(k); }
   void clear() {
     cur_.clear();
